@@ -1,0 +1,68 @@
+"""The ``spot-gripper`` command: the core's tools, usable without ROS.
+
+Every subcommand lives in its own module under :mod:`spot_gripper.commands` and takes
+``--json`` to print one JSON object instead of a table. A subcommand whose part is not built
+yet says so and exits with status 2.
+"""
+
+import argparse
+import importlib
+import sys
+
+# name -> (module under spot_gripper.commands, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    'simulate': ('simulate', 'run a controller on the simulated plant (no ROS); print metrics'),
+    'analyze': ('analyze', 'metrics and figures from recorded bags'),
+    'campaign': ('campaign', "the paper's 12 cases x N trials, and a report"),
+    'identify': ('identify', 'fit the Bouc-Wen CSTM parameters from a bag'),
+    'l1-check': ('l1_check', 'the L1 stability condition for a parameter file'),
+    'phasespace-forward': ('phasespace_forward',
+                           'ground station: read PhaseSpace OWL, send marker datagrams'),
+    'phasespace-emulate': ('phasespace_emulate',
+                           'send simulated marker datagrams (for tests and demos)'),
+    'mx28-emulate': ('mx28_emulate', 'run an emulated MX-28 bus on a pseudo-terminal'),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(prog='spot-gripper', description=__doc__.splitlines()[0])
+    subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
+    for name, (module_name, help_text) in COMMANDS.items():
+        sub = subparsers.add_parser(name, help=help_text, description=help_text)
+        sub.add_argument('--json', action='store_true', help='print one JSON object')
+        module = _load(module_name)
+        if module is None:
+            sub.add_argument('rest', nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+            sub.set_defaults(handler=_not_built(name))
+        else:
+            module.add_arguments(sub)
+            sub.set_defaults(handler=module.run)
+    return parser
+
+
+def _load(module_name: str):
+    full_name = f'spot_gripper.commands.{module_name}'
+    try:
+        return importlib.import_module(full_name)
+    except ModuleNotFoundError as error:
+        if error.name == full_name:
+            return None
+        raise
+
+
+def _not_built(name: str):
+    def handler(args: argparse.Namespace) -> int:
+        print(f'spot-gripper {name}: this part is not built yet', file=sys.stderr)
+        return 2
+    return handler
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    args = build_parser().parse_args(argv)
+    return int(args.handler(args) or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""The one way a node executable starts, spins and shuts down.
+
+A node that cannot be built from its parameters (a :class:`ValueError`, which includes
+:class:`spot_gripper.config.ConfigError`) fails at start-up with the reason and exit status 1;
+it never keeps spinning half-built. Ctrl-C and SIGTERM end the spin; the node's
+``destroy_node()`` then releases what it owns (and leaves hardware safe).
+"""
+
+from collections.abc import Callable
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None,
+             name: str = 'node') -> int:
+    """Initialise rclpy, build the node with ``factory``, spin it; return the exit status."""
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:
+        print(f'[{name}] cannot start: {error}', file=sys.stderr, flush=True)
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+def not_built(name: str, issue: str) -> int:
+    """Report that an executable's part is not built yet; return a non-zero status."""
+    print(f'{name}: not built yet ({issue}); this executable does nothing', file=sys.stderr)
+    return 2
