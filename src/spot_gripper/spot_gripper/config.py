@@ -21,19 +21,22 @@ class ConfigError(ValueError):
 def config_dir() -> Path:
     """Return the directory holding the workspace's parameter files.
 
-    Looked up in order: ``$SPOT_GRIPPER_CONFIG``; ``share/spot_gripper/config`` under each
-    prefix of ``$AMENT_PREFIX_PATH`` (a sourced colcon install); the source tree.
+    Looked up in order: ``$SPOT_GRIPPER_CONFIG``; the source tree's ``config/`` when running
+    from a checkout; ``share/spot_gripper/config`` under each prefix of ``$AMENT_PREFIX_PATH``
+    (a sourced colcon install).
     """
     override = os.environ.get('SPOT_GRIPPER_CONFIG')
     if override:
         return Path(override)
+    # A source checkout (or a --symlink-install build, which runs from the sources) uses the
+    # workspace's config/ directly, so a file added there needs no rebuild.
+    source_tree = Path(__file__).resolve().parents[3] / 'config'
+    if source_tree.is_dir():
+        return source_tree
     for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         candidate = Path(prefix) / 'share' / 'spot_gripper' / 'config'
         if prefix and candidate.is_dir():
             return candidate
-    source_tree = Path(__file__).resolve().parents[3] / 'config'
-    if source_tree.is_dir():
-        return source_tree
     raise ConfigError(
         'cannot find the config directory: set SPOT_GRIPPER_CONFIG or source install/setup.bash'
     )
