@@ -1,0 +1,448 @@
+"""Reading and writing rosbag2 bags (MCAP and sqlite3) without a ROS install.
+
+Bags are read and written with ``rosbags`` and the ROS 2 Jazzy type store, so a bag written
+here is what ``ros2 bag play`` on Jazzy reads (metadata version 9), and a bag made by
+``ros2 bag record`` (either storage) reads here the same.
+
+Reading gives plain values:
+
+- :func:`iter_messages` yields :class:`BagMessage` (topic, type, receive time, decoded message);
+- :func:`read_joint_states` gives ``{joint: JointSeries}`` of numpy arrays (header stamp =
+  capture time, receive time, position, velocity, effort);
+- :func:`read_stamps` gives the header stamps and receive times of any stamped topic.
+
+Two times are kept for every message: ``stamp`` is the message's ``header.stamp`` (for the
+project's topics the PhaseSpace capture time carried through every hop), ``receive_time`` is
+the bag's log time (when the recorder received it). Both are float seconds.
+
+Decoding copes with other writers' bytes: a message whose CDR ends in an empty float64 array
+(e.g. a ``JointState`` with an empty ``effort``, as rclpy serialises it) carries up to 7
+trailing padding bytes that rosbags' strict decoder rejects; such a message is decoded again
+without them and counted in :attr:`BagReader.repaired`. A message that still does not decode
+is counted in :attr:`BagReader.dropped` and skipped, never guessed.
+"""
+
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+import contextlib
+from dataclasses import dataclass
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.interfaces import Qos
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, get_typestore
+import yaml
+
+#: Storage plugins a bag can be written with (``ros2 bag record -s ...``).
+STORAGES: tuple[str, ...] = ('mcap', 'sqlite3')
+
+#: The ROS 2 Jazzy message types (definitions and RIHS01 hashes as Jazzy has them).
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+_PLUGINS = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+_MAX_CDR_PADDING = 7
+
+
+class BagError(RuntimeError):
+    """A bag cannot be opened, written, or lacks what was asked of it."""
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    """One decoded message of a bag.
+
+    Attributes
+    ----------
+    topic
+        Fully qualified topic name as recorded (e.g. ``/joint_states``).
+    msgtype
+        Message type, e.g. ``sensor_msgs/msg/JointState``.
+    receive_time
+        The bag's log time of the message, s (when the recorder received it).
+    message
+        The decoded message (a ``rosbags`` message object, fields as in ROS).
+
+    """
+
+    topic: str
+    msgtype: str
+    receive_time: float
+    message: Any
+
+
+@dataclass(frozen=True)
+class JointSeries:
+    """One joint's samples from a ``JointState`` topic, in the order recorded.
+
+    All arrays have the same length; a value missing from a message is NaN.
+    """
+
+    stamp: np.ndarray
+    receive_time: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.stamp)
+
+
+def stamp_seconds(message: Any) -> float:
+    """Return ``message.header.stamp`` as float seconds (NaN when it has no header)."""
+    header = getattr(message, 'header', None)
+    if header is None:
+        return math.nan
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+def seconds_to_ns(seconds: float) -> int:
+    """Return float seconds (>= 0) as integer nanoseconds, the bag's time unit."""
+    nanoseconds = int(round(seconds * 1e9))
+    if nanoseconds < 0:
+        raise ValueError(f'a bag time cannot be negative: {seconds!r} s')
+    return nanoseconds
+
+
+# --- writing --------------------------------------------------------------------------------
+
+
+class BagWriter:
+    """Write a rosbag2 bag (metadata version 9), message by message.
+
+    Use as a context manager, or :meth:`open` and :meth:`close`. Messages go to the storage as
+    they are written; :meth:`flush` pushes what the storage still holds in memory (the open MCAP
+    chunk, the open sqlite3 transaction) to the file. The bag's ``metadata.yaml`` and the MCAP
+    summary are written by :meth:`close`.
+
+    Parameters
+    ----------
+    path
+        The bag directory to create; it must not exist.
+    storage
+        ``'mcap'`` (default) or ``'sqlite3'``.
+    custom_data
+        String key/value pairs stored in the bag's metadata (e.g. ``{'case': ...}``).
+
+    """
+
+    def __init__(self, path: str | os.PathLike, storage: str = 'mcap',
+                 custom_data: Mapping[str, str] | None = None) -> None:
+        if storage not in _PLUGINS:
+            raise BagError(f'unknown bag storage {storage!r}; expected one of {STORAGES}')
+        self.path = Path(path)
+        self.storage = storage
+        try:
+            self._writer = Writer(self.path, version=9, storage_plugin=_PLUGINS[storage])
+        except WriterError as error:
+            raise BagError(f'cannot create bag {self.path}: {error}') from error
+        for key, value in (custom_data or {}).items():
+            self._writer.set_custom_data(str(key), str(value))
+        self._connections: dict[str, Any] = {}
+        self.counts: dict[str, int] = {}
+        self._open = False
+
+    @property
+    def is_open(self) -> bool:
+        """Return whether the bag is open for writing."""
+        return self._open
+
+    def open(self) -> 'BagWriter':
+        """Create the bag directory and its storage file; return self."""
+        try:
+            self._writer.open()
+        except WriterError as error:
+            raise BagError(f'cannot create bag {self.path}: {error}') from error
+        except OSError as error:
+            raise BagError(f'cannot create bag {self.path}: {error.strerror}') from error
+        self._open = True
+        return self
+
+    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
+        """Register ``topic`` with ``msgtype`` (e.g. ``sensor_msgs/msg/JointState``)."""
+        self._check_open()
+        if topic in self._connections:
+            raise BagError(f'topic {topic!r} is already in bag {self.path}')
+        if msgtype not in TYPESTORE.types:
+            raise BagError(f'message type {msgtype!r} of {topic!r} is not a ROS 2 Jazzy type '
+                           'known to the bag writer')
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=list(qos))
+        self.counts[topic] = 0
+
+    def has_topic(self, topic: str) -> bool:
+        """Return whether ``topic`` is registered."""
+        return topic in self._connections
+
+    def write_raw(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
+        """Write one serialised (CDR) message of ``topic`` received at ``log_time_ns``."""
+        self._check_open()
+        try:
+            connection = self._connections[topic]
+        except KeyError:
+            raise BagError(f'topic {topic!r} was not added to bag {self.path}') from None
+        self._writer.write(connection, int(log_time_ns), bytes(data))
+        self.counts[topic] += 1
+
+    def write(self, topic: str, log_time_ns: int, message: Any) -> None:
+        """Serialise a ``rosbags`` message (e.g. :func:`joint_state_message`) and write it."""
+        self._check_open()
+        msgtype = self._connections[topic].msgtype if topic in self._connections else None
+        if msgtype is None:
+            raise BagError(f'topic {topic!r} was not added to bag {self.path}')
+        self.write_raw(topic, log_time_ns, TYPESTORE.serialize_cdr(message, msgtype))
+
+    def flush(self) -> None:
+        """Push the messages the storage still holds in memory to the file."""
+        self._check_open()
+        storage = self._writer.storage
+        # rosbags keeps an MCAP chunk (up to 1 MiB) in memory and one sqlite3 transaction
+        # open until close(); both storage classes expose what is needed to end them early.
+        chunk = getattr(storage, 'chunk', None)
+        if chunk is not None and chunk.msgs and hasattr(storage, 'close_chunk'):
+            storage.close_chunk()
+            storage.bio.flush()
+        connection = getattr(storage, 'conn', None)
+        if connection is not None:
+            connection.commit()
+
+    def close(self) -> None:
+        """Finish the bag: write the storage's index and ``metadata.yaml``."""
+        if self._open:
+            self._open = False
+            self._writer.close()
+
+    def _check_open(self) -> None:
+        if not self._open:
+            raise BagError(f'bag {self.path} is not open for writing')
+
+    def __enter__(self) -> 'BagWriter':
+        return self.open()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+def joint_state_message(names: Sequence[str], position: Sequence[float],
+                        velocity: Sequence[float] | None = None,
+                        effort: Sequence[float] | None = None, stamp: float = 0.0,
+                        frame_id: str = '') -> Any:
+    """Return a ``sensor_msgs/msg/JointState`` object for :meth:`BagWriter.write`.
+
+    Missing velocity or effort arrays are NaN-filled, as the project's nodes publish them.
+    """
+    count = len(names)
+
+    def floats(values: Sequence[float] | None, field: str) -> np.ndarray:
+        if values is None:
+            return np.full(count, np.nan)
+        array = np.asarray(values, dtype=np.float64).reshape(-1)
+        if len(array) != count:
+            raise ValueError(f'JointState {field}: {len(array)} values for {count} names')
+        return array
+
+    types = TYPESTORE.types
+    sec, nanosec = divmod(seconds_to_ns(stamp), 1_000_000_000)
+    header = types['std_msgs/msg/Header'](
+        stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec), frame_id=frame_id)
+    return types['sensor_msgs/msg/JointState'](
+        header=header, name=list(names), position=floats(position, 'position'),
+        velocity=floats(velocity, 'velocity'), effort=floats(effort, 'effort'))
+
+
+# --- reading --------------------------------------------------------------------------------
+
+
+class BagReader:
+    """Read a rosbag2 bag (MCAP or sqlite3, by this project or by ``ros2 bag record``).
+
+    Use as a context manager.
+
+    Attributes
+    ----------
+    topics
+        ``{topic: msgtype}`` of the bag.
+    message_counts
+        ``{topic: count}`` as the bag's index states it.
+    custom_data
+        The metadata's ``custom_data`` (empty when there is none).
+    repaired
+        ``{topic: count}`` of messages decoded only after dropping trailing CDR padding.
+    dropped
+        ``{topic: count}`` of messages that could not be decoded and were skipped.
+
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self._reader: AnyReader | None = None
+        self.topics: dict[str, str] = {}
+        self.message_counts: dict[str, int] = {}
+        self.custom_data: dict[str, str] = {}
+        self.storage = ''
+        self.repaired: dict[str, int] = {}
+        self.dropped: dict[str, int] = {}
+
+    def open(self) -> 'BagReader':
+        """Open the bag; return self."""
+        if not (self.path / 'metadata.yaml').is_file():
+            raise BagError(f'{self.path} is not a rosbag2 bag (no metadata.yaml): a bag is '
+                           'complete only once its recorder has stopped')
+        try:
+            info = yaml.safe_load((self.path / 'metadata.yaml').read_text(encoding='utf-8'))
+            info = info['rosbag2_bagfile_information']
+        except (OSError, yaml.YAMLError, KeyError, TypeError) as error:
+            raise BagError(f'{self.path}: unreadable metadata.yaml ({error})') from error
+        self.storage = str(info.get('storage_identifier', ''))
+        self.custom_data = {str(k): str(v) for k, v in (info.get('custom_data') or {}).items()}
+        reader = AnyReader([self.path], default_typestore=TYPESTORE)
+        try:
+            reader.open()
+        except (AnyReaderError, OSError) as error:
+            raise BagError(f'cannot read bag {self.path}: {error}') from error
+        self._reader = reader
+        self.topics = {c.topic: c.msgtype for c in reader.connections}
+        self.message_counts = {topic: 0 for topic in self.topics}
+        for connection in reader.connections:
+            self.message_counts[connection.topic] += connection.msgcount
+        return self
+
+    def close(self) -> None:
+        """Close the bag."""
+        if self._reader is not None:
+            self._reader.close()
+            self._reader = None
+
+    def find_topic(self, name: str) -> str | None:
+        """Return the bag topic ``name`` refers to, or None.
+
+        ``name`` may be relative (``joint_states``): it matches ``/joint_states`` or a single
+        namespaced ``/<ns>/joint_states``.
+        """
+        if name in self.topics:
+            return name
+        relative = name.lstrip('/')
+        if '/' + relative in self.topics:
+            return '/' + relative
+        matches = [t for t in self.topics if t.endswith('/' + relative)]
+        return matches[0] if len(matches) == 1 else None
+
+    def resolve(self, name: str) -> str:
+        """Return the bag topic ``name`` refers to; raise :class:`BagError` when there is none."""
+        topic = self.find_topic(name)
+        if topic is None:
+            raise BagError(f'bag {self.path} has no (single) topic {name!r}; it has '
+                           f'{sorted(self.topics)}')
+        return topic
+
+    def raw_messages(self, topics: Iterable[str] | None = None
+                     ) -> Iterator[tuple[str, str, int, bytes]]:
+        """Yield ``(topic, msgtype, log_time_ns, cdr_bytes)`` in log-time order."""
+        reader = self._require_open()
+        wanted = None if topics is None else {self.resolve(t) for t in topics}
+        connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
+        if not connections:
+            return
+        for connection, log_time_ns, data in reader.messages(connections=connections):
+            yield connection.topic, connection.msgtype, log_time_ns, data
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+        """Yield the decoded messages of ``topics`` (default all) in log-time order."""
+        reader = self._require_open()
+        for topic, msgtype, log_time_ns, data in self.raw_messages(topics):
+            message = self._decode(reader, topic, msgtype, data)
+            if message is not None:
+                yield BagMessage(topic, msgtype, log_time_ns * 1e-9, message)
+
+    def _decode(self, reader: AnyReader, topic: str, msgtype: str, data: bytes) -> Any:
+        typestore = reader.typestore
+        try:
+            return typestore.deserialize_cdr(data, msgtype)
+        except SerdeError as error:
+            if 'size mismatch' not in str(error):
+                self.dropped[topic] = self.dropped.get(topic, 0) + 1
+                return None
+        # Trailing alignment padding after a final empty array: decode without it.
+        for trim in range(1, _MAX_CDR_PADDING + 1):
+            if len(data) - trim < 4:
+                break
+            with contextlib.suppress(SerdeError):
+                message = typestore.deserialize_cdr(data[:-trim], msgtype)
+                self.repaired[topic] = self.repaired.get(topic, 0) + 1
+                return message
+        self.dropped[topic] = self.dropped.get(topic, 0) + 1
+        return None
+
+    def _require_open(self) -> AnyReader:
+        if self._reader is None:
+            raise BagError(f'bag {self.path} is not open')
+        return self._reader
+
+    def __enter__(self) -> 'BagReader':
+        return self.open()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+BagSource = str | os.PathLike | BagReader
+
+
+@contextlib.contextmanager
+def _opened(bag: BagSource) -> Iterator[BagReader]:
+    if isinstance(bag, BagReader):
+        yield bag
+    else:
+        with BagReader(bag) as reader:
+            yield reader
+
+
+def iter_messages(bag: BagSource, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+    """Yield the decoded messages of ``topics`` (default all) of a bag, in log-time order."""
+    with _opened(bag) as reader:
+        yield from reader.messages(topics)
+
+
+def read_joint_states(bag: BagSource, topic: str = 'joint_states',
+                      joints: Iterable[str] | None = None) -> dict[str, JointSeries]:
+    """Return ``{joint: JointSeries}`` from a ``sensor_msgs/msg/JointState`` topic.
+
+    Every joint named in any message (or only ``joints``) gets one sample per message that
+    names it; a missing array value is NaN.
+    """
+    wanted = None if joints is None else set(joints)
+    columns: dict[str, list[list[float]]] = {}
+    with _opened(bag) as reader:
+        resolved = reader.resolve(topic)
+        if reader.topics[resolved] != 'sensor_msgs/msg/JointState':
+            raise BagError(f'{resolved} is {reader.topics[resolved]}, not a JointState topic')
+        for item in reader.messages([resolved]):
+            msg = item.message
+            stamp = stamp_seconds(msg)
+            arrays = (msg.position, msg.velocity, msg.effort)
+            for index, name in enumerate(msg.name):
+                if wanted is not None and name not in wanted:
+                    continue
+                row = [stamp, item.receive_time] + [
+                    float(a[index]) if index < len(a) else math.nan for a in arrays]
+                columns.setdefault(name, []).append(row)
+    series = {}
+    for name, rows in columns.items():
+        table = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
+        series[name] = JointSeries(*(table[:, i].copy() for i in range(5)))
+    return series
+
+
+def read_stamps(bag: BagSource, topic: str) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(stamp, receive_time)`` arrays (s) of a topic whose messages have a header."""
+    stamps: list[float] = []
+    received: list[float] = []
+    with _opened(bag) as reader:
+        for item in reader.messages([topic]):
+            stamps.append(stamp_seconds(item.message))
+            received.append(item.receive_time)
+    return np.asarray(stamps, dtype=np.float64), np.asarray(received, dtype=np.float64)

@@ -1,0 +1,128 @@
+"""Bags written by spot_gripper.bags read back whole, also with rosbags' own reader."""
+
+import math
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+
+from spot_gripper.bags import (
+    STORAGES,
+    TYPESTORE,
+    BagError,
+    BagReader,
+    BagWriter,
+    iter_messages,
+    joint_state_message,
+    read_joint_states,
+    read_stamps,
+)
+
+JOINTS = ['left_proximal', 'left_distal']
+
+
+def _write_run(path, storage, count=50, flush_every=0):
+    with BagWriter(path, storage=storage, custom_data={'case': 'straight_hold_pid'}) as bag:
+        bag.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        bag.add_topic('/gripper/reference', 'sensor_msgs/msg/JointState')
+        for i in range(count):
+            stamp = 100.0 + 0.02 * i
+            bag.write('/joint_states', int((stamp + 0.001) * 1e9), joint_state_message(
+                JOINTS, [0.01 * i, -0.01 * i], velocity=[0.5, -0.5], stamp=stamp))
+            bag.write('/gripper/reference', int((stamp + 0.002) * 1e9),
+                      joint_state_message(JOINTS[:1], [0.02 * i], stamp=stamp))
+            if flush_every and i % flush_every == 0:
+                bag.flush()
+    return path
+
+
+@pytest.mark.parametrize('storage', STORAGES)
+def test_round_trip_reads_back_whole_with_the_independent_reader(tmp_path, storage):
+    path = _write_run(tmp_path / 'run', storage, flush_every=7)
+    with Reader(path) as reader:
+        assert reader.message_count == 100
+        assert {c.topic: c.msgtype for c in reader.connections} == {
+            '/joint_states': 'sensor_msgs/msg/JointState',
+            '/gripper/reference': 'sensor_msgs/msg/JointState'}
+        positions = []
+        for connection, _, data in reader.messages():
+            msg = TYPESTORE.deserialize_cdr(data, connection.msgtype)
+            if connection.topic == '/joint_states':
+                positions.append(msg.position[0])
+    np.testing.assert_allclose(positions, 0.01 * np.arange(50))
+    with BagReader(path) as bag:
+        assert bag.storage == storage
+        assert bag.custom_data == {'case': 'straight_hold_pid'}
+
+
+@pytest.mark.parametrize('storage', STORAGES)
+def test_read_joint_states_gives_arrays_per_joint_with_both_times(tmp_path, storage):
+    path = _write_run(tmp_path / 'run', storage)
+    series = read_joint_states(path, 'joint_states')
+    assert set(series) == set(JOINTS)
+    distal = series['left_distal']
+    assert len(distal) == 50
+    np.testing.assert_allclose(distal.position, -0.01 * np.arange(50))
+    np.testing.assert_allclose(distal.velocity, -0.5)
+    assert np.isnan(distal.effort).all()
+    np.testing.assert_allclose(distal.stamp, 100.0 + 0.02 * np.arange(50), atol=1e-9)
+    np.testing.assert_allclose(distal.receive_time - distal.stamp, 0.001, atol=1e-6)
+    reference = read_joint_states(path, '/gripper/reference', joints=['left_proximal'])
+    np.testing.assert_allclose(reference['left_proximal'].position, 0.02 * np.arange(50))
+
+
+def test_read_stamps_and_the_generic_iterator(tmp_path):
+    path = _write_run(tmp_path / 'run', 'mcap', count=5)
+    stamps, received = read_stamps(path, 'gripper/reference')
+    np.testing.assert_allclose(received - stamps, 0.002, atol=1e-6)
+    items = list(iter_messages(path))
+    assert [m.topic for m in items[:2]] == ['/joint_states', '/gripper/reference']
+    assert all(items[i].receive_time <= items[i + 1].receive_time for i in range(9))
+
+
+def test_trailing_cdr_padding_from_other_writers_is_repaired_and_counted(tmp_path):
+    # A JointState ending in an empty float64 array, as rclpy serialises it: 4 bytes of
+    # alignment padding after the last length that rosbags' strict reader rejects.
+    message = joint_state_message(['left_proximal'], [0.25])
+    message.effort = np.zeros(0)
+    exact = bytes(TYPESTORE.serialize_cdr(message, 'sensor_msgs/msg/JointState'))
+    with BagWriter(tmp_path / 'padded', storage='sqlite3') as bag:
+        bag.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        bag.write_raw('/joint_states', 1, exact + b'\x00' * 4)
+        bag.write_raw('/joint_states', 2, exact)
+        bag.write_raw('/joint_states', 3, b'\x00\x01\x00\x00' + b'\xff' * 3)  # garbage
+    with BagReader(tmp_path / 'padded') as reader:
+        series = read_joint_states(reader)
+        assert reader.repaired == {'/joint_states': 1}
+        assert reader.dropped == {'/joint_states': 1}
+    np.testing.assert_allclose(series['left_proximal'].position, [0.25, 0.25])
+    assert np.isnan(series['left_proximal'].effort).all()
+
+
+def test_relative_topic_names_resolve_and_missing_ones_are_named(tmp_path):
+    with BagWriter(tmp_path / 'ns', storage='mcap') as bag:
+        bag.add_topic('/robot1/joint_states', 'sensor_msgs/msg/JointState')
+        bag.write('/robot1/joint_states', 5, joint_state_message(['elbow'], [1.0]))
+    with BagReader(tmp_path / 'ns') as reader:
+        assert reader.resolve('joint_states') == '/robot1/joint_states'
+        assert reader.find_topic('phasespace/markers') is None
+        with pytest.raises(BagError, match='phasespace/markers'):
+            read_stamps(reader, 'phasespace/markers')
+
+
+def test_bad_uses_fail_clearly(tmp_path):
+    with pytest.raises(BagError, match='storage'):
+        BagWriter(tmp_path / 'x', storage='rosbag1')
+    with BagWriter(tmp_path / 'once') as bag:
+        with pytest.raises(BagError, match='not a ROS 2 Jazzy type'):
+            bag.add_topic('/t', 'my_msgs/msg/Nothing')
+        with pytest.raises(BagError, match='was not added'):
+            bag.write_raw('/t', 0, b'')
+    with pytest.raises(BagError, match='cannot create'):
+        BagWriter(tmp_path / 'once').open()
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(BagError, match='metadata.yaml'):
+        BagReader(tmp_path / 'empty').open()
+    with pytest.raises(ValueError, match='2 names'):
+        joint_state_message(['a', 'b'], [1.0])
+    assert math.isnan(joint_state_message(['a'], [1.0]).velocity[0])
