@@ -1,10 +1,261 @@
-"""The ``recorder`` executable: bag recorder (not built yet)."""
+"""The ``recorder`` node: records experiment topics into a rosbag2 bag without ``ros2 bag``.
 
+Where rosbag2 is not installed (the PyPI wheels), this node stands in for
+``ros2 bag record``: it subscribes to the listed topics and writes every message, as it
+arrives, into a bag (metadata version 9, MCAP or sqlite3) through
+:class:`spot_gripper.bags.BagWriter`. The bytes written are the serialised message as received
+(the same CDR ``ros2 bag record`` stores), and the log time is the node clock's receive time.
+Both kinds of bag read the same with :mod:`spot_gripper.bags`.
+
+Parameters (all read-only; see ``config/recorder.yaml``):
+
+- ``topics``: topic names, relative ones resolved in the node's namespace. A name may carry its
+  type (``my/topic:std_msgs/msg/Float64``); the experiment topics have known types, and any
+  other topic's type is discovered from the graph once a publisher appears.
+- ``output``: the bag directory to create (default ``spot_gripper_<date>-<time>``).
+- ``storage``: ``mcap`` or ``sqlite3``.
+- ``reliability``: ``best_effort`` (default: matches reliable and best-effort publishers) or
+  ``reliable``; ``queue_depth``: the subscriptions' history depth.
+- ``flush_period``: seconds between pushes of buffered data to the file.
+- ``case``: a label stored in the bag metadata (``custom_data.case``); ``spot-gripper analyze``
+  groups trials by it.
+- ``diagnostics_period``: seconds between status messages on ``/diagnostics`` (0: none).
+
+Ctrl-C and SIGTERM end the spin; :meth:`Recorder.destroy_node` then closes the bag, so it
+reads back whole.
+"""
+
+import importlib
+import re
 import sys
+import time
 
-from spot_gripper_ros.node_main import not_built
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+import rclpy.logging
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, PointCloud2
+
+from spot_gripper.bags import STORAGES, BagError, BagWriter
+from spot_gripper_ros.node_main import run_node
+
+#: The experiment topics (design.md) recorded by default.
+EXPERIMENT_TOPICS: tuple[str, ...] = (
+    'joint_states',
+    'gripper/reference',
+    'actuator_bank/command',
+    'actuator_bank/state',
+    'phasespace/markers',
+    'spot/base_pose',
+    '/diagnostics',
+)
+
+#: Types of the project's topics, by name as listed (leading '/' ignored).
+KNOWN_TYPES: dict[str, type] = {
+    'joint_states': JointState,
+    'gripper/reference': JointState,
+    'actuator_bank/command': JointState,
+    'actuator_bank/state': JointState,
+    'phasespace/markers': PointCloud2,
+    'spot/base_pose': PoseStamped,
+    'diagnostics': DiagnosticArray,
+    'clock': Clock,
+}
+
+_TYPE_NAME = re.compile(r'^[A-Za-z_]\w*/msg/[A-Za-z_]\w*$')
+_RELIABILITY = {'best_effort': ReliabilityPolicy.BEST_EFFORT,
+                'reliable': ReliabilityPolicy.RELIABLE}
+
+
+def type_name(msg_class: type) -> str:
+    """Return the ROS type name of a message class, e.g. ``sensor_msgs/msg/JointState``."""
+    package = msg_class.__module__.split('.')[0]
+    return f'{package}/msg/{msg_class.__name__}'
+
+
+def import_message(name: str) -> type:
+    """Return the message class of a type name like ``sensor_msgs/msg/JointState``."""
+    if not _TYPE_NAME.match(name):
+        raise ValueError(f'not a message type name: {name!r} (expected pkg/msg/Type)')
+    package, _, message = name.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.msg'), message)
+    except (ImportError, AttributeError) as error:
+        raise ValueError(f'message type {name!r} is not installed: {error}') from error
+
+
+def parse_topic(entry: str) -> tuple[str, str | None]:
+    """Split a ``topics`` entry ``name`` or ``name:pkg/msg/Type`` into (name, type or None)."""
+    name, _, msgtype = entry.strip().partition(':')
+    if not name:
+        raise ValueError(f'topics: empty topic name in {entry!r}')
+    return name, (msgtype or None)
+
+
+class Recorder(Node):
+    """Subscribe to topics and write every message into a rosbag2 bag as it arrives."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder')
+        self._declare_parameters()
+        get = self.get_parameter
+        storage = get('storage').value
+        if storage not in STORAGES:
+            raise ValueError(f'storage must be one of {STORAGES}, got {storage!r}')
+        reliability = get('reliability').value
+        if reliability not in _RELIABILITY:
+            raise ValueError(f'reliability must be one of {sorted(_RELIABILITY)}, '
+                             f'got {reliability!r}')
+        self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=get('queue_depth').value,
+                               reliability=_RELIABILITY[reliability],
+                               durability=DurabilityPolicy.VOLATILE)
+        # topic (resolved) -> message type name, or None until discovered
+        self._wanted: dict[str, str | None] = {}
+        for entry in get('topics').value:
+            name, msgtype = parse_topic(entry)
+            if msgtype is None and name.lstrip('/') in KNOWN_TYPES:
+                msgtype = type_name(KNOWN_TYPES[name.lstrip('/')])
+            if msgtype is not None:
+                import_message(msgtype)  # fail at start-up, not at the first message
+            self._wanted[self.resolve_topic_name(name)] = msgtype
+        if not self._wanted:
+            raise ValueError('topics: nothing to record')
+
+        output = get('output').value or time.strftime('spot_gripper_%Y_%m_%d-%H_%M_%S')
+        case = get('case').value
+        try:
+            self._bag = BagWriter(output, storage=storage,
+                                  custom_data={'case': case} if case else None).open()
+        except BagError as error:
+            raise ValueError(str(error)) from error
+        self._subscriptions_by_topic: dict = {}
+        for topic, msgtype in self._wanted.items():
+            if msgtype is not None:
+                self._subscribe(topic, msgtype)
+        self._discovery_timer = None
+        if self._pending():
+            self._discovery_timer = self.create_timer(get('discovery_period').value,
+                                                      self._discover)
+        self._flush_timer = self.create_timer(get('flush_period').value, self._flush)
+        self._diagnostics = None
+        period = get('diagnostics_period').value
+        if period > 0.0:
+            self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self.create_timer(period, self._publish_diagnostics)
+        self.get_logger().info(
+            f'recording {len(self._wanted)} topic(s) into {self._bag.path} ({storage}, '
+            f'{reliability})')
+
+    def _declare_parameters(self) -> None:
+        def text(description: str) -> ParameterDescriptor:
+            return ParameterDescriptor(type=ParameterType.PARAMETER_STRING,
+                                       description=description, read_only=True)
+
+        def seconds(description: str, low: float) -> ParameterDescriptor:
+            return ParameterDescriptor(
+                type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=True,
+                floating_point_range=[FloatingPointRange(from_value=low, to_value=3600.0)])
+
+        self.declare_parameter('topics', list(EXPERIMENT_TOPICS), ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='topics to record; an entry may name its type: name:pkg/msg/Type'))
+        self.declare_parameter('output', '', text(
+            'bag directory to create (must not exist); empty: spot_gripper_<date>-<time>'))
+        self.declare_parameter('storage', 'mcap', text('bag storage: mcap or sqlite3'))
+        self.declare_parameter('reliability', 'best_effort', text(
+            'subscription reliability: best_effort (matches every publisher) or reliable'))
+        self.declare_parameter('queue_depth', 100, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, read_only=True,
+            description='history depth of each subscription',
+            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
+        self.declare_parameter('case', '', text(
+            'experiment label stored in the bag metadata (custom_data.case)'))
+        self.declare_parameter('flush_period', 1.0, seconds(
+            'seconds between pushes of buffered messages to the bag file', 0.01))
+        self.declare_parameter('discovery_period', 0.5, seconds(
+            'seconds between looks for the type of topics not yet discovered', 0.01))
+        self.declare_parameter('diagnostics_period', 1.0, seconds(
+            'seconds between status messages on /diagnostics; 0 disables them', 0.0))
+
+    def _pending(self) -> list[str]:
+        return [topic for topic in self._wanted if topic not in self._subscriptions_by_topic]
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        try:
+            msg_class = import_message(msgtype)
+            self._bag.add_topic(topic, msgtype)
+        except (ValueError, BagError) as error:
+            self.get_logger().error(f'cannot record {topic}: {error}')
+            self._wanted.pop(topic)
+            return
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            msg_class, topic, lambda data, t=topic: self._write(t, data), self._qos, raw=True)
+        self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def _write(self, topic: str, data: bytes) -> None:
+        if self._bag.is_open:
+            self._bag.write_raw(topic, self.get_clock().now().nanoseconds, data)
+
+    def _discover(self) -> None:
+        graph = dict(self.get_topic_names_and_types())
+        for topic in self._pending():
+            types = graph.get(topic)
+            if not types:
+                continue
+            if len(types) > 1:
+                self.get_logger().warning(
+                    f'{topic} is published with several types {types}; not recording it',
+                    throttle_duration_sec=10.0)
+                continue
+            self._wanted[topic] = types[0]
+            self._subscribe(topic, types[0])
+        if not self._pending() and self._discovery_timer is not None:
+            self._discovery_timer.cancel()
+
+    def _flush(self) -> None:
+        if self._bag.is_open:
+            self._bag.flush()
+
+    def _publish_diagnostics(self) -> None:
+        pending = self._pending()
+        status = DiagnosticStatus(
+            name=f'{self.get_name()}: bag', hardware_id=str(self._bag.path),
+            level=DiagnosticStatus.WARN if pending else DiagnosticStatus.OK,
+            message=(f'waiting for publishers of {", ".join(pending)}' if pending
+                     else f'recording {sum(self._bag.counts.values())} messages'))
+        status.values = [KeyValue(key=topic, value=str(count))
+                         for topic, count in self._bag.counts.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+    @property
+    def message_counts(self) -> dict[str, int]:
+        """Return ``{topic: messages written}``."""
+        return dict(self._bag.counts)
+
+    def destroy_node(self) -> None:
+        """Close the bag (index and metadata written) and release the node."""
+        bag = getattr(self, '_bag', None)
+        closed = bag is not None and bag.is_open
+        if closed:
+            bag.close()
+        name = self.get_name()
+        super().destroy_node()
+        if closed:
+            # After a signal the context is gone: log to the console only, not to /rosout.
+            rclpy.logging.get_logger(name).info(
+                f'bag {bag.path} closed: {sum(bag.counts.values())} messages')
 
 
 def main(args: list[str] | None = None) -> None:
-    """Say that this part is not built yet and exit non-zero."""
-    sys.exit(not_built('recorder', 'bag recorder'))
+    """Run the recorder until Ctrl-C or SIGTERM; the bag is closed on the way out."""
+    sys.exit(run_node(Recorder, args, 'recorder'))

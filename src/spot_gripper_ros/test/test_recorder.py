@@ -1,0 +1,137 @@
+"""The recorder executable leaves a whole bag behind when stopped by SIGTERM or SIGINT."""
+
+import signal
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64
+
+from spot_gripper.bags import BagReader, read_joint_states
+from spot_gripper.config import config_path
+from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
+from spot_gripper_ros.processes import NodeProcess, ros_arguments
+from spot_gripper_ros.recorder import EXPERIMENT_TOPICS
+from spot_gripper_ros.testing import Probe, wait_for
+
+ROS_TYPES = {'/joint_states': JointState, '/actuator_bank/command': JointState,
+             '/phasespace/markers': PointCloud2, '/extra/level': Float64,
+             '/diagnostics': DiagnosticArray}
+
+
+def _recorder(bag, **parameters):
+    parameters = {'output': str(bag), 'diagnostics_period': 0.1, 'discovery_period': 0.05,
+                  **parameters}
+    return NodeProcess('recorder', ros_arguments(
+        parameters=parameters, params_files=[config_path('recorder.yaml')]),
+        log_dir=bag.parent).start()
+
+
+def _recorded_counts(diagnostics):
+    """Return the latest {topic: count} the recorder reported on /diagnostics."""
+    for array in reversed(list(diagnostics)):
+        for status in array.status:
+            if status.name == 'recorder: bag':
+                return {kv.key: int(kv.value) for kv in status.values}
+    return {}
+
+
+def _read_all(bag):
+    """Read every message with rosbags' reader and decode it with rclpy; return per topic."""
+    decoded: dict[str, list] = {}
+    with Reader(bag) as reader:
+        for connection, _, data in reader.messages():
+            msg = deserialize_message(bytes(data), ROS_TYPES[connection.topic])
+            decoded.setdefault(connection.topic, []).append(msg)
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    return decoded, counts
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_sigterm_leaves_a_whole_bag_of_everything_received(tmp_path, storage):
+    bag = tmp_path / 'run'
+    topics = list(EXPERIMENT_TOPICS) + ['extra/level']  # type discovered from the graph
+    recorder = _recorder(bag, storage=storage, topics=topics, case='straight_hold_pid')
+    count = 20
+    try:
+        with Probe() as probe:
+            diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+            states = probe.publisher('joint_states', JointState, wait_subscribers=1)
+            commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+            markers = probe.publisher('phasespace/markers', PointCloud2,
+                                      qos_profile_sensor_data, wait_subscribers=1)
+            level = probe.publisher('extra/level', Float64, wait_subscribers=1)
+            for i in range(count):
+                stamp = to_stamp(50.0 + 0.02 * i)
+                states.publish(joint_state(['left_proximal'], [0.01 * i], [0.1], stamp=stamp))
+                command = JointState(name=['left_proximal'], position=[-0.01 * i])
+                command.header.stamp = stamp  # velocity and effort left empty, as others do
+                commands.publish(command)
+                markers.publish(marker_cloud([1, 2], [1.0, 0.0], [[0.1, 0.2, 0.3]] * 2,
+                                             stamp=stamp))
+                level.publish(Float64(data=float(i)))
+            wanted = ['/joint_states', '/actuator_bank/command', '/phasespace/markers',
+                      '/extra/level']
+            wait_for(lambda: all(_recorded_counts(diagnostics).get(t) == count for t in wanted),
+                     15.0, f'the recorder to report {count} messages on each topic')
+        recorder.send_signal(signal.SIGTERM)
+        assert recorder.wait(10.0) == 0, recorder.output()
+    finally:
+        recorder.stop()
+
+    decoded, counts = _read_all(bag)
+    for topic in wanted:
+        assert counts[topic] == count
+    assert [m.position[0] for m in decoded['/joint_states']] == pytest.approx(
+        [0.01 * i for i in range(count)])
+    assert [m.data for m in decoded['/extra/level']] == [float(i) for i in range(count)]
+    assert decoded['/phasespace/markers'][0].width == 2
+    # The core's reader copes with the empty trailing arrays of the command messages.
+    with BagReader(bag) as reader:
+        commands = read_joint_states(reader, 'actuator_bank/command')['left_proximal']
+        assert reader.repaired == {'/actuator_bank/command': count}
+        assert reader.custom_data == {'case': 'straight_hold_pid'}
+    assert commands.position == pytest.approx([-0.01 * i for i in range(count)])
+    assert commands.stamp == pytest.approx([50.0 + 0.02 * i for i in range(count)])
+    assert 'closed' in recorder.output()
+
+
+@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])
+def test_a_bag_cut_by_a_signal_mid_stream_still_reads(tmp_path, signum):
+    bag = tmp_path / 'cut'
+    recorder = _recorder(bag, storage='mcap', flush_period=0.05)
+    try:
+        with Probe() as probe:
+            diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+            states = probe.publisher('joint_states', JointState, wait_subscribers=1)
+            sent = []
+
+            def publish() -> None:
+                sent.append(len(sent))
+                states.publish(joint_state(['left_distal'], [float(sent[-1])],
+                                           stamp=to_stamp(1.0 + 0.005 * len(sent))))
+
+            probe.node.create_timer(0.005, publish)
+            wait_for(lambda: _recorded_counts(diagnostics).get('/joint_states', 0) > 20, 15.0,
+                     'the recorder to write messages')
+            recorder.send_signal(signum)  # while messages keep coming
+            assert recorder.wait(10.0) == 0, recorder.output()
+    finally:
+        recorder.stop()
+    decoded, counts = _read_all(bag)
+    positions = [m.position[0] for m in decoded['/joint_states']]
+    assert counts['/joint_states'] == len(positions) > 20
+    assert positions == sorted(positions)  # in order, none garbled
+
+
+def test_bad_parameters_fail_at_start_up_naming_them(tmp_path):
+    bad = _recorder(tmp_path / 'bad', storage='zip')
+    assert bad.wait(10.0) == 1
+    assert 'storage' in bad.output()
+    (tmp_path / 'taken').mkdir()
+    taken = _recorder(tmp_path / 'taken')
+    assert taken.wait(10.0) == 1
+    assert 'exists' in taken.output()
