@@ -92,7 +92,7 @@ def test_sigterm_leaves_a_whole_bag_of_everything_received(tmp_path, storage):
     # The core's reader copes with the empty trailing arrays of the command messages.
     with BagReader(bag) as reader:
         commands = read_joint_states(reader, 'actuator_bank/command')['left_proximal']
-        assert reader.repaired == {'/actuator_bank/command': count}
+        assert not reader.dropped
         assert reader.custom_data == {'case': 'straight_hold_pid'}
     assert commands.position == pytest.approx([-0.01 * i for i in range(count)])
     assert commands.stamp == pytest.approx([50.0 + 0.02 * i for i in range(count)])
