@@ -1,0 +1,404 @@
+"""Joint angles from PhaseSpace markers and the forward map back (paper Sec. V.A.2).
+
+Inverse (:func:`joint_angles`, Eqs. 54-64). Each link has an absolute direction in the table
+plane; every joint angle is the difference between its link's direction and the link before,
+so the chain is evaluated base to tip::
+
+    p1 = p0 + l0 u(theta_B + beta0)                         (61)
+    phi_S = atan2(p2 - p1)     theta_S = phi_S - (pi/2 + theta_B)             (54)
+    phi_E = atan2(p3 - p2)     theta_E = phi_E - phi_S                        (55)
+    p4 = p3 + l1 u(phi_E)                                   (62)
+    phi_W = atan2(p5 - p4)     theta_W = phi_W - phi_E                        (56)
+    p6 = p5 + l2 u(phi_W + beta1)    p9 = p5 + l2 u(phi_W - beta1)            (63, 64)
+    theta_LP = -(atan2(p7 - p6) - phi_W)                                      (57)
+    theta_LD = -(atan2(p8 - p7) - (phi_W - theta_LP - beta2))                 (58)
+    theta_RP = atan2(p10 - p9) - phi_W                                        (59)
+    theta_RD = atan2(p11 - p10) - (phi_W + theta_RP + beta2)                  (60)
+
+with ``u(a) = (cos a, sin a)`` and every angle wrapped to (-pi, pi]. Since
+``phi_S = pi/2 + theta_B + theta_S``, ``phi_E = phi_S + theta_E`` and
+``phi_W = phi_E + theta_W`` (mod 2 pi), these are the paper's sequential equations written
+with the link directions they sum to. The left finger's angles are negated so that closing is
+positive on both fingers; at zero distal angle a distal link is bent inward by ``beta2``.
+
+Deviation from the printed paper. The paper prints Eqs. 58, 60, 63 and 64 without theta_W::
+
+    (58) theta_LD = -(atan(...) - (pi/2 + theta_B + theta_S + theta_E - theta_LP - beta2))
+    (60) theta_RD = atan(...) - (pi/2 + theta_B + theta_S + theta_E + theta_RP + beta2)
+    (63) p6 = p5 + l2 [cos, sin](pi/2 + theta_B + theta_S + theta_E + beta1)
+    (64) p9 = p5 + l2 [cos, sin](pi/2 + theta_B + theta_S + theta_E - beta1)
+
+while Eqs. 57 and 59 include it (``pi/2 + theta_B + theta_S + theta_E + theta_W``). The finger
+bases and the distal links ride on the wrist link, so the reference direction of all six is
+the wrist link's, ``phi_W``, which includes theta_W; the printed forms are right only when
+theta_W = 0 (the straight arm) and give wrong proximal joint positions and distal angles
+otherwise (the bent arm has theta_W = 90 deg). This module uses the consistent form; the
+round trip through :func:`marker_points` checks it for any arm pose.
+
+Missing data. A point that is absent or NaN (an untracked LED), or a NaN base pose, makes
+exactly the angles that depend on it NaN (point 0 stands for the base pose):
+
+==============  =================================
+joint           depends on points
+==============  =================================
+shoulder        0, 2
+elbow           0, 2, 3
+wrist           2, 3, 5
+left_proximal   2, 3, 5, 7
+left_distal     2, 3, 5, 7, 8
+right_proximal  2, 3, 5, 10
+right_distal    2, 3, 5, 10, 11
+==============  =================================
+
+So the wrist and gripper angles survive the loss of the base pose.
+
+Forward (:func:`chain_points`, :func:`marker_points`, :func:`marker_frame`): positions of all
+points and LEDs from joint angles and the base pose, for the mock hardware and the tests.
+:func:`fit_base_pose` fits the base pose to the base LEDs; :func:`points_from_markers` turns a
+marker frame (ids, cond, xyz) into the points :func:`joint_angles` takes.
+"""
+
+from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from spot_gripper.geometry import MEASURED_POINTS, Geometry, default_geometry
+from spot_gripper.joints import ALL_JOINTS
+
+#: Points :func:`joint_angles` takes: 0 (the base reference point) and the measured ones.
+INPUT_POINTS: tuple[int, ...] = (0, *MEASURED_POINTS)
+
+_TWO_PI = 2.0 * math.pi
+_NAN_POINT = np.array([math.nan, math.nan])
+
+
+def wrap_angle(angle: float) -> float:
+    """Return ``angle`` wrapped to (-pi, pi]; NaN stays NaN."""
+    wrapped = math.pi - (math.pi - angle) % _TWO_PI
+    if wrapped <= -math.pi:  # rounding at the lower edge
+        wrapped += _TWO_PI
+    return wrapped
+
+
+def _unit(angle: float) -> np.ndarray:
+    return np.array([math.cos(angle), math.sin(angle)])
+
+
+def _direction(start: np.ndarray, end: np.ndarray) -> float:
+    """Return the direction of ``start -> end`` (NaN when either point is NaN)."""
+    dx, dy = end - start
+    if math.isnan(dx) or math.isnan(dy):
+        return math.nan
+    return math.atan2(dy, dx)
+
+
+def _point(points: Mapping[int, ArrayLike], number: int) -> np.ndarray:
+    if number not in points:
+        return _NAN_POINT
+    value = np.asarray(points[number], dtype=float).reshape(-1)
+    if value.size < 2:
+        raise ValueError(f'point {number}: expected (x, y), got {points[number]!r}')
+    xy = value[:2]
+    return _NAN_POINT if np.isnan(xy).any() else xy
+
+
+def joint_angles(points: Mapping[int, ArrayLike], base_yaw: float,
+                 geometry: Geometry | None = None) -> dict[str, float]:
+    """Return the seven joint angles (rad, wrapped to (-pi, pi]) from marker points.
+
+    Parameters
+    ----------
+    points
+        ``{paper point number: (x, y)}`` in metres for points 0 (base reference point), 2, 3,
+        5, 7, 8, 10, 11; extra coordinates (z) are ignored, other point numbers are ignored.
+        An absent or NaN point makes the angles that depend on it NaN.
+    base_yaw
+        Base yaw theta_B (rad); NaN makes shoulder and elbow NaN.
+    geometry
+        Default :func:`spot_gripper.geometry.default_geometry`.
+
+    Returns
+    -------
+    dict
+        ``{joint name: angle}`` for every name of :data:`spot_gripper.joints.ALL_JOINTS`.
+
+    """
+    g = default_geometry() if geometry is None else geometry
+    p = {n: _point(points, n) for n in INPUT_POINTS}
+    yaw = float(base_yaw)
+    p1 = p[0] + g.l0 * _unit(yaw + g.beta0)                        # Eq. 61
+    phi_s = _direction(p1, p[2])
+    phi_e = _direction(p[2], p[3])
+    p4 = p[3] + g.l1 * _unit(phi_e)                                # Eq. 62
+    phi_w = _direction(p4, p[5])
+    p6 = p[5] + g.l2 * _unit(phi_w + g.beta1)                      # Eq. 63, with theta_W
+    p9 = p[5] + g.l2 * _unit(phi_w - g.beta1)                      # Eq. 64, with theta_W
+    phi_lp = _direction(p6, p[7])
+    phi_rp = _direction(p9, p[10])
+    left_proximal = wrap_angle(-(phi_lp - phi_w))                  # Eq. 57
+    right_proximal = wrap_angle(phi_rp - phi_w)                    # Eq. 59
+    angles = {
+        'shoulder': wrap_angle(phi_s - (math.pi / 2.0 + yaw)),     # Eq. 54
+        'elbow': wrap_angle(phi_e - phi_s),                        # Eq. 55
+        'wrist': wrap_angle(phi_w - phi_e),                        # Eq. 56
+        'left_proximal': left_proximal,
+        # Eq. 58 with theta_W: the reference is phi_W - theta_LP - beta2
+        'left_distal': wrap_angle(
+            -(_direction(p[7], p[8]) - (phi_w - left_proximal - g.beta2))),
+        'right_proximal': right_proximal,
+        # Eq. 60 with theta_W: the reference is phi_W + theta_RP + beta2
+        'right_distal': wrap_angle(
+            _direction(p[10], p[11]) - (phi_w + right_proximal + g.beta2)),
+    }
+    return {name: angles[name] for name in ALL_JOINTS}
+
+
+# --- forward map ------------------------------------------------------------------------
+
+
+def _angles(angles: Mapping[str, float]) -> dict[str, float]:
+    missing = [name for name in ALL_JOINTS if name not in angles]
+    if missing:
+        raise ValueError(f'joint angles missing for {missing}')
+    return {name: float(angles[name]) for name in ALL_JOINTS}
+
+
+def _base(base_pose: Sequence[float]) -> tuple[float, float, float]:
+    if len(base_pose) != 3:
+        raise ValueError(f'base pose must be (x, y, yaw), got {base_pose!r}')
+    x, y, yaw = (float(v) for v in base_pose)
+    return x, y, yaw
+
+
+def chain_points(angles: Mapping[str, float], base_pose: Sequence[float],
+                 geometry: Geometry | None = None) -> dict[int, np.ndarray]:
+    """Return all points p0..p11 of the model, ``{point number: (x, y)}`` in metres.
+
+    Parameters
+    ----------
+    angles
+        ``{joint name: angle (rad)}`` for all seven joints (gripper angles positive closing).
+    base_pose
+        ``(x0, y0, theta_B)``: base reference point (m) and yaw (rad).
+    geometry
+        Default :func:`spot_gripper.geometry.default_geometry`.
+
+    """
+    g = default_geometry() if geometry is None else geometry
+    a = _angles(angles)
+    x0, y0, yaw = _base(base_pose)
+    p: dict[int, np.ndarray] = {0: np.array([x0, y0])}
+    p[1] = p[0] + g.l0 * _unit(yaw + g.beta0)
+    phi_s = math.pi / 2.0 + yaw + a['shoulder']
+    p[2] = p[1] + g.upper_arm * _unit(phi_s)
+    phi_e = phi_s + a['elbow']
+    p[3] = p[2] + g.forearm * _unit(phi_e)
+    p[4] = p[3] + g.l1 * _unit(phi_e)
+    phi_w = phi_e + a['wrist']
+    p[5] = p[4] + g.wrist_link * _unit(phi_w)
+    p[6] = p[5] + g.l2 * _unit(phi_w + g.beta1)
+    phi_lp = phi_w - a['left_proximal']
+    p[7] = p[6] + g.proximal_link * _unit(phi_lp)
+    p[8] = p[7] + g.distal_link * _unit(phi_lp - g.beta2 - a['left_distal'])
+    p[9] = p[5] + g.l2 * _unit(phi_w - g.beta1)
+    phi_rp = phi_w + a['right_proximal']
+    p[10] = p[9] + g.proximal_link * _unit(phi_rp)
+    p[11] = p[10] + g.distal_link * _unit(phi_rp + g.beta2 + a['right_distal'])
+    return p
+
+
+def base_marker_points(base_pose: Sequence[float],
+                       geometry: Geometry | None = None) -> dict[int, np.ndarray]:
+    """Return ``{LED id: (x, y)}`` of the base LEDs for base pose ``(x0, y0, theta_B)``."""
+    g = default_geometry() if geometry is None else geometry
+    x0, y0, yaw = _base(base_pose)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return {marker: np.array([x0 + c * bx - s * by, y0 + s * bx + c * by])
+            for marker, bx, by in g.base_markers}
+
+
+def marker_points(angles: Mapping[str, float], base_pose: Sequence[float],
+                  geometry: Geometry | None = None) -> dict[int, np.ndarray]:
+    """Return ``{LED id: (x, y)}`` in metres of every LED: the measured points and the base.
+
+    The forward map of :func:`joint_angles`: what the PhaseSpace cameras would report for
+    these joint angles and base pose ``(x0, y0, theta_B)``. LED ids are the geometry's
+    (``point_marker_ids``, ``base_marker_ids``).
+    """
+    g = default_geometry() if geometry is None else geometry
+    points = chain_points(angles, base_pose, g)
+    leds = {marker: points[point] for point, marker in g.point_marker_ids}
+    leds.update(base_marker_points(base_pose, g))
+    return leds
+
+
+def marker_frame(angles: Mapping[str, float], base_pose: Sequence[float],
+                 geometry: Geometry | None = None, z_m: float = 0.0,
+                 untracked: Collection[int] = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return one synthetic marker frame ``(ids, cond, xyz)`` as a PhaseSpace frame carries it.
+
+    ``ids`` (uint32) in the geometry's order (:attr:`Geometry.marker_ids`), ``cond`` 1.0 for a
+    tracked LED and -1.0 for the LED ids in ``untracked`` (whose positions are NaN), ``xyz``
+    (N, 3) metres at height ``z_m``. The arrays fit ``marker_cloud`` of the ROS package.
+    """
+    g = default_geometry() if geometry is None else geometry
+    leds = marker_points(angles, base_pose, g)
+    ids = np.array(g.marker_ids, dtype=np.uint32)
+    cond = np.array([-1.0 if int(i) in untracked else 1.0 for i in ids], dtype=np.float32)
+    xyz = np.empty((len(ids), 3))
+    for row, marker in enumerate(ids):
+        xyz[row, :2] = leds[int(marker)]
+        xyz[row, 2] = z_m
+    xyz[cond <= 0] = math.nan
+    return ids, cond, xyz
+
+
+# --- base pose and marker frames --------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BasePose:
+    """The base pose fitted to the base LEDs: p0 = (x, y) (m), yaw theta_B (rad).
+
+    All NaN when too few base LEDs were tracked (or the fit was rejected).
+    ``rms_residual`` (m) is the root-mean-square distance between the fitted and the measured
+    LED positions; ``markers_used`` the number of base LEDs that entered the fit.
+    """
+
+    x: float
+    y: float
+    yaw: float
+    rms_residual: float
+    markers_used: int
+
+    @property
+    def valid(self) -> bool:
+        """Return whether the pose is known (not NaN)."""
+        return not (math.isnan(self.x) or math.isnan(self.y) or math.isnan(self.yaw))
+
+
+def fit_base_pose(markers: Mapping[int, ArrayLike], geometry: Geometry | None = None,
+                  min_markers: int = 3,
+                  max_rms_residual: float = math.inf) -> BasePose:
+    """Fit the base pose (x0, y0, theta_B) to the tracked base LEDs (2-D least squares).
+
+    The rigid transform minimising the squared distances between the geometry's base LED
+    positions (base frame) and the measured ones (Procrustes without scale).
+
+    Parameters
+    ----------
+    markers
+        ``{LED id: (x, y[, z])}`` metres; ids other than the base LEDs, and NaN positions, are
+        ignored.
+    geometry
+        Default :func:`spot_gripper.geometry.default_geometry`.
+    min_markers
+        Fewest base LEDs to fit from (>= 2; the default 3 tolerates one lost LED of four and
+        still over-determines the fit).
+    max_rms_residual
+        Reject the fit (NaN pose) when the RMS residual exceeds this (m), e.g. a reflection
+        taken for an LED.
+
+    """
+    if min_markers < 2:
+        raise ValueError(f'min_markers must be >= 2, got {min_markers}')
+    g = default_geometry() if geometry is None else geometry
+    model, measured = [], []
+    for marker, bx, by in g.base_markers:
+        if marker in markers:
+            xy = _point(markers, marker)
+            if not np.isnan(xy).any():
+                model.append((bx, by))
+                measured.append(xy)
+    count = len(model)
+    lost = BasePose(math.nan, math.nan, math.nan, math.nan, count)
+    if count < min_markers:
+        return lost
+    b = np.array(model)
+    m = np.array(measured)
+    b_mean, m_mean = b.mean(axis=0), m.mean(axis=0)
+    bc, mc = b - b_mean, m - m_mean
+    sine = float(np.sum(bc[:, 0] * mc[:, 1] - bc[:, 1] * mc[:, 0]))
+    cosine = float(np.sum(bc[:, 0] * mc[:, 0] + bc[:, 1] * mc[:, 1]))
+    if math.hypot(sine, cosine) < 1e-12:
+        return lost
+    yaw = math.atan2(sine, cosine)
+    rotation = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    origin = m_mean - rotation @ b_mean
+    residual = float(np.sqrt(np.mean(np.sum((b @ rotation.T + origin - m) ** 2, axis=1))))
+    if not residual <= max_rms_residual:
+        return BasePose(math.nan, math.nan, math.nan, residual, count)
+    return BasePose(float(origin[0]), float(origin[1]), yaw, residual, count)
+
+
+@dataclass(frozen=True)
+class MarkerPoints:
+    """One marker frame in model terms.
+
+    Attributes
+    ----------
+    points
+        ``{point number: (x, y)}`` for 0 (the fitted base point) and every measured point;
+        NaN where unknown.
+    base
+        The fitted :class:`BasePose`.
+    untracked
+        LED ids of the geometry that were missing or untracked (cond <= 0) in the frame.
+
+    """
+
+    points: dict[int, np.ndarray]
+    base: BasePose
+    untracked: tuple[int, ...]
+
+
+def tracked_markers(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike) -> dict[int, np.ndarray]:
+    """Return ``{LED id: (x, y, z)}`` of the tracked markers (cond > 0, finite position).
+
+    Raises ``ValueError`` for arrays of different lengths or an id appearing twice.
+    """
+    ids = np.asarray(ids).reshape(-1)
+    cond = np.asarray(cond, dtype=float).reshape(-1)
+    xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
+    if not len(ids) == len(cond) == len(xyz):
+        raise ValueError(f'marker frame: {len(ids)} ids, {len(cond)} cond, {len(xyz)} points')
+    unique, counts = np.unique(ids, return_counts=True)
+    if np.any(counts > 1):
+        raise ValueError(f'marker frame: LED id(s) {unique[counts > 1].tolist()} appear twice')
+    return {int(i): xyz[row].copy() for row, i in enumerate(ids)
+            if cond[row] > 0 and np.isfinite(xyz[row]).all()}
+
+
+def points_from_markers(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike,
+                        geometry: Geometry | None = None, min_base_markers: int = 3,
+                        max_base_residual: float = math.inf) -> MarkerPoints:
+    """Turn a marker frame into model points via the geometry's LED id map.
+
+    Parameters
+    ----------
+    ids, cond, xyz
+        The frame as ``marker_arrays`` of the ROS package returns it: LED ids, condition
+        (<= 0 untracked), positions (N, 3) in metres. LEDs the geometry does not know are
+        ignored.
+    geometry
+        Default :func:`spot_gripper.geometry.default_geometry`.
+    min_base_markers, max_base_residual
+        Passed to :func:`fit_base_pose`.
+
+    Returns
+    -------
+    MarkerPoints
+        Feed ``result.points`` and ``result.base.yaw`` to :func:`joint_angles`.
+
+    """
+    g = default_geometry() if geometry is None else geometry
+    tracked = tracked_markers(ids, cond, xyz)
+    base = fit_base_pose(tracked, g, min_base_markers, max_base_residual)
+    points = {0: np.array([base.x, base.y])}
+    for point, marker in g.point_marker_ids:
+        points[point] = tracked[marker][:2] if marker in tracked else _NAN_POINT.copy()
+    untracked = tuple(marker for marker in g.marker_ids if marker not in tracked)
+    return MarkerPoints(points=points, base=base, untracked=untracked)
