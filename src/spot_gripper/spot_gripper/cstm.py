@@ -63,7 +63,8 @@ def zeta_step(zeta: float, dx: float, params: BoucWenParameters) -> float:
     """Return the hysteresis state after a monotone input step ``dx`` (exact solution of Eq. 3)."""
     if dx == 0.0:
         return zeta
-    zeta_inf = (math.copysign(params.A, dx) + params.delta) / params.nu
+    # A sgn(dx), not copysign(A, dx): A may be negative (Do et al.'s is)
+    zeta_inf = ((params.A if dx > 0.0 else -params.A) + params.delta) / params.nu
     return zeta_inf + (zeta - zeta_inf) * math.exp(-params.nu * abs(dx))
 
 

@@ -1,0 +1,221 @@
+"""Tracking metrics of one joint: the same scoring for simulations and recorded bags.
+
+Signals are angles in radians sampled at times ``t`` (seconds, increasing, not necessarily
+uniform); NaN samples (a lost marker) are ignored. Results are in degrees and seconds. The
+error is ``e = measured - reference`` (the paper's ``e_r = Phi - x_r``).
+
+Windows (see :func:`tracking_metrics`):
+
+- the *analysis window* starts ``settle_s`` after the controller is switched on (the initial
+  step from 0 to the transient phase is not scored) and runs to the end;
+- the *transient window* is the oscillating phase from the same start;
+- the *steady window* is the hold maneuver's steady-state phase from ``settle_s`` after it
+  begins.
+
+Metrics:
+
+``max_abs_error_deg``, ``rms_error_deg``, ``mean_error_deg``
+    max ``|e|``, RMS of ``e`` and the signed mean of ``e`` over the analysis window.
+``phase_lag_s``
+    the lag that maximises the cross-correlation of the mean-removed reference and
+    measurement over the transient window (positive: the measurement lags), refined to a
+    fraction of a sample by a parabola through the peak.
+``steady_state_error_deg``
+    the mean ``|e|`` over the steady window (an offset and a steady oscillation both count);
+    NaN when there is no steady phase (sine maneuver).
+``overshoot_deg``
+    how far the measurement goes beyond the range the reference spans in the analysis
+    window (past -70 deg or past -45 deg in Table 2's maneuvers), 0 if never.
+"""
+
+from collections.abc import Mapping
+import math
+
+import numpy as np
+
+METRIC_NAMES: tuple[str, ...] = ('max_abs_error_deg', 'rms_error_deg', 'mean_error_deg',
+                                 'phase_lag_s', 'steady_state_error_deg', 'overshoot_deg')
+
+
+def _window(t: np.ndarray, start: float, end: float) -> np.ndarray:
+    return (t >= start) & (t <= end)
+
+
+def _valid(*arrays: np.ndarray) -> np.ndarray:
+    mask = np.ones(arrays[0].shape, dtype=bool)
+    for array in arrays:
+        mask &= np.isfinite(array)
+    return mask
+
+
+def _as_arrays(t, reference, measured) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t = np.asarray(t, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    measured = np.asarray(measured, dtype=float)
+    if not (t.shape == reference.shape == measured.shape and t.ndim == 1):
+        raise ValueError('t, reference and measured must be 1-D arrays of the same length')
+    return t, reference, measured
+
+
+def error_deg(reference, measured) -> np.ndarray:
+    """Return the tracking error ``measured - reference`` in degrees."""
+    return np.degrees(np.asarray(measured, dtype=float) - np.asarray(reference, dtype=float))
+
+
+def max_abs_error_deg(t, reference, measured, start: float = -math.inf,
+                      end: float = math.inf) -> float:
+    """Return max ``|measured - reference|`` (deg) over ``start <= t <= end``."""
+    t, reference, measured = _as_arrays(t, reference, measured)
+    mask = _window(t, start, end) & _valid(reference, measured)
+    if not mask.any():
+        return math.nan
+    return float(np.max(np.abs(error_deg(reference[mask], measured[mask]))))
+
+
+def rms_error_deg(t, reference, measured, start: float = -math.inf,
+                  end: float = math.inf) -> float:
+    """Return the RMS of ``measured - reference`` (deg) over ``start <= t <= end``."""
+    t, reference, measured = _as_arrays(t, reference, measured)
+    mask = _window(t, start, end) & _valid(reference, measured)
+    if not mask.any():
+        return math.nan
+    return float(np.sqrt(np.mean(error_deg(reference[mask], measured[mask]) ** 2)))
+
+
+def mean_error_deg(t, reference, measured, start: float = -math.inf,
+                   end: float = math.inf) -> float:
+    """Return the signed mean of ``measured - reference`` (deg) over ``start <= t <= end``."""
+    t, reference, measured = _as_arrays(t, reference, measured)
+    mask = _window(t, start, end) & _valid(reference, measured)
+    if not mask.any():
+        return math.nan
+    return float(np.mean(error_deg(reference[mask], measured[mask])))
+
+
+def mean_abs_error_deg(t, reference, measured, start: float = -math.inf,
+                       end: float = math.inf) -> float:
+    """Return the mean ``|measured - reference|`` (deg) over ``start <= t <= end``."""
+    t, reference, measured = _as_arrays(t, reference, measured)
+    mask = _window(t, start, end) & _valid(reference, measured)
+    if not mask.any():
+        return math.nan
+    return float(np.mean(np.abs(error_deg(reference[mask], measured[mask]))))
+
+
+def overshoot_deg(t, reference, measured, start: float = -math.inf,
+                  end: float = math.inf) -> float:
+    """Return how far ``measured`` leaves the range of ``reference`` (deg), 0 if it never does."""
+    t, reference, measured = _as_arrays(t, reference, measured)
+    mask = _window(t, start, end) & _valid(reference, measured)
+    if not mask.any():
+        return math.nan
+    r, y = reference[mask], measured[mask]
+    beyond = max(float(np.min(r) - np.min(y)), float(np.max(y) - np.max(r)), 0.0)
+    return math.degrees(beyond)
+
+
+def _uniform(t: np.ndarray, *signals: np.ndarray) -> tuple[float, list[np.ndarray]]:
+    """Resample ``signals`` onto a uniform grid at the median sample time; fill NaN gaps."""
+    steps = np.diff(t)
+    dt = float(np.median(steps)) if steps.size else math.nan
+    if not (dt > 0.0):
+        raise ValueError('t must be increasing')
+    grid = np.arange(t[0], t[-1] + 0.5 * dt, dt)
+    out = []
+    for signal in signals:
+        ok = np.isfinite(signal)
+        out.append(np.interp(grid, t[ok], signal[ok]))
+    return dt, out
+
+
+def phase_lag_s(t, reference, measured, start: float = -math.inf, end: float = math.inf,
+                max_lag_s: float = 10.0) -> float:
+    """Return the lag (s) of ``measured`` behind ``reference`` by cross-correlation.
+
+    The mean-removed signals in ``start <= t <= end`` are resampled onto a uniform grid; the
+    lag in ``[-max_lag_s, max_lag_s]`` with the largest normalised correlation of the
+    overlapping parts wins, refined by a parabola through the peak. NaN if the window holds
+    fewer than a few samples or the reference does not vary.
+    """
+    t, reference, measured = _as_arrays(t, reference, measured)
+    mask = _window(t, start, end) & _valid(reference, measured)
+    if mask.sum() < 8:
+        return math.nan
+    dt, (r, y) = _uniform(t[mask], reference[mask], measured[mask])
+    r = r - r.mean()
+    y = y - y.mean()
+    if not np.any(np.abs(r) > 1e-12):
+        return math.nan
+    max_lag = min(int(round(max_lag_s / dt)), r.size // 2)
+    lags = np.arange(-max_lag, max_lag + 1)
+    scores = np.empty(lags.size)
+    for i, lag in enumerate(lags):
+        if lag >= 0:
+            a, b = r[:r.size - lag], y[lag:]
+        else:
+            a, b = r[-lag:], y[:y.size + lag]
+        denominator = math.sqrt(float(a @ a) * float(b @ b))
+        scores[i] = float(a @ b) / denominator if denominator > 0.0 else -math.inf
+    best = int(np.argmax(scores))
+    shift = 0.0
+    if 0 < best < lags.size - 1:
+        left, mid, right = scores[best - 1], scores[best], scores[best + 1]
+        curvature = left - 2.0 * mid + right
+        if curvature < 0.0:
+            shift = 0.5 * (left - right) / curvature
+    return float((lags[best] + shift) * dt)
+
+
+def tracking_metrics(t, reference, measured, *, start_s: float, settle_s: float = 10.0,
+                     transient: tuple[float, float] | None = None,
+                     steady: tuple[float, float] | None = None,
+                     max_lag_s: float = 10.0) -> dict[str, float]:
+    """Return every metric of :data:`METRIC_NAMES` for one joint's run.
+
+    Parameters
+    ----------
+    t, reference, measured
+        Sample times (s) and angles (rad).
+    start_s
+        When the controller was switched on (20 s in the paper's maneuvers).
+    settle_s
+        Time after ``start_s`` (and after the start of the steady phase) left unscored.
+    transient
+        ``(t_start, t_end)`` of the oscillating phase (default: ``start_s`` to the end).
+    steady
+        ``(t_start, t_end)`` of the steady-state phase, or None.
+    max_lag_s
+        The largest lag searched by the cross-correlation.
+
+    """
+    t, reference, measured = _as_arrays(t, reference, measured)
+    end = float(t[-1]) if t.size else math.nan
+    begin = start_s + settle_s
+    transient_start, transient_end = transient if transient is not None else (start_s, end)
+    metrics = {
+        'max_abs_error_deg': max_abs_error_deg(t, reference, measured, begin, end),
+        'rms_error_deg': rms_error_deg(t, reference, measured, begin, end),
+        'mean_error_deg': mean_error_deg(t, reference, measured, begin, end),
+        'phase_lag_s': phase_lag_s(t, reference, measured,
+                                   max(begin, transient_start + settle_s), transient_end,
+                                   max_lag_s),
+        'steady_state_error_deg': (
+            mean_abs_error_deg(t, reference, measured, steady[0] + settle_s, steady[1])
+            if steady is not None else math.nan),
+        'overshoot_deg': overshoot_deg(t, reference, measured, begin, end),
+    }
+    return metrics
+
+
+def summarize(trials: list[Mapping[str, float]]) -> dict[str, dict[str, float]]:
+    """Return ``{metric: {'mean': ..., 'std': ...}}`` over trials (NaN-aware)."""
+    summary = {}
+    for name in METRIC_NAMES:
+        values = np.array([trial.get(name, math.nan) for trial in trials], dtype=float)
+        finite = values[np.isfinite(values)]
+        summary[name] = {
+            'mean': float(finite.mean()) if finite.size else math.nan,
+            'std': float(finite.std(ddof=1)) if finite.size > 1 else (0.0 if finite.size
+                                                                      else math.nan),
+        }
+    return summary

@@ -1,0 +1,194 @@
+"""The offline closed loop: one controller on the simulated plant at 50 Hz, no ROS.
+
+The loop reproduces the paper's experiment (Sec. V.B.1) for one gripper joint (the
+left-proximal joint by default). Each sample of period ``dt``:
+
+1. the plant's measurement ``y`` (one sample old, noisy) and the reference ``r`` are read;
+2. before the maneuver's ``start_s`` the controller is off and the command is the reference
+   (0); at ``start_s`` it is switched on (initialised bumplessly from the last command), and
+   from then on ``u = controller.update(r, y, dt)``;
+3. the plant advances by ``dt`` with ``u`` held.
+
+Time is simulated (the loop never sleeps), so a 500 s run takes a fraction of a second.
+"""
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from spot_gripper.analysis.metrics import summarize, tracking_metrics
+from spot_gripper.config import config_path
+from spot_gripper.maneuvers import Maneuver, load_maneuver
+from spot_gripper.plant import (
+    ARM_CONFIGURATIONS,
+    GripperPlant,
+    PlantParameters,
+    load_plant_parameters,
+)
+
+CONTROLLER_KINDS: tuple[str, ...] = ('none', 'pid', 'indirect', 'l1')
+
+
+@dataclass
+class SimulationResult:
+    """One closed-loop run: the recorded signals (rad, s) and the metrics (deg, s)."""
+
+    controller: str
+    arm: str
+    maneuver: str
+    seed: int
+    joint: str
+    t: np.ndarray
+    reference: np.ndarray
+    measured: np.ndarray
+    true_angle: np.ndarray
+    command: np.ndarray
+    arm_angle: np.ndarray
+    metrics: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, Any]:
+        """Return the run's description and metrics as a JSON-friendly dictionary."""
+        return {'controller': self.controller, 'arm': self.arm, 'maneuver': self.maneuver,
+                'seed': self.seed, 'joint': self.joint, 'duration_s': float(self.t[-1]),
+                'metrics': dict(self.metrics)}
+
+
+def build_controller(kind: str, params_file: str | os.PathLike | None = None,
+                     joint: str = 'left_proximal') -> Any:
+    """Return the controller ``kind`` for ``joint`` from a parameter file.
+
+    The file defaults to ``config/controllers/<kind>.yaml``.
+    """
+    if kind not in CONTROLLER_KINDS:
+        raise ValueError(f'controller must be one of {CONTROLLER_KINDS}, got {kind!r}')
+    from spot_gripper import controllers
+
+    path = params_file if params_file is not None else config_path(
+        f'controllers/{kind}.yaml')
+    controller = controllers.controller_from_file(path, joint)
+    return controller
+
+
+def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
+                    params_file: str | os.PathLike | None = None, duration: float | None = None,
+                    seed: int = 0, dt: float = 0.02, *,
+                    plant: PlantParameters | str | os.PathLike | None = None,
+                    joint: str = 'left_proximal', controller: Any = None,
+                    settle_s: float = 10.0) -> SimulationResult:
+    """Run one controller on the simulated plant; return the signals and the metrics.
+
+    Parameters
+    ----------
+    controller_kind
+        ``'none'``, ``'pid'``, ``'indirect'`` or ``'l1'``.
+    arm
+        ``'straight'``, ``'bent'`` or ``'moving'``.
+    maneuver
+        ``'hold'`` or ``'sine'`` (from ``config/maneuver.yaml``), or a :class:`Maneuver`.
+    params_file
+        The controller parameter file (default ``config/controllers/<kind>.yaml``).
+    duration
+        Simulated seconds (default: the maneuver's, 500 s).
+    seed
+        Seed of the plant's noise and trial variation.
+    dt
+        Control period (s); 0.02 s is the paper's 50 Hz.
+    plant
+        Plant parameters, or a plant parameter file (default ``config/plant.yaml``).
+    joint
+        The gripper joint that follows the maneuver.
+    controller
+        A ready controller object to use instead of building ``controller_kind`` from a file.
+    settle_s
+        Seconds after the switch-on (and after the start of the steady phase) not scored.
+
+    """
+    if arm not in ARM_CONFIGURATIONS:
+        raise ValueError(f'arm must be one of {ARM_CONFIGURATIONS}, got {arm!r}')
+    if not dt > 0.0:
+        raise ValueError(f'dt must be > 0, got {dt!r}')
+    if isinstance(maneuver, str):
+        overrides = {} if duration is None else {'duration_s': float(duration)}
+        maneuver_obj = load_maneuver(kind=maneuver, **overrides)
+    else:
+        maneuver_obj = maneuver
+    if duration is None:
+        duration = maneuver_obj.duration_s
+    if not isinstance(plant, PlantParameters):
+        plant = load_plant_parameters(plant)
+    if controller is None:
+        controller = build_controller(controller_kind, params_file, joint)
+    sim = GripperPlant(plant, arm=arm, seed=seed, joints=(joint,))
+
+    steps = int(round(duration / dt)) + 1
+    t = np.arange(steps) * dt
+    reference = maneuver_obj.references(t)
+    measured = np.empty(steps)
+    true_angle = np.empty(steps)
+    command = np.empty(steps)
+    arm_angle = np.empty(steps)
+    start = maneuver_obj.start_s
+    on = False
+    u = float(reference[0])
+    update = controller.update
+    measure = sim.measure_joint
+    step = sim.step
+    commands: dict[str, float] = {joint: u}
+    for k in range(steps):
+        y = measure(joint)
+        r = float(reference[k])
+        if t[k] < start - 1e-9:
+            u = r
+        else:
+            if not on:
+                controller.initialize(r, y, u)
+                on = True
+            u = update(r, y, dt)
+        measured[k] = y
+        true_angle[k] = sim._chains[joint].angle
+        command[k] = u
+        arm_angle[k] = sim._arm_angle(sim.time_s)
+        commands[joint] = u
+        step(commands, dt)
+    metrics = tracking_metrics(t, reference, measured, start_s=start, settle_s=settle_s,
+                               transient=maneuver_obj.transient_window(),
+                               steady=maneuver_obj.steady_window())
+    return SimulationResult(controller=controller_kind, arm=arm, maneuver=maneuver_obj.kind,
+                            seed=seed, joint=joint, t=t, reference=reference,
+                            measured=measured, true_angle=true_angle, command=command,
+                            arm_angle=arm_angle, metrics=metrics)
+
+
+def run_trials(controller_kind: str, arm: str, maneuver: str, trials: int = 5, seed: int = 0,
+               **kwargs: Any) -> tuple[list[SimulationResult], dict[str, Any]]:
+    """Run ``trials`` closed loops with seeds ``seed, seed + 1, ...``.
+
+    Returns the runs and a summary: the metrics' mean and std over the trials, and the
+    metrics of the mean trajectory (the paper plots and discusses the mean of five trials).
+    """
+    if trials < 1:
+        raise ValueError('trials must be >= 1')
+    runs = [run_closed_loop(controller_kind, arm, maneuver, seed=seed + i, **kwargs)
+            for i in range(trials)]
+    first = runs[0]
+    mean_measured = np.mean([run.measured for run in runs], axis=0)
+    maneuver_obj = load_maneuver(kind=maneuver, duration_s=float(first.t[-1])) \
+        if kwargs.get('duration') is not None else load_maneuver(kind=maneuver)
+    mean_metrics = tracking_metrics(first.t, first.reference, mean_measured,
+                                    start_s=maneuver_obj.start_s,
+                                    settle_s=kwargs.get('settle_s', 10.0),
+                                    transient=maneuver_obj.transient_window(),
+                                    steady=maneuver_obj.steady_window())
+    summary = {'trials': trials, 'per_trial': summarize([run.metrics for run in runs]),
+               'mean_trajectory': mean_metrics}
+    return runs, summary
+
+
+def finite_or_none(metrics: Mapping[str, float]) -> dict[str, float | None]:
+    """Return ``metrics`` with NaN replaced by None (for JSON)."""
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in metrics.items()}
