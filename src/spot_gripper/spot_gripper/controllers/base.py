@@ -1,0 +1,336 @@
+"""The controller interface shared by every law, its safety layer and its parameter specs.
+
+Every law subclasses :class:`Controller` and implements three small hooks (``_step``,
+``_commit`` and ``_initialize``); :meth:`Controller.update` wraps them with the safety rules
+that hold for every law, implemented here once:
+
+- ``dt`` must be > 0 (:class:`ValueError` otherwise).
+- A non-finite reference or measurement, or a measurement older than ``max_dt`` since the
+  previous one (a stale sample after a gap), *holds*: the last command is returned again and
+  the law is not stepped at all, so integrators, filters and adaptive estimates are frozen.
+  The first good sample after a hold re-primes the law's differences (no derivative or
+  prediction-error kick across the gap).
+- The law's raw command is limited to ``[command_min, command_max]`` and, when
+  ``command_rate_max > 0``, to that slew rate (rad/s). The law is told the limited value
+  (``_commit``) so it can stop its integrators (anti-windup).
+- A non-finite raw command (which a correct law never produces) is treated as a hold as well
+  and counted; no NaN ever leaves a controller.
+
+Commands and measurements are radians: the command is the CSTM input as a joint-equivalent
+angle, the measurement the joint angle.
+"""
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+import math
+from typing import Any
+
+from spot_gripper.config import ConfigError
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter of a law: type, default, allowed range or choices, and what it means.
+
+    ``kind`` is ``float``, ``int``, ``bool``, ``str`` or ``'float3'`` (a list of three floats,
+    e.g. the paper's ``delta_1..3``). Bounds apply to every element; ``min_open``/``max_open``
+    make a bound exclusive. The node declares its ROS parameters from these specs, so the
+    description and range a user sees with ``ros2 param describe`` are these.
+    """
+
+    kind: Any
+    default: Any
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    min_open: bool = False
+    max_open: bool = False
+    choices: tuple[str, ...] = ()
+
+    def check(self, value: Any, name: str) -> Any:
+        """Return ``value`` converted to this spec's type; raise :class:`ConfigError` naming it."""
+        if self.kind == 'float3':
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                value = [value] * 3
+            if (not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 3):
+                raise ConfigError(f'key {name!r} must be a list of 3 numbers, got {value!r}')
+            return [self._number(v, f'{name}[{i}]') for i, v in enumerate(value)]
+        if self.kind is float:
+            return self._number(value, name)
+        if self.kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(f'key {name!r} must be an integer, got {value!r}')
+            self._range(value, name)
+            return value
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise ConfigError(f'key {name!r} must be true or false, got {value!r}')
+            return value
+        if not isinstance(value, str):
+            raise ConfigError(f'key {name!r} must be a string, got {value!r}')
+        if self.choices and value not in self.choices:
+            raise ConfigError(f'key {name!r} must be one of {list(self.choices)}, got {value!r}')
+        return value
+
+    def _number(self, value: Any, name: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f'key {name!r} must be a number, got {value!r}')
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f'key {name!r} must be finite, got {value!r}')
+        self._range(value, name)
+        return value
+
+    def _range(self, value: float, name: str) -> None:
+        low, high = self.minimum, self.maximum
+        if low is not None and (value < low or (self.min_open and value == low)):
+            raise ConfigError(f'key {name!r} = {value!r} is out of range: must be '
+                              f'{">" if self.min_open else ">="} {low}')
+        if high is not None and (value > high or (self.max_open and value == high)):
+            raise ConfigError(f'key {name!r} = {value!r} is out of range: must be '
+                              f'{"<" if self.max_open else "<="} {high}')
+
+    def range_text(self) -> str:
+        """Return the allowed values in words, for parameter descriptions."""
+        if self.choices:
+            return 'one of ' + ', '.join(self.choices)
+        parts = []
+        if self.minimum is not None:
+            parts.append(f'{">" if self.min_open else ">="} {self.minimum:g}')
+        if self.maximum is not None:
+            parts.append(f'{"<" if self.max_open else "<="} {self.maximum:g}')
+        return ' and '.join(parts)
+
+
+#: The safety keys every law accepts (in a parameter file: ``<joint>.limits``).
+SAFETY_SPECS: dict[str, ParamSpec] = {
+    'command_min': ParamSpec(float, -math.pi, 'lowest command sent to the actuator (rad, '
+                             'joint-equivalent CSTM input)'),
+    'command_max': ParamSpec(float, math.pi, 'highest command sent to the actuator (rad)'),
+    'command_rate_max': ParamSpec(float, 0.0, 'largest command slew rate (rad/s); 0 disables '
+                                  'the rate limit', minimum=0.0),
+    'max_dt': ParamSpec(float, 0.5, 'a measurement arriving more than this after the previous '
+                        'one is stale: the last command is held and the law frozen (s)',
+                        minimum=0.0, min_open=True),
+}
+
+
+def check_params(specs: Mapping[str, ParamSpec], params: Mapping[str, Any] | None,
+                 where: str = '') -> dict[str, Any]:
+    """Validate ``params`` against ``specs``; return them complete (defaults filled in).
+
+    Raises :class:`ConfigError` naming every unknown key, or the first bad value.
+    """
+    params = dict(params or {})
+    unknown = sorted(set(params) - set(specs))
+    if unknown:
+        names = ', '.join(f'{where}.{k}' if where else k for k in unknown)
+        raise ConfigError(f'unknown key(s) {names}; allowed: {sorted(specs)}')
+    checked = {}
+    for key, spec in specs.items():
+        name = f'{where}.{key}' if where else key
+        value = params.get(key, spec.default)
+        checked[key] = spec.check(value, name)
+    return checked
+
+
+@dataclass
+class SafetyCounters:
+    """How often the safety layer acted (for diagnostics)."""
+
+    updates: int = 0
+    saturated: int = 0
+    rate_limited: int = 0
+    held: int = 0
+    invalid_output: int = 0
+    extra: dict[str, int] = field(default_factory=dict)
+
+
+class Controller(ABC):
+    """One joint's control law: ``update(reference, measurement, dt) -> command``.
+
+    Subclasses set :attr:`kind` and :attr:`SPECS` and implement :meth:`_step` (advance the
+    law tentatively and return the raw command), :meth:`_commit` (accept the tentative step,
+    knowing the command actually sent), :meth:`_reset_law` and :meth:`_initialize`.
+
+    Parameters
+    ----------
+    params
+        The law's keys (see the subclass's ``SPECS``) plus the safety keys of
+        :data:`SAFETY_SPECS`; missing keys take their defaults.
+    where
+        Prefix for error messages (e.g. ``'left_proximal.pid'``).
+
+    """
+
+    kind: str = ''
+    SPECS: dict[str, ParamSpec] = {}
+    #: False for a law whose command does not depend on the measurement (``none``): a NaN
+    #: measurement then does not hold it.
+    uses_measurement: bool = True
+
+    def __init__(self, params: Mapping[str, Any] | None = None, where: str = '') -> None:
+        self.params: dict[str, Any] = {}
+        self.counters = SafetyCounters()
+        self._last_command: float | None = None
+        self._primed = False
+        self.configure(params, where)
+        self.reset()
+
+    # --- parameters ---------------------------------------------------------------------
+
+    @classmethod
+    def all_specs(cls) -> dict[str, ParamSpec]:
+        """Return the law's parameter specs and the shared safety specs."""
+        return {**cls.SPECS, **SAFETY_SPECS}
+
+    def configure(self, params: Mapping[str, Any] | None, where: str = '') -> None:
+        """Validate and apply new parameters, keeping the law's state (gains change live).
+
+        Raises :class:`ConfigError` (nothing is changed then).
+        """
+        checked = check_params(self.all_specs(), params, where or self.kind)
+        if checked['command_min'] >= checked['command_max']:
+            name = f'{where or self.kind}.command_min'
+            raise ConfigError(f'key {name!r} must be below command_max '
+                              f'({checked["command_min"]} >= {checked["command_max"]})')
+        self._validate(checked, where or self.kind)
+        had_params = bool(self.params)
+        self.params = checked
+        self._configure(checked, had_params)
+
+    def _validate(self, params: dict[str, Any], where: str) -> None:
+        """Check relations between a law's parameters (raise :class:`ConfigError`)."""
+        return None
+
+    def _configure(self, params: dict[str, Any], keep_state: bool) -> None:
+        """Derive the law's working constants from validated ``params``."""
+        return None
+
+    # --- the interface ------------------------------------------------------------------
+
+    def update(self, reference: float, measurement: float, dt: float) -> float:
+        """Return the command for this sample (rad); ``dt`` (s) since the previous one."""
+        if not (isinstance(dt, (int, float)) and dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f'dt must be a finite number > 0, got {dt!r}')
+        self.counters.updates += 1
+        reference = float(reference)
+        measurement = float(measurement)
+        stale = dt > self.params['max_dt']
+        bad_measurement = self.uses_measurement and not math.isfinite(measurement)
+        if not math.isfinite(reference) or bad_measurement or stale:
+            return self.hold(reference, measurement)
+        raw = self._step(reference, measurement, dt, not self._primed)
+        if not math.isfinite(raw):
+            self.counters.invalid_output += 1
+            return self.hold(reference, measurement)
+        command = self._limit(raw, dt)
+        self._commit(command, raw)
+        self._primed = True
+        self._last_command = command
+        return command
+
+    def hold(self, reference: float = math.nan, measurement: float = math.nan) -> float:
+        """Return the last command again without stepping the law (counted as held).
+
+        Before any command exists, the first finite value of ``reference`` and
+        ``measurement`` is held (limited), else 0. The next good sample re-primes the law.
+        """
+        self.counters.held += 1
+        self._primed = False
+        if self._last_command is None:
+            start = next((v for v in (reference, measurement) if math.isfinite(v)), 0.0)
+            self._last_command = self._clip(start)
+        return self._last_command
+
+    def reset(self) -> None:
+        """Forget all state: integrators, filters, estimates, the last command, counters."""
+        self._last_command = None
+        self._primed = False
+        self.counters = SafetyCounters()
+        self._reset_law()
+
+    def initialize(self, reference: float, measurement: float, command: float) -> None:
+        """Prepare a bumpless start: the next update continues from ``command``.
+
+        Used when a law takes over from another one (or from pass-through). Non-finite
+        ``reference``/``measurement`` leave the law unprimed; ``command`` must be finite.
+        """
+        command = float(command)
+        if not math.isfinite(command):
+            raise ValueError(f'initialize: command must be finite, got {command!r}')
+        command = self._clip(command)
+        self._last_command = command
+        if math.isfinite(reference) and (math.isfinite(measurement)
+                                         or not self.uses_measurement):
+            self._initialize(float(reference), float(measurement), command)
+            self._primed = True
+        else:
+            self._primed = False
+
+    @property
+    def last_command(self) -> float | None:
+        """Return the last command returned (rad), or None before the first one."""
+        return self._last_command
+
+    def state(self) -> dict[str, float]:
+        """Return the internal state for introspection (floats; NaN where not yet known)."""
+        last = self._last_command
+        common = {
+            'command': math.nan if last is None else last,
+            'updates': float(self.counters.updates),
+            'saturated': float(self.counters.saturated),
+            'rate_limited': float(self.counters.rate_limited),
+            'held': float(self.counters.held),
+        }
+        return {**self._law_state(), **common}
+
+    # --- hooks for the laws -------------------------------------------------------------
+
+    @abstractmethod
+    def _step(self, reference: float, measurement: float, dt: float, prime: bool) -> float:
+        """Advance the law tentatively; return the raw command. ``prime``: first after a gap."""
+
+    def _commit(self, command: float, raw: float) -> None:
+        """Accept the tentative step; ``command`` is what was sent after the limits."""
+        return None
+
+    @abstractmethod
+    def _reset_law(self) -> None:
+        """Return the law's own state to its initial values."""
+
+    @abstractmethod
+    def _initialize(self, reference: float, measurement: float, command: float) -> None:
+        """Set the law's state so that its next command continues from ``command``."""
+
+    def _law_state(self) -> dict[str, float]:
+        return {}
+
+    # --- limits -------------------------------------------------------------------------
+
+    def _clip(self, value: float) -> float:
+        return min(max(value, self.params['command_min']), self.params['command_max'])
+
+    def _limit(self, raw: float, dt: float) -> float:
+        command = self._clip(raw)
+        if command != raw:
+            self.counters.saturated += 1
+        rate = self.params['command_rate_max']
+        if rate > 0.0 and self._last_command is not None:
+            step = rate * dt
+            low, high = self._last_command - step, self._last_command + step
+            if command < low or command > high:
+                command = min(max(command, low), high)
+                self.counters.rate_limited += 1
+        return command
+
+
+def saturated_against(command: float, raw: float, push: float) -> bool:
+    """Return whether the limits cut ``raw`` and ``push`` points further into the cut.
+
+    Used for conditional integration: an integrator whose increment ``push`` has the sign of
+    ``raw - command`` would wind up, so it is not integrated.
+    """
+    cut = raw - command
+    return cut != 0.0 and push * cut > 0.0

@@ -1,0 +1,95 @@
+"""``pid``: the paper's baseline PID (Sec. V.B.3: Kp 0.5, Ki 0.9, Kd 0.15).
+
+As the paper ran it, the PID output is the whole command: ``u = Kp e + Ki int(e) + Kd de/dt``
+with ``e = r - y`` (radians). With ``feedforward: true`` the command is
+``u = r + PID`` instead (the reference passed through plus a PID correction), which tracks far
+better on a CSTM whose static gain is close to 1; it is not what the paper ran, so it is off by
+default.
+
+Discretisation (per sample of length ``dt``):
+
+- integral: forward Euler, ``I += Ki e dt``, clamped to ``+-integral_limit`` (rad) and not
+  integrated while the command is saturated in the direction the increment pushes
+  (conditional integration, anti-windup);
+- derivative: backward difference of the error (or of ``-y`` with
+  ``derivative_on: measurement``, which avoids a kick at reference steps), low-passed by a
+  first-order filter of time constant ``derivative_tau`` (s), discretised exactly
+  (``a = exp(-dt / tau)``). The first sample after a start or a gap has no difference and
+  contributes no derivative.
+"""
+
+import math
+
+from spot_gripper.controllers.base import Controller, ParamSpec, saturated_against
+
+
+class Pid(Controller):
+    """PID with derivative filter, integral clamp and conditional-integration anti-windup."""
+
+    kind = 'pid'
+    SPECS = {
+        'kp': ParamSpec(float, 0.5, 'proportional gain (rad/rad)', minimum=0.0),
+        'ki': ParamSpec(float, 0.9, 'integral gain (1/s)', minimum=0.0),
+        'kd': ParamSpec(float, 0.15, 'derivative gain (s)', minimum=0.0),
+        'derivative_tau': ParamSpec(float, 0.05, 'time constant of the derivative low-pass '
+                                    'filter (s); 0 uses the raw difference', minimum=0.0),
+        'derivative_on': ParamSpec(str, 'error', 'differentiate the error or the measurement '
+                                   '(no kick on reference steps)',
+                                   choices=('error', 'measurement')),
+        'integral_limit': ParamSpec(float, 1.5, 'bound on the integral term |Ki int e| (rad)',
+                                    minimum=0.0),
+        'feedforward': ParamSpec(bool, False, 'command = reference + PID instead of PID alone '
+                                 '(not the paper\'s configuration)'),
+    }
+
+    def _reset_law(self) -> None:
+        self._integral = 0.0
+        self._derivative = 0.0
+        self._previous: float | None = None
+        self._error = math.nan
+        self._pending: tuple[float, float, float | None] = (0.0, 0.0, None)
+
+    def _configure(self, params: dict, keep_state: bool) -> None:
+        if keep_state:
+            limit = params['integral_limit']
+            self._integral = min(max(self._integral, -limit), limit)
+
+    def _initialize(self, reference: float, measurement: float, command: float) -> None:
+        error = reference - measurement
+        base = reference if self.params['feedforward'] else 0.0
+        limit = self.params['integral_limit']
+        self._integral = min(max(command - base - self.params['kp'] * error, -limit), limit)
+        self._derivative = 0.0
+        self._previous = error if self.params['derivative_on'] == 'error' else -measurement
+        self._error = error
+
+    def _step(self, reference: float, measurement: float, dt: float, prime: bool) -> float:
+        p = self.params
+        error = reference - measurement
+        signal = error if p['derivative_on'] == 'error' else -measurement
+        if prime or self._previous is None:
+            derivative = 0.0
+        else:
+            rate = (signal - self._previous) / dt
+            tau = p['derivative_tau']
+            a = math.exp(-dt / tau) if tau > 0.0 else 0.0
+            derivative = a * self._derivative + (1.0 - a) * rate
+        increment = p['ki'] * error * dt
+        limit = p['integral_limit']
+        integral = min(max(self._integral + increment, -limit), limit)
+        self._pending = (integral, derivative, signal)
+        self._increment = increment
+        self._error = error
+        base = reference if p['feedforward'] else 0.0
+        return base + p['kp'] * error + integral + p['kd'] * derivative
+
+    def _commit(self, command: float, raw: float) -> None:
+        integral, derivative, signal = self._pending
+        if not saturated_against(command, raw, self._increment):
+            self._integral = integral
+        self._derivative = derivative
+        self._previous = signal
+
+    def _law_state(self) -> dict[str, float]:
+        return {'error': self._error, 'integral': self._integral,
+                'derivative': self._derivative}

@@ -1,0 +1,123 @@
+"""The L1 stability condition of paper Eqs. 47-51: ``||G(s)||_L1 L < 1``.
+
+    C(s) = k gamma D(s) / (1 + k gamma D(s))          (47), here D(s) = 1/s
+    L = max over Theta of ||theta||_1                  (49)
+    H(s) = (sI - Am)^-1 B                              (50)
+    G(s) = H(s) (1 - C(s))                             (51)
+
+``||G||_L1`` is the induced L-infinity gain: the largest, over the rows of ``G``, of the
+integral of the absolute impulse response. It is computed numerically from the impulse
+response of a state-space realisation of ``G`` (with ``D = 1/s``, ``1 - C(s) = s / (s + k
+gamma)``), sampled exactly by matrix exponentials and integrated by the trapezoidal rule on a
+step fine against the fastest pole, over forty time constants of the slowest one.
+
+The condition must hold for every ``gamma`` in ``[gamma_l, gamma_u]`` (Eq. 47); the check
+takes the worst case over a logarithmic grid of the interval and its end points. For a first
+order ``Am = -am, B = 1`` it agrees with the closed form
+``||G||_L1 = (2 / (k gamma)) r^(-r / (r - 1))``, ``r = am / (k gamma)`` (0.5 for am = 2,
+k gamma = 1).
+
+The paper's ``||G||_L1 L = 0.9091`` (t_s = 2, psi = 1/9) is reproduced by one reading only: a
+second-order companion ``Am`` with poles ``-4/t_s = -2`` and ``-4/(t_s psi) = -18``, ``k = 1``,
+``gamma = 1`` and ``L = 10`` (``||G||_L1 = 0.090914``). The paper never states ``L``, so that
+reading is plausible, not confirmed.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+_BLOCK = 256
+
+
+def companion_matrix(poles: np.ndarray | list[float]) -> np.ndarray:
+    """Return the companion-form ``Am`` (last row the negated coefficients) with ``poles``."""
+    coefficients = np.real(np.poly(np.asarray(poles, dtype=complex)))  # s^n + a1 s^(n-1) ...
+    order = len(coefficients) - 1
+    am = np.zeros((order, order))
+    if order > 1:
+        am[:-1, 1:] = np.eye(order - 1)
+    am[-1, :] = -coefficients[:0:-1]
+    return am
+
+
+def reference_model(order: int, settling_time: float, psi: float) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+    """Return ``(Am, B)`` of the reference model from the paper's ``t_s`` and ``psi``.
+
+    First order: ``Am = -4 / t_s``. Second order: poles ``-4 / t_s`` and ``-4 / (t_s psi)``.
+    ``B`` is the last unit vector.
+    """
+    base = -4.0 / settling_time
+    poles = [base] if order == 1 else [base, base / psi]
+    am = companion_matrix(poles)
+    b = np.zeros((order, 1))
+    b[-1, 0] = 1.0
+    return am, b
+
+
+def g_l1_norm(am: np.ndarray, b: np.ndarray, k_gamma: float, samples: int = 40_000) -> float:
+    """Return ``||G||_L1`` for ``G = (sI - Am)^-1 B (1 - C)``, ``C = k gamma / (s + k gamma)``."""
+    am = np.atleast_2d(np.asarray(am, dtype=float))
+    b = np.asarray(b, dtype=float).reshape(-1, 1)
+    n = am.shape[0]
+    # state [x, z]: z' = -kg z + v, w = v - kg z (= (1 - C) v), x' = Am x + B w
+    a = np.zeros((n + 1, n + 1))
+    a[:n, :n] = am
+    a[:n, n] = -k_gamma * b[:, 0]
+    a[n, n] = -k_gamma
+    b_v = np.concatenate([b[:, 0], [1.0]])
+    rates = np.abs(np.real(np.linalg.eigvals(a)))
+    if not np.all(rates > 0.0):
+        return float('inf')
+    t_end = 40.0 / rates.min()
+    step = min(t_end / samples, 0.02 / rates.max())
+    count = int(np.ceil(t_end / step)) + 1
+    phi = expm(a * step)
+    powers = np.empty((_BLOCK, n + 1, n + 1))
+    powers[0] = np.eye(n + 1)
+    for i in range(1, _BLOCK):
+        powers[i] = powers[i - 1] @ phi
+    jump = powers[-1] @ phi
+    # the impulse response of x is e^{At} b_v restricted to the first n components
+    blocks = []
+    state = b_v
+    for _ in range(int(np.ceil(count / _BLOCK))):
+        blocks.append(powers @ state)
+        state = jump @ state
+    response = np.concatenate(blocks)[:count, :n]
+    integral = np.trapezoid(np.abs(response), dx=step, axis=0)
+    return float(integral.max())
+
+
+@dataclass(frozen=True)
+class L1Condition:
+    """The L1 stability condition for one configuration."""
+
+    g_norm: float        # ||G||_L1 at the worst gamma
+    lipschitz: float     # L = max ||theta||_1
+    product: float       # ||G||_L1 L
+    worst_gamma: float   # the input gain at which the product is largest
+    satisfied: bool      # product < 1
+
+    def as_dict(self) -> dict[str, float | bool]:
+        """Return the fields as a plain dictionary."""
+        return {'g_l1_norm': self.g_norm, 'L': self.lipschitz, 'product': self.product,
+                'worst_gamma': self.worst_gamma, 'satisfied': self.satisfied}
+
+
+def l1_condition(am: np.ndarray, b: np.ndarray, k: float, gamma_low: float,
+                 gamma_high: float, lipschitz: float, grid: int = 24) -> L1Condition:
+    """Return the condition ``||G||_L1 L < 1`` at the worst ``gamma`` in the interval."""
+    if gamma_low <= 0.0:
+        raise ValueError(f'the input-gain lower bound must be > 0, got {gamma_low}')
+    if gamma_high > gamma_low:
+        gammas = np.unique(np.concatenate([np.geomspace(gamma_low, gamma_high, grid),
+                                           [gamma_low, gamma_high]]))
+    else:
+        gammas = np.array([gamma_low])
+    norms = [g_l1_norm(am, b, k * g) for g in gammas]
+    worst = int(np.argmax(norms))
+    product = norms[worst] * lipschitz
+    return L1Condition(norms[worst], lipschitz, product, float(gammas[worst]), product < 1.0)
