@@ -59,13 +59,24 @@ def transition(input_rate: float, alpha1: float, alpha2: float) -> float:
     return alpha2 + (alpha1 - alpha2) * logistic
 
 
-def zeta_step(zeta: float, dx: float, params: BoucWenParameters) -> float:
-    """Return the hysteresis state after a monotone input step ``dx`` (exact solution of Eq. 3)."""
+def zeta_update(zeta: float, dx: float, A: float, nu: float, delta: float) -> float:  # noqa: N803
+    """Return the hysteresis state after a monotone input step ``dx`` (exact solution of Eq. 3).
+
+    Along ``dx`` of one sign, Eq. 3 reads ``d zeta / d x = A sgn(dx) + delta - nu zeta``
+    (with ``|dx| = sgn(dx) dx``), a linear ODE in ``x`` whose solution is
+    ``zeta_inf + (zeta - zeta_inf) exp(-nu |dx|)``, ``zeta_inf = (A sgn(dx) + delta) / nu``.
+    The plain-float form is the fast path for simulations whose parameters vary per step.
+    """
     if dx == 0.0:
         return zeta
     # A sgn(dx), not copysign(A, dx): A may be negative (Do et al.'s is)
-    zeta_inf = ((params.A if dx > 0.0 else -params.A) + params.delta) / params.nu
-    return zeta_inf + (zeta - zeta_inf) * math.exp(-params.nu * abs(dx))
+    zeta_inf = ((A if dx > 0.0 else -A) + delta) / nu
+    return zeta_inf + (zeta - zeta_inf) * math.exp(-nu * abs(dx))
+
+
+def zeta_step(zeta: float, dx: float, params: BoucWenParameters) -> float:
+    """Return the hysteresis state after a monotone input step ``dx`` (exact solution of Eq. 3)."""
+    return zeta_update(zeta, dx, params.A, params.nu, params.delta)
 
 
 class CstmModel:

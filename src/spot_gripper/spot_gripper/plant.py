@@ -56,7 +56,7 @@ from spot_gripper.config import (
     reject_unknown,
     require,
 )
-from spot_gripper.cstm import BoucWenParameters
+from spot_gripper.cstm import BoucWenParameters, transition, zeta_update
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS, check_gripper_joint
 
 ARM_CONFIGURATIONS: tuple[str, ...] = ('straight', 'bent', 'moving')
@@ -396,18 +396,9 @@ class GripperPlant:
             # winch -> CSTM (Eqs. 1-3, exact along the monotone step)
             x_in = arm_mm * chain.servo
             dx = x_in - chain.x_in
-            if dx != 0.0:
-                zeta_inf = ((big_a if dx > 0.0 else -big_a) + delta) / nu
-                chain.zeta = zeta_inf + (chain.zeta - zeta_inf) * math.exp(-nu * abs(dx))
+            chain.zeta = zeta_update(chain.zeta, dx, big_a, nu, delta)
             chain.x_in = x_in
-            z = 2.0 * dx / dt
-            if z >= 0.0:
-                logistic = 1.0 / (1.0 + math.exp(-z))
-            else:
-                ez = math.exp(z)
-                logistic = ez / (1.0 + ez)
-            alpha = alpha2 + (alpha1 - alpha2) * logistic
-            x_out = alpha * x_in + chain.zeta - released_mm
+            x_out = transition(dx / dt, alpha1, alpha2) * x_in + chain.zeta - released_mm
             allowed = x_out / arm_mm
             # output play: a dead band of total width `play` around the tendon's angle
             half = 0.5 * play * chain.play_scale

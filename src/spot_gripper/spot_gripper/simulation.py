@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 
 from spot_gripper.analysis.metrics import summarize, tracking_metrics
-from spot_gripper.config import config_path
+from spot_gripper.config import ConfigError, config_path
+from spot_gripper.controllers import Controller, make_controller, read_controller_file
 from spot_gripper.maneuvers import Maneuver, load_maneuver
 from spot_gripper.plant import (
     ARM_CONFIGURATIONS,
@@ -49,6 +50,17 @@ class SimulationResult:
     command: np.ndarray
     arm_angle: np.ndarray
     metrics: dict[str, float] = field(default_factory=dict)
+    start_s: float = 20.0
+    transient: tuple[float, float] | None = None
+    steady: tuple[float, float] | None = None
+    settle_s: float = 10.0
+
+    def score(self, measured: np.ndarray | None = None) -> dict[str, float]:
+        """Return the metrics of ``measured`` (default this run's) against this reference."""
+        return tracking_metrics(self.t, self.reference,
+                                self.measured if measured is None else measured,
+                                start_s=self.start_s, settle_s=self.settle_s,
+                                transient=self.transient, steady=self.steady)
 
     def summary(self) -> dict[str, Any]:
         """Return the run's description and metrics as a JSON-friendly dictionary."""
@@ -58,19 +70,21 @@ class SimulationResult:
 
 
 def build_controller(kind: str, params_file: str | os.PathLike | None = None,
-                     joint: str = 'left_proximal') -> Any:
-    """Return the controller ``kind`` for ``joint`` from a parameter file.
+                     joint: str = 'left_proximal') -> Controller:
+    """Return the controller ``kind`` for ``joint`` with the gains of a parameter file.
 
-    The file defaults to ``config/controllers/<kind>.yaml``.
+    The file (a ``joint_controller`` file, default ``config/controllers/<kind>.yaml``) gives
+    the ``kind`` section and the limits of ``joint``; ``kind`` wins over the file's ``type``,
+    so one file can serve every law.
     """
     if kind not in CONTROLLER_KINDS:
         raise ValueError(f'controller must be one of {CONTROLLER_KINDS}, got {kind!r}')
-    from spot_gripper import controllers
-
     path = params_file if params_file is not None else config_path(
         f'controllers/{kind}.yaml')
-    controller = controllers.controller_from_file(path, joint)
-    return controller
+    parsed = read_controller_file(path)
+    if joint not in parsed.settings:
+        raise ConfigError(f'{path}: no section for joint {joint!r}')
+    return make_controller(kind, parsed.settings[joint].params(kind), f'{joint}.{kind}')
 
 
 def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
@@ -154,37 +168,34 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
         arm_angle[k] = sim._arm_angle(sim.time_s)
         commands[joint] = u
         step(commands, dt)
-    metrics = tracking_metrics(t, reference, measured, start_s=start, settle_s=settle_s,
-                               transient=maneuver_obj.transient_window(),
-                               steady=maneuver_obj.steady_window())
-    return SimulationResult(controller=controller_kind, arm=arm, maneuver=maneuver_obj.kind,
-                            seed=seed, joint=joint, t=t, reference=reference,
-                            measured=measured, true_angle=true_angle, command=command,
-                            arm_angle=arm_angle, metrics=metrics)
+    result = SimulationResult(controller=controller_kind, arm=arm, maneuver=maneuver_obj.kind,
+                              seed=seed, joint=joint, t=t, reference=reference,
+                              measured=measured, true_angle=true_angle, command=command,
+                              arm_angle=arm_angle, start_s=start,
+                              transient=maneuver_obj.transient_window(),
+                              steady=maneuver_obj.steady_window(), settle_s=settle_s)
+    result.metrics = result.score()
+    return result
 
 
-def run_trials(controller_kind: str, arm: str, maneuver: str, trials: int = 5, seed: int = 0,
-               **kwargs: Any) -> tuple[list[SimulationResult], dict[str, Any]]:
+def run_trials(controller_kind: str, arm: str, maneuver: str | Maneuver, trials: int = 5,
+               seed: int = 0, **kwargs: Any) -> tuple[list[SimulationResult], dict[str, Any]]:
     """Run ``trials`` closed loops with seeds ``seed, seed + 1, ...``.
 
-    Returns the runs and a summary: the metrics' mean and std over the trials, and the
-    metrics of the mean trajectory (the paper plots and discusses the mean of five trials).
+    ``kwargs`` go to :func:`run_closed_loop`. Returns the runs and a summary: ``per_trial``,
+    each metric's mean and std over the trials, and ``mean_trajectory``, the metrics of the
+    trials' mean measured trajectory (the paper plots and discusses the mean of five trials).
     """
     if trials < 1:
         raise ValueError('trials must be >= 1')
-    runs = [run_closed_loop(controller_kind, arm, maneuver, seed=seed + i, **kwargs)
-            for i in range(trials)]
-    first = runs[0]
+    plant = kwargs.pop('plant', None)
+    if not isinstance(plant, PlantParameters):
+        plant = load_plant_parameters(plant)
+    runs = [run_closed_loop(controller_kind, arm, maneuver, seed=seed + i, plant=plant,
+                            **kwargs) for i in range(trials)]
     mean_measured = np.mean([run.measured for run in runs], axis=0)
-    maneuver_obj = load_maneuver(kind=maneuver, duration_s=float(first.t[-1])) \
-        if kwargs.get('duration') is not None else load_maneuver(kind=maneuver)
-    mean_metrics = tracking_metrics(first.t, first.reference, mean_measured,
-                                    start_s=maneuver_obj.start_s,
-                                    settle_s=kwargs.get('settle_s', 10.0),
-                                    transient=maneuver_obj.transient_window(),
-                                    steady=maneuver_obj.steady_window())
     summary = {'trials': trials, 'per_trial': summarize([run.metrics for run in runs]),
-               'mean_trajectory': mean_metrics}
+               'mean_trajectory': runs[0].score(mean_measured)}
     return runs, summary
 
 
