@@ -162,12 +162,12 @@ def geometry_from_parameters(params: Mapping[str, Any], where: str = 'geometry')
     for field, key in _LENGTH_KEYS.items():
         value = require(params, key, float, where)
         if not (math.isfinite(value) and value > 0.0):
-            raise ConfigError(f'key {where}.{key!r} must be a length > 0 mm, got {value!r}')
+            raise ConfigError(f"key '{where}.{key}' must be a length > 0 mm, got {value!r}")
         values[field] = value / 1000.0
     for field, key in _ANGLE_KEYS.items():
         value = require(params, key, float, where)
         if not (math.isfinite(value) and abs(value) <= 180.0):
-            raise ConfigError(f'key {where}.{key!r} must be in [-180, 180] deg, got {value!r}')
+            raise ConfigError(f"key '{where}.{key}' must be in [-180, 180] deg, got {value!r}")
         values[field] = math.radians(value)
 
     point_ids = require(params, 'point_marker_ids', Mapping, where)

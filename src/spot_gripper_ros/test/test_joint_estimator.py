@@ -1,0 +1,268 @@
+"""The joint_estimator node in-process: synthetic marker frames in, joint states out."""
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+
+from spot_gripper.config import ConfigError
+from spot_gripper.geometry import default_geometry
+from spot_gripper.joints import ALL_JOINTS
+from spot_gripper.kinematics import marker_frame, wrap_angle
+from spot_gripper_ros.joint_estimator import JointEstimator
+from spot_gripper_ros.messages import (
+    joint_field,
+    joint_positions,
+    marker_cloud,
+    to_seconds,
+    to_stamp,
+)
+from spot_gripper_ros.testing import Probe, wait_for
+
+GEOMETRY = default_geometry()
+BENT = {'shoulder': math.pi / 2, 'elbow': math.pi / 2, 'wrist': math.pi / 2,
+        'left_proximal': 0.5, 'left_distal': 0.3, 'right_proximal': 0.4, 'right_distal': 0.2}
+BASE = (1.7, 1.2, 0.4)
+TIMEOUT = 15.0
+
+
+class Rig:
+    """The estimator and a probe sharing one private context and executor."""
+
+    def __init__(self, overrides=()):
+        self.probe = Probe('estimator_test_probe')
+        try:
+            self.node = JointEstimator(context=self.probe.context,
+                                       parameter_overrides=list(overrides))
+        except BaseException:
+            self.probe.close()
+            raise
+        self.probe.executor.add_node(self.node)
+        self.states = self.probe.subscribe('joint_states', JointState)
+        self.poses = self.probe.subscribe('spot/base_pose', PoseStamped)
+        self.diagnostics = self.probe.subscribe('/diagnostics', DiagnosticArray)
+        self.markers = self.probe.publisher('phasespace/markers', PointCloud2,
+                                            qos_profile_sensor_data, wait_subscribers=1)
+        wait_for(lambda: self.node.count_subscribers('joint_states') >= 1
+                 and self.node.count_subscribers('spot/base_pose') >= 1, TIMEOUT,
+                 'the probe to subscribe to the estimator')
+
+    def send(self, angles, stamp_s, base=BASE, untracked=()):
+        ids, cond, xyz = marker_frame(angles, base, untracked=untracked)
+        self.send_cloud(marker_cloud(ids, cond, xyz, to_stamp(stamp_s)))
+
+    def send_cloud(self, cloud):
+        self.markers.publish(cloud)
+
+    def state_at(self, stamp_s):
+        """Wait for the joint state stamped ``stamp_s``; return it."""
+        def find():
+            for msg in list(self.states):
+                if abs(to_seconds(msg.header.stamp) - stamp_s) < 1e-9:
+                    return msg
+            return None
+        return wait_for(find, TIMEOUT, f'joint_states stamped {stamp_s}')
+
+    def close(self):
+        self.probe.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.probe.close()
+
+
+@pytest.fixture
+def rig():
+    r = Rig([Parameter('diagnostics.period_s', value=0.1)])
+    yield r
+    r.close()
+
+
+def test_joint_states_carry_the_angles_and_the_frame_stamp(rig):
+    rig.send(BENT, 12.345678)
+    msg = rig.state_at(12.345678)
+    assert msg.header.stamp.sec == 12 and msg.header.stamp.nanosec == 345678000
+    assert list(msg.name) == list(ALL_JOINTS)
+    positions = joint_positions(msg)
+    for name in ALL_JOINTS:
+        # float32 marker positions: angles good to a few microradians
+        assert abs(wrap_angle(positions[name] - BENT[name])) < 1e-4, name
+    # one frame gives no velocity yet
+    assert all(math.isnan(v) for v in msg.velocity)
+
+
+def test_base_pose_is_published_with_the_frame_stamp_and_yaw_about_z(rig):
+    rig.send(BENT, 3.5)
+    pose = wait_for(lambda: rig.poses[-1] if rig.poses else None, TIMEOUT, 'a base pose')
+    assert to_seconds(pose.header.stamp) == pytest.approx(3.5)
+    assert pose.header.frame_id == 'phasespace'
+    assert (pose.pose.position.x, pose.pose.position.y) == pytest.approx(BASE[:2], abs=1e-6)
+    q = pose.pose.orientation
+    assert q.x == 0.0 and q.y == 0.0
+    assert 2.0 * math.atan2(q.z, q.w) == pytest.approx(BASE[2], abs=1e-6)
+
+
+def test_velocities_converge_on_a_constant_rate_sweep_with_jittery_stamps(rig):
+    rng = np.random.default_rng(5)
+    rates = {name: 0.1 * (k + 1) * (-1) ** k for k, name in enumerate(ALL_JOINTS)}
+    t = 20.0
+    start = t
+    for _ in range(60):
+        t += 0.02 * (1.0 + rng.uniform(-0.4, 0.4))
+        angles = {n: 0.2 + rates[n] * (t - start) for n in ALL_JOINTS}
+        rig.send(angles, t)
+        last = rig.state_at(t)  # lock-step: no frame is lost
+    velocities = joint_field(last, 'velocity')
+    for name in ALL_JOINTS:
+        assert velocities[name] == pytest.approx(rates[name], abs=2e-3), name
+
+
+def test_an_occluded_led_makes_only_its_dependent_joints_nan(rig):
+    marker = GEOMETRY.marker_of_point[7]  # the left distal joint LED
+    rig.send(BENT, 1.0)
+    rig.send(BENT, 1.02, untracked={marker})
+    msg = rig.state_at(1.02)
+    positions = joint_positions(msg)
+    velocities = joint_field(msg, 'velocity')
+    lost = {n for n, v in positions.items() if math.isnan(v)}
+    assert lost == {'left_proximal', 'left_distal'}
+    assert {n for n, v in velocities.items() if math.isnan(v)} >= lost
+    for name in set(ALL_JOINTS) - lost:
+        assert velocities[name] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_a_malformed_cloud_is_dropped_and_counted_and_the_next_frame_works(rig):
+    bad_layout = PointCloud2(height=1, width=1, point_step=12, row_step=12, data=bytes(12))
+    bad_layout.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+                         for i, n in enumerate('xyz')]
+    ids, cond, xyz = marker_frame(BENT, BASE)
+    truncated = marker_cloud(ids, cond, xyz, to_stamp(4.0))
+    truncated.data = bytes(truncated.data)[:-20]
+    duplicated = marker_cloud(np.append(ids, ids[0]), np.append(cond, 1.0),
+                              np.vstack([xyz, xyz[:1]]), to_stamp(4.5))
+    for cloud in (bad_layout, truncated, duplicated):
+        rig.send_cloud(cloud)
+    wait_for(lambda: rig.node.counters['malformed'] == 3, TIMEOUT, 'three malformed frames')
+    rig.send(BENT, 5.0)
+    rig.state_at(5.0)
+    assert len(rig.states) == 1
+    assert rig.node.counters['frames'] == 1
+
+
+def test_a_frame_stamped_before_the_last_is_dropped_and_counted(rig):
+    rig.send(BENT, 2.0)
+    rig.state_at(2.0)
+    rig.send(BENT, 1.5)
+    wait_for(lambda: rig.node.counters['out_of_order'] == 1, TIMEOUT, 'an out-of-order frame')
+    rig.send(BENT, 2.02)
+    rig.state_at(2.02)
+    assert [to_seconds(m.header.stamp) for m in rig.states] == pytest.approx([2.0, 2.02])
+
+
+def test_diagnostics_warn_naming_untracked_leds_and_counting_malformed_frames(rig):
+    marker = GEOMETRY.marker_of_point[11]
+    rig.send(BENT, 1.0, untracked={marker})
+    rig.send_cloud(PointCloud2())
+    wait_for(lambda: rig.node.counters['malformed'] == 1, TIMEOUT, 'the malformed frame')
+
+    def warning():
+        for array in list(rig.diagnostics):
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if (status.name.startswith('joint_estimator')
+                        and status.level == DiagnosticStatus.WARN
+                        and values.get('malformed_frames') == '1'
+                        and values.get(f'untracked_frames.{marker}') == '1'):
+                    return status, values
+        return None
+
+    status, values = wait_for(warning, TIMEOUT, 'a WARN status')
+    assert values['untracked_now'] == str(marker)
+    assert values['frames_estimated'] == '1'
+    assert values['frames_received'] == '2'
+
+
+def test_diagnostics_are_ok_for_a_steady_stream_and_warn_when_it_stops(rig):
+    rig.node.set_parameters([Parameter('diagnostics.min_rate_hz', value=0.0)])
+    t = 1.0
+    rig.send(BENT, t)
+    rig.state_at(t)
+    count = len(rig.diagnostics)
+
+    def level_after(count, wanted):
+        def find():
+            for array in list(rig.diagnostics)[count:]:
+                for status in array.status:
+                    if status.level == wanted:
+                        return status
+            return None
+        return find
+
+    # keep frames coming until an OK status arrives (every window then holds frames)
+    def send_and_look():
+        nonlocal t
+        t += 0.02
+        rig.send(BENT, t)
+        return level_after(count, DiagnosticStatus.OK)()
+
+    ok = wait_for(send_and_look, TIMEOUT, 'an OK status', interval=0.01)
+    assert 'frames/s' in ok.message
+    count = len(rig.diagnostics)
+    silent = wait_for(level_after(count + 1, DiagnosticStatus.WARN), TIMEOUT,
+                      'a WARN for the silent stream')
+    assert 'no marker frames' in silent.message
+
+
+def test_only_the_configured_joints_are_published():
+    rig = Rig([Parameter('joints', value=['left_proximal', 'wrist'])])
+    try:
+        rig.send(BENT, 1.0)
+        msg = rig.state_at(1.0)
+        assert list(msg.name) == ['left_proximal', 'wrist']
+        assert msg.position[0] == pytest.approx(BENT['left_proximal'], abs=1e-4)
+        assert msg.position[1] == pytest.approx(BENT['wrist'], abs=1e-4)
+    finally:
+        rig.close()
+
+
+def test_dynamic_parameters_are_range_checked_and_geometry_is_read_only(rig):
+    node = rig.node
+    ok = node.set_parameters([Parameter('velocity.cutoff_hz', value=12.5)])
+    assert ok[0].successful
+    assert node.get_parameter('velocity.cutoff_hz').value == 12.5
+    for bad in (0.0, -3.0, 1e6):
+        result = node.set_parameters([Parameter('velocity.cutoff_hz', value=bad)])
+        assert not result[0].successful, bad
+        assert result[0].reason
+    assert node.get_parameter('velocity.cutoff_hz').value == 12.5
+    result = node.set_parameters([Parameter('geometry.l0_mm', value=100.0)])
+    assert not result[0].successful
+    assert node.geometry.l0 == pytest.approx(0.2304)
+
+
+@pytest.mark.parametrize(('overrides', 'message'), [
+    ([Parameter('joints', value=['elbow', 'knee'])], 'knee'),
+    ([Parameter('geometry.l2_mm', value=-4.0)], 'l2_mm'),
+    ([Parameter('geometry.l2_mm', value='short')], 'l2_mm'),
+    ([Parameter('geometry.l9_mm', value=4.0)], 'l9_mm'),
+    ([Parameter('base_pose.min_markers', value=5)], 'min_markers'),
+])
+def test_bad_parameters_fail_at_construction_naming_the_key(overrides, message):
+    probe = Probe('estimator_bad_params')
+    try:
+        with pytest.raises(ConfigError, match=message):
+            JointEstimator(context=probe.context, parameter_overrides=overrides)
+    finally:
+        probe.close()
+
+
+def test_geometry_parameters_override_the_default_file():
+    rig = Rig([Parameter('geometry.point_marker_ids.p2', value=42)])
+    try:
+        assert rig.node.geometry.marker_of_point[2] == 42
+        assert rig.node.get_parameter('geometry.l1_mm').value == pytest.approx(38.35)
+    finally:
+        rig.close()
