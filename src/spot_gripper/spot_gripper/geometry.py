@@ -61,6 +61,27 @@ _ID_KEYS = ('point_marker_ids', 'base_marker_ids', 'base_marker_x_mm', 'base_mar
 ALLOWED_KEYS = frozenset(_LENGTH_KEYS.values()) | frozenset(_ANGLE_KEYS.values()) | frozenset(
     _ID_KEYS)
 
+#: What each key of the ``geometry`` section means (parameter descriptions).
+KEY_DESCRIPTIONS: dict[str, str] = {
+    'l0_mm': 'Table 1 l0 (mm): base point p0 to shoulder joint p1',
+    'l1_mm': 'Table 1 l1 (mm): forearm LED p3 to wrist joint p4, along the forearm',
+    'l2_mm': 'Table 1 l2 (mm): palm LED p5 to each proximal joint p6, p9',
+    'beta0_deg': 'Table 1 beta0 (deg): direction of p0 -> p1 from the base x axis',
+    'beta1_deg': 'Table 1 beta1 (deg): p5 -> p6 / p5 -> p9 at +/-beta1 to the wrist link',
+    'beta2_deg': 'Table 1 beta2 (deg): inward bend of a distal link at zero distal angle',
+    'upper_arm_mm': 'shoulder joint p1 to elbow LED p2 (mm; forward model only)',
+    'forearm_mm': 'elbow LED p2 to forearm LED p3 (mm; forward model only)',
+    'wrist_link_mm': 'wrist joint p4 to palm LED p5 (mm; forward model only)',
+    'proximal_link_mm': 'proximal joint to distal joint LED, p6-p7 and p9-p10 '
+                        '(mm; forward model only)',
+    'distal_link_mm': 'distal joint LED to fingertip LED, p7-p8 and p10-p11 '
+                      '(mm; forward model only)',
+    'point_marker_ids': 'PhaseSpace LED id on each measured point p2, p3, p5, p7, p8, p10, p11',
+    'base_marker_ids': 'PhaseSpace LED ids of the base LEDs (the base pose is fitted to them)',
+    'base_marker_x_mm': 'base LED x positions in the base frame (mm), in base_marker_ids order',
+    'base_marker_y_mm': 'base LED y positions in the base frame (mm), in base_marker_ids order',
+}
+
 
 @dataclass(frozen=True)
 class Geometry:

@@ -8,6 +8,8 @@ import yaml
 
 from spot_gripper.config import ConfigError, config_path, load_yaml
 from spot_gripper.geometry import (
+    ALLOWED_KEYS,
+    KEY_DESCRIPTIONS,
     MEASURED_POINTS,
     Geometry,
     default_geometry,
@@ -157,3 +159,8 @@ def test_geometry_is_immutable():
     with pytest.raises(AttributeError):
         g.l0 = 1.0  # type: ignore[misc]
     assert isinstance(g, Geometry)
+
+
+def test_every_parameter_key_has_a_description():
+    assert set(KEY_DESCRIPTIONS) == ALLOWED_KEYS
+    assert set(shipped_section()) == ALLOWED_KEYS

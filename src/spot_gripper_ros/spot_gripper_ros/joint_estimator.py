@@ -12,9 +12,10 @@ publishes
 - ``spot/base_pose`` (``geometry_msgs/PoseStamped``): p0 = (x0, y0) at z = 0 and the yaw as
   a rotation about z, in ``frame_id``; not published for a frame whose base LEDs are too few
   to fit (the diagnostics count those frames);
-- ``/diagnostics`` every ``diagnostics.period_s``: frame rate, frames received, untracked
-  LEDs by id, malformed and out-of-order frames; WARN when LEDs are untracked, frames are
-  malformed or the rate is below ``diagnostics.min_rate_hz``.
+- ``/diagnostics`` every ``diagnostics.period_s``: frame rate (arrivals on the node clock,
+  and from the capture stamps), frames received, untracked LEDs by id, malformed and
+  out-of-order frames; WARN when LEDs are untracked, frames are malformed or the rate is
+  below ``diagnostics.min_rate_hz``.
 
 A malformed cloud (wrong fields, wrong size, an LED id twice) and a frame whose stamp is not
 after the previous one are counted and dropped. The geometry comes from the ``geometry.*``
@@ -46,6 +47,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from spot_gripper.config import ConfigError, flatten
 from spot_gripper.estimation import JointVelocityEstimator, StampOrderError
 from spot_gripper.geometry import (
+    KEY_DESCRIPTIONS,
     Geometry,
     default_geometry,
     geometry_from_parameters,
@@ -160,9 +162,10 @@ class JointEstimator(Node):
                 kind = _ARRAY_TYPES[type(default[0])]
             else:
                 kind = _TYPES[type(default)]
+            key = name.split('.')[1]
             self._declare(name, default, ParameterDescriptor(
                 type=kind, read_only=True,
-                description=f'{name}: see config/geometry.yaml (mm, deg, LED ids)'))
+                description=KEY_DESCRIPTIONS[key] + ' (config/geometry.yaml)'))
         # A geometry key the node does not know is a typo in the parameter file: fail on it
         # rather than silently use the default. (rclpy offers the overrides only privately.)
         overrides = getattr(self, '_parameter_overrides', {})
@@ -283,6 +286,7 @@ class JointEstimator(Node):
                 throttle_duration_sec=5.0)
             return
         self._frames += 1
+        self._window['stamps'].append(stamp_s)
         self._joint_states.publish(joint_state(
             self._joints, [angles[n] for n in self._joints],
             [velocities[n] for n in self._joints], stamp=msg.header.stamp))
@@ -303,7 +307,7 @@ class JointEstimator(Node):
 
     def _new_window(self) -> dict[str, Any]:
         return {'start_ns': self.get_clock().now().nanoseconds, 'frames': 0, 'malformed': 0,
-                'out_of_order': 0, 'base_lost': 0, 'untracked': Counter()}
+                'out_of_order': 0, 'base_lost': 0, 'untracked': Counter(), 'stamps': []}
 
     def _publish_diagnostics(self) -> None:
         window, self._window = self._window, self._new_window()
@@ -329,8 +333,12 @@ class JointEstimator(Node):
             status.message = '; '.join(problems)
         else:
             status.message = f'{rate:.1f} frames/s'
+        stamps = window['stamps']
+        span = stamps[-1] - stamps[0] if len(stamps) > 1 else 0.0
+        capture_rate = (len(stamps) - 1) / span if span > 0.0 else math.nan
         values: dict[str, Any] = {
             'frame_rate_hz': f'{rate:.2f}',
+            'capture_rate_hz': '' if math.isnan(capture_rate) else f'{capture_rate:.2f}',
             'frames_received': self._frames + self._malformed + self._out_of_order,
             'frames_estimated': self._frames,
             'malformed_frames': self._malformed,

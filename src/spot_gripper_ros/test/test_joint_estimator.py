@@ -192,11 +192,12 @@ def test_diagnostics_are_ok_for_a_steady_stream_and_warn_when_it_stops(rig):
     rig.state_at(t)
     count = len(rig.diagnostics)
 
-    def level_after(count, wanted):
+    def level_after(count, wanted, key=None):
         def find():
             for array in list(rig.diagnostics)[count:]:
                 for status in array.status:
-                    if status.level == wanted:
+                    values = {kv.key: kv.value for kv in status.values}
+                    if status.level == wanted and (key is None or values.get(key)):
                         return status
             return None
         return find
@@ -206,10 +207,13 @@ def test_diagnostics_are_ok_for_a_steady_stream_and_warn_when_it_stops(rig):
         nonlocal t
         t += 0.02
         rig.send(BENT, t)
-        return level_after(count, DiagnosticStatus.OK)()
+        return level_after(count, DiagnosticStatus.OK, 'capture_rate_hz')()
 
     ok = wait_for(send_and_look, TIMEOUT, 'an OK status', interval=0.01)
     assert 'frames/s' in ok.message
+    values = {kv.key: kv.value for kv in ok.values}
+    # frames are stamped 20 ms apart whatever their arrival times
+    assert float(values['capture_rate_hz']) == pytest.approx(50.0, rel=1e-6)
     count = len(rig.diagnostics)
     silent = wait_for(level_after(count + 1, DiagnosticStatus.WARN), TIMEOUT,
                       'a WARN for the silent stream')
