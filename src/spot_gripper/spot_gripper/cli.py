@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
                            'ground station: read PhaseSpace OWL, send marker datagrams'),
     'phasespace-emulate': ('phasespace_emulate',
                            'send simulated marker datagrams (for tests and demos)'),
+    'phasespace-view': ('phasespace_view', 'print the marker datagrams arriving on a UDP port'),
     'mx28-emulate': ('mx28_emulate', 'run an emulated MX-28 bus on a pseudo-terminal'),
 }
 

@@ -1,10 +1,334 @@
-"""The ``phasespace_bridge`` executable: PhaseSpace marker bridge (not built yet)."""
+"""The ``phasespace_bridge`` node: PhaseSpace markers -> ``phasespace/markers``.
 
+Reads a marker source (``source: udp`` for the project's marker datagram sent by
+``spot-gripper phasespace-forward`` or the emulator; ``source: owl`` for PhaseSpace's own
+``owl`` module on this machine) on a reader thread, and publishes one ``sensor_msgs/PointCloud2``
+per PhaseSpace frame (fields x, y, z float32 m, id uint32, cond float32; NaN positions for
+untracked markers), stamped with the capture time mapped onto the ROS clock. When frames queue
+up, only the newest is published and the others are counted as skipped. Counters, the frame
+rate, the clock offset and the added latency go to ``/diagnostics`` once per
+``diagnostics.period_s``. The logic lives in :mod:`spot_gripper.phasespace`; this node wires it.
+"""
+
+from collections import deque
+import math
 import sys
+import time
 
-from spot_gripper_ros.node_main import not_built
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import PointCloud2
+
+from spot_gripper.config import ConfigError
+from spot_gripper.phasespace.bridge import MarkerBridge
+from spot_gripper.phasespace.clock import ClockOffsetTracker
+from spot_gripper.phasespace.datagram import (
+    DEFAULT_MAX_MARKERS,
+    ERROR_REASONS,
+    MAX_MARKERS_PER_DATAGRAM,
+)
+from spot_gripper.phasespace.sources import (
+    OwlMarkerSource,
+    SourceBatch,
+    SourceError,
+    SourceReader,
+    UdpMarkerSource,
+)
+from spot_gripper.phasespace.transform import AxisMap
+from spot_gripper_ros.messages import marker_cloud, to_stamp
+from spot_gripper_ros.node_main import run_node
+
+NODE_NAME = 'phasespace_bridge'
+TOPIC = 'phasespace/markers'
+DEFAULT_UDP_PORT = 31535  # next to SPOT 4.0's rigid-body datagram port 31534
+
+
+def _descriptor(kind: int, description: str, read_only: bool = True,
+                float_range: tuple[float, float] | None = None,
+                int_range: tuple[int, int] | None = None) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(type=kind, description=description, read_only=read_only)
+    if float_range is not None:
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)]
+    if int_range is not None:
+        descriptor.integer_range = [
+            IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
+    return descriptor
+
+
+_STRING = ParameterType.PARAMETER_STRING
+_INTEGER = ParameterType.PARAMETER_INTEGER
+_DOUBLE = ParameterType.PARAMETER_DOUBLE
+_BOOL = ParameterType.PARAMETER_BOOL
+
+#: name -> (default, descriptor)
+PARAMETERS = {
+    'source': ('udp', _descriptor(_STRING, 'where markers come from: udp (marker datagrams) '
+                                           'or owl (PhaseSpace owl module on this machine)')),
+    'udp.port': (DEFAULT_UDP_PORT, _descriptor(
+        _INTEGER, 'UDP port of the marker datagrams (0 picks a free port)',
+        int_range=(0, 65535))),
+    'udp.bind_address': ('127.0.0.1', _descriptor(
+        _STRING, 'local IPv4 address to listen on: 127.0.0.1 hears only this machine; the '
+                 "Pi's address or 0.0.0.0 to hear a ground station (then set allowed_sender)")),
+    'udp.allowed_sender': ('', _descriptor(
+        _STRING, 'IPv4 address of the only sender accepted (empty: any sender)')),
+    'udp.max_markers': (DEFAULT_MAX_MARKERS, _descriptor(
+        _INTEGER, 'datagrams announcing more markers than this are counted malformed',
+        int_range=(1, MAX_MARKERS_PER_DATAGRAM))),
+    'udp.receive_buffer_bytes': (0, _descriptor(
+        _INTEGER, 'socket receive buffer SO_RCVBUF in bytes (0: system default)',
+        int_range=(0, 64 * 1024 * 1024))),
+    'owl.server': ('', _descriptor(
+        _STRING, 'PhaseSpace server for source owl: host or host:offset')),
+    'owl.frequency': (240.0, _descriptor(
+        _DOUBLE, 'requested PhaseSpace frame rate, Hz (source owl)', float_range=(1.0, 960.0))),
+    'owl.streaming': (1, _descriptor(
+        _INTEGER, 'OWL streaming mode: 1 TCP, 2 UDP unicast, 3 UDP broadcast',
+        int_range=(1, 3))),
+    'owl.slave': (False, _descriptor(
+        _BOOL, 'join a session another OWL client runs instead of configuring the server')),
+    'owl.options': ('', _descriptor(
+        _STRING, 'extra OWL initialize options, space-separated (e.g. "profile=all120")')),
+    'owl.timeout_s': (5.0, _descriptor(
+        _DOUBLE, 'OWL connection timeout, s', float_range=(0.1, 60.0))),
+    'frame_id': ('phasespace', _descriptor(_STRING, 'header.frame_id of the marker clouds')),
+    'axes': ('x,y,z', _descriptor(
+        _STRING, 'output x,y,z from signed server axes, e.g. "x,-z,y" for a Y-up server; '
+                 '"x,y,z" when the server is aligned table x-y, z up', read_only=False)),
+    'clock.window_s': (5.0, _descriptor(
+        _DOUBLE, 'window of the capture->ROS clock offset estimate (minimum delay), s',
+        read_only=False, float_range=(0.1, 600.0))),
+    'clock.reset_threshold_s': (1.0, _descriptor(
+        _DOUBLE, 'a capture time this much earlier than the last one restarts the estimate',
+        float_range=(0.001, 3600.0))),
+    'qos.reliability': ('reliable', _descriptor(
+        _STRING, 'marker topic reliability: reliable (matches every subscriber) or '
+                 'best_effort')),
+    'qos.depth': (10, _descriptor(_INTEGER, 'marker topic queue depth', int_range=(1, 1000))),
+    'diagnostics.period_s': (1.0, _descriptor(
+        _DOUBLE, 'period of the /diagnostics status, s', float_range=(0.1, 60.0))),
+}
+
+
+class PhaseSpaceBridge(Node):
+    """Marker source -> ``phasespace/markers`` (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        for name, (default, descriptor) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor)
+        value = self._value
+        source_kind = value('source')
+        if source_kind not in ('udp', 'owl'):
+            raise ConfigError(f"parameter 'source' must be udp or owl, got {source_kind!r}")
+        self._frame_id = value('frame_id')
+        if not self._frame_id:
+            raise ConfigError("parameter 'frame_id' must not be empty")
+        reliability = value('qos.reliability')
+        policies = {'reliable': ReliabilityPolicy.RELIABLE,
+                    'best_effort': ReliabilityPolicy.BEST_EFFORT}
+        if reliability not in policies:
+            raise ConfigError(f"parameter 'qos.reliability' must be reliable or best_effort, "
+                              f'got {reliability!r}')
+        try:
+            tracker = ClockOffsetTracker(value('clock.window_s'),
+                                         value('clock.reset_threshold_s'))
+        except ValueError as error:
+            raise ConfigError(f'clock: {error}') from error
+        self._core = MarkerBridge(AxisMap.parse(value('axes'), 'parameter axes'), tracker)
+        self._source = self._make_source(source_kind)
+        self._publisher = self.create_publisher(
+            PointCloud2, TOPIC,
+            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=value('qos.depth'),
+                       reliability=policies[reliability]))
+        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        try:
+            self._source.open()
+        except SourceError as error:
+            raise ConfigError(f'source {source_kind}: {error}') from error
+        try:
+            self._pending: deque[SourceBatch] = deque()
+            self._source_error = ''
+            self._latencies: list[float] = []
+            self._last_report = self._report_snapshot(time.monotonic())
+            self._wake = self.create_guard_condition(self._on_data)
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+            self._diagnostics_timer = self.create_timer(value('diagnostics.period_s'),
+                                                        self._publish_diagnostics)
+            self._reader = SourceReader(self._source, self._on_batch, self._on_source_error)
+            self._reader.start()
+        except BaseException:
+            self._source.close()
+            raise
+        self.get_logger().info(
+            f'publishing {TOPIC} from {self._source.describe()} (axes {self._core.axes}, '
+            f'frame_id {self._frame_id!r})')
+
+    # --- set-up ----------------------------------------------------------------------------
+
+    def _value(self, name: str):
+        return self.get_parameter(name).value
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _make_source(self, kind: str) -> UdpMarkerSource | OwlMarkerSource:
+        value = self._value
+        try:
+            if kind == 'udp':
+                return UdpMarkerSource(
+                    value('udp.port'), value('udp.bind_address'), value('udp.allowed_sender'),
+                    value('udp.max_markers'), self._now_s, value('udp.receive_buffer_bytes'))
+            return OwlMarkerSource(
+                value('owl.server'), value('owl.frequency'), value('owl.streaming'),
+                value('owl.slave'), value('owl.options'), value('owl.timeout_s'), self._now_s)
+        except ValueError as error:
+            raise ConfigError(f'source {kind}: {error}') from error
+
+    @property
+    def source(self) -> UdpMarkerSource | OwlMarkerSource:
+        """Return the marker source (tests read the bound UDP address from it)."""
+        return self._source
+
+    @property
+    def core(self) -> MarkerBridge:
+        """Return the bridge logic (its ``stats`` are what the diagnostics report)."""
+        return self._core
+
+    # --- reader thread -> executor ---------------------------------------------------------
+
+    def _on_batch(self, batch: SourceBatch) -> None:
+        self._pending.append(batch)
+        self._wake.trigger()
+
+    def _on_source_error(self, error: SourceError) -> None:
+        self._pending.append(SourceBatch(errors=[f'source failed, retrying: {error}']))
+        self._wake.trigger()
+
+    def _on_data(self) -> None:
+        batches = []
+        while self._pending:
+            batches.append(self._pending.popleft())
+        if not batches:
+            return
+        for batch in batches:
+            for message in batch.errors:
+                self._source_error = message
+                self.get_logger().warning(message, throttle_duration_sec=5.0)
+        output = self._core.process(batches)
+        if output is None:
+            return
+        self._source_error = ''
+        self._publisher.publish(marker_cloud(output.ids, output.cond, output.xyz_m,
+                                             to_stamp(output.stamp_s), self._frame_id))
+        self._latencies.append(self._now_s() - output.arrival_s)
+
+    # --- parameters ------------------------------------------------------------------------
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        axes = None
+        window = None
+        for parameter in parameters:
+            if parameter.name == 'axes':
+                try:
+                    axes = AxisMap.parse(parameter.value, 'axes')
+                except (ConfigError, AttributeError) as error:
+                    return SetParametersResult(successful=False, reason=str(error))
+            elif parameter.name == 'clock.window_s':
+                if not (isinstance(parameter.value, float) and parameter.value > 0):
+                    return SetParametersResult(
+                        successful=False, reason=f'clock.window_s must be a number > 0, got '
+                                                 f'{parameter.value!r}')
+                window = parameter.value
+        if axes is not None:
+            self._core.axes = axes
+            self.get_logger().info(f'axes set to {axes}')
+        if window is not None:
+            self._core.clock.window_s = window
+        return SetParametersResult(successful=True)
+
+    # --- diagnostics -----------------------------------------------------------------------
+
+    def _report_snapshot(self, now: float) -> dict:
+        stats = self._core.stats
+        return {'time': now, 'published': stats.published, 'received': stats.received,
+                'dropped': stats.dropped, 'skipped': stats.skipped,
+                'malformed': stats.malformed_total, 'rejected': stats.rejected_senders}
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        snapshot = self._report_snapshot(now)
+        last, self._last_report = self._last_report, snapshot
+        elapsed = now - last['time']
+        delta = {k: snapshot[k] - last[k] for k in snapshot if k != 'time'}
+        stats = self._core.stats
+        latencies, self._latencies = self._latencies, []
+        rate = delta['published'] / elapsed if elapsed > 0 else 0.0
+        offset = self._core.clock.offset_s
+
+        status = DiagnosticStatus(name=f'{self.get_name()}: marker stream',
+                                  hardware_id=self._source.describe())
+        problems = []
+        if self._source_error:
+            status.level = DiagnosticStatus.ERROR
+            problems.append(self._source_error)
+        elif delta['published'] == 0:
+            status.level = DiagnosticStatus.WARN
+            problems.append('no frames')
+        if delta['dropped'] or delta['malformed'] or delta['rejected']:
+            status.level = max(status.level, DiagnosticStatus.WARN)
+            problems.append(f"{delta['dropped']} dropped, {delta['malformed']} malformed, "
+                            f"{delta['rejected']} from other senders")
+        status.message = '; '.join(problems) if problems else f'{rate:.1f} frames/s'
+
+        values = {
+            'frame_rate_hz': f'{rate:.2f}',
+            'receive_rate_hz': f"{delta['received'] / elapsed if elapsed > 0 else 0.0:.2f}",
+            'frames_published': stats.published,
+            'frames_received': stats.received,
+            'frames_dropped': stats.dropped,
+            'frames_skipped': stats.skipped,
+            'frames_stale': stats.stale,
+            'frame_counter_restarts': stats.restarts,
+            'frames_waiting_for_clock': stats.waiting_for_clock,
+            'malformed_datagrams': stats.malformed_total,
+            'rejected_senders': stats.rejected_senders,
+            'last_frame': '' if stats.last_frame is None else stats.last_frame,
+            'markers': stats.markers,
+            'untracked_markers': stats.untracked,
+            'clock_offset_s': '' if math.isnan(offset) else f'{offset:.6f}',
+            'clock_resets': self._core.clock.resets,
+            'latency_ms_mean': (f'{1e3 * sum(latencies) / len(latencies):.3f}'
+                                if latencies else ''),
+            'latency_ms_max': f'{1e3 * max(latencies):.3f}' if latencies else '',
+        }
+        for reason in ERROR_REASONS:
+            values[f'malformed_{reason}'] = stats.malformed.get(reason, 0)
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+    def destroy_node(self) -> None:
+        """Stop the reader thread and release the socket or server connection."""
+        reader = getattr(self, '_reader', None)
+        if reader is not None:
+            reader.stop()
+        source = getattr(self, '_source', None)
+        if source is not None:
+            source.close()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:
-    """Say that this part is not built yet and exit non-zero."""
-    sys.exit(not_built('phasespace_bridge', 'PhaseSpace marker bridge'))
+    """Run the ``phasespace_bridge`` node."""
+    sys.exit(run_node(PhaseSpaceBridge, args, NODE_NAME))
