@@ -42,7 +42,7 @@ def stamped(states, stamp_s):
 
 def test_estimator_process_turns_marker_frames_into_joint_states(tmp_path):
     estimator = NodeProcess('joint_estimator', ros_arguments(
-        params_files=[config_path('geometry.yaml')],
+        params_files=[config_path('geometry.yaml'), config_path('joint_estimator.yaml')],
         parameters={'diagnostics.period_s': 0.2, 'velocity.cutoff_hz': 8.0}),
         log_dir=tmp_path)
     with estimator, Probe('estimator_process_probe') as probe:

@@ -20,8 +20,10 @@ publishes
 A malformed cloud (wrong fields, wrong size, an LED id twice) and a frame whose stamp is not
 after the previous one are counted and dropped. The geometry comes from the ``geometry.*``
 parameters (read-only; defaults from ``config/geometry.yaml``, which is also a valid
-``--params-file`` for this node); ``velocity.cutoff_hz``, ``velocity.max_gap_s`` and
-``diagnostics.min_rate_hz`` may be changed at run time.
+``--params-file`` for this node); the other parameters are documented, with their defaults, in
+``config/joint_estimator.yaml``. ``velocity.cutoff_hz``, ``velocity.max_gap_s`` and
+``diagnostics.min_rate_hz`` may be changed at run time. A parameter the node does not declare
+(a typo in a parameter file) stops it at start-up, naming the key.
 """
 
 from collections import Counter
@@ -107,6 +109,7 @@ class JointEstimator(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._geometry = self._declare_geometry()
         self._declare_parameters()
+        self._reject_unknown_overrides()
         value = self._value
         self._joints = self._check_joints(value('joints'))
         self._frame_id = value('frame_id')
@@ -166,13 +169,7 @@ class JointEstimator(Node):
             self._declare(name, default, ParameterDescriptor(
                 type=kind, read_only=True,
                 description=KEY_DESCRIPTIONS[key] + ' (config/geometry.yaml)'))
-        # A geometry key the node does not know is a typo in the parameter file: fail on it
-        # rather than silently use the default. (rclpy offers the overrides only privately.)
-        overrides = getattr(self, '_parameter_overrides', {})
-        unknown = sorted(n for n in overrides if n.startswith('geometry.') and n not in defaults)
-        if unknown:
-            raise ConfigError(f'unknown geometry parameter(s) {unknown}; '
-                              f'allowed: {sorted(defaults)}')
+        self._reject_unknown_overrides('geometry.')
         nested: dict[str, Any] = {}
         for name in defaults:
             parts = name.split('.')[1:]
@@ -210,6 +207,21 @@ class JointEstimator(Node):
         self._declare('diagnostics.min_rate_hz', 20.0, _double(
             'WARN on /diagnostics when marker frames arrive slower than this (Hz)',
             *DYNAMIC_RANGES['diagnostics.min_rate_hz'], read_only=False))
+
+    def _reject_unknown_overrides(self, prefix: str = '') -> None:
+        """Fail on a parameter given for this node that it does not declare (a typo).
+
+        rclpy would silently ignore it and run on the default.
+        """
+        # rclpy exposes the command-line and file overrides only through this attribute
+        overrides = getattr(self, '_parameter_overrides', {})
+        unknown = sorted(n for n in overrides
+                         if n.startswith(prefix) and not self.has_parameter(n))
+        if unknown:
+            declared = sorted(n for n in self.list_parameters([], 0).names
+                              if n.startswith(prefix))
+            raise ConfigError(f'unknown parameter(s) {unknown} for {self.get_name()}; '
+                              f'declared: {declared}')
 
     @staticmethod
     def _check_joints(names: Any) -> tuple[str, ...]:

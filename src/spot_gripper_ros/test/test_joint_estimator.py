@@ -10,7 +10,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
-from spot_gripper.config import ConfigError
+from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
 from spot_gripper.geometry import default_geometry
 from spot_gripper.joints import ALL_JOINTS
 from spot_gripper.kinematics import marker_frame, wrap_angle
@@ -253,6 +253,7 @@ def test_dynamic_parameters_are_range_checked_and_geometry_is_read_only(rig):
     ([Parameter('geometry.l2_mm', value='short')], 'l2_mm'),
     ([Parameter('geometry.l9_mm', value=4.0)], 'l9_mm'),
     ([Parameter('base_pose.min_markers', value=5)], 'min_markers'),
+    ([Parameter('velocity.cutof_hz', value=5.0)], 'velocity.cutof_hz'),
 ])
 def test_bad_parameters_fail_at_construction_naming_the_key(overrides, message):
     probe = Probe('estimator_bad_params')
@@ -270,3 +271,24 @@ def test_geometry_parameters_override_the_default_file():
         assert rig.node.get_parameter('geometry.l1_mm').value == pytest.approx(38.35)
     finally:
         rig.close()
+
+
+def test_the_shipped_parameter_file_sets_declared_parameters_only():
+    """config/joint_estimator.yaml documents real parameters with the node's defaults."""
+    path = config_path('joint_estimator.yaml')
+    values = flatten(node_parameters(load_yaml(path), 'joint_estimator', str(path)))
+    assert values
+    rig = Rig([Parameter(name, value=value) for name, value in values.items()])
+    try:
+        for name, value in values.items():
+            assert rig.node.get_parameter(name).value == value, name
+    finally:
+        rig.close()
+    plain = Probe('estimator_defaults')
+    try:
+        node = JointEstimator(context=plain.context)
+        for name, value in values.items():
+            assert node.get_parameter(name).value == value, f'{name}: default differs'
+        node.destroy_node()
+    finally:
+        plain.close()
