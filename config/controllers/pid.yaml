@@ -36,7 +36,7 @@ joint_controller:
         epsilon: 0.05
         alpha: 1.0
         edot_term: none           # none | filtered | raw: the -de/dt/alpha term of Eq. 20
-        edot_tau: 0.3             # s, for edot_term: filtered
+        edot_tau: 2.0             # s, for edot_term: filtered (must be slow: 0.5 s rings)
         eq24_leakage: chi2        # chi2 (corrected) | chi1 (Eq. 24 as printed)
         initial_estimates: [1.0, 1.0, 0.0]   # chi1_hat, chi2_hat, D_hat (rad)
         chi_min: 0.05

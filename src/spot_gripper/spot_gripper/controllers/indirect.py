@@ -62,7 +62,7 @@ class IndirectAdaptive(Controller):
                                "(default; a raw difference destabilises the sampled loop), "
                                "'filtered' low-passes it, 'raw' uses it as is",
                                choices=('none', 'filtered', 'raw')),
-        'edot_tau': ParamSpec(float, 0.3, "time constant of the de/dt filter for "
+        'edot_tau': ParamSpec(float, 2.0, "time constant of the de/dt filter for "
                               "edot_term 'filtered' (s)", minimum=0.0, min_open=True),
         'eq24_leakage': ParamSpec(str, 'chi2', "leakage term of Eq. 24: 'chi2' (corrected, "
                                   "default) or 'chi1' (as printed in the paper)",

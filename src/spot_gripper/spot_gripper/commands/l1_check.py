@@ -1,0 +1,68 @@
+"""``spot-gripper l1-check FILE``: the L1 stability condition (Eqs. 47-51) per joint.
+
+For every joint listed in a ``joint_controller`` parameter file, whatever its active type
+(the law can be switched to ``l1`` at run time), prints ``||G(s)||_L1``, ``L``, their product
+at the worst input gain of ``[input_gain_min, input_gain_max]`` and whether
+``||G||_L1 L < 1`` holds. Exit status 0 when it holds for every joint, 1 when it fails for
+any, 2 when the file cannot be read or has a bad ``l1`` section.
+"""
+
+import argparse
+import json
+import sys
+
+from spot_gripper.config import ConfigError, load_yaml, node_parameters
+from spot_gripper.controllers.base import check_params
+from spot_gripper.controllers.factory import NODE_NAME
+from spot_gripper.controllers.l1 import L1Adaptive, condition_for
+from spot_gripper.joints import GRIPPER_JOINTS
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's arguments."""
+    parser.add_argument('file', metavar='FILE', help='a joint_controller parameter file '
+                        '(e.g. config/controllers/l1.yaml)')
+
+
+def check_file(path: str) -> dict[str, dict]:
+    """Return ``{joint: condition}`` for the joints of a parameter file (see module doc)."""
+    params = node_parameters(load_yaml(path), NODE_NAME, path)
+    joints = params.get('joints', ['left_proximal'])
+    if not isinstance(joints, list) or not joints:
+        raise ConfigError(f"{path}: key 'joints' must be a non-empty list")
+    results = {}
+    for joint in joints:
+        if joint not in GRIPPER_JOINTS:
+            raise ConfigError(f"{path}: key 'joints': unknown gripper joint {joint!r}")
+        section = params.get(joint) or {}
+        if not isinstance(section, dict):
+            raise ConfigError(f'{path}: key {joint!r} must be a mapping')
+        l1 = check_params(L1Adaptive.SPECS, section.get('l1') or {}, f'{joint}.l1')
+        condition = condition_for(l1)
+        results[joint] = {'type': section.get('type', 'none'), **condition.as_dict(),
+                          'allow_unstable': l1['allow_unstable'], 'order': l1['order'],
+                          'k': l1['k'], 'input_gain_min': l1['input_gain_min'],
+                          'input_gain_max': l1['input_gain_max']}
+    return results
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit status."""
+    try:
+        results = check_file(args.file)
+    except ConfigError as error:
+        print(f'spot-gripper l1-check: {error}', file=sys.stderr)
+        return 2
+    satisfied = all(r['satisfied'] for r in results.values())
+    if args.json:
+        print(json.dumps({'file': args.file, 'satisfied': satisfied, 'joints': results}))
+    else:
+        print(f'{"joint":<16}{"type":<10}{"||G||_L1":>10}{"L":>8}{"product":>10}'
+              f'{"worst gamma":>13}  condition')
+        for joint, r in results.items():
+            verdict = 'met (< 1)' if r['satisfied'] else 'NOT met (>= 1)'
+            if not r['satisfied'] and r['allow_unstable']:
+                verdict += ', allowed by allow_unstable'
+            print(f'{joint:<16}{r["type"]:<10}{r["g_l1_norm"]:>10.4f}{r["L"]:>8.3g}'
+                  f'{r["product"]:>10.4f}{r["worst_gamma"]:>13.3g}  {verdict}')
+    return 0 if satisfied else 1
