@@ -244,20 +244,22 @@ class GripperPlant:
             chain.zeta = variation.zeta0_mm * float(self._rng.uniform(-1.0, 1.0))
             chain.angle = chain.zeta / self.params.moment_arm_mm
             chain.rest = chain.angle
-        self._noise = np.empty((0, 0))
+        self._noise: list[list[float]] = []
         self._noise_row = _NOISE_BLOCK
         n = len(ALL_MEASURED)
         self._history = [self._true_vector()] * (self.params.measurement.latency_samples + 1)
-        self._measured = self._history[0] + self._draw_noise(n)
+        self._measured = _add(self._history[0], self._draw_noise(n))
 
-    def _draw_noise(self, n: int) -> np.ndarray:
+    def _draw_noise(self, n: int) -> list[float]:
         if self._noise_row >= _NOISE_BLOCK:
-            self._noise = self._rng.standard_normal((_NOISE_BLOCK, n + len(self.joints)))
+            block = self._rng.standard_normal((_NOISE_BLOCK, n + len(self.joints)))
+            block[:, :n] *= self.params.measurement.noise_rad
+            self._noise = block.tolist()
             self._noise_row = 0
         row = self._noise[self._noise_row]
         self._noise_row += 1
         self._jitter_noise = row[n:]
-        return self.params.measurement.noise_rad * row[:n]
+        return row[:n]
 
     def arm_angles(self, t: float | None = None) -> dict[str, float]:
         """Return the arm joint angles (rad) at ``t`` (default: now)."""
@@ -302,24 +304,23 @@ class GripperPlant:
 
     def angles(self) -> dict[str, float]:
         """Return the true angles (rad) of all seven joints now (NaN if not simulated)."""
-        values = self._true_vector()
-        return dict(zip(ALL_MEASURED, values.tolist(), strict=True))
+        return dict(zip(ALL_MEASURED, self._true_vector(), strict=True))
 
-    def _true_vector(self) -> np.ndarray:
-        arm = self._arm_angle(self.time_s)
-        values = [arm] * len(ARM_JOINTS)
+    def _true_vector(self) -> list[float]:
+        values = [self._arm_angle(self.time_s)] * len(ARM_JOINTS)
+        chains = self._chains
         for name in GRIPPER_JOINTS:
-            chain = self._chains.get(name)
+            chain = chains.get(name)
             values.append(chain.angle if chain is not None else math.nan)
-        return np.asarray(values)
+        return values
 
     def measure(self) -> dict[str, float]:
         """Return the PhaseSpace-like measurement of all seven joints (rad): delayed, noisy."""
-        return dict(zip(ALL_MEASURED, self._measured.tolist(), strict=True))
+        return dict(zip(ALL_MEASURED, self._measured, strict=True))
 
     def measure_joint(self, joint: str) -> float:
         """Return the measurement of one joint (rad); the fast path of :meth:`measure`."""
-        return float(self._measured[_INDEX[joint]])
+        return self._measured[_INDEX[joint]]
 
     def servo_state(self) -> dict[str, tuple[float, float, float]]:
         """Return ``{joint: (position_rad, velocity_rad_s, effort)}`` of the simulated servos.
@@ -418,13 +419,15 @@ class GripperPlant:
         self._steps += 1
         self._history.append(self._true_vector())
         del self._history[0]
-        self._measured = self._history[0] + noise
+        self._measured = _add(self._history[0], noise)
 
 
 ALL_MEASURED: tuple[str, ...] = ARM_JOINTS + GRIPPER_JOINTS
 _INDEX = {name: i for i, name in enumerate(ALL_MEASURED)}
 
 
+def _add(values: list[float], noise: list[float]) -> list[float]:
+    return [v + n for v, n in zip(values, noise, strict=True)]
 def _expm2(matrix: np.ndarray) -> np.ndarray:
     """Return the matrix exponential of a 2x2 matrix (scaling and squaring of a Taylor sum)."""
     norm = float(np.abs(matrix).sum())

@@ -32,6 +32,7 @@ from collections.abc import Mapping
 import math
 
 import numpy as np
+from scipy.signal import correlate
 
 METRIC_NAMES: tuple[str, ...] = ('max_abs_error_deg', 'rms_error_deg', 'mean_error_deg',
                                  'phase_lag_s', 'steady_state_error_deg', 'overshoot_deg')
@@ -132,10 +133,11 @@ def phase_lag_s(t, reference, measured, start: float = -math.inf, end: float = m
                 max_lag_s: float = 10.0) -> float:
     """Return the lag (s) of ``measured`` behind ``reference`` by cross-correlation.
 
-    The mean-removed signals in ``start <= t <= end`` are resampled onto a uniform grid; the
-    lag in ``[-max_lag_s, max_lag_s]`` with the largest normalised correlation of the
-    overlapping parts wins, refined by a parabola through the peak. NaN if the window holds
-    fewer than a few samples or the reference does not vary.
+    The mean-removed signals in ``start <= t <= end`` are resampled onto a uniform grid. The
+    reference, trimmed by ``max_lag_s`` at both ends, is correlated with the measurement
+    shifted by every lag in ``[-max_lag_s, max_lag_s]`` (normalised by the energy of the
+    overlapping measurement); the best lag is refined by a parabola through the peak.
+    Positive: the measurement lags. NaN if the window is too short or the reference constant.
     """
     t, reference, measured = _as_arrays(t, reference, measured)
     mask = _window(t, start, end) & _valid(reference, measured)
@@ -144,26 +146,27 @@ def phase_lag_s(t, reference, measured, start: float = -math.inf, end: float = m
     dt, (r, y) = _uniform(t[mask], reference[mask], measured[mask])
     r = r - r.mean()
     y = y - y.mean()
-    if not np.any(np.abs(r) > 1e-12):
+    max_lag = min(int(round(max_lag_s / dt)), (r.size - 4) // 3)
+    if max_lag < 1:
         return math.nan
-    max_lag = min(int(round(max_lag_s / dt)), r.size // 2)
-    lags = np.arange(-max_lag, max_lag + 1)
-    scores = np.empty(lags.size)
-    for i, lag in enumerate(lags):
-        if lag >= 0:
-            a, b = r[:r.size - lag], y[lag:]
-        else:
-            a, b = r[-lag:], y[:y.size + lag]
-        denominator = math.sqrt(float(a @ a) * float(b @ b))
-        scores[i] = float(a @ b) / denominator if denominator > 0.0 else -math.inf
+    segment = r[max_lag:r.size - max_lag]
+    if not np.any(np.abs(segment) > 1e-12):
+        return math.nan
+    # numerator[L + max_lag] = sum_i segment[i] * y[i + max_lag + L], L = -max_lag..max_lag
+    numerator = correlate(y, segment, mode='valid', method='fft')
+    energy = np.concatenate(([0.0], np.cumsum(y * y)))
+    window_energy = energy[segment.size:] - energy[:energy.size - segment.size]
+    denominator = np.sqrt(np.maximum(window_energy, 0.0) * float(segment @ segment))
+    scores = np.where(denominator > 0.0, numerator / np.where(denominator > 0.0,
+                                                              denominator, 1.0), -np.inf)
     best = int(np.argmax(scores))
     shift = 0.0
-    if 0 < best < lags.size - 1:
+    if 0 < best < scores.size - 1:
         left, mid, right = scores[best - 1], scores[best], scores[best + 1]
         curvature = left - 2.0 * mid + right
         if curvature < 0.0:
             shift = 0.5 * (left - right) / curvature
-    return float((lags[best] + shift) * dt)
+    return float((best - max_lag + shift) * dt)
 
 
 def tracking_metrics(t, reference, measured, *, start_s: float, settle_s: float = 10.0,

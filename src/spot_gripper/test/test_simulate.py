@@ -1,0 +1,131 @@
+"""The offline closed loop: the paper's 12 cases in order, determinism, the command line."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from spot_gripper.analysis.metrics import METRIC_NAMES
+from spot_gripper.cli import main
+from spot_gripper.plant import load_plant_parameters
+from spot_gripper.simulation import run_closed_loop
+
+CONTROLLERS = ('none', 'pid', 'indirect', 'l1')
+#: The paper's cases (Sec. V.B.1): the static arms run the hold maneuver, the moving arm the sine.
+CASES = (('straight', 'hold'), ('bent', 'hold'), ('moving', 'sine'))
+
+
+@pytest.fixture(scope='module')
+def table():
+    plant = load_plant_parameters()
+    return {(arm, kind): run_closed_loop(kind, arm, maneuver, plant=plant, seed=0).metrics
+            for arm, maneuver in CASES for kind in CONTROLLERS}
+
+
+@pytest.mark.parametrize('arm', ['straight', 'bent', 'moving'])
+def test_no_control_is_worst(table, arm):
+    for metric in ('max_abs_error_deg', 'rms_error_deg'):
+        none = table[arm, 'none'][metric]
+        for kind in ('pid', 'indirect', 'l1'):
+            assert table[arm, kind][metric] < 0.5 * none, (kind, metric)
+
+
+@pytest.mark.parametrize('arm', ['straight', 'bent'])
+def test_adaptive_laws_beat_pid_in_static_arms(table, arm):
+    pid = table[arm, 'pid']
+    for kind in ('indirect', 'l1'):
+        assert table[arm, kind]['rms_error_deg'] < pid['rms_error_deg'], kind
+        assert table[arm, kind]['phase_lag_s'] < pid['phase_lag_s'], kind
+
+
+@pytest.mark.parametrize('arm', ['straight', 'bent'])
+def test_indirect_is_best_in_static_arms(table, arm):
+    indirect = table[arm, 'indirect']
+    for kind in ('pid', 'l1'):
+        for metric in ('max_abs_error_deg', 'rms_error_deg', 'phase_lag_s'):
+            assert indirect[metric] < table[arm, kind][metric], (kind, metric)
+
+
+def test_an_adaptive_law_beats_pid_in_the_moving_arm(table):
+    pid = table['moving', 'pid']['rms_error_deg']
+    assert min(table['moving', k]['rms_error_deg'] for k in ('indirect', 'l1')) < pid
+
+
+@pytest.mark.xfail(strict=True, reason='on the simulated plant the indirect law, not L1, '
+                   'tracks best in the moving arm (the paper found L1 best there)')
+def test_l1_is_best_in_the_moving_arm(table):
+    l1 = table['moving', 'l1']['rms_error_deg']
+    assert all(l1 < table['moving', k]['rms_error_deg'] for k in ('pid', 'indirect'))
+
+
+def test_pid_matches_the_paper_lag(table):
+    # paper Sec. V.B.3: 1.15 s straight, 1.22 s bent
+    assert table['straight', 'pid']['phase_lag_s'] == pytest.approx(1.15, rel=0.3)
+    assert table['bent', 'pid']['phase_lag_s'] == pytest.approx(1.22, rel=0.3)
+
+
+def test_a_seed_reproduces_a_run_exactly():
+    first = run_closed_loop('pid', 'moving', 'sine', duration=60.0, seed=5)
+    again = run_closed_loop('pid', 'moving', 'sine', duration=60.0, seed=5)
+    other = run_closed_loop('pid', 'moving', 'sine', duration=60.0, seed=6)
+    assert np.array_equal(first.measured, again.measured)
+    assert np.array_equal(first.command, again.command)
+    assert first.metrics == again.metrics
+    assert not np.array_equal(first.measured, other.measured)
+
+
+def test_the_controller_is_off_until_20_s_and_the_result_holds_every_signal():
+    run = run_closed_loop('pid', 'straight', 'hold', duration=40.0)
+    before = run.t < 20.0
+    assert np.all(run.command[before] == 0.0)
+    assert np.any(run.command[~before] != run.reference[~before])
+    n = run.t.size
+    assert n == 2001 and run.t[-1] == pytest.approx(40.0)
+    for array in (run.reference, run.measured, run.true_angle, run.command, run.arm_angle):
+        assert array.shape == (n,) and np.all(np.isfinite(array))
+
+
+def test_simulate_prints_json_metrics_matching_the_library(capsys):
+    status = main(['simulate', '--controller', 'indirect', '--arm', 'bent', '--duration', '80',
+                   '--seed', '3', '--json'])
+    assert status == 0
+    document = json.loads(capsys.readouterr().out)
+    assert document['maneuver'] == 'hold'  # the paper's pairing for a static arm
+    assert set(METRIC_NAMES) <= set(document['metrics'])
+    expected = run_closed_loop('indirect', 'bent', 'hold', duration=80.0, seed=3).metrics
+    for name in ('max_abs_error_deg', 'rms_error_deg', 'phase_lag_s'):
+        assert document['metrics'][name] == pytest.approx(expected[name])
+
+
+def test_simulate_runs_trials_and_prints_a_table(capsys):
+    status = main(['simulate', '--arm', 'moving', '--duration', '60', '--trials', '2'])
+    assert status == 0
+    out = capsys.readouterr().out
+    assert 'maneuver sine' in out and '2 trial(s)' in out
+    for name in METRIC_NAMES:
+        assert name in out
+    status = main(['simulate', '--arm', 'moving', '--duration', '60', '--trials', '2',
+                   '--json'])
+    document = json.loads(capsys.readouterr().out)
+    assert [trial['seed'] for trial in document['per_trial']] == [0, 1]
+    assert document['metrics_std']['rms_error_deg'] > 0.0
+    assert document['metrics']['steady_state_error_deg'] is None  # sine: no steady phase
+
+
+def test_simulate_reports_a_bad_parameter_file(tmp_path, capsys):
+    bad = tmp_path / 'pid.yaml'
+    bad.write_text('joint_controller:\n  ros__parameters:\n    left_proximal:\n'
+                   '      pid: {kp: fast}\n')
+    assert main(['simulate', '--controller', 'pid', '--params', str(bad),
+                 '--duration', '30']) == 1
+    assert 'kp' in capsys.readouterr().err
+    assert main(['simulate', '--plant', str(tmp_path / 'missing.yaml'),
+                 '--duration', '30']) == 1
+    assert 'missing.yaml' in capsys.readouterr().err
+
+
+def test_a_short_run_is_scored_without_nan_in_the_error_metrics():
+    metrics = run_closed_loop('l1', 'straight', 'hold', duration=60.0).metrics
+    assert all(math.isfinite(metrics[k]) for k in ('max_abs_error_deg', 'rms_error_deg',
+                                                   'phase_lag_s'))
