@@ -393,7 +393,8 @@ BagSource = str | os.PathLike | BagReader
 
 
 @contextlib.contextmanager
-def _opened(bag: BagSource) -> Iterator[BagReader]:
+def opened_bag(bag: BagSource) -> Iterator[BagReader]:
+    """Yield an open :class:`BagReader` for a path (closed afterwards) or an open reader."""
     if isinstance(bag, BagReader):
         yield bag
     else:
@@ -403,7 +404,7 @@ def _opened(bag: BagSource) -> Iterator[BagReader]:
 
 def iter_messages(bag: BagSource, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
     """Yield the decoded messages of ``topics`` (default all) of a bag, in log-time order."""
-    with _opened(bag) as reader:
+    with opened_bag(bag) as reader:
         yield from reader.messages(topics)
 
 
@@ -416,7 +417,7 @@ def read_joint_states(bag: BagSource, topic: str = 'joint_states',
     """
     wanted = None if joints is None else set(joints)
     columns: dict[str, list[list[float]]] = {}
-    with _opened(bag) as reader:
+    with opened_bag(bag) as reader:
         resolved = reader.resolve(topic)
         if reader.topics[resolved] != 'sensor_msgs/msg/JointState':
             raise BagError(f'{resolved} is {reader.topics[resolved]}, not a JointState topic')
@@ -441,8 +442,150 @@ def read_stamps(bag: BagSource, topic: str) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(stamp, receive_time)`` arrays (s) of a topic whose messages have a header."""
     stamps: list[float] = []
     received: list[float] = []
-    with _opened(bag) as reader:
+    with opened_bag(bag) as reader:
         for item in reader.messages([topic]):
             stamps.append(stamp_seconds(item.message))
             received.append(item.receive_time)
     return np.asarray(stamps, dtype=np.float64), np.asarray(received, dtype=np.float64)
+
+
+# --- one joint's run ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class JointRun:
+    """One joint's experiment from a bag, on the measurement samples.
+
+    Attributes
+    ----------
+    joint
+        The joint name.
+    t
+        Time of each measurement, s, from ``origin`` (the receive time of the first reference,
+        i.e. the start of the maneuver; the first measurement when there is no reference).
+    stamp
+        The measurements' header stamps (capture time), s.
+    measured
+        The measured joint angle, rad (NaN where it could not be computed).
+    reference
+        The reference in force when each measurement arrived, rad (NaN before the first).
+    command
+        The command in force at each measurement, rad: the last one answering an earlier
+        measurement (NaN before the first, or without a command topic).
+    origin
+        The receive time that is ``t = 0``, s.
+
+    """
+
+    joint: str
+    t: np.ndarray
+    stamp: np.ndarray
+    measured: np.ndarray
+    reference: np.ndarray
+    command: np.ndarray
+    origin: float
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def hold(source_times: np.ndarray, source_values: np.ndarray, query_times: np.ndarray,
+         strict: bool = False) -> np.ndarray:
+    """Return the zero-order hold of ``source_values`` at ``query_times``.
+
+    The value at a query time is the last source value at or before it (strictly before
+    when ``strict``); NaN before the first. Source times must be sorted.
+    """
+    source_times = np.asarray(source_times, dtype=np.float64)
+    source_values = np.asarray(source_values, dtype=np.float64)
+    index = np.searchsorted(source_times, np.asarray(query_times, dtype=np.float64),
+                            side='left' if strict else 'right') - 1
+    out = np.full(len(index), np.nan)
+    valid = index >= 0
+    out[valid] = source_values[index[valid]]
+    return out
+
+
+def read_joint_run(bag: BagSource, joint: str, measured_topic: str = 'joint_states',
+                   reference_topic: str = 'gripper/reference',
+                   command_topic: str = 'actuator_bank/command') -> JointRun:
+    """Return one joint's measured angle, reference and command from a bag.
+
+    The reference is taken as the controller sees it: the last one received before each
+    measurement (receive times, one clock). The command answers the measurement whose stamp
+    it carries, so the command in force at a measurement is the last one stamped strictly
+    earlier (its receive time when commands are not stamped). A missing reference or command
+    topic gives NaN.
+    """
+    with opened_bag(bag) as reader:
+        measured = read_joint_states(reader, measured_topic, [joint]).get(joint)
+        if measured is None or not len(measured):
+            raise BagError(f'bag {reader.path}: no {joint!r} samples on {measured_topic}')
+        order = np.argsort(measured.receive_time, kind='stable')
+        measured = JointSeries(*(getattr(measured, f)[order] for f in (
+            'stamp', 'receive_time', 'position', 'velocity', 'effort')))
+        reference = command = None
+        if reader.find_topic(reference_topic) is not None:
+            reference = read_joint_states(reader, reference_topic, [joint]).get(joint)
+        if reader.find_topic(command_topic) is not None:
+            command = read_joint_states(reader, command_topic, [joint]).get(joint)
+    nan = np.full(len(measured), np.nan)
+    if reference is not None and len(reference):
+        reference_values = hold(reference.receive_time, reference.position,
+                                measured.receive_time)
+        origin = float(reference.receive_time[0])
+    else:
+        reference_values = nan
+        origin = float(measured.receive_time[0])
+    command_values = nan
+    if command is not None and len(command):
+        if np.all(np.isfinite(command.stamp)) and np.all(command.stamp > 0.0):
+            by_stamp = np.argsort(command.stamp, kind='stable')
+            command_values = hold(command.stamp[by_stamp], command.position[by_stamp],
+                                  measured.stamp, strict=True)
+        else:
+            command_values = hold(command.receive_time, command.position,
+                                  measured.receive_time, strict=True)
+    return JointRun(joint=joint, t=measured.receive_time - origin, stamp=measured.stamp,
+                    measured=measured.position, reference=reference_values,
+                    command=command_values, origin=origin)
+
+
+def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float],
+                    reference: Sequence[float], measured: Sequence[float],
+                    command: Sequence[float] | None = None, *, storage: str = 'mcap',
+                    case: str = '', start_time_s: float = 1000.0,
+                    estimate_delay_s: float = 0.0, command_delay_s: float = 0.0,
+                    reference_lead_s: float = 1e-4) -> Path:
+    """Write one joint's run as the project's nodes would publish it; return the bag path.
+
+    For each sample ``k`` (capture time ``start_time_s + t[k]``): the reference, received
+    ``reference_lead_s`` before the measurement is; the measurement on ``/joint_states``
+    stamped with the capture time and received ``estimate_delay_s`` after it; the command
+    (if given) on ``/actuator_bank/command`` stamped with the same capture time and received
+    ``command_delay_s`` after the measurement. For synthetic data, tests and simulated trials.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    columns = [np.asarray(reference, dtype=np.float64), np.asarray(measured, dtype=np.float64)]
+    if command is not None:
+        columns.append(np.asarray(command, dtype=np.float64))
+    if any(len(c) != len(t) for c in columns):
+        raise ValueError('t, reference, measured and command must have the same length')
+    names = [joint]
+    with BagWriter(path, storage=storage, custom_data={'case': case} if case else None) as bag:
+        bag.add_topic('/gripper/reference', 'sensor_msgs/msg/JointState')
+        bag.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        if command is not None:
+            bag.add_topic('/actuator_bank/command', 'sensor_msgs/msg/JointState')
+        for k, tk in enumerate(t.tolist()):
+            capture = start_time_s + tk
+            received = capture + estimate_delay_s
+            bag.write('/gripper/reference', seconds_to_ns(received - reference_lead_s),
+                      joint_state_message(names, [columns[0][k]], stamp=received -
+                                          reference_lead_s))
+            bag.write('/joint_states', seconds_to_ns(received),
+                      joint_state_message(names, [columns[1][k]], stamp=capture))
+            if command is not None:
+                bag.write('/actuator_bank/command', seconds_to_ns(received + command_delay_s),
+                          joint_state_message(names, [columns[2][k]], stamp=capture))
+    return Path(path)

@@ -1,0 +1,236 @@
+"""``spot-gripper analyze BAG... [--out DIR]``: metrics, latency and figures from recorded bags.
+
+Each bag is one trial. Bags are grouped into cases by the ``case`` label the recorder stores
+in the bag metadata (``-p case:=straight_hold_pid``); bags without one (e.g. from
+``ros2 bag record``) form one case named after ``--case`` (default ``bags``). For each case:
+
+- the metrics of :mod:`spot_gripper.analysis.metrics` per trial, their mean and std, and the
+  metrics of the mean trajectory (degrees, seconds);
+- the paper's figure (``<out>/<case>.png``): mean actual vs desired trajectory, mean error with
+  its 3-sigma band, mean hysteresis loop of the transient phase;
+- the end-to-end latency of :mod:`spot_gripper.analysis.latency` per bag, when the bag has the
+  stamped topics.
+
+The maneuver's phases are read off the recorded reference: the controller is taken as switched
+on when the reference first leaves its initial value, and a final constant stretch of the
+reference longer than ``--min-steady`` seconds is the steady phase (the hold maneuver).
+``<out>/metrics.csv`` has one row per bag, ``<out>/summary.json`` everything.
+"""
+
+import argparse
+import csv
+from dataclasses import dataclass, field
+import json
+import math
+from pathlib import Path
+import re
+import sys
+from typing import Any
+
+import numpy as np
+
+from spot_gripper.analysis.figures import CaseTraces, align_trials, tracking_figure
+from spot_gripper.analysis.latency import LatencyStats, bag_latency
+from spot_gripper.analysis.metrics import METRIC_NAMES, summarize, tracking_metrics
+from spot_gripper.bags import BagError, BagReader, JointRun, read_joint_run
+from spot_gripper.joints import GRIPPER_JOINTS
+
+_CHANGE_RAD = 1e-6
+
+
+@dataclass(frozen=True)
+class Windows:
+    """The maneuver's phases found in a reference signal (s)."""
+
+    start_s: float
+    transient: tuple[float, float]
+    steady: tuple[float, float] | None
+
+
+@dataclass
+class Trial:
+    """One bag's run, its phases, metrics and latency."""
+
+    bag: Path
+    case: str
+    run: JointRun
+    windows: Windows
+    metrics: dict[str, float]
+    latency: dict[str, LatencyStats] = field(default_factory=dict)
+
+
+def maneuver_windows(t: np.ndarray, reference: np.ndarray,
+                     min_steady_s: float = 20.0) -> Windows:
+    """Return the switch-on time, the transient window and the steady window of a reference.
+
+    The switch-on is the first sample where the reference leaves its first value; the steady
+    phase is the final stretch where the reference keeps its last value, if it lasts at least
+    ``min_steady_s``.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    reference = np.asarray(reference, dtype=np.float64)
+    finite = np.isfinite(reference) & np.isfinite(t)
+    if finite.sum() < 2:
+        raise ValueError('the reference has fewer than 2 samples')
+    tt, r = t[finite], reference[finite]
+    moved = np.abs(r - r[0]) > _CHANGE_RAD
+    start = float(tt[np.argmax(moved)]) if moved.any() else float(tt[0])
+    end = float(tt[-1])
+    away = np.abs(r - r[-1]) > _CHANGE_RAD
+    steady = None
+    if away.any():
+        last_away = int(np.nonzero(away)[0][-1])
+        steady_start = float(tt[min(last_away + 1, len(tt) - 1)])
+        if end - steady_start >= min_steady_s and steady_start > start:
+            steady = (steady_start, end)
+    transient = (start, steady[0] if steady is not None else end)
+    return Windows(start, transient, steady)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's arguments."""
+    parser.add_argument('bags', nargs='+', metavar='BAG', help='rosbag2 bag directories')
+    parser.add_argument('--out', default='analysis_results', metavar='DIR',
+                        help='where figures, metrics.csv and summary.json go '
+                             '(default analysis_results)')
+    parser.add_argument('--joint', choices=GRIPPER_JOINTS, default='left_proximal',
+                        help='the joint to analyse (default left_proximal, the paper\'s LP)')
+    parser.add_argument('--case', default='bags',
+                        help='case name of bags without a case label (default bags)')
+    parser.add_argument('--settle', type=float, default=10.0, metavar='S',
+                        help='seconds after switch-on and after the steady start not scored '
+                             '(default 10)')
+    parser.add_argument('--min-steady', type=float, default=20.0, metavar='S',
+                        help='shortest final constant reference taken as a steady phase '
+                             '(default 20)')
+    parser.add_argument('--measured-topic', default='joint_states')
+    parser.add_argument('--reference-topic', default='gripper/reference')
+    parser.add_argument('--command-topic', default='actuator_bank/command')
+    parser.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
+
+
+def load_trial(path: str | Path, args: argparse.Namespace) -> Trial:
+    """Read one bag into a :class:`Trial` (raises BagError or ValueError)."""
+    with BagReader(path) as reader:
+        run = read_joint_run(reader, args.joint, args.measured_topic, args.reference_topic,
+                             args.command_topic)
+        latency = bag_latency(reader, args.measured_topic, args.command_topic)
+        case = reader.custom_data.get('case') or args.case
+        for topic, count in reader.dropped.items():
+            print(f'spot-gripper analyze: {path}: {count} undecodable message(s) on {topic} '
+                  'skipped', file=sys.stderr)
+    if not np.isfinite(run.reference).any():
+        raise ValueError(f'{path}: no reference for {args.joint} on {args.reference_topic}')
+    windows = maneuver_windows(run.t, run.reference, args.min_steady)
+    metrics = tracking_metrics(run.t, run.reference, run.measured, start_s=windows.start_s,
+                               settle_s=args.settle, transient=windows.transient,
+                               steady=windows.steady)
+    return Trial(Path(path), case, run, windows, metrics, latency)
+
+
+def case_summary(name: str, trials: list[Trial], settle_s: float) -> tuple[CaseTraces, dict]:
+    """Return the aligned traces of a case and its summary (per-trial stats, mean trajectory)."""
+    traces = align_trials(name, [(tr.run.t, tr.run.reference, tr.run.measured)
+                                 for tr in trials])
+    windows = trials[0].windows  # one maneuver per case
+    mean_metrics = tracking_metrics(traces.t, traces.mean_reference(), traces.mean_measured(),
+                                    start_s=windows.start_s, settle_s=settle_s,
+                                    transient=windows.transient, steady=windows.steady)
+    return traces, {'trials': len(trials), 'per_trial': summarize([tr.metrics for tr in trials]),
+                    'mean_trajectory': mean_metrics, 'windows': windows}
+
+
+def _safe_name(name: str) -> str:
+    return re.sub(r'[^A-Za-z0-9_.-]+', '_', name).strip('_') or 'case'
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
+def _format(value: float) -> str:
+    return '-' if not math.isfinite(value) else f'{value:.3f}'
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit status."""
+    trials: list[Trial] = []
+    for path in args.bags:
+        try:
+            trials.append(load_trial(path, args))
+        except (BagError, ValueError) as error:
+            print(f'spot-gripper analyze: {error}', file=sys.stderr)
+            return 1
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cases: dict[str, list[Trial]] = {}
+    for trial in trials:
+        cases.setdefault(trial.case, []).append(trial)
+
+    report: dict[str, Any] = {'joint': args.joint, 'out': str(out), 'cases': {}}
+    for name, members in cases.items():
+        try:
+            traces, summary = case_summary(name, members, args.settle)
+        except ValueError as error:
+            print(f'spot-gripper analyze: {error}', file=sys.stderr)
+            return 1
+        figure = None
+        if not args.no_figures:
+            figure = str(tracking_figure(traces, out / f'{_safe_name(name)}.png',
+                                         transient=summary['windows'].transient,
+                                         scored_from=summary['windows'].start_s + args.settle,
+                                         title=f'{name}: {args.joint}, {len(members)} trial(s)'))
+        windows = summary.pop('windows')
+        report['cases'][name] = {
+            **summary, 'figure': figure,
+            'windows': {'start_s': windows.start_s, 'transient': list(windows.transient),
+                        'steady': list(windows.steady) if windows.steady else None},
+            'bags': [{'bag': str(tr.bag), 'metrics': tr.metrics,
+                      'latency': {hop: s.as_dict() for hop, s in tr.latency.items()}}
+                     for tr in members]}
+    _write_csv(out / 'metrics.csv', trials)
+    (out / 'summary.json').write_text(json.dumps(_finite(report), indent=2) + '\n',
+                                      encoding='utf-8')
+    if args.json:
+        print(json.dumps(_finite(report), indent=2))
+        return 0
+    _print_report(report)
+    return 0
+
+
+def _write_csv(path: Path, trials: list[Trial]) -> None:
+    hops = sorted({hop for tr in trials for hop in tr.latency})
+    with path.open('w', newline='', encoding='utf-8') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(['case', 'bag', *METRIC_NAMES,
+                         *(f'{hop}_median_s' for hop in hops),
+                         *(f'{hop}_p99_s' for hop in hops)])
+        for tr in trials:
+            medians = [tr.latency[h].median_s if h in tr.latency else math.nan for h in hops]
+            p99 = [tr.latency[h].p99_s if h in tr.latency else math.nan for h in hops]
+            writer.writerow([tr.case, str(tr.bag), *(tr.metrics[m] for m in METRIC_NAMES),
+                             *medians, *p99])
+
+
+def _print_report(report: dict[str, Any]) -> None:
+    for name, case in report['cases'].items():
+        print(f'case {name}: {case["trials"]} trial(s), joint {report["joint"]}')
+        print(f'  {"metric":24s} {"mean":>9s} {"std":>9s} {"mean traj.":>11s}')
+        for metric in METRIC_NAMES:
+            stats = case['per_trial'][metric]
+            print(f'  {metric:24s} {_format(stats["mean"]):>9s} {_format(stats["std"]):>9s} '
+                  f'{_format(case["mean_trajectory"][metric]):>11s}')
+        for item in case['bags']:
+            for hop, stats in item['latency'].items():
+                print(f'  latency {hop:26s} median {stats["median_s"] * 1e3:7.2f} ms  '
+                      f'p99 {stats["p99_s"] * 1e3:7.2f} ms  ({stats["count"]}, '
+                      f'{Path(item["bag"]).name})')
+        if case['figure']:
+            print(f'  figure {case["figure"]}')
+    print(f'metrics.csv and summary.json in {report["out"]}')

@@ -1,0 +1,103 @@
+"""``spot-gripper identify BAG --joint NAME``: fit the Bouc-Wen CSTM parameters from a bag.
+
+Fits ``alpha1``, ``alpha2``, ``A``, ``nu``, ``delta`` (paper Eqs. 1-3) so that the CSTM driven by
+the recorded command (``actuator_bank/command``, joint-equivalent rad) reproduces the measured
+joint angle (``joint_states``, rad), with :func:`spot_gripper.analysis.identification.fit_cstm`.
+The command becomes tendon displacement through the moment arm ``--moment-arm`` (mm of tendon
+per rad, default 10; not fitted, see the module's notes), so ``nu`` is per mm of tendon at that
+moment arm. Prints the parameters and the fit's residual and saves the measured and fitted
+hysteresis loops as ``<out>/identify_<joint>.png``.
+"""
+
+import argparse
+import json
+import math
+from pathlib import Path
+import sys
+
+import numpy as np
+
+from spot_gripper.analysis.figures import identification_figure
+from spot_gripper.analysis.identification import (
+    DEFAULT_MOMENT_ARM_MM,
+    IdentificationError,
+    fit_cstm,
+    simulate_joint_angle,
+)
+from spot_gripper.bags import BagError, read_joint_run
+from spot_gripper.joints import GRIPPER_JOINTS
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's arguments."""
+    parser.add_argument('bag', metavar='BAG', help='rosbag2 bag directory')
+    parser.add_argument('--joint', choices=GRIPPER_JOINTS, required=True,
+                        help='the joint whose transmission is fitted')
+    parser.add_argument('--moment-arm', type=float, default=DEFAULT_MOMENT_ARM_MM,
+                        metavar='MM', help='tendon mm per joint-equivalent rad (default '
+                                           f'{DEFAULT_MOMENT_ARM_MM:g})')
+    parser.add_argument('--fit-offset', action='store_true',
+                        help='also fit a constant angle offset (it trades off against delta)')
+    parser.add_argument('--start', type=float, default=-math.inf, metavar='S',
+                        help='fit samples from this time on (s from the maneuver start)')
+    parser.add_argument('--end', type=float, default=math.inf, metavar='S',
+                        help='fit samples up to this time (s from the maneuver start)')
+    parser.add_argument('--starts', type=int, default=6, metavar='N',
+                        help='starting points of the optimiser (default 6)')
+    parser.add_argument('--max-samples', type=int, default=5000, metavar='N',
+                        help='decimate longer data to this many samples (default 5000)')
+    parser.add_argument('--out', default='analysis_results', metavar='DIR',
+                        help='where the plot goes (default analysis_results)')
+    parser.add_argument('--measured-topic', default='joint_states')
+    parser.add_argument('--command-topic', default='actuator_bank/command')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit status."""
+    if args.starts < 1 or args.max_samples < 20:
+        print('spot-gripper identify: --starts must be >= 1 and --max-samples >= 20',
+              file=sys.stderr)
+        return 1
+    try:
+        data = read_joint_run(args.bag, args.joint, args.measured_topic,
+                              command_topic=args.command_topic)
+    except BagError as error:
+        print(f'spot-gripper identify: {error}', file=sys.stderr)
+        return 1
+    keep = (np.isfinite(data.command) & np.isfinite(data.measured)
+            & (data.t >= args.start) & (data.t <= args.end))
+    t, command, measured = data.t[keep], data.command[keep], data.measured[keep]
+    increasing = np.concatenate([[True], np.diff(t) > 0.0])
+    t, command, measured = t[increasing], command[increasing], measured[increasing]
+    try:
+        result = fit_cstm(t, command, measured, moment_arm_mm=args.moment_arm,
+                          fit_offset=args.fit_offset, starts=args.starts,
+                          max_samples=args.max_samples)
+    except IdentificationError as error:
+        print(f'spot-gripper identify: {args.bag}: {error}', file=sys.stderr)
+        return 1
+    fitted = simulate_joint_angle(t, command, result.params, result.moment_arm_mm,
+                                  result.offset_rad)
+    plot = identification_figure(
+        t, command, measured, fitted, Path(args.out) / f'identify_{args.joint}.png',
+        title=f'{Path(args.bag).name}: {args.joint} CSTM fit, moment arm '
+              f'{args.moment_arm:g} mm/rad')
+    document = {'bag': str(args.bag), 'joint': args.joint, **result.as_dict(),
+                'rms_residual_deg': math.degrees(result.rms_residual_rad),
+                'max_residual_deg': math.degrees(result.max_residual_rad),
+                'plot': str(plot)}
+    if args.json:
+        print(json.dumps(document, indent=2))
+        return 0
+    print(f'{args.joint}: Bouc-Wen CSTM fitted to {result.samples} samples '
+          f'({result.starts} starts, {"converged" if result.success else "NOT converged"})')
+    print(f'  moment arm      {result.moment_arm_mm:g} mm of tendon per rad (given)')
+    for name, value in result.params.as_dict().items():
+        unit = ' per mm of tendon' if name == 'nu' else ''
+        print(f'  {name:14s}  {value: .4f}{unit}')
+    if args.fit_offset:
+        print(f'  offset          {math.degrees(result.offset_rad): .3f} deg')
+    print(f'  residual        RMS {document["rms_residual_deg"]:.3f} deg, '
+          f'max {document["max_residual_deg"]:.3f} deg')
+    print(f'  plot            {plot}')
+    return 0
