@@ -72,7 +72,11 @@ from spot_gripper.joints import ALL_JOINTS
 INPUT_POINTS: tuple[int, ...] = (0, *MEASURED_POINTS)
 
 _TWO_PI = 2.0 * math.pi
-_NAN_POINT = np.array([math.nan, math.nan])
+_NAN_XY = (math.nan, math.nan)
+
+# The per-frame work uses plain floats: numpy's per-call overhead on 2-vectors would cost
+# several times the arithmetic.
+XY = tuple[float, float]
 
 
 def wrap_angle(angle: float) -> float:
@@ -83,26 +87,28 @@ def wrap_angle(angle: float) -> float:
     return wrapped
 
 
-def _unit(angle: float) -> np.ndarray:
-    return np.array([math.cos(angle), math.sin(angle)])
+def _along(start: XY, length: float, angle: float) -> XY:
+    """Return the point ``length`` from ``start`` in direction ``angle`` (NaN propagates)."""
+    return start[0] + length * math.cos(angle), start[1] + length * math.sin(angle)
 
 
-def _direction(start: np.ndarray, end: np.ndarray) -> float:
+def _direction(start: XY, end: XY) -> float:
     """Return the direction of ``start -> end`` (NaN when either point is NaN)."""
-    dx, dy = end - start
-    if math.isnan(dx) or math.isnan(dy):
-        return math.nan
-    return math.atan2(dy, dx)
+    return math.atan2(end[1] - start[1], end[0] - start[0])
 
 
-def _point(points: Mapping[int, ArrayLike], number: int) -> np.ndarray:
+def _xy(points: Mapping[int, ArrayLike], number: int) -> XY:
+    """Return point ``number`` as (x, y); NaN for an absent or non-finite point."""
     if number not in points:
-        return _NAN_POINT
-    value = np.asarray(points[number], dtype=float).reshape(-1)
-    if value.size < 2:
-        raise ValueError(f'point {number}: expected (x, y), got {points[number]!r}')
-    xy = value[:2]
-    return _NAN_POINT if np.isnan(xy).any() else xy
+        return _NAN_XY
+    value = points[number]
+    try:
+        x, y = float(value[0]), float(value[1])
+    except (TypeError, IndexError, ValueError) as error:
+        raise ValueError(f'point {number}: expected (x, y), got {value!r}') from error
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return _NAN_XY
+    return x, y
 
 
 def joint_angles(points: Mapping[int, ArrayLike], base_yaw: float,
@@ -127,23 +133,23 @@ def joint_angles(points: Mapping[int, ArrayLike], base_yaw: float,
 
     """
     g = default_geometry() if geometry is None else geometry
-    p = {n: _point(points, n) for n in INPUT_POINTS}
+    p = {n: _xy(points, n) for n in INPUT_POINTS}
     yaw = float(base_yaw)
-    p1 = p[0] + g.l0 * _unit(yaw + g.beta0)                        # Eq. 61
+    p1 = _along(p[0], g.l0, yaw + g.beta0)                          # Eq. 61
     phi_s = _direction(p1, p[2])
     phi_e = _direction(p[2], p[3])
-    p4 = p[3] + g.l1 * _unit(phi_e)                                # Eq. 62
+    p4 = _along(p[3], g.l1, phi_e)                                  # Eq. 62
     phi_w = _direction(p4, p[5])
-    p6 = p[5] + g.l2 * _unit(phi_w + g.beta1)                      # Eq. 63, with theta_W
-    p9 = p[5] + g.l2 * _unit(phi_w - g.beta1)                      # Eq. 64, with theta_W
+    p6 = _along(p[5], g.l2, phi_w + g.beta1)                        # Eq. 63, with theta_W
+    p9 = _along(p[5], g.l2, phi_w - g.beta1)                        # Eq. 64, with theta_W
     phi_lp = _direction(p6, p[7])
     phi_rp = _direction(p9, p[10])
-    left_proximal = wrap_angle(-(phi_lp - phi_w))                  # Eq. 57
-    right_proximal = wrap_angle(phi_rp - phi_w)                    # Eq. 59
+    left_proximal = wrap_angle(-(phi_lp - phi_w))                   # Eq. 57
+    right_proximal = wrap_angle(phi_rp - phi_w)                     # Eq. 59
     angles = {
-        'shoulder': wrap_angle(phi_s - (math.pi / 2.0 + yaw)),     # Eq. 54
-        'elbow': wrap_angle(phi_e - phi_s),                        # Eq. 55
-        'wrist': wrap_angle(phi_w - phi_e),                        # Eq. 56
+        'shoulder': wrap_angle(phi_s - (math.pi / 2.0 + yaw)),      # Eq. 54
+        'elbow': wrap_angle(phi_e - phi_s),                         # Eq. 55
+        'wrist': wrap_angle(phi_w - phi_e),                         # Eq. 56
         'left_proximal': left_proximal,
         # Eq. 58 with theta_W: the reference is phi_W - theta_LP - beta2
         'left_distal': wrap_angle(
@@ -190,24 +196,24 @@ def chain_points(angles: Mapping[str, float], base_pose: Sequence[float],
     g = default_geometry() if geometry is None else geometry
     a = _angles(angles)
     x0, y0, yaw = _base(base_pose)
-    p: dict[int, np.ndarray] = {0: np.array([x0, y0])}
-    p[1] = p[0] + g.l0 * _unit(yaw + g.beta0)
+    p: dict[int, XY] = {0: (x0, y0)}
+    p[1] = _along(p[0], g.l0, yaw + g.beta0)
     phi_s = math.pi / 2.0 + yaw + a['shoulder']
-    p[2] = p[1] + g.upper_arm * _unit(phi_s)
+    p[2] = _along(p[1], g.upper_arm, phi_s)
     phi_e = phi_s + a['elbow']
-    p[3] = p[2] + g.forearm * _unit(phi_e)
-    p[4] = p[3] + g.l1 * _unit(phi_e)
+    p[3] = _along(p[2], g.forearm, phi_e)
+    p[4] = _along(p[3], g.l1, phi_e)
     phi_w = phi_e + a['wrist']
-    p[5] = p[4] + g.wrist_link * _unit(phi_w)
-    p[6] = p[5] + g.l2 * _unit(phi_w + g.beta1)
+    p[5] = _along(p[4], g.wrist_link, phi_w)
+    p[6] = _along(p[5], g.l2, phi_w + g.beta1)
     phi_lp = phi_w - a['left_proximal']
-    p[7] = p[6] + g.proximal_link * _unit(phi_lp)
-    p[8] = p[7] + g.distal_link * _unit(phi_lp - g.beta2 - a['left_distal'])
-    p[9] = p[5] + g.l2 * _unit(phi_w - g.beta1)
+    p[7] = _along(p[6], g.proximal_link, phi_lp)
+    p[8] = _along(p[7], g.distal_link, phi_lp - g.beta2 - a['left_distal'])
+    p[9] = _along(p[5], g.l2, phi_w - g.beta1)
     phi_rp = phi_w + a['right_proximal']
-    p[10] = p[9] + g.proximal_link * _unit(phi_rp)
-    p[11] = p[10] + g.distal_link * _unit(phi_rp + g.beta2 + a['right_distal'])
-    return p
+    p[10] = _along(p[9], g.proximal_link, phi_rp)
+    p[11] = _along(p[10], g.distal_link, phi_rp + g.beta2 + a['right_distal'])
+    return {n: np.array(xy) for n, xy in p.items()}
 
 
 def base_marker_points(base_pose: Sequence[float],
@@ -306,32 +312,34 @@ def fit_base_pose(markers: Mapping[int, ArrayLike], geometry: Geometry | None = 
     if min_markers < 2:
         raise ValueError(f'min_markers must be >= 2, got {min_markers}')
     g = default_geometry() if geometry is None else geometry
-    model, measured = [], []
+    pairs = []  # (model x, model y, measured x, measured y)
     for marker, bx, by in g.base_markers:
         if marker in markers:
-            xy = _point(markers, marker)
-            if not np.isnan(xy).any():
-                model.append((bx, by))
-                measured.append(xy)
-    count = len(model)
+            mx, my = _xy(markers, marker)
+            if not math.isnan(mx):
+                pairs.append((bx, by, mx, my))
+    count = len(pairs)
     lost = BasePose(math.nan, math.nan, math.nan, math.nan, count)
     if count < min_markers:
         return lost
-    b = np.array(model)
-    m = np.array(measured)
-    b_mean, m_mean = b.mean(axis=0), m.mean(axis=0)
-    bc, mc = b - b_mean, m - m_mean
-    sine = float(np.sum(bc[:, 0] * mc[:, 1] - bc[:, 1] * mc[:, 0]))
-    cosine = float(np.sum(bc[:, 0] * mc[:, 0] + bc[:, 1] * mc[:, 1]))
+    bxm, bym, mxm, mym = (sum(column) / count for column in zip(*pairs, strict=True))
+    sine = cosine = 0.0
+    for bx, by, mx, my in pairs:
+        bx, by, mx, my = bx - bxm, by - bym, mx - mxm, my - mym
+        sine += bx * my - by * mx
+        cosine += bx * mx + by * my
     if math.hypot(sine, cosine) < 1e-12:
         return lost
     yaw = math.atan2(sine, cosine)
-    rotation = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
-    origin = m_mean - rotation @ b_mean
-    residual = float(np.sqrt(np.mean(np.sum((b @ rotation.T + origin - m) ** 2, axis=1))))
+    c, s = math.cos(yaw), math.sin(yaw)
+    x0 = mxm - (c * bxm - s * bym)
+    y0 = mym - (s * bxm + c * bym)
+    squared = sum((x0 + c * bx - s * by - mx) ** 2 + (y0 + s * bx + c * by - my) ** 2
+                  for bx, by, mx, my in pairs)
+    residual = math.sqrt(squared / count)
     if not residual <= max_rms_residual:
         return BasePose(math.nan, math.nan, math.nan, residual, count)
-    return BasePose(float(origin[0]), float(origin[1]), yaw, residual, count)
+    return BasePose(x0, y0, yaw, residual, count)
 
 
 @dataclass(frozen=True)
@@ -360,16 +368,16 @@ def tracked_markers(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike) -> dict[int
 
     Raises ``ValueError`` for arrays of different lengths or an id appearing twice.
     """
-    ids = np.asarray(ids).reshape(-1)
-    cond = np.asarray(cond, dtype=float).reshape(-1)
-    xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
+    ids = np.asarray(ids).reshape(-1).tolist()
+    cond = np.asarray(cond, dtype=float).reshape(-1).tolist()
+    xyz = np.array(xyz, dtype=float).reshape(-1, 3)  # a copy: the result must not alias it
     if not len(ids) == len(cond) == len(xyz):
         raise ValueError(f'marker frame: {len(ids)} ids, {len(cond)} cond, {len(xyz)} points')
-    unique, counts = np.unique(ids, return_counts=True)
-    if np.any(counts > 1):
-        raise ValueError(f'marker frame: LED id(s) {unique[counts > 1].tolist()} appear twice')
-    return {int(i): xyz[row].copy() for row, i in enumerate(ids)
-            if cond[row] > 0 and np.isfinite(xyz[row]).all()}
+    if len(set(ids)) != len(ids):
+        twice = sorted({int(i) for i in ids if ids.count(i) > 1})
+        raise ValueError(f'marker frame: LED id(s) {twice} appear twice')
+    finite = np.isfinite(xyz).all(axis=1).tolist()
+    return {int(i): xyz[row] for row, i in enumerate(ids) if cond[row] > 0 and finite[row]}
 
 
 def points_from_markers(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike,
@@ -399,6 +407,6 @@ def points_from_markers(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike,
     base = fit_base_pose(tracked, g, min_base_markers, max_base_residual)
     points = {0: np.array([base.x, base.y])}
     for point, marker in g.point_marker_ids:
-        points[point] = tracked[marker][:2] if marker in tracked else _NAN_POINT.copy()
+        points[point] = tracked[marker][:2] if marker in tracked else np.array(_NAN_XY)
     untracked = tuple(marker for marker in g.marker_ids if marker not in tracked)
     return MarkerPoints(points=points, base=base, untracked=untracked)

@@ -367,3 +367,21 @@ def test_quantised_markers_give_angles_within_a_few_hundredths_of_a_degree():
         worst = max(worst, *(angle_error(result[n], angles[n]) for n in ALL_JOINTS))
     print(f'\nworst angle error from 0.01 mm quantisation: {math.degrees(worst):.4f} deg')
     assert math.degrees(worst) < 0.1
+
+
+def test_a_non_finite_point_counts_as_missing_and_a_scalar_point_is_an_error():
+    points = input_points(BENT, BASE)
+    points[8] = np.array([math.inf, 0.0])
+    result = joint_angles(points, BASE[2])
+    assert {n for n, v in result.items() if math.isnan(v)} == {'left_distal'}
+    points[8] = 3.0
+    with pytest.raises(ValueError, match='point 8'):
+        joint_angles(points, BASE[2])
+
+
+def test_frame_points_do_not_alias_the_callers_arrays():
+    ids, cond, xyz = marker_frame(BENT, BASE)
+    frame = points_from_markers(ids, cond, xyz)
+    before = joint_angles(frame.points, frame.base.yaw)
+    xyz[:] = 0.0
+    assert joint_angles(frame.points, frame.base.yaw) == before
