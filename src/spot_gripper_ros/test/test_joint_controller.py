@@ -1,0 +1,244 @@
+"""The joint_controller node in-process: measurements in, one command per measurement out."""
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool
+
+from spot_gripper.config import config_path, flatten, load_yaml, node_parameters
+from spot_gripper_ros.joint_controller import JointController
+from spot_gripper_ros.messages import joint_positions, joint_state, to_seconds, to_stamp
+from spot_gripper_ros.processes import NodeProcess, ros_arguments
+from spot_gripper_ros.testing import Probe, wait_for
+
+TIMEOUT = 15.0
+DT = 0.02
+JOINT = 'left_proximal'
+
+
+def file_parameters(kind: str) -> list[Parameter]:
+    """Return the parameters of config/controllers/<kind>.yaml as --params-file gives them."""
+    params = node_parameters(load_yaml(config_path(f'controllers/{kind}.yaml')),
+                             'joint_controller')
+    return [Parameter(name, value=value) for name, value in flatten(params).items()]
+
+
+class Rig:
+    """The controller node and a probe sharing one private context and executor."""
+
+    def __init__(self, kind: str = 'pid', extra=()):
+        self.probe = Probe('controller_test_probe')
+        try:
+            self.node = JointController(context=self.probe.context,
+                                        parameter_overrides=file_parameters(kind)
+                                        + list(extra))
+        except BaseException:
+            self.probe.close()
+            raise
+        self.probe.executor.add_node(self.node)
+        self.commands = self.probe.subscribe('actuator_bank/command', JointState)
+        self.diagnostics = self.probe.subscribe('/diagnostics', DiagnosticArray)
+        self.measurements = self.probe.publisher('joint_states', JointState,
+                                                 qos_profile_sensor_data, wait_subscribers=1)
+        self.references = self.probe.publisher('gripper/reference', JointState,
+                                               qos_profile_sensor_data, wait_subscribers=1)
+        wait_for(lambda: self.node.count_subscribers('actuator_bank/command') >= 1, TIMEOUT,
+                 'the probe to subscribe to the commands')
+        self.parameters = AsyncParameterClient(self.probe.node, 'joint_controller')
+        self.t = 100.0
+
+    def reference(self, value: float) -> None:
+        """Publish a reference and wait until the node has it."""
+        self.references.publish(joint_state([JOINT], [value]))
+        wait_for(lambda: self.node._references.get(JOINT) == value, TIMEOUT,
+                 'the reference to arrive')
+
+    def measure(self, value: float, dt: float = DT) -> float:
+        """Publish one measurement (stamp advanced by ``dt``); return the command answering it."""
+        self.t += dt
+        stamp = self.t
+        self.measurements.publish(joint_state([JOINT], [value], stamp=to_stamp(stamp)))
+
+        def answer():
+            for msg in list(self.commands):
+                if abs(to_seconds(msg.header.stamp) - stamp) < 1e-9:
+                    return msg
+            return None
+        msg = wait_for(answer, TIMEOUT, f'the command stamped {stamp}')
+        assert list(msg.name) == [JOINT]
+        return joint_positions(msg)[JOINT]
+
+    def set(self, **values):
+        """Set parameters through the parameter service, as ``ros2 param set`` does."""
+        wait_for(lambda: self.parameters.services_are_ready(), TIMEOUT, 'parameter services')
+        params = [Parameter(name.replace('__', '.'), value=value)
+                  for name, value in values.items()]
+        future = self.parameters.set_parameters(params)
+        wait_for(future.done, TIMEOUT, 'set_parameters')
+        return future.result().results
+
+    def close(self):
+        self.probe.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.probe.close()
+
+
+@pytest.fixture
+def rig():
+    r = Rig('pid', [Parameter('diagnostics_period', value=0.1)])
+    yield r
+    r.close()
+
+
+def test_one_command_per_measurement_with_the_measurements_stamp(rig):
+    rig.reference(-0.8)
+    stamps = []
+    for i in range(20):
+        rig.measure(-0.7 - 0.001 * i)
+        stamps.append(rig.t)
+    answered = [to_seconds(m.header.stamp) for m in rig.commands]
+    assert answered == pytest.approx(stamps)  # exactly one each, in order
+    assert all(math.isfinite(p) for m in rig.commands for p in m.position)
+
+
+def test_before_any_reference_the_joint_holds_its_measured_position(rig):
+    assert rig.measure(-0.31) == pytest.approx(-0.31)
+    for _ in range(10):
+        u = rig.measure(-0.31)
+    assert u == pytest.approx(-0.31, abs=1e-9)  # PID on zero error keeps the command
+
+
+def test_the_papers_pid_runs_on_measurement_stamps(rig):
+    rig.reference(-0.8)
+    rig.measure(-0.7)
+    u1 = rig.measure(-0.7, dt=0.02)
+    u2 = rig.measure(-0.7, dt=0.04)
+    # the integral grows by Ki e dt with dt from the stamps (0.04 s, not the wall clock)
+    assert u2 - u1 == pytest.approx(0.9 * -0.1 * 0.04, rel=1e-6)
+
+
+def test_a_nan_measurement_holds_the_last_command(rig):
+    rig.reference(-0.8)
+    for _ in range(5):
+        last = rig.measure(-0.7)
+    assert rig.measure(math.nan) == last
+
+
+def test_law_switch_at_run_time_is_bumpless(rig):
+    rig.reference(-0.8)
+    for _ in range(100):
+        before = rig.measure(-0.76)
+    for kind in ('indirect', 'l1', 'none', 'pid'):
+        (result,) = rig.set(left_proximal__type=kind)
+        assert result.successful, result.reason
+        assert rig.node.get_parameter('left_proximal.type').value == kind
+        after = rig.measure(-0.76)
+        assert after == pytest.approx(before, abs=0.01), kind
+        assert rig.node._loops[JOINT].kind == kind
+        before = after
+
+
+def test_gains_change_at_run_time(rig):
+    rig.reference(-0.8)
+    rig.measure(-0.7)
+    (result,) = rig.set(left_proximal__pid__ki=0.0)
+    assert result.successful
+    u1 = rig.measure(-0.7)
+    u2 = rig.measure(-0.7)
+    assert u2 == pytest.approx(u1)  # no more integral action
+
+
+@pytest.mark.parametrize('name, value, says', [
+    ('left_proximal__type', 'bang_bang', 'type'),
+    ('left_proximal__l1__theta_max', 3.0, 'stability condition'),
+    ('left_proximal__limits__command_min', 1.0, 'command_min'),
+    ('left_proximal__indirect__delta', [0.005, 0.005], 'delta'),
+    ('joints', ['left_proximal', 'left_distal'], 'read-only'),
+])
+def test_an_invalid_change_is_rejected_with_a_reason(rig, name, value, says):
+    (result,) = rig.set(**{name: value})
+    assert not result.successful
+    assert says in result.reason
+    assert rig.node.get_parameter('left_proximal.type').value == 'pid'
+
+
+def test_enable_service_switches_to_pass_through_and_back_bumplessly(rig):
+    rig.reference(-0.8)
+    for _ in range(50):
+        on = rig.measure(-0.76)
+    client = rig.probe.node.create_client(SetBool, 'joint_controller/enable')
+    response = rig.probe.call(client, SetBool.Request(data=False))
+    assert response.success
+    assert rig.node.get_parameter('enabled').value is False
+    # OFF: the pass-through fades from the last command to the reference (transfer_time)
+    off = [rig.measure(-0.76) for _ in range(150)]
+    assert off[0] == pytest.approx(on, abs=0.01)
+    assert off[-1] == pytest.approx(-0.8, abs=1e-3)
+    response = rig.probe.call(client, SetBool.Request(data=True))
+    assert response.success
+    assert rig.measure(-0.76) == pytest.approx(off[-1], abs=0.01)
+
+
+def test_per_joint_enabled_parameter(rig):
+    rig.reference(-0.8)
+    rig.measure(-0.7)
+    results = rig.set(left_proximal__none__transfer_time=0.0, left_proximal__enabled=False)
+    assert all(r.successful for r in results)
+    assert rig.measure(-0.7) == -0.8
+
+
+def test_debug_topic_and_diagnostics():
+    r = Rig('indirect', [Parameter('debug', value=True),
+                         Parameter('diagnostics_period', value=0.1)])
+    try:
+        states = r.probe.subscribe(f'joint_controller/{JOINT}/state', Float64MultiArray)
+        wait_for(lambda: r.node.count_subscribers(f'joint_controller/{JOINT}/state') >= 1,
+                 TIMEOUT, 'the probe to subscribe to the state topic')
+        r.reference(-0.8)
+        r.measure(-0.7)
+        msg = wait_for(lambda: states[-1] if states else None, TIMEOUT, 'a state message')
+        fields = msg.layout.dim[0].label.split(',')
+        assert 'chi1_hat' in fields and 'command' in fields
+        assert len(msg.data) == len(fields)
+        array = wait_for(lambda: next((a for a in reversed(r.diagnostics)
+                                       if a.status and a.status[0].hardware_id == JOINT),
+                                      None), TIMEOUT, 'diagnostics')
+        values = {kv.key: kv.value for kv in array.status[0].values}
+        assert values['type'] == 'indirect'
+        assert {'loop_rate_hz', 'saturated', 'held'} <= set(values)
+    finally:
+        r.close()
+
+
+def test_a_bad_parameter_file_fails_at_start_up_naming_the_key(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('joint_controller:\n  ros__parameters:\n    joints: [left_proximal]\n'
+                   '    left_proximal:\n      type: pid\n      pid: {kp: 0.5, kpp: 1.0}\n')
+    process = NodeProcess('joint_controller', ros_arguments(params_files=[bad]),
+                          log_dir=tmp_path).start()
+    try:
+        status = process.wait(TIMEOUT)
+    finally:
+        process.stop()
+    assert status == 1
+    assert 'left_proximal.pid.kpp' in process.output()
+
+
+def test_a_parameter_file_failing_the_l1_condition_is_refused(tmp_path):
+    bad = tmp_path / 'unstable.yaml'
+    bad.write_text('joint_controller:\n  ros__parameters:\n    joints: [left_proximal]\n'
+                   '    left_proximal:\n      type: l1\n      l1: {theta_max: 3.0}\n')
+    process = NodeProcess('joint_controller', ros_arguments(params_files=[bad]),
+                          log_dir=tmp_path).start()
+    try:
+        status = process.wait(TIMEOUT)
+    finally:
+        process.stop()
+    assert status == 1
+    assert 'allow_unstable' in process.output()
