@@ -1,0 +1,252 @@
+"""``spot-gripper campaign [--trials N] [--out DIR]``: the paper's 12 cases on the simulated plant.
+
+Three arm configurations (straight and bent run the hold maneuver, moving runs the sine, as in
+the paper, Sec. V.B.1) times four controllers (none, PID, indirect adaptive, L1), each run
+``--trials`` times (seeds ``K, K+1, ...``) with :func:`spot_gripper.simulation.run_trials`.
+Writes into ``--out``:
+
+- ``report.md``: one table, the simulated metrics beside the paper's experimental figures;
+- ``campaign.csv``: one row per case (metrics of the mean trajectory, per-trial mean and std,
+  the paper's values); ``trials.csv``: one row per trial;
+- ``<arm>_<maneuver>_<controller>.png``: the paper's figure of each case (mean trajectory,
+  mean error with its 3-sigma band, mean hysteresis loop of the transient phase);
+- with ``--bags``, each trial as a rosbag2 bag that ``spot-gripper analyze`` reads.
+
+The values reported for a case are those of the trials' mean trajectory, as the paper's
+figures show the mean of five trials; the spread is the standard deviation of the per-trial
+values. Degrees and seconds.
+"""
+
+import argparse
+import csv
+from dataclasses import dataclass
+import json
+import math
+from pathlib import Path
+import sys
+from typing import Any
+
+from spot_gripper.analysis.figures import align_trials, tracking_figure
+from spot_gripper.analysis.metrics import METRIC_NAMES
+from spot_gripper.bags import write_joint_run
+from spot_gripper.config import ConfigError
+from spot_gripper.plant import ARM_CONFIGURATIONS
+from spot_gripper.simulation import CONTROLLER_KINDS, SimulationResult, run_trials
+
+#: The paper's pairing (Sec. V.B.1): static arms run the hold maneuver, the moving arm the sine.
+PAPER_MANEUVER: dict[str, str] = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}
+
+
+@dataclass(frozen=True)
+class PaperFigure:
+    """What the paper reports for a case (LP joint, experiment); None where it gives nothing."""
+
+    max_abs_error_deg: float | None = None
+    phase_lag_s: float | None = None
+    note: str = ''
+
+
+#: The paper's experimental figures (Sec. V.B.2-5, Figs. 11-21), by (arm, controller).
+PAPER_FIGURES: dict[tuple[str, str], PaperFigure] = {
+    ('straight', 'none'): PaperFigure(5.0, 2.48, 'max ≈ 5°, lag 2.48 s'),
+    ('straight', 'pid'): PaperFigure(1.5, 1.15, 'max ≈ 1.5°, lag 1.15 s'),
+    ('straight', 'indirect'): PaperFigure(1.2, 0.41, 'max ≈ 1.2°, lag 0.41 s'),
+    ('straight', 'l1'): PaperFigure(None, 0.32, 'lag 0.32 s, overshoot past −70°'),
+    ('bent', 'none'): PaperFigure(9.0, 3.85, 'max ≈ 9°, lag 3.85 s'),
+    ('bent', 'pid'): PaperFigure(None, 1.22, 'lag 1.22 s'),
+    ('bent', 'indirect'): PaperFigure(1.5, 0.40, 'max ≈ 1.5°, lag 0.40 s'),
+    ('bent', 'l1'): PaperFigure(2.0, 0.39, 'peak ≈ 2°, lag 0.39 s'),
+    ('moving', 'none'): PaperFigure(18.0, None, 'mean error up to 18°'),
+    ('moving', 'pid'): PaperFigure(2.0, None, 'error 1.0–2.0°'),
+    ('moving', 'indirect'): PaperFigure(None, None, 'consistent with static'),
+    ('moving', 'l1'): PaperFigure(1.2, None, 'error < 1.2°'),
+}
+
+
+@dataclass
+class CaseResult:
+    """One case: its runs and the summary of :func:`run_trials`."""
+
+    arm: str
+    maneuver: str
+    controller: str
+    runs: list[SimulationResult]
+    summary: dict[str, Any]
+    figure: Path | None = None
+
+    @property
+    def name(self) -> str:
+        """Return ``<arm>_<maneuver>_<controller>``."""
+        return f'{self.arm}_{self.maneuver}_{self.controller}'
+
+    @property
+    def paper(self) -> PaperFigure:
+        """Return the paper's figures for this case."""
+        return PAPER_FIGURES.get((self.arm, self.controller), PaperFigure())
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's arguments."""
+    parser.add_argument('--trials', type=int, default=5, metavar='N',
+                        help='trials per case, seeds K, K+1, ... (default 5, as the paper)')
+    parser.add_argument('--out', default='campaign_results', metavar='DIR',
+                        help='where report.md, the CSV files and figures go '
+                             '(default campaign_results)')
+    parser.add_argument('--seed', type=int, default=0, metavar='K', help='first seed (0)')
+    parser.add_argument('--duration', type=float, default=None, metavar='S',
+                        help="simulated seconds per trial (default the maneuver's, 500)")
+    parser.add_argument('--arms', nargs='+', choices=ARM_CONFIGURATIONS,
+                        default=list(ARM_CONFIGURATIONS), help='arm configurations (all)')
+    parser.add_argument('--controllers', nargs='+', choices=CONTROLLER_KINDS,
+                        default=list(CONTROLLER_KINDS), help='controllers (all)')
+    parser.add_argument('--plant', metavar='FILE', default=None,
+                        help='plant parameter file (default config/plant.yaml)')
+    parser.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
+    parser.add_argument('--bags', action='store_true',
+                        help='also write each trial as a bag (<out>/bags/<case>_<seed>)')
+
+
+def run_campaign(arms: list[str], controllers: list[str], trials: int, seed: int = 0,
+                 duration: float | None = None, plant: str | None = None
+                 ) -> list[CaseResult]:
+    """Run every (arm, controller) case with the paper's maneuver; return the results."""
+    cases = []
+    for arm in arms:
+        maneuver = PAPER_MANEUVER[arm]
+        for controller in controllers:
+            runs, summary = run_trials(controller, arm, maneuver, trials=trials, seed=seed,
+                                       duration=duration, plant=plant)
+            cases.append(CaseResult(arm, maneuver, controller, runs, summary))
+    return cases
+
+
+def case_figure(case: CaseResult, path: Path) -> Path:
+    """Draw the paper's figure of one simulated case."""
+    first = case.runs[0]
+    traces = align_trials(case.name, [(r.t, r.reference, r.measured) for r in case.runs])
+    return tracking_figure(traces, path, transient=first.transient,
+                           scored_from=first.start_s + first.settle_s,
+                           title=f'{case.arm} arm, {case.maneuver}, {case.controller}: '
+                                 f'{first.joint}, mean of {len(case.runs)} trial(s) '
+                                 '(simulated)')
+
+
+def _cell(value: float, spread: float | None = None, digits: int = 2) -> str:
+    if value is None or not math.isfinite(value):
+        return '–'
+    text = f'{value:.{digits}f}'
+    if spread is not None and math.isfinite(spread):
+        text += f' ± {spread:.{digits}f}'
+    return text
+
+
+def markdown_report(cases: list[CaseResult], trials: int) -> str:
+    """Return the report: the simulated metrics beside the paper's, one row per case."""
+    lines = [
+        '# Campaign: the paper\'s 12 cases on the simulated plant',
+        '',
+        f'{trials} trial(s) per case. Simulated values are those of the trials\' mean '
+        'trajectory (the paper plots the mean of five trials) ± the standard deviation of the '
+        'per-trial values. Errors in degrees, lags in seconds. The paper\'s figures are its '
+        'experiments on the LP joint (Sec. V.B, Figs. 11–21); "–" where a value is not given.',
+        '',
+        '| arm | maneuver | controller | max abs error | paper max | RMS error | phase lag '
+        '| paper lag | steady-state error | overshoot | paper says |',
+        '|---|---|---|---|---|---|---|---|---|---|---|',
+    ]
+    for case in cases:
+        mean = case.summary['mean_trajectory']
+        std = {name: case.summary['per_trial'][name]['std'] for name in METRIC_NAMES}
+        paper = case.paper
+        lines.append(
+            f'| {case.arm} | {case.maneuver} | {case.controller} '
+            f'| {_cell(mean["max_abs_error_deg"], std["max_abs_error_deg"])} '
+            f'| {_cell(paper.max_abs_error_deg, digits=1)} '
+            f'| {_cell(mean["rms_error_deg"], std["rms_error_deg"])} '
+            f'| {_cell(mean["phase_lag_s"], std["phase_lag_s"])} '
+            f'| {_cell(paper.phase_lag_s)} '
+            f'| {_cell(mean["steady_state_error_deg"], std["steady_state_error_deg"])} '
+            f'| {_cell(mean["overshoot_deg"], std["overshoot_deg"])} '
+            f'| {paper.note or "–"} |')
+    figures = [case for case in cases if case.figure is not None]
+    if figures:
+        lines += ['', '## Figures', '']
+        lines += [f'- {case.name}: [{case.figure.name}]({case.figure.name})' for case in figures]
+    return '\n'.join(lines) + '\n'
+
+
+def _write_csv(out: Path, cases: list[CaseResult]) -> None:
+    with (out / 'campaign.csv').open('w', newline='', encoding='utf-8') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(['arm', 'maneuver', 'controller', 'trials',
+                         *METRIC_NAMES,
+                         *(f'{m}_trial_mean' for m in METRIC_NAMES),
+                         *(f'{m}_trial_std' for m in METRIC_NAMES),
+                         'paper_max_abs_error_deg', 'paper_phase_lag_s', 'paper_note'])
+        for case in cases:
+            per_trial = case.summary['per_trial']
+            paper = case.paper
+            writer.writerow([
+                case.arm, case.maneuver, case.controller, len(case.runs),
+                *(case.summary['mean_trajectory'][m] for m in METRIC_NAMES),
+                *(per_trial[m]['mean'] for m in METRIC_NAMES),
+                *(per_trial[m]['std'] for m in METRIC_NAMES),
+                '' if paper.max_abs_error_deg is None else paper.max_abs_error_deg,
+                '' if paper.phase_lag_s is None else paper.phase_lag_s, paper.note])
+    with (out / 'trials.csv').open('w', newline='', encoding='utf-8') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(['arm', 'maneuver', 'controller', 'seed', *METRIC_NAMES])
+        for case in cases:
+            for run in case.runs:
+                writer.writerow([case.arm, case.maneuver, case.controller, run.seed,
+                                 *(run.metrics[m] for m in METRIC_NAMES)])
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit status."""
+    if args.trials < 1:
+        print('spot-gripper campaign: --trials must be >= 1', file=sys.stderr)
+        return 1
+    if args.duration is not None and not args.duration > 0.0:
+        print('spot-gripper campaign: --duration must be > 0', file=sys.stderr)
+        return 1
+    try:
+        cases = run_campaign(args.arms, args.controllers, args.trials, args.seed,
+                             args.duration, args.plant)
+    except (ConfigError, ValueError) as error:
+        print(f'spot-gripper campaign: {error}', file=sys.stderr)
+        return 1
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for case in cases:
+        if not args.no_figures:
+            case.figure = case_figure(case, out / f'{case.name}.png')
+        if args.bags:
+            for trial in case.runs:
+                write_joint_run(out / 'bags' / f'{case.name}_{trial.seed}', trial.joint,
+                                trial.t, trial.reference, trial.measured, trial.command,
+                                case=case.name)
+    report = markdown_report(cases, args.trials)
+    (out / 'report.md').write_text(report, encoding='utf-8')
+    _write_csv(out, cases)
+    if args.json:
+        print(json.dumps({'trials': args.trials, 'seed': args.seed, 'out': str(out), 'cases': [
+            {'arm': c.arm, 'maneuver': c.maneuver, 'controller': c.controller,
+             'mean_trajectory': _finite(c.summary['mean_trajectory']),
+             'per_trial': _finite(c.summary['per_trial']),
+             'paper': {'max_abs_error_deg': c.paper.max_abs_error_deg,
+                       'phase_lag_s': c.paper.phase_lag_s, 'note': c.paper.note},
+             'figure': str(c.figure) if c.figure else None} for c in cases]}, indent=2))
+        return 0
+    print(report, end='')
+    print(f'\nreport.md, campaign.csv, trials.csv{", figures" if not args.no_figures else ""} '
+          f'in {out}')
+    return 0
