@@ -17,15 +17,15 @@ mock_hardware:
         natural_frequency_rad_s: 10.0
         damping_ratio: 0.7
       straight:                    # arm straight: least sheath bend, least friction
-        alpha1: 0.950              # Bouc-Wen shape (paper Eqs. 1-3), x in mm
-        alpha2: 0.975
+        alpha1: 0.955              # Bouc-Wen shape (paper Eqs. 1-3), x in mm
+        alpha2: 0.978
         A: -0.8745
         nu: 5.034
         delta: 0.1452
         play_deg: 2.5              # total width of the output dead band
       bent:                        # arm fully bent: most friction
         alpha1: 0.90
-        alpha2: 0.94
+        alpha2: 0.945
         A: -0.8745
         nu: 5.034
         delta: 0.25
@@ -36,7 +36,7 @@ mock_hardware:
         high_deg: 90.0
         period_s: 40.0
         start_s: 20.0
-        path_length_mm_per_rad: 0.8   # tendon released at the output per rad of total bend
+        path_length_mm_per_rad: 0.7   # tendon released at the output per rad of total bend
         play_reduction: 0.6           # dead zones shrink while the sheath is shaken
         jitter_deg: 0.3               # link jitter at full sweep speed (std)
         jitter_bandwidth_hz: 2.0
@@ -46,6 +46,9 @@ mock_hardware:
       variation:                   # what differs between trials
         play_fraction: 0.1         # relative std of the play
         zeta0_mm: 0.1              # initial hysteresis state, uniform in +-this
-      spring:                      # torsion spring seen as servo load (actuator_bank/state effort)
-        rest_deg: -90.0
-        load_per_rad: 0.3
+        zero_offset_deg: 0.3       # std of the joint's zero after start-up (pretension)
+      spring:                      # the joints' torsion springs
+        rest_deg: -90.0            # where the spring is relaxed (fully open)
+        load_per_rad: 0.3          # servo load (actuator_bank/state effort) per rad
+        nominal_deg: -57.5         # where the play is as given above
+        play_exponent: 0.5         # dead band ~ (spring torque)^-exponent; 0 = constant

@@ -17,8 +17,11 @@ constant over the sample (zero-order hold):
    drives the link in the opening direction; output play (joint backlash and the friction the
    spring must overcome) makes a dead band of total width ``play``: the link's rest angle
    ``p`` moves only when ``c`` pushes it from one edge of the band (the flat dead zones of the
-   paper's hysteresis loops at each reversal). The link follows ``p`` as a second-order system
-   (``link.natural_frequency_rad_s``, ``link.damping_ratio``), integrated exactly.
+   paper's hysteresis loops at each reversal). The further open, the weaker the spring and
+   the wider the band (``spring.play_exponent``; the paper's bent arm "becomes less
+   responsive as the reference approaches -70 deg"). The link follows ``p`` as a
+   second-order system (``link.natural_frequency_rad_s``, ``link.damping_ratio``), integrated
+   exactly.
 5. **Measurement**: PhaseSpace-like: the angle ``measurement.latency_samples`` samples old, plus
    white Gaussian noise of standard deviation ``measurement.noise``.
 
@@ -33,8 +36,12 @@ Arm configurations (shoulder, elbow, wrist):
   ``moving.play_reduction`` at full sweep speed and adds a band-limited jitter of standard
   deviation ``moving.jitter`` (scaled by the sweep speed) to the link.
 
-Trial-to-trial variation (``variation``): each reset draws the play scale and the initial
-hysteresis state from the seeded generator, so trials differ the way the paper's five did.
+Trial-to-trial variation (``variation``): each reset draws the play scale, the initial
+hysteresis state and the joint's zero offset from the seeded generator, so trials differ the
+way the paper's five did (visibly without control, imperceptibly with integral action).
+
+The servo state's effort is the torsion spring's pull through the tendon:
+``spring.load_per_rad * (angle - spring.rest)``, clipped to [-1, 1].
 
 Parameters come from ``config/plant.yaml`` (``mock_hardware: ros__parameters: plant:``); see
 :func:`load_plant_parameters`. Radians and seconds inside; ``*_deg`` and ``*_mm`` keys are named.
@@ -139,14 +146,42 @@ class MeasurementParameters:
 
 @dataclass(frozen=True)
 class TrialVariation:
-    """What differs between trials: play scale (relative std) and initial hysteresis state."""
+    """What differs between trials (each drawn once per reset).
+
+    ``play_fraction``: relative std of the play; ``zeta0_mm``: the initial hysteresis state,
+    uniform in +-this; ``zero_offset_rad``: std of the joint's zero after the start-up (the
+    tendon's pretension differs from one power-up to the next), which stays for the trial.
+    """
 
     play_fraction: float = 0.0
     zeta0_mm: float = 0.0
+    zero_offset_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (self.play_fraction >= 0.0 and self.zeta0_mm >= 0.0):
+        if not (self.play_fraction >= 0.0 and self.zeta0_mm >= 0.0
+                and self.zero_offset_rad >= 0.0):
             raise ValueError('variation values must be >= 0')
+
+
+@dataclass(frozen=True)
+class SpringParameters:
+    """The joint's torsion spring: its pull on the servo, and how it sizes the dead band.
+
+    The spring opens the joint against the friction; the further open, the weaker its torque
+    (``angle - rest_rad``), so the dead band grows: the play is scaled by
+    ``((nominal_rad - rest_rad) / (angle - rest_rad)) ** play_exponent`` (0: no effect).
+    """
+
+    rest_rad: float = math.radians(-90.0)
+    load_per_rad: float = 0.3
+    nominal_rad: float = math.radians(-57.5)
+    play_exponent: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.nominal_rad > self.rest_rad:
+            raise ValueError('spring nominal angle must be above its rest angle')
+        if not self.play_exponent >= 0.0:
+            raise ValueError('spring play_exponent must be >= 0')
 
 
 @dataclass(frozen=True)
@@ -162,8 +197,7 @@ class PlantParameters:
     moving: MovingArmParameters = field(default_factory=MovingArmParameters)
     measurement: MeasurementParameters = field(default_factory=MeasurementParameters)
     variation: TrialVariation = field(default_factory=TrialVariation)
-    spring_rest_rad: float = math.radians(-90.0)
-    spring_load_per_rad: float = 0.3
+    spring: SpringParameters = field(default_factory=SpringParameters)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -181,7 +215,7 @@ class _JointChain:
     """One gripper joint's servo, tendon, CSTM, play and link (scalar state, lean stepping)."""
 
     __slots__ = ('servo', 'servo_velocity', 'x_in', 'zeta', 'rest', 'angle', 'rate',
-                 'play_scale', 'jitter')
+                 'play_scale', 'jitter', 'zero_offset')
 
     def __init__(self) -> None:
         self.servo = 0.0
@@ -193,6 +227,7 @@ class _JointChain:
         self.rate = 0.0
         self.play_scale = 1.0
         self.jitter = 0.0
+        self.zero_offset = 0.0
 
 
 class GripperPlant:
@@ -242,7 +277,8 @@ class GripperPlant:
             chain.play_scale = max(0.0, 1.0 + variation.play_fraction
                                    * float(self._rng.standard_normal()))
             chain.zeta = variation.zeta0_mm * float(self._rng.uniform(-1.0, 1.0))
-            chain.angle = chain.zeta / self.params.moment_arm_mm
+            chain.zero_offset = variation.zero_offset_rad * float(self._rng.standard_normal())
+            chain.angle = chain.zeta / self.params.moment_arm_mm + chain.zero_offset
             chain.rest = chain.angle
         self._noise: list[list[float]] = []
         self._noise_row = _NOISE_BLOCK
@@ -314,6 +350,14 @@ class GripperPlant:
             values.append(chain.angle if chain is not None else math.nan)
         return values
 
+    def true_angle(self, joint: str) -> float:
+        """Return the true angle (rad) of one simulated gripper joint now."""
+        return self._chains[joint].angle
+
+    def arm_angle(self, t: float | None = None) -> float:
+        """Return the common angle (rad) of the shoulder, elbow and wrist at ``t`` (now)."""
+        return self._arm_angle(self.time_s if t is None else t)
+
     def measure(self) -> dict[str, float]:
         """Return the PhaseSpace-like measurement of all seven joints (rad): delayed, noisy."""
         return dict(zip(ALL_MEASURED, self._measured, strict=True))
@@ -331,7 +375,7 @@ class GripperPlant:
         p = self.params
         state = {}
         for name, chain in self._chains.items():
-            load = p.spring_load_per_rad * (chain.angle - p.spring_rest_rad)
+            load = p.spring.load_per_rad * (chain.angle - p.spring.rest_rad)
             state[name] = (chain.servo, chain.servo_velocity, min(1.0, max(-1.0, load)))
         return state
 
@@ -379,6 +423,9 @@ class GripperPlant:
         rate_step = servo.rate_limit_rad_s * dt
         n = len(ALL_MEASURED)
         noise = self._draw_noise(n)
+        spring = p.spring
+        spring_exponent = spring.play_exponent
+        spring_span = spring.nominal_rad - spring.rest_rad
         jitter_gain = moving.jitter_rad * speed * math.sqrt(1.0 - jitter_decay * jitter_decay)
         for index, (name, chain) in enumerate(self._chains.items()):
             goal = commands.get(name, math.nan)
@@ -400,9 +447,13 @@ class GripperPlant:
             chain.zeta = zeta_update(chain.zeta, dx, big_a, nu, delta)
             chain.x_in = x_in
             x_out = transition(dx / dt, alpha1, alpha2) * x_in + chain.zeta - released_mm
-            allowed = x_out / arm_mm
-            # output play: a dead band of total width `play` around the tendon's angle
+            allowed = x_out / arm_mm + chain.zero_offset
+            # output play: a dead band of total width `play` around the tendon's angle,
+            # wider where the spring is weaker
             half = 0.5 * play * chain.play_scale
+            if spring_exponent > 0.0:
+                opening = max(chain.rest - spring.rest_rad, 0.05 * spring_span)
+                half *= (spring_span / opening) ** spring_exponent
             if chain.rest < allowed - half:
                 chain.rest = allowed - half
             elif chain.rest > allowed + half:
@@ -533,13 +584,21 @@ def plant_parameters_from_mapping(params: Mapping[str, Any], where: str = 'plant
                              if 'latency_samples' in meas_p else dme.latency_samples))
         var_p = _section(params, 'variation', where)
         w = f'{where}.variation'
-        reject_unknown(var_p, {'play_fraction', 'zeta0_mm'}, w)
+        reject_unknown(var_p, {'play_fraction', 'zeta0_mm', 'zero_offset_deg'}, w)
         variation = TrialVariation(
             play_fraction=_float(var_p, 'play_fraction', w, 0.0),
-            zeta0_mm=_float(var_p, 'zeta0_mm', w, 0.0))
+            zeta0_mm=_float(var_p, 'zeta0_mm', w, 0.0),
+            zero_offset_rad=_deg(var_p, 'zero_offset_deg', w, 0.0))
         spring_p = _section(params, 'spring', where)
         w = f'{where}.spring'
-        reject_unknown(spring_p, {'rest_deg', 'load_per_rad'}, w)
+        reject_unknown(spring_p, {'rest_deg', 'load_per_rad', 'nominal_deg', 'play_exponent'},
+                       w)
+        ds = SpringParameters()
+        spring = SpringParameters(
+            rest_rad=_deg(spring_p, 'rest_deg', w, ds.rest_rad),
+            load_per_rad=_float(spring_p, 'load_per_rad', w, ds.load_per_rad),
+            nominal_rad=_deg(spring_p, 'nominal_deg', w, ds.nominal_rad),
+            play_exponent=_float(spring_p, 'play_exponent', w, ds.play_exponent))
         return PlantParameters(
             straight=_friction_case(_section(params, 'straight', where), f'{where}.straight'),
             bent=_friction_case(_section(params, 'bent', where), f'{where}.bent'),
@@ -547,8 +606,7 @@ def plant_parameters_from_mapping(params: Mapping[str, Any], where: str = 'plant
             servo=servo, link=link,
             bent_arm_rad=_deg(params, 'bent_arm_deg', where, math.radians(90.0)),
             moving=moving, measurement=measurement, variation=variation,
-            spring_rest_rad=_deg(spring_p, 'rest_deg', w, math.radians(-90.0)),
-            spring_load_per_rad=_float(spring_p, 'load_per_rad', w, 0.3),
+            spring=spring,
             seed=require(params, 'seed', int, where) if 'seed' in params else 0)
     except ConfigError:
         raise

@@ -163,9 +163,9 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
                 on = True
             u = update(r, y, dt)
         measured[k] = y
-        true_angle[k] = sim._chains[joint].angle
+        true_angle[k] = sim.true_angle(joint)
         command[k] = u
-        arm_angle[k] = sim._arm_angle(sim.time_s)
+        arm_angle[k] = sim.arm_angle()
         commands[joint] = u
         step(commands, dt)
     result = SimulationResult(controller=controller_kind, arm=arm, maneuver=maneuver_obj.kind,
