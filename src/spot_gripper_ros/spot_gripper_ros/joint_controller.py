@@ -248,9 +248,13 @@ class JointController(Node):
         """Accept ``ros2 param set ... kp 1`` for a float parameter (convert to 1.0)."""
         coerced = []
         for parameter in parameters:
-            if parameter.type_ == Parameter.Type.INTEGER and self._is_float_key(parameter.name):
-                parameter = Parameter(parameter.name, Parameter.Type.DOUBLE,
-                                      float(parameter.value))
+            if self._is_float_key(parameter.name):
+                if parameter.type_ == Parameter.Type.INTEGER:
+                    parameter = Parameter(parameter.name, Parameter.Type.DOUBLE,
+                                          float(parameter.value))
+                elif parameter.type_ == Parameter.Type.INTEGER_ARRAY:
+                    parameter = Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
+                                          [float(v) for v in parameter.value])
             coerced.append(parameter)
         return coerced
 

@@ -242,3 +242,15 @@ def test_a_parameter_file_failing_the_l1_condition_is_refused(tmp_path):
         process.stop()
     assert status == 1
     assert 'allow_unstable' in process.output()
+
+
+def test_an_integer_is_accepted_for_a_float_parameter_at_start_up_and_at_run_time():
+    r = Rig('l1', [Parameter('left_proximal.l1.k', value=2)])
+    try:
+        assert r.node.get_parameter('left_proximal.l1.k').value == 2.0
+        assert r.node._loops[JOINT].law.params['k'] == 2.0
+        (result,) = r.set(left_proximal__pid__kp=1)
+        assert result.successful, result.reason
+        assert r.node.get_parameter('left_proximal.pid.kp').value == 1.0
+    finally:
+        r.close()

@@ -31,7 +31,7 @@ class Pid(Controller):
         'kp': ParamSpec(float, 0.5, 'proportional gain (rad/rad)', minimum=0.0),
         'ki': ParamSpec(float, 0.9, 'integral gain (1/s)', minimum=0.0),
         'kd': ParamSpec(float, 0.15, 'derivative gain (s)', minimum=0.0),
-        'derivative_tau': ParamSpec(float, 0.05, 'time constant of the derivative low-pass '
+        'derivative_tau': ParamSpec(float, 0.3, 'time constant of the derivative low-pass '
                                     'filter (s); 0 uses the raw difference', minimum=0.0),
         'derivative_on': ParamSpec(str, 'error', 'differentiate the error or the measurement '
                                    '(no kick on reference steps)',
