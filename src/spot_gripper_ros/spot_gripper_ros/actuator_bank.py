@@ -1,10 +1,571 @@
-"""The ``actuator_bank`` executable: MX-28 actuator bank (not built yet)."""
+"""The ``actuator_bank`` node: the MX-28 servos that wind the gripper's cables.
 
+A lifecycle node (``rclpy.lifecycle.LifecycleNode``; drive it with the ``lifecycle_msgs``
+services ``~/change_state`` and ``~/get_state``, or ``ros2 lifecycle set``):
+
+- configure: open ``port``, ping every servo, check the model number and firmware, apply the
+  settings (return delay, operating mode, limits, profile; EEPROM only with torque off);
+- activate: seed every goal at the present position, torque on, accept commands;
+- deactivate: torque off;
+- cleanup / shutdown / Ctrl-C / SIGTERM: torque off and close the port (``destroy_node``).
+
+``autostart`` (default false: the servos stay limp until something activates the node, the
+lifecycle convention for hardware) configures and activates at start, and keeps retrying
+every ``reconnect_period`` s while the port or the servos are missing; launchers set it true.
+
+Topics:
+
+- subscribes ``actuator_bank/command`` (``sensor_msgs/JointState``; positions are the CSTM
+  inputs as joint-equivalent rad, by name; best effort, so it matches any publisher); each
+  message becomes one sync write of all goals; a name that is not a configured joint or a
+  non-finite position is counted and ignored;
+- publishes ``actuator_bank/state`` (``sensor_msgs/JointState``) every cycle while active:
+  servo position in joint-equivalent rad, velocity in joint-equivalent rad/s, effort = load as
+  a fraction of the maximum; NaN for a servo that did not answer that cycle;
+- publishes ``/diagnostics`` every ``diagnostics_period`` s: per servo the temperature,
+  voltage, hardware-error bits, torque, timeouts, CRC errors, faults and recoveries; for the
+  bank the port, connection, lifecycle state and the command watchdog.
+
+Safety: the command watchdog fires after ``command_timeout`` s without a command (armed by
+the first command after activation) and then holds the present position (``watchdog_action``
+``hold``) or turns torque off (``torque_off``; the next command turns it back on). A servo
+hardware error is recovered per ``recovery.*`` (see :mod:`spot_gripper.dynamixel.bank`). A
+port that vanishes is reopened every ``reconnect_period`` s without restarting the node.
+The cycle runs on a steady clock (hardware time, also under ``use_sim_time``); the bus is
+used from the executor's thread only.
+
+Parameters (``config/actuator_bank.yaml`` is the robot's file): ``port``, ``baud_rate``,
+``protocol_version``, ``joints``, per joint ``<joint>.id``, ``.ratio``, ``.zero``, ``.min``,
+``.max``; ``operating_mode``, ``return_delay_us``, ``profile_velocity``,
+``profile_acceleration``, ``bus_watchdog``, ``latency_timer_ms``, ``shutdown_on_overload``,
+``recovery.action``, ``recovery.max_attempts``, ``recovery.reset_after``,
+``recovery.boot_timeout`` (all read-only); ``command_timeout`` and ``watchdog_action``
+(change at run time); ``update_rate``, ``diagnostics_period``, ``autostart``,
+``reconnect_period`` (read-only). An unknown key or a bad value fails at start-up naming it.
+"""
+
+from collections.abc import Callable
+import functools
+import math
 import sys
+from typing import Any
 
-from spot_gripper_ros.node_main import not_built
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+from spot_gripper.config import ConfigError
+from spot_gripper.dynamixel import control_table as ct
+from spot_gripper.dynamixel.bank import (
+    FAILED,
+    REBOOTING,
+    ActuatorBank,
+    BankConfig,
+    BankError,
+    PortLost,
+)
+from spot_gripper.dynamixel.watchdog import WATCHDOG_ACTIONS, CommandWatchdog
+from spot_gripper_ros.messages import joint_positions, joint_state
+from spot_gripper_ros.node_main import run_node
+
+NODE_NAME = 'actuator_bank'
+COMMAND_TOPIC = 'actuator_bank/command'
+STATE_TOPIC = 'actuator_bank/state'
+
+# The node's own parameters: name -> (kind, default, description, (min, max) or None)
+NODE_PARAMETERS: dict[str, tuple[type, Any, str, tuple[float, float] | None]] = {
+    'update_rate': (float, 100.0, 'state read / watchdog cycle rate, Hz', (1.0, 1000.0)),
+    'diagnostics_period': (float, 1.0, 'period of /diagnostics, s', (0.01, 60.0)),
+    'autostart': (bool, False, 'configure and activate at start (retrying while the bus is '
+                  'missing); false keeps the servos limp until activated', None),
+    'reconnect_period': (float, 1.0, 'retry period for a missing port or servos, s',
+                         (0.05, 60.0)),
+}
+DYNAMIC = ('command_timeout', 'watchdog_action')
+
+_DESCRIPTIONS = {
+    'port': 'serial device of the servo bus (e.g. /dev/ttyUSB0 or a udev symlink)',
+    'baud_rate': 'bus baud rate, bps (the servos must already use it)',
+    'protocol_version': '2.0 (MX(2.0) firmware, model 30) or 1.0 (legacy firmware, model 29)',
+    'joints': 'joints driven by this bank, one servo each',
+    'operating_mode': 'position (0..4095 ticks) or extended_position (2.0 only, multi-turn)',
+    'return_delay_us': 'servo Return Delay Time, us (even, 0..508)',
+    'profile_velocity': 'servo speed limit, servo rad/s (0 = none)',
+    'profile_acceleration': 'servo acceleration limit, servo rad/s^2 (0 = none; 2.0 only)',
+    'bus_watchdog': 'servo Bus Watchdog, s (2.0 only; 0 = off): a silent bus stops the motors',
+    'latency_timer_ms': 'USB adapter latency timer, ms (sizes reply timeouts; 1 with the '
+                        'udev rule)',
+    'shutdown_on_overload': 'keep overload in the servos\' Shutdown conditions (false lets '
+                            'a sustained grasp keep torque)',
+    'command_timeout': 'command watchdog: allowed silence on actuator_bank/command, s '
+                       '(0 = off)',
+    'watchdog_action': f'what the watchdog does: one of {list(WATCHDOG_ACTIONS)}',
+    'recovery.action': 'after a servo hardware error: reboot (recover) or torque_off',
+    'recovery.max_attempts': 'recoveries allowed per servo within recovery.reset_after',
+    'recovery.reset_after': 'healthy time after which the recovery count restarts, s',
+    'recovery.boot_timeout': 'how long a rebooted servo may stay silent, s',
+}
+_JOINT_DESCRIPTIONS = {
+    'id': 'servo id on the bus',
+    'ratio': 'servo rad per joint-equivalent rad (sign = winding direction)',
+    'zero': 'servo ticks at command 0',
+    'min': 'lowest command, joint-equivalent rad',
+    'max': 'highest command, joint-equivalent rad',
+}
+_TYPES = {
+    float: ParameterType.PARAMETER_DOUBLE,
+    int: ParameterType.PARAMETER_INTEGER,
+    bool: ParameterType.PARAMETER_BOOL,
+    str: ParameterType.PARAMETER_STRING,
+    list: ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def _logged(name: str) -> Callable:
+    """Log an unexpected exception of a lifecycle callback (rclpy only maps it to ERROR)."""
+    def wrap(method: Callable) -> Callable:
+        @functools.wraps(method)
+        def run(self: 'ActuatorBankNode', state: LifecycleState) -> TransitionCallbackReturn:
+            try:
+                return method(self, state)
+            except Exception as error:
+                self.get_logger().error(f'{name} failed unexpectedly: {error!r}')
+                raise
+        return run
+    return wrap
+
+
+class ActuatorBankNode(LifecycleNode):
+    """Lifecycle node owning the MX-28 bus.
+
+    Keyword arguments go to :class:`rclpy.lifecycle.LifecycleNode` (``context``,
+    ``parameter_overrides``), so tests can build it in a private context.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.config = self._declare_all()
+        self.bank: ActuatorBank | None = None
+        self.active = False
+        self.watchdog = CommandWatchdog(self.config.command_timeout_s)
+        self._watchdog_action = self.config.watchdog_action
+        self._watchdog_torque_off = False
+        self.commands = 0
+        self.dropped_inactive = 0
+        self.unknown_names = 0
+        self.invalid_positions = 0
+        self.bus_errors = 0
+        self._last_attempt = -math.inf
+        self._last_configure_error = ''
+        self._autostart = bool(self._value('autostart'))
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._state = self.create_lifecycle_publisher(JointState, STATE_TOPIC, 10)
+        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
+                                 qos_profile_sensor_data)
+        self.create_timer(1.0 / float(self._value('update_rate')), self._cycle,
+                          clock=self._steady)
+        self.create_timer(float(self._value('diagnostics_period')), self._publish_diagnostics,
+                          clock=self._steady)
+        joints = ', '.join(f'{j.name}: id {j.servo_id}' for j in self.config.joints)
+        self.get_logger().info(
+            f'MX-28 bank on {self.config.port} at {self.config.baud_rate} baud, Protocol '
+            f'{self.config.protocol_version} ({joints}); '
+            + ('autostart: configuring now' if self._autostart
+               else 'unconfigured: configure and activate through the lifecycle services'))
+
+    # --- parameters ---------------------------------------------------------------------
+
+    def _value(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    def _declare_all(self) -> BankConfig:
+        overrides = getattr(self, '_parameter_overrides', {})
+        given = {name: p.value for name, p in overrides.items()
+                 if not name.startswith('qos_overrides.')}
+        given = {k: (list(v) if isinstance(v, (list, tuple)) or hasattr(v, 'tolist') else v)
+                 for k, v in given.items()}
+        config = BankConfig.from_parameters(
+            given, ignore=(*NODE_PARAMETERS, 'use_sim_time'), where=NODE_NAME)
+        joints = [j.name for j in config.joints]
+        float_keys = {k for k, (kind, _) in BankConfig.PARAMETERS.items() if kind is float}
+        float_keys |= {f'{j}.{k}' for j in joints
+                       for k, (kind, _) in BankConfig.JOINT_PARAMETERS.items() if kind is float}
+        float_keys |= {k for k, spec in NODE_PARAMETERS.items() if spec[0] is float}
+        for name, parameter in list(overrides.items()):
+            if name in float_keys and parameter.type_ == Parameter.Type.INTEGER:
+                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(parameter.value))
+        for key, (kind, default) in BankConfig.PARAMETERS.items():
+            self._declare(key, kind, default, _DESCRIPTIONS[key], read_only=key not in DYNAMIC)
+        for joint in joints:
+            for key, (kind, default) in BankConfig.JOINT_PARAMETERS.items():
+                self._declare(f'{joint}.{key}', kind, default,
+                              f'{joint}: {_JOINT_DESCRIPTIONS[key]}', read_only=True,
+                              int_range=(0, ct.MAX_ID) if key == 'id' else None)
+        for key, (kind, default, text, limits) in NODE_PARAMETERS.items():
+            self._declare(key, kind, default, text, read_only=True, float_range=limits)
+        return config
+
+    def _declare(self, name: str, kind: type, default: Any, text: str, read_only: bool,
+                 float_range: tuple[float, float] | None = None,
+                 int_range: tuple[int, int] | None = None) -> None:
+        descriptor = ParameterDescriptor(name=name, type=_TYPES[kind], description=text,
+                                         read_only=read_only)
+        if float_range is not None:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float_range[0], to_value=float_range[1], step=0.0)]
+        if kind is float and float_range is None and name in ('command_timeout',):
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=0.0, to_value=sys.float_info.max, step=0.0)]
+        if int_range is not None:
+            descriptor.integer_range = [IntegerRange(from_value=int_range[0],
+                                                     to_value=int_range[1], step=1)]
+        value = default if default is not None else Parameter.Type.from_parameter_value(
+            _placeholder(kind))
+        try:
+            self.declare_parameter(name, value, descriptor)
+        except ParameterException as error:
+            raise ConfigError(f'{NODE_NAME}: parameter {name!r}: {error}') from error
+        try:
+            self.get_parameter(name)
+        except ParameterUninitializedException as error:
+            raise ConfigError(f'{NODE_NAME}: missing key {name!r}') from error
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Validate and apply ``command_timeout`` and ``watchdog_action``."""
+        for parameter in parameters:
+            if parameter.name == 'command_timeout':
+                value = parameter.value
+                if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                        or not value >= 0.0 or not math.isfinite(value):
+                    return SetParametersResult(
+                        successful=False, reason=f'command_timeout must be >= 0 s, got {value!r}')
+            elif parameter.name == 'watchdog_action' and parameter.value not in WATCHDOG_ACTIONS:
+                return SetParametersResult(
+                    successful=False, reason=f'watchdog_action must be one of '
+                                             f'{list(WATCHDOG_ACTIONS)}, got {parameter.value!r}')
+        for parameter in parameters:
+            if parameter.name == 'command_timeout':
+                self.watchdog.timeout_s = float(parameter.value)
+            elif parameter.name == 'watchdog_action':
+                self._watchdog_action = parameter.value
+        return SetParametersResult(successful=True)
+
+    # --- lifecycle ----------------------------------------------------------------------
+
+    def _now(self) -> float:
+        return self._steady.now().nanoseconds * 1e-9
+
+    @_logged('configure')
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the port, check every servo and apply the settings."""
+        bank = ActuatorBank(self.config)
+        try:
+            bank.open()
+            lines = bank.configure()
+        except BankError as error:
+            self._log_events(bank)
+            bank.close()
+            message = f'cannot configure the bank on {self.config.port}: {error}'
+            if message != self._last_configure_error or not self._autostart:
+                self.get_logger().error(message)
+            self._last_configure_error = message
+            return TransitionCallbackReturn.FAILURE
+        self._log_events(bank)
+        for line in lines:
+            self.get_logger().info(line)
+        self.bank = bank
+        self._last_configure_error = ''
+        return super().on_configure(state)
+
+    @_logged('activate')
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Seed the goals at the present positions, torque on, accept commands."""
+        try:
+            self.bank.enable_torque(True, self._now())
+        except BankError as error:
+            self.get_logger().error(f'cannot activate: {error}; torque off')
+            self._torque_off_quietly()
+            self._log_events(self.bank)
+            return TransitionCallbackReturn.FAILURE
+        self._log_events(self.bank)
+        self.watchdog.reset()
+        self._watchdog_torque_off = False
+        self.active = True
+        self.get_logger().info('active: torque on, accepting commands on ' + COMMAND_TOPIC)
+        return super().on_activate(state)
+
+    @_logged('deactivate')
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop accepting commands and turn torque off."""
+        self.active = False
+        self.watchdog.reset()
+        self._torque_off_quietly()
+        self.get_logger().info('inactive: torque off')
+        return super().on_deactivate(state)
+
+    @_logged('cleanup')
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Torque off and close the port."""
+        self._release()
+        return super().on_cleanup(state)
+
+    @_logged('shutdown')
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Torque off and close the port."""
+        self._release()
+        return super().on_shutdown(state)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Leave the hardware safe after a failed transition; back to unconfigured."""
+        self.get_logger().error('a transition failed: torque off, port closed')
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _torque_off_quietly(self) -> None:
+        if self.bank is None or not self.bank.connected:
+            return
+        try:
+            unconfirmed = self.bank.enable_torque(False)
+        except BankError as error:
+            self.get_logger().error(f'torque off failed: {error}')
+        else:
+            if unconfirmed:
+                self.get_logger().error(f'torque off not confirmed by {unconfirmed}')
+        self._log_events(self.bank)
+
+    def _release(self) -> None:
+        self.active = False
+        if self.bank is not None:
+            self.bank.close()
+            self._log_events(self.bank)
+            self.bank = None
+
+    def destroy_node(self) -> None:
+        """Leave the servos with torque off and close the port, then destroy the node."""
+        if self.bank is not None:
+            self.get_logger().info('shutting down: torque off, closing the port')
+        self._release()
+        super().destroy_node()
+
+    # --- the cycle ----------------------------------------------------------------------
+
+    def _cycle(self) -> None:
+        now = self._now()
+        if self.bank is None:
+            if self._autostart and now - self._last_attempt >= self._value('reconnect_period'):
+                self._last_attempt = now
+                self._autostart_once()
+            return
+        bank = self.bank
+        if not bank.connected:
+            if now - self._last_attempt >= self._value('reconnect_period'):
+                self._last_attempt = now
+                try:
+                    bank.reconnect(now if self.active else None)
+                except BankError as error:
+                    self.get_logger().warning(f'bus still missing: {error}',
+                                              throttle_duration_sec=10.0)
+                self._log_events(bank)
+            return
+        try:
+            reading = bank.read_state(now)
+            if self.active:
+                self._state.publish(joint_state(
+                    reading.names, reading.positions, reading.velocities, reading.efforts,
+                    stamp=self.get_clock().now().to_msg()))
+                if self.watchdog.poll(now):
+                    self._on_watchdog()
+        except PortLost:
+            self._last_attempt = now
+        except BankError as error:
+            self.bus_errors += 1
+            self.get_logger().warning(f'bus cycle failed: {error}', throttle_duration_sec=5.0)
+        self._log_events(bank)
+
+    def _autostart_once(self) -> None:
+        if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            return
+        self.trigger_activate()
+
+    def _on_watchdog(self) -> None:
+        timeout = self.watchdog.timeout_s
+        if self._watchdog_action == 'torque_off':
+            self.get_logger().warning(f'no command for {timeout:.3g} s: torque off until the '
+                                      f'next command')
+            self._torque_off_quietly()
+            self._watchdog_torque_off = True
+        else:
+            self.get_logger().warning(f'no command for {timeout:.3g} s: holding position')
+            self.bank.hold()
+
+    def _on_command(self, msg: JointState) -> None:
+        if not self.active or self.bank is None:
+            self.dropped_inactive += 1
+            self.get_logger().warning('command ignored: the bank is not active',
+                                      throttle_duration_sec=5.0)
+            return
+        now = self._now()
+        try:
+            if self._watchdog_torque_off:
+                self.bank.enable_torque(True, now)
+                self._watchdog_torque_off = False
+                self.get_logger().info('commands again: torque on')
+            if self.watchdog.feed(now):
+                self.get_logger().info('commands again: watchdog cleared')
+            result = self.bank.command(joint_positions(msg))
+        except PortLost:
+            return
+        except BankError as error:
+            self.bus_errors += 1
+            self.get_logger().warning(f'command failed: {error}', throttle_duration_sec=5.0)
+            return
+        finally:
+            self._log_events(self.bank)
+        self.commands += 1
+        if result.unknown:
+            self.unknown_names += len(result.unknown)
+            self.get_logger().warning(f'command names not in this bank ignored: '
+                                      f'{list(result.unknown)}', throttle_duration_sec=5.0)
+        if result.invalid:
+            self.invalid_positions += len(result.invalid)
+            self.get_logger().warning(f'non-finite command ignored for {list(result.invalid)}',
+                                      throttle_duration_sec=5.0)
+
+    def _log_events(self, bank: ActuatorBank | None) -> None:
+        if bank is None:
+            return
+        logger = self.get_logger()
+        # rclpy ties a severity to each call site: one call per level
+        for event in bank.drain_events():
+            if event.level == 'error':
+                logger.error(event.message)
+            elif event.level == 'warn':
+                logger.warning(event.message)
+            else:
+                logger.info(event.message)
+
+    # --- diagnostics --------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status.append(self._bank_status())
+        if self.bank is not None:
+            array.status.extend(self._servo_status(s) for s in self.bank.servos)
+        self._diagnostics.publish(array)
+
+    def _bank_status(self) -> DiagnosticStatus:
+        bank = self.bank
+        status = DiagnosticStatus(name=f'{NODE_NAME}: bus', hardware_id=self.config.port)
+        lifecycle = 'active' if self.active else ('inactive' if bank else 'unconfigured')
+        if bank is None:
+            status.level = DiagnosticStatus.WARN if self._autostart else DiagnosticStatus.OK
+            status.message = self._last_configure_error or 'unconfigured'
+        elif not bank.connected:
+            status.level = DiagnosticStatus.ERROR
+            status.message = 'port lost; reconnecting'
+        elif self.watchdog.expired:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'command watchdog: {self._watchdog_action}'
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = lifecycle
+        values = {
+            'lifecycle': lifecycle,
+            'protocol': f'{self.config.protocol_version}',
+            'baud_rate': str(self.config.baud_rate),
+            'commands': str(self.commands),
+            'commands_while_inactive': str(self.dropped_inactive),
+            'unknown_names': str(self.unknown_names),
+            'invalid_positions': str(self.invalid_positions),
+            'watchdog_expiries': str(self.watchdog.expiries),
+            'bus_errors': str(self.bus_errors),
+        }
+        if bank is not None:
+            values.update({
+                'connected': str(bank.connected).lower(),
+                'state_reads': str(bank.state_reads),
+                'sync_writes': str(bank.sync_writes),
+                'unattributed_crc_errors': str(bank.bus_crc_errors),
+                'port_losses': str(bank.port_losses),
+                'reconnects': str(bank.reconnects),
+            })
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        return status
+
+    def _servo_status(self, servo) -> DiagnosticStatus:
+        protocol = self.config.protocol_version
+        status = DiagnosticStatus(name=f'{NODE_NAME}: {servo.joint}',
+                                  hardware_id=f'MX-28 id {servo.servo_id} on {self.config.port}')
+        errors = servo.error_names(protocol)
+        if servo.state == FAILED:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f'left with torque off: {servo.last_fault}'
+        elif servo.state == REBOOTING:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'recovering: {servo.last_fault}'
+        elif servo.consecutive_failures >= 5:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f'not answering ({servo.consecutive_failures} reads)'
+        elif errors:
+            status.level = DiagnosticStatus.ERROR
+            status.message = 'hardware error: ' + ', '.join(errors)
+        elif servo.consecutive_failures:
+            status.level = DiagnosticStatus.WARN
+            status.message = 'missed a read'
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = 'ok'
+        values = {
+            'state': servo.state,
+            'torque_enabled': str(servo.torque_enabled).lower(),
+            'temperature_c': _number(servo.temperature_c),
+            'voltage_v': _number(servo.voltage_v),
+            'load_fraction': _number(servo.load_fraction),
+            'hardware_error': str(servo.hardware_error),
+            'hardware_error_names': ','.join(errors),
+            'position_ticks': _number(servo.position_ticks),
+            'goal_ticks': '' if servo.goal_ticks is None else str(servo.goal_ticks),
+            'timeouts': str(servo.timeouts),
+            'crc_errors': str(servo.crc_errors),
+            'status_errors': str(servo.status_errors),
+            'saturated_commands': str(servo.saturated_commands),
+            'faults': str(servo.faults),
+            'recoveries': str(servo.recoveries),
+            'last_fault': servo.last_fault,
+            'model_number': str(servo.model_number),
+            'firmware': str(servo.firmware),
+        }
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        return status
+
+
+def _number(value: float) -> str:
+    return 'nan' if not math.isfinite(value) else f'{value:.3f}'
+
+
+def _placeholder(kind: type) -> Any:
+    return {int: 0, float: 0.0, str: '', bool: False, list: ['']}[kind]
 
 
 def main(args: list[str] | None = None) -> None:
-    """Say that this part is not built yet and exit non-zero."""
-    sys.exit(not_built('actuator_bank', 'MX-28 actuator bank'))
+    """Run the actuator bank node."""
+    sys.exit(run_node(ActuatorBankNode, args, NODE_NAME))
+
+
+if __name__ == '__main__':
+    main()

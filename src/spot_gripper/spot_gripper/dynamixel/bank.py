@@ -54,6 +54,7 @@ BAUD_RATES = {
     ct.PROTOCOL_1: (9600, 19200, 57600, 115200, 500_000, 1_000_000),
 }
 RECOVERY_ACTIONS = ('reboot', 'torque_off')
+PING_ATTEMPTS = 3  # at configure: a servo must miss three pings to count as missing
 OPERATING_MODE_NAMES = ('position', 'extended_position')
 
 # The 2.0 state block, mapped into Indirect Data 1.. in this order (16 bytes).
@@ -539,9 +540,12 @@ class ActuatorBank:
             return lines
 
     def _identify(self, servo: ServoStatus) -> None:
-        with self._lock:
-            model, result, error = self._io(self.packets.ping, servo.servo_id)
-        self._count(servo, result)
+        for _ in range(PING_ATTEMPTS):
+            with self._lock:
+                model, result, error = self._io(self.packets.ping, servo.servo_id)
+            self._count(servo, result)
+            if result == sdk.COMM_SUCCESS:
+                break
         if result != sdk.COMM_SUCCESS:
             raise ServoError(f'{self._label(servo)} does not answer on {self.config.port} '
                              f'at {self.config.baud_rate} baud, Protocol {self.protocol}: '

@@ -1,0 +1,35 @@
+# The MX-28 actuator bank on the robot: four servos (MX(2.0) firmware, Protocol 2.0) winding the
+# cables of the four gripper joints. Read by the actuator_bank node (--params-file) and by the
+# tests. Commands and state are joint-equivalent angles (rad, positive = closing).
+# Transmission per joint: ticks = zero + ratio * angle / (2 pi / 4096); ratio = servo rad per
+# joint-equivalent rad (sign = winding direction; winch and joint have the same moment arm, so
+# 1.0 until calibrated), zero = servo ticks at command 0. min/max are the command limits (rad);
+# the servos' own position limits are set to the same range at configure.
+actuator_bank:
+  ros__parameters:
+    port: /dev/ttyUSB0          # or the udev symlink; see config/udev/99-spot-gripper-ftdi.rules
+    baud_rate: 1000000          # the servos must already be set to this rate
+    protocol_version: 2.0       # 1.0 for servos still on the legacy firmware
+    latency_timer_ms: 1.0       # with the udev rule; 16.0 without it
+    return_delay_us: 0          # servo Return Delay Time (factory 500 us)
+    operating_mode: position
+    profile_velocity: 0.0       # servo rad/s, 0 = no profile (fastest response)
+    profile_acceleration: 0.0
+    bus_watchdog: 0.1           # s: servos stop if the bus is silent this long (node crash)
+    shutdown_on_overload: true  # false lets a sustained grasp keep torque (servo unprotected)
+    command_timeout: 0.5        # s without actuator_bank/command -> watchdog_action
+    watchdog_action: hold       # hold | torque_off
+    update_rate: 100.0          # Hz: state read + watchdog
+    diagnostics_period: 1.0
+    autostart: true             # configure + activate at start; false: ros2 lifecycle set
+    reconnect_period: 1.0
+    recovery:
+      action: reboot            # reboot | torque_off
+      max_attempts: 3
+      reset_after: 60.0
+      boot_timeout: 0.5
+    joints: [left_proximal, left_distal, right_proximal, right_distal]
+    left_proximal: {id: 1, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}
+    left_distal: {id: 2, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}
+    right_proximal: {id: 3, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}
+    right_distal: {id: 4, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}

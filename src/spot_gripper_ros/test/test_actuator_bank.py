@@ -1,0 +1,278 @@
+"""The actuator_bank node end to end against the MX-28 bus emulator.
+
+The node runs in-process in a private context (its lifecycle driven through the
+lifecycle_msgs services from a Probe), or as its own process for the signal test. The
+emulator is the same pseudo-terminal bus the SDK would see on the robot.
+"""
+
+import math
+import signal
+import threading
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
+from spot_gripper.dynamixel.control_table import RAD_PER_TICK
+from spot_gripper.dynamixel.emulator import Mx28BusEmulator
+from spot_gripper_ros.actuator_bank import ActuatorBankNode
+from spot_gripper_ros.messages import joint_state
+from spot_gripper_ros.processes import NodeProcess, ros_arguments
+from spot_gripper_ros.testing import Probe, wait_for
+
+JOINTS = ('left_proximal', 'left_distal', 'right_proximal', 'right_distal')
+TEST_SETTINGS = {
+    'latency_timer_ms': 16.0,   # the SDK's own timeouts (34 ms): in-process replies jitter
+    'autostart': False,
+    'diagnostics_period': 0.1,
+    'reconnect_period': 0.1,
+    'bus_watchdog': 0.0,
+    'update_rate': 100.0,
+}
+
+
+def robot_parameters(**overrides) -> dict:
+    """Return the robot's parameter file with the test's overrides (port etc.)."""
+    document = load_yaml(config_path('actuator_bank.yaml'))
+    params = flatten(node_parameters(document, 'actuator_bank'))
+    params.update(TEST_SETTINGS)
+    params.update(overrides)
+    return params
+
+
+class RunningNode:
+    """The node in its own context, spun by a background thread."""
+
+    def __init__(self, params: dict) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        overrides = [Parameter(name, value=value) for name, value in params.items()]
+        try:
+            self.node = ActuatorBankNode(context=self.context, parameter_overrides=overrides)
+        except BaseException:
+            rclpy.shutdown(context=self.context)
+            raise
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._running = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while self._running and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self._running = False
+        self.thread.join(timeout=5.0)
+        self.node.destroy_node()  # torque off while the context still works
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def bus():
+    emulator = Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=2.0)
+    emulator.start()
+    yield emulator
+    emulator.stop()
+
+
+@pytest.fixture
+def probe():
+    with Probe('actuator_bank_probe') as p:
+        yield p
+
+
+def start(bus, **overrides) -> RunningNode:
+    return RunningNode(robot_parameters(port=bus.path, **overrides))
+
+
+def change(probe, transition_id: int) -> bool:
+    client = probe.node.create_client(ChangeState, '/actuator_bank/change_state')
+    request = ChangeState.Request()
+    request.transition = Transition(id=transition_id)
+    return probe.call(client, request).success
+
+
+def lifecycle_state(probe) -> int:
+    client = probe.node.create_client(GetState, '/actuator_bank/get_state')
+    return probe.call(client, GetState.Request()).current_state.id
+
+
+def torques(bus) -> list[bool]:
+    return [bus.servo(i).torque_enabled for i in bus.ids]
+
+
+def servo_diagnostics(messages: list, joint: str) -> list[dict]:
+    found = []
+    for array in list(messages):
+        for status in array.status:
+            if status.name == f'actuator_bank: {joint}':
+                found.append({'level': status.level, 'message': status.message,
+                              **{kv.key: kv.value for kv in status.values}})
+    return found
+
+
+def test_lifecycle_configure_activate_command_state_deactivate(bus, probe):
+    node = start(bus)
+    try:
+        assert lifecycle_state(probe) == State.PRIMARY_STATE_UNCONFIGURED
+        assert change(probe, Transition.TRANSITION_CONFIGURE)
+        assert lifecycle_state(probe) == State.PRIMARY_STATE_INACTIVE
+        assert torques(bus) == [False] * 4
+        # configure applied the settings: return delay 0, limits = the command range
+        servo = bus.servo(1)
+        assert servo.register('return_delay_time') == 0
+        low = 2048 - round(2.618 / RAD_PER_TICK)
+        assert servo.register('min_position_limit') == low
+
+        bus.servo(3).set_present_position(2300)
+        assert change(probe, Transition.TRANSITION_ACTIVATE)
+        assert lifecycle_state(probe) == State.PRIMARY_STATE_ACTIVE
+        assert torques(bus) == [True] * 4
+        assert bus.servo(3).goal_position == 2300  # seeded: no jump at torque on
+
+        states = probe.subscribe('actuator_bank/state', JointState)
+        commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+        commands.publish(joint_state(['left_proximal', 'right_distal'], [0.5, -0.25]))
+        expected = 2048 + round(0.5 / RAD_PER_TICK)
+        wait_for(lambda: bus.servo(1).goal_position == expected, 5.0, 'goal of servo 1')
+        assert bus.servo(4).goal_position == 2048 + round(-0.25 / RAD_PER_TICK)
+        assert bus.servo(3).goal_position == 2300  # not commanded: unchanged
+
+        def reached():
+            for msg in list(states)[-3:]:
+                position = dict(zip(msg.name, msg.position, strict=True))
+                if abs(position['left_proximal'] - 0.5) < 0.005:
+                    return msg
+            return None
+
+        msg = wait_for(reached, 5.0, 'left_proximal state near 0.5 rad')
+        assert list(msg.name) == list(JOINTS)
+        assert len(msg.effort) == 4 and all(math.isfinite(e) for e in msg.effort)
+
+        assert change(probe, Transition.TRANSITION_DEACTIVATE)
+        assert torques(bus) == [False] * 4
+        assert change(probe, Transition.TRANSITION_CLEANUP)
+        assert lifecycle_state(probe) == State.PRIMARY_STATE_UNCONFIGURED
+    finally:
+        node.close()
+    assert torques(bus) == [False] * 4
+
+
+def test_configure_fails_cleanly_when_a_servo_is_missing(probe):
+    with Mx28BusEmulator(ids=[1, 2, 3], protocol=2.0) as three:
+        node = start(three)
+        try:
+            assert not change(probe, Transition.TRANSITION_CONFIGURE)
+            assert lifecycle_state(probe) == State.PRIMARY_STATE_UNCONFIGURED
+        finally:
+            node.close()
+
+
+def test_a_fault_mid_run_is_reported_and_recovered(bus, probe):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(bus, autostart=True)
+    try:
+        wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+        bus.inject_fault(2, 'overload')
+        wait_for(lambda: any(d['faults'] == '1' and d['recoveries'] == '1'
+                             for d in servo_diagnostics(diagnostics, 'left_distal')),
+                 5.0, 'left_distal fault and recovery in /diagnostics')
+        assert bus.servo(2).reboots == 1
+        wait_for(lambda: all(torques(bus)), 2.0, 'torque back on after the recovery')
+        last = servo_diagnostics(diagnostics, 'left_distal')[-1]
+        assert 'overload' in last['last_fault']
+    finally:
+        node.close()
+
+
+def test_a_persistent_fault_leaves_the_servo_safe(bus, probe):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(bus, autostart=True, **{'recovery.action': 'torque_off'})
+    try:
+        wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+        bus.inject_fault(3, 'overheating')
+        found = wait_for(lambda: [d for d in servo_diagnostics(diagnostics, 'right_proximal')
+                                  if d['state'] == 'failed'], 5.0, 'right_proximal failed')
+        assert found[-1]['level'] == DiagnosticStatus.ERROR
+        assert 'overheating' in found[-1]['message']
+        assert torques(bus) == [True, True, False, True]
+        assert bus.servo(3).reboots == 0
+    finally:
+        node.close()
+
+
+def test_command_watchdog_turns_torque_off_and_the_next_command_restores_it(bus, probe):
+    node = start(bus, autostart=True, command_timeout=0.2, watchdog_action='torque_off')
+    try:
+        wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+        commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+        commands.publish(joint_state(['left_proximal'], [0.1]))
+        wait_for(lambda: bus.servo(1).goal_position != 2048, 5.0, 'first command')
+        wait_for(lambda: not any(torques(bus)), 5.0, 'watchdog: torque off')
+        commands.publish(joint_state(['left_proximal'], [0.2]))
+        wait_for(lambda: all(torques(bus)), 5.0, 'torque on with the next command')
+        expected = 2048 + round(0.2 / RAD_PER_TICK)
+        wait_for(lambda: bus.servo(1).goal_position == expected, 5.0, 'second command')
+    finally:
+        node.close()
+
+
+def test_a_vanished_port_is_reconnected(tmp_path, probe):
+    emulator = Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=2.0, link=tmp_path / 'ttyMX28')
+    emulator.start()
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(emulator, autostart=True)
+    try:
+        wait_for(lambda: all(torques(emulator)), 5.0, 'autostart: torque on')
+        emulator.disconnect()
+
+        def bus_status(message: str, reconnects: str):
+            for array in list(diagnostics)[-5:]:
+                for status in array.status:
+                    values = {kv.key: kv.value for kv in status.values}
+                    if status.name == 'actuator_bank: bus' and message in status.message \
+                            and values.get('reconnects') == reconnects:
+                        return status
+            return None
+
+        wait_for(lambda: bus_status('port lost', '0'), 5.0, 'port lost in /diagnostics')
+        emulator.reconnect()
+        wait_for(lambda: bus_status('active', '1'), 10.0, 'bank active again')
+        assert all(torques(emulator))
+    finally:
+        node.close()
+        emulator.stop()
+
+
+def test_a_bad_parameter_fails_at_start_naming_the_key(bus):
+    params = robot_parameters(port=bus.path)
+    del params['left_distal.id']
+    with pytest.raises(ConfigError, match='left_distal.id'):
+        RunningNode(params)
+    with pytest.raises(ConfigError, match='left_proximal.typo'):
+        RunningNode({**robot_parameters(port=bus.path), 'left_proximal.typo': 1})
+
+
+def test_sigint_leaves_torque_off(bus, tmp_path):
+    arguments = ros_arguments(params_files=[config_path('actuator_bank.yaml')],
+                              parameters={**TEST_SETTINGS, 'port': bus.path, 'autostart': True})
+    process = NodeProcess('actuator_bank', arguments, log_dir=tmp_path)
+    process.start()
+    try:
+        wait_for(lambda: all(torques(bus)) or not process.running, 20.0, 'torque on')
+        assert process.running, process.output()
+        process.send_signal(signal.SIGINT)
+        assert process.wait(10.0) == 0, process.output()
+    finally:
+        process.stop()
+    assert torques(bus) == [False] * 4, process.output()
+    assert 'torque off' in process.output()
