@@ -122,8 +122,8 @@ PARAMETERS = {
 class PhaseSpaceBridge(Node):
     """Marker source -> ``phasespace/markers`` (see the module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **node_options) -> None:
+        super().__init__(NODE_NAME, **node_options)
         for name, (default, descriptor) in PARAMETERS.items():
             self.declare_parameter(name, default, descriptor)
         value = self._value

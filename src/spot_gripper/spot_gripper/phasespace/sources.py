@@ -371,6 +371,8 @@ class OwlMarkerSource:
         wait_us = max(0, int(timeout_s * 1e6))
         for _ in range(MAX_DRAIN):
             if callable(getattr(context, 'isOpen', None)) and not context.isOpen():
+                if batch:
+                    break  # hand over what came before; the next read reports the loss
                 raise SourceError(f'the connection to the PhaseSpace server {self.server!r} '
                                   f'closed{self._last_error(context)}')
             try:
