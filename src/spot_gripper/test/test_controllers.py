@@ -173,6 +173,33 @@ def test_no_nan_ever_leaves_a_controller_and_limits_hold(kind, samples):
             assert math.isfinite(controller.state()[key])
 
 
+@settings(max_examples=40, deadline=None)
+@given(kind=st.sampled_from(['indirect', 'l1']),
+       samples=st.lists(st.tuples(st.floats(-2.0, 1.0), st.floats(-3.0, 3.0)), min_size=1,
+                        max_size=150),
+       gain=st.floats(1.0, 200.0))
+def test_adaptive_estimates_never_leave_their_bounds(kind, samples, gain):
+    # fast adaptation (gain times the paper's rates) on arbitrary measurements
+    if kind == 'indirect':
+        params = {'delta': [0.005 * gain] * 3}
+    else:
+        params = {'gamma': 2.5 * gain}
+    controller = make_controller(kind, params)
+    p = controller.params
+    for reference, measurement in samples:
+        controller.update(reference, measurement, DT)
+        state = controller.state()
+        if kind == 'indirect':
+            assert p['chi_min'] <= state['chi1_hat'] <= p['chi_max']
+            assert p['chi_min'] <= state['chi2_hat'] <= p['chi_max']
+            assert 0.0 <= state['disturbance_hat'] <= p['disturbance_max']
+            assert abs(state['error_integral']) <= p['integral_limit']
+        else:
+            assert p['input_gain_min'] <= state['gamma_hat'] <= p['input_gain_max']
+            assert abs(state['theta_hat_0']) <= p['theta_max']
+            assert abs(state['sigma_hat']) <= p['sigma_max']
+
+
 def test_saturation_is_counted_and_the_pid_integrator_does_not_wind_up():
     limits = {'command_min': -1.0, 'command_max': 0.2}
     controller = make_controller('pid', limits)
@@ -340,6 +367,18 @@ def test_joint_loop_switches_law_bumplessly(tmp_path):
         assert loop.kind == kind
         assert after == pytest.approx(before, abs=0.01)
         before = after
+
+
+def test_joint_loop_gain_changes_do_not_move_the_command(tmp_path):
+    loop = loop_for(tmp_path, 'type: pid')
+    loop.step(-0.8, -0.7, None)
+    for _ in range(50):
+        before = loop.step(-0.8, -0.7, DT)
+    settings = loop.settings
+    settings.laws['pid'] = {**settings.laws['pid'], 'kp': 3.0}
+    loop.apply(settings)
+    assert loop.law.params['kp'] == 3.0
+    assert loop.step(-0.8, -0.7, DT) == pytest.approx(before, abs=0.01)
 
 
 def test_joint_loop_off_passes_the_reference_and_switches_on_bumplessly(tmp_path):

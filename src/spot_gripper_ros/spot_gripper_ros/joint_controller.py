@@ -14,7 +14,8 @@ Topics:
   internal state after each update; ``layout.dim[0].label`` lists the field names
   (comma-separated, the order of ``data``), e.g. ``command,updates,...,chi1_hat,...``;
 - ``/diagnostics`` every ``diagnostics_period`` s: per joint the law, ON/OFF, loop rate and
-  saturation, rate-limit and hold counts (WARN while samples are held or saturated).
+  saturation, rate-limit and hold counts since start (WARN when commands were saturated or
+  held since the previous report, or no measurement has arrived yet).
 
 Before any reference arrives a joint holds where it is: its reference is the first finite
 measured position (logged). A reference entry that is not finite is counted and dropped. A
@@ -151,6 +152,7 @@ class JointController(Node):
         self._window_start = self.get_clock().now()
         self._dropped_references = 0
         self._rate_hz = 0.0
+        self._diagnosed: dict[str, tuple[int, int]] = {}
 
         self.add_pre_set_parameters_callback(self._coerce_numbers)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -406,11 +408,14 @@ class JointController(Node):
             on = self._enabled and loop.enabled_here
             level = DiagnosticStatus.OK
             message = f'{loop.kind} {"ON" if on else "OFF (pass-through)"}'
+            window = (counters.saturated, counters.held)
+            previous = self._diagnosed.get(joint, (0, 0))
+            self._diagnosed[joint] = window
             if self._measurements == 0:
                 level, message = DiagnosticStatus.WARN, message + f'; no {MEASUREMENT_TOPIC}'
-            elif counters.saturated or counters.held:
+            elif window[0] > previous[0] or window[1] > previous[1]:
                 level = DiagnosticStatus.WARN
-                message += '; commands saturated or held (see counts)'
+                message += '; commands saturated or held since the last report (see counts)'
             values = {
                 'type': loop.kind, 'enabled': str(on), 'loop_rate_hz': f'{self._rate_hz:.2f}',
                 'measurements': str(self._measurements), 'updates': str(counters.updates),

@@ -169,6 +169,9 @@ class Controller(ABC):
     #: False for a law whose command does not depend on the measurement (``none``): a NaN
     #: measurement then does not hold it.
     uses_measurement: bool = True
+    #: True for a law whose integrator can absorb a change of gains (PID, indirect): the node
+    #: re-initialises it from the last command after a change so the command does not jump.
+    retune_bumpless: bool = False
 
     def __init__(self, params: Mapping[str, Any] | None = None, where: str = '') -> None:
         self.params: dict[str, Any] = {}

@@ -45,6 +45,7 @@ class IndirectAdaptive(Controller):
     """The indirect adaptive CSTM controller (Eqs. 7-25)."""
 
     kind = 'indirect'
+    retune_bumpless = True
     SPECS = {
         'k1': ParamSpec(float, 2.0, 'gain of the first virtual controller, Eq. 20',
                         minimum=0.0, min_open=True),

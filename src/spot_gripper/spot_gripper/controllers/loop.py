@@ -12,7 +12,8 @@ off, and turns one measurement into exactly one command:
   that switching it on again does not move the command.
 - :meth:`apply` takes new settings: a change of type builds the new law and initialises it
   from the last command (a bumpless switch); other changes reconfigure the law in place,
-  keeping its integrators and estimates.
+  keeping its estimates, and (for laws with an integrator that can absorb it) re-initialise
+  it from the last command so that new gains do not make the command jump either.
 """
 
 import math
@@ -76,12 +77,18 @@ class JointLoop:
         if settings.type != self.law.kind:
             law = make_controller(settings.type, settings.params(),
                                   f'{self.joint}.{settings.type}')
+            law.counters = self.law.counters  # the joint's counts carry on across laws
             if self.last_command is not None:
                 law.initialize(self.last_reference, self.last_measurement, self.last_command)
             self.law = law
             self.switches += 1
         else:
             self.law.configure(settings.params(), f'{self.joint}.{settings.type}')
+            if self.law.retune_bumpless and self.last_command is not None:
+                # new gains would move the command at once (Kp e, k1 w...): let the
+                # integrator absorb the difference instead
+                self.law.initialize(self.last_reference, self.last_measurement,
+                                    self.last_command)
         self.bypass.configure(settings.params('none'), f'{self.joint}.none')
         self.enabled_here = settings.enabled
         self.settings = settings

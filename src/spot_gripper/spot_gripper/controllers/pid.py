@@ -27,6 +27,7 @@ class Pid(Controller):
     """PID with derivative filter, integral clamp and conditional-integration anti-windup."""
 
     kind = 'pid'
+    retune_bumpless = True
     SPECS = {
         'kp': ParamSpec(float, 0.5, 'proportional gain (rad/rad)', minimum=0.0),
         'ki': ParamSpec(float, 0.9, 'integral gain (1/s)', minimum=0.0),
