@@ -92,7 +92,8 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
                     seed: int = 0, dt: float = 0.02, *,
                     plant: PlantParameters | str | os.PathLike | None = None,
                     joint: str = 'left_proximal', controller: Any = None,
-                    settle_s: float = 10.0) -> SimulationResult:
+                    settle_s: float = 10.0,
+                    maneuver_file: str | os.PathLike | None = None) -> SimulationResult:
     """Run one controller on the simulated plant; return the signals and the metrics.
 
     Parameters
@@ -119,6 +120,9 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
         A ready controller object to use instead of building ``controller_kind`` from a file.
     settle_s
         Seconds after the switch-on (and after the start of the steady phase) not scored.
+    maneuver_file
+        The maneuver parameter file a maneuver name is read from (default
+        ``config/maneuver.yaml``; e.g. one with ``speed_meaning: ramp_rate``).
 
     """
     if arm not in ARM_CONFIGURATIONS:
@@ -127,7 +131,7 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
         raise ValueError(f'dt must be > 0, got {dt!r}')
     if isinstance(maneuver, str):
         overrides = {} if duration is None else {'duration_s': float(duration)}
-        maneuver_obj = load_maneuver(kind=maneuver, **overrides)
+        maneuver_obj = load_maneuver(maneuver_file, kind=maneuver, **overrides)
     else:
         maneuver_obj = maneuver
     if duration is None:

@@ -83,3 +83,16 @@ def test_an_empty_window_gives_nan_not_an_error():
     t = np.arange(0.0, 10.0, 0.02)
     assert math.isnan(max_abs_error_deg(t, t, t, 20.0, 30.0))
     assert math.isnan(phase_lag_s(t, t, t, 20.0, 30.0))
+
+
+def test_a_periodic_reference_gives_the_smallest_lag_not_one_a_period_off():
+    # a 10 s triangle wave (the ramp reading of "5 deg/s"): lags 0.6 s and 0.6 - 10 s
+    # correlate alike; the meaningful one is 0.6 s
+    t = np.arange(0.0, 300.0, 0.02)
+
+    def triangle(time):
+        phase = np.mod(time / 10.0, 1.0)
+        return (-45.0 - 25.0 * (1.0 - np.abs(1.0 - 2.0 * phase))) * DEG
+
+    assert phase_lag_s(t, triangle(t), triangle(t - 0.6), 30.0, 300.0) == \
+        pytest.approx(0.6, abs=0.02)

@@ -18,8 +18,8 @@ Metrics:
     max ``|e|``, RMS of ``e`` and the signed mean of ``e`` over the analysis window.
 ``phase_lag_s``
     the lag that maximises the cross-correlation of the mean-removed reference and
-    measurement over the transient window (positive: the measurement lags), refined to a
-    fraction of a sample by a parabola through the peak.
+    measurement over the transient window (positive: the measurement lags; of peaks nearly
+    as high, the one nearest zero), refined to a fraction of a sample by a parabola.
 ``steady_state_error_deg``
     the mean ``|e|`` over the steady window (an offset and a steady oscillation both count);
     NaN when there is no steady phase (sine maneuver).
@@ -32,6 +32,7 @@ from collections.abc import Mapping
 import math
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 from scipy.signal import correlate
 
 METRIC_NAMES: tuple[str, ...] = ('max_abs_error_deg', 'rms_error_deg', 'mean_error_deg',
@@ -136,8 +137,10 @@ def phase_lag_s(t, reference, measured, start: float = -math.inf, end: float = m
     The mean-removed signals in ``start <= t <= end`` are resampled onto a uniform grid. The
     reference, trimmed by ``max_lag_s`` at both ends, is correlated with the measurement
     shifted by every lag in ``[-max_lag_s, max_lag_s]`` (normalised by the energy of the
-    overlapping measurement); the best lag is refined by a parabola through the peak.
-    Positive: the measurement lags. NaN if the window is too short or the reference constant.
+    overlapping measurement). Of the correlation peaks within 5 % of the highest, the one
+    nearest zero lag wins (a periodic reference correlates as well one period off), refined by
+    a parabola through the peak. Positive: the measurement lags. NaN if the window is too
+    short or the reference constant.
     """
     t, reference, measured = _as_arrays(t, reference, measured)
     mask = _window(t, start, end) & _valid(reference, measured)
@@ -159,7 +162,7 @@ def phase_lag_s(t, reference, measured, start: float = -math.inf, end: float = m
     denominator = np.sqrt(np.maximum(window_energy, 0.0) * float(segment @ segment))
     scores = np.where(denominator > 0.0, numerator / np.where(denominator > 0.0,
                                                               denominator, 1.0), -np.inf)
-    best = int(np.argmax(scores))
+    best = _nearest_peak(scores, max_lag, max(1, int(round(min(2.0, max_lag_s / 4.0) / dt))))
     shift = 0.0
     if 0 < best < scores.size - 1:
         left, mid, right = scores[best - 1], scores[best], scores[best + 1]
@@ -167,6 +170,23 @@ def phase_lag_s(t, reference, measured, start: float = -math.inf, end: float = m
         if curvature < 0.0:
             shift = 0.5 * (left - right) / curvature
     return float((best - max_lag + shift) * dt)
+
+
+def _nearest_peak(scores: np.ndarray, centre: int, neighbourhood: int,
+                  tolerance: float = 0.05) -> int:
+    """Return the index of the peak nearest ``centre`` scoring near the highest.
+
+    A peak is the highest score within ``neighbourhood`` samples either side (so the wiggles
+    of a noisy measurement are not peaks). For a periodic reference the lag one period less
+    or more correlates as well (within ``tolerance``, relative); the smallest such lag is the
+    meaningful one.
+    """
+    top = float(np.max(scores))
+    local = maximum_filter1d(scores, size=2 * neighbourhood + 1, mode='nearest')
+    peaks = np.flatnonzero((scores == local) & (scores >= top - tolerance * abs(top)))
+    if peaks.size == 0:
+        return int(np.argmax(scores))
+    return int(peaks[np.argmin(np.abs(peaks - centre))])
 
 
 def tracking_metrics(t, reference, measured, *, start_s: float, settle_s: float = 10.0,

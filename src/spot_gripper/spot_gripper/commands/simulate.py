@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'config/controllers/<controller>.yaml)')
     parser.add_argument('--plant', metavar='FILE', default=None,
                         help='plant parameter file (default config/plant.yaml)')
+    parser.add_argument('--maneuver-file', metavar='FILE', default=None,
+                        help='maneuver parameter file (default config/maneuver.yaml), e.g. '
+                             'one reading "5 deg/s" as a ramp rate')
     parser.add_argument('--duration', type=float, default=None, metavar='S',
                         help="simulated seconds (default the maneuver's, 500)")
     parser.add_argument('--trials', type=int, default=1, metavar='N',
@@ -67,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         runs, summary = run_trials(args.controller, args.arm, maneuver, trials=args.trials,
                                    seed=args.seed, params_file=args.params,
                                    duration=args.duration, dt=args.dt, plant=args.plant,
-                                   joint=args.joint)
+                                   joint=args.joint, maneuver_file=args.maneuver_file)
     except (ConfigError, ValueError) as error:
         print(f'spot-gripper simulate: {error}', file=sys.stderr)
         return 1
