@@ -214,10 +214,11 @@ def _positive(obj: Any, *names: str) -> None:
 class _JointChain:
     """One gripper joint's servo, tendon, CSTM, play and link (scalar state, lean stepping)."""
 
-    __slots__ = ('servo', 'servo_velocity', 'x_in', 'zeta', 'rest', 'angle', 'rate',
+    __slots__ = ('goal', 'servo', 'servo_velocity', 'x_in', 'zeta', 'rest', 'angle', 'rate',
                  'play_scale', 'jitter', 'zero_offset')
 
     def __init__(self) -> None:
+        self.goal = 0.0
         self.servo = 0.0
         self.servo_velocity = 0.0
         self.x_in = 0.0
@@ -429,10 +430,11 @@ class GripperPlant:
         jitter_gain = moving.jitter_rad * speed * math.sqrt(1.0 - jitter_decay * jitter_decay)
         for index, (name, chain) in enumerate(self._chains.items()):
             goal = commands.get(name, math.nan)
-            if goal != goal:  # NaN: hold the last goal
-                goal = chain.servo
+            if goal != goal:  # missing or NaN: keep the last goal
+                goal = chain.goal
             goal = servo.min_rad if goal < servo.min_rad else (
                 servo.max_rad if goal > servo.max_rad else goal)
+            chain.goal = goal
             # servo: first-order response with a rate limit
             move = (goal - chain.servo) * (1.0 - servo_decay)
             if move > rate_step:

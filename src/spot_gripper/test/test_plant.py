@@ -253,3 +253,12 @@ def test_bad_arm_and_dt_are_rejected(params):
         GripperPlant(params, 'twisted')
     with pytest.raises(ValueError, match='dt'):
         GripperPlant(params).step({}, 0.0)
+
+
+def test_a_missing_or_nan_command_keeps_the_last_goal(params):
+    plant = GripperPlant(quiet(params), 'straight', joints=('left_proximal',))
+    plant.step({'left_proximal': -0.8}, DT)
+    for command in ({}, {'left_proximal': math.nan}):
+        for _ in range(100):
+            plant.step(command, DT)
+    assert plant.servo_state()['left_proximal'][0] == pytest.approx(-0.8, abs=1e-6)
