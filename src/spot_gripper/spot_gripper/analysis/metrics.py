@@ -32,8 +32,6 @@ from collections.abc import Mapping
 import math
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d
-from scipy.signal import correlate
 
 METRIC_NAMES: tuple[str, ...] = ('max_abs_error_deg', 'rms_error_deg', 'mean_error_deg',
                                  'phase_lag_s', 'steady_state_error_deg', 'overshoot_deg')
@@ -156,7 +154,7 @@ def phase_lag_s(t, reference, measured, start: float = -math.inf, end: float = m
     if not np.any(np.abs(segment) > 1e-12):
         return math.nan
     # numerator[L + max_lag] = sum_i segment[i] * y[i + max_lag + L], L = -max_lag..max_lag
-    numerator = correlate(y, segment, mode='valid', method='fft')
+    numerator = _valid_correlation(y, segment)
     energy = np.concatenate(([0.0], np.cumsum(y * y)))
     window_energy = energy[segment.size:] - energy[:energy.size - segment.size]
     denominator = np.sqrt(np.maximum(window_energy, 0.0) * float(segment @ segment))
@@ -172,6 +170,15 @@ def phase_lag_s(t, reference, measured, start: float = -math.inf, end: float = m
     return float((best - max_lag + shift) * dt)
 
 
+def _valid_correlation(signal: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """Return ``out[j] = sum_i kernel[i] * signal[i + j]`` for every full overlap, by FFT."""
+    n = signal.size + kernel.size - 1
+    size = 1 << (n - 1).bit_length()
+    spectrum = np.fft.rfft(signal, size) * np.conj(np.fft.rfft(kernel, size))
+    full = np.fft.irfft(spectrum, size)
+    return full[:signal.size - kernel.size + 1]
+
+
 def _nearest_peak(scores: np.ndarray, centre: int, neighbourhood: int,
                   tolerance: float = 0.05) -> int:
     """Return the index of the peak nearest ``centre`` scoring near the highest.
@@ -182,7 +189,8 @@ def _nearest_peak(scores: np.ndarray, centre: int, neighbourhood: int,
     meaningful one.
     """
     top = float(np.max(scores))
-    local = maximum_filter1d(scores, size=2 * neighbourhood + 1, mode='nearest')
+    padded = np.pad(scores, neighbourhood, mode='edge')
+    local = np.lib.stride_tricks.sliding_window_view(padded, 2 * neighbourhood + 1).max(axis=1)
     peaks = np.flatnonzero((scores == local) & (scores >= top - tolerance * abs(top)))
     if peaks.size == 0:
         return int(np.argmax(scores))
