@@ -55,6 +55,8 @@ BAUD_RATES = {
 }
 RECOVERY_ACTIONS = ('reboot', 'torque_off')
 PING_ATTEMPTS = 3  # at configure: a servo must miss three pings to count as missing
+TRANSACTION_ATTEMPTS = 2  # a single-register read/write is repeated once after a lost reply
+_RETRY_RESULTS = (sdk.COMM_RX_TIMEOUT, sdk.COMM_RX_CORRUPT)
 OPERATING_MODE_NAMES = ('position', 'extended_position')
 
 # The 2.0 state block, mapped into Indirect Data 1.. in this order (16 bytes).
@@ -458,9 +460,12 @@ class ActuatorBank:
         raw = ct.to_unsigned(int(value), register.size) if register.signed else int(value)
         method = {1: self.packets.write1ByteTxRx, 2: self.packets.write2ByteTxRx,
                   4: self.packets.write4ByteTxRx}[register.size]
-        with self._lock:
-            result, error = self._io(method, servo.servo_id, register.address, raw)
-        self._count(servo, result)
+        for _ in range(TRANSACTION_ATTEMPTS):
+            with self._lock:
+                result, error = self._io(method, servo.servo_id, register.address, raw)
+            self._count(servo, result)
+            if result not in _RETRY_RESULTS:
+                break
         refused = self._refused(error)
         if result != sdk.COMM_SUCCESS or refused:
             if check:
@@ -479,19 +484,25 @@ class ActuatorBank:
         register = self.table[name]
         method = {1: self.packets.read1ByteTxRx, 2: self.packets.read2ByteTxRx,
                   4: self.packets.read4ByteTxRx}[register.size]
-        with self._lock:
-            value, result, error = self._io(method, servo.servo_id, register.address)
-        self._count(servo, result)
+        for _ in range(TRANSACTION_ATTEMPTS):
+            with self._lock:
+                value, result, error = self._io(method, servo.servo_id, register.address)
+            self._count(servo, result)
+            if result not in _RETRY_RESULTS:
+                break
         if result != sdk.COMM_SUCCESS or self._refused(error):
             raise ServoError(f'{self._label(servo)}: reading {name} failed: '
                              f'{self._result_text(result, error)}')
         return ct.to_signed(value, register.size) if register.signed else value
 
     def _read_block(self, servo: ServoStatus, address: int, length: int) -> bytes:
-        with self._lock:
-            data, result, error = self._io(self.packets.readTxRx, servo.servo_id, address,
-                                           length)
-        self._count(servo, result)
+        for _ in range(TRANSACTION_ATTEMPTS):
+            with self._lock:
+                data, result, error = self._io(self.packets.readTxRx, servo.servo_id, address,
+                                               length)
+            self._count(servo, result)
+            if result not in _RETRY_RESULTS:
+                break
         if result != sdk.COMM_SUCCESS or self._refused(error):
             raise ServoError(f'{self._label(servo)}: reading {length} bytes at {address} '
                              f'failed: {self._result_text(result, error)}')
@@ -692,7 +703,8 @@ class ActuatorBank:
                     self._write(servo, 'bus_watchdog',
                                 max(1, round(self.config.bus_watchdog_s / 0.020)))
         present = self._read(servo, 'present_position')
-        goal = self._joint[servo.joint].transmission.clamp_ticks(present)
+        goal = wire_safe_goal(self._joint[servo.joint].transmission.clamp_ticks(present),
+                              self.table['goal_position'].size)
         self._write(servo, 'goal_position', goal)
         servo.goal_ticks = goal
         if self.protocol == ct.PROTOCOL_1:
@@ -749,6 +761,7 @@ class ActuatorBank:
             for servo in self.servos:
                 if servo.state != OK or servo.goal_ticks is None:
                     continue
+                servo.goal_ticks = wire_safe_goal(servo.goal_ticks, register.size)
                 raw = ct.to_unsigned(servo.goal_ticks, register.size)
                 group.addParam(servo.servo_id, list(raw.to_bytes(register.size, 'little')))
                 count += 1
@@ -1003,6 +1016,19 @@ class ActuatorBank:
             self.reconnects += 1
             self._event('info', f'port {self.config.port} back; servos checked')
             return lines
+
+
+def wire_safe_goal(ticks: int, size: int) -> int:
+    """Return ``ticks``, moved by one tick if its bytes would contain ``FF FF FD``.
+
+    dynamixel-sdk 4.1.0 does not byte-stuff outgoing packets (its ``addStuffing`` result is
+    discarded), so a parameter holding the header pattern would be sent unescaped and
+    misread by the servos. Among goal positions only -131073 (extended position mode) has
+    the pattern; one tick (0.088 deg) away is harmless.
+    """
+    while b'\xff\xff\xfd' in ct.to_unsigned(ticks, size).to_bytes(size, 'little'):
+        ticks += 1
+    return ticks
 
 
 def _close_quietly(port: sdk.PortHandler) -> None:

@@ -1,0 +1,106 @@
+"""``spot-gripper mx28-emulate``: an emulated MX-28 bus on a pseudo-terminal.
+
+Prints the device path as soon as the bus answers (the first line of output, or one JSON
+object with ``--json``), then serves until Ctrl-C, SIGTERM or ``--duration``. Point the
+actuator bank at it::
+
+    spot-gripper mx28-emulate --link /tmp/ttyMX28 &
+    ros2 run spot_gripper_ros actuator_bank --ros-args
+        --params-file config/actuator_bank.yaml -p port:=/tmp/ttyMX28 -p latency_timer_ms:=16.0
+
+``--monitor S`` prints each servo's goal, position, torque and errors every S seconds.
+``--fault ID:KIND[@SECONDS]`` injects a fault (kinds: see
+:data:`spot_gripper.dynamixel.emulator.FAULT_KINDS`) after that many seconds.
+"""
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+
+from spot_gripper.dynamixel.emulator import FAULT_KINDS, EmulatorError, Mx28BusEmulator
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the command's options."""
+    parser.add_argument('--ids', type=int, nargs='+', default=[1, 2, 3, 4],
+                        help='servo ids on the bus (default 1 2 3 4)')
+    parser.add_argument('--protocol', type=float, choices=(1.0, 2.0), default=2.0,
+                        help='2.0: MX(2.0) firmware (default); 1.0: legacy firmware')
+    parser.add_argument('--link', help='also make this symlink to the device (stable path)')
+    parser.add_argument('--duration', type=float, default=0.0,
+                        help='stop after this many seconds (default: run until Ctrl-C)')
+    parser.add_argument('--monitor', type=float, default=0.0, metavar='S',
+                        help='print the servos every S seconds')
+    parser.add_argument('--fault', action='append', default=[], metavar='ID:KIND[@S]',
+                        help=f'inject a fault (repeatable); KIND one of {", ".join(FAULT_KINDS)}')
+
+
+def _parse_fault(text: str) -> tuple[int, str, float]:
+    try:
+        target, _, when = text.partition('@')
+        servo_id, kind = target.split(':')
+        return int(servo_id), kind, float(when) if when else 0.0
+    except ValueError:
+        raise ValueError(f'--fault {text!r}: expected ID:KIND[@SECONDS]') from None
+
+
+def _servo_line(bus: Mx28BusEmulator, servo_id: int) -> str:
+    servo = bus.servo(servo_id)
+    return (f'id {servo_id}: goal {servo.goal_position:5d}  position '
+            f'{servo.present_position:8.1f}  torque {"on " if servo.torque_enabled else "off"}'
+            f'  error 0x{servo.hardware_error:02x}')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve the emulated bus until interrupted; return the exit status."""
+    try:
+        faults = sorted((_parse_fault(f) for f in args.fault), key=lambda f: f[2])
+        for _, kind, _ in faults:
+            if kind not in FAULT_KINDS:
+                raise ValueError(f'unknown fault {kind!r}; expected one of {FAULT_KINDS}')
+        bus = Mx28BusEmulator(ids=args.ids, protocol=args.protocol, link=args.link)
+        path = bus.start()
+    except (ValueError, EmulatorError, OSError) as error:
+        print(f'spot-gripper mx28-emulate: {error}', file=sys.stderr)
+        return 1
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop.set()
+
+    previous = signal.signal(signal.SIGTERM, on_signal)
+    if args.json:
+        print(json.dumps({'path': path, 'ids': bus.ids, 'protocol': bus.protocol}), flush=True)
+    else:
+        print(path, flush=True)
+        print(f'MX-28 bus emulator: ids {bus.ids}, Protocol {bus.protocol}; Ctrl-C stops',
+              file=sys.stderr, flush=True)
+    start = time.monotonic()
+    next_monitor = start
+    try:
+        while not stop.is_set():
+            elapsed = time.monotonic() - start
+            while faults and faults[0][2] <= elapsed:
+                servo_id, kind, _ = faults.pop(0)
+                bus.inject_fault(servo_id, kind)
+                print(f'injected {kind} into id {servo_id}', file=sys.stderr, flush=True)
+            if args.duration and elapsed >= args.duration:
+                break
+            if args.monitor and time.monotonic() >= next_monitor:
+                next_monitor += args.monitor
+                for servo_id in bus.ids:
+                    print(_servo_line(bus, servo_id), file=sys.stderr, flush=True)
+            stop.wait(0.05)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bus.stop()
+        signal.signal(signal.SIGTERM, previous)
+    if bus.thread_error is not None:
+        print(f'spot-gripper mx28-emulate: the bus thread failed: {bus.thread_error!r}',
+              file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,316 @@
+"""The actuator bank driver (over dynamixel-sdk) against the MX-28 bus emulator."""
+
+import math
+import time
+
+import pytest
+
+from spot_gripper.dynamixel.bank import (
+    FAILED,
+    OK,
+    ActuatorBank,
+    BankConfig,
+    BusError,
+    PortLost,
+    ServoError,
+)
+from spot_gripper.dynamixel.control_table import INDIRECT_ADDRESS_START, RAD_PER_TICK
+from spot_gripper.dynamixel.emulator import Mx28BusEmulator
+
+JOINTS = ('left_proximal', 'left_distal', 'right_proximal', 'right_distal')
+
+
+def parameters(port: str, protocol: float = 2.0, **overrides) -> dict:
+    params = {'port': port, 'protocol_version': protocol, 'latency_timer_ms': 16.0,
+              'joints': list(JOINTS)}
+    for servo_id, joint in enumerate(JOINTS, start=1):
+        params[joint] = {'id': servo_id, 'ratio': 2.0, 'zero': 2048, 'min': -0.5, 'max': 1.0}
+    for key, value in overrides.items():
+        if isinstance(value, dict):
+            params[key] = {**params.get(key, {}), **value}
+        else:
+            params[key] = value
+    return params
+
+
+def flush(bank: ActuatorBank) -> None:
+    """One round trip: the emulator has handled everything sent before it."""
+    bank.read_state(time.monotonic())
+
+
+def until(bank: ActuatorBank, predicate, timeout: float = 5.0, what: str = 'condition'):
+    """Cycle the bank (read_state) until ``predicate()`` holds; bounded."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        bank.read_state(time.monotonic())
+        if predicate():
+            return
+    raise TimeoutError(f'timed out waiting for {what}')
+
+
+@pytest.fixture(params=[2.0, 1.0], ids=['protocol2', 'protocol1'])
+def protocol(request):
+    return request.param
+
+
+@pytest.fixture
+def rig(protocol):
+    """Yield an emulated bus and a configured bank with torque on."""
+    bus = Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=protocol)
+    bus.start()
+    bank = ActuatorBank(BankConfig.from_parameters(parameters(bus.path, protocol)))
+    bank.open()
+    bank.configure()
+    bank.enable_torque(True, time.monotonic())
+    yield bus, bank
+    bank.close()
+    bus.stop()
+    assert bus.thread_error is None
+
+
+def make_bank(bus, **overrides) -> ActuatorBank:
+    bank = ActuatorBank(BankConfig.from_parameters(parameters(bus.path, bus.protocol,
+                                                              **overrides)))
+    bank.open()
+    return bank
+
+
+def test_configure_checks_the_servos_and_applies_the_settings(protocol):
+    with Mx28BusEmulator(protocol=protocol) as bus:
+        bank = make_bank(bus)
+        lines = bank.configure()
+        assert len(lines) == 4 and f'model {29 if protocol == 1.0 else 30}' in lines[0]
+        servo = bus.servo(2)
+        assert servo.register('return_delay_time') == 0
+        low = round(2048 - 2 * 0.5 / RAD_PER_TICK)
+        high = round(2048 + 2 * 1.0 / RAD_PER_TICK)
+        if protocol == 2.0:
+            assert (servo.register('min_position_limit'),
+                    servo.register('max_position_limit')) == (low, high)
+            assert servo.register('indirect_address_1') == 70  # hardware error status
+        else:
+            assert (servo.register('cw_angle_limit'),
+                    servo.register('ccw_angle_limit')) == (low, high)
+        assert not servo.torque_enabled
+        bank.drain_events()
+        bank.configure()  # EEPROM is written only where it differs
+        assert not [e for e in bank.drain_events() if 'set to' in e.message]
+        bank.close()
+
+
+def test_configure_names_missing_and_wrong_servos():
+    with Mx28BusEmulator(ids=[1, 2, 3]) as bus:
+        bus.servo(2).set_register('model_number', 311)
+        bank = make_bank(bus)
+        with pytest.raises(ServoError) as failure:
+            bank.configure()
+        assert 'right_distal (id 4) does not answer' in str(failure.value)
+        assert 'left_distal (id 2): model number 311, expected 30' in str(failure.value)
+        bank.close()
+    with Mx28BusEmulator(protocol=1.0) as legacy:  # legacy firmware, driver set for 2.0
+        bank = ActuatorBank(BankConfig.from_parameters(parameters(legacy.path, 2.0)))
+        bank.open()
+        with pytest.raises(ServoError, match='does not answer'):
+            bank.configure()
+        bank.close()
+
+
+def test_eeprom_is_written_with_torque_off_only():
+    with Mx28BusEmulator() as bus:
+        bus.servo(1).set_register('torque_enable', 1)
+        bank = make_bank(bus)
+        bank.configure()
+        events = [e.message for e in bank.drain_events()]
+        assert 'left_proximal (id 1): torque off to write its settings' in events
+        assert bus.servo(1).register('return_delay_time') == 0
+        assert bus.servo(1).register('operating_mode') == 3
+        bank.close()
+
+
+def test_torque_on_seeds_the_goal_at_the_present_position(protocol):
+    with Mx28BusEmulator(protocol=protocol) as bus:
+        bus.servo(2).set_present_position(2500)
+        bank = make_bank(bus)
+        bank.configure()
+        bank.enable_torque(True, time.monotonic())
+        assert bus.servo(2).goal_position == 2500
+        assert all(bus.servo(i).torque_enabled for i in bus.ids)
+        assert bank.enable_torque(False) == []
+        assert not any(bus.servo(i).torque_enabled for i in bus.ids)
+        bank.close()
+
+
+def test_a_command_is_one_sync_write_with_clamped_goals(rig):
+    bus, bank = rig
+    before = bus.received_packets
+    result = bank.command({'left_proximal': 0.25, 'left_distal': 3.0, 'right_proximal': math.nan,
+                           'elbow': 0.1})
+    assert result.written == 4
+    assert result.saturated == ('left_distal',)
+    assert result.invalid == ('right_proximal',)
+    assert result.unknown == ('elbow',)
+    flush(bank)
+    reads = 1 if bus.protocol == 2.0 else 4  # 1.0 has no sync read
+    assert bus.received_packets - before == 1 + reads
+    goals = bus.goal_positions()
+    assert goals[1] == 2048 + round(2 * 0.25 / RAD_PER_TICK)
+    assert goals[2] == 2048 + round(2 * 1.0 / RAD_PER_TICK)  # clamped to max
+    assert goals[3] == 2048  # NaN never becomes a goal
+    assert bank.servos[1].saturated_commands == 1
+
+
+def test_state_in_joint_units(rig):
+    bus, bank = rig
+    bus.servo(1).external_motion = True
+    bus.servo(1).set_present_position(2048 + 1000)
+    bus.servo(3).set_external_load(0.4)
+    state = bank.read_state(time.monotonic())
+    assert state.names == JOINTS
+    assert state.positions[0] == pytest.approx(1000 * RAD_PER_TICK / 2.0, abs=1e-9)
+    assert state.efforts[2] == pytest.approx(0.4, abs=0.002)
+    assert state.velocities[1] == pytest.approx(0.0)
+    servo = bank.servos[0]
+    assert servo.voltage_v == pytest.approx(12.0, abs=0.1)
+    assert servo.temperature_c == pytest.approx(30.0, abs=1.0)
+
+
+def test_a_silent_servo_reads_nan_and_counts_timeouts(rig):
+    bus, bank = rig
+    bus.inject_fault(3, 'no_reply')
+    state = bank.read_state(time.monotonic())
+    assert math.isnan(state.positions[2])
+    assert all(math.isfinite(p) for i, p in enumerate(state.positions) if i != 2)
+    assert bank.servos[2].timeouts >= 1
+    bus.clear_fault(3)
+    state = bank.read_state(time.monotonic())
+    assert all(math.isfinite(p) for p in state.positions)
+
+
+def test_corrupted_replies_are_counted(rig):
+    bus, bank = rig
+    bus.inject_fault(2, 'corrupt_reply', count=1)
+    state = bank.read_state(time.monotonic())
+    assert math.isnan(state.positions[1])
+    assert bank.servos[1].crc_errors == 1
+    assert math.isfinite(bank.read_state(time.monotonic()).positions[1])
+
+
+def test_an_overload_is_recovered(rig):
+    bus, bank = rig
+    bank.command({'left_distal': 0.3})
+    bus.inject_fault(2, 'overload')
+    servo = bank.servos[1]
+    until(bank, lambda: servo.recoveries == 1, what='recovery')
+    assert servo.faults == 1 and servo.state == OK and 'overload' in servo.last_fault
+    assert bus.servo(2).torque_enabled
+    assert bus.servo(2).hardware_error == 0
+    assert bus.servo(2).reboots == (1 if bus.protocol == 2.0 else 0)
+    # re-seeded where it stopped, and commands reach it again
+    assert abs(bus.servo(2).goal_position - bus.servo(2).present_position) < 2
+    bank.command({'left_distal': 0.0})
+    flush(bank)
+    assert bus.goal_positions()[2] == 2048
+
+
+def test_a_persistent_fault_uses_up_the_attempts_and_leaves_torque_off(rig):
+    bus, bank = rig
+    bus.inject_fault(4, 'overheating')
+    servo = bank.servos[3]
+    until(bank, lambda: servo.state == FAILED, what='failed state')
+    assert servo.faults == 4  # three recoveries, then left safe
+    if bus.protocol == 2.0:
+        assert bus.servo(4).reboots == 3
+    assert not bus.servo(4).torque_enabled
+    assert any('left with torque off' in e.message for e in bank.drain_events())
+    assert all(bus.servo(i).torque_enabled for i in (1, 2, 3))
+    before = bus.servo(4).goal_position
+    bank.command({'right_distal': 0.5})  # a failed servo gets no goals
+    flush(bank)
+    assert bus.goal_positions()[4] == before
+
+
+def test_the_torque_off_policy_does_not_recover():
+    with Mx28BusEmulator() as bus:
+        bank = make_bank(bus, recovery={'action': 'torque_off'})
+        bank.configure()
+        bank.enable_torque(True, time.monotonic())
+        bus.inject_fault(1, 'overload')
+        until(bank, lambda: bank.servos[0].state == FAILED, what='failed state')
+        assert bus.servo(1).reboots == 0 and not bus.servo(1).torque_enabled
+        bank.enable_torque(True, time.monotonic())  # activation re-arms (reboot first)
+        until(bank, lambda: bank.servos[0].state == OK and bus.servo(1).torque_enabled,
+              what='re-armed')
+        bank.close()
+
+
+def test_a_tripped_bus_watchdog_is_cleared():
+    with Mx28BusEmulator() as bus:
+        bank = make_bank(bus, bus_watchdog=0.1)
+        bank.configure()
+        bank.enable_torque(True, time.monotonic())
+        assert bus.servo(1).register('bus_watchdog') == 5
+        bus.inject_fault(1, 'bus_watchdog')
+        until(bank, lambda: bank.servos[0].recoveries == 1, what='recovery')
+        assert bus.servo(1).register('bus_watchdog') == 5
+        bank.command({'left_proximal': 0.2})
+        flush(bank)
+        assert bus.goal_positions()[1] == 2048 + round(2 * 0.2 / RAD_PER_TICK)
+        bank.close()
+
+
+def test_lost_torque_is_restored(rig):
+    bus, bank = rig
+    bus.servo(1).set_register('torque_enable', 0)  # e.g. a brown-out reset
+    until(bank, lambda: bank.servos[0].recoveries == 1, what='recovery')
+    assert bus.servo(1).torque_enabled
+
+
+def test_a_vanished_port_raises_port_lost_and_reconnects(tmp_path):
+    bus = Mx28BusEmulator(link=tmp_path / 'ttyMX28')
+    bus.start()
+    try:
+        bank = make_bank(bus)
+        bank.configure()
+        bank.enable_torque(True, time.monotonic())
+        bus.disconnect()
+        with pytest.raises(PortLost):
+            for _ in range(3):
+                bank.read_state(time.monotonic())
+        assert not bank.connected
+        with pytest.raises(BusError):
+            bank.reconnect(time.monotonic())
+        bus.reconnect()
+        bank.reconnect(time.monotonic())
+        assert bank.connected and bank.reconnects == 1
+        assert all(bus.servo(i).torque_enabled for i in bus.ids)
+        assert all(math.isfinite(p) for p in bank.read_state(time.monotonic()).positions)
+        bank.close()
+        assert not any(bus.servo(i).torque_enabled for i in bus.ids)
+    finally:
+        bus.stop()
+
+
+def test_goals_never_carry_an_unstuffed_header():
+    with Mx28BusEmulator() as bus:
+        angle = -131073 * RAD_PER_TICK
+        bank = make_bank(bus, operating_mode='extended_position', **{
+            'left_proximal': {'ratio': 1.0, 'zero': 0, 'min': -250.0, 'max': 250.0}})
+        bank.configure()
+        bank.enable_torque(True, time.monotonic())
+        bank.command({'left_proximal': angle})
+        flush(bank)
+        assert bus.goal_positions()[1] == -131072
+        assert bus.bad_packets == 0
+        bank.close()
+
+
+def test_indirect_map_survives_reconfigure_and_is_restored_after_reboot():
+    with Mx28BusEmulator() as bus:
+        bank = make_bank(bus)
+        bank.configure()
+        bus.servo(3).reboot(time.monotonic())  # RAM back to defaults, as a power cycle
+        bus.servo(3).boot_time_s = 0.0
+        assert bus.servo(3).register('indirect_address_1') == INDIRECT_ADDRESS_START + 56
+        bank.configure()
+        assert bus.servo(3).register('indirect_address_1') == 70
+        bank.close()
