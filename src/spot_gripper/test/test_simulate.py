@@ -129,3 +129,21 @@ def test_a_short_run_is_scored_without_nan_in_the_error_metrics():
     metrics = run_closed_loop('l1', 'straight', 'hold', duration=60.0).metrics
     assert all(math.isfinite(metrics[k]) for k in ('max_abs_error_deg', 'rms_error_deg',
                                                    'phase_lag_s'))
+
+
+def test_l1_with_twice_the_filter_gain_gives_the_paper_l1_lags():
+    # with the printed k = 1 the simulated L1 lags ~0.6-0.8 s; k = 2 gives the paper's
+    # 0.32 s (straight) and 0.39 s (bent), and L1 then lags less than the indirect law
+    from spot_gripper.config import config_path
+    from spot_gripper.controllers import make_controller, read_controller_file
+
+    settings = read_controller_file(config_path('controllers/l1.yaml')).settings
+    params = {**settings['left_proximal'].params('l1'), 'k': 2.0}
+    plant = load_plant_parameters()
+    lags = {arm: run_closed_loop('l1', arm, 'hold', plant=plant,
+                                 controller=make_controller('l1', params)).metrics['phase_lag_s']
+            for arm in ('straight', 'bent')}
+    assert lags['straight'] == pytest.approx(0.32, rel=0.3)
+    assert lags['bent'] == pytest.approx(0.39, rel=0.3)
+    indirect = run_closed_loop('indirect', 'straight', 'hold', plant=plant).metrics
+    assert lags['straight'] < indirect['phase_lag_s']
