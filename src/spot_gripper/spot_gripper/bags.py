@@ -408,6 +408,43 @@ def iter_messages(bag: BagSource, topics: Iterable[str] | None = None) -> Iterat
         yield from reader.messages(topics)
 
 
+def read_joint_topics(bag: BagSource, topics: Sequence[str],
+                      joints: Iterable[str] | None = None
+                      ) -> dict[str, dict[str, JointSeries]]:
+    """Return ``{topic: {joint: JointSeries}}`` of several JointState topics in one pass.
+
+    The keys are the topic names as given. Every joint named in any message (or only
+    ``joints``) gets one sample per message that names it; a missing array value is NaN.
+    """
+    wanted = None if joints is None else set(joints)
+    with opened_bag(bag) as reader:
+        resolved = {}
+        for topic in topics:
+            name = reader.resolve(topic)
+            if reader.topics[name] != 'sensor_msgs/msg/JointState':
+                raise BagError(f'{name} is {reader.topics[name]}, not a JointState topic')
+            resolved[name] = topic
+        columns: dict[str, dict[str, list[list[float]]]] = {t: {} for t in topics}
+        for item in reader.messages(list(resolved)):
+            msg = item.message
+            stamp = stamp_seconds(msg)
+            arrays = (msg.position, msg.velocity, msg.effort)
+            table = columns[resolved[item.topic]]
+            for index, name in enumerate(msg.name):
+                if wanted is not None and name not in wanted:
+                    continue
+                row = [stamp, item.receive_time] + [
+                    float(a[index]) if index < len(a) else math.nan for a in arrays]
+                table.setdefault(name, []).append(row)
+    result: dict[str, dict[str, JointSeries]] = {}
+    for topic, table in columns.items():
+        result[topic] = {}
+        for name, rows in table.items():
+            values = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
+            result[topic][name] = JointSeries(*(values[:, i].copy() for i in range(5)))
+    return result
+
+
 def read_joint_states(bag: BagSource, topic: str = 'joint_states',
                       joints: Iterable[str] | None = None) -> dict[str, JointSeries]:
     """Return ``{joint: JointSeries}`` from a ``sensor_msgs/msg/JointState`` topic.
@@ -415,38 +452,26 @@ def read_joint_states(bag: BagSource, topic: str = 'joint_states',
     Every joint named in any message (or only ``joints``) gets one sample per message that
     names it; a missing array value is NaN.
     """
-    wanted = None if joints is None else set(joints)
-    columns: dict[str, list[list[float]]] = {}
+    return read_joint_topics(bag, [topic], joints)[topic]
+
+
+def read_stamp_topics(bag: BagSource, topics: Sequence[str]
+                      ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Return ``{topic: (stamp, receive_time)}`` (s) of several stamped topics in one pass."""
     with opened_bag(bag) as reader:
-        resolved = reader.resolve(topic)
-        if reader.topics[resolved] != 'sensor_msgs/msg/JointState':
-            raise BagError(f'{resolved} is {reader.topics[resolved]}, not a JointState topic')
-        for item in reader.messages([resolved]):
-            msg = item.message
-            stamp = stamp_seconds(msg)
-            arrays = (msg.position, msg.velocity, msg.effort)
-            for index, name in enumerate(msg.name):
-                if wanted is not None and name not in wanted:
-                    continue
-                row = [stamp, item.receive_time] + [
-                    float(a[index]) if index < len(a) else math.nan for a in arrays]
-                columns.setdefault(name, []).append(row)
-    series = {}
-    for name, rows in columns.items():
-        table = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
-        series[name] = JointSeries(*(table[:, i].copy() for i in range(5)))
-    return series
+        resolved = {reader.resolve(topic): topic for topic in topics}
+        columns: dict[str, tuple[list[float], list[float]]] = {t: ([], []) for t in topics}
+        for item in reader.messages(list(resolved)):
+            stamps, received = columns[resolved[item.topic]]
+            stamps.append(stamp_seconds(item.message))
+            received.append(item.receive_time)
+    return {topic: (np.asarray(stamps, dtype=np.float64), np.asarray(received, np.float64))
+            for topic, (stamps, received) in columns.items()}
 
 
 def read_stamps(bag: BagSource, topic: str) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(stamp, receive_time)`` arrays (s) of a topic whose messages have a header."""
-    stamps: list[float] = []
-    received: list[float] = []
-    with opened_bag(bag) as reader:
-        for item in reader.messages([topic]):
-            stamps.append(stamp_seconds(item.message))
-            received.append(item.receive_time)
-    return np.asarray(stamps, dtype=np.float64), np.asarray(received, dtype=np.float64)
+    return read_stamp_topics(bag, [topic])[topic]
 
 
 # --- one joint's run ------------------------------------------------------------------------
@@ -518,17 +543,17 @@ def read_joint_run(bag: BagSource, joint: str, measured_topic: str = 'joint_stat
     topic gives NaN.
     """
     with opened_bag(bag) as reader:
-        measured = read_joint_states(reader, measured_topic, [joint]).get(joint)
+        topics = [measured_topic] + [t for t in (reference_topic, command_topic)
+                                     if reader.find_topic(t) is not None]
+        series = read_joint_topics(reader, topics, [joint])
+        measured = series[measured_topic].get(joint)
         if measured is None or not len(measured):
             raise BagError(f'bag {reader.path}: no {joint!r} samples on {measured_topic}')
         order = np.argsort(measured.receive_time, kind='stable')
         measured = JointSeries(*(getattr(measured, f)[order] for f in (
             'stamp', 'receive_time', 'position', 'velocity', 'effort')))
-        reference = command = None
-        if reader.find_topic(reference_topic) is not None:
-            reference = read_joint_states(reader, reference_topic, [joint]).get(joint)
-        if reader.find_topic(command_topic) is not None:
-            command = read_joint_states(reader, command_topic, [joint]).get(joint)
+        reference = series.get(reference_topic, {}).get(joint)
+        command = series.get(command_topic, {}).get(joint)
     nan = np.full(len(measured), np.nan)
     if reference is not None and len(reference):
         reference_values = hold(reference.receive_time, reference.position,

@@ -12,10 +12,13 @@ from spot_gripper.bags import (
     BagError,
     BagReader,
     BagWriter,
+    hold,
     iter_messages,
     joint_state_message,
+    read_joint_run,
     read_joint_states,
     read_stamps,
+    write_joint_run,
 )
 
 JOINTS = ['left_proximal', 'left_distal']
@@ -126,3 +129,33 @@ def test_bad_uses_fail_clearly(tmp_path):
     with pytest.raises(ValueError, match='2 names'):
         joint_state_message(['a', 'b'], [1.0])
     assert math.isnan(joint_state_message(['a'], [1.0]).velocity[0])
+
+
+def test_hold_is_a_zero_order_hold_optionally_strict():
+    times, values = np.array([1.0, 2.0, 3.0]), np.array([10.0, 20.0, 30.0])
+    np.testing.assert_array_equal(hold(times, values, [0.5, 1.0, 2.5, 9.0]),
+                                  [np.nan, 10.0, 20.0, 30.0])
+    np.testing.assert_array_equal(hold(times, values, [1.0, 2.0, 2.5], strict=True),
+                                  [np.nan, 10.0, 20.0])
+
+
+def test_a_joint_run_aligns_reference_and_command_as_the_controller_saw_them(tmp_path):
+    t = 0.02 * np.arange(6)
+    reference = np.array([0.0, 0.0, -0.1, -0.2, -0.3, -0.4])
+    measured = reference + 0.01
+    command = reference - 0.05
+    bag = write_joint_run(tmp_path / 'run', 'left_proximal', t, reference, measured,
+                          command=command, storage='sqlite3', start_time_s=50.0,
+                          estimate_delay_s=0.004, command_delay_s=0.002)
+    run = read_joint_run(bag, 'left_proximal')
+    # t = 0 is the first reference's receipt, just before the first measurement's
+    np.testing.assert_allclose(run.t, t + 1e-4, atol=1e-7)
+    np.testing.assert_allclose(run.stamp, 50.0 + t, atol=1e-7)
+    np.testing.assert_allclose(run.measured, measured)
+    np.testing.assert_allclose(run.reference, reference)
+    # the command in force at sample k answered sample k - 1
+    np.testing.assert_allclose(run.command[1:], command[:-1])
+    assert np.isnan(run.command[0])
+    bare = read_joint_run(write_joint_run(tmp_path / 'bare', 'left_proximal', t, reference,
+                                          measured), 'left_proximal')
+    assert np.isnan(bare.command).all()

@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from spot_gripper.bags import BagReader, BagSource, opened_bag, read_stamps
+from spot_gripper.bags import BagReader, BagSource, opened_bag, read_stamp_topics
 
 #: (hop name, topic) of the hops measured as receive time - stamp.
 STAMPED_HOPS: tuple[tuple[str, str], ...] = (
@@ -111,14 +111,13 @@ def bag_latency(bag: BagSource, measured_topic: str = 'joint_states',
                 command_topic: str = 'actuator_bank/command') -> dict[str, LatencyStats]:
     """Return ``{hop: LatencyStats}`` for every hop whose topics are in the bag."""
     hops: dict[str, LatencyStats] = {}
+    renamed = {'joint_states': measured_topic, 'actuator_bank/command': command_topic}
     with opened_bag(bag) as reader:
-        series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        for hop, topic in STAMPED_HOPS:
-            topic = {'joint_states': measured_topic,
-                     'actuator_bank/command': command_topic}.get(topic, topic)
-            if _has_messages(reader, topic):
-                series[topic] = read_stamps(reader, topic)
-                hops[hop] = latency_stats(stamped_latency(*series[topic]))
+        present = [(hop, renamed.get(topic, topic)) for hop, topic in STAMPED_HOPS
+                   if _has_messages(reader, renamed.get(topic, topic))]
+        series = read_stamp_topics(reader, [topic for _, topic in present])
+        for hop, topic in present:
+            hops[hop] = latency_stats(stamped_latency(*series[topic]))
         if measured_topic in series and command_topic in series:
             hops['joint_states_to_command'] = latency_stats(matched_latency(
                 *series[measured_topic], *series[command_topic]))
