@@ -12,6 +12,7 @@ executables = [
     'mock_hardware',
     'maneuver',
     'recorder',
+    'bringup',
 ]
 
 setup(

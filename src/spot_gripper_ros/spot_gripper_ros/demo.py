@@ -1,13 +1,187 @@
-"""The README's first command: the node suite on the mock hardware (not built yet)."""
+"""The README's first command: the node suite on the mock hardware, once per controller.
 
+For each controller the whole suite runs as separate processes (``mock_hardware`` in lockstep
+time, ``joint_estimator``, ``joint_controller`` with ``config/controllers/<c>.yaml``,
+``maneuver``) on its own DDS domain, tracking the paper's hold maneuver on the left proximal
+joint with the straight arm. The demo listens to ``joint_states`` and ``gripper/reference``,
+and when the maneuver ends prints the metrics table of :mod:`spot_gripper.analysis.metrics`
+(the same metrics as ``spot-gripper simulate``).
+
+    python -m spot_gripper_ros.demo [--controllers none pid indirect l1] [--duration S] [--json]
+"""
+
+import argparse
+import json
+import math
+import os
 import sys
+import tempfile
+import time
 
-from spot_gripper_ros.node_main import not_built
+import numpy as np
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from spot_gripper.analysis.metrics import tracking_metrics
+from spot_gripper.controllers import CONTROLLER_TYPES
+from spot_gripper.maneuvers import load_maneuver
+from spot_gripper_ros.bringup import ARMS, MANEUVERS, Bringup, bringup_nodes
+from spot_gripper_ros.testing import Probe
+
+JOINT = 'left_proximal'
+SHOWN = ('max_abs_error_deg', 'rms_error_deg', 'phase_lag_s', 'steady_state_error_deg',
+         'overshoot_deg')
+
+
+class Case:
+    """One controller's run of the suite: its processes, its listener and its samples."""
+
+    def __init__(self, controller: str, arm: str, maneuver: str, duration_s: float, seed: int,
+                 domain_id: int, log_dir: str) -> None:
+        self.controller = controller
+        self.maneuver = maneuver
+        self.duration_s = duration_s
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        nodes = bringup_nodes(controller, arm, maneuver, use_mock_hardware=True,
+                              time_mode='lockstep', seed=seed, duration_s=duration_s)
+        self.probe = Probe('demo_listener', domain_id=domain_id)
+        # Best effort matches every publisher; deep queues so no sample is dropped here.
+        qos = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+        self.states = self.probe.subscribe('joint_states', JointState, qos)
+        self.references = self.probe.subscribe('gripper/reference', JointState, qos)
+        self.bringup = Bringup(nodes, env=env, log_dir=os.path.join(log_dir, controller))
+        self.maneuver_process = next(p for p in self.bringup.processes
+                                     if p.name == 'maneuver')
+        self.started = time.monotonic()
+        self.wall_s = math.nan
+        self.bringup.start()
+
+    def sim_time_s(self) -> float:
+        """Return the stamp of the newest joint state (simulated seconds)."""
+        return self.states[-1].header.stamp.sec if self.states else 0.0
+
+    def poll(self) -> bool:
+        """Return True once the maneuver has ended; raise RuntimeError if a node died."""
+        failed = [p for p in self.bringup.exited() if p is not self.maneuver_process]
+        if failed:
+            raise RuntimeError(f'{self.controller}: {failed[0].name} exited with '
+                               f'{failed[0].returncode}; log: {failed[0].log_path}')
+        done = self.maneuver_process.returncode is not None
+        if done and math.isnan(self.wall_s):
+            self.wall_s = time.monotonic() - self.started
+        return done
+
+    def stop(self) -> None:
+        """Stop the processes and the listener."""
+        self.bringup.stop()
+        self.probe.close()
+
+    def result(self) -> dict:
+        """Return the metrics of the run."""
+        return score(list(self.states), list(self.references), self.maneuver,
+                     self.duration_s) | {'controller': self.controller, 'wall_s': self.wall_s}
+
+
+def run_cases(controllers: list[str], arm: str, maneuver: str, duration_s: float, seed: int,
+              log_dir: str, progress: bool = True) -> list[dict]:
+    """Run the suite for every controller at once, each on its own DDS domain."""
+    base = int(os.environ.get('ROS_DOMAIN_ID', '42'))
+    cases = []
+    try:
+        for index, controller in enumerate(controllers):
+            cases.append(Case(controller, arm, maneuver, duration_s, seed,
+                              10 + (base + 1 + index) % 90, log_dir))
+        deadline = time.monotonic() + 120.0 + 4.0 * duration_s * len(cases)
+        while not all(case.poll() for case in cases):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'the maneuvers did not finish in time; logs in {log_dir}')
+            if progress:
+                print('\r  ' + '   '.join(f'{c.controller} {c.sim_time_s():3.0f} s'
+                                           for c in cases) + f' / {duration_s:.0f} s',
+                      end='', flush=True)
+            time.sleep(0.5)
+        if progress:
+            print()
+        return [case.result() for case in cases]
+    finally:
+        for case in cases:
+            case.stop()
+
+
+def score(states: list[JointState], references: list[JointState], maneuver: str,
+          duration_s: float) -> dict:
+    """Score the left proximal joint: measurement against the reference of the same stamp."""
+    reference_at = {}
+    for msg in references:
+        if JOINT in msg.name:
+            reference_at[_ns(msg)] = msg.position[list(msg.name).index(JOINT)]
+    t, r, y = [], [], []
+    for msg in states:
+        if JOINT not in msg.name or _ns(msg) not in reference_at:
+            continue
+        t.append(_ns(msg) * 1e-9)
+        r.append(reference_at[_ns(msg)])
+        y.append(msg.position[list(msg.name).index(JOINT)])
+    plan = load_maneuver(kind=maneuver, duration_s=duration_s)
+    if len(t) < 10:
+        raise RuntimeError(f'only {len(t)} scored samples: the suite did not run')
+    metrics = tracking_metrics(np.array(t), np.array(r), np.array(y), start_s=plan.start_s,
+                               transient=plan.transient_window(), steady=plan.steady_window())
+    return {'metrics': metrics, 'samples': len(t), 'nan_samples': int(np.isnan(y).sum())}
+
+
+def _ns(msg: JointState) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _cell(value: float) -> str:
+    return '-' if value is None or not math.isfinite(value) else f'{value:.2f}'
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Say that the demo is not built yet."""
-    return not_built('demo', 'mock hardware suite')
+    """Run the demo; return the exit status."""
+    parser = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
+    parser.add_argument('--controllers', nargs='+', choices=CONTROLLER_TYPES,
+                        default=list(CONTROLLER_TYPES))
+    parser.add_argument('--arm', choices=ARMS, default='straight')
+    parser.add_argument('--maneuver', choices=MANEUVERS, default='hold')
+    parser.add_argument('--duration', type=float, default=500.0,
+                        help="simulated seconds of the maneuver (default the paper's 500)")
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--logs', default=None, help='directory for the node logs')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    args = parser.parse_args(argv)
+    if not args.duration > 30.0:
+        parser.error('--duration must be > 30 s (the controller switches on at 20 s)')
+    log_dir = args.logs or tempfile.mkdtemp(prefix='spot_gripper_demo_')
+    if not args.json:
+        print(f'spot_gripper demo: {args.maneuver} maneuver, {args.arm} arm, {JOINT}, '
+              f'{args.duration:.0f} s simulated, lockstep on the mock hardware, '
+              f'{len(args.controllers)} suites side by side; logs in {log_dir}', flush=True)
+    started = time.monotonic()
+    try:
+        results = run_cases(args.controllers, args.arm, args.maneuver, args.duration,
+                            args.seed, log_dir, progress=not args.json)
+    except RuntimeError as error:
+        print(f'demo: {error}', file=sys.stderr)
+        return 1
+    wall_s = time.monotonic() - started
+    if args.json:
+        print(json.dumps({'arm': args.arm, 'maneuver': args.maneuver, 'joint': JOINT,
+                          'duration_s': args.duration, 'seed': args.seed,
+                          'results': [{**r, 'metrics': {k: (v if math.isfinite(v) else None)
+                                                        for k, v in r['metrics'].items()}}
+                                      for r in results]}, indent=2))
+        return 0
+    header = f'{"controller":10s}' + ''.join(f'{name:>24s}' for name in SHOWN)
+    print(f'\n{header}')
+    for r in results:
+        print(f'{r["controller"]:10s}' + ''.join(f'{_cell(r["metrics"][n]):>24s}'
+                                                 for n in SHOWN))
+    print(f'\n{len(results)} suites, {args.duration:.0f} s simulated each, in {wall_s:.0f} s '
+          'wall time')
+    return 0
 
 
 if __name__ == '__main__':

@@ -1,10 +1,143 @@
-"""The ``maneuver`` executable: maneuver references (not built yet)."""
+"""The ``maneuver`` node: the paper's Table 2 reference on ``gripper/reference``.
 
+Parameters are those of ``config/maneuver.yaml`` (``kind`` hold|sine, ``joints``,
+``start_s``, ``duration_s``, the ``*_deg`` angles, ``speed_meaning``, ``transient_cycles``,
+``publish_rate_hz``; see :mod:`spot_gripper.maneuvers`), all read-only, plus:
+
+- ``switch_controller`` (bool, default true): switch the joint controller OFF before
+  ``start_s`` and ON at ``start_s`` through its ``enable`` service (the paper's ON/OFF
+  switch; ``controller_enable_service`` names it).
+- ``exit_when_done`` (bool, default true): exit (status 0) once ``duration_s`` is reached.
+
+Time is the node clock from its start: with ``use_sim_time`` the reference follows ``/clock``
+and one reference is published per clock tick (what the mock hardware's lockstep mode waits
+for); in real time a timer publishes at ``publish_rate_hz``. Each ``JointState`` carries
+all four gripper joints: the maneuver's joints follow ``r(t)``, the others hold the initial
+angle; the stamp is the time the reference is for.
+"""
+
+import math
 import sys
+from typing import Any
 
-from spot_gripper_ros.node_main import not_built
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+
+from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.maneuvers import Maneuver, ManeuverParameters, maneuver_from_parameters
+from spot_gripper_ros.messages import joint_state, to_seconds, to_stamp
+from spot_gripper_ros.node_main import run_node
+
+REFERENCE_TOPIC = 'gripper/reference'
+DEFAULTS = ManeuverParameters()
+FILE_KEYS: dict[str, tuple[Any, str]] = {
+    'kind': (DEFAULTS.kind, 'hold | sine (Table 2)'),
+    'joints': (list(DEFAULTS.joints), 'gripper joints that follow the maneuver'),
+    'publish_rate_hz': (DEFAULTS.publish_rate_hz, 'reference rate in real time, Hz'),
+    'start_s': (DEFAULTS.start_s, 'end of the zero hold; controller ON here, s'),
+    'duration_s': (DEFAULTS.duration_s, 'end of the experiment, s'),
+    'initial_deg': (math.degrees(DEFAULTS.initial_rad), 'reference before start_s, deg'),
+    'upper_deg': (math.degrees(DEFAULTS.upper_rad), 'upper limit of the transient, deg'),
+    'lower_deg': (math.degrees(DEFAULTS.lower_rad), 'lower limit of the transient, deg'),
+    'speed_deg_s': (math.degrees(DEFAULTS.speed_rad_s), 'the paper\'s "5 deg/s", deg/s'),
+    'speed_meaning': (DEFAULTS.speed_meaning, 'angular_frequency | ramp_rate'),
+    'transient_cycles': (DEFAULTS.transient_cycles, 'hold: cycles before the steady state'),
+    'steady_deg': (math.degrees(DEFAULTS.steady_rad), 'hold: steady-state reference, deg'),
+}
+
+
+class ManeuverNode(Node):
+    """Publish the Table 2 reference and switch the controller ON at ``start_s``."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('maneuver', **kwargs)
+        values = {}
+        for name, (default, description) in FILE_KEYS.items():
+            descriptor = ParameterDescriptor(description=description, read_only=True)
+            values[name] = self.declare_parameter(name, default, descriptor).value
+        values = {k: (float(v) if isinstance(FILE_KEYS[k][0], float) and
+                      isinstance(v, int) else v) for k, v in values.items()}
+        self.maneuver = Maneuver(maneuver_from_parameters(values, 'maneuver'))
+        self._switch = self.declare_parameter('switch_controller', True, ParameterDescriptor(
+            description='switch the controller OFF before start_s and ON at start_s',
+            read_only=True)).value
+        service = self.declare_parameter(
+            'controller_enable_service', '/joint_controller/enable', ParameterDescriptor(
+                description='std_srvs/SetBool service of the controller ON/OFF switch',
+                read_only=True)).value
+        self._exit_when_done = self.declare_parameter('exit_when_done', True, ParameterDescriptor(
+            description='exit once duration_s is reached', read_only=True)).value
+
+        self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
+        self._enable = self.create_client(SetBool, service)
+        self._controller_on: bool | None = None
+        self._pending = None
+        self._t0: float | None = None
+        self.done = False
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        if self._sim_time:
+            clock_qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT,
+                                   durability=QoSDurabilityPolicy.VOLATILE)
+            self.create_subscription(Clock, '/clock', self._on_clock, clock_qos)
+        else:
+            self.create_timer(1.0 / self.maneuver.params.publish_rate_hz, self._on_timer)
+        p = self.maneuver.params
+        self.get_logger().info(
+            f'{p.kind} maneuver on {list(p.joints)}: {math.degrees(p.initial_rad):.0f} deg until '
+            f'{p.start_s:.0f} s, then {math.degrees(p.upper_rad):.0f}..'
+            f'{math.degrees(p.lower_rad):.0f} deg; ends at {p.duration_s:.0f} s')
+
+    def _on_clock(self, msg: Clock) -> None:
+        self._publish(to_seconds(msg.clock))
+
+    def _on_timer(self) -> None:
+        self._publish(self.get_clock().now().nanoseconds * 1e-9)
+
+    def _publish(self, now_s: float) -> None:
+        if self.done:
+            return
+        if self._t0 is None:
+            # Simulated time starts with the experiment; real time starts with this node.
+            self._t0 = 0.0 if self._sim_time else now_s
+        t = now_s - self._t0
+        if t >= self.maneuver.duration_s:
+            self.done = True
+            self.get_logger().info(f'maneuver complete at t = {t:.2f} s')
+            if self._exit_when_done:
+                self.context.try_shutdown()  # ends the spin; main() exits with status 0
+            return
+        references = self.maneuver.joint_references(t, GRIPPER_JOINTS)
+        self._publisher.publish(joint_state(
+            list(references), list(references.values()), stamp=to_stamp(now_s)))
+        if self._switch:
+            self._switch_controller(self.maneuver.controller_on(t))
+
+    def _switch_controller(self, on: bool) -> None:
+        if self._controller_on == on or self._pending is not None:
+            return
+        if not self._enable.service_is_ready():
+            self.get_logger().warn(f'controller switch {self._enable.srv_name} not available '
+                                   'yet', throttle_duration_sec=5.0)
+            return
+        request = SetBool.Request(data=on)
+        self._pending = self._enable.call_async(request)
+        self._pending.add_done_callback(lambda future: self._switched(on, future))
+
+    def _switched(self, on: bool, future) -> None:
+        self._pending = None
+        response = future.result()
+        if response is not None and response.success:
+            self._controller_on = on
+            self.get_logger().info(f'controller switched {"ON" if on else "OFF"}')
+        else:
+            reason = response.message if response is not None else 'no response'
+            self.get_logger().error(f'controller switch refused: {reason}')
 
 
 def main(args: list[str] | None = None) -> None:
-    """Say that this part is not built yet and exit non-zero."""
-    sys.exit(not_built('maneuver', 'maneuver references'))
+    """Run the maneuver node."""
+    sys.exit(run_node(ManeuverNode, args, 'maneuver'))

@@ -1,10 +1,272 @@
-"""The ``mock_hardware`` executable: mock hardware (not built yet)."""
+"""The ``mock_hardware`` node: the simulated robot, in place of the bridge and the servo bank.
 
+It runs :class:`spot_gripper.mock_robot.MockRobot` (the plant of ``config/plant.yaml``) driven
+by ``actuator_bank/command`` and publishes what the real devices would:
+
+- ``phasespace/markers`` (``sensor_msgs/PointCloud2``, best effort, one per frame, stamped
+  with the capture time) from the forward kinematics, with optional marker noise and
+  occlusion bursts;
+- ``actuator_bank/state`` (``sensor_msgs/JointState``): servo position and velocity
+  (joint-equivalent rad, rad/s) and load (fraction of max);
+- ``/clock`` in ``sim`` and ``lockstep`` time (run the other nodes with ``use_sim_time``);
+- ``/diagnostics`` once a second (wall time).
+
+Time modes (``time_mode``):
+
+- ``real``: frames at ``frame_rate`` on the wall clock, stamped with the node's clock.
+- ``sim``: simulated time on ``/clock``, advanced by ``1/frame_rate`` per frame at
+  ``real_time_factor`` times real time.
+- ``lockstep``: as fast as the nodes answer, deterministic under ``seed``. For frame k the
+  node publishes ``/clock`` = t_k, waits for the reference stamped t_k (when a maneuver
+  publishes; ``lockstep.wait_for_reference``), publishes the markers of t_k, waits for the
+  command stamped t_k (the controller copies the measurement's stamp), then holds that
+  command over [t_k, t_k+1]. A wait longer than ``lockstep.timeout_s`` (wall) is counted as
+  a miss and the last command is held, so a dead controller leaves the robot holding still.
+  Stepping starts once the estimator subscribes, a controller publishes and (with
+  ``lockstep.wait_for_reference``) a maneuver publishes, or after
+  ``lockstep.startup_timeout_s``.
+
+A command that is NaN or missing for a joint keeps that servo's last goal (the plant holds
+it), so the mock is safe whatever the controller does; NaN commands are counted.
+"""
+
+import math
 import sys
+import time
+from typing import Any
 
-from spot_gripper_ros.node_main import not_built
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState, PointCloud2
+
+from spot_gripper.geometry import load_geometry
+from spot_gripper.mock_robot import MockRobot, Occlusion
+from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
+from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
+from spot_gripper_ros.node_main import run_node
+
+MARKER_TOPIC = 'phasespace/markers'
+COMMAND_TOPIC = 'actuator_bank/command'
+STATE_TOPIC = 'actuator_bank/state'
+REFERENCE_TOPIC = 'gripper/reference'
+TIME_MODES = ('real', 'sim', 'lockstep')
+
+
+def _float_range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high)]
+
+
+class MockHardware(Node):
+    """The simulated robot on topics: markers and servo state out, commands in."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('mock_hardware', **kwargs)
+        p = self._declare_parameters()
+        if p['arm'] not in ARM_CONFIGURATIONS:
+            raise ValueError(f'parameter arm must be one of {ARM_CONFIGURATIONS}, '
+                             f'got {p["arm"]!r}')
+        if p['time_mode'] not in TIME_MODES:
+            raise ValueError(f'parameter time_mode must be one of {TIME_MODES}, '
+                             f'got {p["time_mode"]!r}')
+        if self.get_parameter('use_sim_time').value:
+            raise ValueError('mock_hardware is the clock source: do not set use_sim_time on it')
+        self.time_mode = p['time_mode']
+        self.robot = MockRobot(
+            load_plant_parameters(p['plant_file'] or None), arm=p['arm'], seed=p['seed'],
+            geometry=load_geometry(p['geometry_file'] or None),
+            base_pose=(p['base_pose.x'], p['base_pose.y'], math.radians(p['base_pose.yaw_deg'])),
+            marker_noise_m=p['marker_noise_mm'] * 1e-3,
+            occlusion=Occlusion(p['occlusion.probability'], p['occlusion.burst_frames'],
+                                tuple(p['occlusion.markers'])))
+        self.frame_id = p['frame_id']
+        self.dt_ns = int(round(1e9 / p['frame_rate']))
+        self.step_ns = 0                 # simulated time of the current frame
+        self.commands: dict[str, float] = {}
+        self.counts = {'frames': 0, 'commands': 0, 'nan_commands': 0, 'lockstep_misses': 0}
+        self._lockstep = {'timeout_s': p['lockstep.timeout_s'],
+                          'wait_for_reference': p['lockstep.wait_for_reference'],
+                          'startup_timeout_s': p['lockstep.startup_timeout_s']}
+        self._phase = 'start'            # lockstep: start | reference | command
+        self._phase_since = time.monotonic()
+        self._reference_ns = -1
+        self._wall_start = time.monotonic()
+
+        self._markers = self.create_publisher(PointCloud2, MARKER_TOPIC, qos_profile_sensor_data)
+        self._state = self.create_publisher(JointState, STATE_TOPIC, 10)
+        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
+                       if self.time_mode != 'real' else None)
+        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
+                                 qos_profile_sensor_data)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.time_mode == 'lockstep':
+            self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
+                                     qos_profile_sensor_data)
+            self.create_timer(0.05, self._lockstep_watchdog, clock=steady)
+        else:
+            rate = p['frame_rate'] * (p['real_time_factor'] if self.time_mode == 'sim' else 1.0)
+            self.create_timer(1.0 / rate, self._on_frame_timer, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.get_logger().info(
+            f'mock robot: {p["arm"]} arm, {p["frame_rate"]:g} Hz, {self.time_mode} time'
+            + (f' x{p["real_time_factor"]:g}' if self.time_mode == 'sim' else '')
+            + f', seed {p["seed"]}')
+
+    def _declare_parameters(self) -> dict[str, Any]:
+        specs = [
+            ('plant_file', '', 'plant parameter file; empty = config/plant.yaml', {}),
+            ('geometry_file', '', 'marker geometry file; empty = config/geometry.yaml', {}),
+            ('arm', 'straight', 'arm configuration: straight | bent | moving', {}),
+            ('frame_rate', 50.0, 'marker frames per second (simulated time)',
+             {'floating_point_range': _float_range(1.0, 960.0)}),
+            ('time_mode', 'real', 'real | sim | lockstep', {}),
+            ('real_time_factor', 1.0, 'speed-up of simulated time in sim mode',
+             {'floating_point_range': _float_range(0.01, 1000.0)}),
+            ('seed', 0, 'seed of the plant noise, trial variation, marker noise and occlusion',
+             {'integer_range': [IntegerRange(from_value=0, to_value=2**31 - 1)]}),
+            ('marker_noise_mm', 0.0, 'extra LED position noise (std per axis, mm)',
+             {'floating_point_range': _float_range(0.0, 10.0)}),
+            ('occlusion.probability', 0.0, 'chance per frame and LED that an occlusion starts',
+             {'floating_point_range': _float_range(0.0, 1.0)}),
+            ('occlusion.burst_frames', 5, 'frames an occlusion lasts',
+             {'integer_range': [IntegerRange(from_value=1, to_value=100000)]}),
+            ('occlusion.markers', [-1], 'LED ids that can be occluded; [-1] = every LED', {}),
+            ('base_pose.x', 1.2, 'platform base point x on the table (m)', {}),
+            ('base_pose.y', 1.2, 'platform base point y on the table (m)', {}),
+            ('base_pose.yaw_deg', 0.0, 'platform yaw on the table (deg)', {}),
+            ('frame_id', 'phasespace', 'frame of the marker clouds', {}),
+            ('lockstep.timeout_s', 0.5, 'wall time to wait for an answer before stepping on',
+             {'floating_point_range': _float_range(0.001, 60.0)}),
+            ('lockstep.wait_for_reference', True,
+             'lockstep: wait for the reference of each step when a maneuver publishes', {}),
+            ('lockstep.startup_timeout_s', 30.0,
+             'lockstep: wall time to wait for the estimator and controller to appear',
+             {'floating_point_range': _float_range(0.0, 600.0)}),
+        ]
+        values = {}
+        for name, default, description, extra in specs:
+            descriptor = ParameterDescriptor(description=description, read_only=True, **extra)
+            value = self.declare_parameter(name, default, descriptor).value
+            if isinstance(default, float) and isinstance(value, int):
+                value = float(value)
+            values[name] = value
+        values['occlusion.markers'] = [m for m in values['occlusion.markers'] if m >= 0]
+        return values
+
+    # --- inputs ---------------------------------------------------------------------------
+    def _on_command(self, msg: JointState) -> None:
+        self.counts['commands'] += 1
+        for name, value in zip(msg.name, msg.position, strict=False):
+            if math.isnan(value):
+                self.counts['nan_commands'] += 1
+                continue
+            self.commands[name] = value
+        if self.time_mode == 'lockstep' and self._phase == 'command':
+            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if stamp_ns == self.step_ns:
+                self._advance()
+
+    def _on_reference(self, msg: JointState) -> None:
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._reference_ns = max(self._reference_ns, stamp_ns)
+        if self._phase == 'reference' and self._reference_ns >= self.step_ns:
+            self._publish_frame()
+            self._enter('command')
+
+    # --- stepping -------------------------------------------------------------------------
+    def _on_frame_timer(self) -> None:
+        """Real and sim time: hold the last command over one frame, then publish the next."""
+        if self.counts['frames'] > 0:
+            self.robot.step(self.commands, self.dt_ns * 1e-9)
+            self.step_ns += self.dt_ns
+        if self._clock_pub is not None:
+            self._clock_pub.publish(ClockMsg(clock=to_stamp(self.step_ns * 1e-9)))
+        self._publish_frame()
+
+    def _enter(self, phase: str) -> None:
+        self._phase = phase
+        self._phase_since = time.monotonic()
+
+    def _begin_step(self) -> None:
+        self._clock_pub.publish(ClockMsg(clock=to_stamp(self.step_ns * 1e-9)))
+        if self._lockstep['wait_for_reference'] and self.count_publishers(REFERENCE_TOPIC):
+            if self._reference_ns >= self.step_ns:
+                self._publish_frame()
+                self._enter('command')
+            else:
+                self._enter('reference')
+        else:
+            self._publish_frame()
+            self._enter('command')
+
+    def _advance(self) -> None:
+        self.robot.step(self.commands, self.dt_ns * 1e-9)
+        self.step_ns += self.dt_ns
+        self._begin_step()
+
+    def _lockstep_watchdog(self) -> None:
+        waited = time.monotonic() - self._phase_since
+        if self._phase == 'start':
+            ready = (self._markers.get_subscription_count() > 0
+                     and self.count_publishers(COMMAND_TOPIC) > 0
+                     and (not self._lockstep['wait_for_reference']
+                          or self.count_publishers(REFERENCE_TOPIC) > 0))
+            if ready or waited > self._lockstep['startup_timeout_s']:
+                if not ready:
+                    self.get_logger().warn('lockstep: starting without an estimator, a '
+                                           'controller and a maneuver')
+                self._begin_step()
+        elif waited > self._lockstep['timeout_s']:
+            self.counts['lockstep_misses'] += 1
+            self.get_logger().warn(
+                f'lockstep: no {self._phase} for t = {self.step_ns * 1e-9:.2f} s within '
+                f'{self._lockstep["timeout_s"]:g} s; holding the last command',
+                throttle_duration_sec=5.0)
+            if self._phase == 'reference':
+                self._publish_frame()
+                self._enter('command')
+            else:
+                self._advance()
+
+    def _stamp(self):
+        if self.time_mode == 'real':
+            return self.get_clock().now().to_msg()
+        return to_stamp(self.step_ns * 1e-9)
+
+    def _publish_frame(self) -> None:
+        stamp = self._stamp()
+        _, ids, cond, xyz = self.robot.marker_frame()
+        self._markers.publish(marker_cloud(ids, cond, xyz, stamp=stamp, frame_id=self.frame_id))
+        servo = self.robot.servo_state()
+        names = list(servo)
+        self._state.publish(joint_state(
+            names, [servo[n][0] for n in names], [servo[n][1] for n in names],
+            [servo[n][2] for n in names], stamp=stamp))
+        self.counts['frames'] += 1
+
+    def _publish_diagnostics(self) -> None:
+        elapsed = time.monotonic() - self._wall_start
+        sim_s = self.step_ns * 1e-9
+        status = DiagnosticStatus(name=f'{self.get_name()}: simulated robot',
+                                  hardware_id='mock', level=DiagnosticStatus.OK,
+                                  message=f'{self.time_mode} time, t = {sim_s:.1f} s')
+        if self.counts['lockstep_misses'] or self.counts['nan_commands']:
+            status.level = DiagnosticStatus.WARN
+            status.message += (f'; {self.counts["lockstep_misses"]} lockstep misses, '
+                               f'{self.counts["nan_commands"]} NaN commands ignored')
+        values = {**self.counts, 'sim_time_s': f'{sim_s:.3f}',
+                  'real_time_factor': f'{sim_s / elapsed:.2f}' if elapsed > 0 else ''}
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(msg)
 
 
 def main(args: list[str] | None = None) -> None:
-    """Say that this part is not built yet and exit non-zero."""
-    sys.exit(not_built('mock_hardware', 'mock hardware'))
+    """Run the mock hardware node."""
+    sys.exit(run_node(MockHardware, args, 'mock_hardware'))
+

@@ -52,12 +52,12 @@ class Probe:
     """A test node in a private context, spun by a background thread.
 
     Use as a context manager. Messages received by :meth:`subscribe` are appended to the list it
-    returns.
+    returns. ``domain_id`` defaults to ``$ROS_DOMAIN_ID``.
     """
 
-    def __init__(self, name: str = 'test_probe') -> None:
+    def __init__(self, name: str = 'test_probe', domain_id: int | None = None) -> None:
         self.context = Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

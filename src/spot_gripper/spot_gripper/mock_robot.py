@@ -1,0 +1,126 @@
+"""The simulated robot behind the ``mock_hardware`` node: plant, motion capture and servos.
+
+:class:`MockRobot` wraps a :class:`~spot_gripper.plant.GripperPlant` and turns its measured
+joint angles into a PhaseSpace marker frame through the forward kinematics
+(:func:`~spot_gripper.kinematics.marker_frame`), with optional extra marker noise and
+occlusion bursts (:class:`Occlusion`), so the real joint estimator has real work to do.
+The plant's measurement already carries its latency and angle noise; ``marker_noise_m`` adds
+position noise per LED on top. Time is an argument (``dt``); nothing here reads a clock.
+"""
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from spot_gripper.geometry import Geometry, default_geometry
+from spot_gripper.kinematics import marker_frame
+from spot_gripper.plant import GripperPlant, PlantParameters
+
+
+@dataclass(frozen=True)
+class Occlusion:
+    """Occlusion bursts: an LED disappears for ``burst_frames`` frames at a time.
+
+    Attributes
+    ----------
+    probability
+        Chance per frame and LED that a burst starts (0 disables occlusion).
+    burst_frames
+        Length of a burst in frames.
+    markers
+        The LED ids that can be occluded (empty: every LED).
+
+    """
+
+    probability: float = 0.0
+    burst_frames: int = 5
+    markers: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.probability <= 1.0:
+            raise ValueError(f'occlusion probability must be in [0, 1], got {self.probability}')
+        if self.burst_frames < 1:
+            raise ValueError(f'occlusion burst_frames must be >= 1, got {self.burst_frames}')
+
+
+class MockRobot:
+    """The simulated gripper and arm as the motion capture and the servo bank see them.
+
+    Parameters
+    ----------
+    plant_params
+        The plant (:func:`spot_gripper.plant.load_plant_parameters`).
+    arm
+        ``'straight'``, ``'bent'`` or ``'moving'``.
+    seed
+        Seeds the plant's noise and this robot's marker noise and occlusion.
+    geometry
+        Marker geometry; default :func:`spot_gripper.geometry.default_geometry`.
+    base_pose
+        ``(x0, y0, yaw)`` of the platform on the table (m, m, rad).
+    marker_noise_m
+        Standard deviation of extra LED position noise (m), per axis.
+    occlusion
+        Occlusion bursts.
+
+    """
+
+    def __init__(self, plant_params: PlantParameters, arm: str = 'straight', seed: int = 0,
+                 geometry: Geometry | None = None,
+                 base_pose: Sequence[float] = (1.2, 1.2, 0.0), marker_noise_m: float = 0.0,
+                 occlusion: Occlusion = Occlusion()) -> None:
+        if not marker_noise_m >= 0.0:
+            raise ValueError(f'marker_noise_m must be >= 0, got {marker_noise_m}')
+        self.plant = GripperPlant(plant_params, arm=arm, seed=seed)
+        self.geometry = default_geometry() if geometry is None else geometry
+        self.base_pose = tuple(float(v) for v in base_pose)
+        self.marker_noise_m = float(marker_noise_m)
+        self.occlusion = occlusion
+        # A generator of its own, so marker noise does not change the plant's trial.
+        self._rng = np.random.default_rng([int(seed), 1])
+        self._hidden: dict[int, int] = {}
+        self.frame_number = 0
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time (s)."""
+        return self.plant.time_s
+
+    def step(self, commands: Mapping[str, float], dt: float) -> None:
+        """Hold ``commands`` (joint-equivalent rad per joint) for ``dt`` seconds."""
+        self.plant.step(commands, dt)
+
+    def marker_frame(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """Return ``(frame number, ids, cond, xyz m)`` of the markers now; advance the count.
+
+        Occluded LEDs have cond -1 and NaN positions, as PhaseSpace reports them.
+        """
+        hidden = self._occluded()
+        ids, cond, xyz = marker_frame(self.plant.measure(), self.base_pose, self.geometry,
+                                      untracked=hidden)
+        if self.marker_noise_m > 0.0:
+            xyz[:, :2] += self._rng.normal(0.0, self.marker_noise_m, (len(ids), 2))
+        number = self.frame_number
+        self.frame_number += 1
+        return number, ids, cond, xyz
+
+    def _occluded(self) -> set[int]:
+        occlusion = self.occlusion
+        if occlusion.probability <= 0.0:
+            return set()
+        candidates = occlusion.markers or self.geometry.marker_ids
+        starts = self._rng.random(len(candidates)) < occlusion.probability
+        for marker, start in zip(candidates, starts, strict=True):
+            if start and marker not in self._hidden:
+                self._hidden[int(marker)] = occlusion.burst_frames
+        hidden = set(self._hidden)
+        for marker in list(self._hidden):
+            self._hidden[marker] -= 1
+            if self._hidden[marker] <= 0:
+                del self._hidden[marker]
+        return hidden
+
+    def servo_state(self) -> dict[str, tuple[float, float, float]]:
+        """Return ``{joint: (position rad, velocity rad/s, load fraction)}`` of the servos."""
+        return self.plant.servo_state()

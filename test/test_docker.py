@@ -1,0 +1,53 @@
+"""What can be checked of the Pi image without a container engine."""
+
+from pathlib import Path
+import re
+import shlex
+
+import yaml
+
+WORKSPACE = Path(__file__).resolve().parents[1]
+DOCKER = WORKSPACE / 'docker'
+
+
+def dockerfile_instructions():
+    text = (DOCKER / 'Dockerfile').read_text().replace('\\\n', ' ')
+    return [line.strip().split(None, 1) for line in text.splitlines()
+            if line.strip() and not line.strip().startswith('#')]
+
+
+def test_image_is_built_on_the_official_jazzy_base():
+    base = [args for op, args in dockerfile_instructions() if op == 'FROM']
+    assert base and re.match(r'ros:jazzy(-[a-z-]+)?$', base[0]), base
+
+
+def test_every_file_the_image_copies_exists():
+    copies = [shlex.split(args)[:-1] for op, args in dockerfile_instructions() if op == 'COPY']
+    assert copies
+    for sources in copies:
+        for source in sources:
+            assert (WORKSPACE / source).exists(), f'Dockerfile copies missing {source}'
+
+
+def test_the_image_builds_with_the_readme_setup_command():
+    runs = ' '.join(args for op, args in dockerfile_instructions() if op == 'RUN')
+    assert 'tools/setup.sh' in runs
+    assert (WORKSPACE / 'tools' / 'setup.sh').is_file()
+
+
+def test_compose_runs_the_launch_file_with_the_servo_port_and_host_network():
+    compose = yaml.safe_load((DOCKER / 'compose.yaml').read_text())
+    service = compose['services']['gripper']
+    assert service['network_mode'] == 'host'
+    assert any('/dev/ttyUSB0' in d for d in service['devices'])
+    command = service['command']
+    assert command[:4] == ['ros2', 'launch', 'spot_gripper_ros', 'gripper.launch.py']
+    launch = WORKSPACE / 'src' / 'spot_gripper_ros' / 'launch' / command[3]
+    assert launch.is_file()
+    readme = (WORKSPACE / 'README.md').read_text()
+    assert 'docker compose -f docker/compose.yaml' in readme
+
+
+def test_entrypoint_sources_jazzy_then_the_workspace():
+    text = (DOCKER / 'entrypoint.sh').read_text()
+    assert text.index('/opt/ros/jazzy/setup.bash') < text.index('tools/env.sh')
