@@ -262,3 +262,11 @@ def test_a_missing_or_nan_command_keeps_the_last_goal(params):
         for _ in range(100):
             plant.step(command, DT)
     assert plant.servo_state()['left_proximal'][0] == pytest.approx(-0.8, abs=1e-6)
+
+
+def test_the_plant_does_not_depend_on_the_sample_time(params):
+    # exact updates for the CSTM, servo and link: halving dt changes nothing that matters
+    coarse = run_closed_loop('none', 'bent', 'hold', plant=params, duration=200.0, dt=0.02)
+    fine = run_closed_loop('none', 'bent', 'hold', plant=params, duration=200.0, dt=0.01)
+    for name in ('max_abs_error_deg', 'rms_error_deg', 'phase_lag_s'):
+        assert fine.metrics[name] == pytest.approx(coarse.metrics[name], rel=0.05), name
