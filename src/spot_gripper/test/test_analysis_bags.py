@@ -92,3 +92,18 @@ def test_a_bag_without_the_joint_fails_with_the_reason(tmp_path, capsys):
                           [0.0, 0.0])
     assert main(['analyze', str(bag), '--out', str(tmp_path / 'out')]) == 1
     assert 'left_proximal' in capsys.readouterr().err
+
+
+def test_a_trial_recorded_late_is_shifted_to_the_switch_on(tmp_path, capsys):
+    maneuver = Maneuver(ManeuverParameters(kind='sine', duration_s=120.0))
+    t = np.arange(7.0, 120.0, DT)  # the recorder missed the first 7 s of the maneuver
+    reference = maneuver.references(t)
+    bag = write_joint_run(tmp_path / 'late', 'left_proximal', t - t[0], reference,
+                          maneuver.references(t - LAG_S))
+    report = _analyze(capsys, bag, '--out', tmp_path / 'out', '--no-figures')
+    case = report['cases']['bags']
+    assert case['windows']['start_s'] == pytest.approx(20.0)
+    assert case['bags'][0]['metrics']['phase_lag_s'] == pytest.approx(LAG_S, abs=0.05)
+    unshifted = _analyze(capsys, bag, '--out', tmp_path / 'out', '--no-figures',
+                         '--switch-on', '-1')
+    assert unshifted['cases']['bags']['windows']['start_s'] == pytest.approx(13.0, abs=1.5 * DT)

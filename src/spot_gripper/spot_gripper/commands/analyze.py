@@ -13,13 +13,15 @@ in the bag metadata (``-p case:=straight_hold_pid``); bags without one (e.g. fro
 
 The maneuver's phases are read off the recorded reference: the controller is taken as switched
 on when the reference first leaves its initial value, and a final constant stretch of the
-reference longer than ``--min-steady`` seconds is the steady phase (the hold maneuver).
+reference longer than ``--min-steady`` seconds is the steady phase (the hold maneuver). Each
+trial's time is shifted so that the switch-on falls at ``--switch-on`` seconds (the maneuver's
+``start_s``, 20 s), so trials line up however late their recording started.
 ``<out>/metrics.csv`` has one row per bag, ``<out>/summary.json`` everything.
 """
 
 import argparse
 import csv
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import json
 import math
 from pathlib import Path
@@ -103,6 +105,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--min-steady', type=float, default=20.0, metavar='S',
                         help='shortest final constant reference taken as a steady phase '
                              '(default 20)')
+    parser.add_argument('--switch-on', type=float, default=20.0, metavar='S',
+                        help='shift each trial\'s time so the reference leaves its initial '
+                             'value at S (the maneuver\'s start_s; default 20); a negative '
+                             'value keeps the time from the first reference received')
     parser.add_argument('--measured-topic', default='joint_states')
     parser.add_argument('--reference-topic', default='gripper/reference')
     parser.add_argument('--command-topic', default='actuator_bank/command')
@@ -122,6 +128,14 @@ def load_trial(path: str | Path, args: argparse.Namespace) -> Trial:
     if not np.isfinite(run.reference).any():
         raise ValueError(f'{path}: no reference for {args.joint} on {args.reference_topic}')
     windows = maneuver_windows(run.t, run.reference, args.min_steady)
+    if args.switch_on >= 0.0:
+        # Put every trial's switch-on at the same time, however late recording started.
+        shift = args.switch_on - windows.start_s
+        run = replace(run, t=run.t + shift, origin=run.origin - shift)
+        windows = Windows(windows.start_s + shift,
+                          (windows.transient[0] + shift, windows.transient[1] + shift),
+                          None if windows.steady is None else
+                          (windows.steady[0] + shift, windows.steady[1] + shift))
     metrics = tracking_metrics(run.t, run.reference, run.measured, start_s=windows.start_s,
                                settle_s=args.settle, transient=windows.transient,
                                steady=windows.steady)
