@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 
 from spot_gripper.bags import (
     STORAGES,
@@ -159,3 +159,25 @@ def test_a_joint_run_aligns_reference_and_command_as_the_controller_saw_them(tmp
     bare = read_joint_run(write_joint_run(tmp_path / 'bare', 'left_proximal', t, reference,
                                           measured), 'left_proximal')
     assert np.isnan(bare.command).all()
+
+
+@pytest.mark.parametrize(('version', 'storage', 'compression'), [
+    (8, StoragePlugin.SQLITE3, None),                # Humble/Iron-era metadata
+    (9, StoragePlugin.MCAP, CompressionMode.STORAGE),  # zstd-compressed MCAP chunks
+    (9, StoragePlugin.SQLITE3, CompressionMode.MESSAGE),  # --compression-mode message
+    (9, StoragePlugin.MCAP, CompressionMode.FILE),
+])
+def test_bags_as_other_writers_make_them_read_the_same(tmp_path, version, storage, compression):
+    writer = Writer(tmp_path / 'other', version=version, storage_plugin=storage)
+    if compression is not None:
+        writer.set_compression(compression, CompressionFormat.ZSTD)
+    with writer:
+        connection = writer.add_connection('/joint_states', 'sensor_msgs/msg/JointState',
+                                           typestore=TYPESTORE)
+        for i in range(5):
+            message = joint_state_message(['left_proximal'], [0.1 * i], stamp=10.0 + i)
+            writer.write(connection, int((10.0 + i) * 1e9),
+                         TYPESTORE.serialize_cdr(message, 'sensor_msgs/msg/JointState'))
+    series = read_joint_states(tmp_path / 'other')['left_proximal']
+    np.testing.assert_allclose(series.position, 0.1 * np.arange(5))
+    np.testing.assert_allclose(series.stamp, series.receive_time)
