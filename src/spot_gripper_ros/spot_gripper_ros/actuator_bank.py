@@ -44,7 +44,8 @@ Parameters (``config/actuator_bank.yaml`` is the robot's file): ``port``, ``baud
 ``reconnect_period`` (read-only). An unknown key or a bad value fails at start-up naming it.
 """
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+import contextlib
 import functools
 import math
 import sys
@@ -61,6 +62,7 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+import rclpy.logging
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -170,6 +172,7 @@ class ActuatorBankNode(LifecycleNode):
         self._last_attempt = -math.inf
         self._last_configure_error = ''
         self._autostart = bool(self._value('autostart'))
+        self._autostart_pending = self._autostart  # until the first activation or cleanup
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -305,6 +308,7 @@ class ActuatorBankNode(LifecycleNode):
         self.watchdog.reset()
         self._watchdog_torque_off = False
         self.active = True
+        self._autostart_pending = False
         self.get_logger().info('active: torque on, accepting commands on ' + COMMAND_TOPIC)
         return super().on_activate(state)
 
@@ -320,12 +324,14 @@ class ActuatorBankNode(LifecycleNode):
     @_logged('cleanup')
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Torque off and close the port."""
+        self._autostart_pending = False
         self._release()
         return super().on_cleanup(state)
 
     @_logged('shutdown')
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Torque off and close the port."""
+        self._autostart_pending = False
         self._release()
         return super().on_shutdown(state)
 
@@ -354,10 +360,17 @@ class ActuatorBankNode(LifecycleNode):
             self._log_events(self.bank)
             self.bank = None
 
+    def _safe_logger(self):
+        """Return the node's logger, or a plain one once the context is shut down."""
+        if self.context.ok():
+            return self.get_logger()
+        # after Ctrl-C the node's logger would also try (and fail) to publish on /rosout
+        return rclpy.logging.get_logger(f'{NODE_NAME}.shutdown')
+
     def destroy_node(self) -> None:
         """Leave the servos with torque off and close the port, then destroy the node."""
         if self.bank is not None:
-            self.get_logger().info('shutting down: torque off, closing the port')
+            self._safe_logger().info('shutting down: torque off, closing the port')
         self._release()
         super().destroy_node()
 
@@ -365,10 +378,12 @@ class ActuatorBankNode(LifecycleNode):
 
     def _cycle(self) -> None:
         now = self._now()
-        if self.bank is None:
-            if self._autostart and now - self._last_attempt >= self._value('reconnect_period'):
-                self._last_attempt = now
+        retry_due = now - self._last_attempt >= self._value('reconnect_period')
+        if self._autostart_pending and retry_due and not self.active:
+            self._last_attempt = now
+            with self._unless_shutting_down():
                 self._autostart_once()
+        if self.bank is None:
             return
         bank = self.bank
         if not bank.connected:
@@ -384,7 +399,7 @@ class ActuatorBankNode(LifecycleNode):
         try:
             reading = bank.read_state(now)
             if self.active:
-                self._state.publish(joint_state(
+                self._publish(self._state, joint_state(
                     reading.names, reading.positions, reading.velocities, reading.efforts,
                     stamp=self.get_clock().now().to_msg()))
                 if self.watchdog.poll(now):
@@ -397,7 +412,7 @@ class ActuatorBankNode(LifecycleNode):
         self._log_events(bank)
 
     def _autostart_once(self) -> None:
-        if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+        if self.bank is None and self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
             return
         self.trigger_activate()
 
@@ -445,10 +460,25 @@ class ActuatorBankNode(LifecycleNode):
             self.get_logger().warning(f'non-finite command ignored for {list(result.invalid)}',
                                       throttle_duration_sec=5.0)
 
+    @contextlib.contextmanager
+    def _unless_shutting_down(self) -> Iterator[None]:
+        """Swallow the errors of ROS calls that Ctrl-C/SIGTERM made fail mid-callback."""
+        try:
+            yield
+        except Exception:
+            if self.context.ok():  # a real failure, not the shutdown race
+                raise
+
+    def _publish(self, publisher: Any, msg: Any) -> None:
+        """Publish, unless Ctrl-C has just shut the context down under this callback."""
+        if self.context.ok():
+            with self._unless_shutting_down():
+                publisher.publish(msg)
+
     def _log_events(self, bank: ActuatorBank | None) -> None:
         if bank is None:
             return
-        logger = self.get_logger()
+        logger = self._safe_logger()
         # rclpy ties a severity to each call site: one call per level
         for event in bank.drain_events():
             if event.level == 'error':
@@ -466,7 +496,7 @@ class ActuatorBankNode(LifecycleNode):
         array.status.append(self._bank_status())
         if self.bank is not None:
             array.status.extend(self._servo_status(s) for s in self.bank.servos)
-        self._diagnostics.publish(array)
+        self._publish(self._diagnostics, array)
 
     def _bank_status(self) -> DiagnosticStatus:
         bank = self.bank

@@ -106,6 +106,23 @@ def lifecycle_state(probe) -> int:
     return probe.call(client, GetState.Request()).current_state.id
 
 
+def send_until(publisher, msg, predicate, timeout: float, what: str):
+    """Publish ``msg`` every 50 ms until ``predicate()`` holds (the first may be lost)."""
+    def sent_and_checked():
+        if predicate():
+            return True
+        publisher.publish(msg)
+        return wait_or_none(predicate, 0.05)
+    return wait_for(sent_and_checked, timeout, what)
+
+
+def wait_or_none(predicate, timeout: float):
+    try:
+        return wait_for(predicate, timeout, 'a short while')
+    except TimeoutError:
+        return None
+
+
 def torques(bus) -> list[bool]:
     return [bus.servo(i).torque_enabled for i in bus.ids]
 
@@ -141,9 +158,9 @@ def test_lifecycle_configure_activate_command_state_deactivate(bus, probe):
 
         states = probe.subscribe('actuator_bank/state', JointState)
         commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
-        commands.publish(joint_state(['left_proximal', 'right_distal'], [0.5, -0.25]))
         expected = 2048 + round(0.5 / RAD_PER_TICK)
-        wait_for(lambda: bus.servo(1).goal_position == expected, 5.0, 'goal of servo 1')
+        send_until(commands, joint_state(['left_proximal', 'right_distal'], [0.5, -0.25]),
+                   lambda: bus.servo(1).goal_position == expected, 5.0, 'goal of servo 1')
         assert bus.servo(4).goal_position == 2048 + round(-0.25 / RAD_PER_TICK)
         assert bus.servo(3).goal_position == 2300  # not commanded: unchanged
 
@@ -215,13 +232,13 @@ def test_command_watchdog_turns_torque_off_and_the_next_command_restores_it(bus,
     try:
         wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
         commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
-        commands.publish(joint_state(['left_proximal'], [0.1]))
-        wait_for(lambda: bus.servo(1).goal_position != 2048, 5.0, 'first command')
+        send_until(commands, joint_state(['left_proximal'], [0.1]),
+                   lambda: bus.servo(1).goal_position != 2048, 5.0, 'first command')
         wait_for(lambda: not any(torques(bus)), 5.0, 'watchdog: torque off')
-        commands.publish(joint_state(['left_proximal'], [0.2]))
-        wait_for(lambda: all(torques(bus)), 5.0, 'torque on with the next command')
         expected = 2048 + round(0.2 / RAD_PER_TICK)
-        wait_for(lambda: bus.servo(1).goal_position == expected, 5.0, 'second command')
+        send_until(commands, joint_state(['left_proximal'], [0.2]),
+                   lambda: all(torques(bus)) and bus.servo(1).goal_position == expected,
+                   5.0, 'torque on and the goal with the next command')
     finally:
         node.close()
 
@@ -262,7 +279,8 @@ def test_a_bad_parameter_fails_at_start_naming_the_key(bus):
         RunningNode({**robot_parameters(port=bus.path), 'left_proximal.typo': 1})
 
 
-def test_sigint_leaves_torque_off(bus, tmp_path):
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_signal_leaves_torque_off(bus, tmp_path, signum):
     arguments = ros_arguments(params_files=[config_path('actuator_bank.yaml')],
                               parameters={**TEST_SETTINGS, 'port': bus.path, 'autostart': True})
     process = NodeProcess('actuator_bank', arguments, log_dir=tmp_path)
@@ -270,7 +288,7 @@ def test_sigint_leaves_torque_off(bus, tmp_path):
     try:
         wait_for(lambda: all(torques(bus)) or not process.running, 20.0, 'torque on')
         assert process.running, process.output()
-        process.send_signal(signal.SIGINT)
+        process.send_signal(signum)
         assert process.wait(10.0) == 0, process.output()
     finally:
         process.stop()
