@@ -38,6 +38,7 @@ class JointLoop:
         self.last_measurement = math.nan
         self.switches = 0
         self.stale_samples = 0
+        self._was_on = False
 
     @property
     def kind(self) -> str:
@@ -51,11 +52,19 @@ class JointLoop:
         if dt is None or not dt > 0.0 or self.last_command is None:
             command = self._hold(reference, measurement)
         elif on:
+            if not self._was_on:
+                # Switched ON: start the law from the command in force and the reference of
+                # *this* sample. (Initialising from the previous OFF sample alone would miss
+                # a reference step taken at the switch, as in the paper's maneuvers at 20 s;
+                # the indirect law then starts with a huge error and no integral to balance
+                # it, saturates and rings: RMS 6.3 deg instead of 0.3 deg on the mock.)
+                self.law.initialize(reference, measurement, self.last_command)
             command = self.law.update(reference, measurement, dt)
             self.bypass.initialize(reference, measurement, command)
         else:
             command = self.bypass.update(reference, measurement, dt)
             self.law.initialize(reference, measurement, command)
+        self._was_on = on
         self.last_command = command
         self.last_reference = reference
         self.last_measurement = measurement
