@@ -24,6 +24,9 @@ phasespace_bridge:
     # Output x,y,z from signed server axes. SPOT aligns the table as x-y with z up: "x,y,z".
     # A server left at PhaseSpace's Y-up default: "x,-z,y". Mirror images are rejected.
     axes: "x,y,z"
+    # When several frames are queued at once (a network bunch, or the bridge fell behind),
+    # publish the newest and at most this many right behind it; older ones are skipped.
+    backlog_frames: 2
     clock:
       window_s: 5.0              # capture->ROS offset = min(arrival - capture) over this window
       reset_threshold_s: 1.0     # capture time going back this much = server restarted

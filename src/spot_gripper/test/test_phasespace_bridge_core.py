@@ -88,7 +88,7 @@ def test_frame_sequence_counts_gaps_staleness_and_restarts():
 
 def test_one_frame_in_one_frame_out_with_the_capture_stamp():
     bridge = MarkerBridge(AxisMap(), ClockOffsetTracker())
-    out = bridge.process(batch(0))
+    [out] = bridge.process(batch(0))
     assert out.frame == 0
     # first frame: the offset is its own arrival - capture, so the stamp is its arrival
     assert out.stamp_s == pytest.approx(1000.0 - 900.0 + 1e-3)
@@ -97,11 +97,22 @@ def test_one_frame_in_one_frame_out_with_the_capture_stamp():
 
 
 def test_when_behind_only_the_newest_frame_is_published_and_the_rest_counted():
-    bridge = MarkerBridge()
-    out = bridge.process([batch(0, 1, 2), batch(3, 4)])
+    bridge = MarkerBridge(backlog_frames=0)
+    [out] = bridge.process([batch(0, 1, 2), batch(3, 4)])
     assert out.frame == 4
     assert bridge.stats.skipped == 4 and bridge.stats.published == 1
     assert bridge.stats.dropped == 0
+
+
+def test_a_short_bunch_is_published_whole_and_a_long_queue_is_cut_to_the_newest():
+    bridge = MarkerBridge(backlog_frames=2)
+    assert [o.frame for o in bridge.process(batch(0, 1))] == [0, 1]
+    assert [o.frame for o in bridge.process(batch(2, 3, 4, 5, 6, 7))] == [5, 6, 7]
+    assert bridge.stats.skipped == 3 and bridge.stats.published == 5
+    stamps = [o.stamp_s for o in bridge.process(batch(8, 9, 10))]
+    np.testing.assert_allclose(np.diff(stamps), 1 / RATE, atol=1e-6)
+    with pytest.raises(ValueError, match='backlog_frames'):
+        MarkerBridge(backlog_frames=-1)
 
 
 def test_missing_frame_numbers_are_drops_and_late_frames_are_ignored():
@@ -121,7 +132,7 @@ def test_stamps_come_from_capture_times_not_arrival():
     for n in range(480):
         f = frame(n)
         arrival = f.time_s - 900.0 + 0.5e-3 + rng.exponential(3e-3)
-        out = bridge.process(SourceBatch(frames=[ReceivedFrame(f, arrival)]))
+        [out] = bridge.process(SourceBatch(frames=[ReceivedFrame(f, arrival)]))
         stamps.append(out.stamp_s)
         captures.append(f.time_s - 900.0)
     errors = np.array(stamps[240:]) - np.array(captures[240:])
@@ -133,7 +144,7 @@ def test_stamps_come_from_capture_times_not_arrival():
 def test_malformed_and_rejected_counts_add_up():
     bridge = MarkerBridge()
     assert bridge.process(SourceBatch(malformed=Counter(bad_magic=2), rejected_senders=1)) \
-        is None
+        == []
     bridge.process(SourceBatch(malformed=Counter(bad_magic=1, size_mismatch=4)))
     assert bridge.stats.malformed == Counter(bad_magic=3, size_mismatch=4)
     assert bridge.stats.malformed_total == 7
@@ -143,9 +154,9 @@ def test_malformed_and_rejected_counts_add_up():
 def test_frames_before_the_ros_clock_starts_are_held_back():
     bridge = MarkerBridge()
     f = frame(0)
-    assert bridge.process(SourceBatch(frames=[ReceivedFrame(f, 0.0)])) is None
+    assert bridge.process(SourceBatch(frames=[ReceivedFrame(f, 0.0)])) == []
     assert bridge.stats.waiting_for_clock == 1 and bridge.stats.published == 0
-    out = bridge.process(SourceBatch(frames=[ReceivedFrame(frame(1), 12.5)]))
+    [out] = bridge.process(SourceBatch(frames=[ReceivedFrame(frame(1), 12.5)]))
     assert out.stamp_s == pytest.approx(12.5)
 
 
@@ -153,7 +164,7 @@ def test_a_server_restart_resets_frame_numbers_and_clock():
     bridge = MarkerBridge()
     for n in range(1000, 1010):
         bridge.process(batch(n))
-    out = bridge.process(batch(3, server_origin_s=0.0, arrival_offset_s=150.0))
+    [out] = bridge.process(batch(3, server_origin_s=0.0, arrival_offset_s=150.0))
     assert out.frame == 3
     assert bridge.stats.restarts == 1
     assert out.stamp_s == pytest.approx(3 / RATE + 150.0 + 1e-3)

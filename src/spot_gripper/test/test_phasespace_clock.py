@@ -30,8 +30,8 @@ def test_stamps_recover_capture_time_under_offset_and_jitter(server_ahead_s):
     for capture, arrival, true_ros in stream(20.0, server_start_s=5_000.0 + server_ahead_s):
         tracker.update(capture, arrival)
         stamp = tracker.stamp(capture)
-        assert stamp <= arrival + 1e-9  # never later than its own arrival (float rounding)
         if arrival > 102.0:              # after a couple of seconds of samples
+            assert stamp <= arrival + 1e-9  # never later than its own arrival (float rounding)
             errors.append(stamp - true_ros)
             naive.append(arrival - true_ros)
     errors = np.array(errors)
@@ -99,9 +99,26 @@ def test_old_minima_age_out_of_the_window():
     assert tracker.offset_s == pytest.approx(10.1)
 
 
+def test_stamps_keep_increasing_when_the_first_frames_were_very_late():
+    tracker = ClockOffsetTracker(max_slew=0.1)
+    period = 1 / RATE
+    delays = [0.030, 0.020, 0.012] + [0.0005] * 200  # a slow start, then the floor
+    stamps = []
+    for n, delay in enumerate(delays):
+        capture = 50.0 + n * period
+        tracker.update(capture, capture + 7.0 + delay)
+        stamps.append(tracker.stamp(capture))
+    spacing = np.diff(stamps)
+    assert np.all(spacing >= 0.9 * period - 1e-9)       # shrinks by at most 10 %
+    assert tracker.offset_s == pytest.approx(7.0005)     # the estimate dropped at once...
+    assert stamps[-1] == pytest.approx(50.0 + 202 * period + 7.0005)  # ...and stamps caught up
+
+
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match='window_s'):
         ClockOffsetTracker(window_s=0.0)
+    with pytest.raises(ValueError, match='max_slew'):
+        ClockOffsetTracker(max_slew=1.0)
     with pytest.raises(ValueError, match='finite'):
         ClockOffsetTracker().update(math.nan, 1.0)
     assert math.isnan(ClockOffsetTracker().offset_s)

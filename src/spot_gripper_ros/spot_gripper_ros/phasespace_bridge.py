@@ -2,17 +2,19 @@
 
 Reads a marker source (``source: udp`` for the project's marker datagram sent by
 ``spot-gripper phasespace-forward`` or the emulator; ``source: owl`` for PhaseSpace's own
-``owl`` module on this machine) on a reader thread, and publishes one ``sensor_msgs/PointCloud2``
-per PhaseSpace frame (fields x, y, z float32 m, id uint32, cond float32; NaN positions for
-untracked markers), stamped with the capture time mapped onto the ROS clock. When frames queue
-up, only the newest is published and the others are counted as skipped. Counters, the frame
-rate, the clock offset and the added latency go to ``/diagnostics`` once per
-``diagnostics.period_s``. The logic lives in :mod:`spot_gripper.phasespace`; this node wires it.
+``owl`` module on this machine) on a reader thread, which also publishes (rclpy publishers are
+thread-safe, so no executor hop per frame) one ``sensor_msgs/PointCloud2`` per PhaseSpace frame
+(fields x, y, z float32 m, id uint32, cond float32; NaN positions for untracked markers),
+stamped with the capture time mapped onto the ROS clock. When frames queue up, only the
+newest ``backlog_frames`` + 1 are published and the others are counted as skipped. Counters,
+the frame rate, the clock offset and the added latency go to ``/diagnostics`` once per
+``diagnostics.period_s``. The logic lives in :mod:`spot_gripper.phasespace`; this node wires
+it.
 """
 
-from collections import deque
 import math
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -104,6 +106,10 @@ PARAMETERS = {
     'axes': ('x,y,z', _descriptor(
         _STRING, 'output x,y,z from signed server axes, e.g. "x,-z,y" for a Y-up server; '
                  '"x,y,z" when the server is aligned table x-y, z up', read_only=False)),
+    'backlog_frames': (2, _descriptor(
+        _INTEGER, 'frames queued behind the newest that are still published when several '
+                  'arrive at once (older ones are skipped and counted); 0: only the newest',
+        int_range=(0, 100))),
     'clock.window_s': (5.0, _descriptor(
         _DOUBLE, 'window of the capture->ROS clock offset estimate (minimum delay), s',
         read_only=False, float_range=(0.1, 600.0))),
@@ -144,7 +150,8 @@ class PhaseSpaceBridge(Node):
                                          value('clock.reset_threshold_s'))
         except ValueError as error:
             raise ConfigError(f'clock: {error}') from error
-        self._core = MarkerBridge(AxisMap.parse(value('axes'), 'parameter axes'), tracker)
+        self._core = MarkerBridge(AxisMap.parse(value('axes'), 'parameter axes'), tracker,
+                                  backlog_frames=value('backlog_frames'))
         self._source = self._make_source(source_kind)
         self._publisher = self.create_publisher(
             PointCloud2, TOPIC,
@@ -156,11 +163,10 @@ class PhaseSpaceBridge(Node):
         except SourceError as error:
             raise ConfigError(f'source {source_kind}: {error}') from error
         try:
-            self._pending: deque[SourceBatch] = deque()
+            self._lock = threading.Lock()
             self._source_error = ''
             self._latencies: list[float] = []
             self._last_report = self._report_snapshot(time.monotonic())
-            self._wake = self.create_guard_condition(self._on_data)
             self.add_on_set_parameters_callback(self._on_set_parameters)
             self._diagnostics_timer = self.create_timer(value('diagnostics.period_s'),
                                                         self._publish_diagnostics)
@@ -204,33 +210,29 @@ class PhaseSpaceBridge(Node):
         """Return the bridge logic (its ``stats`` are what the diagnostics report)."""
         return self._core
 
-    # --- reader thread -> executor ---------------------------------------------------------
+    # --- reader thread ----------------------------------------------------------------------
 
     def _on_batch(self, batch: SourceBatch) -> None:
-        self._pending.append(batch)
-        self._wake.trigger()
-
-    def _on_source_error(self, error: SourceError) -> None:
-        self._pending.append(SourceBatch(errors=[f'source failed, retrying: {error}']))
-        self._wake.trigger()
-
-    def _on_data(self) -> None:
-        batches = []
-        while self._pending:
-            batches.append(self._pending.popleft())
-        if not batches:
-            return
-        for batch in batches:
+        # Runs on the reader thread: converting and publishing here, not through an executor
+        # callback, keeps the added latency at the cost of the work itself (rclpy publishers
+        # are thread-safe); the lock orders it with parameter changes and diagnostics.
+        with self._lock:
             for message in batch.errors:
                 self._source_error = message
                 self.get_logger().warning(message, throttle_duration_sec=5.0)
-        output = self._core.process(batches)
-        if output is None:
-            return
-        self._source_error = ''
-        self._publisher.publish(marker_cloud(output.ids, output.cond, output.xyz_m,
-                                             to_stamp(output.stamp_s), self._frame_id))
-        self._latencies.append(self._now_s() - output.arrival_s)
+            outputs = self._core.process(batch)
+            if outputs:
+                self._source_error = ''
+            for output in outputs:
+                self._publisher.publish(marker_cloud(output.ids, output.cond, output.xyz_m,
+                                                     to_stamp(output.stamp_s), self._frame_id))
+                self._latencies.append(self._now_s() - output.arrival_s)
+
+    def _on_source_error(self, error: SourceError) -> None:
+        with self._lock:
+            self._source_error = f'source failed, retrying: {error}'
+            self._core.stats.source_errors += 1
+        self.get_logger().error(self._source_error, throttle_duration_sec=5.0)
 
     # --- parameters ------------------------------------------------------------------------
 
@@ -249,11 +251,13 @@ class PhaseSpaceBridge(Node):
                         successful=False, reason=f'clock.window_s must be a number > 0, got '
                                                  f'{parameter.value!r}')
                 window = parameter.value
+        with self._lock:
+            if axes is not None:
+                self._core.axes = axes
+            if window is not None:
+                self._core.clock.window_s = window
         if axes is not None:
-            self._core.axes = axes
             self.get_logger().info(f'axes set to {axes}')
-        if window is not None:
-            self._core.clock.window_s = window
         return SetParametersResult(successful=True)
 
     # --- diagnostics -----------------------------------------------------------------------
@@ -265,6 +269,13 @@ class PhaseSpaceBridge(Node):
                 'malformed': stats.malformed_total, 'rejected': stats.rejected_senders}
 
     def _publish_diagnostics(self) -> None:
+        with self._lock:
+            status = self._diagnostic_status()
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+    def _diagnostic_status(self) -> DiagnosticStatus:
         now = time.monotonic()
         snapshot = self._report_snapshot(now)
         last, self._last_report = self._last_report, snapshot
@@ -299,6 +310,7 @@ class PhaseSpaceBridge(Node):
             'frames_skipped': stats.skipped,
             'frames_stale': stats.stale,
             'frame_counter_restarts': stats.restarts,
+            'source_errors': stats.source_errors,
             'frames_waiting_for_clock': stats.waiting_for_clock,
             'malformed_datagrams': stats.malformed_total,
             'rejected_senders': stats.rejected_senders,
@@ -314,9 +326,7 @@ class PhaseSpaceBridge(Node):
         for reason in ERROR_REASONS:
             values[f'malformed_{reason}'] = stats.malformed.get(reason, 0)
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics.publish(array)
+        return status
 
     def destroy_node(self) -> None:
         """Stop the reader thread and release the socket or server connection."""

@@ -215,12 +215,14 @@ def test_owl_source_publishes_frames_from_the_owl_module(monkeypatch):
     monkeypatch.delitem(sys.modules, 'owl', raising=False)
     owl = importlib.import_module('owl')
     owl.reset()
-    owl.SCENARIO['frames'] = [10]
+    # a paced stream, so frames are still coming when the probe has subscribed
+    owl.SCENARIO.update(frames=list(range(10, 3000)), pace_s=0.01)
     rig = Rig(parameters(source='owl', owl__server='mocap', owl__frequency=100.0))
     try:
         ids, cond, xyz = marker_arrays(rig.wait_clouds(1)[0])
         assert ids.tolist() == [0, 1, 2, 3]
-        np.testing.assert_allclose(xyz[1], [1.001, 0.201, 0.301], rtol=1e-6)
+        assert xyz[1, 0] * 10 % 1 == pytest.approx(0.01, abs=1e-3)  # 100 n + 1 mm, in m
+        np.testing.assert_allclose(xyz[1, 1:], [0.201, 0.301], rtol=1e-6)
         assert np.isnan(xyz[2]).all() and not math.isnan(xyz[3][0])
         _, status = rig.status()
         assert status.hardware_id == 'owl://mocap'

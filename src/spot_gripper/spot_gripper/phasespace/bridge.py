@@ -1,11 +1,12 @@
 """The bridge's logic without ROS: frame bookkeeping, draining, stamping and counters.
 
-:class:`MarkerBridge` takes the batches a marker source produced and returns at most one frame
-to publish per call: the newest new frame, converted to metres on the ``phasespace`` axes and
-stamped with its capture time on the ROS clock. Older frames received in the same call were
-queued behind it and are counted as skipped (the consumer wants the latest state, not a growing
-delay); frame numbers that never arrived are counted as dropped; a frame older than one already
-handled (reordered or duplicated by the network) is counted as stale and ignored.
+:class:`MarkerBridge` takes the batches a marker source produced and returns the frames to
+publish, converted to metres on the ``phasespace`` axes and stamped with their capture time on
+the ROS clock: the newest new frame and at most ``backlog_frames`` queued right behind it.
+Anything older in the same call is counted as skipped (the consumer wants the latest state,
+not a growing delay); frame numbers that never arrived are counted as dropped; a frame older
+than one already handled (reordered or duplicated by the network) is counted as stale and
+ignored.
 """
 
 from collections import Counter
@@ -120,22 +121,30 @@ class MarkerBridge:
         The capture-time -> ROS-time tracker.
     sequence
         Frame-number bookkeeping.
+    backlog_frames
+        How many frames queued behind the newest are still published (oldest first) when a
+        call finds several; older ones are skipped. 0 publishes only the newest. A small
+        backlog keeps frames that a network delivered in a bunch; a large queue (the bridge
+        fell behind) is cut to the newest frames instead of growing the delay.
 
     """
 
     def __init__(self, axes: AxisMap | None = None, clock: ClockOffsetTracker | None = None,
-                 sequence: FrameSequence | None = None) -> None:
+                 sequence: FrameSequence | None = None, backlog_frames: int = 2) -> None:
+        if backlog_frames < 0:
+            raise ValueError(f'backlog_frames must be >= 0, got {backlog_frames!r}')
         self.axes = axes or AxisMap()
         self.clock = clock or ClockOffsetTracker()
         self.sequence = sequence or FrameSequence()
+        self.backlog_frames = int(backlog_frames)
         self.stats = BridgeStats()
 
-    def process(self, batches: SourceBatch | Iterable[SourceBatch]) -> BridgeOutput | None:
-        """Take one or more batches; return the newest new frame to publish, or None."""
+    def process(self, batches: SourceBatch | Iterable[SourceBatch]) -> list[BridgeOutput]:
+        """Take one or more batches; return the frames to publish, oldest first (maybe none)."""
         if isinstance(batches, SourceBatch):
             batches = [batches]
         stats = self.stats
-        newest: ReceivedFrame | None = None
+        accepted: list[ReceivedFrame] = []
         for batch in batches:
             stats.malformed.update(batch.malformed)
             stats.rejected_senders += batch.rejected_senders
@@ -150,28 +159,32 @@ class MarkerBridge:
                 if verdict == FrameSequence.STALE:
                     continue
                 if verdict == FrameSequence.RESTART:
+                    # frames of the server's previous run: their clock is gone
                     self.clock.reset()
-                    if newest is not None:
-                        stats.skipped += 1
-                        newest = None
+                    stats.skipped += len(accepted)
+                    accepted.clear()
                 self.clock.update(received.frame.time_s, received.arrival_s)
-                if newest is not None:
-                    stats.skipped += 1
-                newest = received
+                accepted.append(received)
         stats.dropped = self.sequence.dropped
         stats.stale = self.sequence.stale
         stats.restarts = self.sequence.restarts
         stats.discontinuities = self.sequence.discontinuities
-        if newest is None:
-            return None
-        ids, cond, xyz = frame_to_metres(newest.frame, self.axes)
-        stamp = self.clock.stamp(newest.frame.time_s)
-        if not math.isfinite(stamp):
-            return None
-        output = BridgeOutput(newest.frame.frame, max(stamp, 0.0), newest.arrival_s, ids, cond,
-                              xyz)
-        stats.published += 1
-        stats.last_frame = output.frame
-        stats.markers = len(ids)
-        stats.untracked = output.untracked
-        return output
+        keep = self.backlog_frames + 1
+        if len(accepted) > keep:
+            stats.skipped += len(accepted) - keep
+            accepted = accepted[-keep:]
+        outputs = []
+        for received in accepted:
+            stamp = self.clock.stamp(received.frame.time_s)
+            if not math.isfinite(stamp):
+                continue
+            ids, cond, xyz = frame_to_metres(received.frame, self.axes)
+            outputs.append(BridgeOutput(received.frame.frame, max(stamp, 0.0),
+                                        received.arrival_s, ids, cond, xyz))
+        if outputs:
+            newest = outputs[-1]
+            stats.published += len(outputs)
+            stats.last_frame = newest.frame
+            stats.markers = len(newest.ids)
+            stats.untracked = newest.untracked
+        return outputs

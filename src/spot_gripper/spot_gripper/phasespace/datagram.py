@@ -23,12 +23,7 @@ MAGIC = b'SPMK'
 VERSION = 1
 HEADER = struct.Struct('<4sHHQq')
 HEADER_SIZE = HEADER.size  # 24
-RECORD_DTYPE = np.dtype({
-    'names': ['id', 'cond', 'x', 'y', 'z'],
-    'formats': ['<u4', '<f4', '<f4', '<f4', '<f4'],
-    'offsets': [0, 4, 8, 12, 16],
-    'itemsize': 20,
-})
+RECORD_DTYPE = np.dtype([('id', '<u4'), ('cond', '<f4'), ('xyz', '<f4', (3,))])
 RECORD_SIZE = RECORD_DTYPE.itemsize  # 20
 MAX_UDP_PAYLOAD = 65507
 #: The most markers a single IPv4 UDP datagram can carry.
@@ -146,8 +141,7 @@ def encode(frame: MarkerFrame) -> bytes:
     records = np.empty(frame.count, dtype=RECORD_DTYPE)
     records['id'] = frame.ids
     records['cond'] = frame.cond
-    xyz = np.asarray(frame.xyz_mm, dtype=np.float32).reshape(-1, 3)
-    records['x'], records['y'], records['z'] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    records['xyz'] = np.asarray(frame.xyz_mm, dtype=np.float32).reshape(-1, 3)
     header = HEADER.pack(MAGIC, VERSION, frame.count, frame.frame, frame.time_us)
     return header + records.tobytes()
 
@@ -180,5 +174,5 @@ def decode(data: bytes | bytearray | memoryview,
     if len(view) != expected:
         raise SizeMismatchError(f'{len(view)} bytes for {count} markers, expected {expected}')
     records = np.frombuffer(view, dtype=RECORD_DTYPE, count=count, offset=HEADER_SIZE)
-    xyz = np.stack([records['x'], records['y'], records['z']], axis=1)
-    return MarkerFrame(frame, time_us, records['id'].copy(), records['cond'].copy(), xyz)
+    return MarkerFrame(frame, time_us, records['id'].copy(), records['cond'].copy(),
+                       records['xyz'].copy())

@@ -13,6 +13,7 @@ silently swap left and right fingers, so it is rejected).
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -61,6 +62,11 @@ class AxisMap:
             rotation[row, column] = sign
         return rotation
 
+    @cached_property
+    def metres_matrix(self) -> np.ndarray:
+        """Return ``M`` with ``xyz_m = xyz_mm @ M`` (rows of points): ``R.T / 1000``."""
+        return self.matrix().T * MM_TO_M
+
     def determinant(self) -> float:
         """Return +1 for a rotation, -1 for a mirror image."""
         return float(round(np.linalg.det(self.matrix())))
@@ -92,10 +98,15 @@ def frame_to_metres(frame: MarkerFrame, axes: AxisMap) -> tuple[np.ndarray, np.n
     number, and NaN positions; a tracked marker whose position is not finite is reported as
     untracked (cond -1, NaN) rather than passed on. Returns float64 positions in metres.
     """
-    cond = np.asarray(frame.cond, dtype=np.float32).copy()
-    xyz = axes.apply(np.asarray(frame.xyz_mm, dtype=np.float64)) * MM_TO_M
+    cond = np.array(frame.cond, dtype=np.float32)
+    # one matrix product does the axes and the units (a non-finite input row stays non-finite)
+    with np.errstate(invalid='ignore'):  # inf * 0 in a row that is untracked anyway
+        xyz = np.asarray(frame.xyz_mm, dtype=np.float64) @ axes.metres_matrix
+    tracked = cond > 0
     finite = np.isfinite(xyz).all(axis=1)
-    bad = ~np.isfinite(cond) | ((cond > 0) & ~finite)
-    cond[bad] = -1.0
-    xyz[~(cond > 0)] = np.nan
-    return np.asarray(frame.ids, dtype=np.uint32).copy(), cond, xyz
+    bad = (tracked & ~finite) | np.isnan(cond)
+    if bad.any():
+        cond[bad] = -1.0
+        tracked &= ~bad
+    xyz[~tracked] = np.nan
+    return np.array(frame.ids, dtype=np.uint32), cond, xyz

@@ -12,6 +12,7 @@ Frames: ``SCENARIO['frames']`` is a list of frame counters to deliver (default 0
 """
 
 import copy
+import time
 
 DEFAULTS = {
     'reachable': True,           # open() returns 1, else -1
@@ -22,6 +23,7 @@ DEFAULTS = {
     'error_after': None,         # an ERROR event after this many frames
     'close_after': None,         # isOpen() becomes False after this many frames
     'frequency': None,           # what property('frequency') reports (None: as requested)
+    'pace_s': 0.0,               # wait this long (at most the timeout) before each frame
 }
 SCENARIO = copy.deepcopy(DEFAULTS)
 CONTEXTS = []
@@ -118,6 +120,8 @@ class Context:
             return Event(Type.ERROR, 'fatal', 0, str='stand-in error')
         if not self._queue or not self.streaming_mode:
             return None
+        if SCENARIO['pace_s']:
+            time.sleep(min(SCENARIO['pace_s'], timeout * 1e-6))
         counter = self._queue.pop(0)
         self._delivered += 1
         markers = []
