@@ -165,7 +165,7 @@ class PhaseSpaceBridge(Node):
         try:
             self._lock = threading.Lock()
             self._source_error = ''
-            self._latencies: list[float] = []
+            self._latency = [0, 0.0, 0.0]  # count, sum, max since the last report (s)
             self._last_report = self._report_snapshot(time.monotonic())
             self.add_on_set_parameters_callback(self._on_set_parameters)
             self._diagnostics_timer = self.create_timer(value('diagnostics.period_s'),
@@ -226,7 +226,10 @@ class PhaseSpaceBridge(Node):
             for output in outputs:
                 self._publisher.publish(marker_cloud(output.ids, output.cond, output.xyz_m,
                                                      to_stamp(output.stamp_s), self._frame_id))
-                self._latencies.append(self._now_s() - output.arrival_s)
+                latency = self._now_s() - output.arrival_s
+                self._latency[0] += 1
+                self._latency[1] += latency
+                self._latency[2] = max(self._latency[2], latency)
 
     def _on_source_error(self, error: SourceError) -> None:
         with self._lock:
@@ -243,7 +246,7 @@ class PhaseSpaceBridge(Node):
             if parameter.name == 'axes':
                 try:
                     axes = AxisMap.parse(parameter.value, 'axes')
-                except (ConfigError, AttributeError) as error:
+                except ConfigError as error:
                     return SetParametersResult(successful=False, reason=str(error))
             elif parameter.name == 'clock.window_s':
                 if not (isinstance(parameter.value, float) and parameter.value > 0):
@@ -282,7 +285,8 @@ class PhaseSpaceBridge(Node):
         elapsed = now - last['time']
         delta = {k: snapshot[k] - last[k] for k in snapshot if k != 'time'}
         stats = self._core.stats
-        latencies, self._latencies = self._latencies, []
+        count, total, worst = self._latency
+        self._latency = [0, 0.0, 0.0]
         rate = delta['published'] / elapsed if elapsed > 0 else 0.0
         offset = self._core.clock.offset_s
 
@@ -319,9 +323,8 @@ class PhaseSpaceBridge(Node):
             'untracked_markers': stats.untracked,
             'clock_offset_s': '' if math.isnan(offset) else f'{offset:.6f}',
             'clock_resets': self._core.clock.resets,
-            'latency_ms_mean': (f'{1e3 * sum(latencies) / len(latencies):.3f}'
-                                if latencies else ''),
-            'latency_ms_max': f'{1e3 * max(latencies):.3f}' if latencies else '',
+            'latency_ms_mean': f'{1e3 * total / count:.3f}' if count else '',
+            'latency_ms_max': f'{1e3 * worst:.3f}' if count else '',
         }
         for reason in ERROR_REASONS:
             values[f'malformed_{reason}'] = stats.malformed.get(reason, 0)

@@ -7,7 +7,7 @@ import socket
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -226,6 +226,23 @@ def test_owl_source_publishes_frames_from_the_owl_module(monkeypatch):
         assert np.isnan(xyz[2]).all() and not math.isnan(xyz[3][0])
         _, status = rig.status()
         assert status.hardware_id == 'owl://mocap'
+    finally:
+        rig.close()
+        sys.modules.pop('owl', None)
+
+
+def test_a_lost_owl_connection_is_an_error_on_diagnostics_and_is_retried(monkeypatch):
+    monkeypatch.syspath_prepend(str(STANDIN))
+    monkeypatch.delitem(sys.modules, 'owl', raising=False)
+    owl = importlib.import_module('owl')
+    owl.reset()
+    owl.SCENARIO.update(frames=[1, 2, 3], close_after=3)
+    rig = Rig(parameters(source='owl', owl__server='mocap'))
+    try:
+        values, status = rig.status(lambda v: v['source_errors'] != '0')
+        assert status.level == DiagnosticStatus.ERROR
+        assert 'retrying' in status.message and 'closed' in status.message
+        wait_for(lambda: len(owl.CONTEXTS) >= 2, TIMEOUT, 'the bridge to reconnect')
     finally:
         rig.close()
         sys.modules.pop('owl', None)
