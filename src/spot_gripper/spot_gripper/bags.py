@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
+import sqlite3
 from typing import Any
 
 import numpy as np
@@ -614,3 +615,108 @@ def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float],
                 bag.write('/actuator_bank/command', seconds_to_ns(received + command_delay_s),
                           joint_state_message(names, [columns[2][k]], stamp=capture))
     return Path(path)
+
+
+# --- recovering a bag whose writer died -----------------------------------------------------
+
+
+def recover_bag(path: str | os.PathLike, output: str | os.PathLike | None = None
+                ) -> tuple[Path, dict[str, int]]:
+    """Rebuild a bag whose writer was killed before closing it; return (new bag, counts).
+
+    A killed recorder leaves its storage file without ``metadata.yaml`` (and an MCAP file
+    without its summary); everything it had flushed is still there. This reads the messages
+    that are complete (MCAP: whole records up to the first truncated one; sqlite3: committed
+    rows) and writes them into a new, complete bag at ``output`` (default ``<path>_recovered``)
+    with the same storage. The original is left untouched.
+    """
+    path = Path(path)
+    output = Path(output) if output is not None else path.with_name(path.name + '_recovered')
+    files = sorted(path.glob('*.mcap')) + sorted(path.glob('*.db3'))
+    if len(files) != 1:
+        raise BagError(f'{path}: expected one .mcap or .db3 file, found {len(files)}')
+    storage_file = files[0]
+    if storage_file.suffix == '.mcap':
+        topics, messages = _salvage_mcap(storage_file)
+        storage = 'mcap'
+    else:
+        topics, messages = _salvage_sqlite3(storage_file)
+        storage = 'sqlite3'
+    with BagWriter(output, storage=storage) as bag:
+        for topic, msgtype in topics.items():
+            bag.add_topic(topic, msgtype)
+        for topic, log_time_ns, data in sorted(messages, key=lambda m: m[1]):
+            bag.write_raw(topic, log_time_ns, data)
+        counts = dict(bag.counts)
+    return output, counts
+
+
+def _salvage_mcap(path: Path) -> tuple[dict[str, str], list[tuple[str, int, bytes]]]:
+    data = path.read_bytes()
+    magic = b'\x89MCAP0\r\n'
+    if not data.startswith(magic):
+        raise BagError(f'{path} is not an MCAP file')
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    messages: list[tuple[int, int, bytes]] = []
+    _mcap_records(memoryview(data)[len(magic):], schemas, channels, messages, path)
+    topics = {topic: msgtype for topic, msgtype in channels.values()}
+    return topics, [(channels[cid][0], log_time, payload) for cid, log_time, payload in messages
+                    if cid in channels]
+
+
+def _mcap_records(view: memoryview, schemas: dict[int, str],
+                  channels: dict[int, tuple[str, str]],
+                  messages: list[tuple[int, int, bytes]], path: Path) -> None:
+    """Parse MCAP records until the data ends or a record is cut short."""
+    offset = 0
+    while offset + 9 <= len(view):
+        opcode = view[offset]
+        length = int.from_bytes(view[offset + 1:offset + 9], 'little')
+        body = view[offset + 9:offset + 9 + length]
+        if len(body) < length:
+            break  # the record the writer was writing when it died
+        offset += 9 + length
+        if opcode == 0x03:  # schema: id, name, encoding, data
+            schema_id = int.from_bytes(body[0:2], 'little')
+            name, _ = _mcap_string(body, 2)
+            schemas[schema_id] = name
+        elif opcode == 0x04:  # channel: id, schema id, topic, encoding, metadata
+            channel_id = int.from_bytes(body[0:2], 'little')
+            schema_id = int.from_bytes(body[2:4], 'little')
+            topic, _ = _mcap_string(body, 4)
+            if schema_id in schemas:
+                channels[channel_id] = (topic, schemas[schema_id])
+        elif opcode == 0x05:  # message: channel, sequence, log time, publish time, data
+            channel_id = int.from_bytes(body[0:2], 'little')
+            log_time = int.from_bytes(body[6:14], 'little')
+            messages.append((channel_id, log_time, bytes(body[22:])))
+        elif opcode == 0x06:  # chunk: times, size, crc, compression, records
+            compression, position = _mcap_string(body, 28)
+            size = int.from_bytes(body[position:position + 8], 'little')
+            records = body[position + 8:position + 8 + size]
+            if compression:
+                raise BagError(f'{path}: cannot recover {compression!r}-compressed chunks')
+            _mcap_records(records, schemas, channels, messages, path)
+
+
+def _mcap_string(view: memoryview, offset: int) -> tuple[str, int]:
+    length = int.from_bytes(view[offset:offset + 4], 'little')
+    end = offset + 4 + length
+    return bytes(view[offset + 4:end]).decode('utf-8'), end
+
+
+def _salvage_sqlite3(path: Path) -> tuple[dict[str, str], list[tuple[str, int, bytes]]]:
+    try:
+        connection = sqlite3.connect(f'file:{path}?mode=ro', uri=True)
+        try:
+            topics_by_id = {row[0]: (row[1], row[2]) for row in connection.execute(
+                'SELECT id, name, type FROM topics')}
+            rows = connection.execute('SELECT topic_id, timestamp, data FROM messages')
+            messages = [(topics_by_id[tid][0], int(ts), bytes(blob)) for tid, ts, blob in rows
+                        if tid in topics_by_id]
+        finally:
+            connection.close()
+    except sqlite3.DatabaseError as error:
+        raise BagError(f'{path}: cannot read the database: {error}') from error
+    return {name: msgtype for name, msgtype in topics_by_id.values()}, messages

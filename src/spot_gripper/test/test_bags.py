@@ -1,6 +1,7 @@
 """Bags written by spot_gripper.bags read back whole, also with rosbags' own reader."""
 
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from spot_gripper.bags import (
     read_stamps,
     write_joint_run,
 )
+from spot_gripper.cli import main
 
 JOINTS = ['left_proximal', 'left_distal']
 
@@ -181,3 +183,28 @@ def test_bags_as_other_writers_make_them_read_the_same(tmp_path, version, storag
     series = read_joint_states(tmp_path / 'other')['left_proximal']
     np.testing.assert_allclose(series.position, 0.1 * np.arange(5))
     np.testing.assert_allclose(series.stamp, series.receive_time)
+
+
+@pytest.mark.parametrize('storage', STORAGES)
+def test_a_bag_whose_writer_died_is_recovered_up_to_its_last_flush(tmp_path, storage):
+    cut = tmp_path / 'cut'
+    with BagWriter(tmp_path / 'live', storage=storage) as bag:
+        bag.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        for i in range(30):
+            bag.write('/joint_states', 1000 + i, joint_state_message(['wrist'], [float(i)]))
+            if i == 19:
+                bag.flush()
+                # what a kill at this moment leaves on disk: the storage file, no metadata
+                shutil.copytree(tmp_path / 'live', cut)
+    storage_file = next(cut.iterdir())
+    if storage == 'mcap':
+        with storage_file.open('ab') as stream:  # and a record cut short
+            stream.write(b'\x05' + (500).to_bytes(8, 'little') + b'\x00' * 40)
+    with pytest.raises(BagError, match='metadata.yaml'):
+        BagReader(cut).open()
+    assert main(['bag-recover', str(cut), '--json']) == 0
+    recovered = tmp_path / 'cut_recovered'
+    with Reader(recovered) as reader:
+        assert reader.message_count == 20
+    np.testing.assert_allclose(read_joint_states(recovered)['wrist'].position, np.arange(20))
+    assert main(['bag-recover', str(tmp_path / 'nothing')]) == 1

@@ -22,7 +22,9 @@ Parameters (all read-only; see ``config/recorder.yaml``):
 - ``diagnostics_period``: seconds between status messages on ``/diagnostics`` (0: none).
 
 Ctrl-C and SIGTERM end the spin; :meth:`Recorder.destroy_node` then closes the bag, so it
-reads back whole.
+reads back whole. A recorder that is killed outright leaves no ``metadata.yaml``; what it had
+flushed (every ``flush_period``) is rebuilt into a complete bag by
+``spot-gripper bag-recover BAG``.
 """
 
 import importlib

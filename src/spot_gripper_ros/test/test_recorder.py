@@ -10,7 +10,7 @@ from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64
 
-from spot_gripper.bags import BagReader, read_joint_states
+from spot_gripper.bags import BagReader, read_joint_states, recover_bag
 from spot_gripper.config import config_path
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
@@ -147,3 +147,27 @@ def test_bad_parameters_fail_at_start_up_naming_them(tmp_path):
     taken = _recorder(tmp_path / 'taken')
     assert taken.wait(10.0) == 1
     assert 'exists' in taken.output()
+
+
+def test_a_killed_recorder_leaves_what_it_flushed_recoverable(tmp_path):
+    bag = tmp_path / 'killed'
+    recorder = _recorder(bag, storage='mcap', flush_period=0.05)
+    try:
+        with Probe() as probe:
+            diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+            states = probe.publisher('joint_states', JointState, wait_subscribers=1)
+            for i in range(30):
+                states.publish(joint_state(['left_distal'], [float(i)], stamp=to_stamp(1.0)))
+            wait_for(lambda: _recorded_counts(diagnostics).get('/joint_states') == 30, 15.0,
+                     'the recorder to write 30 messages')
+            reports = len(diagnostics)
+            # two status periods later, at least four flush periods have passed
+            wait_for(lambda: len(diagnostics) >= reports + 2, 15.0, 'two more status reports')
+        recorder.send_signal(signal.SIGKILL)
+        assert recorder.wait(10.0) == -signal.SIGKILL
+    finally:
+        recorder.stop()
+    recovered, counts = recover_bag(bag)
+    assert counts['/joint_states'] == 30
+    decoded, _ = _read_all(recovered)
+    assert [m.position[0] for m in decoded['/joint_states']] == [float(i) for i in range(30)]

@@ -1,0 +1,37 @@
+"""``spot-gripper bag-recover BAG [--output DIR]``: rebuild a bag whose recorder was killed.
+
+A recorder stopped by Ctrl-C or SIGTERM closes its bag. One that was killed (SIGKILL, power
+loss) leaves the storage file without ``metadata.yaml``; the messages it had flushed (every
+``flush_period`` seconds) are still there. This copies them into a new, complete bag
+(:func:`spot_gripper.bags.recover_bag`), default ``<BAG>_recovered``; the original stays as it
+was. Bags from ``ros2 bag record`` have ``ros2 bag reindex`` for the same purpose.
+"""
+
+import argparse
+import json
+import sys
+
+from spot_gripper.bags import BagError, recover_bag
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's arguments."""
+    parser.add_argument('bag', metavar='BAG', help='the bag directory left by a killed recorder')
+    parser.add_argument('--output', metavar='DIR', default=None,
+                        help='the new bag directory (default <BAG>_recovered; must not exist)')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit status."""
+    try:
+        output, counts = recover_bag(args.bag, args.output)
+    except BagError as error:
+        print(f'spot-gripper bag-recover: {error}', file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps({'bag': str(args.bag), 'output': str(output), 'counts': counts}))
+        return 0
+    print(f'{output}: {sum(counts.values())} messages recovered')
+    for topic, count in counts.items():
+        print(f'  {topic:32s} {count}')
+    return 0
