@@ -26,6 +26,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 
@@ -70,6 +71,8 @@ _STRING = ParameterType.PARAMETER_STRING
 _INTEGER = ParameterType.PARAMETER_INTEGER
 _DOUBLE = ParameterType.PARAMETER_DOUBLE
 _BOOL = ParameterType.PARAMETER_BOOL
+_TYPE_NAMES = {_STRING: 'a string', _INTEGER: 'an integer', _DOUBLE: 'a number',
+               _BOOL: 'true or false'}
 
 #: name -> (default, descriptor)
 PARAMETERS = {
@@ -130,6 +133,7 @@ class PhaseSpaceBridge(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__(NODE_NAME, **node_options)
+        self._check_overrides()
         for name, (default, descriptor) in PARAMETERS.items():
             self.declare_parameter(name, default, descriptor)
         value = self._value
@@ -180,6 +184,25 @@ class PhaseSpaceBridge(Node):
             f'frame_id {self._frame_id!r})')
 
     # --- set-up ----------------------------------------------------------------------------
+
+    def _check_overrides(self) -> None:
+        """Refuse unknown keys (typos) and accept whole numbers for float parameters."""
+        overrides = getattr(self, '_parameter_overrides', {})
+        unknown = sorted(name for name in overrides
+                         if name not in PARAMETERS and name != 'use_sim_time'
+                         and not name.startswith('qos_overrides.'))
+        if unknown:
+            raise ConfigError(f'unknown parameter(s) {", ".join(unknown)} for {NODE_NAME}; '
+                              f'known: {", ".join(PARAMETERS)}')
+        for name, parameter in list(overrides.items()):
+            descriptor = PARAMETERS.get(name, (None, None))[1]
+            if descriptor is None:
+                continue
+            if descriptor.type == _DOUBLE and parameter.type_ == Parameter.Type.INTEGER:
+                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(parameter.value))
+            elif descriptor.type != parameter.type_.value:
+                raise ConfigError(f'parameter {name!r} must be {_TYPE_NAMES[descriptor.type]}, '
+                                  f'got {parameter.value!r}')
 
     def _value(self, name: str):
         return self.get_parameter(name).value

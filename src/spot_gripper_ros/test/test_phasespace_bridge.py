@@ -204,6 +204,21 @@ def test_bad_parameters_fail_at_start_up_naming_the_key(changes, message):
         Rig(parameters(**changes))
 
 
+def test_a_typo_in_the_parameter_file_fails_at_start_up_naming_it():
+    with pytest.raises(ConfigError, match='udp.prot'):
+        Rig([*parameters(), Parameter('udp.prot', value=1234)])
+    with pytest.raises(ConfigError, match="'udp.port' must be an integer"):
+        Rig(parameters(udp__port='31535'))
+
+
+def test_whole_numbers_are_accepted_for_float_parameters():
+    rig = Rig(parameters(clock__window_s=3))
+    try:
+        assert rig.node.get_parameter('clock.window_s').value == 3.0
+    finally:
+        rig.close()
+
+
 def test_without_the_owl_module_start_up_says_what_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, 'owl', None)
     with pytest.raises(ConfigError, match='owl.py'):
