@@ -174,6 +174,7 @@ class ActuatorBankNode(LifecycleNode):
         self._autostart = bool(self._value('autostart'))
         self._autostart_pending = self._autostart  # until the first activation or cleanup
 
+        self.add_pre_set_parameters_callback(self._coerce_numbers)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._state = self.create_lifecycle_publisher(JointState, STATE_TOPIC, 10)
@@ -246,6 +247,12 @@ class ActuatorBankNode(LifecycleNode):
             self.get_parameter(name)
         except ParameterUninitializedException as error:
             raise ConfigError(f'{NODE_NAME}: missing key {name!r}') from error
+
+    def _coerce_numbers(self, parameters: list[Parameter]) -> list[Parameter]:
+        """Accept ``ros2 param set ... command_timeout 1`` (convert to 1.0)."""
+        return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                if p.name == 'command_timeout' and p.type_ == Parameter.Type.INTEGER else p
+                for p in parameters]
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         """Validate and apply ``command_timeout`` and ``watchdog_action``."""

@@ -270,6 +270,21 @@ def test_a_vanished_port_is_reconnected(tmp_path, probe):
         emulator.stop()
 
 
+def test_run_time_parameters_are_validated(bus):
+    node = start(bus)
+    try:
+        results = node.node.set_parameters([Parameter('command_timeout', value=2)])
+        assert results[0].successful and node.node.watchdog.timeout_s == 2.0
+        results = node.node.set_parameters([Parameter('command_timeout', value=-1.0)])
+        assert not results[0].successful
+        results = node.node.set_parameters([Parameter('watchdog_action', value='panic')])
+        assert not results[0].successful and 'watchdog_action' in results[0].reason
+        results = node.node.set_parameters([Parameter('port', value='/dev/null')])
+        assert not results[0].successful  # structural: read-only
+    finally:
+        node.close()
+
+
 def test_a_bad_parameter_fails_at_start_naming_the_key(bus):
     params = robot_parameters(port=bus.path)
     del params['left_distal.id']
