@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 import importlib
 import ipaddress
+import math
 import select
 import socket
 import threading
@@ -134,6 +135,7 @@ class UdpMarkerSource:
         self.clock = clock
         self.receive_buffer_bytes = int(receive_buffer_bytes)
         self._socket: socket.socket | None = None
+        self._poller: select.poll | None = None
 
     def open(self) -> None:
         """Bind the socket (non-blocking)."""
@@ -149,6 +151,8 @@ class UdpMarkerSource:
             raise SourceError(f'cannot listen on udp://{self.bind_address}:{self.port}: '
                               f'{error.strerror or error}') from error
         sock.setblocking(False)
+        self._poller = select.poll()  # not select(): no limit on the descriptor number
+        self._poller.register(sock, select.POLLIN)
         self._socket = sock
 
     @property
@@ -170,8 +174,8 @@ class UdpMarkerSource:
             raise SourceError('the UDP source is not open')
         batch = SourceBatch()
         try:
-            ready, _, _ = select.select([self._socket], [], [], max(0.0, timeout_s))
-        except (OSError, ValueError) as error:  # closed under us
+            ready = self._poller.poll(max(0, math.ceil(timeout_s * 1000)))
+        except OSError as error:
             raise SourceError(f'{self.describe()}: {error}') from error
         if not ready:
             return batch
@@ -199,6 +203,7 @@ class UdpMarkerSource:
     def close(self) -> None:
         """Close the socket."""
         if self._socket is not None:
+            self._poller = None
             self._socket.close()
             self._socket = None
 
