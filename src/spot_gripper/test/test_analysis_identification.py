@@ -45,9 +45,10 @@ def test_noisy_data_gives_the_parameters_within_the_stated_tolerance():
     start = BoucWenParameters(alpha1=0.6, alpha2=1.1, A=0.5, nu=1.0, delta=-0.2)
     result = fit_cstm(T, COMMAND, angle, fit_offset=False, starts=3, initial=start)
     errors = relative_errors(result.params, DO_ET_AL)
-    assert errors['alpha1'] < 0.005 and errors['alpha2'] < 0.005
-    assert errors['A'] < 0.02 and errors['nu'] < 0.02
-    assert errors['delta'] < 0.2
+    # the stated tolerance (identification.py): alpha 0.2 %, A and nu 1 %, delta 10 %
+    assert errors['alpha1'] < 0.002 and errors['alpha2'] < 0.002
+    assert errors['A'] < 0.01 and errors['nu'] < 0.01
+    assert errors['delta'] < 0.1
     assert result.rms_residual_rad == pytest.approx(1e-3, rel=0.1)  # down to the noise
 
 

@@ -17,6 +17,14 @@ The fit is a bounded nonlinear least-squares (:func:`scipy.optimize.least_square
 simulated angle, from several deterministic starting points; the best one wins. The model is
 kinematic (rate-independent apart from Eq. 2): servo and link dynamics in the data show up as
 residual, not as parameters.
+
+Accuracy, on Do et al.'s parameters driven by 60 s of a two-sine command around -57 deg at
+50 Hz (``test_analysis_identification.py``): noise-free data give all five back to 1e-4
+(relative; in practice ~1e-10). With 0.06 deg RMS angle noise and a known angle zero:
+``alpha1``, ``alpha2`` within 0.2 %, ``A`` and ``nu`` within 1 %, ``delta`` within 10 %
+(seen: 0.02 %, 0.3 %, 6 % at worst over five noise seeds). ``delta`` is the weak one: in steady
+loading and unloading ``delta / nu`` only shifts the output, exactly like an angle offset, so
+with ``fit_offset`` the two trade off and ``delta`` is known only from the transients.
 """
 
 from collections.abc import Sequence
