@@ -57,9 +57,12 @@ class Case:
         self.wall_s = math.nan
         self.bringup.start()
 
-    def sim_time_s(self) -> float:
-        """Return the stamp of the newest joint state (simulated seconds)."""
-        return self.states[-1].header.stamp.sec if self.states else 0.0
+    def progress(self) -> str:
+        """Return how far the run is, for the progress line."""
+        if not math.isnan(self.wall_s):
+            return f'{self.controller} done'
+        t = self.states[-1].header.stamp.sec if self.states else 0
+        return f'{self.controller} {min(t, self.duration_s):3.0f} s'
 
     def poll(self) -> bool:
         """Return True once the maneuver has ended; raise RuntimeError if a node died."""
@@ -70,6 +73,7 @@ class Case:
         done = self.maneuver_process.returncode is not None
         if done and math.isnan(self.wall_s):
             self.wall_s = time.monotonic() - self.started
+            self.bringup.stop()  # free the cores for the suites still running
         return done
 
     def stop(self) -> None:
@@ -97,9 +101,8 @@ def run_cases(controllers: list[str], arm: str, maneuver: str, duration_s: float
             if time.monotonic() > deadline:
                 raise RuntimeError(f'the maneuvers did not finish in time; logs in {log_dir}')
             if progress:
-                print('\r  ' + '   '.join(f'{c.controller} {c.sim_time_s():3.0f} s'
-                                           for c in cases) + f' / {duration_s:.0f} s',
-                      end='', flush=True)
+                print('\r  ' + '   '.join(c.progress() for c in cases)
+                      + f'  (of {duration_s:.0f} s)  ', end='', flush=True)
             time.sleep(0.5)
         if progress:
             print()

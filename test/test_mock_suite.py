@@ -1,0 +1,156 @@
+"""The whole suite as separate processes on the mock hardware, in lockstep time.
+
+What a user of the mock checks: every controller tracks better than none on the same seeded
+run; controllers switch by parameter file and at run time (through the parameter service, as
+`ros2 param set` does) without a jump; a controller killed mid-run leaves the robot holding
+and a restarted one takes over; occlusion bursts never make the controller command NaN.
+"""
+
+import math
+import signal
+
+from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from spot_gripper_ros.bringup import Bringup, bringup_nodes
+from spot_gripper_ros.demo import run_cases
+from spot_gripper_ros.processes import NodeProcess
+from spot_gripper_ros.testing import Probe, wait_for
+
+JOINT = 'left_proximal'
+QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+
+
+def stamp_s(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def position(msg: JointState, joint: str = JOINT) -> float:
+    return msg.position[list(msg.name).index(joint)]
+
+
+def sim_time(messages) -> float:
+    return stamp_s(messages[-1]) if messages else 0.0
+
+
+def start_suite(controller: str, duration_s: float = 500.0, mock: dict | None = None,
+                tmp_path=None) -> Bringup:
+    nodes = bringup_nodes(controller, 'straight', 'hold', use_mock_hardware=True,
+                          time_mode='lockstep', seed=3, duration_s=duration_s)
+    if mock:
+        nodes[0].parameters.update(mock)
+    return Bringup(nodes, log_dir=tmp_path).start()
+
+
+def process(bringup: Bringup, name: str) -> NodeProcess:
+    return next(p for p in bringup.processes if p.name == name)
+
+
+def test_every_controller_tracks_better_than_none_on_the_same_seeded_run(tmp_path):
+    results = run_cases(['none', 'pid', 'indirect', 'l1'], 'straight', 'hold', 60.0, seed=3,
+                        log_dir=str(tmp_path), progress=False)
+    rms = {r['controller']: r['metrics']['rms_error_deg'] for r in results}
+    for r in results:
+        # 60 s at 50 Hz, scored against the reference of the same stamp (a frame lost on the
+        # best-effort marker topic is a lockstep miss, and shows here as a missing sample)
+        assert r['samples'] >= 0.9 * 60 * 50, r
+        assert r['nan_samples'] == 0
+    assert rms['none'] > 2.0, rms  # the uncontrolled plant lags and offsets
+    for controller in ('pid', 'indirect', 'l1'):
+        assert rms[controller] < rms['none'], rms
+
+
+def test_switching_the_law_at_run_time_is_accepted_and_bumpless(tmp_path):
+    with Probe() as probe:
+        commands = probe.subscribe('actuator_bank/command', JointState, QOS)
+        bringup = start_suite('pid', tmp_path=tmp_path)
+        try:
+            wait_for(lambda: sim_time(commands) > 30.0, 120, 'the pid loop to reach t = 30 s')
+            client = AsyncParameterClient(probe.node, 'joint_controller')
+            assert client.wait_for_services(timeout_sec=15.0)
+            future = client.set_parameters([Parameter('left_proximal.type', value='l1')])
+            wait_for(future.done, 15, 'the parameter service')
+            assert future.result().results[0].successful
+            switched_at = sim_time(commands)
+            wait_for(lambda: sim_time(commands) > switched_at + 5.0, 60, '5 s of l1')
+
+            got = client.get_parameters(['left_proximal.type'])
+            wait_for(got.done, 15, 'get_parameters')
+            assert got.result().values[0].string_value == 'l1'
+
+            bad = client.set_parameters([Parameter('left_proximal.type', value='mpc')])
+            wait_for(bad.done, 15, 'the parameter service')
+            assert not bad.result().results[0].successful
+            assert bad.result().results[0].reason
+        finally:
+            bringup.stop()
+    t = np.array([stamp_s(m) for m in commands])
+    u = np.array([position(m) for m in commands])
+    steps = np.abs(np.diff(u))
+    around = (t[1:] > switched_at - 0.5) & (t[1:] < switched_at + 1.0)
+    typical = np.percentile(steps[(t[1:] > 25.0) & (t[1:] < switched_at - 0.5)], 99)
+    # no jump at the switch: the largest step there is of the size the loop makes anyway
+    assert steps[around].max() < max(3.0 * typical, math.radians(0.5)), (
+        math.degrees(steps[around].max()), math.degrees(typical))
+
+
+def test_a_killed_controller_leaves_the_robot_holding_and_a_restarted_one_takes_over(tmp_path):
+    with Probe() as probe:
+        commands = probe.subscribe('actuator_bank/command', JointState, QOS)
+        servo = probe.subscribe('actuator_bank/state', JointState, QOS)
+        diagnostics = probe.subscribe('/diagnostics', DiagnosticArray, 50)
+        mock = {'lockstep.timeout_s': 0.05}
+        bringup = start_suite('pid', mock=mock, tmp_path=tmp_path)
+        try:
+            wait_for(lambda: sim_time(commands) > 35.0, 120, 'the pid loop to reach t = 35 s')
+            controller = process(bringup, 'joint_controller')
+            controller.send_signal(signal.SIGKILL)
+            assert controller.wait(10) is not None
+            killed_at = sim_time(commands)
+            held_from = len(servo)
+            # the mock steps on alone (lockstep misses) and its servos hold the last goal
+            wait_for(lambda: len(servo) > held_from + 40, 60, 'servo states without control')
+            held = [position(m) for m in servo[held_from + 5:]]
+            assert all(math.isfinite(p) for p in held)
+            assert max(held) - min(held) < math.radians(0.5)
+
+            def misses():
+                for array in diagnostics:
+                    for status in array.status:
+                        if 'mock_hardware' in status.name:
+                            values = {kv.key: kv.value for kv in status.values}
+                            if int(values.get('lockstep_misses', 0)) > 0:
+                                return True
+                return False
+            wait_for(misses, 30, 'lockstep misses in the mock diagnostics')
+
+            restarted = NodeProcess('joint_controller', controller.command[1:],
+                                    log_dir=tmp_path).start()
+            try:
+                wait_for(lambda: sim_time(commands) > killed_at + 5.0, 60,
+                         'commands from the restarted controller')
+            finally:
+                restarted.stop()
+        finally:
+            bringup.stop()
+    assert all(math.isfinite(position(m)) for m in commands)
+
+
+def test_occlusion_bursts_never_make_the_controller_command_nan(tmp_path):
+    occlusion = {'occlusion.probability': 0.02, 'occlusion.burst_frames': 10}
+    with Probe() as probe:
+        commands = probe.subscribe('actuator_bank/command', JointState, QOS)
+        states = probe.subscribe('joint_states', JointState, QOS)
+        bringup = start_suite('l1', mock=occlusion, tmp_path=tmp_path)
+        try:
+            wait_for(lambda: sim_time(commands) > 40.0, 120, 'the l1 loop to reach t = 40 s')
+        finally:
+            bringup.stop()
+    lost = sum(1 for m in states if math.isnan(position(m)))
+    assert lost > 20, 'the occlusion bursts should have hidden the joint'
+    assert len(commands) > 1500
+    assert all(math.isfinite(v) for m in commands for v in m.position)
