@@ -4,7 +4,11 @@ The emulator runs on a pseudo-terminal; the SDK opens its slave side as it would
 /dev/ttyUSB0. Motion and thermal models run on an injected clock, so they are deterministic.
 """
 
+import json
 import math
+import signal
+import subprocess
+import sys
 import termios
 import threading
 
@@ -352,3 +356,25 @@ def test_bad_ids_and_unknown_faults_are_refused():
     with pytest.raises(EmulatorError, match='unknown fault'):
         bus.inject_fault(1, 'gremlins')
     assert math.isclose(bus.servo(1).present_position, 2048.0)
+
+
+def test_the_mx28_emulate_command_serves_a_bus():
+    command = [sys.executable, '-m', 'spot_gripper.cli', 'mx28-emulate', '--json',
+               '--ids', '5', '6', '--protocol', '1.0']
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    try:
+        announced = json.loads(process.stdout.readline())
+        assert announced['ids'] == [5, 6] and announced['protocol'] == 1.0
+        port = BusPort(announced['path'], latency_timer_ms=LATENCY_MS)
+        assert port.setBaudRate(1_000_000)
+        handler = sdk.PacketHandler(1.0)
+        assert handler.ping(port, 6) == (29, sdk.COMM_SUCCESS, 0)
+        assert handler.ping(port, 1)[1] == sdk.COMM_RX_TIMEOUT
+        port.close()
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=10) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()

@@ -95,6 +95,10 @@ NODE_PARAMETERS: dict[str, tuple[type, Any, str, tuple[float, float] | None]] = 
                          (0.05, 60.0)),
 }
 DYNAMIC = ('command_timeout', 'watchdog_action')
+# Diagnostics warn 10 degC below the servos' factory Temperature Limit (80 degC) and outside
+# their factory voltage limits (9.5 ... 16.0 V).
+TEMPERATURE_WARN_C = 70.0
+VOLTAGE_OK_V = (9.5, 16.0)
 
 _DESCRIPTIONS = {
     'port': 'serial device of the servo bus (e.g. /dev/ttyUSB0 or a udev symlink)',
@@ -564,6 +568,13 @@ class ActuatorBankNode(LifecycleNode):
         elif servo.consecutive_failures:
             status.level = DiagnosticStatus.WARN
             status.message = 'missed a read'
+        elif servo.temperature_c >= TEMPERATURE_WARN_C:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'hot: {servo.temperature_c:.0f} degC'
+        elif math.isfinite(servo.voltage_v) and \
+                not VOLTAGE_OK_V[0] <= servo.voltage_v <= VOLTAGE_OK_V[1]:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'supply {servo.voltage_v:.1f} V outside {VOLTAGE_OK_V} V'
         else:
             status.level = DiagnosticStatus.OK
             status.message = 'ok'

@@ -137,8 +137,11 @@ def servo_diagnostics(messages: list, joint: str) -> list[dict]:
     return found
 
 
-def test_lifecycle_configure_activate_command_state_deactivate(bus, probe):
-    node = start(bus)
+@pytest.mark.parametrize('protocol', [2.0, 1.0], ids=['protocol2', 'protocol1'])
+def test_lifecycle_configure_activate_command_state_deactivate(probe, protocol):
+    bus = Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=protocol)
+    bus.start()
+    node = start(bus, protocol_version=protocol)
     try:
         assert lifecycle_state(probe) == State.PRIMARY_STATE_UNCONFIGURED
         assert change(probe, Transition.TRANSITION_CONFIGURE)
@@ -148,7 +151,8 @@ def test_lifecycle_configure_activate_command_state_deactivate(bus, probe):
         servo = bus.servo(1)
         assert servo.register('return_delay_time') == 0
         low = 2048 - round(2.618 / RAD_PER_TICK)
-        assert servo.register('min_position_limit') == low
+        limit = 'min_position_limit' if protocol == 2.0 else 'cw_angle_limit'
+        assert servo.register(limit) == low
 
         bus.servo(3).set_present_position(2300)
         assert change(probe, Transition.TRANSITION_ACTIVATE)
@@ -181,6 +185,7 @@ def test_lifecycle_configure_activate_command_state_deactivate(bus, probe):
         assert lifecycle_state(probe) == State.PRIMARY_STATE_UNCONFIGURED
     finally:
         node.close()
+        bus.stop()
     assert torques(bus) == [False] * 4
 
 
