@@ -13,6 +13,7 @@ executables = [
     'maneuver',
     'recorder',
     'bringup',
+    'composed',
 ]
 
 setup(
