@@ -811,14 +811,20 @@ class ActuatorBank:
             packet, result = self._io(self._rx)
             if result == sdk.COMM_SUCCESS:
                 servo = pending.pop(packet[4], None)
-                if servo is not None:
+                if servo is None:
+                    continue
+                if len(packet) >= 9 + length + 2:
                     self._parse2(servo, bytes(packet[9:9 + length]), packet[8])
+                else:  # an error status without data (e.g. a refused read)
+                    servo.status_errors += 1
+                    self._no_answer(servo)
                 continue
             if result == sdk.COMM_RX_CORRUPT:
                 servo = pending.get(packet[4]) if len(packet) > 4 else None
                 if servo is not None:
                     servo.crc_errors += 1
                     pending.pop(servo.servo_id)
+                    self._no_answer(servo)
                 else:
                     self.bus_crc_errors += 1
                 continue
