@@ -314,3 +314,16 @@ def test_indirect_map_survives_reconfigure_and_is_restored_after_reboot():
         bank.configure()
         assert bus.servo(3).register('indirect_address_1') == 70
         bank.close()
+
+
+def test_hold_sets_the_goals_to_the_measured_positions(rig):
+    bus, bank = rig
+    bank.command({'left_proximal': 0.9})
+    flush(bank)
+    bus.servo(1).set_present_position(2300)  # on its way when the commands stop
+    bus.servo(1).external_motion = True
+    bank.read_state(time.monotonic())
+    assert bank.hold() == 4
+    flush(bank)
+    assert bus.goal_positions()[1] == 2300
+    assert bus.goal_positions()[2] == 2048
