@@ -164,11 +164,19 @@ def test_owl_session_follows_the_documented_sequence(owl):
     assert context.calls[0] == ('open', '10.0.0.5:1', 'timeout=2000000')
     options = context.calls[1][1].split()
     assert context.calls[1][0] == 'initialize'
-    for expected in ('frequency=480', 'event.markers=1', 'slave=1', 'profile=all120'):
+    for expected in ('event.markers=1', 'slave=1', 'profile=all120'):
         assert expected in options
+    assert not any(o.startswith('frequency=') for o in options)  # the session owner's rate
     assert context.calls[2] == ('streaming', 1)
     source.close()
     assert context.calls[-2:] == [('done',), ('close',)]
+
+
+def test_owl_session_owner_sets_the_frequency(owl):
+    source = OwlMarkerSource('server', frequency_hz=480.0)
+    source.open()
+    assert 'frequency=480' in owl.CONTEXTS[-1].calls[1][1].split()
+    source.close()
 
 
 def test_owl_frames_become_marker_frames_and_one_read_drains_the_queue(owl):

@@ -237,7 +237,8 @@ class OwlMarkerSource:
     streaming
         1 TCP, 2 UDP unicast, 3 UDP broadcast.
     slave
-        Join a session another client runs (``slave=1``) instead of configuring the server.
+        Join a session another client runs (``slave=1``) instead of configuring the server;
+        the frequency is then the session's (read back from the server when it reports it).
     options
         Extra ``initialize`` options (e.g. ``profile=all120``), space-separated.
     timeout_s
@@ -283,10 +284,12 @@ class OwlMarkerSource:
 
     def initialize_options(self) -> str:
         """Return the options string passed to ``initialize``."""
-        parts = [f'timeout={int(self.timeout_s * 1e6)}', f'frequency={self.frequency_hz:g}',
-                 'event.markers=1']
+        parts = [f'timeout={int(self.timeout_s * 1e6)}']
         if self.slave:
-            parts.append('slave=1')
+            parts.append('slave=1')  # the session's owner sets the rate
+        else:
+            parts.append(f'frequency={self.frequency_hz:g}')
+        parts.append('event.markers=1')
         if self.options:
             parts.append(self.options)
         return ' '.join(parts)
