@@ -327,3 +327,29 @@ def test_hold_sets_the_goals_to_the_measured_positions(rig):
     flush(bank)
     assert bus.goal_positions()[1] == 2300
     assert bus.goal_positions()[2] == 2048
+
+
+def test_a_reversed_winding_flips_position_velocity_and_effort():
+    with Mx28BusEmulator() as bus:
+        bank = make_bank(bus, right_distal={'ratio': -2.0})
+        bank.configure()
+        bank.enable_torque(True, time.monotonic())
+        bank.command({'right_distal': 0.5})
+        flush(bank)
+        assert bus.goal_positions()[4] == 2048 - round(2 * 0.5 / RAD_PER_TICK)
+        bus.servo(4).set_external_load(0.3)
+        moving = until_state(bank, lambda s: s.velocities[3] > 0.0)
+        assert 0.0 < moving.positions[3] < 0.5  # closing, in the joint's sense
+        still = until_state(bank, lambda s: abs(s.positions[3] - 0.5) < 0.002)
+        assert still.efforts[3] == pytest.approx(-0.3, abs=0.01)
+        bank.close()
+
+
+def until_state(bank: ActuatorBank, predicate, timeout: float = 5.0):
+    """Read states until one satisfies ``predicate``; bounded."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        state = bank.read_state(time.monotonic())
+        if predicate(state):
+            return state
+    raise TimeoutError('no state satisfied the condition')

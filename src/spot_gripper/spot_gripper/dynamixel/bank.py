@@ -346,7 +346,12 @@ class ServoStatus:
 
 @dataclass(frozen=True)
 class BankState:
-    """One cycle's measurement, in joint order; NaN where a servo did not answer."""
+    """One cycle's measurement, in joint order; NaN where a servo did not answer.
+
+    Positions in joint-equivalent rad, velocities in joint-equivalent rad/s, efforts the
+    servo load as a fraction of its maximum, signed in the joint's sense (a negative ratio
+    flips it, as it flips position and velocity).
+    """
 
     names: tuple[str, ...]
     positions: tuple[float, ...]
@@ -904,7 +909,8 @@ class ActuatorBank:
             if servo.answered:
                 positions.append(transmission.to_joint(servo.position_ticks))
                 velocities.append(transmission.velocity_to_joint(servo.velocity_rad_s))
-                efforts.append(servo.load_fraction)
+                # load in the joint's sense: a reversed winding flips its sign too
+                efforts.append(math.copysign(1.0, transmission.ratio) * servo.load_fraction)
             else:
                 positions.append(math.nan)
                 velocities.append(math.nan)
