@@ -28,7 +28,9 @@ def free_udp_port():
 def bridge_process(port, **parameters):
     return NodeProcess('phasespace_bridge', ros_arguments(
         params_files=[config_path('phasespace_bridge.yaml')],
-        parameters={'udp.port': port, 'diagnostics.period_s': 0.25, **parameters}),
+        # a roomy socket buffer so a loaded test machine cannot overflow it and lose frames
+        parameters={'udp.port': port, 'diagnostics.period_s': 0.25,
+                    'udp.receive_buffer_bytes': 2 ** 21, **parameters}),
         env=dict(os.environ))
 
 
