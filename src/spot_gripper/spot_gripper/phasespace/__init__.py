@@ -6,6 +6,7 @@
 - :mod:`~spot_gripper.phasespace.transform`: millimetres and server axes -> metres, z up.
 - :mod:`~spot_gripper.phasespace.bridge`: the bridge's logic (drain, drops, stamps, counters).
 - :mod:`~spot_gripper.phasespace.emulator`: a stream emulator for tests, demos and the mock.
+- :mod:`~spot_gripper.phasespace.sender`: sending datagrams over UDP.
 - :mod:`~spot_gripper.phasespace.view`: a readable table of a frame.
 """
 
@@ -14,10 +15,12 @@ from spot_gripper.phasespace.clock import ClockOffsetTracker
 from spot_gripper.phasespace.datagram import DatagramError, MarkerFrame, decode, encode
 from spot_gripper.phasespace.emulator import (
     FrameEmulator,
+    PatternApplier,
     StreamEmulator,
     StreamPatterns,
     synthetic_markers,
 )
+from spot_gripper.phasespace.sender import DatagramSender, parse_destination
 from spot_gripper.phasespace.sources import (
     OwlMarkerSource,
     OwlNotInstalledError,
@@ -27,11 +30,13 @@ from spot_gripper.phasespace.sources import (
     UdpMarkerSource,
 )
 from spot_gripper.phasespace.transform import AxisMap, frame_to_metres
+from spot_gripper.phasespace.view import format_frame, format_markers
 
 __all__ = [
     'AxisMap', 'BridgeOutput', 'BridgeStats', 'ClockOffsetTracker', 'DatagramError',
-    'FrameEmulator', 'FrameSequence', 'MarkerBridge', 'MarkerFrame', 'OwlMarkerSource',
-    'OwlNotInstalledError', 'SourceBatch', 'SourceError', 'SourceReader', 'StreamEmulator',
-    'StreamPatterns', 'UdpMarkerSource', 'decode', 'encode', 'frame_to_metres',
+    'DatagramSender', 'FrameEmulator', 'FrameSequence', 'MarkerBridge', 'MarkerFrame',
+    'OwlMarkerSource', 'OwlNotInstalledError', 'PatternApplier', 'SourceBatch', 'SourceError',
+    'SourceReader', 'StreamEmulator', 'StreamPatterns', 'UdpMarkerSource', 'decode', 'encode',
+    'format_frame', 'format_markers', 'frame_to_metres', 'parse_destination',
     'synthetic_markers',
 ]
