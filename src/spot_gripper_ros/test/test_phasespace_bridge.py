@@ -117,25 +117,24 @@ def test_every_frame_sent_one_at_a_time_is_one_message(rig):
 
 
 def test_stamps_are_capture_times_on_the_ros_clock_not_arrival_times(rig):
+    # A 1 kHz server three days ahead of this machine. Each frame is sent only after the
+    # previous cloud came back, so arrivals are several milliseconds apart while the capture
+    # times are 1 ms apart: stamps must follow the captures.
     server_ahead_s = 86_400.0 * 3
-    start = time.time() + server_ahead_s
+    start = time.time() + server_ahead_s - 0.5  # captured half a second before sending
     captures = []
     for number in range(12):
-        capture_us = round((start + number / RATE) * 1e6)
+        capture_us = round((start + number * 1e-3) * 1e6)
         captures.append(capture_us * 1e-6)
         rig.send_frame(number, [1.0], [[0.0, 0.0, 0.0]], time_us=capture_us)
         rig.wait_clouds(number + 1)
-        if number % 3 == 2:
-            time.sleep(0.02)  # an uneven sender: arrivals bunch, capture times do not
     stamps = np.array([to_seconds(c.header.stamp) for c in rig.clouds])
-    # spaced like the captures, not like the arrivals, which have 20 ms pauses in them (the
-    # first frame is left out: the offset estimate settles once a faster frame comes by)
-    np.testing.assert_allclose(np.diff(stamps)[1:], np.diff(captures)[1:], atol=1e-3)
-    assert np.all(stamps[1:] - stamps[0] > 0)
-    # mapped onto this machine's clock: near the send times, a day-scale offset removed
-    assert abs(stamps[0] - (start - server_ahead_s)) < 0.5
+    np.testing.assert_allclose(np.diff(stamps), np.diff(captures), atol=2e-6)
+    # on this machine's clock, three days removed (a constant delay, here the half second,
+    # cannot be told apart from a clock offset, so it is part of the estimate)
+    assert stamps[0] == pytest.approx(start - server_ahead_s + 0.5, abs=0.25)
     offset = float(rig.status(lambda v: v['clock_offset_s'] != '')[0]['clock_offset_s'])
-    assert offset == pytest.approx(-server_ahead_s, abs=0.5)
+    assert offset == pytest.approx(-server_ahead_s + 0.5, abs=0.25)
 
 
 def test_malformed_datagrams_are_counted_by_reason_and_never_stop_the_bridge(rig):
