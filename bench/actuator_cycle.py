@@ -131,7 +131,7 @@ def main() -> int:
     print(f'Measured against the emulator on a pseudo-terminal, {args.cycles} cycles each '
           f'(command = sync write of 4 goals, then the state read); {os.cpu_count()} CPUs, '
           f'load average {load}')
-    print(f'{"setup":<58} {"median":>8} {"p90":>8} {"p99":>8} {"max":>8} {"CPU/cycle":>10}'
+    print(f'{"setup":<64} {"median":>8} {"p90":>8} {"p99":>8} {"max":>8} {"CPU/cycle":>10}'
           f' {"missed":>6}')
     for protocol in (2.0, 1.0):
         for where in ('thread', 'process'):
@@ -150,7 +150,7 @@ def main() -> int:
                     figures = measure(bank, args.cycles)
                     bank.close()
                 except BankError as error:
-                    print(f'{label:<58} failed: {error}')
+                    print(f'{label:<64} failed: {error}')
                     continue
                 finally:
                     if bus is not None:
@@ -158,7 +158,7 @@ def main() -> int:
                     if process is not None:
                         process.terminate()
                         process.wait(timeout=10)
-                print(f'{label:<58} {figures["median"]:>6.3f}ms {figures["p90"]:>6.3f}ms '
+                print(f'{label:<64} {figures["median"]:>6.3f}ms {figures["p90"]:>6.3f}ms '
                       f'{figures["p99"]:>6.3f}ms {figures["max"]:>6.2f}ms '
                       f'{figures["cpu"]:>8.3f}ms {figures["missed"]:>6d}')
     return 0

@@ -314,3 +314,18 @@ def test_a_signal_leaves_torque_off(bus, tmp_path, signum):
         process.stop()
     assert torques(bus) == [False] * 4, process.output()
     assert 'torque off' in process.output()
+
+
+def test_autostart_waits_for_a_port_that_appears_later(tmp_path, probe):
+    link = tmp_path / 'ttyMX28'
+    node = RunningNode(robot_parameters(port=str(link), autostart=True))
+    emulator = Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=2.0, link=link)
+    try:
+        wait_for(lambda: node.node._last_configure_error, 5.0, 'a failed configure attempt')
+        assert 'cannot configure' in node.node._last_configure_error
+        emulator.start()
+        wait_for(lambda: all(torques(emulator)), 10.0, 'configured and active')
+        assert lifecycle_state(probe) == State.PRIMARY_STATE_ACTIVE
+    finally:
+        node.close()
+        emulator.stop()
