@@ -390,6 +390,23 @@ def test_joint_loop_off_passes_the_reference_and_switches_on_bumplessly(tmp_path
     assert loop.step(-0.8, -0.7, DT, enabled=True) == pytest.approx(-0.8, abs=0.01)
 
 
+@pytest.mark.parametrize('kind', CONTROLLER_TYPES)
+def test_joint_loop_takes_up_a_reference_step_at_the_switch_on(tmp_path, kind):
+    # the paper's experiment: OFF with r = 0 until 20 s, then ON as r steps to -45 deg
+    loop = loop_for(tmp_path, f'type: {kind}\nnone: {{transfer_time: 0.0}}')
+    loop.step(0.0, 0.0, None, enabled=False)
+    for _ in range(50):
+        assert loop.step(0.0, 0.01, DT, enabled=False) == 0.0
+    step = loop.step(math.radians(-45.0), 0.01, DT, enabled=True)
+    if kind == 'none':
+        assert step == pytest.approx(math.radians(-45.0))
+    else:
+        # the integrator takes the step up: the command moves by one integration step (the
+        # indirect law's is K e T ~ 3 deg here), where taking the step raw would ask for
+        # u = chi1 r - (chi1 k1 + chi2 k2) e ~ -180 deg
+        assert abs(step) < math.radians(5.0)
+
+
 def test_joint_loop_holds_on_a_stamp_that_does_not_advance(tmp_path):
     loop = loop_for(tmp_path, 'type: pid')
     first = loop.step(-0.5, -0.6, None)

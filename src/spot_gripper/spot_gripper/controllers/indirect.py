@@ -70,7 +70,8 @@ class IndirectAdaptive(Controller):
                                   choices=('chi2', 'chi1')),
         'initial_estimates': ParamSpec('float3', [1.0, 1.0, 0.0], 'initial chi1_hat, chi2_hat and '
                                  'D_hat (the last in rad)'),
-        'chi_min': ParamSpec(float, 0.05, 'lower bound of chi1_hat and chi2_hat', minimum=0.0),
+        'chi_min': ParamSpec(float, 0.05, 'lower bound of chi1_hat and chi2_hat', minimum=0.0,
+                             min_open=True),
         'chi_max': ParamSpec(float, 20.0, 'upper bound of chi1_hat and chi2_hat', minimum=0.0,
                              min_open=True),
         'disturbance_max': ParamSpec(float, 1.0, 'upper bound of D_hat (rad)', minimum=0.0),

@@ -8,12 +8,14 @@ off, and turns one measurement into exactly one command:
   if there is one, else the measurement (the actuator is assumed to sit where the joint is),
   else 0.
 - Enabled: the law runs. Disabled (the paper's "OFF" switch): the reference is passed through
-  (with the pass-through's bumpless fade), and the law is re-initialised on every sample so
-  that switching it on again does not move the command.
-- :meth:`apply` takes new settings: a change of type builds the new law and initialises it
-  from the last command (a bumpless switch); other changes reconfigure the law in place,
-  keeping its estimates, and (for laws with an integrator that can absorb it) re-initialise
-  it from the last command so that new gains do not make the command jump either.
+  (with the pass-through's bumpless fade).
+- Bumpless switching: whenever a path starts (switch-on, switch-off, a new law, new gains of
+  a law with an integrator), it is initialised at the first sample it runs, from the command
+  in force and with that sample's reference and measurement; a reference step arriving with
+  the switch-on is therefore taken up by the law's integrator, exactly as the offline
+  simulation's switch-on does.
+- :meth:`apply` takes new settings: a change of type builds the new law; other changes
+  reconfigure the law in place, keeping its estimates.
 """
 
 import math
@@ -38,7 +40,9 @@ class JointLoop:
         self.last_measurement = math.nan
         self.switches = 0
         self.stale_samples = 0
-        self._was_on = False
+        self._on = False
+        self._law_fresh = True     # initialise the law from the command in force when it runs
+        self._bypass_fresh = True
 
     @property
     def kind(self) -> str:
@@ -52,19 +56,27 @@ class JointLoop:
         if dt is None or not dt > 0.0 or self.last_command is None:
             command = self._hold(reference, measurement)
         elif on:
-            if not self._was_on:
-                # Switched ON: start the law from the command in force and the reference of
-                # *this* sample. (Initialising from the previous OFF sample alone would miss
-                # a reference step taken at the switch, as in the paper's maneuvers at 20 s;
-                # the indirect law then starts with a huge error and no integral to balance
-                # it, saturates and rings: RMS 6.3 deg instead of 0.3 deg on the mock.)
+            if self._law_fresh:
+                # switched on (or a new law, or new gains) at this sample: start the law from
+                # the command in force, with this sample's reference and measurement, as
+                # the offline simulation does at its switch-on. Initialising from the previous
+                # OFF sample would miss a reference step taken at the switch (the paper's
+                # maneuvers at 20 s): the indirect law then starts with a huge error and no
+                # integral to balance it, saturates and rings (RMS 6.3 deg instead of 0.3 deg
+                # on the mock).
                 self.law.initialize(reference, measurement, self.last_command)
+                self._law_fresh = False
             command = self.law.update(reference, measurement, dt)
-            self.bypass.initialize(reference, measurement, command)
         else:
+            if self._bypass_fresh:
+                self.bypass.initialize(reference, measurement, self.last_command)
+                self._bypass_fresh = False
             command = self.bypass.update(reference, measurement, dt)
-            self.law.initialize(reference, measurement, command)
-        self._was_on = on
+        if on != self._on:
+            # the other path starts bumplessly when it next runs
+            self._law_fresh = self._law_fresh or not on
+            self._bypass_fresh = self._bypass_fresh or on
+            self._on = on
         self.last_command = command
         self.last_reference = reference
         self.last_measurement = measurement
@@ -75,8 +87,7 @@ class JointLoop:
             start = next((v for v in (reference, measurement) if math.isfinite(v)), 0.0)
             first = min(max(start, self.law.params['command_min']),
                         self.law.params['command_max'])
-            self.law.initialize(reference, measurement, first)
-            self.bypass.initialize(reference, measurement, first)
+            self._law_fresh = self._bypass_fresh = True
             return first
         self.stale_samples += 1
         return self.last_command
@@ -87,17 +98,14 @@ class JointLoop:
             law = make_controller(settings.type, settings.params(),
                                   f'{self.joint}.{settings.type}')
             law.counters = self.law.counters  # the joint's counts carry on across laws
-            if self.last_command is not None:
-                law.initialize(self.last_reference, self.last_measurement, self.last_command)
             self.law = law
+            self._law_fresh = True
             self.switches += 1
         else:
             self.law.configure(settings.params(), f'{self.joint}.{settings.type}')
-            if self.law.retune_bumpless and self.last_command is not None:
-                # new gains would move the command at once (Kp e, k1 w...): let the
-                # integrator absorb the difference instead
-                self.law.initialize(self.last_reference, self.last_measurement,
-                                    self.last_command)
+            # new gains would move the command at once (Kp e, k1 w...): a law whose
+            # integrator can absorb the difference restarts from the command in force
+            self._law_fresh = self._law_fresh or self.law.retune_bumpless
         self.bypass.configure(settings.params('none'), f'{self.joint}.none')
         self.enabled_here = settings.enabled
         self.settings = settings
