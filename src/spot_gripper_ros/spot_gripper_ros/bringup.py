@@ -27,6 +27,7 @@ from spot_gripper_ros.processes import NodeProcess, ros_arguments
 ARMS = ('straight', 'bent', 'moving')
 MANEUVERS = ('hold', 'sine')
 TIME_MODES = ('real', 'sim', 'lockstep')
+MOCK_MODES = ('topics', 'devices')
 
 
 @dataclass
@@ -45,7 +46,9 @@ class NodeSpec:
 def bringup_nodes(controller: str = 'pid', arm: str = 'straight', maneuver: str = 'hold',
                   use_mock_hardware: bool = True, time_mode: str = 'real',
                   real_time_factor: float = 1.0, seed: int = 0,
-                  duration_s: float | None = None, record: str = '') -> list[NodeSpec]:
+                  duration_s: float | None = None, record: str = '',
+                  mock_mode: str = 'topics', devices_link: str = '/tmp/spot_gripper_mx28',
+                  devices_udp_port: int = 31535) -> list[NodeSpec]:
     """Return the nodes of the suite for one experiment case.
 
     Parameters
@@ -69,12 +72,23 @@ def bringup_nodes(controller: str = 'pid', arm: str = 'straight', maneuver: str 
         Maneuver length (default: the maneuver file's, the paper's 500 s).
     record
         When set, a ``recorder`` writes the experiment topics to this bag path.
+    mock_mode
+        ``topics``: the mock stands in for the bridge and the actuator bank. ``devices``: the
+        mock drives an emulated MX-28 bus (at ``devices_link``) and PhaseSpace stream (to
+        ``devices_udp_port``), and the real ``phasespace_bridge`` and ``actuator_bank`` run
+        against them (real time only).
+    devices_link, devices_udp_port
+        Where the emulated devices are, in devices mode.
 
     """
     _check_choice('controller', controller, CONTROLLER_TYPES)
     _check_choice('arm', arm, ARMS)
     _check_choice('maneuver', maneuver, MANEUVERS)
     _check_choice('time_mode', time_mode, TIME_MODES)
+    _check_choice('mock_mode', mock_mode, MOCK_MODES)
+    devices = use_mock_hardware and mock_mode == 'devices'
+    if devices and time_mode != 'real':
+        raise ValueError('the devices mock runs in real time only (time_mode real)')
     sim_time = use_mock_hardware and time_mode != 'real'
     common = {'use_sim_time': True} if sim_time else {}
     maneuver_parameters = {**common, 'kind': maneuver}
@@ -82,13 +96,25 @@ def bringup_nodes(controller: str = 'pid', arm: str = 'straight', maneuver: str 
         maneuver_parameters['duration_s'] = float(duration_s)
     nodes = []
     if use_mock_hardware:
-        nodes.append(NodeSpec('mock_hardware', [], {
-            'plant_file': str(config_path('plant.yaml')), 'arm': arm, 'time_mode': time_mode,
-            'real_time_factor': float(real_time_factor), 'seed': int(seed)}))
-    else:
-        nodes.append(NodeSpec('phasespace_bridge', [config_path('phasespace_bridge.yaml')]))
-        nodes.append(NodeSpec('actuator_bank', [config_path('actuator_bank.yaml')],
-                              {'autostart': True}))
+        mock = {'plant_file': str(config_path('plant.yaml')), 'arm': arm, 'time_mode': time_mode,
+                'real_time_factor': float(real_time_factor), 'seed': int(seed)}
+        if devices:
+            mock.update({'mode': 'devices', 'devices.serial_link': str(devices_link),
+                         'devices.udp_port': int(devices_udp_port)})
+        nodes.append(NodeSpec('mock_hardware', [], mock))
+    if not use_mock_hardware or devices:
+        bridge, bank = {}, {'autostart': True}
+        if devices:
+            bridge = {'source': 'udp', 'udp.port': int(devices_udp_port),
+                      'udp.bind_address': '127.0.0.1'}
+            # a pseudo-terminal served by a Python thread answers slower than a servo: give the
+            # SDK the longer timeouts of an FTDI adapter at the default latency timer, and do
+            # not let a busy simulation host trip the servos' bus watchdog
+            bank.update({'port': str(devices_link), 'latency_timer_ms': 16.0,
+                         'bus_watchdog': 0.0})
+        nodes.append(NodeSpec('phasespace_bridge', [config_path('phasespace_bridge.yaml')],
+                              bridge))
+        nodes.append(NodeSpec('actuator_bank', [config_path('actuator_bank.yaml')], bank))
     nodes += [
         NodeSpec('joint_estimator', [config_path('geometry.yaml'),
                                      config_path('joint_estimator.yaml')], dict(common)),
@@ -150,6 +176,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--duration', type=float, default=None, help='maneuver length, s')
     parser.add_argument('--record', default='', help='record the experiment to this bag')
+    parser.add_argument('--mock-mode', choices=MOCK_MODES, default='topics',
+                        help='devices: real bridge and actuator bank on emulated devices')
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -159,7 +187,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(_strip_ros_args(sys.argv[1:] if argv is None else argv))
     nodes = bringup_nodes(args.controller, args.arm, args.maneuver,
                           args.use_mock_hardware == 'true', args.time_mode,
-                          args.real_time_factor, args.seed, args.duration, args.record)
+                          args.real_time_factor, args.seed, args.duration, args.record,
+                          args.mock_mode)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())

@@ -28,6 +28,15 @@ Time modes (``time_mode``):
 
 A command that is NaN or missing for a joint keeps that servo's last goal (the plant holds
 it), so the mock is safe whatever the controller does; NaN commands are counted.
+
+Devices mode (``mode: devices``, real time only): instead of the topics above, the node drives
+emulated devices so that the real ``phasespace_bridge`` and ``actuator_bank`` run unchanged —
+an MX-28 bus on a pseudo-terminal (:class:`spot_gripper.dynamixel.emulator.Mx28BusEmulator`,
+reached at ``devices.serial_link``) and a PhaseSpace marker stream over loopback UDP
+(:class:`spot_gripper.phasespace.StreamEmulator`, to ``devices.udp_port``). Each frame the
+plant takes the servos' goal positions (through the transmission of
+``devices.actuator_bank_file``; a servo with torque off holds), and the servos report the
+plant's servo position back.
 """
 
 import math
@@ -43,8 +52,12 @@ from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, PointCloud2
 
+from spot_gripper.config import config_path, load_yaml, node_parameters
+from spot_gripper.dynamixel.bank import BankConfig
+from spot_gripper.dynamixel.emulator import Mx28BusEmulator
 from spot_gripper.geometry import load_geometry
 from spot_gripper.mock_robot import MockRobot, Occlusion
+from spot_gripper.phasespace import StreamEmulator
 from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
@@ -54,6 +67,7 @@ COMMAND_TOPIC = 'actuator_bank/command'
 STATE_TOPIC = 'actuator_bank/state'
 REFERENCE_TOPIC = 'gripper/reference'
 TIME_MODES = ('real', 'sim', 'lockstep')
+MODES = ('topics', 'devices')
 
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
@@ -74,6 +88,12 @@ class MockHardware(Node):
                              f'got {p["time_mode"]!r}')
         if self.get_parameter('use_sim_time').value:
             raise ValueError('mock_hardware is the clock source: do not set use_sim_time on it')
+        if p['mode'] not in MODES:
+            raise ValueError(f'parameter mode must be one of {MODES}, got {p["mode"]!r}')
+        if p['mode'] == 'devices' and p['time_mode'] != 'real':
+            raise ValueError('devices mode runs in real time only (time_mode: real): the real '
+                             'bridge and actuator bank run on the wall clock')
+        self.mode = p['mode']
         self.time_mode = p['time_mode']
         self.robot = MockRobot(
             load_plant_parameters(p['plant_file'] or None), arm=p['arm'], seed=p['seed'],
@@ -95,13 +115,21 @@ class MockHardware(Node):
         self._reference_ns = -1
         self._wall_start = time.monotonic()
 
+        self.devices: _Devices | None = None
+        if self.mode == 'devices':
+            self.devices = _Devices(p['devices.serial_link'], p['devices.udp_port'],
+                                    p['devices.actuator_bank_file'])
+            self.get_logger().info(
+                f'devices: MX-28 bus at {self.devices.bus.path}, marker datagrams to '
+                f'127.0.0.1:{p["devices.udp_port"]}')
         self._markers = self.create_publisher(PointCloud2, MARKER_TOPIC, qos_profile_sensor_data)
         self._state = self.create_publisher(JointState, STATE_TOPIC, 10)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
                        if self.time_mode != 'real' else None)
-        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
-                                 qos_profile_sensor_data)
+        if self.devices is None:
+            self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
+                                     qos_profile_sensor_data)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.time_mode == 'lockstep':
             self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
@@ -143,6 +171,16 @@ class MockHardware(Node):
              {'floating_point_range': _float_range(0.001, 60.0)}),
             ('lockstep.wait_for_reference', True,
              'lockstep: wait for the reference of each step when a maneuver publishes', {}),
+            ('mode', 'topics', 'topics | devices (emulated MX-28 bus and PhaseSpace stream)',
+             {}),
+            ('devices.serial_link', '/tmp/spot_gripper_mx28',
+             'devices mode: path of the link to the emulated MX-28 bus (actuator_bank.port)',
+             {}),
+            ('devices.udp_port', 31535, 'devices mode: UDP port of the phasespace_bridge',
+             {'integer_range': [IntegerRange(from_value=1, to_value=65535)]}),
+            ('devices.actuator_bank_file', '',
+             'devices mode: actuator bank file (servo ids, transmission); empty = '
+             'config/actuator_bank.yaml', {}),
             ('lockstep.startup_timeout_s', 30.0,
              'lockstep: wall time to wait for the estimator and controller to appear',
              {'floating_point_range': _float_range(0.0, 600.0)}),
@@ -181,6 +219,8 @@ class MockHardware(Node):
     def _on_frame_timer(self) -> None:
         """Real and sim time: hold the last command over one frame, then publish the next."""
         if self.counts['frames'] > 0:
+            if self.devices is not None:
+                self.commands = self.devices.goals()
             self.robot.step(self.commands, self.dt_ns * 1e-9)
             self.step_ns += self.dt_ns
         if self._clock_pub is not None:
@@ -238,6 +278,10 @@ class MockHardware(Node):
         return to_stamp(self.step_ns * 1e-9)
 
     def _publish_frame(self) -> None:
+        if self.devices is not None:
+            self.devices.publish(self.robot)
+            self.counts['frames'] += 1
+            return
         stamp = self._stamp()
         _, ids, cond, xyz = self.robot.marker_frame()
         self._markers.publish(marker_cloud(ids, cond, xyz, stamp=stamp, frame_id=self.frame_id))
@@ -264,6 +308,63 @@ class MockHardware(Node):
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(msg)
+
+
+    def destroy_node(self) -> None:
+        """Stop the emulated devices, then the node."""
+        if self.devices is not None:
+            self.devices.close()
+            self.devices = None
+        super().destroy_node()
+
+
+class _Devices:
+    """The emulated MX-28 bus and PhaseSpace stream of devices mode."""
+
+    def __init__(self, serial_link: str, udp_port: int, bank_file: str) -> None:
+        path = bank_file or config_path('actuator_bank.yaml')
+        bank = BankConfig.from_parameters(
+            node_parameters(load_yaml(path), 'actuator_bank', str(path)),
+            ignore=_BANK_NODE_KEYS, where=str(path))
+        self.joints = {j.name: j for j in bank.joints}
+        self.bus = Mx28BusEmulator(
+            ids=[j.servo_id for j in bank.joints], protocol=bank.protocol_version,
+            link=serial_link,
+            initial_positions={j.servo_id: j.transmission.to_ticks(0.0) for j in bank.joints})
+        for joint in bank.joints:
+            # the plant moves the servos; the emulator only answers the bus
+            self.bus.servo(joint.servo_id).external_motion = True
+        self.bus.start()
+        self.stream = StreamEmulator([('127.0.0.1', int(udp_port))])
+
+    def goals(self) -> dict[str, float]:
+        """Return the joint-equivalent goal of every servo with torque on (others hold)."""
+        goals = {}
+        for name, joint in self.joints.items():
+            servo = self.bus.servo(joint.servo_id)
+            if servo.torque_enabled:
+                goals[name] = joint.transmission.to_joint(servo.goal_position)
+        return goals
+
+    def publish(self, robot: MockRobot) -> None:
+        """Report the plant's servos on the bus and send the markers of this frame."""
+        for name, (position, _, load) in robot.servo_state().items():
+            joint = self.joints.get(name)
+            if joint is not None:
+                servo = self.bus.servo(joint.servo_id)
+                servo.set_present_position(joint.transmission.to_ticks(position))
+                servo.set_external_load(load)
+        number, ids, cond, xyz = robot.marker_frame()
+        self.stream.send_markers(number, self.stream.server_time_us(), ids, cond, xyz * 1e3)
+
+    def close(self) -> None:
+        """Stop the bus and close the socket."""
+        self.bus.stop()
+        self.stream.close()
+
+
+# actuator_bank parameters that are the node's, not the bank's
+_BANK_NODE_KEYS = ('update_rate', 'diagnostics_period', 'autostart', 'reconnect_period')
 
 
 def main(args: list[str] | None = None) -> None:

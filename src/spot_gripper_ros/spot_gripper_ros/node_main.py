@@ -19,22 +19,27 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     """Initialise rclpy, build the node with ``factory``, spin it; return the exit status."""
     rclpy.init(args=args)
     node = None
-    status = 0
     try:
-        node = factory()
+        try:
+            node = factory()
+        except ValueError as error:
+            print(f'[{name}] cannot start: {error}', file=sys.stderr, flush=True)
+            return 1
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as error:
-        print(f'[{name}] cannot start: {error}', file=sys.stderr, flush=True)
-        status = 1
+    except Exception:
+        if rclpy.ok():
+            raise
+        # Ctrl-C or SIGTERM shut the context down while a callback was running (rclpy then
+        # raises RCLError from whatever call the callback was making): a clean shutdown.
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return status
+    return 0
 
 
 def not_built(name: str, issue: str) -> int:
