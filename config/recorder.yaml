@@ -20,7 +20,7 @@ recorder:
       - /diagnostics
     output: ""              # bag directory to create; empty: spot_gripper_<date>-<time>
     storage: mcap           # mcap | sqlite3
-    reliability: best_effort  # best_effort matches reliable and best-effort publishers
+    reliability: auto       # auto: reliable if every publisher is | best_effort | reliable
     queue_depth: 100        # history depth of each subscription
     case: ""                # label in the bag metadata; analyze groups trials by it
     flush_period: 1.0       # s between pushes of buffered messages to the file

@@ -14,8 +14,11 @@ Parameters (all read-only; see ``config/recorder.yaml``):
   other topic's type is discovered from the graph once a publisher appears.
 - ``output``: the bag directory to create (default ``spot_gripper_<date>-<time>``).
 - ``storage``: ``mcap`` or ``sqlite3``.
-- ``reliability``: ``best_effort`` (default: matches reliable and best-effort publishers) or
-  ``reliable``; ``queue_depth``: the subscriptions' history depth.
+- ``reliability``: ``auto`` (default, as ``ros2 bag record`` does: a topic is subscribed once
+  its publishers are discovered, reliably when all of them are reliable, best-effort
+  otherwise), ``best_effort`` (subscribe at once; matches every publisher but may lose
+  messages under load) or ``reliable``; ``queue_depth``: the subscriptions' history depth.
+  The publishers' offered QoS go into the bag metadata, for ``ros2 bag play``.
 - ``flush_period``: seconds between pushes of buffered data to the file.
 - ``case``: a label stored in the bag metadata (``custom_data.case``); ``spot-gripper analyze``
   groups trials by it.
@@ -27,6 +30,7 @@ flushed (every ``flush_period``) is rebuilt into a complete bag by
 ``spot-gripper bag-recover BAG``.
 """
 
+from collections.abc import Sequence
 import importlib
 import re
 import sys
@@ -40,9 +44,19 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     ParameterType,
 )
+from rclpy.duration import Duration
+from rclpy.event_handler import SubscriptionEventCallbacks
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2
 
@@ -75,6 +89,8 @@ KNOWN_TYPES: dict[str, type] = {
 _TYPE_NAME = re.compile(r'^[A-Za-z_]\w*/msg/[A-Za-z_]\w*$')
 _RELIABILITY = {'best_effort': ReliabilityPolicy.BEST_EFFORT,
                 'reliable': ReliabilityPolicy.RELIABLE}
+RELIABILITY_CHOICES: tuple[str, ...] = ('auto', 'best_effort', 'reliable')
+_INFINITE_SEC, _INFINITE_NSEC = 2147483647, 4294967295  # how rosbag2 writes "infinite"
 
 
 def type_name(msg_class: type) -> str:
@@ -92,6 +108,24 @@ def import_message(name: str) -> type:
         return getattr(importlib.import_module(f'{package}.msg'), message)
     except (ImportError, AttributeError) as error:
         raise ValueError(f'message type {name!r} is not installed: {error}') from error
+
+
+def _qos_time(duration: Duration) -> QosTime:
+    sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
+    if sec >= _INFINITE_SEC:
+        return QosTime(_INFINITE_SEC, _INFINITE_NSEC)
+    return QosTime(sec, nsec)
+
+
+def offered_qos(profile: QoSProfile) -> Qos:
+    """Return a publisher's QoS profile as the bag metadata records it."""
+    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
+               reliability=QosReliability(int(profile.reliability)),
+               durability=QosDurability(int(profile.durability)),
+               deadline=_qos_time(profile.deadline), lifespan=_qos_time(profile.lifespan),
+               liveliness=QosLiveliness(int(profile.liveliness)),
+               liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
 def parse_topic(entry: str) -> tuple[str, str | None]:
@@ -113,12 +147,11 @@ class Recorder(Node):
         if storage not in STORAGES:
             raise ValueError(f'storage must be one of {STORAGES}, got {storage!r}')
         reliability = get('reliability').value
-        if reliability not in _RELIABILITY:
-            raise ValueError(f'reliability must be one of {sorted(_RELIABILITY)}, '
+        if reliability not in RELIABILITY_CHOICES:
+            raise ValueError(f'reliability must be one of {RELIABILITY_CHOICES}, '
                              f'got {reliability!r}')
-        self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=get('queue_depth').value,
-                               reliability=_RELIABILITY[reliability],
-                               durability=DurabilityPolicy.VOLATILE)
+        self._reliability = reliability
+        self._depth = get('queue_depth').value
         # topic (resolved) -> message type name, or None until discovered
         self._wanted: dict[str, str | None] = {}
         for entry in get('topics').value:
@@ -139,9 +172,10 @@ class Recorder(Node):
         except BagError as error:
             raise ValueError(str(error)) from error
         self._subscriptions_by_topic: dict = {}
-        for topic, msgtype in self._wanted.items():
-            if msgtype is not None:
-                self._subscribe(topic, msgtype)
+        if reliability != 'auto':
+            for topic, msgtype in self._wanted.items():
+                if msgtype is not None:
+                    self._subscribe(topic, msgtype, reliability)
         self._discovery_timer = None
         if self._pending():
             self._discovery_timer = self.create_timer(get('discovery_period').value,
@@ -172,8 +206,9 @@ class Recorder(Node):
         self.declare_parameter('output', '', text(
             'bag directory to create (must not exist); empty: spot_gripper_<date>-<time>'))
         self.declare_parameter('storage', 'mcap', text('bag storage: mcap or sqlite3'))
-        self.declare_parameter('reliability', 'best_effort', text(
-            'subscription reliability: best_effort (matches every publisher) or reliable'))
+        self.declare_parameter('reliability', 'auto', text(
+            'subscription reliability: auto (reliable when every publisher is, decided once '
+            'they are discovered), best_effort (matches every publisher) or reliable'))
         self.declare_parameter('queue_depth', 100, ParameterDescriptor(
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='history depth of each subscription',
@@ -190,17 +225,26 @@ class Recorder(Node):
     def _pending(self) -> list[str]:
         return [topic for topic in self._wanted if topic not in self._subscriptions_by_topic]
 
-    def _subscribe(self, topic: str, msgtype: str) -> None:
+    def _subscribe(self, topic: str, msgtype: str, reliability: str,
+                   offered: Sequence[Qos] = ()) -> None:
         try:
             msg_class = import_message(msgtype)
-            self._bag.add_topic(topic, msgtype)
+            self._bag.add_topic(topic, msgtype, offered)
         except (ValueError, BagError) as error:
             self.get_logger().error(f'cannot record {topic}: {error}')
             self._wanted.pop(topic)
             return
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth,
+                         reliability=_RELIABILITY[reliability],
+                         durability=DurabilityPolicy.VOLATILE)
+        events = SubscriptionEventCallbacks(
+            incompatible_qos=lambda _event, t=topic: self.get_logger().warning(
+                f'a publisher of {t} offers QoS the {reliability} subscription cannot match; '
+                'its messages are not recorded (set reliability: best_effort)'))
         self._subscriptions_by_topic[topic] = self.create_subscription(
-            msg_class, topic, lambda data, t=topic: self._write(t, data), self._qos, raw=True)
-        self.get_logger().info(f'recording {topic} ({msgtype})')
+            msg_class, topic, lambda data, t=topic: self._write(t, data), qos, raw=True,
+            event_callbacks=events)
+        self.get_logger().info(f'recording {topic} ({msgtype}, {reliability})')
 
     def _write(self, topic: str, data: bytes) -> None:
         if self._bag.is_open:
@@ -209,16 +253,27 @@ class Recorder(Node):
     def _discover(self) -> None:
         graph = dict(self.get_topic_names_and_types())
         for topic in self._pending():
-            types = graph.get(topic)
-            if not types:
+            msgtype = self._wanted[topic]
+            if msgtype is None:
+                types = graph.get(topic)
+                if not types:
+                    continue
+                if len(types) > 1:
+                    self.get_logger().warning(
+                        f'{topic} is published with several types {types}; not recording it',
+                        throttle_duration_sec=10.0)
+                    continue
+                msgtype = self._wanted[topic] = types[0]
+            if self._reliability != 'auto':
+                self._subscribe(topic, msgtype, self._reliability)
                 continue
-            if len(types) > 1:
-                self.get_logger().warning(
-                    f'{topic} is published with several types {types}; not recording it',
-                    throttle_duration_sec=10.0)
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
                 continue
-            self._wanted[topic] = types[0]
-            self._subscribe(topic, types[0])
+            profiles = [p.qos_profile for p in publishers]
+            best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in profiles)
+            self._subscribe(topic, msgtype, 'best_effort' if best_effort else 'reliable',
+                            [offered_qos(p) for p in profiles])
         if not self._pending() and self._discovery_timer is not None:
             self._discovery_timer.cancel()
 

@@ -6,6 +6,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
+from rosbags.interfaces import QosReliability
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64
@@ -17,6 +18,10 @@ from spot_gripper_ros.processes import NodeProcess, ros_arguments
 from spot_gripper_ros.recorder import EXPERIMENT_TOPICS
 from spot_gripper_ros.testing import Probe, wait_for
 
+# A reliable publisher keeps only its history depth for late acknowledgements: deep enough
+# for every message a test sends.
+DEPTH = 100
+TIMEOUT = 30.0  # bounded waits; generous for a loaded machine
 ROS_TYPES = {'/joint_states': JointState, '/actuator_bank/command': JointState,
              '/phasespace/markers': PointCloud2, '/extra/level': Float64,
              '/diagnostics': DiagnosticArray}
@@ -39,9 +44,23 @@ def _recorded_counts(diagnostics):
     return {}
 
 
+def _settled_count(diagnostics, topic, timeout=TIMEOUT):
+    """Return the recorder's count for ``topic`` once two more reports leave it unchanged."""
+    seen = []
+
+    def settled():
+        latest = _recorded_counts(diagnostics).get(topic, 0)
+        if not seen or seen[-1][1] != latest:
+            seen.append((len(diagnostics), latest))
+        return latest > 0 and len(diagnostics) >= seen[-1][0] + 2
+
+    wait_for(settled, timeout, f'the count of {topic} to settle')
+    return seen[-1][1]
+
+
 def _assert_clean_exit(recorder):
     """Check that the recorder exits 0 after a signal, having closed its bag."""
-    status = recorder.wait(10.0)
+    status = recorder.wait(TIMEOUT)
     output = recorder.output()
     assert 'closed' in output, output
     # Known race in run_node (node_main.py): a signal that shuts the context down while the
@@ -72,11 +91,12 @@ def test_sigterm_leaves_a_whole_bag_of_everything_received(tmp_path, storage):
     try:
         with Probe() as probe:
             diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
-            states = probe.publisher('joint_states', JointState, wait_subscribers=1)
-            commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1)
+            commands = probe.publisher('actuator_bank/command', JointState, DEPTH,
+                                       wait_subscribers=1)
             markers = probe.publisher('phasespace/markers', PointCloud2,
                                       qos_profile_sensor_data, wait_subscribers=1)
-            level = probe.publisher('extra/level', Float64, wait_subscribers=1)
+            level = probe.publisher('extra/level', Float64, DEPTH, wait_subscribers=1)
             for i in range(count):
                 stamp = to_stamp(50.0 + 0.02 * i)
                 states.publish(joint_state(['left_proximal'], [0.01 * i], [0.1], stamp=stamp))
@@ -86,18 +106,25 @@ def test_sigterm_leaves_a_whole_bag_of_everything_received(tmp_path, storage):
                 markers.publish(marker_cloud([1, 2], [1.0, 0.0], [[0.1, 0.2, 0.3]] * 2,
                                              stamp=stamp))
                 level.publish(Float64(data=float(i)))
-            wanted = ['/joint_states', '/actuator_bank/command', '/phasespace/markers',
-                      '/extra/level']
-            wait_for(lambda: all(_recorded_counts(diagnostics).get(t) == count for t in wanted),
-                     15.0, f'the recorder to report {count} messages on each topic')
+            reliable = ['/joint_states', '/actuator_bank/command', '/extra/level']
+            wait_for(lambda: all(_recorded_counts(diagnostics).get(t) == count
+                                 for t in reliable), TIMEOUT,
+                     f'the recorder to report {count} messages on each reliable topic')
+            # best-effort markers may lose a message under load: take what was reported
+            markers_recorded = _settled_count(diagnostics, '/phasespace/markers')
         recorder.send_signal(signal.SIGTERM)
         _assert_clean_exit(recorder)
     finally:
         recorder.stop()
 
     decoded, counts = _read_all(bag)
-    for topic in wanted:
+    for topic in reliable:
         assert counts[topic] == count
+    assert counts['/phasespace/markers'] == markers_recorded > 0
+    with Reader(bag) as reader:  # the publishers' QoS, for ros2 bag play
+        offered = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    assert offered['/phasespace/markers'][0].reliability == QosReliability.BEST_EFFORT
+    assert offered['/joint_states'][0].reliability == QosReliability.RELIABLE
     assert [m.position[0] for m in decoded['/joint_states']] == pytest.approx(
         [0.01 * i for i in range(count)])
     assert [m.data for m in decoded['/extra/level']] == [float(i) for i in range(count)]
@@ -111,14 +138,15 @@ def test_sigterm_leaves_a_whole_bag_of_everything_received(tmp_path, storage):
     assert commands.stamp == pytest.approx([50.0 + 0.02 * i for i in range(count)])
 
 
-@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])
-def test_a_bag_cut_by_a_signal_mid_stream_still_reads(tmp_path, signum):
+@pytest.mark.parametrize(('signum', 'reliability'), [(signal.SIGTERM, 'auto'),
+                                                     (signal.SIGINT, 'best_effort')])
+def test_a_bag_cut_by_a_signal_mid_stream_still_reads(tmp_path, signum, reliability):
     bag = tmp_path / 'cut'
-    recorder = _recorder(bag, storage='mcap', flush_period=0.05)
+    recorder = _recorder(bag, storage='mcap', flush_period=0.05, reliability=reliability)
     try:
         with Probe() as probe:
             diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
-            states = probe.publisher('joint_states', JointState, wait_subscribers=1)
+            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1)
             sent = []
 
             def publish() -> None:
@@ -127,7 +155,7 @@ def test_a_bag_cut_by_a_signal_mid_stream_still_reads(tmp_path, signum):
                                            stamp=to_stamp(1.0 + 0.005 * len(sent))))
 
             probe.node.create_timer(0.005, publish)
-            wait_for(lambda: _recorded_counts(diagnostics).get('/joint_states', 0) > 20, 15.0,
+            wait_for(lambda: _recorded_counts(diagnostics).get('/joint_states', 0) > 20, TIMEOUT,
                      'the recorder to write messages')
             recorder.send_signal(signum)  # while messages keep coming
             _assert_clean_exit(recorder)
@@ -140,14 +168,13 @@ def test_a_bag_cut_by_a_signal_mid_stream_still_reads(tmp_path, signum):
 
 
 def test_bad_parameters_fail_at_start_up_naming_them(tmp_path):
-    bad = _recorder(tmp_path / 'bad', storage='zip')
-    assert bad.wait(10.0) == 1
-    assert 'storage' in bad.output()
     (tmp_path / 'taken').mkdir()
-    taken = _recorder(tmp_path / 'taken')
-    assert taken.wait(10.0) == 1
-    assert 'exists' in taken.output()
-
+    cases = [(_recorder(tmp_path / 'bad', storage='zip'), 'storage'),
+             (_recorder(tmp_path / 'unreliable', reliability='sometimes'), 'reliability'),
+             (_recorder(tmp_path / 'taken'), 'exists')]  # started together: one wait
+    for process, reason in cases:
+        assert process.wait(TIMEOUT) == 1
+        assert reason in process.output()
 
 def test_a_killed_recorder_leaves_what_it_flushed_recoverable(tmp_path):
     bag = tmp_path / 'killed'
@@ -155,16 +182,16 @@ def test_a_killed_recorder_leaves_what_it_flushed_recoverable(tmp_path):
     try:
         with Probe() as probe:
             diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
-            states = probe.publisher('joint_states', JointState, wait_subscribers=1)
+            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1)
             for i in range(30):
                 states.publish(joint_state(['left_distal'], [float(i)], stamp=to_stamp(1.0)))
-            wait_for(lambda: _recorded_counts(diagnostics).get('/joint_states') == 30, 15.0,
+            wait_for(lambda: _recorded_counts(diagnostics).get('/joint_states') == 30, TIMEOUT,
                      'the recorder to write 30 messages')
             reports = len(diagnostics)
             # two status periods later, at least four flush periods have passed
-            wait_for(lambda: len(diagnostics) >= reports + 2, 15.0, 'two more status reports')
+            wait_for(lambda: len(diagnostics) >= reports + 2, TIMEOUT, 'two more status reports')
         recorder.send_signal(signal.SIGKILL)
-        assert recorder.wait(10.0) == -signal.SIGKILL
+        assert recorder.wait(TIMEOUT) == -signal.SIGKILL
     finally:
         recorder.stop()
     recovered, counts = recover_bag(bag)
