@@ -333,6 +333,13 @@ def test_a_file_with_a_bad_key_in_an_inactive_section_is_rejected_naming_it(tmp_
         load_controller_file(path)
 
 
+def test_the_l1_condition_is_enforced_for_an_active_l1_section_only(tmp_path):
+    unstable = 'l1: {theta_max: 3.0}'
+    assert load_controller_file(controller_file(tmp_path, f'type: pid\n{unstable}'))
+    with pytest.raises(ConfigError, match='left_proximal.l1.allow_unstable'):
+        load_controller_file(controller_file(tmp_path, f'type: l1\n{unstable}'))
+
+
 def test_a_file_with_an_unknown_joint_is_rejected(tmp_path):
     path = controller_file(tmp_path, 'type: pid', joints='[left_pinky]')
     with pytest.raises(ConfigError, match='left_pinky'):

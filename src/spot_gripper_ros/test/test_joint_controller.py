@@ -156,7 +156,6 @@ def test_gains_change_at_run_time(rig):
 
 @pytest.mark.parametrize('name, value, says', [
     ('left_proximal__type', 'bang_bang', 'type'),
-    ('left_proximal__l1__theta_max', 3.0, 'stability condition'),
     ('left_proximal__limits__command_min', 1.0, 'command_min'),
     ('left_proximal__indirect__delta', [0.005, 0.005], 'delta'),
     ('joints', ['left_proximal', 'left_distal'], 'read-only'),
@@ -166,6 +165,21 @@ def test_an_invalid_change_is_rejected_with_a_reason(rig, name, value, says):
     assert not result.successful
     assert says in result.reason
     assert rig.node.get_parameter('left_proximal.type').value == 'pid'
+
+
+def test_a_switch_to_an_l1_loop_failing_the_stability_condition_is_refused(rig):
+    # an inactive l1 section may fail the condition (l1-check reports it) ...
+    (result,) = rig.set(left_proximal__l1__theta_max=3.0)
+    assert result.successful, result.reason
+    # ... but the node does not switch to that L1 loop
+    (result,) = rig.set(left_proximal__type='l1')
+    assert not result.successful
+    assert 'stability condition' in result.reason and 'allow_unstable' in result.reason
+    assert rig.node._loops[JOINT].kind == 'pid'
+    (result,) = rig.set(left_proximal__l1__allow_unstable=True)
+    assert result.successful
+    (result,) = rig.set(left_proximal__type='l1')
+    assert result.successful, result.reason
 
 
 def test_enable_service_switches_to_pass_through_and_back_bumplessly(rig):

@@ -17,7 +17,9 @@ A ``joint_controller`` parameter file (``config/controllers/*.yaml``)::
           l1: {gamma: 2.5, k: 1.0, ...}
 
 Every section present is validated (so a switch at run time to another type cannot meet a bad
-value); missing keys take the defaults of the law's specs. Sections for gripper joints not in
+value); missing keys take the defaults of the law's specs. The L1 stability condition is
+enforced for the active type only: a switch to ``l1`` is refused when it fails (unless
+``l1.allow_unstable``). Sections for gripper joints not in
 ``joints`` are allowed (one file may describe all four) and validated too.
 """
 
@@ -170,9 +172,14 @@ def parse_joint_section(section: Any, joint: str) -> JointSettings:
             raise ConfigError(f'key {joint}.{kind!r} must be a mapping')
         laws[kind] = check_params(LAWS[kind].SPECS, law_section, f'{joint}.{kind}')
     settings = JointSettings(top['type'], top['enabled'], limits, laws)
-    # build every law once: relations between keys and the L1 condition are checked here
+    # build every law once: relations between keys are checked here for every section; the
+    # L1 stability condition only for an active l1 section (an inactive one is checked when
+    # the joint is switched to l1, and `spot-gripper l1-check` reports it in any case)
     for kind in CONTROLLER_TYPES:
-        make_controller(kind, settings.params(kind), f'{joint}.{kind}')
+        params = settings.params(kind)
+        if kind == 'l1' and settings.type != 'l1':
+            params['allow_unstable'] = True
+        make_controller(kind, params, f'{joint}.{kind}')
     return settings
 
 
