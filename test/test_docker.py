@@ -49,5 +49,8 @@ def test_compose_runs_the_launch_file_with_the_servo_port_and_host_network():
 
 
 def test_entrypoint_sources_jazzy_then_the_workspace():
-    text = (DOCKER / 'entrypoint.sh').read_text()
-    assert text.index('/opt/ros/jazzy/setup.bash') < text.index('tools/env.sh')
+    commands = [line for line in (DOCKER / 'entrypoint.sh').read_text().splitlines()
+                if line.strip() and not line.lstrip().startswith('#')]
+    sourced = [line.split()[1] for line in commands if line.startswith('source ')]
+    assert sourced == ['/opt/ros/jazzy/setup.bash', '/ws/tools/env.sh']
+    assert commands[-1] == 'exec "$@"'

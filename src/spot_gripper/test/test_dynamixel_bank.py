@@ -340,7 +340,9 @@ def test_a_reversed_winding_flips_position_velocity_and_effort():
         bus.servo(4).set_external_load(0.3)
         moving = until_state(bank, lambda s: s.velocities[3] > 0.0)
         assert 0.0 < moving.positions[3] < 0.5  # closing, in the joint's sense
-        still = until_state(bank, lambda s: abs(s.positions[3] - 0.5) < 0.002)
+        # at the goal and no longer moving: the load is then the external load alone
+        still = until_state(bank, lambda s: abs(s.positions[3] - 0.5) < 0.002
+                            and s.velocities[3] == 0.0)
         assert still.efforts[3] == pytest.approx(-0.3, abs=0.01)
         bank.close()
 
