@@ -62,14 +62,8 @@ def _assert_clean_exit(recorder):
     """Check that the recorder exits 0 after a signal, having closed its bag."""
     status = recorder.wait(TIMEOUT)
     output = recorder.output()
+    assert status == 0, output
     assert 'closed' in output, output
-    # Known race in run_node (node_main.py): a signal that shuts the context down while the
-    # executor builds its wait set raises RCLError instead of ExternalShutdownException. The
-    # bag is closed either way (destroy_node runs in run_node's finally); only that exact
-    # error is tolerated until run_node treats it as a shutdown.
-    if status != 0:
-        assert status == 1 and 'the given context is not valid' in output, output
-
 
 def _read_all(bag):
     """Read every message with rosbags' reader and decode it with rclpy; return per topic."""
