@@ -414,6 +414,14 @@ def test_joint_loop_takes_up_a_reference_step_at_the_switch_on(tmp_path, kind):
         assert abs(step) < math.radians(5.0)
 
 
+def test_joint_loop_switched_on_at_a_nan_sample_waits_for_a_valid_one(tmp_path):
+    loop = loop_for(tmp_path, 'type: pid\nnone: {transfer_time: 0.0}')
+    loop.step(-0.8, -0.7, None, enabled=False)
+    off = loop.step(-0.8, -0.7, DT, enabled=False)
+    assert loop.step(-0.8, math.nan, DT, enabled=True) == off
+    assert loop.step(-0.8, -0.7, DT, enabled=True) == pytest.approx(off, abs=0.01)
+
+
 def test_joint_loop_holds_on_a_stamp_that_does_not_advance(tmp_path):
     loop = loop_for(tmp_path, 'type: pid')
     first = loop.step(-0.5, -0.6, None)

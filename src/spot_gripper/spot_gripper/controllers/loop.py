@@ -55,6 +55,10 @@ class JointLoop:
         on = enabled and self.enabled_here
         if dt is None or not dt > 0.0 or self.last_command is None:
             command = self._hold(reference, measurement)
+        elif on and self._law_fresh and not self._startable(reference, measurement):
+            # the law cannot start from a NaN sample: hold until a valid one arrives
+            self.law.counters.held += 1
+            command = self.last_command
         elif on:
             if self._law_fresh:
                 # switched on (or a new law, or new gains) at this sample: start the law from
@@ -81,6 +85,10 @@ class JointLoop:
         self.last_reference = reference
         self.last_measurement = measurement
         return command
+
+    def _startable(self, reference: float, measurement: float) -> bool:
+        return math.isfinite(reference) and (math.isfinite(measurement)
+                                             or not self.law.uses_measurement)
 
     def _hold(self, reference: float, measurement: float) -> float:
         if self.last_command is None:
