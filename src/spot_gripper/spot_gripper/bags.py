@@ -489,6 +489,9 @@ class JointRun:
     t
         Time of each measurement, s, from ``origin`` (the receive time of the first reference,
         i.e. the start of the maneuver; the first measurement when there is no reference).
+        It is the capture stamp moved onto the receive clock by the median capture-to-receive
+        delay, so samples keep their true spacing even when receive times are coarse (a
+        simulated clock); the receive time itself when measurements are not stamped.
     stamp
         The measurements' header stamps (capture time), s.
     measured
@@ -572,9 +575,16 @@ def read_joint_run(bag: BagSource, joint: str, measured_topic: str = 'joint_stat
         else:
             command_values = hold(command.receive_time, command.position,
                                   measured.receive_time, strict=True)
-    return JointRun(joint=joint, t=measured.receive_time - origin, stamp=measured.stamp,
-                    measured=measured.position, reference=reference_values,
-                    command=command_values, origin=origin)
+    delay = measured.receive_time - measured.stamp
+    stamped = np.isfinite(delay) & (measured.stamp > 0.0)
+    if stamped.all():
+        times = measured.stamp + float(np.median(delay)) - origin
+    else:
+        times = measured.receive_time - origin
+    order = np.argsort(times, kind='stable')  # capture order
+    return JointRun(joint=joint, t=times[order], stamp=measured.stamp[order],
+                    measured=measured.position[order], reference=reference_values[order],
+                    command=command_values[order], origin=origin)
 
 
 def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float],

@@ -208,3 +208,17 @@ def test_a_bag_whose_writer_died_is_recovered_up_to_its_last_flush(tmp_path, sto
         assert reader.message_count == 20
     np.testing.assert_allclose(read_joint_states(recovered)['wrist'].position, np.arange(20))
     assert main(['bag-recover', str(tmp_path / 'nothing')]) == 1
+
+
+def test_a_joint_run_keeps_the_capture_spacing_when_receive_times_are_coarse(tmp_path):
+    # A simulated clock that ticks every 0.1 s: five 50 Hz frames share each receive time.
+    with BagWriter(tmp_path / 'coarse') as bag:
+        bag.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        for k in range(50):
+            capture = 10.0 + 0.02 * k
+            received = math.ceil(capture / 0.1 + 1e-9) * 0.1
+            bag.write('/joint_states', int(round(received * 1e9)),
+                      joint_state_message(['elbow'], [0.01 * k], stamp=capture))
+    run = read_joint_run(tmp_path / 'coarse', 'elbow')
+    np.testing.assert_allclose(np.diff(run.t), 0.02, atol=1e-9)
+    np.testing.assert_allclose(run.measured, 0.01 * np.arange(50))

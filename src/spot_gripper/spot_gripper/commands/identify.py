@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     keep = (np.isfinite(data.command) & np.isfinite(data.measured)
             & (data.t >= args.start) & (data.t <= args.end))
     t, command, measured = data.t[keep], data.command[keep], data.measured[keep]
-    increasing = np.concatenate([[True], np.diff(t) > 0.0])
+    increasing = np.concatenate([[True], np.diff(t) > 0.0])  # drop repeated frames
     t, command, measured = t[increasing], command[increasing], measured[increasing]
     try:
         result = fit_cstm(t, command, measured, moment_arm_mm=args.moment_arm,
