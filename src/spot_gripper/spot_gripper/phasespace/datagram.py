@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import struct
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 MAGIC = b'SPMK'
 VERSION = 1
@@ -100,7 +101,8 @@ class MarkerFrame:
     xyz_mm: np.ndarray
 
     @classmethod
-    def build(cls, frame: int, time_us: int, ids, cond, xyz_mm) -> 'MarkerFrame':
+    def build(cls, frame: int, time_us: int, ids: ArrayLike, cond: ArrayLike,
+              xyz_mm: ArrayLike) -> 'MarkerFrame':
         """Return a frame with the arrays converted to their wire types and shapes checked."""
         ids = np.asarray(ids, dtype=np.uint32).reshape(-1)
         cond = np.asarray(cond, dtype=np.float32).reshape(-1)

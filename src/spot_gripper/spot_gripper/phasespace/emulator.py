@@ -16,6 +16,7 @@ import threading
 import time
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from spot_gripper.phasespace.datagram import MarkerFrame, encode
 from spot_gripper.phasespace.sender import DatagramSender
@@ -239,8 +240,8 @@ class StreamEmulator:
         self.send_datagram(encode(out))
         return True
 
-    def send_markers(self, frame_number: int, time_us: int, ids: Sequence[int],
-                     cond: Sequence[float], xyz_mm: np.ndarray) -> bool:
+    def send_markers(self, frame_number: int, time_us: int, ids: ArrayLike, cond: ArrayLike,
+                     xyz_mm: ArrayLike) -> bool:
         """Send one frame of markers the caller computed; return whether it was sent."""
         return self.send_frame(MarkerFrame.build(frame_number, time_us, ids, cond, xyz_mm))
 
