@@ -283,11 +283,14 @@ class Recorder(Node):
 
     def _publish_diagnostics(self) -> None:
         pending = self._pending()
+        message = f'recording {sum(self._bag.counts.values())} messages'
+        if pending:
+            message += f'; waiting for publishers of {", ".join(pending)}'
+        # WARN only while nothing at all is recorded: an experiment need not run every node.
         status = DiagnosticStatus(
             name=f'{self.get_name()}: bag', hardware_id=str(self._bag.path),
-            level=DiagnosticStatus.WARN if pending else DiagnosticStatus.OK,
-            message=(f'waiting for publishers of {", ".join(pending)}' if pending
-                     else f'recording {sum(self._bag.counts.values())} messages'))
+            level=DiagnosticStatus.WARN if len(pending) == len(self._wanted)
+            else DiagnosticStatus.OK, message=message)
         status.values = [KeyValue(key=topic, value=str(count))
                          for topic, count in self._bag.counts.items()]
         array = DiagnosticArray(status=[status])
