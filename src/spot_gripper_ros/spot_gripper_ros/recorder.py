@@ -142,6 +142,12 @@ class Recorder(Node):
     def __init__(self) -> None:
         super().__init__('recorder')
         self._declare_parameters()
+        # rclpy ignores a parameter the node does not declare (a typo would record with the
+        # default silently); its command-line and file overrides are only in this attribute.
+        unknown = sorted(n for n in getattr(self, '_parameter_overrides', {})
+                         if not self.has_parameter(n))
+        if unknown:
+            raise ValueError(f'unknown parameter(s) {unknown} for {self.get_name()}')
         get = self.get_parameter
         storage = get('storage').value
         if storage not in STORAGES:
@@ -173,7 +179,7 @@ class Recorder(Node):
             raise ValueError(str(error)) from error
         self._subscriptions_by_topic: dict = {}
         if reliability != 'auto':
-            for topic, msgtype in self._wanted.items():
+            for topic, msgtype in list(self._wanted.items()):
                 if msgtype is not None:
                     self._subscribe(topic, msgtype, reliability)
         self._discovery_timer = None

@@ -21,7 +21,7 @@ from spot_gripper_ros.testing import Probe, wait_for
 # A reliable publisher keeps only its history depth for late acknowledgements: deep enough
 # for every message a test sends.
 DEPTH = 100
-TIMEOUT = 30.0  # bounded waits; generous for a loaded machine
+TIMEOUT = 60.0  # bounded waits, generous for a loaded machine; they end when met
 ROS_TYPES = {'/joint_states': JointState, '/actuator_bank/command': JointState,
              '/phasespace/markers': PointCloud2, '/extra/level': Float64,
              '/diagnostics': DiagnosticArray}
@@ -85,12 +85,15 @@ def test_sigterm_leaves_a_whole_bag_of_everything_received(tmp_path, storage):
     try:
         with Probe() as probe:
             diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
-            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1)
+            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1,
+                                     timeout=TIMEOUT)
             commands = probe.publisher('actuator_bank/command', JointState, DEPTH,
-                                       wait_subscribers=1)
+                                       wait_subscribers=1, timeout=TIMEOUT)
             markers = probe.publisher('phasespace/markers', PointCloud2,
-                                      qos_profile_sensor_data, wait_subscribers=1)
-            level = probe.publisher('extra/level', Float64, DEPTH, wait_subscribers=1)
+                                      qos_profile_sensor_data, wait_subscribers=1,
+                                      timeout=TIMEOUT)
+            level = probe.publisher('extra/level', Float64, DEPTH, wait_subscribers=1,
+                                    timeout=TIMEOUT)
             for i in range(count):
                 stamp = to_stamp(50.0 + 0.02 * i)
                 states.publish(joint_state(['left_proximal'], [0.01 * i], [0.1], stamp=stamp))
@@ -140,7 +143,8 @@ def test_a_bag_cut_by_a_signal_mid_stream_still_reads(tmp_path, signum, reliabil
     try:
         with Probe() as probe:
             diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
-            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1)
+            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1,
+                                     timeout=TIMEOUT)
             sent = []
 
             def publish() -> None:
@@ -165,6 +169,7 @@ def test_bad_parameters_fail_at_start_up_naming_them(tmp_path):
     (tmp_path / 'taken').mkdir()
     cases = [(_recorder(tmp_path / 'bad', storage='zip'), 'storage'),
              (_recorder(tmp_path / 'unreliable', reliability='sometimes'), 'reliability'),
+             (_recorder(tmp_path / 'typo', stroage='sqlite3'), 'stroage'),
              (_recorder(tmp_path / 'taken'), 'exists')]  # started together: one wait
     for process, reason in cases:
         assert process.wait(TIMEOUT) == 1
@@ -176,7 +181,8 @@ def test_a_killed_recorder_leaves_what_it_flushed_recoverable(tmp_path):
     try:
         with Probe() as probe:
             diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
-            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1)
+            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1,
+                                     timeout=TIMEOUT)
             for i in range(30):
                 states.publish(joint_state(['left_distal'], [float(i)], stamp=to_stamp(1.0)))
             wait_for(lambda: _recorded_counts(diagnostics).get('/joint_states') == 30, TIMEOUT,
