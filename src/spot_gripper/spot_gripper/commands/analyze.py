@@ -109,9 +109,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='shift each trial\'s time so the reference leaves its initial '
                              'value at S (the maneuver\'s start_s; default 20); a negative '
                              'value keeps the time from the first reference received')
-    parser.add_argument('--measured-topic', default='joint_states')
-    parser.add_argument('--reference-topic', default='gripper/reference')
-    parser.add_argument('--command-topic', default='actuator_bank/command')
+    parser.add_argument('--measured-topic', default='joint_states',
+                        help='JointState topic of the measured angle (default joint_states)')
+    parser.add_argument('--reference-topic', default='gripper/reference',
+                        help='JointState topic of the reference (default gripper/reference)')
+    parser.add_argument('--command-topic', default='actuator_bank/command',
+                        help='JointState topic of the command (default actuator_bank/command)')
     parser.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
 
 

@@ -39,17 +39,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--fit-offset', action='store_true',
                         help='also fit a constant angle offset (it trades off against delta)')
     parser.add_argument('--start', type=float, default=-math.inf, metavar='S',
-                        help='fit samples from this time on (s from the maneuver start)')
+                        help='fit samples from this time on (s from the first reference received, '
+                             'else the first measurement)')
     parser.add_argument('--end', type=float, default=math.inf, metavar='S',
-                        help='fit samples up to this time (s from the maneuver start)')
+                        help='fit samples up to this time (same clock as --start)')
     parser.add_argument('--starts', type=int, default=6, metavar='N',
                         help='starting points of the optimiser (default 6)')
     parser.add_argument('--max-samples', type=int, default=5000, metavar='N',
                         help='decimate longer data to this many samples (default 5000)')
     parser.add_argument('--out', default='analysis_results', metavar='DIR',
                         help='where the plot goes (default analysis_results)')
-    parser.add_argument('--measured-topic', default='joint_states')
-    parser.add_argument('--command-topic', default='actuator_bank/command')
+    parser.add_argument('--measured-topic', default='joint_states',
+                        help='JointState topic of the measured angle (default joint_states)')
+    parser.add_argument('--command-topic', default='actuator_bank/command',
+                        help='JointState topic of the command (default actuator_bank/command)')
 
 
 def run(args: argparse.Namespace) -> int:
