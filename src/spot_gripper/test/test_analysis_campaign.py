@@ -10,7 +10,7 @@ from spot_gripper.commands.campaign import PAPER_FIGURES, PAPER_MANEUVER
 def test_all_twelve_cases_are_reported_beside_the_paper(tmp_path, capsys):
     out = tmp_path / 'campaign'
     assert main(['campaign', '--trials', '1', '--duration', '35', '--no-figures',
-                 '--out', str(out)]) == 0
+                 '--jobs', '2', '--out', str(out)]) == 0
     report = (out / 'report.md').read_text()
     rows = [line.split('|')[1:4] for line in report.splitlines()
             if line.startswith('| ') and not line.startswith('| arm')]
@@ -20,7 +20,15 @@ def test_all_twelve_cases_are_reported_beside_the_paper(tmp_path, capsys):
         assert paper.note in report
     assert report in capsys.readouterr().out
     with (out / 'campaign.csv').open() as stream:
-        assert len(list(csv.DictReader(stream))) == 12
+        in_parallel = list(csv.DictReader(stream))
+    assert len(in_parallel) == 12
+    # one process gives the same numbers
+    assert main(['campaign', '--trials', '1', '--duration', '35', '--no-figures',
+                 '--arms', 'bent', '--controllers', 'indirect', '--out', str(out / 'one')]) == 0
+    with (out / 'one' / 'campaign.csv').open() as stream:
+        (alone,) = list(csv.DictReader(stream))
+    assert alone == next(row for row in in_parallel
+                         if (row['arm'], row['controller']) == ('bent', 'indirect'))
 
 
 def test_a_case_writes_its_figure_and_bags_that_analyze_reads_the_same(tmp_path, capsys):

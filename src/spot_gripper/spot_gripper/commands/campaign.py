@@ -18,6 +18,7 @@ values. Degrees and seconds.
 """
 
 import argparse
+from concurrent.futures import ProcessPoolExecutor
 import csv
 from dataclasses import dataclass
 import json
@@ -101,23 +102,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=list(CONTROLLER_KINDS), help='controllers (all)')
     parser.add_argument('--plant', metavar='FILE', default=None,
                         help='plant parameter file (default config/plant.yaml)')
+    parser.add_argument('--jobs', type=int, default=1, metavar='J',
+                        help='run J cases at a time in separate processes (default 1)')
     parser.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
     parser.add_argument('--bags', action='store_true',
                         help='also write each trial as a bag (<out>/bags/<case>_<seed>)')
 
 
+def run_case(arm: str, controller: str, trials: int, seed: int = 0,
+             duration: float | None = None, plant: str | None = None) -> CaseResult:
+    """Run one (arm, controller) case with the paper's maneuver for the arm."""
+    maneuver = PAPER_MANEUVER[arm]
+    runs, summary = run_trials(controller, arm, maneuver, trials=trials, seed=seed,
+                               duration=duration, plant=plant)
+    return CaseResult(arm, maneuver, controller, runs, summary)
+
+
 def run_campaign(arms: list[str], controllers: list[str], trials: int, seed: int = 0,
-                 duration: float | None = None, plant: str | None = None
-                 ) -> list[CaseResult]:
-    """Run every (arm, controller) case with the paper's maneuver; return the results."""
-    cases = []
-    for arm in arms:
-        maneuver = PAPER_MANEUVER[arm]
-        for controller in controllers:
-            runs, summary = run_trials(controller, arm, maneuver, trials=trials, seed=seed,
-                                       duration=duration, plant=plant)
-            cases.append(CaseResult(arm, maneuver, controller, runs, summary))
-    return cases
+                 duration: float | None = None, plant: str | None = None,
+                 jobs: int = 1) -> list[CaseResult]:
+    """Run every (arm, controller) case, ``jobs`` processes at a time; return the results.
+
+    The results do not depend on ``jobs``: each case's trials use the seeds ``seed, seed + 1,
+    ...`` whichever process runs them.
+    """
+    pairs = [(arm, controller) for arm in arms for controller in controllers]
+    if jobs <= 1:
+        return [run_case(arm, controller, trials, seed, duration, plant)
+                for arm, controller in pairs]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(run_case, arm, controller, trials, seed, duration, plant)
+                   for arm, controller in pairs]
+        return [future.result() for future in futures]
 
 
 def case_figure(case: CaseResult, path: Path) -> Path:
@@ -212,15 +228,15 @@ def _finite(value: Any) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit status."""
-    if args.trials < 1:
-        print('spot-gripper campaign: --trials must be >= 1', file=sys.stderr)
+    if args.trials < 1 or args.jobs < 1:
+        print('spot-gripper campaign: --trials and --jobs must be >= 1', file=sys.stderr)
         return 1
     if args.duration is not None and not args.duration > 0.0:
         print('spot-gripper campaign: --duration must be > 0', file=sys.stderr)
         return 1
     try:
         cases = run_campaign(args.arms, args.controllers, args.trials, args.seed,
-                             args.duration, args.plant)
+                             args.duration, args.plant, args.jobs)
     except (ConfigError, ValueError) as error:
         print(f'spot-gripper campaign: {error}', file=sys.stderr)
         return 1
