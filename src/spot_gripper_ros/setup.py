@@ -14,6 +14,7 @@ executables = [
     'recorder',
     'bringup',
     'composed',
+    'experiment',
 ]
 
 setup(

@@ -197,8 +197,12 @@ def main(argv: list[str] | None = None) -> int:
           flush=True)
     status = 0
     while not stop.wait(0.2):
-        if bringup.exited():
-            failed = ', '.join(f'{p.name} ({p.returncode})' for p in bringup.exited())
+        exited = bringup.exited()
+        if exited:
+            if all(p.name == 'maneuver' and p.returncode == 0 for p in exited):
+                print('bringup: the maneuver is complete; stopping the others', flush=True)
+                break
+            failed = ', '.join(f'{p.name} ({p.returncode})' for p in exited)
             print(f'bringup: node exited: {failed}; stopping the others', file=sys.stderr)
             status = 1
             break

@@ -3,11 +3,15 @@
 For each controller the whole suite runs as separate processes (``mock_hardware`` in lockstep
 time, ``joint_estimator``, ``joint_controller`` with ``config/controllers/<c>.yaml``,
 ``maneuver``) on its own DDS domain, tracking the paper's hold maneuver on the left proximal
-joint with the straight arm. The demo listens to ``joint_states`` and ``gripper/reference``,
-and when the maneuver ends prints the metrics table of :mod:`spot_gripper.analysis.metrics`
-(the same metrics as ``spot-gripper simulate``).
+joint with the straight arm; the four suites run side by side. The demo listens to
+``joint_states`` and ``gripper/reference``, and when the maneuver ends prints the metrics table
+of :mod:`spot_gripper.analysis.metrics` (the same metrics as ``spot-gripper simulate``).
 
-    python -m spot_gripper_ros.demo [--controllers none pid indirect l1] [--duration S] [--json]
+Sped up: the hold maneuver is shortened to one reference cycle (72 s) of the transient phase
+and 160 s in all, so that it finishes in a few minutes; ``--paper`` runs the paper's 500 s with
+four cycles.
+
+    python -m spot_gripper_ros.demo [--controllers none pid indirect l1] [--paper] [--json]
 """
 
 import argparse
@@ -37,14 +41,18 @@ class Case:
     """One controller's run of the suite: its processes, its listener and its samples."""
 
     def __init__(self, controller: str, arm: str, maneuver: str, duration_s: float, seed: int,
-                 domain_id: int, log_dir: str) -> None:
+                 domain_id: int, log_dir: str, transient_cycles: int | None = None) -> None:
         self.controller = controller
         self.maneuver = maneuver
         self.duration_s = duration_s
+        self.transient_cycles = transient_cycles
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
         env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         nodes = bringup_nodes(controller, arm, maneuver, use_mock_hardware=True,
                               time_mode='lockstep', seed=seed, duration_s=duration_s)
+        if transient_cycles is not None:
+            next(n for n in nodes if n.executable == 'maneuver').parameters[
+                'transient_cycles'] = int(transient_cycles)
         self.probe = Probe('demo_listener', domain_id=domain_id)
         # Best effort matches every publisher; deep queues so no sample is dropped here.
         qos = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
@@ -66,12 +74,14 @@ class Case:
 
     def poll(self) -> bool:
         """Return True once the maneuver has ended; raise RuntimeError if a node died."""
+        if not math.isnan(self.wall_s):
+            return True
         failed = [p for p in self.bringup.exited() if p is not self.maneuver_process]
         if failed:
             raise RuntimeError(f'{self.controller}: {failed[0].name} exited with '
                                f'{failed[0].returncode}; log: {failed[0].log_path}')
         done = self.maneuver_process.returncode is not None
-        if done and math.isnan(self.wall_s):
+        if done:
             self.wall_s = time.monotonic() - self.started
             self.bringup.stop()  # free the cores for the suites still running
         return done
@@ -84,27 +94,35 @@ class Case:
     def result(self) -> dict:
         """Return the metrics of the run."""
         return score(list(self.states), list(self.references), self.maneuver,
-                     self.duration_s) | {'controller': self.controller, 'wall_s': self.wall_s}
+                     self.duration_s, self.transient_cycles) | {
+                         'controller': self.controller, 'wall_s': self.wall_s}
 
 
 def run_cases(controllers: list[str], arm: str, maneuver: str, duration_s: float, seed: int,
-              log_dir: str, progress: bool = True) -> list[dict]:
+              log_dir: str, progress: bool = True,
+              transient_cycles: int | None = None) -> list[dict]:
     """Run the suite for every controller at once, each on its own DDS domain."""
     base = int(os.environ.get('ROS_DOMAIN_ID', '42'))
     cases = []
     try:
         for index, controller in enumerate(controllers):
             cases.append(Case(controller, arm, maneuver, duration_s, seed,
-                              10 + (base + 1 + index) % 90, log_dir))
+                              (base + 1 + index) % 233, log_dir, transient_cycles))
         deadline = time.monotonic() + 120.0 + 4.0 * duration_s * len(cases)
+        # a terminal gets one line redrawn in place, a log a line every 20 s
+        interactive = sys.stdout.isatty()
+        last_line = -math.inf
         while not all(case.poll() for case in cases):
             if time.monotonic() > deadline:
                 raise RuntimeError(f'the maneuvers did not finish in time; logs in {log_dir}')
-            if progress:
-                print('\r  ' + '   '.join(c.progress() for c in cases)
-                      + f'  (of {duration_s:.0f} s)  ', end='', flush=True)
+            line = '  ' + '   '.join(c.progress() for c in cases) + f'  (of {duration_s:.0f} s)'
+            if progress and interactive:
+                print(f'\r{line}  ', end='', flush=True)
+            elif progress and time.monotonic() - last_line > 20.0:
+                print(line, flush=True)
+                last_line = time.monotonic()
             time.sleep(0.5)
-        if progress:
+        if progress and interactive:
             print()
         return [case.result() for case in cases]
     finally:
@@ -113,7 +131,7 @@ def run_cases(controllers: list[str], arm: str, maneuver: str, duration_s: float
 
 
 def score(states: list[JointState], references: list[JointState], maneuver: str,
-          duration_s: float) -> dict:
+          duration_s: float, transient_cycles: int | None = None) -> dict:
     """Score the left proximal joint: measurement against the reference of the same stamp."""
     reference_at = {}
     for msg in references:
@@ -126,7 +144,8 @@ def score(states: list[JointState], references: list[JointState], maneuver: str,
         t.append(_ns(msg) * 1e-9)
         r.append(reference_at[_ns(msg)])
         y.append(msg.position[list(msg.name).index(JOINT)])
-    plan = load_maneuver(kind=maneuver, duration_s=duration_s)
+    overrides = {} if transient_cycles is None else {'transient_cycles': transient_cycles}
+    plan = load_maneuver(kind=maneuver, duration_s=duration_s, **overrides)
     if len(t) < 10:
         raise RuntimeError(f'only {len(t)} scored samples: the suite did not run')
     metrics = tracking_metrics(np.array(t), np.array(r), np.array(y), start_s=plan.start_s,
@@ -149,26 +168,39 @@ def main(argv: list[str] | None = None) -> int:
                         default=list(CONTROLLER_TYPES))
     parser.add_argument('--arm', choices=ARMS, default='straight')
     parser.add_argument('--maneuver', choices=MANEUVERS, default='hold')
-    parser.add_argument('--duration', type=float, default=500.0,
-                        help="simulated seconds of the maneuver (default the paper's 500)")
+    parser.add_argument('--duration', type=float, default=160.0,
+                        help='simulated seconds of the maneuver (default 160)')
+    parser.add_argument('--transient-cycles', type=int, default=1,
+                        help='hold maneuver: reference cycles before the steady state '
+                             '(default 1)')
+    parser.add_argument('--paper', action='store_true',
+                        help="the paper's full maneuver: 500 s, 4 cycles (takes longer)")
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--logs', default=None, help='directory for the node logs')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     args = parser.parse_args(argv)
+    if args.paper:
+        args.duration, args.transient_cycles = 500.0, None
     if not args.duration > 30.0:
         parser.error('--duration must be > 30 s (the controller switches on at 20 s)')
     log_dir = args.logs or tempfile.mkdtemp(prefix='spot_gripper_demo_')
     if not args.json:
-        print(f'spot_gripper demo: {args.maneuver} maneuver, {args.arm} arm, {JOINT}, '
+        cycles = 'the paper\'s cycles' if args.transient_cycles is None else (
+            f'{args.transient_cycles} transient cycle(s)')
+        print(f'spot_gripper demo: {args.maneuver} maneuver ({cycles}), {args.arm} arm, {JOINT}, '
               f'{args.duration:.0f} s simulated, lockstep on the mock hardware, '
               f'{len(args.controllers)} suites side by side; logs in {log_dir}', flush=True)
     started = time.monotonic()
     try:
         results = run_cases(args.controllers, args.arm, args.maneuver, args.duration,
-                            args.seed, log_dir, progress=not args.json)
+                            args.seed, log_dir, progress=not args.json,
+                            transient_cycles=args.transient_cycles)
     except RuntimeError as error:
         print(f'demo: {error}', file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print('\ndemo: interrupted; every node was stopped', file=sys.stderr)
+        return 130
     wall_s = time.monotonic() - started
     if args.json:
         print(json.dumps({'arm': args.arm, 'maneuver': args.maneuver, 'joint': JOINT,

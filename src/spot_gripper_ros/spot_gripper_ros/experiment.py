@@ -1,0 +1,117 @@
+"""The ``experiment`` executable: one case (controller, arm, maneuver) x N trials, as bags.
+
+Each trial runs the suite (:func:`spot_gripper_ros.bringup.bringup_nodes`) with a ``recorder``
+writing the experiment topics to ``<out>/<case>_trial<k>/`` (a rosbag2 bag labelled with the
+case) and saves the trial's parameters beside it (``<case>_trial<k>.yaml``: the case, the
+seed and every parameter file the nodes were started with, copied as they were). On the mock
+(the default) the trial runs in lockstep time with seed ``seed + k``; on the robot
+(``--robot``) it runs in real time against the bridge and the actuator bank. When the trials
+are done, ``spot-gripper analyze`` scores them and draws the paper's figure for the case.
+
+    ros2 run spot_gripper_ros experiment --controller l1 --arm bent --trials 5 --out bags/
+"""
+
+import argparse
+from pathlib import Path
+import sys
+import tempfile
+import time
+
+import yaml
+
+from spot_gripper import cli
+from spot_gripper.controllers import CONTROLLER_TYPES
+from spot_gripper_ros.bringup import ARMS, MANEUVERS, Bringup, bringup_nodes
+
+
+def run_trial(controller: str, arm: str, maneuver: str, bag: Path, seed: int, robot: bool,
+              duration_s: float | None, timeout_s: float) -> float:
+    """Run one trial into ``bag``; return its wall time. Raise RuntimeError on failure."""
+    nodes = bringup_nodes(controller, arm, maneuver, use_mock_hardware=not robot,
+                          time_mode='real' if robot else 'lockstep', seed=seed,
+                          duration_s=duration_s, record=str(bag))
+    case = bag.name.rsplit('_trial', 1)[0]
+    for node in nodes:
+        if node.executable == 'recorder':
+            node.parameters['case'] = case
+    _save_parameters(bag.with_suffix('.yaml'), case, seed, nodes)
+    started = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix='spot_gripper_trial_') as logs:
+        bringup = Bringup(nodes, log_dir=logs).start()
+        try:
+            maneuver_process = next(p for p in bringup.processes if p.name == 'maneuver')
+            while maneuver_process.wait(0.5) is None:
+                failed = [p for p in bringup.exited() if p is not maneuver_process]
+                if failed:
+                    raise RuntimeError(f'{failed[0].name} exited with {failed[0].returncode}:\n'
+                                       f'{failed[0].output()[-2000:]}')
+                if time.monotonic() - started > timeout_s:
+                    raise RuntimeError(f'the trial did not finish within {timeout_s:.0f} s')
+                _progress(bag.name, time.monotonic() - started)
+        finally:
+            statuses = bringup.stop()
+    if statuses.get('recorder') not in (0, None):
+        raise RuntimeError(f'the recorder exited with {statuses["recorder"]}')
+    return time.monotonic() - started
+
+
+def _save_parameters(path: Path, case: str, seed: int, nodes) -> None:
+    document = {'case': case, 'seed': seed, 'nodes': {
+        node.executable: {
+            'parameters': node.parameters,
+            'params_files': {str(f): yaml.safe_load(Path(f).read_text())
+                             for f in node.params_files}}
+        for node in nodes}}
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
+
+
+def _progress(label: str, elapsed_s: float) -> None:
+    spinner = '|/-\\'[int(elapsed_s * 2) % 4]
+    print(f'\r  {label}  {spinner} {elapsed_s:5.0f} s', end='', flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the trials, then analyse them; return the exit status."""
+    parser = argparse.ArgumentParser(prog='experiment', description=__doc__.splitlines()[0])
+    parser.add_argument('--controller', choices=CONTROLLER_TYPES, default='pid')
+    parser.add_argument('--arm', choices=ARMS, default='straight')
+    parser.add_argument('--maneuver', choices=MANEUVERS, default='hold')
+    parser.add_argument('--trials', type=int, default=5)
+    parser.add_argument('--seed', type=int, default=0, help='seed of the first mock trial')
+    parser.add_argument('--duration', type=float, default=None,
+                        help="maneuver length, s (default the maneuver file's, 500)")
+    parser.add_argument('--robot', action='store_true',
+                        help='run on the robot (bridge + actuator bank) in real time')
+    parser.add_argument('--out', default='bags', help='directory for the bags (bags/)')
+    parser.add_argument('--timeout', type=float, default=3600.0,
+                        help='wall seconds a trial may take')
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.trials < 1:
+        parser.error('--trials must be >= 1')
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    case = f'{args.controller}_{args.arm}_{args.maneuver}'
+    bags = []
+    for k in range(args.trials):
+        bag = out / f'{case}_trial{k + 1}'
+        if bag.exists():
+            print(f'experiment: {bag} exists; choose another --out', file=sys.stderr)
+            return 1
+        print(f'trial {k + 1} of {args.trials}: {case}', flush=True)
+        try:
+            wall_s = run_trial(args.controller, args.arm, args.maneuver, bag, args.seed + k,
+                               args.robot, args.duration, args.timeout)
+        except RuntimeError as error:
+            print(f'\nexperiment: trial {k + 1} failed: {error}', file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print('\nexperiment: interrupted; every node was stopped and the bag closed',
+                  file=sys.stderr)
+            return 130
+        print(f'\r  {bag.name}: recorded in {wall_s:.0f} s{" " * 10}', flush=True)
+        bags.append(str(bag))
+    return cli.main(['analyze', *bags, '--out', str(out / f'{case}_report')])
+
+
+if __name__ == '__main__':
+    sys.exit(main())
