@@ -7,13 +7,16 @@ frames received and published per second, the share lost before the bridge read 
 buffer overflow), the share skipped (drained when the bridge fell
 behind), and the added latency (datagram received by the reader -> message published, mean
 and worst per diagnostics period). At the PhaseSpace rates (240 and 960 Hz) it also prints the
-end-to-end delay datagram sent -> PointCloud2 received by a subscriber in this process.
+end-to-end delay datagram sent -> PointCloud2 received by a subscriber in this process. The
+bridge's CPU time per frame (all its threads, from /proc) is the figure least disturbed by
+other load on the machine: one core sustains about 1e6 / (CPU us per frame) frames per second.
 
     python bench/phasespace_bridge.py [--rates 240 960 2000 ...] [--seconds S]
 """
 
 import argparse
 import os
+from pathlib import Path
 import socket
 import statistics
 import threading
@@ -39,6 +42,12 @@ def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(('127.0.0.1', 0))
         return sock.getsockname()[1]
+
+
+def cpu_seconds(pid: int) -> float:
+    """Return the CPU time (user + system, all threads) process ``pid`` has used."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def bridge_status(diagnostics: list) -> dict | None:
@@ -118,6 +127,7 @@ def main() -> int:
               f'{"no subscriber" if args.no_subscriber else "one subscriber in this process"}, '
               f'load average {os.getloadavg()[0]:.1f}')
         print(f'{"sent Hz":>9} {"recv Hz":>9} {"publ Hz":>9} {"lost":>6} {"skipped":>8} '
+              f'{"CPU us/frame":>12} '
               f'{"added ms mean":>14} {"added ms max":>13} {"send->sub ms p50/p99":>21}')
         first = 0
         for rate in args.rates:
@@ -127,12 +137,14 @@ def main() -> int:
                 clouds.clear()
             before = bridge_status(diagnostics)
             before_count = len(diagnostics)
+            cpu_before = cpu_seconds(bridge.process.pid)
             sent, achieved = send_stream(port, rate, args.seconds, first, sent_at)
             first += sent
             # two diagnostics periods after the last frame so every counter has settled
             target = before_count + 3 + int(args.seconds / DIAGNOSTICS_PERIOD_S)
             wait_for(lambda target=target: len(diagnostics) >= target, 30,
                      'diagnostics after the stream')
+            cpu_per_frame = (cpu_seconds(bridge.process.pid) - cpu_before) / sent
             statuses = [bridge_status([a]) for a in list(diagnostics)[before_count:]]
             after = bridge_status(diagnostics)
             received = int(after['frames_received']) - int(before['frames_received'])
@@ -151,7 +163,7 @@ def main() -> int:
                              f'{float(np.percentile(delays, 99)):.3f}')
             print(f'{achieved:9.0f} {received / elapsed:9.0f} {published / elapsed:9.0f} '
                   f'{1 - received / sent:6.1%} '
-                  f'{skipped / max(received, 1):8.1%} '
+                  f'{skipped / max(received, 1):8.1%} {1e6 * cpu_per_frame:12.0f} '
                   f'{statistics.fmean(means) if means else float("nan"):14.3f} '
                   f'{max(worst) if worst else float("nan"):13.3f} {delay:>21}', flush=True)
     finally:
