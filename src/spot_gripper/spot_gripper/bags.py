@@ -456,16 +456,50 @@ def read_joint_states(bag: BagSource, topic: str = 'joint_states',
     return read_joint_topics(bag, [topic], joints)[topic]
 
 
+def _starts_with_header(msgtype: str) -> bool:
+    try:
+        first = TYPESTORE.get_msgdef(msgtype).fields[0]
+    except (KeyError, IndexError):
+        return False
+    return first[0] == 'header' and first[1][1] == 'std_msgs/msg/Header'
+
+
+def cdr_header_stamp(data: bytes | memoryview) -> float:
+    """Return the ``header.stamp`` (s) of a CDR message whose first field is a Header.
+
+    The stamp is the first thing after the 4-byte encapsulation: ``int32 sec``, ``uint32
+    nanosec``, in the byte order the encapsulation names. NaN when the bytes are too short.
+    """
+    if len(data) < 12:
+        return math.nan
+    order = 'little' if data[1] & 1 else 'big'
+    sec = int.from_bytes(data[4:8], order, signed=True)
+    nanosec = int.from_bytes(data[8:12], order)
+    return sec + nanosec * 1e-9
+
+
 def read_stamp_topics(bag: BagSource, topics: Sequence[str]
                       ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Return ``{topic: (stamp, receive_time)}`` (s) of several stamped topics in one pass."""
+    """Return ``{topic: (stamp, receive_time)}`` (s) of several stamped topics in one pass.
+
+    Messages that start with a ``std_msgs/Header`` (all stamped types) are not decoded: the
+    stamp is read from the first bytes (:func:`cdr_header_stamp`).
+    """
     with opened_bag(bag) as reader:
         resolved = {reader.resolve(topic): topic for topic in topics}
         columns: dict[str, tuple[list[float], list[float]]] = {t: ([], []) for t in topics}
-        for item in reader.messages(list(resolved)):
-            stamps, received = columns[resolved[item.topic]]
-            stamps.append(stamp_seconds(item.message))
-            received.append(item.receive_time)
+        fast = {topic: _starts_with_header(reader.topics[topic]) for topic in resolved}
+        slow = [topic for topic, header_first in fast.items() if not header_first]
+        for topic, _, log_time_ns, data in reader.raw_messages(
+                [t for t, header_first in fast.items() if header_first]):
+            stamps, received = columns[resolved[topic]]
+            stamps.append(cdr_header_stamp(data))
+            received.append(log_time_ns * 1e-9)
+        if slow:
+            for item in reader.messages(slow):
+                stamps, received = columns[resolved[item.topic]]
+                stamps.append(stamp_seconds(item.message))
+                received.append(item.receive_time)
     return {topic: (np.asarray(stamps, dtype=np.float64), np.asarray(received, np.float64))
             for topic, (stamps, received) in columns.items()}
 

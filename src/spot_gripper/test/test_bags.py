@@ -13,11 +13,13 @@ from spot_gripper.bags import (
     BagError,
     BagReader,
     BagWriter,
+    cdr_header_stamp,
     hold,
     iter_messages,
     joint_state_message,
     read_joint_run,
     read_joint_states,
+    read_stamp_topics,
     read_stamps,
     write_joint_run,
 )
@@ -222,3 +224,24 @@ def test_a_joint_run_keeps_the_capture_spacing_when_receive_times_are_coarse(tmp
     run = read_joint_run(tmp_path / 'coarse', 'elbow')
     np.testing.assert_allclose(np.diff(run.t), 0.02, atol=1e-9)
     np.testing.assert_allclose(run.measured, 0.01 * np.arange(50))
+
+
+@pytest.mark.parametrize('little_endian', [True, False])
+def test_the_header_stamp_is_read_from_the_bytes_without_decoding(little_endian):
+    message = joint_state_message(['elbow'], [1.0], stamp=1234.000056789)
+    data = TYPESTORE.serialize_cdr(message, 'sensor_msgs/msg/JointState',
+                                   little_endian=little_endian)
+    assert cdr_header_stamp(data) == pytest.approx(1234.000056789, abs=1e-9)
+    assert math.isnan(cdr_header_stamp(b'\x00\x01\x00\x00'))
+
+
+def test_stamps_of_a_topic_without_header_are_nan(tmp_path):
+    types = TYPESTORE.types
+    with BagWriter(tmp_path / 'plain') as bag:
+        bag.add_topic('/level', 'std_msgs/msg/Float64')
+        bag.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        bag.write('/level', 5_000_000_000, types['std_msgs/msg/Float64'](data=1.0))
+        bag.write('/joint_states', 6_000_000_000, joint_state_message(['a'], [0.0], stamp=2.5))
+    series = read_stamp_topics(tmp_path / 'plain', ['level', 'joint_states'])
+    assert np.isnan(series['level'][0]).all() and list(series['level'][1]) == [5.0]
+    assert list(series['joint_states'][0]) == [2.5]
