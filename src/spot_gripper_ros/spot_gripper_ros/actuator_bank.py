@@ -80,6 +80,7 @@ from spot_gripper.dynamixel.bank import (
 from spot_gripper.dynamixel.watchdog import WATCHDOG_ACTIONS, CommandWatchdog
 from spot_gripper_ros.messages import joint_positions, joint_state
 from spot_gripper_ros.node_main import run_node
+from spot_gripper_ros.parameters import accept_integers_for_floats, start_up_values
 
 NODE_NAME = 'actuator_bank'
 COMMAND_TOPIC = 'actuator_bank/command'
@@ -201,11 +202,7 @@ class ActuatorBankNode(LifecycleNode):
         return self.get_parameter(name).value
 
     def _declare_all(self) -> BankConfig:
-        overrides = getattr(self, '_parameter_overrides', {})
-        given = {name: p.value for name, p in overrides.items()
-                 if not name.startswith('qos_overrides.')}
-        given = {k: (list(v) if isinstance(v, (list, tuple)) or hasattr(v, 'tolist') else v)
-                 for k, v in given.items()}
+        given = start_up_values(self)
         config = BankConfig.from_parameters(
             given, ignore=(*NODE_PARAMETERS, 'use_sim_time'), where=NODE_NAME)
         joints = [j.name for j in config.joints]
@@ -213,9 +210,7 @@ class ActuatorBankNode(LifecycleNode):
         float_keys |= {f'{j}.{k}' for j in joints
                        for k, (kind, _) in BankConfig.JOINT_PARAMETERS.items() if kind is float}
         float_keys |= {k for k, spec in NODE_PARAMETERS.items() if spec[0] is float}
-        for name, parameter in list(overrides.items()):
-            if name in float_keys and parameter.type_ == Parameter.Type.INTEGER:
-                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(parameter.value))
+        accept_integers_for_floats(self, float_keys.__contains__)
         for key, (kind, default) in BankConfig.PARAMETERS.items():
             self._declare(key, kind, default, _DESCRIPTIONS[key], read_only=key not in DYNAMIC)
         for joint in joints:

@@ -69,6 +69,7 @@ from spot_gripper.controllers.loop import JointLoop
 from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper_ros.messages import joint_positions, joint_state, to_seconds
 from spot_gripper_ros.node_main import run_node
+from spot_gripper_ros.parameters import accept_integers_for_floats, start_up_values
 
 NODE_NAME = 'joint_controller'
 MEASUREMENT_TOPIC = 'joint_states'
@@ -179,24 +180,13 @@ class JointController(Node):
 
     def _validated_overrides(self):
         """Validate the parameters given at start-up (file and -p) with the core's rules."""
-        # rclpy offers the start-up overrides only privately; they are validated here as a
-        # whole so that an unknown key (a typo) fails instead of being silently ignored.
-        overrides = getattr(self, '_parameter_overrides', {})
-        values = {name: parameter.value for name, parameter in overrides.items()
-                  if not name.startswith('qos_overrides.')}
-        values = {k: (list(v) if isinstance(v, (list, tuple)) or hasattr(v, 'tolist') else v)
-                  for k, v in values.items()}
+        # Validated as a whole with the core's rules, so that an unknown key (a typo) fails
+        # instead of being silently ignored.
+        values = start_up_values(self)
         parsed = parse_controller_parameters(_unflatten(values), f'{NODE_NAME} parameters')
         # A float parameter given as an integer in YAML (``k: 1``) would be refused by the
         # declaration's type check: convert it, since the core accepted it as a number.
-        for name, parameter in list(overrides.items()):
-            value = parameter.value
-            if parameter.type_ == Parameter.Type.INTEGER and self._is_float_key(name):
-                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(value))
-            elif (parameter.type_ == Parameter.Type.INTEGER_ARRAY
-                  and self._is_float_key(name)):
-                overrides[name] = Parameter(name, Parameter.Type.DOUBLE_ARRAY,
-                                            [float(v) for v in value])
+        accept_integers_for_floats(self, self._is_float_key)
         return parsed
 
     @staticmethod

@@ -59,6 +59,7 @@ from spot_gripper.joints import ALL_JOINTS
 from spot_gripper.kinematics import joint_angles, points_from_markers
 from spot_gripper_ros.messages import joint_state, marker_arrays, to_seconds
 from spot_gripper_ros.node_main import run_node
+from spot_gripper_ros.parameters import reject_undeclared
 
 NODE_NAME = 'joint_estimator'
 MARKER_TOPIC = 'phasespace/markers'
@@ -109,7 +110,7 @@ class JointEstimator(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._geometry = self._declare_geometry()
         self._declare_parameters()
-        self._reject_unknown_overrides()
+        reject_undeclared(self)
         value = self._value
         self._joints = self._check_joints(value('joints'))
         self._frame_id = value('frame_id')
@@ -169,7 +170,7 @@ class JointEstimator(Node):
             self._declare(name, default, ParameterDescriptor(
                 type=kind, read_only=True,
                 description=KEY_DESCRIPTIONS[key] + ' (config/geometry.yaml)'))
-        self._reject_unknown_overrides('geometry.')
+        reject_undeclared(self, 'geometry.')
         nested: dict[str, Any] = {}
         for name in defaults:
             parts = name.split('.')[1:]
@@ -207,21 +208,6 @@ class JointEstimator(Node):
         self._declare('diagnostics.min_rate_hz', 20.0, _double(
             'WARN on /diagnostics when marker frames arrive slower than this (Hz)',
             *DYNAMIC_RANGES['diagnostics.min_rate_hz'], read_only=False))
-
-    def _reject_unknown_overrides(self, prefix: str = '') -> None:
-        """Fail on a parameter given for this node that it does not declare (a typo).
-
-        rclpy would silently ignore it and run on the default.
-        """
-        # rclpy exposes the command-line and file overrides only through this attribute
-        overrides = getattr(self, '_parameter_overrides', {})
-        unknown = sorted(n for n in overrides
-                         if n.startswith(prefix) and not self.has_parameter(n))
-        if unknown:
-            declared = sorted(n for n in self.list_parameters([], 0).names
-                              if n.startswith(prefix))
-            raise ConfigError(f'unknown parameter(s) {unknown} for {self.get_name()}; '
-                              f'declared: {declared}')
 
     @staticmethod
     def _check_joints(names: Any) -> tuple[str, ...]:

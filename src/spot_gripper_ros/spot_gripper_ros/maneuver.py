@@ -31,6 +31,7 @@ from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.maneuvers import Maneuver, ManeuverParameters, maneuver_from_parameters
 from spot_gripper_ros.messages import joint_state, to_seconds, to_stamp
 from spot_gripper_ros.node_main import run_node
+from spot_gripper_ros.parameters import accept_integers_for_floats, reject_undeclared
 
 REFERENCE_TOPIC = 'gripper/reference'
 DEFAULTS = ManeuverParameters()
@@ -55,12 +56,12 @@ class ManeuverNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('maneuver', **kwargs)
+        accept_integers_for_floats(
+            self, lambda name: isinstance(FILE_KEYS.get(name, (None,))[0], float))
         values = {}
         for name, (default, description) in FILE_KEYS.items():
             descriptor = ParameterDescriptor(description=description, read_only=True)
             values[name] = self.declare_parameter(name, default, descriptor).value
-        values = {k: (float(v) if isinstance(FILE_KEYS[k][0], float) and
-                      isinstance(v, int) else v) for k, v in values.items()}
         self.maneuver = Maneuver(maneuver_from_parameters(values, 'maneuver'))
         self._switch = self.declare_parameter('switch_controller', True, ParameterDescriptor(
             description='switch the controller OFF before start_s and ON at start_s',
@@ -71,6 +72,7 @@ class ManeuverNode(Node):
                 read_only=True)).value
         self._exit_when_done = self.declare_parameter('exit_when_done', True, ParameterDescriptor(
             description='exit once duration_s is reached', read_only=True)).value
+        reject_undeclared(self)
 
         self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
         self._enable = self.create_client(SetBool, service)

@@ -61,6 +61,7 @@ from spot_gripper.phasespace import StreamEmulator
 from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
+from spot_gripper_ros.parameters import accept_integers_for_floats, reject_undeclared
 
 MARKER_TOPIC = 'phasespace/markers'
 COMMAND_TOPIC = 'actuator_bank/command'
@@ -185,13 +186,13 @@ class MockHardware(Node):
              'lockstep: wall time to wait for the estimator and controller to appear',
              {'floating_point_range': _float_range(0.0, 600.0)}),
         ]
+        floats = {name for name, default, _, _ in specs if isinstance(default, float)}
+        accept_integers_for_floats(self, floats.__contains__)
         values = {}
         for name, default, description, extra in specs:
             descriptor = ParameterDescriptor(description=description, read_only=True, **extra)
-            value = self.declare_parameter(name, default, descriptor).value
-            if isinstance(default, float) and isinstance(value, int):
-                value = float(value)
-            values[name] = value
+            values[name] = self.declare_parameter(name, default, descriptor).value
+        reject_undeclared(self)
         values['occlusion.markers'] = [m for m in values['occlusion.markers'] if m >= 0]
         return values
 

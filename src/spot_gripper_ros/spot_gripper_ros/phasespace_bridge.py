@@ -48,6 +48,7 @@ from spot_gripper.phasespace.sources import (
 from spot_gripper.phasespace.transform import AxisMap
 from spot_gripper_ros.messages import marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
+from spot_gripper_ros.parameters import accept_integers_for_floats, start_up_values
 
 NODE_NAME = 'phasespace_bridge'
 TOPIC = 'phasespace/markers'
@@ -187,22 +188,20 @@ class PhaseSpaceBridge(Node):
 
     def _check_overrides(self) -> None:
         """Refuse unknown keys (typos) and accept whole numbers for float parameters."""
-        overrides = getattr(self, '_parameter_overrides', {})
-        unknown = sorted(name for name in overrides
-                         if name not in PARAMETERS and name != 'use_sim_time'
-                         and not name.startswith('qos_overrides.'))
+        values = start_up_values(self)
+        unknown = sorted(name for name in values
+                         if name not in PARAMETERS and name != 'use_sim_time')
         if unknown:
             raise ConfigError(f'unknown parameter(s) {", ".join(unknown)} for {NODE_NAME}; '
                               f'known: {", ".join(PARAMETERS)}')
-        for name, parameter in list(overrides.items()):
+        accept_integers_for_floats(
+            self, lambda name: name in PARAMETERS and PARAMETERS[name][1].type == _DOUBLE)
+        for name, value in start_up_values(self).items():
             descriptor = PARAMETERS.get(name, (None, None))[1]
-            if descriptor is None:
-                continue
-            if descriptor.type == _DOUBLE and parameter.type_ == Parameter.Type.INTEGER:
-                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(parameter.value))
-            elif descriptor.type != parameter.type_.value:
+            if descriptor is not None and (
+                    descriptor.type != Parameter.Type.from_parameter_value(value).value):
                 raise ConfigError(f'parameter {name!r} must be {_TYPE_NAMES[descriptor.type]}, '
-                                  f'got {parameter.value!r}')
+                                  f'got {value!r}')
 
     def _value(self, name: str):
         return self.get_parameter(name).value

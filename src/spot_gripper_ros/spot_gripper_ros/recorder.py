@@ -62,6 +62,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.bags import STORAGES, BagError, BagWriter
 from spot_gripper_ros.node_main import run_node
+from spot_gripper_ros.parameters import reject_undeclared
 
 #: The experiment topics (design.md) recorded by default.
 EXPERIMENT_TOPICS: tuple[str, ...] = (
@@ -142,12 +143,7 @@ class Recorder(Node):
     def __init__(self) -> None:
         super().__init__('recorder')
         self._declare_parameters()
-        # rclpy ignores a parameter the node does not declare (a typo would record with the
-        # default silently); its command-line and file overrides are only in this attribute.
-        unknown = sorted(n for n in getattr(self, '_parameter_overrides', {})
-                         if not self.has_parameter(n))
-        if unknown:
-            raise ValueError(f'unknown parameter(s) {unknown} for {self.get_name()}')
+        reject_undeclared(self)  # a typo would otherwise record with the default
         get = self.get_parameter
         storage = get('storage').value
         if storage not in STORAGES:
