@@ -1,10 +1,257 @@
-"""The ``composed`` executable: every node of the suite in one process (not built yet)."""
+"""The ``composed`` executable: every node of the suite in one process, on one executor.
 
+The nodes are those of :func:`spot_gripper_ros.bringup.bringup_nodes` for the same choices
+(the command line is the bring-up launcher's, :func:`spot_gripper_ros.bringup.add_arguments`),
+but instead of one process per node they are built in this process, in one rclpy context, and
+spun by one executor: a :class:`~rclpy.executors.SingleThreadedExecutor` by default, a
+:class:`~rclpy.executors.MultiThreadedExecutor` with ``--executor multi``. On a small computer
+(the platform's Raspberry Pi) this saves one Python interpreter, one DDS participant and one
+discovery round per node.
+
+    composed [--controller C] [--arm A] [--maneuver M] [--time-mode T] [--duration S] ...
+             [--executor single|multi] [--threads N] [--ros-args ...]
+
+Parameters reach each node exactly as in the multi-process bring-up: a node is built with its
+:class:`~spot_gripper_ros.bringup.NodeSpec`'s own ``--ros-args`` (``--params-file`` for each
+parameter file, ``-p name:=value`` for each parameter) as node-local arguments (the
+``cli_args`` of :class:`rclpy.node.Node`), so rcl parses them with the same parser and the same
+rules (node-name and ``/**`` sections, ``-p`` over files, YAML typing) as it does for a node
+process. ``--ros-args`` given to ``composed`` itself apply to every node, as global arguments.
+
+Messages between the nodes still go through the RMW (DDS, on the loopback): rclpy has no
+intra-process communication (rclcpp's ``use_intra_process_comms`` has no rclpy counterpart in
+Jazzy), so composing saves processes and context switches, not serialization.
+
+Shutdown: Ctrl-C or SIGTERM ends the spin; every node is then destroyed (its
+``destroy_node()`` releases what it owns), the hardware owners last, and the process exits 0.
+A ``maneuver`` node with ``exit_when_done`` shuts the shared context down when the experiment
+ends (``context.try_shutdown()``); in one process that ends the spin of every node, so the
+composed suite stops with the maneuver, destroys every node and exits 0, as each node process
+of the multi-process bring-up would after the same shutdown. A node that cannot be built
+(a ``ValueError``, e.g. a bad parameter file) fails the start-up with its reason and exit
+status 1, after the nodes already built are destroyed.
+"""
+
+import argparse
+from collections.abc import Sequence
+import importlib
+import inspect
 import sys
 
-from spot_gripper_ros.node_main import not_built
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import (
+    Executor,
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+
+from spot_gripper_ros.bringup import NodeSpec, add_arguments, bringup_nodes
+
+EXECUTORS = ('single', 'multi')
+
+#: executable -> (module, Node subclass): what runs in place of each node process.
+NODE_CLASSES: dict[str, tuple[str, str]] = {
+    'mock_hardware': ('spot_gripper_ros.mock_hardware', 'MockHardware'),
+    'phasespace_bridge': ('spot_gripper_ros.phasespace_bridge', 'PhaseSpaceBridge'),
+    'actuator_bank': ('spot_gripper_ros.actuator_bank', 'ActuatorBankNode'),
+    'joint_estimator': ('spot_gripper_ros.joint_estimator', 'JointEstimator'),
+    'joint_controller': ('spot_gripper_ros.joint_controller', 'JointController'),
+    'maneuver': ('spot_gripper_ros.maneuver', 'ManeuverNode'),
+    'recorder': ('spot_gripper_ros.recorder', 'Recorder'),
+}
+
+
+def node_class(executable: str) -> type[Node]:
+    """Return the Node subclass that the executable ``executable`` runs.
+
+    Raises
+    ------
+    ValueError
+        For an executable that is not a node of the suite, or whose node class cannot take
+        node options (``cli_args``, ``context``) and so cannot share a process.
+
+    """
+    if executable not in NODE_CLASSES:
+        raise ValueError(f'{executable!r} is not a node of the suite; known: '
+                         f'{", ".join(NODE_CLASSES)}')
+    module_name, class_name = NODE_CLASSES[executable]
+    cls = getattr(importlib.import_module(module_name), class_name)
+    takes_options = any(p.kind is inspect.Parameter.VAR_KEYWORD
+                        for p in inspect.signature(cls.__init__).parameters.values())
+    if not takes_options:
+        raise ValueError(f'{executable}: {class_name}() takes no node options (**kwargs for '
+                         'rclpy Node), so it cannot run composed; run the multi-process '
+                         'bring-up instead')
+    return cls
+
+
+def build_node(spec: NodeSpec, context: Context | None = None) -> Node:
+    """Build the node of ``spec`` in ``context`` with the spec's own ``--ros-args``."""
+    return node_class(spec.executable)(context=context, cli_args=spec.arguments())
+
+
+class DrainingMultiThreadedExecutor(MultiThreadedExecutor):
+    """A :class:`~rclpy.executors.MultiThreadedExecutor` whose shutdown waits for its pool.
+
+    In rclpy 7.1 ``Executor.shutdown()`` does not wait for the callbacks already handed to
+    the thread pool, so destroying the nodes right after it races with callbacks still
+    running on them; this shutdown joins the pool first.
+    """
+
+    def shutdown(self, timeout_sec: float | None = None) -> bool:
+        """Stop executing callbacks, wait for the running ones; return whether all finished."""
+        finished = super().shutdown(timeout_sec)
+        self._executor.shutdown(wait=True)
+        return finished
+
+
+class ComposedSuite:
+    """The nodes of a bring-up in one process: one context, one executor.
+
+    Parameters
+    ----------
+    specs
+        The nodes, as :func:`~spot_gripper_ros.bringup.bringup_nodes` returns them; they are
+        built in this order (hardware first) and destroyed in the reverse order.
+    context
+        An initialised rclpy context; default the global one.
+    executor
+        ``single`` (:class:`~rclpy.executors.SingleThreadedExecutor`) or ``multi``
+        (:class:`DrainingMultiThreadedExecutor`).
+    threads
+        Worker threads of the multi-threaded executor (default: the CPUs this process may
+        use).
+
+    Raises
+    ------
+    ValueError
+        When a node cannot be built (the nodes built before it are destroyed first).
+
+    """
+
+    def __init__(self, specs: Sequence[NodeSpec], context: Context | None = None,
+                 executor: str = 'single', threads: int | None = None) -> None:
+        if executor not in EXECUTORS:
+            raise ValueError(f'executor must be one of {EXECUTORS}, got {executor!r}')
+        self.context = context if context is not None else rclpy.get_default_context()
+        self.nodes: list[Node] = []
+        try:
+            for spec in specs:
+                self.nodes.append(build_node(spec, self.context))
+        except BaseException:
+            self.destroy()
+            raise
+        self.executor: Executor = (
+            SingleThreadedExecutor(context=self.context) if executor == 'single'
+            else DrainingMultiThreadedExecutor(num_threads=threads, context=self.context))
+        for node in self.nodes:
+            self.executor.add_node(node)
+
+    def node(self, name: str) -> Node:
+        """Return the node called ``name``."""
+        for node in self.nodes:
+            if node.get_name() == name:
+                return node
+        raise KeyError(f'no node {name!r} in the composed suite')
+
+    @property
+    def maneuver_done(self) -> bool:
+        """Return whether a ``maneuver`` node has reached the end of its experiment."""
+        return any(getattr(node, 'done', False) for node in self.nodes
+                   if node.get_name() == 'maneuver')
+
+    def spin(self) -> None:
+        """Spin every node until the context shuts down (Ctrl-C, SIGTERM, maneuver done)."""
+        try:
+            self.executor.spin()
+        except ExternalShutdownException:
+            pass
+        except RuntimeError:
+            # rclpy's signal handler shuts the context down from another thread: a callback
+            # that was publishing at that moment fails ("context is invalid"). That is the
+            # shutdown, not a fault; any other error is one.
+            if self.context.ok():
+                raise
+
+    def destroy(self, timeout_s: float = 5.0) -> None:
+        """Stop the executor (waiting for running callbacks) and destroy every node."""
+        executor = getattr(self, 'executor', None)
+        if executor is not None:
+            executor.shutdown(timeout_sec=timeout_s)
+        for node in reversed(self.nodes):
+            node.destroy_node()
+        self.nodes = []
+
+    def __enter__(self) -> 'ComposedSuite':
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.destroy()
+
+
+def run_composed(specs: Sequence[NodeSpec], executor: str = 'single',
+                 threads: int | None = None, args: list[str] | None = None) -> int:
+    """Initialise rclpy with ``args``, run ``specs`` composed; return the exit status.
+
+    0 after Ctrl-C, SIGTERM or the maneuver's end; 1 when a node cannot be built.
+    """
+    rclpy.init(args=args)
+    try:
+        suite = ComposedSuite(specs, executor=executor, threads=threads)
+    except ValueError as error:
+        print(f'composed: cannot start: {error}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 1
+    except (KeyboardInterrupt, RuntimeError):
+        # Ctrl-C or SIGTERM while the nodes are being built shuts the context down under
+        # them (rclpy's signal handler); the nodes built so far are destroyed already.
+        if rclpy.ok():
+            raise
+        print('composed: shutdown requested during start-up', flush=True)
+        rclpy.try_shutdown()
+        return 0
+    try:
+        names = ', '.join(node.get_name() for node in suite.nodes)
+        print(f'composed: {len(suite.nodes)} nodes on one {executor}-threaded executor: '
+              f'{names}; Ctrl-C stops', flush=True)
+        suite.spin()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        done = suite.maneuver_done
+        count = len(suite.nodes)
+        suite.destroy()
+        reason = 'the maneuver is complete' if done else 'shutdown requested'
+        print(f'composed: {reason}; {count} nodes destroyed', flush=True)
+        rclpy.try_shutdown()
+    return 0
 
 
 def main(args: list[str] | None = None) -> None:
-    """Say that this part is not built yet and exit non-zero."""
-    sys.exit(not_built('composed', 'composed bring-up'))
+    """Run the suite composed in one process; exit with :func:`run_composed`'s status."""
+    argv = list(sys.argv if args is None else ['composed', *args])
+    parser = argparse.ArgumentParser(prog='composed', description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    parser.add_argument('--executor', choices=EXECUTORS, default='single',
+                        help='one thread for every callback, or a thread pool')
+    parser.add_argument('--threads', type=int, default=None,
+                        help='worker threads of the multi-threaded executor')
+    options = parser.parse_args(remove_ros_args(argv)[1:])
+    if options.threads is not None and options.threads < 1:
+        parser.error('--threads must be at least 1')
+    try:
+        specs = bringup_nodes(options.controller, options.arm, options.maneuver,
+                              options.use_mock_hardware == 'true', options.time_mode,
+                              options.real_time_factor, options.seed, options.duration,
+                              options.record)
+    except ValueError as error:
+        parser.error(str(error))
+    sys.exit(run_composed(specs, options.executor, options.threads, argv))
+
+
+if __name__ == '__main__':
+    main()

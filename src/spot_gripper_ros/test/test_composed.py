@@ -1,0 +1,123 @@
+"""The suite composed in one process: same parameters as node processes, same loop, clean exit.
+
+What a user of ``composed`` checks: every node gets exactly the parameter files and values of
+the multi-process bring-up; the composed suite closes the loop on the mock in lockstep (one
+command per measurement, stamped with the measurement it answers) and ends with status 0 when
+the maneuver is complete; SIGTERM stops it cleanly.
+"""
+
+import math
+import signal
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from spot_gripper.config import flatten, load_yaml, node_parameters
+from spot_gripper_ros.bringup import NodeSpec, bringup_nodes
+from spot_gripper_ros.composed import ComposedSuite
+from spot_gripper_ros.processes import NodeProcess
+from spot_gripper_ros.testing import Probe, wait_for
+
+QOS = QoSProfile(depth=5000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+DURATION_S = 25.0  # simulated; the controller switches ON at 20 s
+
+
+def ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+@pytest.fixture
+def context():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    ctx.try_shutdown()
+
+
+def expected_parameters(spec: NodeSpec) -> dict:
+    """Return what ``--params-file`` and ``-p`` give the node: files in order, then ``-p``."""
+    values = {}
+    for path in spec.params_files:
+        values.update(flatten(node_parameters(load_yaml(path), spec.executable, str(path))))
+    values.update(spec.parameters)
+    return values
+
+
+def same(actual, expected) -> bool:
+    if isinstance(expected, list):
+        return list(actual) == expected
+    if isinstance(expected, float) and math.isnan(expected):
+        return math.isnan(actual)
+    return actual == expected
+
+
+@pytest.mark.parametrize('controller', ['l1', 'indirect'])
+def test_every_node_gets_its_parameter_files_and_values(context, controller):
+    specs = bringup_nodes(controller, 'bent', 'sine', time_mode='lockstep', seed=7,
+                          duration_s=42.0)
+    with ComposedSuite(specs, context=context) as suite:
+        assert [n.get_name() for n in suite.nodes] == [s.executable for s in specs]
+        for spec, node in zip(specs, suite.nodes, strict=True):
+            expected = expected_parameters(spec)
+            assert expected, spec
+            for name, value in expected.items():
+                assert same(node.get_parameter(name).value, value), (spec.executable, name)
+        assert suite.node('joint_controller').get_parameter('left_proximal.type').value \
+            == controller
+        assert suite.node('maneuver').get_parameter('duration_s').value == 42.0
+        assert suite.node('mock_hardware').get_parameter('arm').value == 'bent'
+        assert not suite.node('mock_hardware').get_parameter('use_sim_time').value
+        assert suite.node('joint_estimator').get_parameter('use_sim_time').value
+
+
+def test_a_node_that_cannot_start_fails_the_start_up_naming_its_key(context):
+    specs = bringup_nodes('pid', time_mode='lockstep')
+    specs[2].parameters['left_proximal.pid.no_such_gain'] = 1.0
+    with pytest.raises(ValueError, match='no_such_gain'):
+        ComposedSuite(specs, context=context)
+
+
+def test_the_composed_suite_closes_the_loop_in_lockstep_and_exits_0_when_done(tmp_path):
+    with Probe() as probe:
+        states = probe.subscribe('joint_states', JointState, QOS)
+        commands = probe.subscribe('actuator_bank/command', JointState, QOS)
+        with NodeProcess('composed', ['--controller', 'pid', '--time-mode', 'lockstep',
+                                      '--duration', str(DURATION_S)],
+                         log_dir=tmp_path) as composed:
+            wait_for(lambda: composed.returncode is not None, 120.0,
+                     'the composed suite to finish the maneuver')
+            assert composed.returncode == 0, composed.output()
+            assert 'the maneuver is complete; 4 nodes destroyed' in composed.output()
+        # The last messages may still be on their way to the probe.
+        wait_for(lambda: states and ns(states[-1]) >= (DURATION_S - 1.0) * 1e9, 10.0,
+                 'joint states up to the end of the maneuver')
+    measured = {ns(m) for m in states}
+    answered = [ns(m) for m in commands]
+    # Lockstep starts without waiting for the probe, which hears the run from discovery on.
+    heard_s = (max(measured) - min(measured)) * 1e-9
+    assert heard_s > 10.0, heard_s
+    assert len(measured) > 0.9 * heard_s * 50, (len(measured), heard_s)
+    # Every command answers a measurement, stamped with that measurement's capture time ...
+    assert set(answered) <= measured
+    assert len(answered) == len(set(answered))
+    # ... and (up to what the best-effort probe missed) every measurement got one.
+    assert len(set(answered) & measured) > 0.95 * len(measured)
+    steps = sorted(measured)
+    assert all((b - a) % 20_000_000 == 0 for a, b in zip(steps, steps[1:], strict=False))
+
+
+def test_sigterm_stops_every_node_cleanly(tmp_path):
+    with NodeProcess('composed', ['--executor', 'multi', '--duration', '120'],
+                     log_dir=tmp_path) as composed:
+        wait_for(lambda: 'Ctrl-C stops' in composed.output(), 60.0, 'the composed suite')
+        with Probe() as probe:
+            probe.wait_publishers('actuator_bank/command')
+            states = probe.subscribe('joint_states', JointState, QOS)
+            wait_for(lambda: len(states) > 5, 30.0, 'joint states')
+        composed.send_signal(signal.SIGTERM)
+        assert composed.wait(30.0) == 0, composed.output()
+    assert 'shutdown requested; 4 nodes destroyed' in composed.output()
+    assert 'Traceback' not in composed.output()
