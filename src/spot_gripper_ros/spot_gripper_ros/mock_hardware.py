@@ -9,7 +9,9 @@ by ``actuator_bank/command`` and publishes what the real devices would:
 - ``actuator_bank/state`` (``sensor_msgs/JointState``): servo position and velocity
   (joint-equivalent rad, rad/s) and load (fraction of max);
 - ``/clock`` in ``sim`` and ``lockstep`` time (run the other nodes with ``use_sim_time``);
-- ``/diagnostics`` once a second (wall time).
+- ``/diagnostics`` once a second (wall time); in real time it includes
+  ``command_latency_ms``, "p50 / p99 / max" over that second of (command received - capture
+  stamp of the frame it answers): the loop's end-to-end latency up to the servo write.
 
 Time modes (``time_mode``):
 
@@ -108,6 +110,7 @@ class MockHardware(Node):
         self.step_ns = 0                 # simulated time of the current frame
         self.commands: dict[str, float] = {}
         self.counts = {'frames': 0, 'commands': 0, 'nan_commands': 0, 'lockstep_misses': 0}
+        self._latencies_ns: list[int] = []  # real time: command receipt - its capture stamp
         self._lockstep = {'timeout_s': p['lockstep.timeout_s'],
                           'wait_for_reference': p['lockstep.wait_for_reference'],
                           'startup_timeout_s': p['lockstep.startup_timeout_s']}
@@ -199,6 +202,9 @@ class MockHardware(Node):
     # --- inputs ---------------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
         self.counts['commands'] += 1
+        if self.time_mode == 'real':
+            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            self._latencies_ns.append(self.get_clock().now().nanoseconds - stamp_ns)
         for name, value in zip(msg.name, msg.position, strict=False):
             if math.isnan(value):
                 self.counts['nan_commands'] += 1
@@ -305,6 +311,11 @@ class MockHardware(Node):
                                f'{self.counts["nan_commands"]} NaN commands ignored')
         values = {**self.counts, 'sim_time_s': f'{sim_s:.3f}',
                   'real_time_factor': f'{sim_s / elapsed:.2f}' if elapsed > 0 else ''}
+        if self._latencies_ns:
+            ms = sorted(v * 1e-6 for v in self._latencies_ns)
+            values['command_latency_ms'] = (f'{ms[len(ms) // 2]:.2f} / '
+                                            f'{ms[int(0.99 * (len(ms) - 1))]:.2f} / {ms[-1]:.2f}')
+            self._latencies_ns = []
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()

@@ -3,12 +3,14 @@
 What a user of ``composed`` checks: every node gets exactly the parameter files and values of
 the multi-process bring-up; the composed suite closes the loop on the mock in lockstep (one
 command per measurement, stamped with the measurement it answers) and ends with status 0 when
-the maneuver is complete; SIGTERM stops it cleanly.
+the maneuver is complete; in real time the mock reports the loop's latency; SIGTERM stops
+it cleanly.
 """
 
 import math
 import signal
 
+from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -109,14 +111,26 @@ def test_the_composed_suite_closes_the_loop_in_lockstep_and_exits_0_when_done(tm
     assert all((b - a) % 20_000_000 == 0 for a, b in zip(steps, steps[1:], strict=False))
 
 
-def test_sigterm_stops_every_node_cleanly(tmp_path):
+def mock_latency_ms(diagnostics: list) -> list[float]:
+    for msg in reversed(diagnostics):
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.startswith('mock_hardware') and 'command_latency_ms' in values:
+                return [float(v) for v in values['command_latency_ms'].split('/')]
+    return []
+
+
+def test_sigterm_stops_every_node_cleanly_in_real_time(tmp_path):
     with NodeProcess('composed', ['--executor', 'multi', '--duration', '120'],
                      log_dir=tmp_path) as composed:
         wait_for(lambda: 'Ctrl-C stops' in composed.output(), 60.0, 'the composed suite')
         with Probe() as probe:
+            diagnostics = probe.subscribe('/diagnostics', DiagnosticArray, 50)
             probe.wait_publishers('actuator_bank/command')
-            states = probe.subscribe('joint_states', JointState, QOS)
-            wait_for(lambda: len(states) > 5, 30.0, 'joint states')
+            # In real time the mock reports capture -> command receipt: p50 / p99 / max.
+            latency = wait_for(lambda: mock_latency_ms(diagnostics), 30.0,
+                               "the mock's command latency")
+            assert 0.0 < latency[0] <= latency[1] <= latency[2], latency
         composed.send_signal(signal.SIGTERM)
         assert composed.wait(30.0) == 0, composed.output()
     assert 'shutdown requested; 4 nodes destroyed' in composed.output()

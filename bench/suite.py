@@ -1,0 +1,295 @@
+"""The whole suite on the mock in real time: end-to-end latency, dropped frames, CPU, memory.
+
+For each bring-up mode (``separate``: one process per node, as ``bringup`` starts them;
+``composed``: every node in one process, the ``composed`` executable) and each PhaseSpace
+frame rate (the paper ran at 50 Hz; PhaseSpace streams at up to 240 Hz) the suite runs on the
+mock hardware in ``time_mode: real`` with the controller ON (the maneuver's ``start_s`` is
+moved to 2 s), and for ``--duration`` wall seconds this script measures:
+
+- latency: capture stamp -> the marker frame reaching a probe node in this process, capture
+  stamp -> the command (which carries the stamp of the frame it answers) reaching the probe,
+  and capture stamp -> the command reaching the mock hardware (the servo write), from the
+  mock's ``command_latency_ms`` diagnostics (p50 / p99 / max per second: the table shows the
+  median of the per-second p50s, the worst per-second p99 and the maximum). In real time the
+  stamps are the mock's clock at capture, the same machine clock the receive times use;
+- frames dropped: marker frames the mock published against commands it received (from the
+  mock's diagnostics counts), and frames the probe saw that no command answered;
+- CPU (% of one core) and CPU time per frame of each process (``/proc/<pid>/stat``), and peak
+  resident memory (``VmHWM`` in ``/proc/<pid>/status``);
+- the cost of one controller update in the core (``bench/controller_update.py``).
+
+The floor to compare with: one 240 Hz frame is 4.17 ms; one DDS hop between processes on this
+machine has a median of about 0.4 ms. The load average is printed with each table: other jobs
+on the machine move these figures.
+
+    python bench/suite.py [--rate 50 240] [--mode separate composed] [--duration S]
+                          [--controller l1] [--executor single|multi]
+"""
+
+import argparse
+import os
+from pathlib import Path
+import statistics
+import sys
+import tempfile
+import threading
+import time
+
+from controller_update import time_updates  # bench/controller_update.py, beside this file
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from sensor_msgs.msg import JointState, PointCloud2
+import yaml
+
+from spot_gripper.controllers import CONTROLLER_TYPES
+from spot_gripper_ros.bringup import Bringup, bringup_nodes
+from spot_gripper_ros.processes import NodeProcess
+from spot_gripper_ros.testing import Probe, wait_for
+
+MODES = ('separate', 'composed')
+QOS = QoSProfile(depth=2000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
+CONTROLLER_ON_S = 2.0   # maneuver start_s: the controller switches ON here
+WARM_UP_S = 3.0         # after the first command at the probe, before measuring
+
+
+def stamp_ns(msg) -> int:
+    """Return a message's header stamp in nanoseconds."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def cpu_seconds(pid: int) -> float:
+    """Return user + system CPU time of process ``pid`` so far, seconds."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS  # utime, stime
+
+
+def peak_rss_mb(pid: int) -> float:
+    """Return the peak resident set size (VmHWM) of process ``pid``, MB."""
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmHWM:'):
+            return int(line.split()[1]) / 1024.0
+    return float('nan')
+
+
+def percentiles(values_ms: list[float]) -> tuple[int, float, float, float]:
+    """Return (n, p50, p99, max) of ``values_ms``."""
+    if not values_ms:
+        return 0, float('nan'), float('nan'), float('nan')
+    ms = sorted(values_ms)
+    return len(ms), ms[len(ms) // 2], ms[int(0.99 * (len(ms) - 1))], ms[-1]
+
+
+class Listener:
+    """The probe's view: receive times of marker frames and commands, the mock's diagnostics.
+
+    ``start()`` opens the measurement window.
+    """
+
+    def __init__(self, domain_id: int) -> None:
+        self.probe = Probe('suite_bench_probe', domain_id=domain_id)
+        self._lock = threading.Lock()
+        self.markers: list[tuple[int, int]] = []    # (capture stamp, received), ns
+        self.commands: list[tuple[int, int]] = []
+        self.diagnostics: list[tuple[float, dict[str, str]]] = []  # (monotonic, values)
+        self.measuring = False
+        node = self.probe.node
+        node.create_subscription(PointCloud2, 'phasespace/markers',
+                                 lambda m: self._keep(self.markers, m), QOS)
+        node.create_subscription(JointState, 'actuator_bank/command',
+                                 lambda m: self._keep(self.commands, m), QOS)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+
+    def _keep(self, kept: list, msg) -> None:
+        received = time.time_ns()
+        if self.measuring or not kept:
+            with self._lock:
+                kept.append((stamp_ns(msg), received))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith('mock_hardware'):
+                with self._lock:
+                    self.diagnostics.append((time.monotonic(),
+                                             {kv.key: kv.value for kv in status.values}))
+
+    def start(self) -> None:
+        """Forget what came before and start measuring."""
+        with self._lock:
+            self.markers.clear()
+            self.commands.clear()
+            self.measuring = True
+
+    def stop(self) -> None:
+        """Stop measuring (the lists keep what was measured)."""
+        self.measuring = False
+
+    def close(self) -> None:
+        """Shut the probe down."""
+        self.probe.close()
+
+
+def start_suite(mode: str, rate: float, controller: str, executor: str, env: dict,
+                log_dir: Path) -> tuple[object, dict[str, int]]:
+    """Start the suite; return (what to stop, {process name: pid})."""
+    duration_s = 3600.0  # the maneuver outlasts the measurement
+    if mode == 'separate':
+        specs = bringup_nodes(controller, time_mode='real', duration_s=duration_s)
+        for spec in specs:
+            if spec.executable == 'mock_hardware':
+                spec.parameters['frame_rate'] = float(rate)
+            if spec.executable == 'maneuver':
+                spec.parameters['start_s'] = CONTROLLER_ON_S
+        bringup = Bringup(specs, env=env, log_dir=log_dir).start()
+        return bringup, {p.name: p.process.pid for p in bringup.processes}
+    # composed: the same command line as bringup; the two bench settings go in as global
+    # --ros-args, a parameter file whose sections only the named nodes read.
+    overrides = log_dir / 'bench_overrides.yaml'
+    overrides.write_text(yaml.safe_dump({
+        'mock_hardware': {'ros__parameters': {'frame_rate': float(rate)}},
+        'maneuver': {'ros__parameters': {'start_s': CONTROLLER_ON_S}}}))
+    process = NodeProcess('composed', [
+        '--controller', controller, '--time-mode', 'real', '--duration', str(duration_s),
+        '--executor', executor, '--ros-args', '--params-file', str(overrides)],
+        env=env, log_dir=log_dir).start()
+    return process, {'composed': process.process.pid}
+
+
+def run_case(mode: str, rate: float, duration_s: float, controller: str, executor: str,
+             domain_id: int) -> dict:
+    """Run one (mode, rate) case; return its figures."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    log_dir = Path(tempfile.mkdtemp(prefix=f'spot_gripper_bench_suite_{mode}_{rate:g}_'))
+    listener = Listener(domain_id)
+    suite = None
+    try:
+        started = time.monotonic()
+        suite, pids = start_suite(mode, rate, controller, executor, env, log_dir)
+        wait_for(lambda: listener.commands, 180.0, f'the first command ({mode}, {rate:g} Hz)')
+        ready_s = time.monotonic() - started
+        time.sleep(CONTROLLER_ON_S + WARM_UP_S)
+        load_before = os.getloadavg()
+        cpu_before = {name: cpu_seconds(pid) for name, pid in pids.items()}
+        listener.start()
+        t0 = time.monotonic()
+        time.sleep(duration_s)
+        listener.stop()
+        wall_s = time.monotonic() - t0
+        cpu = {name: cpu_seconds(pid) - cpu_before[name] for name, pid in pids.items()}
+        rss = {name: peak_rss_mb(pid) for name, pid in pids.items()}
+        load_after = os.getloadavg()
+        time.sleep(1.2)  # the mock's next diagnostics closes the window
+    finally:
+        if suite is not None:
+            suite.stop()
+        listener.close()
+    windows = [(when, values) for when, values in listener.diagnostics
+               if t0 <= when <= t0 + wall_s + 1.2]
+    return {'mode': mode, 'rate': rate, 'wall_s': wall_s, 'ready_s': ready_s,
+            'load': (load_before, load_after), 'cpu': cpu, 'rss': rss,
+            'markers': list(listener.markers), 'commands': list(listener.commands),
+            'windows': windows, 'log_dir': log_dir}
+
+
+def mock_figures(windows: list[tuple[float, dict[str, str]]]) -> dict:
+    """Return the mock's latency summary and its frame/command counts over the windows."""
+    latency = [tuple(float(v) for v in w['command_latency_ms'].split('/'))
+               for _, w in windows if 'command_latency_ms' in w]
+    counted = [(when, w) for when, w in windows if 'frames' in w and 'commands' in w]
+    figures = {'latency': None, 'frames': 0, 'commands': 0, 'span_s': 0.0}
+    if latency:
+        figures['latency'] = (len(latency), statistics.median(p50 for p50, _, _ in latency),
+                              max(p99 for _, p99, _ in latency),
+                              max(worst for _, _, worst in latency))
+    if len(counted) >= 2:
+        (first_s, first), (last_s, last) = counted[0], counted[-1]
+        figures['frames'] = int(last['frames']) - int(first['frames'])
+        figures['commands'] = int(last['commands']) - int(first['commands'])
+        figures['span_s'] = last_s - first_s
+    return figures
+
+
+def print_case(r: dict) -> None:
+    """Print one table."""
+    rate = r['rate']
+    print(f'\n== {r["mode"]}, {rate:g} Hz (frame {1e3 / rate:.2f} ms), '
+          f'{r["wall_s"]:.1f} s measured; first command {r["ready_s"]:.1f} s after start; '
+          'load average '
+          + ' '.join(f'{v:.1f}' for v in r['load'][0]) + ' -> '
+          + ' '.join(f'{v:.1f}' for v in r['load'][1]))
+    print(f'  {"latency from capture (ms)":<40}{"n":>7}{"p50":>8}{"p99":>8}{"max":>8}')
+    rows = [('markers at the probe', [(rx - st) * 1e-6 for st, rx in r['markers']]),
+            ('command at the probe', [(rx - st) * 1e-6 for st, rx in r['commands']])]
+    for label, values in rows:
+        n, p50, p99, worst = percentiles(values)
+        print(f'  {label:<40}{n:>7}{p50:>8.2f}{p99:>8.2f}{worst:>8.2f}')
+    mock = mock_figures(r['windows'])
+    if mock['latency']:
+        n, p50, p99, worst = mock['latency']
+        print(f'  {"command at the mock (servo write) [1]":<40}{str(n) + " s":>7}{p50:>8.2f}'
+              f'{p99:>8.2f}{worst:>8.2f}')
+    answered = {st for st, _ in r['commands']}
+    # frames of the last 0.1 s may have been answered after the window closed
+    last = max((st for st, _ in r['markers']), default=0) - 100_000_000
+    unanswered = sum(1 for st, _ in r['markers'] if st <= last and st not in answered)
+    seen = sum(1 for st, _ in r['markers'] if st <= last)
+    dropped = mock['frames'] - mock['commands']
+    share = 100.0 * dropped / mock['frames'] if mock['frames'] else float('nan')
+    achieved = mock['frames'] / mock['span_s'] if mock['span_s'] else float('nan')
+    print(f'  frames: mock published {mock["frames"]} ({achieved:.1f} Hz achieved), received '
+          f'{mock["commands"]} commands -> {dropped} dropped ({share:.2f} %; +-1 in flight at '
+          f'the edges); probe: {seen} frames, {unanswered} without a command')
+    frames = achieved * r['wall_s'] if mock['frames'] else rate * r['wall_s']
+    print(f'  {"process":<22}{"CPU % of a core":>16}{"CPU ms/frame":>14}{"peak RSS MB":>13}')
+    for name in r['cpu']:
+        cpu = r['cpu'][name]
+        print(f'  {name:<22}{100.0 * cpu / r["wall_s"]:>16.1f}{1e3 * cpu / frames:>14.3f}'
+              f'{r["rss"][name]:>13.1f}')
+    if len(r['cpu']) > 1:
+        total = sum(r['cpu'].values())
+        print(f'  {"all":<22}{100.0 * total / r["wall_s"]:>16.1f}{1e3 * total / frames:>14.3f}'
+              f'{sum(r["rss"].values()):>13.1f}')
+
+
+def main() -> int:
+    """Run the cases and print the tables."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--rate', type=float, nargs='+', default=[50.0, 240.0],
+                        help='PhaseSpace frame rates, Hz')
+    parser.add_argument('--mode', nargs='+', choices=MODES, default=list(MODES))
+    parser.add_argument('--duration', type=float, default=20.0,
+                        help='measured wall seconds per case')
+    parser.add_argument('--controller', choices=CONTROLLER_TYPES, default='l1')
+    parser.add_argument('--executor', choices=('single', 'multi'), default='single',
+                        help='executor of the composed process')
+    parser.add_argument('--domain', type=int,
+                        default=int(os.environ.get('ROS_DOMAIN_ID', '30')),
+                        help='DDS domain id (default $ROS_DOMAIN_ID)')
+    args = parser.parse_args()
+    if any(not 1.0 <= rate <= 960.0 for rate in args.rate):
+        parser.error('--rate must be within 1..960 Hz (the mock frame_rate range)')
+    print(f'spot_gripper suite on the mock in real time: {args.controller} controller, '
+          f'{os.cpu_count()} CPUs, load average '
+          + ' '.join(f'{v:.1f}' for v in os.getloadavg()))
+    print('controller update in the core (us): ' + ', '.join(
+        f'{kind} {statistics.median(time_updates(kind, 5000) for _ in range(3)):.1f}'
+        for kind in CONTROLLER_TYPES))
+    print('floor: one 240 Hz frame is 4.17 ms; one DDS hop between processes here ~0.4 ms '
+          'median')
+    for mode in args.mode:
+        for rate in args.rate:
+            try:
+                result = run_case(mode, rate, args.duration, args.controller,
+                                  args.executor, args.domain)
+            except TimeoutError as error:
+                print(f'\n== {mode}, {rate:g} Hz: {error}', file=sys.stderr)
+                return 1
+            print_case(result)
+    print('\n[1] from the mock\'s command_latency_ms diagnostics (p50/p99/max per second): '
+          'median of the p50s, worst p99, max; n = seconds')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
