@@ -53,7 +53,7 @@ class Case:
         if transient_cycles is not None:
             next(n for n in nodes if n.executable == 'maneuver').parameters[
                 'transient_cycles'] = int(transient_cycles)
-        self.probe = Probe('demo_listener', domain_id=domain_id)
+        self.probe = Probe(f'demo_listener_{controller}', domain_id=domain_id)
         # Best effort matches every publisher; deep queues so no sample is dropped here.
         qos = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
         self.states = self.probe.subscribe('joint_states', JointState, qos)
