@@ -14,8 +14,11 @@ moved to 2 s), and for ``--duration`` wall seconds this script measures:
   stamps are the mock's clock at capture, the same machine clock the receive times use;
 - frames dropped: marker frames the mock published against commands it received (from the
   mock's diagnostics counts), and frames the probe saw that no command answered;
-- CPU (% of one core) and CPU time per frame of each process (``/proc/<pid>/stat``), and peak
-  resident memory (``VmHWM`` in ``/proc/<pid>/status``);
+- CPU (% of one core) and CPU time per frame of each process (``/proc/<pid>/stat``), and a
+  fit of CPU = fixed + cost per frame over the rates; peak resident memory (``VmHWM`` in
+  ``/proc/<pid>/status``) and the proportional set size at the end (``Pss`` in
+  ``/proc/<pid>/smaps_rollup``: shared library pages split between the processes, so the
+  PSS of the processes adds up to what they take of the RAM);
 - the cost of one controller update in the core (``bench/controller_update.py``).
 
 The floor to compare with: one 240 Hz frame is 4.17 ms; one DDS hop between processes on this
@@ -23,7 +26,7 @@ machine has a median of about 0.4 ms. The load average is printed with each tabl
 on the machine move these figures.
 
     python bench/suite.py [--rate 50 240] [--mode separate composed] [--duration S]
-                          [--controller l1] [--executor single|multi]
+                          [--controller l1] [--executor single multi]
 """
 
 import argparse
@@ -68,6 +71,14 @@ def peak_rss_mb(pid: int) -> float:
     """Return the peak resident set size (VmHWM) of process ``pid``, MB."""
     for line in Path(f'/proc/{pid}/status').read_text().splitlines():
         if line.startswith('VmHWM:'):
+            return int(line.split()[1]) / 1024.0
+    return float('nan')
+
+
+def pss_mb(pid: int) -> float:
+    """Return the proportional set size of process ``pid`` now (shared pages split), MB."""
+    for line in Path(f'/proc/{pid}/smaps_rollup').read_text().splitlines():
+        if line.startswith('Pss:'):
             return int(line.split()[1]) / 1024.0
     return float('nan')
 
@@ -178,6 +189,7 @@ def run_case(mode: str, rate: float, duration_s: float, controller: str, executo
         wall_s = time.monotonic() - t0
         cpu = {name: cpu_seconds(pid) - cpu_before[name] for name, pid in pids.items()}
         rss = {name: peak_rss_mb(pid) for name, pid in pids.items()}
+        pss = {name: pss_mb(pid) for name, pid in pids.items()}
         load_after = os.getloadavg()
         time.sleep(1.2)  # the mock's next diagnostics closes the window
     finally:
@@ -187,7 +199,8 @@ def run_case(mode: str, rate: float, duration_s: float, controller: str, executo
     windows = [(when, values) for when, values in listener.diagnostics
                if t0 <= when <= t0 + wall_s + 1.2]
     return {'mode': mode, 'rate': rate, 'wall_s': wall_s, 'ready_s': ready_s,
-            'load': (load_before, load_after), 'cpu': cpu, 'rss': rss,
+            'executor': executor if mode == 'composed' else '',
+            'load': (load_before, load_after), 'cpu': cpu, 'rss': rss, 'pss': pss,
             'markers': list(listener.markers), 'commands': list(listener.commands),
             'windows': windows, 'log_dir': log_dir}
 
@@ -213,7 +226,8 @@ def mock_figures(windows: list[tuple[float, dict[str, str]]]) -> dict:
 def print_case(r: dict) -> None:
     """Print one table."""
     rate = r['rate']
-    print(f'\n== {r["mode"]}, {rate:g} Hz (frame {1e3 / rate:.2f} ms), '
+    mode = r['mode'] + (f' ({r["executor"]}-threaded executor)' if r['executor'] else '')
+    print(f'\n== {mode}, {rate:g} Hz (frame {1e3 / rate:.2f} ms), '
           f'{r["wall_s"]:.1f} s measured; first command {r["ready_s"]:.1f} s after start; '
           'load average '
           + ' '.join(f'{v:.1f}' for v in r['load'][0]) + ' -> '
@@ -241,15 +255,38 @@ def print_case(r: dict) -> None:
           f'{mock["commands"]} commands -> {dropped} dropped ({share:.2f} %; +-1 in flight at '
           f'the edges); probe: {seen} frames, {unanswered} without a command')
     frames = achieved * r['wall_s'] if mock['frames'] else rate * r['wall_s']
-    print(f'  {"process":<22}{"CPU % of a core":>16}{"CPU ms/frame":>14}{"peak RSS MB":>13}')
+    print(f'  {"process":<22}{"CPU % of a core":>16}{"CPU ms/frame":>14}{"peak RSS MB":>13}'
+          f'{"PSS MB":>9}')
     for name in r['cpu']:
         cpu = r['cpu'][name]
         print(f'  {name:<22}{100.0 * cpu / r["wall_s"]:>16.1f}{1e3 * cpu / frames:>14.3f}'
-              f'{r["rss"][name]:>13.1f}')
+              f'{r["rss"][name]:>13.1f}{r["pss"][name]:>9.1f}')
     if len(r['cpu']) > 1:
         total = sum(r['cpu'].values())
         print(f'  {"all":<22}{100.0 * total / r["wall_s"]:>16.1f}{1e3 * total / frames:>14.3f}'
-              f'{sum(r["rss"].values()):>13.1f}')
+              f'{sum(r["rss"].values()):>13.1f}{sum(r["pss"].values()):>9.1f}')
+    r['frames_per_s'] = achieved
+    r['cpu_share'] = sum(r['cpu'].values()) / r['wall_s']
+
+
+def print_cpu_model(results: list[dict]) -> None:
+    """Fit CPU = fixed + per-frame cost over the rates of each mode, and print it."""
+    by_mode: dict[str, list[dict]] = {}
+    for r in results:
+        by_mode.setdefault(r['mode'] + (f' ({r["executor"]})' if r['executor'] else ''),
+                           []).append(r)
+    for mode, runs in by_mode.items():
+        runs = [r for r in runs if r['frames_per_s'] == r['frames_per_s']]  # not NaN
+        if len({round(r['frames_per_s']) for r in runs}) < 2:
+            continue
+        low, high = min(runs, key=lambda r: r['frames_per_s']), max(
+            runs, key=lambda r: r['frames_per_s'])
+        per_frame = (high['cpu_share'] - low['cpu_share']) / (
+            high['frames_per_s'] - low['frames_per_s'])
+        fixed = low['cpu_share'] - per_frame * low['frames_per_s']
+        print(f'CPU of {mode}: {100 * fixed:.1f} % of a core at no frames + '
+              f'{1e3 * per_frame:.2f} ms per frame (fit through {low["rate"]:g} and '
+              f'{high["rate"]:g} Hz)')
 
 
 def main() -> int:
@@ -261,8 +298,8 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=20.0,
                         help='measured wall seconds per case')
     parser.add_argument('--controller', choices=CONTROLLER_TYPES, default='l1')
-    parser.add_argument('--executor', choices=('single', 'multi'), default='single',
-                        help='executor of the composed process')
+    parser.add_argument('--executor', nargs='+', choices=('single', 'multi'),
+                        default=['single'], help='executor(s) of the composed process')
     parser.add_argument('--domain', type=int,
                         default=int(os.environ.get('ROS_DOMAIN_ID', '30')),
                         help='DDS domain id (default $ROS_DOMAIN_ID)')
@@ -277,15 +314,21 @@ def main() -> int:
         for kind in CONTROLLER_TYPES))
     print('floor: one 240 Hz frame is 4.17 ms; one DDS hop between processes here ~0.4 ms '
           'median')
-    for mode in args.mode:
+    cases = [(mode, executor) for mode in args.mode
+             for executor in (args.executor if mode == 'composed' else ['single'])]
+    results = []
+    for mode, executor in cases:
         for rate in args.rate:
             try:
-                result = run_case(mode, rate, args.duration, args.controller,
-                                  args.executor, args.domain)
+                result = run_case(mode, rate, args.duration, args.controller, executor,
+                                  args.domain)
             except TimeoutError as error:
                 print(f'\n== {mode}, {rate:g} Hz: {error}', file=sys.stderr)
                 return 1
             print_case(result)
+            results.append(result)
+    print()
+    print_cpu_model(results)
     print('\n[1] from the mock\'s command_latency_ms diagnostics (p50/p99/max per second): '
           'median of the p50s, worst p99, max; n = seconds')
     return 0

@@ -16,7 +16,11 @@ Parameters reach each node exactly as in the multi-process bring-up: a node is b
 parameter file, ``-p name:=value`` for each parameter) as node-local arguments (the
 ``cli_args`` of :class:`rclpy.node.Node`), so rcl parses them with the same parser and the same
 rules (node-name and ``/**`` sections, ``-p`` over files, YAML typing) as it does for a node
-process. ``--ros-args`` given to ``composed`` itself apply to every node, as global arguments.
+process. ``--ros-args`` given to ``composed`` itself apply to every node, as global arguments: a
+``-p name:=value`` there reaches every node (and a node that does not declare it refuses to
+start), so set one node's parameter with a ``--params-file`` whose section names that node,
+e.g. ``composed --ros-args --params-file rate.yaml`` with
+``mock_hardware: {ros__parameters: {frame_rate: 240.0}}``.
 
 Messages between the nodes still go through the RMW (DDS, on the loopback): rclpy has no
 intra-process communication (rclcpp's ``use_intra_process_comms`` has no rclpy counterpart in
@@ -178,13 +182,26 @@ class ComposedSuite:
                 raise
 
     def destroy(self, timeout_s: float = 5.0) -> None:
-        """Stop the executor (waiting for running callbacks) and destroy every node."""
+        """Stop the executor (waiting for running callbacks) and destroy every node.
+
+        The nodes are destroyed in the reverse order of construction, hardware owners last;
+        one that fails to destroy does not keep the others from it (its error is raised
+        after them).
+        """
         executor = getattr(self, 'executor', None)
         if executor is not None:
             executor.shutdown(timeout_sec=timeout_s)
-        for node in reversed(self.nodes):
-            node.destroy_node()
-        self.nodes = []
+        nodes, self.nodes = self.nodes, []
+        self._destroy_each(list(reversed(nodes)))
+
+    @staticmethod
+    def _destroy_each(nodes: list[Node]) -> None:
+        if not nodes:
+            return
+        try:
+            nodes[0].destroy_node()
+        finally:
+            ComposedSuite._destroy_each(nodes[1:])
 
     def __enter__(self) -> 'ComposedSuite':
         return self

@@ -98,17 +98,18 @@ def test_the_composed_suite_closes_the_loop_in_lockstep_and_exits_0_when_done(tm
                  'joint states up to the end of the maneuver')
     measured = {ns(m) for m in states}
     answered = [ns(m) for m in commands]
-    # Lockstep starts without waiting for the probe, which hears the run from discovery on.
-    heard_s = (max(measured) - min(measured)) * 1e-9
+    # Lockstep starts without waiting for the probe, which hears the run from discovery on
+    # (and may miss a best-effort message): compare where it heard both topics.
+    start = max(min(measured), min(answered))
+    heard_s = (max(measured) - start) * 1e-9
     assert heard_s > 10.0, heard_s
-    assert len(measured) > 0.9 * heard_s * 50, (len(measured), heard_s)
-    # Every command answers a measurement, stamped with that measurement's capture time ...
-    assert set(answered) <= measured
+    measured = {t for t in measured if t >= start}
+    assert len(measured) > 0.95 * heard_s * 50, (len(measured), heard_s)
+    # One command per measurement, stamped with that measurement's capture time.
     assert len(answered) == len(set(answered))
-    # ... and (up to what the best-effort probe missed) every measurement got one.
-    assert len(set(answered) & measured) > 0.95 * len(measured)
-    steps = sorted(measured)
-    assert all((b - a) % 20_000_000 == 0 for a, b in zip(steps, steps[1:], strict=False))
+    answered = {t for t in answered if t >= start}
+    assert len(answered ^ measured) < 0.01 * len(measured), sorted(answered ^ measured)[:10]
+    assert all(t % 20_000_000 == 0 for t in answered)  # the mock's 50 Hz frame times
 
 
 def mock_latency_ms(diagnostics: list) -> list[float]:
