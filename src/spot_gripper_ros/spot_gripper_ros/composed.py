@@ -22,6 +22,12 @@ start), so set one node's parameter with a ``--params-file`` whose section names
 e.g. ``composed --ros-args --params-file rate.yaml`` with
 ``mock_hardware: {ros__parameters: {frame_rate: 240.0}}``.
 
+Prefer the single-threaded executor: in rclpy 7.1 the multi-threaded one busy-loops
+(its spin thread keeps handing tasks for callbacks whose node is still busy to the thread pool),
+and composed on the mock in real time it held the suite to about 6 frames/s at a full core,
+where the single-threaded executor keeps 50 and 240 Hz (``bench/suite.py``). The GIL lets one
+Python thread run at a time anyway; processes are what use several cores.
+
 Messages between the nodes still go through the RMW (DDS, on the loopback): rclpy has no
 intra-process communication (rclcpp's ``use_intra_process_comms`` has no rclpy counterpart in
 Jazzy), so composing saves processes and context switches, not serialization.
@@ -30,8 +36,8 @@ Shutdown: Ctrl-C or SIGTERM ends the spin; every node is then destroyed (its
 ``destroy_node()`` releases what it owns), the hardware owners last, and the process exits 0.
 A ``maneuver`` node with ``exit_when_done`` shuts the shared context down when the experiment
 ends (``context.try_shutdown()``); in one process that ends the spin of every node, so the
-composed suite stops with the maneuver, destroys every node and exits 0, as each node process
-of the multi-process bring-up would after the same shutdown. A node that cannot be built
+composed suite stops with the maneuver, destroys every node and exits 0, as the bring-up
+launcher stops the whole suite when its maneuver completes. A node that cannot be built
 (a ``ValueError``, e.g. a bad parameter file) fails the start-up with its reason and exit
 status 1, after the nodes already built are destroyed.
 """
@@ -254,7 +260,8 @@ def main(args: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog='composed', description=__doc__.splitlines()[0])
     add_arguments(parser)
     parser.add_argument('--executor', choices=EXECUTORS, default='single',
-                        help='one thread for every callback, or a thread pool')
+                        help='one thread for every callback (default), or a thread pool '
+                        '(slower: rclpy 7.1 busy-loops it)')
     parser.add_argument('--threads', type=int, default=None,
                         help='worker threads of the multi-threaded executor')
     options = parser.parse_args(remove_ros_args(argv)[1:])
