@@ -276,7 +276,11 @@ def print_cpu_model(results: list[dict]) -> None:
         by_mode.setdefault(r['mode'] + (f' ({r["executor"]})' if r['executor'] else ''),
                            []).append(r)
     for mode, runs in by_mode.items():
-        runs = [r for r in runs if r['frames_per_s'] == r['frames_per_s']]  # not NaN
+        short = [r for r in runs if not r['frames_per_s'] >= 0.95 * r['rate']]
+        if short:
+            print(f'CPU of {mode}: not fitted: the mock fell short of '
+                  + ', '.join(f'{r["rate"]:g} Hz' for r in short) + ' (machine load?)')
+            continue
         if len({round(r['frames_per_s']) for r in runs}) < 2:
             continue
         low, high = min(runs, key=lambda r: r['frames_per_s']), max(
