@@ -35,6 +35,7 @@ import importlib
 import re
 import sys
 import time
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
@@ -140,8 +141,8 @@ def parse_topic(entry: str) -> tuple[str, str | None]:
 class Recorder(Node):
     """Subscribe to topics and write every message into a rosbag2 bag as it arrives."""
 
-    def __init__(self) -> None:
-        super().__init__('recorder')
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('recorder', **kwargs)
         self._declare_parameters()
         reject_undeclared(self)  # a typo would otherwise record with the default
         get = self.get_parameter
