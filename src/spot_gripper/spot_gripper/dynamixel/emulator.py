@@ -609,6 +609,26 @@ class EmulatedServo:
             self.temperature_c = self.ambient_c
 
 
+def _reply(servo: EmulatedServo, build: Callable[[int, int, bytes], bytes], params: bytes,
+           kind: str | None, is_read: bool, is_ping: bool) -> bytes:
+    """Return a servo's status packet (built by ``build``), or none, as its state decides.
+
+    The Status Return Level silences replies; injected ``no_reply`` and ``corrupt_reply``
+    faults drop one or spoil its last byte. Both protocols answer this way.
+    """
+    level = servo.status_return_level()
+    if not is_ping and (level == 0 or (level == 1 and not is_read)):
+        return b''
+    if servo.no_reply > 0:
+        servo.no_reply -= 1
+        return b''
+    packet = build(servo._get('id'), servo.error_byte(kind), params)
+    if servo.corrupt_replies > 0:
+        servo.corrupt_replies -= 1
+        packet = packet[:-1] + bytes([packet[-1] ^ 0x5A])
+    return packet
+
+
 class Mx28BusEmulator:
     """A chain of emulated MX-28 servos on a pseudo-terminal.
 
@@ -828,17 +848,7 @@ class Mx28BusEmulator:
                 kind: str | None = None, is_read: bool = False, is_ping: bool = False) -> bytes:
         if servo.booting(now):
             return b''
-        level = servo.status_return_level()
-        if not is_ping and (level == 0 or (level == 1 and not is_read)):
-            return b''
-        if servo.no_reply > 0:
-            servo.no_reply -= 1
-            return b''
-        packet = pk.status2(servo._get('id'), servo.error_byte(kind), params)
-        if servo.corrupt_replies > 0:
-            servo.corrupt_replies -= 1
-            packet = packet[:-1] + bytes([packet[-1] ^ 0x5A])
-        return packet
+        return _reply(servo, pk.status2, params, kind, is_read, is_ping)
 
     def _addressed(self, servo_id: int) -> list[EmulatedServo]:
         if servo_id == BROADCAST_ID:
@@ -969,17 +979,7 @@ class Mx28BusEmulator:
 
     def _reply1(self, servo: EmulatedServo, params: bytes = b'', kind: str | None = None,
                 is_read: bool = False, is_ping: bool = False) -> bytes:
-        level = servo.status_return_level()
-        if not is_ping and (level == 0 or (level == 1 and not is_read)):
-            return b''
-        if servo.no_reply > 0:
-            servo.no_reply -= 1
-            return b''
-        packet = pk.packet1(servo._get('id'), servo.error_byte(kind), params)
-        if servo.corrupt_replies > 0:
-            servo.corrupt_replies -= 1
-            packet = packet[:-1] + bytes([packet[-1] ^ 0x5A])
-        return packet
+        return _reply(servo, pk.packet1, params, kind, is_read, is_ping)
 
     def _handle1(self, packet: pk.Packet, now: float) -> bytes:
         targets = self._addressed(packet.servo_id)
