@@ -40,9 +40,3 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
-
-
-def not_built(name: str, issue: str) -> int:
-    """Report that an executable's part is not built yet; return a non-zero status."""
-    print(f'{name}: not built yet ({issue}); this executable does nothing', file=sys.stderr)
-    return 2
