@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.analysis.metrics import tracking_metrics
 from spot_gripper.controllers import CONTROLLER_TYPES
@@ -53,9 +53,12 @@ class Case:
         if transient_cycles is not None:
             next(n for n in nodes if n.executable == 'maneuver').parameters[
                 'transient_cycles'] = int(transient_cycles)
+        # the mock starts stepping once this listener hears its markers too: no lost start
+        nodes[0].parameters['lockstep.marker_subscribers'] = 2
         self.probe = Probe(f'demo_listener_{controller}', domain_id=domain_id)
         # Best effort matches every publisher; deep queues so no sample is dropped here.
         qos = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+        self.probe.subscribe('phasespace/markers', PointCloud2, qos)
         self.states = self.probe.subscribe('joint_states', JointState, qos)
         self.references = self.probe.subscribe('gripper/reference', JointState, qos)
         self.bringup = Bringup(nodes, env=env, log_dir=os.path.join(log_dir, controller))

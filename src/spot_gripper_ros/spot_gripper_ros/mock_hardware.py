@@ -113,7 +113,8 @@ class MockHardware(Node):
         self._latencies_ns: list[int] = []  # real time: command receipt - its capture stamp
         self._lockstep = {'timeout_s': p['lockstep.timeout_s'],
                           'wait_for_reference': p['lockstep.wait_for_reference'],
-                          'startup_timeout_s': p['lockstep.startup_timeout_s']}
+                          'startup_timeout_s': p['lockstep.startup_timeout_s'],
+                          'marker_subscribers': p['lockstep.marker_subscribers']}
         self._phase = 'start'            # lockstep: start | reference | command
         self._phase_since = time.monotonic()
         self._reference_ns = -1
@@ -185,6 +186,10 @@ class MockHardware(Node):
             ('devices.actuator_bank_file', '',
              'devices mode: actuator bank file (servo ids, transmission); empty = '
              'config/actuator_bank.yaml', {}),
+            ('lockstep.marker_subscribers', 1,
+             'lockstep: marker subscribers to wait for before stepping (the estimator, plus '
+             'any listener that must hear the run from its start)',
+             {'integer_range': [IntegerRange(from_value=0, to_value=100)]}),
             ('lockstep.startup_timeout_s', 30.0,
              'lockstep: wall time to wait for the estimator and controller to appear',
              {'floating_point_range': _float_range(0.0, 600.0)}),
@@ -258,7 +263,8 @@ class MockHardware(Node):
     def _lockstep_watchdog(self) -> None:
         waited = time.monotonic() - self._phase_since
         if self._phase == 'start':
-            ready = (self._markers.get_subscription_count() > 0
+            ready = (self._markers.get_subscription_count()
+                     >= self._lockstep['marker_subscribers']
                      and self.count_publishers(COMMAND_TOPIC) > 0
                      and (not self._lockstep['wait_for_reference']
                           or self.count_publishers(REFERENCE_TOPIC) > 0))

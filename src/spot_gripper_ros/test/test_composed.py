@@ -15,7 +15,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.config import flatten, load_yaml, node_parameters
 from spot_gripper_ros.bringup import NodeSpec, bringup_nodes
@@ -83,11 +83,17 @@ def test_a_node_that_cannot_start_fails_the_start_up_naming_its_key(context):
 
 
 def test_the_composed_suite_closes_the_loop_in_lockstep_and_exits_0_when_done(tmp_path):
+    # The mock starts stepping once this probe subscribes to its markers too, so the probe
+    # hears the run from its start (lockstep runs far faster than discovery on a quiet machine).
+    params = tmp_path / 'wait_for_probe.yaml'
+    params.write_text('mock_hardware:\n  ros__parameters:\n    lockstep.marker_subscribers: 2\n')
     with Probe() as probe:
+        probe.subscribe('phasespace/markers', PointCloud2, QOS)
         states = probe.subscribe('joint_states', JointState, QOS)
         commands = probe.subscribe('actuator_bank/command', JointState, QOS)
         with NodeProcess('composed', ['--controller', 'pid', '--time-mode', 'lockstep',
-                                      '--duration', str(DURATION_S)],
+                                      '--duration', str(DURATION_S),
+                                      '--ros-args', '--params-file', str(params)],
                          log_dir=tmp_path) as composed:
             wait_for(lambda: composed.returncode is not None, 120.0,
                      'the composed suite to finish the maneuver')
