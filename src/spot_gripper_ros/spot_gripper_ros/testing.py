@@ -62,6 +62,7 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
+        self._hosted: list[Node] = []
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -73,6 +74,16 @@ class Probe:
                 if not self.context.ok():
                     break
                 raise
+
+    def host(self, node_class: type[Node], **kwargs: Any) -> Node:
+        """Build a node under test in this probe's context and spin it with the probe.
+
+        :meth:`close` destroys it before the probe's own node.
+        """
+        node = node_class(context=self.context, **kwargs)
+        self.executor.add_node(node)
+        self._hosted.append(node)
+        return node
 
     def subscribe(self, topic: str, msg_type: type, qos: Any = 10) -> list:
         """Subscribe to ``topic``; return the list the messages are appended to."""
@@ -109,6 +120,10 @@ class Probe:
     def close(self) -> None:
         """Shut the context down and join the spinning thread."""
         if self.context.ok():
+            for node in reversed(self._hosted):
+                self.executor.remove_node(node)
+                node.destroy_node()
+            self._hosted.clear()
             self.node.destroy_node()
             rclpy.shutdown(context=self.context)
         self._thread.join(timeout=5.0)

@@ -35,13 +35,11 @@ class Rig:
     def __init__(self, kind: str = 'pid', extra=()):
         self.probe = Probe('controller_test_probe')
         try:
-            self.node = JointController(context=self.probe.context,
-                                        parameter_overrides=file_parameters(kind)
-                                        + list(extra))
+            self.node = self.probe.host(
+                JointController, parameter_overrides=file_parameters(kind) + list(extra))
         except BaseException:
             self.probe.close()
             raise
-        self.probe.executor.add_node(self.node)
         self.commands = self.probe.subscribe('actuator_bank/command', JointState)
         self.diagnostics = self.probe.subscribe('/diagnostics', DiagnosticArray)
         self.measurements = self.probe.publisher('joint_states', JointState,
@@ -84,8 +82,6 @@ class Rig:
         return future.result().results
 
     def close(self):
-        self.probe.executor.remove_node(self.node)
-        self.node.destroy_node()
         self.probe.close()
 
 

@@ -37,12 +37,10 @@ class Rig:
     def __init__(self, overrides=()):
         self.probe = Probe('estimator_test_probe')
         try:
-            self.node = JointEstimator(context=self.probe.context,
-                                       parameter_overrides=list(overrides))
+            self.node = self.probe.host(JointEstimator, parameter_overrides=list(overrides))
         except BaseException:
             self.probe.close()
             raise
-        self.probe.executor.add_node(self.node)
         self.states = self.probe.subscribe('joint_states', JointState)
         self.poses = self.probe.subscribe('spot/base_pose', PoseStamped)
         self.diagnostics = self.probe.subscribe('/diagnostics', DiagnosticArray)
@@ -69,8 +67,6 @@ class Rig:
         return wait_for(find, TIMEOUT, f'joint_states stamped {stamp_s}')
 
     def close(self):
-        self.probe.executor.remove_node(self.node)
-        self.node.destroy_node()
         self.probe.close()
 
 

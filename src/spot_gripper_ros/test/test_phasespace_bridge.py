@@ -39,12 +39,10 @@ class Rig:
     def __init__(self, overrides, sender_address='127.0.0.1'):
         self.probe = Probe('bridge_test_probe')
         try:
-            self.node = PhaseSpaceBridge(context=self.probe.context,
-                                         parameter_overrides=overrides)
+            self.node = self.probe.host(PhaseSpaceBridge, parameter_overrides=overrides)
         except BaseException:
             self.probe.close()
             raise
-        self.probe.executor.add_node(self.node)
         self.clouds = self.probe.subscribe('phasespace/markers', PointCloud2)
         self.diagnostics = self.probe.subscribe('/diagnostics', DiagnosticArray)
         wait_for(lambda: self.node.count_subscribers('phasespace/markers') >= 1, TIMEOUT,
@@ -82,8 +80,6 @@ class Rig:
 
     def close(self):
         self.socket.close()
-        self.probe.executor.remove_node(self.node)
-        self.node.destroy_node()
         self.probe.close()
 
 
