@@ -62,54 +62,53 @@ def error_deg(reference, measured) -> np.ndarray:
     return np.degrees(np.asarray(measured, dtype=float) - np.asarray(reference, dtype=float))
 
 
+def _windowed(t, reference, measured, start: float, end: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Return the valid (non-NaN) reference and measured samples with start <= t <= end."""
+    t, reference, measured = _as_arrays(t, reference, measured)
+    mask = _window(t, start, end) & _valid(reference, measured)
+    return reference[mask], measured[mask]
+
+
+def _windowed_error_deg(t, reference, measured, start: float, end: float) -> np.ndarray:
+    """Return the error (deg) of the valid samples with start <= t <= end (maybe empty)."""
+    return error_deg(*_windowed(t, reference, measured, start, end))
+
+
 def max_abs_error_deg(t, reference, measured, start: float = -math.inf,
                       end: float = math.inf) -> float:
     """Return max ``|measured - reference|`` (deg) over ``start <= t <= end``."""
-    t, reference, measured = _as_arrays(t, reference, measured)
-    mask = _window(t, start, end) & _valid(reference, measured)
-    if not mask.any():
-        return math.nan
-    return float(np.max(np.abs(error_deg(reference[mask], measured[mask]))))
+    e = _windowed_error_deg(t, reference, measured, start, end)
+    return float(np.max(np.abs(e))) if e.size else math.nan
 
 
 def rms_error_deg(t, reference, measured, start: float = -math.inf,
                   end: float = math.inf) -> float:
     """Return the RMS of ``measured - reference`` (deg) over ``start <= t <= end``."""
-    t, reference, measured = _as_arrays(t, reference, measured)
-    mask = _window(t, start, end) & _valid(reference, measured)
-    if not mask.any():
-        return math.nan
-    return float(np.sqrt(np.mean(error_deg(reference[mask], measured[mask]) ** 2)))
+    e = _windowed_error_deg(t, reference, measured, start, end)
+    return float(np.sqrt(np.mean(e ** 2))) if e.size else math.nan
 
 
 def mean_error_deg(t, reference, measured, start: float = -math.inf,
                    end: float = math.inf) -> float:
     """Return the signed mean of ``measured - reference`` (deg) over ``start <= t <= end``."""
-    t, reference, measured = _as_arrays(t, reference, measured)
-    mask = _window(t, start, end) & _valid(reference, measured)
-    if not mask.any():
-        return math.nan
-    return float(np.mean(error_deg(reference[mask], measured[mask])))
+    e = _windowed_error_deg(t, reference, measured, start, end)
+    return float(np.mean(e)) if e.size else math.nan
 
 
 def mean_abs_error_deg(t, reference, measured, start: float = -math.inf,
                        end: float = math.inf) -> float:
     """Return the mean ``|measured - reference|`` (deg) over ``start <= t <= end``."""
-    t, reference, measured = _as_arrays(t, reference, measured)
-    mask = _window(t, start, end) & _valid(reference, measured)
-    if not mask.any():
-        return math.nan
-    return float(np.mean(np.abs(error_deg(reference[mask], measured[mask]))))
+    e = _windowed_error_deg(t, reference, measured, start, end)
+    return float(np.mean(np.abs(e))) if e.size else math.nan
 
 
 def overshoot_deg(t, reference, measured, start: float = -math.inf,
                   end: float = math.inf) -> float:
     """Return how far ``measured`` leaves the range of ``reference`` (deg), 0 if it never does."""
-    t, reference, measured = _as_arrays(t, reference, measured)
-    mask = _window(t, start, end) & _valid(reference, measured)
-    if not mask.any():
+    r, y = _windowed(t, reference, measured, start, end)
+    if not r.size:
         return math.nan
-    r, y = reference[mask], measured[mask]
     beyond = max(float(np.min(r) - np.min(y)), float(np.max(y) - np.max(r)), 0.0)
     return math.degrees(beyond)
 
