@@ -226,32 +226,32 @@ def test_debug_topic_and_diagnostics():
         r.close()
 
 
-def test_a_bad_parameter_file_fails_at_start_up_naming_the_key(tmp_path):
-    bad = tmp_path / 'bad.yaml'
-    bad.write_text('joint_controller:\n  ros__parameters:\n    joints: [left_proximal]\n'
-                   '    left_proximal:\n      type: pid\n      pid: {kp: 0.5, kpp: 1.0}\n')
-    process = NodeProcess('joint_controller', ros_arguments(params_files=[bad]),
+def start_with_left_proximal(tmp_path, section: str) -> tuple[int | None, str]:
+    """Start the executable on a file whose left_proximal is ``section``; (status, output)."""
+    path = tmp_path / 'joint_controller.yaml'
+    path.write_text('joint_controller:\n  ros__parameters:\n    joints: [left_proximal]\n'
+                    f'    left_proximal:\n{section}')
+    process = NodeProcess('joint_controller', ros_arguments(params_files=[path]),
                           log_dir=tmp_path).start()
     try:
         status = process.wait(TIMEOUT)
     finally:
         process.stop()
+    return status, process.output()
+
+
+def test_a_bad_parameter_file_fails_at_start_up_naming_the_key(tmp_path):
+    status, output = start_with_left_proximal(
+        tmp_path, '      type: pid\n      pid: {kp: 0.5, kpp: 1.0}\n')
     assert status == 1
-    assert 'left_proximal.pid.kpp' in process.output()
+    assert 'left_proximal.pid.kpp' in output
 
 
 def test_a_parameter_file_failing_the_l1_condition_is_refused(tmp_path):
-    bad = tmp_path / 'unstable.yaml'
-    bad.write_text('joint_controller:\n  ros__parameters:\n    joints: [left_proximal]\n'
-                   '    left_proximal:\n      type: l1\n      l1: {theta_max: 3.0}\n')
-    process = NodeProcess('joint_controller', ros_arguments(params_files=[bad]),
-                          log_dir=tmp_path).start()
-    try:
-        status = process.wait(TIMEOUT)
-    finally:
-        process.stop()
+    status, output = start_with_left_proximal(
+        tmp_path, '      type: l1\n      l1: {theta_max: 3.0}\n')
     assert status == 1
-    assert 'allow_unstable' in process.output()
+    assert 'allow_unstable' in output
 
 
 def test_an_integer_is_accepted_for_a_float_parameter_at_start_up_and_at_run_time():
