@@ -151,6 +151,20 @@ class Bringup:
         """Return the nodes that have exited."""
         return [p for p in self.processes if p.returncode is not None]
 
+    def maneuver_done(self) -> bool:
+        """Return True once the maneuver has completed (exited with 0).
+
+        Raises ``RuntimeError`` naming any other exit (a node died), with its last output.
+        """
+        done = False
+        for process in self.exited():
+            if process.name == 'maneuver' and process.returncode == 0:
+                done = True
+            else:
+                raise RuntimeError(f'{process.name} exited with {process.returncode}; log '
+                                   f'{process.log_path}:\n{process.output()[-2000:]}')
+        return done
+
     def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
         """Stop every node (SIGINT first, hardware owners last); return their exit statuses."""
         statuses = {}
@@ -197,13 +211,12 @@ def main(argv: list[str] | None = None) -> int:
           flush=True)
     status = 0
     while not stop.wait(0.2):
-        exited = bringup.exited()
-        if exited:
-            if all(p.name == 'maneuver' and p.returncode == 0 for p in exited):
+        try:
+            if bringup.maneuver_done():
                 print('bringup: the maneuver is complete; stopping the others', flush=True)
                 break
-            failed = ', '.join(f'{p.name} ({p.returncode})' for p in exited)
-            print(f'bringup: node exited: {failed}; stopping the others', file=sys.stderr)
+        except RuntimeError as error:
+            print(f'bringup: {error}\nbringup: stopping the others', file=sys.stderr)
             status = 1
             break
     for name, code in bringup.stop().items():

@@ -62,8 +62,6 @@ class Case:
         self.states = self.probe.subscribe('joint_states', JointState, qos)
         self.references = self.probe.subscribe('gripper/reference', JointState, qos)
         self.bringup = Bringup(nodes, env=env, log_dir=os.path.join(log_dir, controller))
-        self.maneuver_process = next(p for p in self.bringup.processes
-                                     if p.name == 'maneuver')
         self.started = time.monotonic()
         self.wall_s = math.nan
         self.bringup.start()
@@ -79,11 +77,10 @@ class Case:
         """Return True once the maneuver has ended; raise RuntimeError if a node died."""
         if not math.isnan(self.wall_s):
             return True
-        failed = [p for p in self.bringup.exited() if p is not self.maneuver_process]
-        if failed:
-            raise RuntimeError(f'{self.controller}: {failed[0].name} exited with '
-                               f'{failed[0].returncode}; log: {failed[0].log_path}')
-        done = self.maneuver_process.returncode is not None
+        try:
+            done = self.bringup.maneuver_done()
+        except RuntimeError as error:
+            raise RuntimeError(f'{self.controller}: {error}') from None
         if done:
             self.wall_s = time.monotonic() - self.started
             self.bringup.stop()  # free the cores for the suites still running

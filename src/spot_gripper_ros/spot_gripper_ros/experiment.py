@@ -39,15 +39,11 @@ def run_trial(controller: str, arm: str, maneuver: str, bag: Path, seed: int, ro
     with tempfile.TemporaryDirectory(prefix='spot_gripper_trial_') as logs:
         bringup = Bringup(nodes, log_dir=logs).start()
         try:
-            maneuver_process = next(p for p in bringup.processes if p.name == 'maneuver')
-            while maneuver_process.wait(0.5) is None:
-                failed = [p for p in bringup.exited() if p is not maneuver_process]
-                if failed:
-                    raise RuntimeError(f'{failed[0].name} exited with {failed[0].returncode}:\n'
-                                       f'{failed[0].output()[-2000:]}')
+            while not bringup.maneuver_done():
                 if time.monotonic() - started > timeout_s:
                     raise RuntimeError(f'the trial did not finish within {timeout_s:.0f} s')
                 _progress(bag.name, time.monotonic() - started)
+                time.sleep(0.5)
         finally:
             statuses = bringup.stop()
     if statuses.get('recorder') not in (0, None):
