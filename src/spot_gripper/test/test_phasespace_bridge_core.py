@@ -1,7 +1,6 @@
 """The bridge's logic without ROS: units, axes, NaN for lost markers, drain, drops, stamps."""
 
 from collections import Counter
-import math
 
 import numpy as np
 import pytest
@@ -75,13 +74,27 @@ def test_a_tracked_marker_without_a_finite_position_is_reported_untracked():
 # --- frame numbers ----------------------------------------------------------------------
 
 def test_frame_sequence_counts_gaps_staleness_and_restarts():
-    sequence = FrameSequence(restart_frames=100, max_gap=1000)
-    verdicts = [sequence.observe(n) for n in [5, 6, 9, 9, 8, 10, 5000, 2]]
-    assert verdicts == ['new', 'new', 'new', 'stale', 'stale', 'new', 'new', 'restart']
+    sequence = FrameSequence(restart_frames=100, max_gap=1000, confirm_frames=3, confirm_s=0.0)
+    verdicts = [sequence.observe(n) for n in [5, 6, 9, 9, 8, 10, 5000, 11, 2, 3, 4, 5]]
+    assert verdicts == ['new', 'new', 'new', 'stale', 'stale', 'new', 'outlier', 'new',
+                        'stale', 'stale', 'restart', 'new']
     assert sequence.dropped == 2           # 7 and 8 never came (8 came late: stale)
-    assert sequence.stale == 2
-    assert sequence.discontinuities == 1   # 10 -> 5000 is not 4989 drops
-    assert sequence.restarts == 1
+    assert sequence.stale == 4             # 9 twice, 8, then 2 and 3 of the restarted counter
+    assert sequence.outliers == 1          # 5000 alone is no discontinuity, nor 4989 drops
+    assert sequence.restarts == 1          # 2, 3, 4: the counter restarted, for good
+    assert sequence.discontinuities == 0
+
+
+def test_a_frame_number_may_not_run_ahead_of_its_capture_time():
+    sequence = FrameSequence(max_gap=1000)
+    period = 1 / RATE
+    assert sequence.observe(0, 0.0) == 'new'
+    assert sequence.observe(1, period) == 'new'
+    assert sequence.observe(4, 4 * period) == 'new'      # 2 and 3 lost: drops
+    assert sequence.observe(54, 5 * period) == 'outlier'  # 50 ahead, a frame's time later
+    assert sequence.observe(5, 5 * period) == 'new'
+    assert sequence.observe(50_000, 50_000 * period) == 'new'  # a long outage: one gap
+    assert sequence.dropped == 2 and sequence.discontinuities == 1 and sequence.outliers == 1
 
 
 # --- the bridge -------------------------------------------------------------------------
@@ -160,12 +173,71 @@ def test_frames_before_the_ros_clock_starts_are_held_back():
     assert out.stamp_s == pytest.approx(12.5)
 
 
-def test_a_server_restart_resets_frame_numbers_and_clock():
+def test_a_server_restart_is_taken_once_its_frames_persist():
     bridge = MarkerBridge()
     for n in range(1000, 1010):
         bridge.process(batch(n))
-    [out] = bridge.process(batch(3, server_origin_s=0.0, arrival_offset_s=150.0))
-    assert out.frame == 3
-    assert bridge.stats.restarts == 1
-    assert out.stamp_s == pytest.approx(3 / RATE + 150.0 + 1e-3)
-    assert not math.isnan(bridge.clock.offset_s)
+    # the server restarts: numbers and capture times start again, at 240 frames a second
+    outputs = []
+    for n in range(3, 40):
+        outputs += bridge.process(batch(n, server_origin_s=0.0, arrival_offset_s=150.0))
+    first = outputs[0].frame
+    assert [o.frame for o in outputs] == list(range(first, 40))
+    assert first - 3 == bridge.stats.clock_outliers <= 13   # about 50 ms of frames dropped
+    assert bridge.stats.restarts == 1 and bridge.clock.resets == 1
+    for out in outputs:
+        assert out.stamp_s == pytest.approx(out.frame / RATE + 150.0 + 1e-3)
+
+
+# --- what a lying datagram does -----------------------------------------------------------
+
+def stream(bridge, numbers, **kwargs):
+    """Process frames one datagram at a time; return the frame numbers published."""
+    published = []
+    for number in numbers:
+        published += [o.frame for o in bridge.process(batch(number, **kwargs))]
+    return published
+
+
+def lie(number, time_us, arrival_s=1000.0 + 100 / RATE - 900.0 + 1e-3):
+    """One datagram numbered ``number`` captured at ``time_us``, arriving with frame 100."""
+    f = MarkerFrame.build(number, time_us, [10, 11, 12], [1.0, 1.0, 1.0], np.zeros((3, 3)))
+    return SourceBatch(frames=[ReceivedFrame(f, arrival_s)])
+
+
+@pytest.mark.parametrize('number', [100, 0, 50_000])
+def test_one_datagram_with_capture_time_0_is_dropped_and_the_stream_goes_on(number):
+    bridge = MarkerBridge()
+    assert stream(bridge, range(100)) == list(range(100))
+    assert bridge.process(lie(number, 0)) == []
+    assert bridge.stats.clock_outliers == 1
+    outputs = []
+    for n in range(100, 900):
+        outputs += bridge.process(batch(n))
+    assert [o.frame for o in outputs] == list(range(100, 900))
+    for out in outputs:  # at the capture instant, not 1.6e9 s away
+        assert out.stamp_s == pytest.approx(1000.0 + out.frame / RATE - 900.0 + 1e-3)
+    assert bridge.stats.stale == 0 and bridge.clock.resets == 0
+
+
+@pytest.mark.parametrize('ahead', [2, 50, 100, 5000])
+def test_one_datagram_numbered_ahead_does_not_make_the_real_frames_stale(ahead):
+    bridge = MarkerBridge()
+    assert stream(bridge, range(100)) == list(range(100))
+    # numbered ahead of the stream, captured as the next frame
+    assert bridge.process(lie(99 + ahead, round((1000.0 + 100 / RATE) * 1e6))) == []
+    assert stream(bridge, range(100, 300)) == list(range(100, 300))
+    assert bridge.stats.stale == 0
+    assert bridge.stats.frame_number_outliers == 1 and bridge.stats.dropped == 0
+
+
+def test_a_stream_whose_clock_steps_5_s_back_is_followed_with_stamps_never_ahead():
+    bridge = MarkerBridge()
+    stream(bridge, range(100))
+    outputs = []
+    for n in range(100, 400):
+        outputs += bridge.process(batch(n, server_origin_s=995.0, arrival_offset_s=-895.0))
+    assert outputs and all(o.stamp_s <= o.arrival_s + 1e-9 for o in outputs)  # not 4.8 s
+    assert [o.frame for o in outputs] == list(range(outputs[0].frame, 400))
+    assert outputs[0].frame - 100 == bridge.stats.clock_outliers <= 13
+    assert bridge.clock.resets == 1 and bridge.stats.stale == 0
