@@ -14,12 +14,17 @@ difference yet) and the second starts the filter at the raw difference.
 
 Losing the angle (NaN) gives NaN velocity and resets that joint's filter, as does a gap in its
 angles longer than ``max_gap_s``. A stamp that is not later than the previous one is rejected
-with :class:`StampOrderError`, and the estimator's state is left as it was.
+with :class:`StampOrderError`, and the estimator's state is left as it was; but the guard never
+wedges: when ``rebase_frames`` rejected frames in a row are in order among themselves (the
+stamps stepped back for good: a restarted clock, or the one stamp before them was far in the
+future), the last of them starts a new time base: the filters restart there and the change is
+counted (:attr:`JointVelocityEstimator.time_base_changes`).
 """
 
 from collections.abc import Iterable, Mapping
 import math
 
+from spot_gripper.jumps import JumpCandidate
 from spot_gripper.kinematics import wrap_angle
 
 
@@ -131,15 +136,23 @@ class JointVelocityEstimator:
         Joint names.
     cutoff_hz, max_gap_s
         As for :class:`VelocityFilter`, shared by every joint.
+    rebase_frames
+        How many out-of-order frames in a row, in order among themselves, are a new time base.
 
     """
 
-    def __init__(self, names: Iterable[str], cutoff_hz: float, max_gap_s: float = 0.5) -> None:
+    def __init__(self, names: Iterable[str], cutoff_hz: float, max_gap_s: float = 0.5,
+                 rebase_frames: int = 5) -> None:
         self.names = tuple(names)
         self._filters = {name: VelocityFilter(cutoff_hz, max_gap_s) for name in self.names}
         self._cutoff_hz = _check_cutoff(cutoff_hz)
         self._max_gap_s = _check_gap(max_gap_s)
+        try:
+            self._rebase: JumpCandidate[float] = JumpCandidate(rebase_frames)
+        except ValueError as error:
+            raise ValueError(f'rebase_frames: {error}') from None
         self._stamp: float | None = None
+        self.time_base_changes = 0
 
     @property
     def cutoff_hz(self) -> float:
@@ -166,20 +179,26 @@ class JointVelocityEstimator:
     def reset(self) -> None:
         """Forget every joint's history and the last stamp."""
         self._stamp = None
+        self._rebase.clear()
         for velocity_filter in self._filters.values():
             velocity_filter.reset()
 
     def update(self, stamp_s: float, angles: Mapping[str, float]) -> dict[str, float]:
         """Add one frame of angles (rad, a missing name counts as NaN); return velocities.
 
-        Raises :class:`StampOrderError`, changing nothing, when ``stamp_s`` is not later than
-        the previous frame's.
+        Raises :class:`StampOrderError`, changing no estimate, when ``stamp_s`` is not later
+        than the previous frame's, unless it is the ``rebase_frames``-th such frame in a row
+        with the ones before it in order: then it starts a new time base.
         """
         stamp_s = float(stamp_s)
         if not math.isfinite(stamp_s):
             raise StampOrderError(f'stamp {stamp_s!r} is not a finite time')
         if self._stamp is not None and not stamp_s > self._stamp:
-            raise StampOrderError(f'stamp {stamp_s:.9f} s is not after {self._stamp:.9f} s')
+            if not self._rebase.offer(stamp_s, 0.0, lambda previous, stamp: stamp > previous):
+                raise StampOrderError(f'stamp {stamp_s:.9f} s is not after {self._stamp:.9f} s')
+            self.reset()
+            self.time_base_changes += 1
+        self._rebase.clear()
         self._stamp = stamp_s
         return {name: f.update(stamp_s, angles.get(name, math.nan))
                 for name, f in self._filters.items()}

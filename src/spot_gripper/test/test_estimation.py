@@ -132,3 +132,56 @@ def test_changing_the_cutoff_keeps_the_estimate():
         estimator.update(0.02 * k, {'wrist': 0.3 * 0.02 * k})
     estimator.cutoff_hz = 10.0
     assert estimator.update(1.0, {'wrist': 0.3})['wrist'] == pytest.approx(0.3)
+
+
+# --- stamps that jump: the order guard recovers by itself -----------------------------------
+
+def sweep(estimator, stamps, rate=0.2):
+    """Feed a constant-rate sweep at ``stamps``; return the outcomes (velocity or 'rejected')."""
+    out = []
+    for t in stamps:
+        try:
+            out.append(estimator.update(t, {'elbow': rate * (t % 100.0)})['elbow'])
+        except StampOrderError:
+            out.append('rejected')
+    return out
+
+
+def test_a_lone_frame_from_the_past_is_rejected_and_the_stream_goes_on():
+    estimator = JointVelocityEstimator(['elbow'], cutoff_hz=5.0, rebase_frames=5)
+    sweep(estimator, 10.0 + 0.02 * np.arange(50))
+    assert sweep(estimator, [1.0]) == ['rejected']
+    out = sweep(estimator, 11.0 + 0.02 * np.arange(50))
+    assert out[-1] == pytest.approx(0.2) and 'rejected' not in out
+    assert estimator.time_base_changes == 0
+
+
+def test_after_one_stamp_far_in_the_future_the_stream_is_taken_back_within_a_few_frames():
+    estimator = JointVelocityEstimator(['elbow'], cutoff_hz=5.0, rebase_frames=5)
+    sweep(estimator, 10.0 + 0.02 * np.arange(50))
+    sweep(estimator, [10.0 + 1.6e9])            # accepted: nothing says it is wrong yet
+    out = sweep(estimator, 11.0 + 0.02 * np.arange(200))
+    # the next four are older than it; the fifth in a row confirms the stream's time base
+    assert out[:4] == ['rejected'] * 4
+    assert math.isnan(out[4])                    # the filter restarts there
+    assert 'rejected' not in out[5:] and out[-1] == pytest.approx(0.2)
+    assert estimator.time_base_changes == 1
+
+
+def test_stamps_that_step_back_for_good_are_a_new_time_base():
+    estimator = JointVelocityEstimator(['elbow'], cutoff_hz=5.0, rebase_frames=3)
+    sweep(estimator, 100.0 + 0.02 * np.arange(50))
+    out = sweep(estimator, 5.0 + 0.02 * np.arange(50))   # e.g. a simulation restarted
+    assert out[:2] == ['rejected'] * 2 and 'rejected' not in out[2:]
+    assert out[-1] == pytest.approx(0.2)
+    assert estimator.time_base_changes == 1
+
+
+def test_repeated_frames_are_rejected_and_never_taken_for_a_new_time_base():
+    estimator = JointVelocityEstimator(['elbow'], cutoff_hz=5.0, rebase_frames=2)
+    stamps = 10.0 + 0.02 * np.arange(100)
+    out = sweep(estimator, np.repeat(stamps, 2))     # every frame twice
+    assert out[1::2] == ['rejected'] * 100
+    assert out[-2] == pytest.approx(0.2) and estimator.time_base_changes == 0
+    with pytest.raises(ValueError, match='rebase_frames'):
+        JointVelocityEstimator(['elbow'], cutoff_hz=5.0, rebase_frames=0)
