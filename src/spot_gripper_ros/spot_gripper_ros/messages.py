@@ -18,17 +18,25 @@ from sensor_msgs.msg import JointState, PointCloud2, PointField
 # --- stamps -----------------------------------------------------------------------------
 
 
+#: Stamps are earlier than this (s): ``builtin_interfaces/Time.sec`` is an int32 (2038).
+STAMP_LIMIT_S = 2.0 ** 31
+
+
 def to_seconds(stamp: Time) -> float:
     """Return a ``builtin_interfaces/Time`` as float seconds."""
     return stamp.sec + stamp.nanosec * 1e-9
 
 
 def to_stamp(seconds: float) -> Time:
-    """Return float seconds (>= 0) as a ``builtin_interfaces/Time``."""
-    nanoseconds = int(round(seconds * 1e9))
-    if nanoseconds < 0:
-        raise ValueError(f'a stamp cannot be negative: {seconds!r} s')
-    sec, nanosec = divmod(nanoseconds, 1_000_000_000)
+    """Return float seconds in [0, :data:`STAMP_LIMIT_S`) as a ``builtin_interfaces/Time``.
+
+    Raises ``ValueError`` for anything else (NaN included) rather than let the int32 seconds
+    wrap into a negative or early stamp on the wire.
+    """
+    if not 0.0 <= seconds < STAMP_LIMIT_S:
+        raise ValueError(f'a stamp must be a time in [0, {STAMP_LIMIT_S:.0f}) s, '
+                         f'got {seconds!r}')
+    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
     return Time(sec=sec, nanosec=nanosec)
 
 
