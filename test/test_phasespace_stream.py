@@ -104,3 +104,23 @@ def test_bad_parameters_stop_the_bridge_at_start_up_with_the_reason():
     status = bridge.wait(TIMEOUT)
     assert status == 1, bridge.output()
     assert 'axes' in bridge.output() and 'three axes' in bridge.output()
+
+
+@pytest.mark.parametrize(('name', 'text', 'allowed'), [
+    ('udp.port', '70000', 'in 0..65535'),
+    ('udp.max_markers', '0', 'in 1..'),
+    ('clock.window_s', '.nan', 'in [0.1, 600]'),
+    ('clock.reset_threshold_s', '.inf', 'in [0.001, 3600]'),
+])
+def test_an_out_of_range_start_up_value_is_one_line_naming_the_range(name, text, allowed):
+    arguments = ros_arguments(params_files=[config_path('phasespace_bridge.yaml')])
+    if name != 'udp.port':
+        arguments += ['-p', f'udp.port:={free_udp_port()}']
+    bridge = NodeProcess('phasespace_bridge', [*arguments, '-p', f'{name}:={text}'],
+                         env=dict(os.environ)).start()
+    status = bridge.wait(TIMEOUT)
+    output = bridge.output()
+    assert status == 1, output
+    assert 'Traceback' not in output, output
+    [line] = [text for text in output.splitlines() if 'cannot start' in text]
+    assert f"parameter '{name}' must be" in line and allowed in line, line

@@ -25,6 +25,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -129,6 +130,20 @@ PARAMETERS = {
 }
 
 
+def _range_error(name: str, value) -> str:
+    """Return the one-line reason a value of parameter ``name`` is refused."""
+    descriptor = PARAMETERS[name][1]
+    allowed = ''
+    if descriptor.integer_range:
+        allowed = (f' in {descriptor.integer_range[0].from_value}..'
+                   f'{descriptor.integer_range[0].to_value}')
+    elif descriptor.floating_point_range:
+        allowed = (f' in [{descriptor.floating_point_range[0].from_value:g}, '
+                   f'{descriptor.floating_point_range[0].to_value:g}]')
+    return (f'parameter {name!r} must be {_TYPE_NAMES[descriptor.type]}{allowed}, '
+            f'got {value!r}')
+
+
 class PhaseSpaceBridge(Node):
     """Marker source -> ``phasespace/markers`` (see the module docstring)."""
 
@@ -136,7 +151,10 @@ class PhaseSpaceBridge(Node):
         super().__init__(NODE_NAME, **node_options)
         self._check_overrides()
         for name, (default, descriptor) in PARAMETERS.items():
-            self.declare_parameter(name, default, descriptor)
+            try:
+                self.declare_parameter(name, default, descriptor)
+            except ParameterException:
+                raise ConfigError(_range_error(name, self._start_up_value(name))) from None
         value = self._value
         source_kind = value('source')
         if source_kind not in ('udp', 'owl'):
@@ -206,6 +224,9 @@ class PhaseSpaceBridge(Node):
     def _value(self, name: str):
         return self.get_parameter(name).value
 
+    def _start_up_value(self, name: str):
+        return start_up_values(self).get(name, PARAMETERS[name][0])
+
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
@@ -271,10 +292,11 @@ class PhaseSpaceBridge(Node):
                 except ConfigError as error:
                     return SetParametersResult(successful=False, reason=str(error))
             elif parameter.name == 'clock.window_s':
-                if not (isinstance(parameter.value, float) and parameter.value > 0):
+                if not (isinstance(parameter.value, float) and math.isfinite(parameter.value)
+                        and parameter.value > 0):
                     return SetParametersResult(
-                        successful=False, reason=f'clock.window_s must be a number > 0, got '
-                                                 f'{parameter.value!r}')
+                        successful=False, reason=_range_error('clock.window_s',
+                                                              parameter.value))
                 window = parameter.value
         with self._lock:
             if axes is not None:
@@ -291,7 +313,9 @@ class PhaseSpaceBridge(Node):
         stats = self._core.stats
         return {'time': now, 'published': stats.published, 'received': stats.received,
                 'dropped': stats.dropped, 'skipped': stats.skipped,
-                'malformed': stats.malformed_total, 'rejected': stats.rejected_senders}
+                'malformed': stats.malformed_total, 'rejected': stats.rejected_senders,
+                'jumped': stats.clock_outliers + stats.frame_number_outliers,
+                'resets': self._core.clock.resets}
 
     def _publish_diagnostics(self) -> None:
         with self._lock:
@@ -325,6 +349,10 @@ class PhaseSpaceBridge(Node):
             status.level = max(status.level, DiagnosticStatus.WARN)
             problems.append(f"{delta['dropped']} dropped, {delta['malformed']} malformed, "
                             f"{delta['rejected']} from other senders")
+        if delta['jumped'] or delta['resets']:
+            status.level = max(status.level, DiagnosticStatus.WARN)
+            problems.append(f"{delta['jumped']} frames whose capture time or number jumped "
+                            f"dropped, {delta['resets']} new time base(s)")
         status.message = '; '.join(problems) if problems else f'{rate:.1f} frames/s'
 
         values = {
@@ -336,6 +364,8 @@ class PhaseSpaceBridge(Node):
             'frames_skipped': stats.skipped,
             'frames_stale': stats.stale,
             'frame_counter_restarts': stats.restarts,
+            'frame_number_outliers': stats.frame_number_outliers,
+            'clock_outliers': stats.clock_outliers,
             'source_errors': stats.source_errors,
             'frames_waiting_for_clock': stats.waiting_for_clock,
             'malformed_datagrams': stats.malformed_total,

@@ -162,6 +162,28 @@ def test_diagnostics_report_rate_drops_untracked_and_latency(rig):
     assert 'no frames' in status.message
 
 
+def test_one_datagram_numbered_ahead_is_dropped_and_the_real_frames_still_published(rig):
+    for number in range(10):
+        rig.send_frame(number, [1.0], [[number, 0.0, 0.0]])
+        rig.wait_clouds(number + 1)
+    # numbered 100 ahead, captured as the next frame (any local sender can send it)
+    rig.send_frame(110, [1.0], [[999.0, 0.0, 0.0]], time_us=round(10 * 1e6 / RATE))
+    for number in range(10, 20):
+        rig.send_frame(number, [1.0], [[number, 0.0, 0.0]])
+        rig.wait_clouds(number + 1)
+    xs = [marker_arrays(c)[2][0, 0] for c in rig.clouds]
+    np.testing.assert_allclose(xs, np.arange(20) * 1e-3, atol=1e-9)
+    values, _ = rig.status(lambda v: v['frame_number_outliers'] == '1'
+                           and v['frames_published'] == '20')
+    assert values['frames_stale'] == '0' and values['frames_dropped'] == '0'
+
+    def warned():
+        return [status for array in list(rig.diagnostics) for status in array.status
+                if status.level == DiagnosticStatus.WARN and 'jumped' in status.message]
+
+    wait_for(warned, TIMEOUT, 'a WARN on /diagnostics about the jumped frame')
+
+
 def test_only_the_allowed_sender_is_heard():
     rig = Rig(parameters(udp__allowed_sender='127.0.0.2'), sender_address='127.0.0.1')
     friend = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -195,6 +217,16 @@ def test_axes_can_change_at_run_time_but_only_to_a_rotation(rig):
     ({'qos__reliability': 'sometimes'}, 'qos.reliability'),
 ])
 def test_bad_parameters_fail_at_start_up_naming_the_key(changes, message):
+    with pytest.raises(ConfigError, match=message):
+        Rig(parameters(**changes))
+
+
+@pytest.mark.parametrize('changes, message', [
+    ({'udp__port': 70000}, "'udp.port' must be an integer in 0..65535, got 70000"),
+    ({'udp__max_markers': 0}, "'udp.max_markers' must be an integer in 1..3274, got 0"),
+    ({'clock__window_s': math.nan}, r"'clock.window_s' must be a number in \[0.1, 600\]"),
+])
+def test_an_out_of_range_value_fails_at_start_up_naming_the_key_and_range(changes, message):
     with pytest.raises(ConfigError, match=message):
         Rig(parameters(**changes))
 
