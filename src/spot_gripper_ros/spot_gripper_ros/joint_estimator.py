@@ -18,7 +18,10 @@ publishes
   below ``diagnostics.min_rate_hz``.
 
 A malformed cloud (wrong fields, wrong size, an LED id twice) and a frame whose stamp is not
-after the previous one are counted and dropped. The geometry comes from the ``geometry.*``
+after the previous one are counted and dropped; a few out-of-order frames in a row that are in
+order among themselves are a new time base (a restarted clock, or one stamp before them far in
+the future): taken, with the velocity filters restarted, and counted, so the node never stops
+on a stamp. The geometry comes from the ``geometry.*``
 parameters (read-only; defaults from ``config/geometry.yaml``, which is also a valid
 ``--params-file`` for this node); the other parameters are documented, with their defaults, in
 ``config/joint_estimator.yaml``. ``velocity.cutoff_hz``, ``velocity.max_gap_s`` and
@@ -256,9 +259,13 @@ class JointEstimator(Node):
 
     @property
     def counters(self) -> dict[str, int]:
-        """Return the counters since start: frames, malformed, out_of_order, base_lost."""
+        """Return the counters since start: frames, malformed, out_of_order, base_lost, ...
+
+        ... and time_base_changes.
+        """
         return {'frames': self._frames, 'malformed': self._malformed,
-                'out_of_order': self._out_of_order, 'base_lost': self._base_lost}
+                'out_of_order': self._out_of_order, 'base_lost': self._base_lost,
+                'time_base_changes': self._velocity.time_base_changes}
 
     def _on_markers(self, msg: PointCloud2) -> None:
         self._window['frames'] += 1
@@ -274,6 +281,7 @@ class JointEstimator(Node):
             return
         stamp_s = to_seconds(msg.header.stamp)
         angles = joint_angles(frame.points, frame.base.yaw, self._geometry)
+        changes = self._velocity.time_base_changes
         try:
             velocities = self._velocity.update(stamp_s, angles)
         except StampOrderError as error:
@@ -283,6 +291,12 @@ class JointEstimator(Node):
                 f'dropped a marker frame: {error} (a restarted or second marker source?)',
                 throttle_duration_sec=5.0)
             return
+        if self._velocity.time_base_changes != changes:
+            self._window['time_base_changes'] += 1
+            self._window['stamps'].clear()
+            self.get_logger().warning(
+                f'marker stamps stepped back for good: a new time base from {stamp_s:.6f} s',
+                throttle_duration_sec=5.0)
         self._frames += 1
         self._window['stamps'].append(stamp_s)
         self._joint_states.publish(joint_state(
@@ -305,7 +319,8 @@ class JointEstimator(Node):
 
     def _new_window(self) -> dict[str, Any]:
         return {'start_ns': self.get_clock().now().nanoseconds, 'frames': 0, 'malformed': 0,
-                'out_of_order': 0, 'base_lost': 0, 'untracked': Counter(), 'stamps': []}
+                'out_of_order': 0, 'base_lost': 0, 'time_base_changes': 0,
+                'untracked': Counter(), 'stamps': []}
 
     def _publish_diagnostics(self) -> None:
         window, self._window = self._window, self._new_window()
@@ -324,6 +339,8 @@ class JointEstimator(Node):
             problems.append(f'{window["malformed"]} malformed frame(s) dropped')
         if window['out_of_order']:
             problems.append(f'{window["out_of_order"]} out-of-order frame(s) dropped')
+        if window['time_base_changes']:
+            problems.append(f'{window["time_base_changes"]} new time base(s) of the stamps')
         if window['base_lost']:
             problems.append(f'base pose lost in {window["base_lost"]} frame(s)')
         if problems:
@@ -341,6 +358,7 @@ class JointEstimator(Node):
             'frames_estimated': self._frames,
             'malformed_frames': self._malformed,
             'out_of_order_frames': self._out_of_order,
+            'time_base_changes': self._velocity.time_base_changes,
             'base_pose_lost_frames': self._base_lost,
             'untracked_now': ' '.join(str(i) for i in self._last_untracked),
         }

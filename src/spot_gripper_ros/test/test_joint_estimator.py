@@ -158,6 +158,32 @@ def test_a_frame_stamped_before_the_last_is_dropped_and_counted(rig):
     assert [to_seconds(m.header.stamp) for m in rig.states] == pytest.approx([2.0, 2.02])
 
 
+def test_after_one_frame_stamped_far_in_the_future_joint_states_resume_by_themselves(rig):
+    rig.send(BENT, 2.0)
+    rig.state_at(2.0)
+    rig.send(BENT, 2_000_000_000.0)   # one frame from a lying source, 63 years ahead
+    rig.state_at(2_000_000_000.0)
+    for k in range(1, 5):  # older than it: dropped, as long as they could be the stray ones
+        rig.send(BENT, 2.0 + 0.02 * k)
+        wait_for(lambda k=k: rig.node.counters['out_of_order'] == k, TIMEOUT, f'drop {k}')
+    for k in range(5, 30):  # the fifth in a row in order: the stream's time base again
+        rig.send(BENT, 2.0 + 0.02 * k)
+        rig.state_at(2.0 + 0.02 * k)
+    assert rig.node.counters['out_of_order'] == 4
+    assert rig.node.counters['time_base_changes'] == 1
+
+    def reports_it():
+        for array in list(rig.diagnostics):
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if values.get('time_base_changes') == '1' and 'time base' in status.message:
+                    return status
+        return None
+
+    assert wait_for(reports_it, TIMEOUT, 'diagnostics reporting the new time base').level \
+        == DiagnosticStatus.WARN
+
+
 def test_diagnostics_warn_naming_untracked_leds_and_counting_malformed_frames(rig):
     marker = GEOMETRY.marker_of_point[11]
     rig.send(BENT, 1.0, untracked={marker})
