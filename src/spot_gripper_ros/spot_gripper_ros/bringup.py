@@ -1,46 +1,53 @@
-"""Bring-up: which nodes run, with which parameter files, for a controller/arm/maneuver choice.
+"""Bring-up: the suite as separate processes, as the launch files start it.
 
-:func:`bringup_nodes` is the single description of the suite; ``launch/gripper.launch.py``
-turns it into ``launch_ros`` actions where ROS 2 launch is installed (the Pi), and
-``ros2 run spot_gripper_ros bringup`` (this module's :func:`main`) starts the same processes
-where it is not, and stops them all cleanly on Ctrl-C.
+The node lists come from :mod:`spot_gripper_ros.suite_description` (standard library only),
+which the launch files (``robot``, ``experiment`` and ``mock.launch.py``) use too; this module
+adds the parameter-file directory of :mod:`spot_gripper.config` and, in :func:`main`, starts
+the processes where ``ros2 launch`` is not installed and stops them all cleanly on Ctrl-C:
 
-With ``use_mock_hardware`` the ``mock_hardware`` node stands in for the PhaseSpace bridge and
-the actuator bank (topics mode); without it the real ``phasespace_bridge`` and
-``actuator_bank`` run with their parameter files.
+    bringup mock --controller l1 --arm bent --time-mode sim --real-time-factor 5
+    bringup robot --controller pid [--activate true]
+    bringup experiment --maneuver hold --output bags/pid_1
+
+``robot`` configures the actuator bank (port opened, servos checked, torque off) and activates
+it only with ``--activate true`` (or a later ``ros2 lifecycle set /actuator_bank activate``);
+it runs no maneuver, so nothing moves until an experiment is started. ``experiment`` runs the
+maneuver and records it (``ros2 bag record`` where rosbag2 is installed, the project's recorder
+elsewhere), and ends when the maneuver does. Without a subcommand the options are those of
+``mock`` (the suite on the simulated robot, with its maneuver).
 """
 
 import argparse
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 import os
 from pathlib import Path
 import signal
 import sys
 import tempfile
 import threading
-from typing import Any
 
-from spot_gripper.config import config_path
-from spot_gripper.controllers import CONTROLLER_TYPES
+from spot_gripper.config import config_dir
+from spot_gripper_ros import suite_description as suite
+from spot_gripper_ros.lifecycle import LifecycleError, change_state
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
+from spot_gripper_ros.suite_description import ARMS, MANEUVERS, MOCK_MODES, TIME_MODES
 
-ARMS = ('straight', 'bent', 'moving')
-MANEUVERS = ('hold', 'sine')
-TIME_MODES = ('real', 'sim', 'lockstep')
-MOCK_MODES = ('topics', 'devices')
+__all__ = ['ARMS', 'MANEUVERS', 'MOCK_MODES', 'TIME_MODES', 'Bringup', 'NodeSpec',
+           'add_arguments', 'bringup_nodes', 'main']
 
 
 @dataclass
-class NodeSpec:
+class NodeSpec(suite.NodeSpec):
     """One node of the suite: executable, parameter files and extra parameters."""
-
-    executable: str
-    params_files: list[Path] = field(default_factory=list)
-    parameters: dict[str, Any] = field(default_factory=dict)
 
     def arguments(self) -> list[str]:
         """Return the ``--ros-args`` that start this node."""
         return ros_arguments(parameters=self.parameters, params_files=self.params_files)
+
+
+def _specs(nodes: Sequence[suite.NodeSpec]) -> list[NodeSpec]:
+    return [NodeSpec(n.executable, list(n.params_files), dict(n.parameters)) for n in nodes]
 
 
 def bringup_nodes(controller: str = 'pid', arm: str = 'straight', maneuver: str = 'hold',
@@ -48,98 +55,33 @@ def bringup_nodes(controller: str = 'pid', arm: str = 'straight', maneuver: str 
                   real_time_factor: float = 1.0, seed: int = 0,
                   duration_s: float | None = None, record: str = '',
                   mock_mode: str = 'topics', devices_link: str = '/tmp/spot_gripper_mx28',
-                  devices_udp_port: int = 31535) -> list[NodeSpec]:
-    """Return the nodes of the suite for one experiment case.
+                  devices_udp_port: int = 31535, activate: bool = False) -> list[NodeSpec]:
+    """Return the nodes of the suite for one experiment case, maneuver included.
 
-    Parameters
-    ----------
-    controller
-        ``none``, ``pid``, ``indirect`` or ``l1``: selects ``config/controllers/<c>.yaml``.
-    arm
-        Arm configuration of the mock hardware (ignored on the robot).
-    maneuver
-        Table 2 reference: ``hold`` or ``sine``.
-    use_mock_hardware
-        The simulated robot instead of the PhaseSpace bridge and the actuator bank.
-    time_mode
-        Mock hardware clock: ``real``, ``sim`` (``/clock`` at ``real_time_factor``) or
-        ``lockstep`` (as fast as the nodes answer; deterministic under ``seed``).
-    real_time_factor
-        Speed-up of simulated time in ``sim`` mode.
-    seed
-        Noise seed of the mock hardware.
-    duration_s
-        Maneuver length (default: the maneuver file's, the paper's 500 s).
-    record
-        When set, a ``recorder`` writes the experiment topics to this bag path.
-    mock_mode
-        ``topics``: the mock stands in for the bridge and the actuator bank. ``devices``: the
-        mock drives an emulated MX-28 bus (at ``devices_link``) and PhaseSpace stream (to
-        ``devices_udp_port``), and the real ``phasespace_bridge`` and ``actuator_bank`` run
-        against them (real time only).
-    devices_link, devices_udp_port
-        Where the emulated devices are, in devices mode.
-
+    :func:`spot_gripper_ros.suite_description.suite_nodes` with the workspace's parameter
+    files: on the mock (``use_mock_hardware``) the simulated robot, the loop and the maneuver
+    (recorded when ``record`` names a bag); on the robot the robot bring-up plus the maneuver,
+    which runs only recorded (a ValueError without ``record``), with the actuator bank
+    starting itself only when ``activate`` is true.
     """
-    _check_choice('controller', controller, CONTROLLER_TYPES)
-    _check_choice('arm', arm, ARMS)
-    _check_choice('maneuver', maneuver, MANEUVERS)
-    _check_choice('time_mode', time_mode, TIME_MODES)
-    _check_choice('mock_mode', mock_mode, MOCK_MODES)
-    devices = use_mock_hardware and mock_mode == 'devices'
-    if devices and time_mode != 'real':
-        raise ValueError('the devices mock runs in real time only (time_mode real)')
-    sim_time = use_mock_hardware and time_mode != 'real'
-    common = {'use_sim_time': True} if sim_time else {}
-    maneuver_parameters = {**common, 'kind': maneuver}
-    if duration_s is not None:
-        maneuver_parameters['duration_s'] = float(duration_s)
-    nodes = []
-    if use_mock_hardware:
-        mock = {'plant_file': str(config_path('plant.yaml')), 'arm': arm, 'time_mode': time_mode,
-                'real_time_factor': float(real_time_factor), 'seed': int(seed)}
-        if devices:
-            mock.update({'mode': 'devices', 'devices.serial_link': str(devices_link),
-                         'devices.udp_port': int(devices_udp_port)})
-        nodes.append(NodeSpec('mock_hardware', [], mock))
-    if not use_mock_hardware or devices:
-        bridge, bank = {}, {'autostart': True}
-        if devices:
-            bridge = {'source': 'udp', 'udp.port': int(devices_udp_port),
-                      'udp.bind_address': '127.0.0.1'}
-            # a pseudo-terminal served by a Python thread answers slower than a servo: give the
-            # SDK the longer timeouts of an FTDI adapter at the default latency timer, and do
-            # not let a busy simulation host trip the servos' bus watchdog
-            bank.update({'port': str(devices_link), 'latency_timer_ms': 16.0,
-                         'bus_watchdog': 0.0})
-        nodes.append(NodeSpec('phasespace_bridge', [config_path('phasespace_bridge.yaml')],
-                              bridge))
-        nodes.append(NodeSpec('actuator_bank', [config_path('actuator_bank.yaml')], bank))
-    nodes += [
-        NodeSpec('joint_estimator', [config_path('geometry.yaml'),
-                                     config_path('joint_estimator.yaml')], dict(common)),
-        NodeSpec('joint_controller', [config_path(f'controllers/{controller}.yaml')],
-                 dict(common)),
-        NodeSpec('maneuver', [config_path('maneuver.yaml')], maneuver_parameters),
-    ]
-    if record:
-        nodes.append(NodeSpec('recorder', [], {**common, 'output': str(record)}))
-    return nodes
-
-
-def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ValueError(f'{name} must be one of {choices}, got {value!r}')
+    return _specs(suite.suite_nodes(
+        config_dir(), controller, arm, maneuver, use_mock_hardware, time_mode,
+        real_time_factor, seed, duration_s, record, mock_mode, devices_link, devices_udp_port,
+        activate))
 
 
 class Bringup:
     """The suite running as one process per node; stop() ends them in reverse order."""
 
     def __init__(self, nodes: list[NodeSpec], env: dict[str, str] | None = None,
-                 log_dir: str | os.PathLike | None = None) -> None:
+                 log_dir: str | os.PathLike | None = None,
+                 commands: Sequence[tuple[str, Sequence[str]]] = ()) -> None:
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix='spot_gripper_bringup_'))
         self.processes = [NodeProcess(spec.executable, spec.arguments(), env=env,
                                       log_dir=self.log_dir) for spec in nodes]
+        # other programs of the bring-up (``ros2 bag record``): (name, command line)
+        self.processes += [NodeProcess(name, env=env, log_dir=self.log_dir, command=command)
+                           for name, command in commands]
 
     def start(self) -> 'Bringup':
         """Start every node; return self."""
@@ -180,37 +122,109 @@ class Bringup:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the bring-up choices (the launch file's arguments) to ``parser``."""
-    parser.add_argument('--controller', choices=CONTROLLER_TYPES, default='pid')
-    parser.add_argument('--arm', choices=ARMS, default='straight')
-    parser.add_argument('--maneuver', choices=MANEUVERS, default='hold')
-    parser.add_argument('--use-mock-hardware', choices=('true', 'false'), default='true')
-    parser.add_argument('--time-mode', choices=TIME_MODES, default='real')
-    parser.add_argument('--real-time-factor', type=float, default=1.0)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--duration', type=float, default=None, help='maneuver length, s')
-    parser.add_argument('--record', default='', help='record the experiment to this bag')
+    """Add the whole suite's choices (mock.launch.py's arguments) to ``parser``.
+
+    Also ``--use-mock-hardware``: ``false`` puts the suite on the robot, where the maneuver
+    runs only with ``--record``.
+    """
+    help_text = {a.name: a.description for a in suite.MOCK_ARGUMENTS}
+    parser.add_argument('--controller', choices=suite.CONTROLLERS, default='pid',
+                        help=help_text['controller'])
+    parser.add_argument('--arm', choices=ARMS, default='straight', help=help_text['arm'])
+    parser.add_argument('--maneuver', choices=MANEUVERS, default='hold',
+                        help=help_text['maneuver'])
+    parser.add_argument('--use-mock-hardware', choices=suite.BOOLEANS, default='true',
+                        help='true: the simulated robot; false: the robot (bridge and '
+                        'actuator bank), where the maneuver runs only with --record')
+    parser.add_argument('--time-mode', choices=TIME_MODES, default='real',
+                        help=help_text['time_mode'])
+    parser.add_argument('--real-time-factor', type=float, default=1.0,
+                        help=help_text['real_time_factor'])
+    parser.add_argument('--seed', type=int, default=0, help=help_text['seed'])
+    parser.add_argument('--duration', type=float, default=None, help=help_text['duration'])
+    parser.add_argument('--record', default='', help=help_text['record'])
     parser.add_argument('--mock-mode', choices=MOCK_MODES, default='topics',
-                        help='devices: real bridge and actuator bank on emulated devices')
+                        help=help_text['mock_mode'])
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Start the suite as separate processes; Ctrl-C (or SIGTERM) stops them all."""
-    parser = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    args = parser.parse_args(_strip_ros_args(sys.argv[1:] if argv is None else argv))
+def _add_launch_arguments(parser: argparse.ArgumentParser,
+                          arguments: Sequence[suite.Argument]) -> None:
+    for argument in arguments:
+        parser.add_argument('--' + argument.name.replace('_', '-'), default=argument.default,
+                            choices=argument.choices, help=argument.description,
+                            dest=argument.name)
+
+
+def _robot(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:
+    directory = Path(args.config_dir) if args.config_dir else config_dir()
+    return _specs(suite.robot_nodes(directory, args.controller)), []
+
+
+def _experiment(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:
+    if not args.output:
+        raise ValueError('give --output, the bag directory to create')
+    if Path(args.output).exists():
+        raise ValueError(f'{args.output} exists; choose another --output')
+    directory = Path(args.config_dir) if args.config_dir else config_dir()
+    sim_time = suite.parse_bool('use_sim_time', args.use_sim_time)
+    duration = suite.parse_float('duration', args.duration) if args.duration else None
+    nodes = [suite.maneuver_node(directory, args.maneuver, duration, sim_time)]
+    rosbag2 = args.recorder == 'rosbag2' or (args.recorder == 'auto'
+                                             and suite.rosbag2_installed())
+    if rosbag2:
+        return _specs(nodes), [('ros2_bag_record', suite.ros2_bag_record(
+            args.output, args.case, sim_time))]
+    nodes.append(suite.recorder_node(directory, args.output, args.case, sim_time))
+    return _specs(nodes), []
+
+
+def _mock(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:
     nodes = bringup_nodes(args.controller, args.arm, args.maneuver,
                           args.use_mock_hardware == 'true', args.time_mode,
                           args.real_time_factor, args.seed, args.duration, args.record,
                           args.mock_mode)
+    return nodes, []
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='bringup', description=__doc__.split('\n\n')[0].replace('\n', ' '),
+        epilog='Without a subcommand: mock. `bringup SUBCOMMAND --help` lists its options.')
+    commands = parser.add_subparsers(dest='launch', metavar='{robot,experiment,mock}')
+    robot = commands.add_parser(
+        'robot', help='robot.launch.py: bridge, estimator, controller, actuator bank '
+        '(configured; activated only with --activate true); no maneuver')
+    _add_launch_arguments(robot, suite.ROBOT_ARGUMENTS)
+    experiment = commands.add_parser(
+        'experiment', help='experiment.launch.py: the maneuver, recorded; ends with it')
+    _add_launch_arguments(experiment, suite.EXPERIMENT_ARGUMENTS)
+    mock = commands.add_parser('mock', help='mock.launch.py: the suite on the simulated robot')
+    add_arguments(mock)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Start a bring-up as separate processes; Ctrl-C (or SIGTERM) stops them all."""
+    argv = _strip_ros_args(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in ('robot', 'experiment', 'mock', '-h', '--help'):
+        argv = ['mock', *argv]
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        nodes, commands = {'robot': _robot, 'experiment': _experiment,
+                           'mock': _mock}[args.launch](args)
+    except ValueError as error:
+        parser.error(str(error))
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    bringup = Bringup(nodes).start()
-    print(f'bringup: {len(nodes)} nodes running, logs in {bringup.log_dir}; Ctrl-C stops',
-          flush=True)
+    bringup = Bringup(nodes, commands=commands).start()
+    print(f'bringup: {len(bringup.processes)} processes running, logs in {bringup.log_dir}; '
+          'Ctrl-C stops', flush=True)
     status = 0
-    while not stop.wait(0.2):
+    if args.launch == 'robot':
+        status = _start_actuator_bank(suite.parse_bool('activate', args.activate), stop)
+    while status == 0 and not stop.wait(0.2):
         try:
             if bringup.maneuver_done():
                 print('bringup: the maneuver is complete; stopping the others', flush=True)
@@ -222,6 +236,22 @@ def main(argv: list[str] | None = None) -> int:
     for name, code in bringup.stop().items():
         print(f'bringup: {name} exited with {code}', flush=True)
     return status
+
+
+def _start_actuator_bank(activate: bool, stop: threading.Event, timeout_s: float = 30.0) -> int:
+    """Configure the actuator bank, and activate it when asked; return 0 or 1 (failed)."""
+    transitions = ['configure', 'activate'] if activate else ['configure']
+    try:
+        for transition in transitions:
+            change_state('actuator_bank', transition, timeout_s, stop)
+            print(f'bringup: actuator_bank {transition}d', flush=True)
+    except LifecycleError as error:
+        print(f'bringup: {error}', file=sys.stderr, flush=True)
+        return 1
+    if not activate:
+        print('bringup: the actuator bank is inactive (torque off); activate it with '
+              '`ros2 lifecycle set /actuator_bank activate`', flush=True)
+    return 0
 
 
 def _strip_ros_args(argv: list[str]) -> list[str]:

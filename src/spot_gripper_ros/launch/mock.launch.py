@@ -1,0 +1,51 @@
+"""The suite on the mock: ``ros2 launch spot_gripper_ros mock.launch.py controller:=l1``.
+
+The mock hardware in place of the bridge and the actuator bank (or, with
+``mock_mode:=devices``, the real bridge and bank on emulated devices), the estimator, the
+controller and the maneuver, recorded when ``record:=<bag>`` is given. When the maneuver ends
+the launch shuts down. Arguments: ``--show-args``.
+
+Imports only ``launch``, ``launch_ros`` and the standard library (the Pi's system Python runs
+this file); the node list is :func:`spot_gripper_ros.suite_description.suite_nodes`, the one
+``bringup mock`` starts.
+"""
+
+import os
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+from spot_gripper_ros import suite_description as suite
+
+
+def _actions(context):
+    value = {a.name: LaunchConfiguration(a.name).perform(context)
+             for a in suite.MOCK_ARGUMENTS}
+    config_dir = value['config_dir'] or os.path.join(
+        FindPackageShare('spot_gripper').perform(context), 'config')
+    specs = suite.suite_nodes(
+        config_dir, value['controller'], value['arm'], value['maneuver'],
+        use_mock_hardware=True, time_mode=value['time_mode'],
+        real_time_factor=suite.parse_float('real_time_factor', value['real_time_factor']),
+        seed=int(suite.parse_float('seed', value['seed'])),
+        duration_s=suite.parse_float('duration', value['duration']) if value['duration']
+        else None, record=value['record'], mock_mode=value['mock_mode'])
+    actions = [Node(package=suite.PACKAGE, executable=spec.executable, output='screen',
+                    parameters=spec.launch_parameters()) for spec in specs]
+    maneuver = next(a for a, s in zip(actions, specs, strict=True) if s.executable == 'maneuver')
+    return actions + [RegisterEventHandler(OnProcessExit(
+        target_action=maneuver,
+        on_exit=[EmitEvent(event=Shutdown(reason='the maneuver is complete'))]))]
+
+
+def generate_launch_description():
+    """Return the suite on the mock."""
+    return LaunchDescription(
+        [DeclareLaunchArgument(a.name, default_value=a.default, description=a.description,
+                               **({'choices': list(a.choices)} if a.choices else {}))
+         for a in suite.MOCK_ARGUMENTS] + [OpaqueFunction(function=_actions)])

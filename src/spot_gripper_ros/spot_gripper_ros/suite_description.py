@@ -1,0 +1,385 @@
+"""The suite described once: its nodes, their topics, and the bring-ups' arguments and node lists.
+
+Standard library only: the launch files under ``launch/`` import this module in the Python that
+``ros2 launch`` runs (the Pi's system Python: no numpy, scipy or yaml), and the project's own
+launcher (:mod:`spot_gripper_ros.bringup`), the node ``--help`` summaries, the README's topic
+table and the SROS2 policy (``docs/sros2/spot_gripper.policy.xml``) all read the same
+description, so they cannot drift apart.
+
+Three bring-ups, one per launch file:
+
+- **robot** (``robot.launch.py``): PhaseSpace bridge, joint estimator, joint controller and the
+  actuator bank as a lifecycle node, configured at start (port opened, servos checked, torque
+  off) and activated (torque on) only when asked. No maneuver runs: with no reference the
+  controller commands nothing, so nothing moves until an experiment is started.
+- **experiment** (``experiment.launch.py``): the maneuver and the recording of its topics;
+  the recording ends when the maneuver does.
+- **mock** (``mock.launch.py``): the whole suite on the simulated robot.
+"""
+
+from dataclasses import dataclass, field
+import importlib.util
+from pathlib import Path
+import shutil
+from typing import Any
+
+CONTROLLERS = ('none', 'pid', 'indirect', 'l1')
+ARMS = ('straight', 'bent', 'moving')
+MANEUVERS = ('hold', 'sine')
+TIME_MODES = ('real', 'sim', 'lockstep')
+MOCK_MODES = ('topics', 'devices')
+BOOLEANS = ('true', 'false')
+RECORDERS = ('auto', 'rosbag2', 'project')
+PACKAGE = 'spot_gripper_ros'
+
+# --- the nodes' interfaces, as the code creates them ---------------------------------------
+
+SENSOR_DATA = 'best effort, keep last 5, volatile'
+RELIABLE_10 = 'reliable, keep last 10, volatile'
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic a node publishes or subscribes: name as the node gives it, type, QoS.
+
+    ``when`` says when the node has it: ``always``, ``sim time`` (the node runs on
+    ``/clock``), ``lockstep`` / ``topics mock`` (mock hardware modes) or ``debug``.
+    """
+
+    name: str
+    type: str
+    qos: str
+    when: str = 'always'
+
+
+@dataclass(frozen=True)
+class NodeInterface:
+    """What one executable offers the graph: topics, services, parameter files."""
+
+    summary: str
+    publishes: tuple[Topic, ...] = ()
+    subscribes: tuple[Topic, ...] = ()
+    services: tuple[tuple[str, str], ...] = ()
+    clients: tuple[tuple[str, str], ...] = ()
+    parameter_files: tuple[str, ...] = ()
+    lifecycle: bool = False
+
+
+_DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE_10)
+_CLOCK_IN = Topic('/clock', 'rosgraph_msgs/msg/Clock', 'best effort, keep last 10, volatile',
+                  'sim time')
+_JOINT_STATE = 'sensor_msgs/msg/JointState'
+_MARKERS = 'sensor_msgs/msg/PointCloud2'
+
+#: executable -> its interface. Topic names without a leading ``/`` resolve in the node's
+#: namespace; ``~/`` in the node's own.
+NODES: dict[str, NodeInterface] = {
+    'phasespace_bridge': NodeInterface(
+        'PhaseSpace markers (UDP datagrams or OWL) -> phasespace/markers',
+        publishes=(Topic('phasespace/markers', _MARKERS,
+                         'reliable (qos.reliability), keep last 10 (qos.depth), volatile'),
+                   _DIAGNOSTICS),
+        parameter_files=('phasespace_bridge.yaml',)),
+    'joint_estimator': NodeInterface(
+        'markers -> joint angles and velocities, and the base pose (paper Eqs. 54-64)',
+        publishes=(Topic('joint_states', _JOINT_STATE, RELIABLE_10),
+                   Topic('spot/base_pose', 'geometry_msgs/msg/PoseStamped', RELIABLE_10),
+                   _DIAGNOSTICS),
+        subscribes=(Topic('phasespace/markers', _MARKERS, SENSOR_DATA), _CLOCK_IN),
+        parameter_files=('geometry.yaml', 'joint_estimator.yaml')),
+    'joint_controller': NodeInterface(
+        'one loop per joint (none / pid / indirect / l1) -> actuator_bank/command',
+        publishes=(Topic('actuator_bank/command', _JOINT_STATE, RELIABLE_10), _DIAGNOSTICS,
+                   Topic('~/<joint>/state', 'std_msgs/msg/Float64MultiArray', RELIABLE_10,
+                         'debug')),
+        subscribes=(Topic('joint_states', _JOINT_STATE, SENSOR_DATA),
+                    Topic('gripper/reference', _JOINT_STATE, SENSOR_DATA), _CLOCK_IN),
+        services=(('~/enable', 'std_srvs/srv/SetBool'),),
+        parameter_files=('controllers/<controller>.yaml',)),
+    'actuator_bank': NodeInterface(
+        'lifecycle node: commands -> MX-28 goal positions; servo state and diagnostics',
+        publishes=(Topic('actuator_bank/state', _JOINT_STATE, RELIABLE_10), _DIAGNOSTICS),
+        subscribes=(Topic('actuator_bank/command', _JOINT_STATE, SENSOR_DATA),),
+        parameter_files=('actuator_bank.yaml',), lifecycle=True),
+    'mock_hardware': NodeInterface(
+        'the simulated robot in place of the bridge and the actuator bank',
+        publishes=(Topic('phasespace/markers', _MARKERS, SENSOR_DATA),
+                   Topic('actuator_bank/state', _JOINT_STATE, RELIABLE_10), _DIAGNOSTICS,
+                   Topic('/clock', 'rosgraph_msgs/msg/Clock', RELIABLE_10, 'sim time')),
+        subscribes=(Topic('actuator_bank/command', _JOINT_STATE, SENSOR_DATA, 'topics mock'),
+                    Topic('gripper/reference', _JOINT_STATE, SENSOR_DATA, 'lockstep')),
+        parameter_files=('plant.yaml',)),
+    'maneuver': NodeInterface(
+        "the paper's Table 2 reference on gripper/reference; controller ON at start_s",
+        publishes=(Topic('gripper/reference', _JOINT_STATE, RELIABLE_10),),
+        subscribes=(_CLOCK_IN,),
+        clients=(('/joint_controller/enable', 'std_srvs/srv/SetBool'),),
+        parameter_files=('maneuver.yaml',)),
+    'recorder': NodeInterface(
+        'the experiment topics into a rosbag2 bag where ros2 bag is not installed',
+        publishes=(_DIAGNOSTICS,),
+        parameter_files=('recorder.yaml',)),
+}
+
+#: What an experiment records (``config/recorder.yaml``'s ``topics``; a test keeps them equal).
+RECORDED_TOPICS = ('joint_states', 'gripper/reference', 'actuator_bank/command',
+                   'actuator_bank/state', 'phasespace/markers', 'spot/base_pose',
+                   '/diagnostics')
+#: ``config/recorder.yaml``'s ``storage``, for ``ros2 bag record -s``.
+RECORDER_STORAGE = 'mcap'
+
+
+# --- the bring-ups' arguments ----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Argument:
+    """One bring-up argument: launch ``name:=value`` and the launcher's ``--name``."""
+
+    name: str
+    default: str
+    description: str
+    choices: tuple[str, ...] | None = None
+
+
+_CONTROLLER = Argument('controller', 'pid', 'joint control law: config/controllers/<law>.yaml',
+                       CONTROLLERS)
+_CONFIG_DIR = Argument('config_dir', '', 'directory of the parameter files (empty: the '
+                       "installed share/spot_gripper/config, or the checkout's config/)")
+_MANEUVER = Argument('maneuver', 'hold', "the paper's Table 2 reference", MANEUVERS)
+_DURATION = Argument('duration', '', "maneuver length in s (empty: maneuver.yaml's, 500)")
+
+ROBOT_ARGUMENTS = (
+    _CONTROLLER,
+    Argument('activate', 'false', 'activate the actuator bank (torque on) once configured; '
+             'false leaves it inactive, torque off, until `ros2 lifecycle set /actuator_bank '
+             'activate`', BOOLEANS),
+    _CONFIG_DIR,
+)
+EXPERIMENT_ARGUMENTS = (
+    _MANEUVER,
+    _DURATION,
+    Argument('output', '', 'bag directory to create (required; it must not exist)'),
+    Argument('case', '', 'label stored in the bag metadata (custom_data.case); analyze groups '
+             'trials by it'),
+    Argument('recorder', 'auto', 'rosbag2: `ros2 bag record`; project: the recorder node; '
+             'auto: rosbag2 where it is installed', RECORDERS),
+    Argument('use_sim_time', 'false', 'run the maneuver and the recording on /clock (a mock '
+             'in sim or lockstep time)', BOOLEANS),
+    _CONFIG_DIR,
+)
+MOCK_ARGUMENTS = (
+    _CONTROLLER,
+    Argument('arm', 'straight', 'arm configuration of the simulated robot', ARMS),
+    _MANEUVER,
+    Argument('time_mode', 'real', 'real; sim: /clock at real_time_factor; lockstep: as fast '
+             'as the nodes answer, deterministic under seed', TIME_MODES),
+    Argument('real_time_factor', '1.0', 'speed-up of simulated time in sim mode'),
+    Argument('seed', '0', 'noise seed of the simulated robot'),
+    _DURATION,
+    Argument('record', '', 'record the experiment topics to this bag directory (empty: none)'),
+    Argument('mock_mode', 'topics', 'topics: the mock stands in for the bridge and the bank; '
+             'devices: the real bridge and bank on emulated devices (real time only)',
+             MOCK_MODES),
+    _CONFIG_DIR,
+)
+
+
+def parse_bool(name: str, text: str) -> bool:
+    """Return ``text`` (``true`` or ``false``, exactly) as a bool; raise ValueError otherwise.
+
+    ``1``, ``yes`` or ``on`` are refused rather than guessed: a misread boolean once selected
+    the real hardware.
+    """
+    if text not in BOOLEANS:
+        raise ValueError(f'{name} must be true or false, got {text!r}')
+    return text == 'true'
+
+
+def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    """Raise ValueError naming ``name`` when ``value`` is not one of ``choices``."""
+    if value not in choices:
+        raise ValueError(f'{name} must be one of {", ".join(choices)}; got {value!r}')
+
+
+def parse_float(name: str, text: str) -> float:
+    """Return ``text`` as a float; raise ValueError naming ``name`` otherwise."""
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f'{name} must be a number, got {text!r}') from None
+
+
+# --- node lists --------------------------------------------------------------------------------
+
+@dataclass
+class NodeSpec:
+    """One node of a bring-up: executable, parameter files and parameters over them."""
+
+    executable: str
+    params_files: list[Path] = field(default_factory=list)
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+    def launch_parameters(self) -> list:
+        """Return ``parameters=`` of a ``launch_ros`` node: the files, then the overrides."""
+        return [str(path) for path in self.params_files] + (
+            [dict(self.parameters)] if self.parameters else [])
+
+    @property
+    def lifecycle(self) -> bool:
+        """Return whether the node is a lifecycle node (the actuator bank)."""
+        return NODES[self.executable].lifecycle if self.executable in NODES else False
+
+
+def robot_nodes(config_dir: Path, controller: str = 'pid') -> list[NodeSpec]:
+    """Return the robot bring-up: bridge, actuator bank (not self-starting), estimator, controller.
+
+    The bank's ``autostart`` is false here whatever its file says: the bring-up configures it
+    and activates it only when told (``activate:=true`` or ``ros2 lifecycle set``).
+    """
+    check_choice('controller', controller, CONTROLLERS)
+    config_dir = Path(config_dir)
+    return [
+        NodeSpec('phasespace_bridge', [config_dir / 'phasespace_bridge.yaml']),
+        NodeSpec('actuator_bank', [config_dir / 'actuator_bank.yaml'], {'autostart': False}),
+        *_loop_nodes(config_dir, controller, {}),
+    ]
+
+
+def mock_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight',
+               time_mode: str = 'real', real_time_factor: float = 1.0, seed: int = 0,
+               mock_mode: str = 'topics', devices_link: str = '/tmp/spot_gripper_mx28',
+               devices_udp_port: int = 31535) -> list[NodeSpec]:
+    """Return the simulated robot and the loop on it (no maneuver: see :func:`suite_nodes`).
+
+    ``topics``: the mock stands in for the bridge and the actuator bank. ``devices``: the
+    mock drives an emulated MX-28 bus (at ``devices_link``) and PhaseSpace stream (to
+    ``devices_udp_port``), and the real ``phasespace_bridge`` and ``actuator_bank`` run against
+    them (real time only; the bank starts itself there: the servos are emulated).
+    """
+    check_choice('controller', controller, CONTROLLERS)
+    check_choice('arm', arm, ARMS)
+    check_choice('time_mode', time_mode, TIME_MODES)
+    check_choice('mock_mode', mock_mode, MOCK_MODES)
+    config_dir = Path(config_dir)
+    devices = mock_mode == 'devices'
+    if devices and time_mode != 'real':
+        raise ValueError('the devices mock runs in real time only (time_mode real)')
+    mock = {'plant_file': str(config_dir / 'plant.yaml'), 'arm': arm, 'time_mode': time_mode,
+            'real_time_factor': float(real_time_factor), 'seed': int(seed)}
+    nodes = []
+    if devices:
+        mock.update({'mode': 'devices', 'devices.serial_link': str(devices_link),
+                     'devices.udp_port': int(devices_udp_port)})
+        nodes.append(NodeSpec('mock_hardware', [], mock))
+        nodes.append(NodeSpec('phasespace_bridge', [config_dir / 'phasespace_bridge.yaml'], {
+            'source': 'udp', 'udp.port': int(devices_udp_port),
+            'udp.bind_address': '127.0.0.1'}))
+        # a pseudo-terminal served by a Python thread answers slower than a servo: give the
+        # SDK the longer timeouts of an FTDI adapter at the default latency timer, and do not
+        # let a busy simulation host trip the servos' bus watchdog
+        nodes.append(NodeSpec('actuator_bank', [config_dir / 'actuator_bank.yaml'], {
+            'autostart': True, 'port': str(devices_link), 'latency_timer_ms': 16.0,
+            'bus_watchdog': 0.0}))
+    else:
+        nodes.append(NodeSpec('mock_hardware', [], mock))
+    common = {'use_sim_time': True} if time_mode != 'real' else {}
+    return nodes + _loop_nodes(config_dir, controller, common)
+
+
+def _loop_nodes(config_dir: Path, controller: str, common: dict[str, Any]) -> list[NodeSpec]:
+    return [
+        NodeSpec('joint_estimator', [config_dir / 'geometry.yaml',
+                                     config_dir / 'joint_estimator.yaml'], dict(common)),
+        NodeSpec('joint_controller', [config_dir / 'controllers' / f'{controller}.yaml'],
+                 dict(common)),
+    ]
+
+
+def maneuver_node(config_dir: Path, maneuver: str = 'hold', duration_s: float | None = None,
+                  use_sim_time: bool = False) -> NodeSpec:
+    """Return the maneuver node of an experiment."""
+    check_choice('maneuver', maneuver, MANEUVERS)
+    parameters: dict[str, Any] = {'use_sim_time': True} if use_sim_time else {}
+    parameters['kind'] = maneuver
+    if duration_s is not None:
+        parameters['duration_s'] = float(duration_s)
+    return NodeSpec('maneuver', [Path(config_dir) / 'maneuver.yaml'], parameters)
+
+
+def recorder_node(config_dir: Path, output: str, case: str = '',
+                  use_sim_time: bool = False) -> NodeSpec:
+    """Return the project's recorder of the experiment topics (``config/recorder.yaml``)."""
+    parameters: dict[str, Any] = {'use_sim_time': True} if use_sim_time else {}
+    parameters['output'] = str(output)
+    if case:
+        parameters['case'] = case
+    return NodeSpec('recorder', [Path(config_dir) / 'recorder.yaml'], parameters)
+
+
+def suite_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight',
+                maneuver: str = 'hold', use_mock_hardware: bool = True,
+                time_mode: str = 'real', real_time_factor: float = 1.0, seed: int = 0,
+                duration_s: float | None = None, record: str = '', mock_mode: str = 'topics',
+                devices_link: str = '/tmp/spot_gripper_mx28', devices_udp_port: int = 31535,
+                activate: bool = False, case: str = '') -> list[NodeSpec]:
+    """Return a whole suite: the robot (or the mock), the loop and the maneuver.
+
+    On the robot the maneuver runs only recorded (``record`` is required) and the actuator
+    bank starts itself only with ``activate``; ``time_mode`` and the mock arguments apply to
+    the mock alone. Raises ValueError naming a bad choice.
+    """
+    check_choice('maneuver', maneuver, MANEUVERS)
+    if use_mock_hardware:
+        nodes = mock_nodes(config_dir, controller, arm, time_mode, real_time_factor, seed,
+                           mock_mode, devices_link, devices_udp_port)
+        sim_time = time_mode != 'real'
+    else:
+        if not record:
+            raise ValueError('on the robot the maneuver runs only recorded: give a bag to '
+                             'record to (or bring the robot up without a maneuver)')
+        nodes = robot_nodes(config_dir, controller)
+        if activate:
+            next(n for n in nodes if n.executable == 'actuator_bank').parameters[
+                'autostart'] = True
+        sim_time = False
+    nodes.append(maneuver_node(config_dir, maneuver, duration_s, sim_time))
+    if record:
+        nodes.append(recorder_node(config_dir, record, case, sim_time))
+    return nodes
+
+
+# --- recording with rosbag2 --------------------------------------------------------------------
+
+def rosbag2_installed() -> bool:
+    """Return whether ``ros2 bag`` (ros2cli with the rosbag2 verb) is installed here."""
+    return shutil.which('ros2') is not None and importlib.util.find_spec('ros2bag') is not None
+
+
+def ros2_bag_record(output: str, case: str = '', use_sim_time: bool = False) -> list[str]:
+    """Return the ``ros2 bag record`` command of the experiment topics (recorder.yaml's)."""
+    command = ['ros2', 'bag', 'record', '--output', str(output), '--storage', RECORDER_STORAGE]
+    if use_sim_time:
+        command.append('--use-sim-time')
+    if case:
+        command += ['--custom-data', f'case={case}']
+    return command + ['--topics', *RECORDED_TOPICS]
+
+
+# --- summaries -----------------------------------------------------------------------------
+
+def topics_summary(executable: str) -> list[str]:
+    """Return lines naming the topics and services of ``executable`` (for ``--help``)."""
+    interface = NODES[executable]
+    lines = []
+    for label, topics in (('publishes', interface.publishes),
+                          ('subscribes', interface.subscribes)):
+        for topic in topics:
+            when = '' if topic.when == 'always' else f' [{topic.when}]'
+            lines.append(f'  {label:<11}{topic.name}  {topic.type}  ({topic.qos}){when}')
+    for label, services in (('serves', interface.services), ('calls', interface.clients)):
+        for name, kind in services:
+            lines.append(f'  {label:<11}{name}  {kind}')
+    if interface.lifecycle:
+        lines.append('  lifecycle  ~/change_state, ~/get_state ... (ros2 lifecycle set NODE '
+                     'configure|activate|deactivate)')
+    return lines
