@@ -5,7 +5,7 @@
 # joint-equivalent rad (sign = winding direction; winch and joint have the same moment arm, so
 # 1.0 until calibrated), zero = servo ticks at command 0. min/max are the command limits (rad);
 # the servos' own position limits are set to the same range at configure.
-actuator_bank:
+/**:
   ros__parameters:
     port: /dev/ttyUSB0          # or the udev symlink; see config/udev/99-spot-gripper-ftdi.rules
     baud_rate: 1000000          # the servos must already be set to this rate

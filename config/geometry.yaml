@@ -8,7 +8,7 @@
 # elbow axis), p3 forearm LED, p4 wrist joint (l1 beyond p3 along the forearm), p5 palm LED,
 # p6 / p9 left / right proximal joint (l2 from p5 at +/- beta1 to the wrist link),
 # p7 / p10 left / right distal joint LED, p8 / p11 left / right fingertip LED.
-joint_estimator:
+/**:
   ros__parameters:
     geometry:
       # --- Table 1 (measured on the hardware) -------------------------------------------

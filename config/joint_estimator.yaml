@@ -3,7 +3,7 @@
 #                                 --params-file config/joint_estimator.yaml
 # (geometry.yaml holds the geometry.* parameters; the values below are also the defaults, so
 # geometry.yaml alone is enough.)
-joint_estimator:
+/**:
   ros__parameters:
     # joints published on joint_states, in this order
     joints: [shoulder, elbow, wrist, left_proximal, left_distal, right_proximal, right_distal]

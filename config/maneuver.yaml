@@ -1,7 +1,7 @@
 # The reference trajectories of the paper's Table 2 (spot_gripper.maneuvers), for the maneuver
 # node and `spot-gripper simulate`. Gripper angles are positive in the closing direction, so
 # -45 deg and -70 deg are opened positions (the paper's values, used as printed).
-maneuver:
+/**:
   ros__parameters:
     kind: hold                       # hold | sine
     joints: [left_proximal]          # the joints that follow; the others hold initial_deg

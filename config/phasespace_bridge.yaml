@@ -1,6 +1,6 @@
 # phasespace_bridge: PhaseSpace markers -> phasespace/markers (sensor_msgs/PointCloud2).
 # Use: phasespace_bridge --ros-args --params-file config/phasespace_bridge.yaml
-phasespace_bridge:
+/**:
   ros__parameters:
     # udp: marker datagrams from `spot-gripper phasespace-forward` (ground station) or
     #      `spot-gripper phasespace-emulate`; owl: PhaseSpace's owl.py installed on this machine.

@@ -3,7 +3,7 @@
 # paper's uncontrolled behaviour (Sec. V.B.2): max error ~5 deg / lag ~2.5 s (straight arm, hold),
 # ~9 deg / ~3.8 s (bent arm, hold), mean error up to ~18 deg (moving arm, sine).
 # Gripper angles are positive in the closing direction; tendon displacements in mm.
-mock_hardware:
+/**:
   ros__parameters:
     plant:
       seed: 0                      # default seed of the noise and trial variation

@@ -6,7 +6,7 @@
 #       --params-file config/recorder.yaml -p output:=bags/straight_hold_pid_1
 #
 # Every parameter is read-only: set them at start-up.
-recorder:
+/**:
   ros__parameters:
     # Relative names resolve in the node's namespace. An entry may carry its type
     # (`my/topic:std_msgs/msg/Float64`); other topics' types are discovered from the graph.

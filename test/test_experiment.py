@@ -26,6 +26,6 @@ def test_two_trials_give_two_bags_their_parameters_and_an_analysis(tmp_path):
         assert saved['seed'] == k - 1
         controller_files = saved['nodes']['joint_controller']['params_files']
         (contents,) = controller_files.values()
-        assert contents['joint_controller']['ros__parameters']['left_proximal']['type'] == 'pid'
+        assert contents['/**']['ros__parameters']['left_proximal']['type'] == 'pid'
     summary = json.loads((out / 'pid_straight_hold_report' / 'summary.json').read_text())
     assert 'pid_straight_hold' in json.dumps(summary)

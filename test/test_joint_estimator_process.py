@@ -101,7 +101,7 @@ def test_estimator_process_turns_marker_frames_into_joint_states(tmp_path):
 @pytest.mark.parametrize(('key', 'value'), [('l1_mm', 'long'), ('l3_mm', 1.0)])
 def test_a_bad_geometry_file_stops_the_process_at_start_naming_the_key(tmp_path, key, value):
     document = load_yaml(config_path('geometry.yaml'))
-    document['joint_estimator']['ros__parameters']['geometry'][key] = value
+    document['/**']['ros__parameters']['geometry'][key] = value
     path = tmp_path / 'geometry.yaml'
     path.write_text(yaml.safe_dump(document))
     estimator = NodeProcess('joint_estimator', ros_arguments(params_files=[path]),

@@ -4,7 +4,7 @@
 # Every law's section is validated at start-up, so the law can be switched at run time
 # (`ros2 param set /joint_controller left_proximal.type pid`). Angles in radians; the command
 # is the CSTM input as a joint-equivalent angle. Missing keys take the documented defaults.
-joint_controller:
+/**:
   ros__parameters:
     joints: [left_proximal]
     enabled: true                 # global ON/OFF; off passes the reference through

@@ -2,7 +2,10 @@
 
 Parameter files live in the workspace's ``config/`` and are installed to
 ``share/spot_gripper/config``. They are written in the ROS form
-``node_name: {ros__parameters: {...}}`` so the same file serves ``--params-file`` and the core.
+``/**: {ros__parameters: {...}}`` (the wildcard: the file applies to its node under any name
+and in any namespace, e.g. ``-r __ns:=/lab`` or ``-r __node:=jc_left``), so the same file
+serves ``--params-file`` and the core; :func:`node_parameters` also reads files keyed by a
+node name.
 Validation errors are :class:`ConfigError` and always name the offending key path.
 """
 

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from spot_gripper.config import ConfigError, config_path, load_yaml
+from spot_gripper.config import ConfigError, config_path, load_yaml, node_parameters
 from spot_gripper.geometry import (
     ALLOWED_KEYS,
     KEY_DESCRIPTIONS,
@@ -20,7 +20,7 @@ from spot_gripper.geometry import (
 
 
 def shipped_section() -> dict:
-    return load_yaml(config_path('geometry.yaml'))['joint_estimator']['ros__parameters'][
+    return node_parameters(load_yaml(config_path('geometry.yaml')), 'joint_estimator')[
         'geometry']
 
 

@@ -1,27 +1,60 @@
 """The one way a node executable starts, spins and shuts down.
 
-A node that cannot be built from its parameters (a :class:`ValueError`, which includes
-:class:`spot_gripper.config.ConfigError`) fails at start-up with the reason and exit status 1;
-it never keeps spinning half-built. Ctrl-C and SIGTERM end the spin; the node's
-``destroy_node()`` then releases what it owns (and leaves hardware safe).
+``--help`` (before ``--ros-args``) prints a one-screen summary of the node's topics and
+parameters (from :mod:`spot_gripper_ros.suite_description` and the shipped parameter files)
+and exits 0 without starting anything. A ``--params-file`` that is missing or not a YAML
+mapping of ``ros__parameters`` sections, or ROS arguments rcl refuses, end the start with one
+line naming the problem and exit status 1. A node that cannot be built from its parameters (a
+:class:`ValueError`, which includes :class:`spot_gripper.config.ConfigError`), or that was
+given a parameter file none of whose keys reached it (keyed for another name or namespace),
+fails at start-up with the reason and exit status 1; it never keeps spinning half-built or on
+its defaults. Ctrl-C and SIGTERM end the spin; the node's ``destroy_node()`` then releases
+what it owns (and leaves hardware safe).
 """
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 import sys
+import textwrap
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
+
+from spot_gripper.config import ConfigError, config_dir, load_yaml, node_parameters
+from spot_gripper_ros import suite_description as suite
+from spot_gripper_ros.parameters import (
+    check_parameter_files_applied,
+    load_parameter_files,
+    ros_argument_sources,
+)
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None,
              name: str = 'node') -> int:
     """Initialise rclpy, build the node with ``factory``, spin it; return the exit status."""
-    rclpy.init(args=args)
+    argv = list(sys.argv if args is None else args)
+    if wants_help(argv):
+        print(node_help(name))
+        return 0
+    files, command_line = ros_argument_sources(argv)
+    try:
+        file_keys = load_parameter_files(files)
+    except ConfigError as error:
+        print(f'[{name}] cannot start: {" ".join(str(error).split())}', file=sys.stderr,
+              flush=True)
+        return 1
+    try:
+        rclpy.init(args=args)
+    except rclpy_implementation.RCLError as error:  # arguments rcl refuses, e.g. a bad remap
+        reason = str(error).splitlines()[0].split(', at ')[0]
+        print(f'[{name}] cannot start: {reason}', file=sys.stderr, flush=True)
+        return 1
     node = None
     try:
         try:
             node = factory()
+            check_parameter_files_applied(node, file_keys, command_line)
         except ValueError as error:
             print(f'[{name}] cannot start: {error}', file=sys.stderr, flush=True)
             return 1
@@ -40,3 +73,43 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """Return whether ``-h`` or ``--help`` comes before any ``--ros-args``."""
+    own = argv[:list(argv).index('--ros-args')] if '--ros-args' in argv else argv
+    return any(item in ('-h', '--help') for item in own[1:])
+
+
+def node_help(executable: str, width: int = 99) -> str:
+    """Return the one-screen summary of ``executable``: topics, services and parameters."""
+    interface = suite.NODES.get(executable)
+    if interface is None:
+        return f'{executable}: no summary; see the module docstring'
+    lines = [f'{executable}: {interface.summary}', '',
+             f'usage: ros2 run {suite.PACKAGE} {executable} [--ros-args [--params-file FILE]',
+             '           [-p NAME:=VALUE] [-r __ns:=/NS] [-r __node:=NAME]]', '']
+    lines += ['interfaces:', *suite.topics_summary(executable), '']
+    for name in interface.parameter_files:
+        shown = name.replace('<controller>', 'pid')
+        lines.append(f'parameters of config/{name} (documented there):')
+        lines += textwrap.wrap(', '.join(_file_keys(shown)), width, initial_indent='  ',
+                               subsequent_indent='  ')
+    if interface.other_parameters:
+        lines.append('other parameters:')
+        lines += textwrap.wrap(', '.join(interface.other_parameters), width,
+                               initial_indent='  ', subsequent_indent='  ')
+    lines += ['', f'more: python3 -m pydoc {suite.PACKAGE}.{executable}']
+    return '\n'.join(lines)
+
+
+def _file_keys(name: str) -> list[str]:
+    """Return a shipped file's parameters, nested groups as ``group.{a, b}``."""
+    try:
+        params = node_parameters(load_yaml(config_dir() / name), '', name)
+    except ConfigError as error:
+        return [f'(cannot read: {error})']
+    keys = []
+    for key, value in params.items():
+        keys.append(f'{key}.{{{", ".join(value)}}}' if isinstance(value, dict) else key)
+    return keys

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import importlib.util
 from pathlib import Path
 import shutil
+import textwrap
 from typing import Any
 
 CONTROLLERS = ('none', 'pid', 'indirect', 'l1')
@@ -63,6 +64,8 @@ class NodeInterface:
     clients: tuple[tuple[str, str], ...] = ()
     parameter_files: tuple[str, ...] = ()
     lifecycle: bool = False
+    #: parameters the node takes that no shipped file sets
+    other_parameters: tuple[str, ...] = ()
 
 
 _DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE_10)
@@ -108,13 +111,17 @@ NODES: dict[str, NodeInterface] = {
                    Topic('/clock', 'rosgraph_msgs/msg/Clock', RELIABLE_10, 'sim time')),
         subscribes=(Topic('actuator_bank/command', _JOINT_STATE, SENSOR_DATA, 'topics mock'),
                     Topic('gripper/reference', _JOINT_STATE, SENSOR_DATA, 'lockstep')),
-        parameter_files=('plant.yaml',)),
+        other_parameters=('plant_file (config/plant.yaml)', 'arm', 'time_mode',
+                          'real_time_factor', 'seed', 'frame_rate', 'mode', 'devices.*',
+                          'lockstep.*')),
     'maneuver': NodeInterface(
         "the paper's Table 2 reference on gripper/reference; controller ON at start_s",
         publishes=(Topic('gripper/reference', _JOINT_STATE, RELIABLE_10),),
         subscribes=(_CLOCK_IN,),
         clients=(('/joint_controller/enable', 'std_srvs/srv/SetBool'),),
-        parameter_files=('maneuver.yaml',)),
+        parameter_files=('maneuver.yaml',),
+        other_parameters=('switch_controller', 'controller_enable_service',
+                          'exit_when_done')),
     'recorder': NodeInterface(
         'the experiment topics into a rosbag2 bag where ros2 bag is not installed',
         publishes=(_DIAGNOSTICS,),
@@ -375,7 +382,9 @@ def topics_summary(executable: str) -> list[str]:
                           ('subscribes', interface.subscribes)):
         for topic in topics:
             when = '' if topic.when == 'always' else f' [{topic.when}]'
-            lines.append(f'  {label:<11}{topic.name}  {topic.type}  ({topic.qos}){when}')
+            lines += textwrap.wrap(f'{label:<11}{topic.name}  {topic.type}  ({topic.qos}){when}',
+                                   99, initial_indent='  ', subsequent_indent=' ' * 13,
+                                   break_on_hyphens=False)
     for label, services in (('serves', interface.services), ('calls', interface.clients)):
         for name, kind in services:
             lines.append(f'  {label:<11}{name}  {kind}')
