@@ -11,12 +11,17 @@
   <maintainer email="spot-gripper@example.org">spot_gripper maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- every module the package imports, by its rosdep key (test/test_package_xml.py checks) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-serial</exec_depend>          <!-- serial: the servo port -->
+  <exec_depend>dynamixel_sdk</exec_depend>           <!-- ros-jazzy-dynamixel-sdk -->
+  <exec_depend>python3-rosbags-pip</exec_depend>     <!-- rosbags: bags without rosbag2 -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
