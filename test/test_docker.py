@@ -35,17 +35,33 @@ def test_the_image_builds_with_the_readme_setup_command():
     assert (WORKSPACE / 'tools' / 'setup.sh').is_file()
 
 
-def test_compose_runs_the_launch_file_with_the_servo_port_and_host_network():
+def test_dependencies_apt_provides_come_from_rosdep():
+    runs = ' '.join(args for op, args in dockerfile_instructions() if op == 'RUN')
+    assert 'rosdep install --from-paths src -y --ignore-src' in runs
+    assert runs.index('rosdep install') < runs.index('tools/setup.sh')
+
+
+def test_compose_runs_the_robot_launch_file_with_the_servo_port_and_host_network():
     compose = yaml.safe_load((DOCKER / 'compose.yaml').read_text())
     service = compose['services']['gripper']
     assert service['network_mode'] == 'host'
     assert any('/dev/ttyUSB0' in d for d in service['devices'])
     command = service['command']
-    assert command[:4] == ['ros2', 'launch', 'spot_gripper_ros', 'gripper.launch.py']
+    assert command[:4] == ['ros2', 'launch', 'spot_gripper_ros', 'robot.launch.py']
     launch = WORKSPACE / 'src' / 'spot_gripper_ros' / 'launch' / command[3]
     assert launch.is_file()
+    assert 'activate:=${ACTIVATE:-false}' in command  # torque off until an operator says so
     readme = (WORKSPACE / 'README.md').read_text()
     assert 'docker compose -f docker/compose.yaml' in readme
+
+
+def test_compose_sets_an_explicit_domain_and_discovery_range_for_the_robot():
+    service = yaml.safe_load((DOCKER / 'compose.yaml').read_text())['services']['gripper']
+    environment = dict(item.split('=', 1) for item in service['environment'])
+    domain = re.fullmatch(r'\$\{\w+:-(\d+)\}', environment['ROS_DOMAIN_ID'])
+    assert domain and int(domain.group(1)) not in (0,), environment['ROS_DOMAIN_ID']
+    assert re.fullmatch(r'\$\{\w+:-(SUBNET|LOCALHOST)\}',
+                        environment['ROS_AUTOMATIC_DISCOVERY_RANGE'])
 
 
 def test_entrypoint_sources_jazzy_then_the_workspace():

@@ -16,6 +16,9 @@ def test_two_trials_give_two_bags_their_parameters_and_an_analysis(tmp_path):
          '--duration', '40', '--out', str(out)],
         capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    # progress: simulated time done of the total, per trial
+    progress = [part for part in result.stdout.split('\r') if ': simulated' in part]
+    assert any('of 40 s' in part and 'trial2' in part for part in progress), result.stdout
     for k in (1, 2):
         bag = out / f'pid_straight_hold_trial{k}'
         with BagReader(bag) as reader:

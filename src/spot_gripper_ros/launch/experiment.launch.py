@@ -43,7 +43,8 @@ def _actions(context):
     duration = suite.parse_float('duration', value['duration']) if value['duration'] else None
     spec = suite.maneuver_node(config_dir, value['maneuver'], duration, sim_time)
     maneuver = Node(package=suite.PACKAGE, executable=spec.executable, output='screen',
-                    parameters=spec.launch_parameters())
+                    parameters=spec.launch_parameters(),
+                    ros_arguments=['--enclave', spec.enclave])
     rosbag2 = value['recorder'] == 'rosbag2' or (value['recorder'] == 'auto'
                                                  and suite.rosbag2_installed())
     if rosbag2:
@@ -53,7 +54,8 @@ def _actions(context):
     else:
         spec = suite.recorder_node(config_dir, value['output'], value['case'], sim_time)
         recording = Node(package=suite.PACKAGE, executable=spec.executable, output='screen',
-                         parameters=spec.launch_parameters())
+                         parameters=spec.launch_parameters(),
+                         ros_arguments=['--enclave', spec.enclave])
     return [recording, maneuver, RegisterEventHandler(OnProcessExit(
         target_action=maneuver,
         on_exit=[EmitEvent(event=Shutdown(reason='the maneuver is complete'))]))]

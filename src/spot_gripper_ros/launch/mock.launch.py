@@ -36,7 +36,8 @@ def _actions(context):
         duration_s=suite.parse_float('duration', value['duration']) if value['duration']
         else None, record=value['record'], mock_mode=value['mock_mode'])
     actions = [Node(package=suite.PACKAGE, executable=spec.executable, output='screen',
-                    parameters=spec.launch_parameters()) for spec in specs]
+                    parameters=spec.launch_parameters(),
+                    ros_arguments=['--enclave', spec.enclave]) for spec in specs]
     maneuver = next(a for a, s in zip(actions, specs, strict=True) if s.executable == 'maneuver')
     return actions + [RegisterEventHandler(OnProcessExit(
         target_action=maneuver,

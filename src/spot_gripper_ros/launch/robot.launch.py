@@ -36,11 +36,13 @@ def _actions(context):
     for spec in suite.robot_nodes(config_dir, value['controller']):
         if not spec.lifecycle:
             actions.append(Node(package=suite.PACKAGE, executable=spec.executable,
-                                output='screen', parameters=spec.launch_parameters()))
+                                output='screen', parameters=spec.launch_parameters(),
+                                ros_arguments=['--enclave', spec.enclave]))
             continue
         bank = LifecycleNode(package=suite.PACKAGE, executable=spec.executable,
                              name=spec.executable, namespace='', output='screen',
-                             parameters=spec.launch_parameters())
+                             parameters=spec.launch_parameters(),
+                             ros_arguments=['--enclave', spec.enclave])
         actions.append(bank)
         if suite.parse_bool('activate', value['activate']):
             actions.append(RegisterEventHandler(OnStateTransition(

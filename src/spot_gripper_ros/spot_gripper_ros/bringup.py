@@ -186,7 +186,8 @@ def _mock(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:
     return nodes, []
 
 
-def _parser() -> argparse.ArgumentParser:
+def build_parser() -> argparse.ArgumentParser:
+    """Return the launcher's command line: the subcommands and their options."""
     parser = argparse.ArgumentParser(
         prog='bringup', description=__doc__.split('\n\n')[0].replace('\n', ' '),
         epilog='Without a subcommand: mock. `bringup SUBCOMMAND --help` lists its options.')
@@ -208,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = _strip_ros_args(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in ('robot', 'experiment', 'mock', '-h', '--help'):
         argv = ['mock', *argv]
-    parser = _parser()
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
         nodes, commands = {'robot': _robot, 'experiment': _experiment,

@@ -5,8 +5,11 @@ writing the experiment topics to ``<out>/<case>_trial<k>/`` (a rosbag2 bag label
 case) and saves the trial's parameters beside it (``<case>_trial<k>.yaml``: the case, the
 seed and every parameter file the nodes were started with, copied as they were). On the mock
 (the default) the trial runs in lockstep time with seed ``seed + k``; on the robot
-(``--robot``) it runs in real time against the bridge and the actuator bank. When the trials
-are done, ``spot-gripper analyze`` scores them and draws the paper's figure for the case.
+(``--robot``) it runs in real time against the bridge and the actuator bank, which it starts,
+activates for the trial and leaves with torque off after it. A progress line shows the
+simulated time done (mock) or the real time done of the maneuver's total, and the wall time.
+When the trials are done, ``spot-gripper analyze`` scores them and draws the paper's figure for
+the case.
 
     ros2 run spot_gripper_ros experiment --controller l1 --arm bent --trials 5 --out bags/
 """
@@ -17,11 +20,16 @@ import sys
 import tempfile
 import time
 
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 import yaml
 
 from spot_gripper import cli
+from spot_gripper.config import config_path, load_yaml, node_parameters
 from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper_ros.bringup import ARMS, MANEUVERS, Bringup, bringup_nodes
+from spot_gripper_ros.messages import to_seconds
+from spot_gripper_ros.testing import Probe
 
 
 def run_trial(controller: str, arm: str, maneuver: str, bag: Path, seed: int, robot: bool,
@@ -29,23 +37,29 @@ def run_trial(controller: str, arm: str, maneuver: str, bag: Path, seed: int, ro
     """Run one trial into ``bag``; return its wall time. Raise RuntimeError on failure."""
     nodes = bringup_nodes(controller, arm, maneuver, use_mock_hardware=not robot,
                           time_mode='real' if robot else 'lockstep', seed=seed,
-                          duration_s=duration_s, record=str(bag))
+                          duration_s=duration_s, record=str(bag), activate=robot)
+    total_s = duration_s if duration_s is not None else maneuver_duration_s()
     case = bag.name.rsplit('_trial', 1)[0]
     for node in nodes:
         if node.executable == 'recorder':
             node.parameters['case'] = case
     _save_parameters(bag.with_suffix('.yaml'), case, seed, nodes)
     started = time.monotonic()
+    clock = None if robot else SimulatedClock()
     with tempfile.TemporaryDirectory(prefix='spot_gripper_trial_') as logs:
         bringup = Bringup(nodes, log_dir=logs).start()
         try:
             while not bringup.maneuver_done():
-                if time.monotonic() - started > timeout_s:
+                wall_s = time.monotonic() - started
+                if wall_s > timeout_s:
                     raise RuntimeError(f'the trial did not finish within {timeout_s:.0f} s')
-                _progress(bag.name, time.monotonic() - started)
+                print('\r  ' + progress_line(bag.name, clock.seconds if clock else None,
+                                              wall_s, total_s), end='', flush=True)
                 time.sleep(0.5)
         finally:
             statuses = bringup.stop()
+            if clock is not None:
+                clock.close()
     if statuses.get('recorder') not in (0, None):
         raise RuntimeError(f'the recorder exited with {statuses["recorder"]}')
     return time.monotonic() - started
@@ -61,26 +75,64 @@ def _save_parameters(path: Path, case: str, seed: int, nodes) -> None:
     path.write_text(yaml.safe_dump(document, sort_keys=False))
 
 
-def _progress(label: str, elapsed_s: float) -> None:
-    spinner = '|/-\\'[int(elapsed_s * 2) % 4]
-    print(f'\r  {label}  {spinner} {elapsed_s:5.0f} s', end='', flush=True)
+def maneuver_duration_s() -> float:
+    """Return the maneuver length of ``config/maneuver.yaml``, s."""
+    path = config_path('maneuver.yaml')
+    return float(node_parameters(load_yaml(path), 'maneuver', str(path))['duration_s'])
+
+
+class SimulatedClock:
+    """The latest ``/clock`` of the mock, heard in a private context."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._probe = Probe('experiment_progress')
+        qos = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+        self._probe.node.create_subscription(Clock, '/clock', self._on_clock, qos)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.seconds = to_seconds(msg.clock)
+
+    def close(self) -> None:
+        """Stop listening."""
+        self._probe.close()
+
+
+def progress_line(label: str, simulated_s: float | None, wall_s: float, total_s: float) -> str:
+    """Return how far a trial is: simulated (or, on the robot, real) time done of the total."""
+    done_s = wall_s if simulated_s is None else simulated_s
+    kind = 'real' if simulated_s is None else 'simulated'
+    percent = 100.0 * min(done_s / total_s, 1.0) if total_s > 0 else 0.0
+    line = f'{label}: {kind} {done_s:6.1f} of {total_s:.0f} s ({percent:3.0f} %)'
+    return line if simulated_s is None else f'{line}, {wall_s:5.0f} s real'
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the command line of ``experiment``."""
+    parser = argparse.ArgumentParser(prog='experiment', description=__doc__.splitlines()[0])
+    parser.add_argument('--controller', choices=CONTROLLER_TYPES, default='pid',
+                        help='joint control law: config/controllers/<law>.yaml')
+    parser.add_argument('--arm', choices=ARMS, default='straight',
+                        help='arm configuration of the simulated robot (mock only)')
+    parser.add_argument('--maneuver', choices=MANEUVERS, default='hold',
+                        help="the paper's Table 2 reference")
+    parser.add_argument('--trials', type=int, default=5, help='number of trials (5)')
+    parser.add_argument('--seed', type=int, default=0,
+                        help='seed of the first mock trial; trial k uses seed + k - 1')
+    parser.add_argument('--duration', type=float, default=None,
+                        help="maneuver length, s (default the maneuver file's, 500)")
+    parser.add_argument('--robot', action='store_true',
+                        help='run on the robot (bridge + actuator bank) in real time; the '
+                        'bank is activated (torque on) for each trial')
+    parser.add_argument('--out', default='bags', help='directory for the bags (bags/)')
+    parser.add_argument('--timeout', type=float, default=3600.0,
+                        help='wall seconds a trial may take (3600)')
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the trials, then analyse them; return the exit status."""
-    parser = argparse.ArgumentParser(prog='experiment', description=__doc__.splitlines()[0])
-    parser.add_argument('--controller', choices=CONTROLLER_TYPES, default='pid')
-    parser.add_argument('--arm', choices=ARMS, default='straight')
-    parser.add_argument('--maneuver', choices=MANEUVERS, default='hold')
-    parser.add_argument('--trials', type=int, default=5)
-    parser.add_argument('--seed', type=int, default=0, help='seed of the first mock trial')
-    parser.add_argument('--duration', type=float, default=None,
-                        help="maneuver length, s (default the maneuver file's, 500)")
-    parser.add_argument('--robot', action='store_true',
-                        help='run on the robot (bridge + actuator bank) in real time')
-    parser.add_argument('--out', default='bags', help='directory for the bags (bags/)')
-    parser.add_argument('--timeout', type=float, default=3600.0,
-                        help='wall seconds a trial may take')
+    parser = build_parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.trials < 1:
         parser.error('--trials must be >= 1')

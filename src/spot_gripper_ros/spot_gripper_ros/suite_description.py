@@ -32,6 +32,7 @@ MOCK_MODES = ('topics', 'devices')
 BOOLEANS = ('true', 'false')
 RECORDERS = ('auto', 'rosbag2', 'project')
 PACKAGE = 'spot_gripper_ros'
+ENCLAVE_ROOT = '/spot_gripper'
 
 # --- the nodes' interfaces, as the code creates them ---------------------------------------
 
@@ -232,6 +233,11 @@ class NodeSpec:
             [dict(self.parameters)] if self.parameters else [])
 
     @property
+    def enclave(self) -> str:
+        """Return the node's SROS2 enclave (used only where ROS security is enabled)."""
+        return f'{ENCLAVE_ROOT}/{self.executable}'
+
+    @property
     def lifecycle(self) -> bool:
         """Return whether the node is a lifecycle node (the actuator bank)."""
         return NODES[self.executable].lifecycle if self.executable in NODES else False
@@ -392,3 +398,69 @@ def topics_summary(executable: str) -> list[str]:
         lines.append('  lifecycle  ~/change_state, ~/get_state ... (ros2 lifecycle set NODE '
                      'configure|activate|deactivate)')
     return lines
+
+
+# --- SROS2 -------------------------------------------------------------------------------------
+
+#: Every node's own topics and services (rosout, parameters), granted in each profile.
+_NODE_BASICS_PUBLISH = ('rosout', 'parameter_events')
+_NODE_BASICS_SUBSCRIBE = ('parameter_events',)
+_NODE_BASICS_REPLY = ('~describe_parameters', '~get_parameter_types', '~get_parameters',
+                      '~get_type_description', '~list_parameters', '~set_parameters',
+                      '~set_parameters_atomically')
+_LIFECYCLE_REPLY = ('~change_state', '~get_available_states', '~get_available_transitions',
+                    '~get_state', '~get_transition_graph')
+
+
+def enclave_topics(executable: str) -> tuple[list[str], list[str]]:
+    """Return the topics ``executable`` may publish and subscribe to (its own, no debug)."""
+    if executable == 'ros2_bag_record':
+        return [], sorted(RECORDED_TOPICS)
+    interface = NODES[executable]
+    publish = sorted({t.name for t in interface.publishes if t.when != 'debug'})
+    subscribe = sorted({t.name for t in interface.subscribes if t.when != 'debug'})
+    if executable == 'recorder':
+        subscribe = sorted(RECORDED_TOPICS)
+    return publish, subscribe
+
+
+def sros2_policy() -> str:
+    """Return the SROS2 policy of the suite: one enclave per node, its topics only."""
+    def block(tag: str, kind: str, permission: str, names) -> list[str]:
+        if not names:
+            return []
+        # sros2 writes a node's private names as ~name
+        inner = [f'            <{kind}>{name.replace("~/", "~")}</{kind}>' for name in names]
+        return [f'          <{tag} {permission}="ALLOW">', *inner, f'          </{tag}>']
+
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             '<!-- Generated from spot_gripper_ros/suite_description.py (sros2_policy); the',
+             '     tests keep it equal. One enclave per node; each may publish and subscribe',
+             '     to its own topics only. -->',
+             '<policy version="0.2.0">', '  <enclaves>']
+    for executable in [*NODES, 'ros2_bag_record']:
+        publish, subscribe = enclave_topics(executable)
+        interface = NODES.get(executable)
+        reply = list(_NODE_BASICS_REPLY)
+        request: list[str] = []
+        if interface is not None:
+            reply += [name for name, _ in interface.services]
+            request += [name for name, _ in interface.clients]
+            if interface.lifecycle:
+                reply += list(_LIFECYCLE_REPLY)
+                publish = sorted({*publish, '~transition_event'})
+        lines += [f'    <enclave path="{ENCLAVE_ROOT}/{executable}">', '      <profiles>',
+                  f'        <profile ns="/" node="{executable}">',
+                  *block('topics', 'topic', 'publish', sorted({*publish,
+                                                               *_NODE_BASICS_PUBLISH})),
+                  *block('topics', 'topic', 'subscribe', sorted({*subscribe,
+                                                                 *_NODE_BASICS_SUBSCRIBE})),
+                  *block('services', 'service', 'reply', reply),
+                  *block('services', 'service', 'request', request),
+                  '        </profile>', '      </profiles>', '    </enclave>']
+    lines += ['  </enclaves>', '</policy>', '']
+    return '\n'.join(lines)
+
+
+if __name__ == '__main__':
+    print(sros2_policy(), end='')
