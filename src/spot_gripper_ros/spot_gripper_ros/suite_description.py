@@ -70,7 +70,8 @@ class NodeInterface:
 
 
 _DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE_10)
-_CLOCK_IN = Topic('/clock', 'rosgraph_msgs/msg/Clock', 'best effort, keep last 10, volatile',
+# rclpy's time source with use_sim_time (the maneuver adds its own, keep last 10)
+_CLOCK_IN = Topic('/clock', 'rosgraph_msgs/msg/Clock', 'best effort, keep last 1, volatile',
                   'sim time')
 _JOINT_STATE = 'sensor_msgs/msg/JointState'
 _MARKERS = 'sensor_msgs/msg/PointCloud2'
