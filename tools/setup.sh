@@ -45,6 +45,9 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$stamp_value" ]; then
     echo "$stamp_value" > "$stamp"
 fi
 
+# A file removed from a package leaves a dangling link in a --symlink-install build tree, and
+# colcon then refuses to copy it: drop such links first.
+[ -d "$root/build" ] && find "$root/build" -xtype l -delete
 # colcon must run under the environment's Python so installed scripts get that interpreter.
 "$venv/bin/colcon" --log-base log build --symlink-install --base-paths src \
     --event-handlers console_cohesion- summary+ status- "$@"

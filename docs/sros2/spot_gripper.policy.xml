@@ -164,7 +164,7 @@
             <service>~set_parameters_atomically</service>
           </services>
           <services request="ALLOW">
-            <service>/joint_controller/enable</service>
+            <service>joint_controller/enable</service>
           </services>
         </profile>
       </profiles>

@@ -67,7 +67,7 @@ class ManeuverNode(Node):
             description='switch the controller OFF before start_s and ON at start_s',
             read_only=True)).value
         service = self.declare_parameter(
-            'controller_enable_service', '/joint_controller/enable', ParameterDescriptor(
+            'controller_enable_service', 'joint_controller/enable', ParameterDescriptor(
                 description='std_srvs/SetBool service of the controller ON/OFF switch',
                 read_only=True)).value
         self._exit_when_done = self.declare_parameter('exit_when_done', True, ParameterDescriptor(

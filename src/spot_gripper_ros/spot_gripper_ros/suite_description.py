@@ -120,7 +120,7 @@ NODES: dict[str, NodeInterface] = {
         "the paper's Table 2 reference on gripper/reference; controller ON at start_s",
         publishes=(Topic('gripper/reference', _JOINT_STATE, RELIABLE_10),),
         subscribes=(_CLOCK_IN,),
-        clients=(('/joint_controller/enable', 'std_srvs/srv/SetBool'),),
+        clients=(('joint_controller/enable', 'std_srvs/srv/SetBool'),),
         parameter_files=('maneuver.yaml',),
         other_parameters=('switch_controller', 'controller_enable_service',
                           'exit_when_done')),
