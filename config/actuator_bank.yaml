@@ -23,11 +23,15 @@ actuator_bank:
     diagnostics_period: 1.0
     autostart: true             # configure + activate at start; false: ros2 lifecycle set
     reconnect_period: 1.0
-    recovery:
+    recovery:                   # a servo hardware error (overload, overheating, ...):
       action: reboot            # reboot | torque_off
-      max_attempts: 3
-      reset_after: 60.0
-      boot_timeout: 0.5
+      max_attempts: 3           # recoveries within reset_after s; then the servo is given up:
+                                # torque off, ERROR on /diagnostics, until an operator re-arms
+                                # it (ros2 service call /actuator_bank/<joint>/reset
+                                # std_srvs/srv/Trigger, or deactivate + activate); a port that
+                                # returns or a command after a watchdog torque off does not
+      reset_after: 60.0         # s without a fault after which the count starts again
+      boot_timeout: 0.5         # s a rebooted servo may stay silent
     joints: [left_proximal, left_distal, right_proximal, right_distal]
     left_proximal: {id: 1, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}
     left_distal: {id: 2, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}

@@ -6,7 +6,7 @@ import time
 import pytest
 
 from spot_gripper.dynamixel.bank import (
-    FAILED,
+    GIVEN_UP,
     OK,
     ActuatorBank,
     BankConfig,
@@ -216,7 +216,7 @@ def test_a_persistent_fault_uses_up_the_attempts_and_leaves_torque_off(rig):
     bus, bank = rig
     bus.inject_fault(4, 'overheating')
     servo = bank.servos[3]
-    until(bank, lambda: servo.state == FAILED, what='failed state')
+    until(bank, lambda: servo.state == GIVEN_UP, what='failed state')
     assert servo.faults == 4  # three recoveries, then left safe
     if bus.protocol == 2.0:
         assert bus.servo(4).reboots == 3
@@ -235,7 +235,7 @@ def test_the_torque_off_policy_does_not_recover():
         bank.configure()
         bank.enable_torque(True, time.monotonic())
         bus.inject_fault(1, 'overload')
-        until(bank, lambda: bank.servos[0].state == FAILED, what='failed state')
+        until(bank, lambda: bank.servos[0].state == GIVEN_UP, what='failed state')
         assert bus.servo(1).reboots == 0 and not bus.servo(1).torque_enabled
         bank.enable_torque(True, time.monotonic())  # activation re-arms (reboot first)
         until(bank, lambda: bank.servos[0].state == OK and bus.servo(1).torque_enabled,
@@ -278,9 +278,9 @@ def test_a_vanished_port_raises_port_lost_and_reconnects(tmp_path):
                 bank.read_state(time.monotonic())
         assert not bank.connected
         with pytest.raises(BusError):
-            bank.reconnect(time.monotonic())
+            bank.reconnect()
         bus.reconnect()
-        bank.reconnect(time.monotonic())
+        bank.reconnect()
         assert bank.connected and bank.reconnects == 1
         assert all(bus.servo(i).torque_enabled for i in bus.ids)
         assert all(math.isfinite(p) for p in bank.read_state(time.monotonic()).positions)
@@ -355,3 +355,80 @@ def until_state(bank: ActuatorBank, predicate, timeout: float = 5.0):
         if predicate(state):
             return state
     raise TimeoutError('no state satisfied the condition')
+
+
+def give_up_on(bus, bank, servo_id: int = 1) -> None:
+    """Overload ``servo_id`` until the policy has used its three recoveries and gives up."""
+    servo = bank.servos[bank.config.joints.index(
+        next(j for j in bank.config.joints if j.servo_id == servo_id))]
+    for recovery in range(1, 4):
+        bus.inject_fault(servo_id, 'overload')
+        until(bank, lambda r=recovery: servo.recoveries == r, what=f'recovery {recovery}')
+    bus.inject_fault(servo_id, 'overload')
+    until(bank, lambda: servo.state == GIVEN_UP, what='given up')
+    assert not bus.servo(servo_id).torque_enabled
+
+
+def test_a_given_up_servo_stays_torque_off_when_the_port_returns(tmp_path):
+    bus = Mx28BusEmulator(link=tmp_path / 'ttyMX28')
+    bus.start()
+    try:
+        bank = make_bank(bus)
+        bank.configure()
+        bank.enable_torque(True, time.monotonic())
+        give_up_on(bus, bank, 1)
+        bus.disconnect()
+        with pytest.raises(PortLost):
+            for _ in range(3):
+                bank.read_state(time.monotonic())
+        bus.reconnect()
+        bank.reconnect()
+        for _ in range(20):  # supervision keeps running after the port is back
+            bank.read_state(time.monotonic())
+        assert not bus.servo(1).torque_enabled
+        assert bank.servos[0].state == GIVEN_UP
+        assert bus.servo(1).reboots == 3  # no fresh budget: no fourth reboot
+        assert all(bus.servo(i).torque_enabled for i in (2, 3, 4))
+        bank.close()
+    finally:
+        bus.stop()
+
+
+def test_a_given_up_servo_stays_torque_off_when_torque_resumes(rig):
+    bus, bank = rig
+    give_up_on(bus, bank, 1)
+    bank.enable_torque(False)          # the command watchdog's torque off ...
+    bank.resume_torque()  # ... and the next command
+    for _ in range(20):
+        bank.read_state(time.monotonic())
+    assert not bus.servo(1).torque_enabled and bank.servos[0].state == GIVEN_UP
+    assert all(bus.servo(i).torque_enabled for i in (2, 3, 4))
+
+
+def test_only_an_operator_reset_re_energises_a_given_up_servo(rig):
+    bus, bank = rig
+    give_up_on(bus, bank, 1)
+    reboots = bus.servo(1).reboots
+    with pytest.raises(ServoError, match='not given up'):
+        bank.reset_servo('left_distal', time.monotonic())
+    bank.reset_servo('left_proximal', time.monotonic())
+    until(bank, lambda: bank.servos[0].state == OK and bus.servo(1).torque_enabled,
+          what='re-armed by the operator')
+    assert bank.servos[0].attempts <= 1  # the budget starts again
+    if bus.protocol == 2.0:
+        assert bus.servo(1).reboots == reboots + 1
+    assert abs(bus.servo(1).goal_position - bus.servo(1).present_position) < 2
+
+
+def test_a_given_up_servo_found_with_torque_on_is_turned_off_again(rig):
+    bus, bank = rig
+    give_up_on(bus, bank, 1)
+    bus.servo(1).latched = 0  # cooled down, and someone else on the bus turns it on
+    if bus.protocol == 2.0:
+        bus.servo(1).set_register('hardware_error_status', 0)
+    else:
+        bus.servo(1).set_register('torque_limit', 1023)
+    bus.servo(1).set_register('torque_enable', 1)
+    assert bus.servo(1).torque_enabled
+    until(bank, lambda: not bus.servo(1).torque_enabled, what='torque off again')
+    assert bank.servos[0].state == GIVEN_UP

@@ -29,8 +29,18 @@ Topics:
 Safety: the command watchdog fires after ``command_timeout`` s without a command (armed by
 the first command after activation) and then holds the present position (``watchdog_action``
 ``hold``) or turns torque off (``torque_off``; the next command turns it back on). A servo
-hardware error is recovered per ``recovery.*`` (see :mod:`spot_gripper.dynamixel.bank`). A
-port that vanishes is reopened every ``reconnect_period`` s without restarting the node.
+hardware error is recovered per ``recovery.*`` (see :mod:`spot_gripper.dynamixel.supervisor`);
+once the recoveries are used the servo is given up: torque off, ERROR on ``/diagnostics``,
+and it stays so (through reconnects and command-watchdog resumptions) until an operator
+re-arms it, with a fresh recovery budget: a deactivate/activate cycle (every servo), or the
+servo's reset service (below). A port that vanishes is reopened every ``reconnect_period`` s
+without restarting the node.
+
+Services: ``~/<joint>/reset`` (``std_srvs/srv/Trigger``, one per joint, e.g.
+``/actuator_bank/left_proximal/reset``): operator reset of a servo given up (rebooted first if
+it has a latched hardware error; torque on if the bank is active). It answers
+``success: false`` with the reason for a servo that is not given up. A Trigger per servo,
+because the installed interface packages have no service that takes a servo's name.
 The cycle runs on a steady clock (hardware time, also under ``use_sim_time``); the bus is
 used from the executor's thread only.
 
@@ -66,12 +76,13 @@ import rclpy.logging
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from spot_gripper.config import ConfigError
 from spot_gripper.dynamixel import control_table as ct
 from spot_gripper.dynamixel.bank import (
-    FAILED,
-    REBOOTING,
+    GIVEN_UP,
+    RECOVERING,
     ActuatorBank,
     BankConfig,
     BankError,
@@ -185,6 +196,9 @@ class ActuatorBankNode(LifecycleNode):
         self._state = self.create_lifecycle_publisher(JointState, STATE_TOPIC, 10)
         self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
                                  qos_profile_sensor_data)
+        for joint in self.config.joints:
+            self.create_service(Trigger, f'~/{joint.name}/reset',
+                                functools.partial(self._on_reset, joint.name))
         self.create_timer(1.0 / float(self._value('update_rate')), self._cycle,
                           clock=self._steady)
         self.create_timer(float(self._value('diagnostics_period')), self._publish_diagnostics,
@@ -396,7 +410,7 @@ class ActuatorBankNode(LifecycleNode):
             if now - self._last_attempt >= self._value('reconnect_period'):
                 self._last_attempt = now
                 try:
-                    bank.reconnect(now if self.active else None)
+                    bank.reconnect()
                 except BankError as error:
                     self.get_logger().warning(f'bus still missing: {error}',
                                               throttle_duration_sec=10.0)
@@ -442,9 +456,10 @@ class ActuatorBankNode(LifecycleNode):
         now = self._now()
         try:
             if self._watchdog_torque_off:
-                self.bank.enable_torque(True, now)
+                left_off = self.bank.resume_torque()
                 self._watchdog_torque_off = False
-                self.get_logger().info('commands again: torque on')
+                self.get_logger().info('commands again: torque on' + (
+                    f' (left off: {", ".join(left_off)})' if left_off else ''))
             if self.watchdog.feed(now):
                 self.get_logger().info('commands again: watchdog cleared')
             result = self.bank.command(joint_positions(msg))
@@ -465,6 +480,26 @@ class ActuatorBankNode(LifecycleNode):
             self.invalid_positions += len(result.invalid)
             self.get_logger().warning(f'non-finite command ignored for {list(result.invalid)}',
                                       throttle_duration_sec=5.0)
+
+    def _on_reset(self, joint: str, request: Trigger.Request,
+                  response: Trigger.Response) -> Trigger.Response:
+        """Operator reset of a servo given up: a fresh recovery budget, torque on if active."""
+        if self.bank is None or not self.bank.connected:
+            response.success = False
+            response.message = f'{joint}: the bank is not configured or its port is lost'
+            return response
+        try:
+            done = self.bank.reset_servo(joint, self._now())
+        except BankError as error:
+            response.success = False
+            response.message = str(error)
+        else:
+            response.success = True
+            response.message = f'{joint}: {done}'
+            self.get_logger().info(f'operator reset: {response.message}')
+        finally:
+            self._log_events(self.bank)
+        return response
 
     @contextlib.contextmanager
     def _unless_shutting_down(self) -> Iterator[None]:
@@ -548,10 +583,12 @@ class ActuatorBankNode(LifecycleNode):
         status = DiagnosticStatus(name=f'{NODE_NAME}: {servo.joint}',
                                   hardware_id=f'MX-28 id {servo.servo_id} on {self.config.port}')
         errors = servo.error_names(protocol)
-        if servo.state == FAILED:
+        if servo.state == GIVEN_UP:
             status.level = DiagnosticStatus.ERROR
-            status.message = f'left with torque off: {servo.last_fault}'
-        elif servo.state == REBOOTING:
+            status.message = (f'given up, torque off: {servo.last_fault}; re-arm with '
+                              f'{self.get_fully_qualified_name()}/{servo.joint}/reset '
+                              f'(std_srvs/Trigger) or deactivate and activate')
+        elif servo.state == RECOVERING:
             status.level = DiagnosticStatus.WARN
             status.message = f'recovering: {servo.last_fault}'
         elif servo.consecutive_failures >= 5:

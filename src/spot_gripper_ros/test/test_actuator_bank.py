@@ -18,6 +18,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
 from spot_gripper.dynamixel.control_table import RAD_PER_TICK
@@ -223,7 +224,7 @@ def test_a_persistent_fault_leaves_the_servo_safe(bus, probe):
         wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
         bus.inject_fault(3, 'overheating')
         found = wait_for(lambda: [d for d in servo_diagnostics(diagnostics, 'right_proximal')
-                                  if d['state'] == 'failed'], 5.0, 'right_proximal failed')
+                                  if d['state'] == 'given_up'], 5.0, 'right_proximal given up')
         assert found[-1]['level'] == DiagnosticStatus.ERROR
         assert 'overheating' in found[-1]['message']
         assert torques(bus) == [True, True, False, True]
@@ -329,3 +330,97 @@ def test_autostart_waits_for_a_port_that_appears_later(tmp_path, probe):
     finally:
         node.close()
         emulator.stop()
+
+
+def give_up_on_left_proximal(bus, diagnostics, recoveries: int = 3) -> None:
+    """Overload id 1 until ``recoveries`` reboots are used and the policy gives up on it."""
+    before = bus.servo(1).reboots
+    for recovery in range(1, recoveries + 1):
+        bus.inject_fault(1, 'overload')
+        wait_for(lambda r=before + recovery: bus.servo(1).reboots == r
+                 and bus.servo(1).torque_enabled, 5.0, f'recovery {recovery} of left_proximal')
+    seen = len(diagnostics)
+    bus.inject_fault(1, 'overload')
+    wait_for(lambda: [d for d in servo_diagnostics(list(diagnostics)[seen:], 'left_proximal')
+                      if d['state'] == 'given_up'], 5.0, 'left_proximal given up')
+    assert torques(bus) == [False, True, True, True]
+
+
+def given_up_reported(diagnostics) -> dict:
+    """Return the latest left_proximal diagnostics, checking that it reports an ERROR."""
+    last = servo_diagnostics(diagnostics, 'left_proximal')[-1]
+    assert last['state'] == 'given_up' and last['level'] == DiagnosticStatus.ERROR, last
+    return last
+
+
+def test_a_given_up_servo_stays_off_when_the_port_returns(tmp_path, probe):
+    emulator = Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=2.0, link=tmp_path / 'ttyMX28')
+    emulator.start()
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(emulator, autostart=True)
+    try:
+        wait_for(lambda: all(torques(emulator)), 5.0, 'autostart: torque on')
+        give_up_on_left_proximal(emulator, diagnostics)
+        emulator.disconnect()
+        wait_for(lambda: node.node.bank.port_losses == 1, 5.0, 'the port loss noticed')
+        emulator.reconnect()
+        wait_for(lambda: node.node.bank.reconnects == 1 and node.node.bank.connected, 10.0,
+                 'the port back')
+        count = len(diagnostics)
+        wait_for(lambda: len(diagnostics) > count + 2, 5.0, 'diagnostics after the return')
+        assert torques(emulator) == [False, True, True, True]
+        assert emulator.servo(1).reboots == 3  # no fresh budget
+        given_up_reported(diagnostics)
+    finally:
+        node.close()
+        emulator.stop()
+
+
+def test_a_given_up_servo_stays_off_when_commands_resume(bus, probe):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(bus, autostart=True, command_timeout=0.2, watchdog_action='torque_off')
+    try:
+        wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+        give_up_on_left_proximal(bus, diagnostics)
+        commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+        goal = 2048 + round(0.1 / RAD_PER_TICK)
+        send_until(commands, joint_state(['left_distal'], [0.1]),
+                   lambda: bus.servo(2).goal_position == goal, 5.0, 'first command')
+        wait_for(lambda: not any(torques(bus)), 5.0, 'watchdog: torque off')
+        goal = 2048 + round(0.2 / RAD_PER_TICK)
+        send_until(commands, joint_state(['left_proximal', 'left_distal'], [0.2, 0.2]),
+                   lambda: torques(bus)[1:] == [True] * 3
+                   and bus.servo(2).goal_position == goal, 5.0, 'torque on with the command')
+        count = len(diagnostics)
+        send_until(commands, joint_state(['left_proximal', 'left_distal'], [0.2, 0.2]),
+                   lambda: len(diagnostics) > count + 2, 5.0, 'diagnostics while commanded')
+        assert torques(bus) == [False, True, True, True]
+        assert bus.servo(1).reboots == 3
+        given_up_reported(diagnostics)
+    finally:
+        node.close()
+
+
+def test_an_operator_reset_or_reactivation_re_energises_a_given_up_servo(bus, probe):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(bus, autostart=True)
+    try:
+        wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+        give_up_on_left_proximal(bus, diagnostics)
+        assert 'left_proximal/reset' in given_up_reported(diagnostics)['message']
+        reset = probe.node.create_client(Trigger, '/actuator_bank/left_distal/reset')
+        answer = probe.call(reset, Trigger.Request())
+        assert not answer.success and 'not given up' in answer.message
+        reset = probe.node.create_client(Trigger, '/actuator_bank/left_proximal/reset')
+        answer = probe.call(reset, Trigger.Request())
+        assert answer.success, answer.message
+        wait_for(lambda: all(torques(bus)), 5.0, 'left_proximal re-armed by the reset')
+        # the reset's reboot is the first of a fresh budget of three; two more, then given up
+        assert bus.servo(1).reboots == 4
+        give_up_on_left_proximal(bus, diagnostics, recoveries=2)
+        assert bus.servo(1).reboots == 6
+        assert change(probe, Transition.TRANSITION_DEACTIVATE)
+        assert change(probe, Transition.TRANSITION_ACTIVATE)
+        wait_for(lambda: all(torques(bus)), 5.0, 're-armed by deactivate/activate')
+    finally:
+        node.close()

@@ -17,13 +17,19 @@ dynamixel-sdk) and the servos on it, one per joint:
   together through indirect addresses because the SDK's group read drops the error byte);
   Protocol 1.0 has no sync read and the SDK's bulk read is broken there, so it reads per servo.
   A servo that does not answer gives NaN, never a stale value.
-- Faults, per :class:`RecoveryPolicy`: a hardware error (or lost torque, or a tripped bus
-  watchdog) is reported and either recovered (2.0: REBOOT, wait until it answers, restore the
-  RAM settings, re-seed the goal at the present position, torque on; 1.0: restore Torque
-  Limit, which clears the alarm) at most ``max_attempts`` times within ``reset_after_s``, or
-  the servo is left safe with torque off. Timeouts and CRC errors are counted per servo; a
-  port that vanishes raises :class:`PortLost`, and :meth:`~ActuatorBank.reconnect` brings the
-  bank back.
+- Faults, per :class:`~spot_gripper.dynamixel.supervisor.RecoveryPolicy` and decided by
+  one :class:`~spot_gripper.dynamixel.supervisor.ServoSupervisor` per servo: a hardware error
+  (or lost torque, or a tripped bus watchdog) is reported and either recovered (2.0: REBOOT,
+  wait until it answers, restore the RAM settings, re-seed the goal at the present position,
+  torque on; 1.0: restore Torque Limit, which clears the alarm) at most ``max_attempts``
+  times within ``reset_after_s``, or the servo is given up: left with torque off until an
+  operator action (:meth:`~ActuatorBank.reset_servo`, or :meth:`~ActuatorBank.enable_torque`
+  at activation). Timeouts and CRC errors are counted per servo; a port that vanishes raises
+  :class:`PortLost`, and :meth:`~ActuatorBank.reconnect` brings the bank back, and with it
+  torque on every servo that was driven, never on one given up.
+- Bus Watchdog (2.0 only, ``bus_watchdog``): armed at torque on, so the servos stop by
+  themselves a few cycles after the driver stops talking (a killed process, an unplugged
+  adapter); cleared at configure and before re-arming a tripped servo.
 
 Time is an argument (``now``, seconds on a monotonic clock); the driver never sleeps. The
 SDK's ``PortHandler`` is not thread safe: every bus transaction here holds one lock, and the
@@ -44,6 +50,13 @@ import serial
 from spot_gripper.config import ConfigError, flatten, reject_unknown, require
 from spot_gripper.dynamixel import control_table as ct
 from spot_gripper.dynamixel.port import BusPort
+from spot_gripper.dynamixel.supervisor import (
+    GIVEN_UP,
+    OK,
+    RECOVERING,
+    RecoveryPolicy,
+    ServoSupervisor,
+)
 from spot_gripper.dynamixel.transmission import Transmission
 from spot_gripper.dynamixel.watchdog import WATCHDOG_ACTIONS
 from spot_gripper.joints import GRIPPER_JOINTS
@@ -53,7 +66,6 @@ BAUD_RATES = {
     ct.PROTOCOL_2: (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000),
     ct.PROTOCOL_1: (9600, 19200, 57600, 115200, 500_000, 1_000_000),
 }
-RECOVERY_ACTIONS = ('reboot', 'torque_off')
 PING_ATTEMPTS = 3  # at configure: a servo must miss three pings to count as missing
 TRANSACTION_ATTEMPTS = 2  # a single-register read/write is repeated once after a lost reply
 _RETRY_RESULTS = (sdk.COMM_RX_TIMEOUT, sdk.COMM_RX_CORRUPT)
@@ -69,6 +81,7 @@ STATE_START1 = 24
 STATE_LENGTH1 = 20
 
 _PORT_ERRORS = (serial.SerialException, OSError, termios.error)
+UNTIL_RESET = 'until an operator resets it'
 
 
 class BankError(RuntimeError):
@@ -88,41 +101,6 @@ class ServoError(BankError):
 
 
 # --- configuration ----------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class RecoveryPolicy:
-    """What to do about a servo hardware error.
-
-    Attributes
-    ----------
-    action
-        ``reboot``: recover (2.0 REBOOT / 1.0 Torque Limit restore, then restore settings,
-        re-seed the goal at the present position, torque on); ``torque_off``: leave the servo
-        safe with torque off, and report it.
-    max_attempts
-        Recoveries allowed within ``reset_after_s``; past that the servo is left with torque
-        off until the bank is activated again.
-    reset_after_s
-        Healthy time after which the attempt count starts again.
-    boot_timeout_s
-        How long a rebooted servo may stay silent before the attempt counts as failed.
-
-    """
-
-    action: str = 'reboot'
-    max_attempts: int = 3
-    reset_after_s: float = 60.0
-    boot_timeout_s: float = 0.5
-
-    def __post_init__(self) -> None:
-        if self.action not in RECOVERY_ACTIONS:
-            raise ConfigError(f'recovery.action must be one of {RECOVERY_ACTIONS}, '
-                              f'got {self.action!r}')
-        if self.max_attempts < 0:
-            raise ConfigError(f'recovery.max_attempts must be >= 0, got {self.max_attempts}')
-        if not self.reset_after_s > 0 or not self.boot_timeout_s > 0:
-            raise ConfigError('recovery.reset_after and recovery.boot_timeout must be > 0 s')
-
 
 @dataclass(frozen=True)
 class JointConfig:
@@ -264,9 +242,10 @@ class BankConfig:
             if not values[key] >= 0.0 or not math.isfinite(values[key]):
                 raise ConfigError(f'{_name(where, key)!r} must be >= 0, got {values[key]}')
         watchdog = values['bus_watchdog']
-        if not 0.0 <= watchdog <= 2.54:
-            raise ConfigError(f'{_name(where, "bus_watchdog")!r} must be in 0..2.54 s '
-                              f'(20 ms steps), got {watchdog}')
+        longest = ct.BUS_WATCHDOG_MAX_UNITS * ct.BUS_WATCHDOG_UNIT_S
+        if not 0.0 <= watchdog <= longest + 1e-9:
+            raise ConfigError(f'{_name(where, "bus_watchdog")!r} must be in 0..{longest:.2f} s '
+                              f'(20 ms steps; 0 = off), got {watchdog}')
         if watchdog and protocol == ct.PROTOCOL_1:
             raise ConfigError(f'{_name(where, "bus_watchdog")!r}: the legacy firmware '
                               f'(Protocol 1.0) has no bus watchdog; set it to 0')
@@ -304,20 +283,19 @@ def _checked(build: Callable, where: str, key: str):
 
 # --- run-time state ---------------------------------------------------------------------
 
-OK = 'ok'
-REBOOTING = 'rebooting'
-FAILED = 'failed'
-
-
 @dataclass
 class ServoStatus:
-    """What the bank knows about one servo; counters only grow."""
+    """What the bank knows about one servo; counters only grow.
+
+    ``health`` holds the fault state (:class:`ServoSupervisor`); ``state``, ``faults``,
+    ``recoveries``, ``attempts`` and ``last_fault`` read it.
+    """
 
     joint: str
     servo_id: int
+    health: ServoSupervisor = field(default_factory=lambda: ServoSupervisor(RecoveryPolicy()))
     model_number: int = 0
     firmware: int = 0
-    state: str = OK
     position_ticks: float = math.nan
     velocity_rad_s: float = math.nan  # servo shaft
     load_fraction: float = math.nan
@@ -332,12 +310,31 @@ class ServoStatus:
     status_errors: int = 0
     consecutive_failures: int = 0
     saturated_commands: int = 0
-    faults: int = 0
-    recoveries: int = 0
-    attempts: int = 0
-    last_fault: str = ''
-    fault_time: float = -math.inf
-    reboot_time: float = -math.inf
+
+    @property
+    def state(self) -> str:
+        """The fault state: ``ok``, ``recovering`` or ``given_up``."""
+        return self.health.state
+
+    @property
+    def faults(self) -> int:
+        """Faults seen."""
+        return self.health.faults
+
+    @property
+    def recoveries(self) -> int:
+        """Recoveries completed."""
+        return self.health.recoveries
+
+    @property
+    def attempts(self) -> int:
+        """Recoveries used from the current budget."""
+        return self.health.attempts
+
+    @property
+    def last_fault(self) -> str:
+        """The last fault, in words."""
+        return self.health.last_fault
 
     def error_names(self, protocol: float) -> list[str]:
         """Return the names of the hardware-error bits last read."""
@@ -399,7 +396,8 @@ class ActuatorBank:
         self._lock = threading.RLock()
         self.port: sdk.PortHandler | None = None
         self.packets = sdk.PacketHandler(self.protocol)
-        self.servos = [ServoStatus(j.name, j.servo_id) for j in config.joints]
+        self.servos = [ServoStatus(j.name, j.servo_id, ServoSupervisor(config.recovery))
+                       for j in config.joints]
         self._by_joint = {s.joint: s for s in self.servos}
         self._joint = {j.name: j for j in config.joints}
         self.torque_wanted = False
@@ -549,8 +547,6 @@ class ActuatorBank:
             lines = []
             for servo in self.servos:
                 self._setup(servo)
-                servo.state = OK
-                servo.attempts = 0
                 lines.append(f'{self._label(servo)}: MX-28 model {servo.model_number}, '
                              f'firmware {servo.firmware}, Protocol {self.protocol}')
             return lines
@@ -634,9 +630,7 @@ class ActuatorBank:
                         ct.rad_s2_to_acceleration(cfg.profile_acceleration))
             self._write(servo, 'profile_velocity',
                         ct.rad_s_to_velocity(cfg.profile_velocity, self.protocol))
-            self._write(servo, 'bus_watchdog', 0)
-            if cfg.bus_watchdog_s:
-                self._write(servo, 'bus_watchdog', max(1, round(cfg.bus_watchdog_s / 0.020)))
+            self._write(servo, 'bus_watchdog', 0)  # cleared (a trip too); armed with torque
         else:
             self._write(servo, 'moving_speed',
                         min(1023, ct.rad_s_to_velocity(cfg.profile_velocity, self.protocol)))
@@ -659,10 +653,13 @@ class ActuatorBank:
     # --- torque ------------------------------------------------------------------------
 
     def enable_torque(self, on: bool, now: float | None = None) -> list[str]:
-        """Torque on (each goal first seeded at the present position) or off.
+        """Torque on at activation (an operator action) or off.
 
-        On: every servo not left failed is re-armed; a servo with a latched hardware error is
-        recovered first (per policy). Raises :class:`ServoError` if a servo refuses.
+        On: every servo gets a fresh recovery budget and is re-armed (goal seeded at the
+        present position, then torque on), a servo given up included; one with a latched
+        hardware error is rebooted first (2.0) and re-armed once it answers. Raises
+        :class:`ServoError` if a servo refuses. To turn torque back on without re-arming what
+        was given up (after a command-watchdog torque off), use :meth:`resume_torque`.
         Off: a broadcast write, then a confirmed write per servo; returns the servos that did
         not confirm (never raises for a servo; :class:`PortLost` if the port is gone).
         """
@@ -670,19 +667,8 @@ class ActuatorBank:
             if on:
                 self.torque_wanted = True
                 for servo in self.servos:
-                    servo.attempts = 0
-                    servo.state = OK
-                    if self.protocol == ct.PROTOCOL_2 and \
-                            self._read(servo, 'hardware_error_status'):
-                        # a latched error: reboot; supervision re-arms it once it answers
-                        self._event('warn', f'{self._label(servo)}: hardware error at '
-                                            f'activation; rebooting it')
-                        self._reboot_now(servo)
-                        servo.attempts = 1
-                        servo.state = REBOOTING
-                        servo.reboot_time = -math.inf if now is None else now
-                        continue
-                    self._arm(servo)
+                    self._operator_rearm(servo, -math.inf if now is None else now,
+                                         'at activation')
                 return []
             self.torque_wanted = False
             address = self.table['torque_enable'].address
@@ -699,14 +685,86 @@ class ActuatorBank:
                 self._event('error', f'torque off not confirmed by {", ".join(unconfirmed)}')
             return unconfirmed
 
+    def resume_torque(self) -> list[str]:
+        """Torque back on for the servos still driven; return the ones left off.
+
+        Not an operator action: a servo given up stays torque-off, a recovery under way
+        continues, and no recovery budget changes. A driven servo found with a latched
+        hardware error is left for supervision (the next :meth:`read_state` counts the fault
+        against its budget). Used after a command-watchdog torque off and after a reconnect.
+        """
+        with self._lock:
+            self.torque_wanted = True
+            left_off = []
+            for servo in self.servos:
+                if servo.state != OK or self._shut_down(servo):
+                    left_off.append(self._label(servo))
+                    continue
+                self._arm(servo)
+            return left_off
+
+    def reset_servo(self, joint: str, now: float) -> str:
+        """Operator reset of a servo given up: a fresh budget, and re-armed if torque is wanted.
+
+        A latched hardware error (2.0) is rebooted first; supervision re-arms the servo once
+        it answers, and a fault that persists is handled by the policy with the new budget.
+        Returns what was done. Raises :class:`ServoError` for an unknown joint or a servo
+        that is not given up, :class:`PortLost` if the port is gone.
+        """
+        with self._lock:
+            servo = self._by_joint.get(joint)
+            if servo is None:
+                raise ServoError(f'no joint {joint!r} in this bank '
+                                 f'({", ".join(self._by_joint)})')
+            if servo.state != GIVEN_UP:
+                raise ServoError(f'{self._label(servo)} is not given up (state {servo.state}): '
+                                 f'nothing to reset')
+            if not self.torque_wanted:
+                servo.health.operator_reset(now)
+                self._event('info', f'{self._label(servo)}: reset by the operator; torque on '
+                                    f'at the next activation')
+                return 'reset; the bank is inactive: torque on at activation'
+            self._operator_rearm(servo, now, 'at its reset')
+            self._event('info', f'{self._label(servo)}: reset by the operator')
+            if servo.state == RECOVERING:
+                return 'reset; rebooting it, torque on once it answers'
+            return 'reset; torque on'
+
+    def _operator_rearm(self, servo: ServoStatus, now: float, when: str) -> None:
+        """Give a fresh budget, then torque on (a latched 2.0 hardware error: reboot first)."""
+        if self.protocol == ct.PROTOCOL_2 and self._shut_down(servo):
+            self._event('warn', f'{self._label(servo)}: hardware error {when}; rebooting it')
+            servo.health.operator_reset(now, reboot=True)
+            self._reboot_now(servo)  # supervision re-arms it once it answers
+            return
+        servo.health.operator_reset(now)
+        self._arm(servo)
+
+    def _shut_down(self, servo: ServoStatus) -> bool:
+        """Return whether the servo has cut its torque for a hardware error.
+
+        2.0: Hardware Error Status (70) is not 0; 1.0: Torque Limit is 0 (the alarm shutdown).
+        """
+        if self.protocol == ct.PROTOCOL_2:
+            return bool(self._read(servo, 'hardware_error_status'))
+        return self._read(servo, 'torque_limit') == 0
+
+    def _bus_watchdog_units(self) -> int:
+        """Return the Bus Watchdog setting (20 ms units), 0 when off."""
+        if not self.config.bus_watchdog_s:
+            return 0
+        return max(1, round(self.config.bus_watchdog_s / ct.BUS_WATCHDOG_UNIT_S))
+
     def _arm(self, servo: ServoStatus) -> None:
-        """Seed the goal at the present position and turn torque on."""
+        """Arm the Bus Watchdog, seed the goal at the present position and turn torque on.
+
+        A tripped Bus Watchdog keeps the goal registers read-only until it is written 0, so
+        it is cleared first.
+        """
         if self.protocol == ct.PROTOCOL_2:
             if self._read(servo, 'bus_watchdog') < 0:
                 self._write(servo, 'bus_watchdog', 0)
-                if self.config.bus_watchdog_s:
-                    self._write(servo, 'bus_watchdog',
-                                max(1, round(self.config.bus_watchdog_s / 0.020)))
+            self._write(servo, 'bus_watchdog', self._bus_watchdog_units())
         present = self._read(servo, 'present_position')
         goal = wire_safe_goal(self._joint[servo.joint].transmission.clamp_ticks(present),
                               self.table['goal_position'].size)
@@ -793,7 +851,7 @@ class ActuatorBank:
                 self._sync_read2()
             else:
                 for servo in self.servos:
-                    if servo.state != REBOOTING:
+                    if servo.state != RECOVERING:
                         self._read_servo1(servo)
             self.state_reads += 1
             for servo in self.servos:
@@ -803,7 +861,7 @@ class ActuatorBank:
     def _sync_read2(self) -> None:
         length = len(self._indirect_map())
         group = sdk.GroupSyncRead(self.port, self.packets, ct.INDIRECT_DATA_START, length)
-        wanted = {s.servo_id: s for s in self.servos if s.state != REBOOTING}
+        wanted = {s.servo_id: s for s in self.servos if s.state != RECOVERING}
         if not wanted:
             return
         for servo_id in wanted:
@@ -936,36 +994,34 @@ class ActuatorBank:
         return ''
 
     def _supervise(self, servo: ServoStatus, now: float) -> None:
-        policy = self.config.recovery
-        if servo.state == REBOOTING:
+        health = servo.health
+        if health.state == RECOVERING:
             self._continue_reboot(servo, now)
             return
         if not servo.answered:
             return
-        if servo.state == OK and servo.attempts and now - servo.fault_time > policy.reset_after_s:
-            servo.attempts = 0
+        label = self._label(servo)
+        if health.state == GIVEN_UP:
+            if servo.torque_enabled:  # something else turned it on: it stays off
+                self._leave_safe(servo, f'{label}: torque found on while given up; torque off '
+                                        f'again ({UNTIL_RESET})')
+            return
         fault = self._fault_of(servo)
-        if not fault or servo.state == FAILED:
+        if not fault:
             return
         if not self.torque_wanted and not servo.hardware_error:
             return
-        servo.faults += 1
-        servo.last_fault = fault
-        servo.fault_time = now
-        label = self._label(servo)
-        if policy.action == 'torque_off' or servo.attempts >= policy.max_attempts:
-            reason = ('policy is torque_off' if policy.action == 'torque_off'
-                      else f'{policy.max_attempts} recoveries used')
-            self._leave_safe(servo, f'{label}: {fault}; left with torque off ({reason})')
+        if not health.fault(fault, now):
+            self._leave_safe(servo, f'{label}: {fault}; left with torque off '
+                                    f'({health.given_up_reason}; {UNTIL_RESET})')
             return
-        servo.attempts += 1
-        self._event('warn', f'{label}: {fault}; recovering (attempt {servo.attempts} of '
+        policy = self.config.recovery
+        self._event('warn', f'{label}: {fault}; recovering (attempt {health.attempts} of '
                             f'{policy.max_attempts})')
         try:
             if self.protocol == ct.PROTOCOL_2 and servo.hardware_error:
                 self._reboot_now(servo)
-                servo.state = REBOOTING
-                servo.reboot_time = now
+                health.begin_recovery(now)
                 return
             self._restore(servo)
         except ServoError as error:
@@ -976,16 +1032,14 @@ class ActuatorBank:
         with self._lock:
             _, result, _ = self._io(self.packets.ping, servo.servo_id)
         if result != sdk.COMM_SUCCESS:
-            if now - servo.reboot_time > self.config.recovery.boot_timeout_s:
-                servo.state = OK  # let the next cycle see it as faulty or absent
-                if servo.attempts >= self.config.recovery.max_attempts:
-                    self._leave_safe(servo, f'{label}: did not come back after a reboot; '
-                                            f'left with torque off')
+            if servo.health.boot_overdue(now) and servo.health.boot_timed_out():
+                self._leave_safe(servo, f'{label}: did not come back after a reboot; left '
+                                        f'with torque off ({UNTIL_RESET})')
             return
         try:
             self._restore(servo)
         except ServoError as error:
-            servo.state = OK
+            servo.health.recovery_failed()
             self._event('warn', f'{label}: restore after reboot failed: {error}')
 
     def _restore(self, servo: ServoStatus) -> None:
@@ -994,25 +1048,23 @@ class ActuatorBank:
         self._watchdog_tripped[servo.servo_id] = False
         if self.torque_wanted:
             self._arm(servo)
-        servo.state = OK
-        servo.recoveries += 1
+        servo.health.recovered()
         self._event('info', f'{self._label(servo)}: recovered (recovery {servo.recoveries})')
 
     def _leave_safe(self, servo: ServoStatus, message: str) -> None:
-        servo.state = FAILED
-        try:
-            self._write(servo, 'torque_enable', 0, check=False)
-        except PortLost:
-            raise
+        """Torque off a servo the supervisor has given up, and report it."""
+        self._write(servo, 'torque_enable', 0, check=False)
         servo.torque_enabled = False
         self._event('error', message)
 
     # --- reconnecting ------------------------------------------------------------------
 
-    def reconnect(self, now: float | None = None) -> list[str]:
+    def reconnect(self) -> list[str]:
         """Reopen the port and check the servos again; torque back on if it was wanted.
 
-        Raises :class:`BusError` / :class:`ServoError` while the bus is not back.
+        Not an operator action (see :meth:`resume_torque`): a servo given up stays torque-off
+        and no recovery budget is restored. Raises :class:`BusError` / :class:`ServoError`
+        while the bus is not back.
         """
         with self._lock:
             wanted = self.torque_wanted
@@ -1020,7 +1072,10 @@ class ActuatorBank:
             try:
                 lines = self.configure()
                 if wanted:
-                    self.enable_torque(True, now)
+                    left_off = self.resume_torque()
+                    if left_off:
+                        self._event('warn', f'torque left off after the reconnect: '
+                                            f'{", ".join(left_off)}')
             except BankError:
                 _close_quietly(self.port)
                 self.connected = False

@@ -30,6 +30,12 @@ LOAD_FRACTION_PER_UNIT = 0.001
 VOLT_PER_UNIT = 0.1
 ACCELERATION_RPM2_PER_UNIT = 214.577  # Protocol 2.0 Profile Acceleration, rev/min^2
 
+# Bus Watchdog (Protocol 2.0, address 98): 1..127 x 20 ms arms it, 0 disarms it and clears a
+# trip, -1 (0xFF) reads after a trip (the motor stopped, goal registers refuse writes).
+BUS_WATCHDOG_UNIT_S = 0.020
+BUS_WATCHDOG_MAX_UNITS = 127
+BUS_WATCHDOG_TRIPPED = -1
+
 # Operating Mode (Protocol 2.0, address 11)
 OPERATING_MODES = {'velocity': 1, 'position': 3, 'extended_position': 4, 'pwm': 16}
 
