@@ -12,6 +12,7 @@ from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from spot_gripper_ros.bringup import Bringup, bringup_nodes
+from spot_gripper_ros.processes import NodeProcess, ros_arguments
 from spot_gripper_ros.testing import Probe, wait_for
 
 QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
@@ -51,3 +52,19 @@ def test_the_real_bridge_and_actuator_bank_close_the_loop_on_emulated_devices(tm
         finally:
             statuses = bringup.stop()
     assert statuses['actuator_bank'] == 0, bringup.processes[2].output()[-2000:]
+
+
+def test_the_mock_refuses_a_serial_link_over_a_file_it_did_not_make(tmp_path):
+    regular = tmp_path / 'ttyUSB0'
+    regular.write_text('not the emulator\n')
+    arguments = ros_arguments(parameters={
+        'mode': 'devices', 'time_mode': 'real', 'devices.serial_link': str(regular),
+        'devices.udp_port': free_udp_port()})
+    process = NodeProcess('mock_hardware', arguments, log_dir=tmp_path).start()
+    try:
+        assert process.wait(60.0) == 1, process.output()
+    finally:
+        process.stop()
+    assert 'cannot start' in process.output() and str(regular) in process.output()
+    assert 'Traceback' not in process.output()
+    assert regular.read_text() == 'not the emulator\n' and not regular.is_symlink()

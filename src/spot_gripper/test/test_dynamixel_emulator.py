@@ -378,3 +378,49 @@ def test_the_mx28_emulate_command_serves_a_bus():
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def test_the_link_never_replaces_what_it_did_not_make(tmp_path):
+    regular = tmp_path / 'ttyUSB0'
+    regular.write_text('calibration data\n')
+    with pytest.raises(EmulatorError, match='is not a link this emulator made'):
+        Mx28BusEmulator(link=regular).start()
+    assert regular.read_text() == 'calibration data\n' and not regular.is_symlink()
+    foreign = tmp_path / 'ttyMX28'
+    foreign.symlink_to('/dev/null')  # someone else's (or a stale) link
+    with pytest.raises(EmulatorError, match='is not a link this emulator made'):
+        Mx28BusEmulator(link=foreign).start()
+    assert foreign.is_symlink() and str(foreign.readlink()) == '/dev/null'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['ttyMX28', 'ttyUSB0']
+
+
+def test_stop_removes_only_its_own_link_still_pointing_at_its_terminal(tmp_path):
+    link = tmp_path / 'ttyMX28'
+    bus = Mx28BusEmulator(link=link)
+    bus.start()
+    assert link.is_symlink()
+    bus.stop()
+    assert not link.exists() and not link.is_symlink()
+    bus.start()
+    link.unlink()
+    link.write_text('put here while the emulator ran\n')  # replaced under it
+    bus.stop()
+    assert link.read_text() == 'put here while the emulator ran\n'
+    link.unlink()
+    bus.start()
+    link.unlink()
+    link.symlink_to('/dev/null')
+    bus.stop()
+    assert link.is_symlink() and str(link.readlink()) == '/dev/null'
+
+
+def test_the_mx28_emulate_command_refuses_a_link_over_a_file(tmp_path):
+    regular = tmp_path / 'ttyUSB0'
+    regular.write_text('keep me\n')
+    command = [sys.executable, '-m', 'spot_gripper.cli', 'mx28-emulate', '--link',
+               str(regular), '--duration', '5']
+    result = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(regular) in lines[0] and 'Traceback' not in result.stderr
+    assert regular.read_text() == 'keep me\n'

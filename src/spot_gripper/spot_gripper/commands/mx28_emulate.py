@@ -8,7 +8,9 @@ actuator bank at it::
     ros2 run spot_gripper_ros actuator_bank --ros-args
         --params-file config/actuator_bank.yaml -p port:=/tmp/ttyMX28 -p latency_timer_ms:=16.0
 
-``--monitor S`` prints each servo's goal, position, torque and errors every S seconds.
+``--link PATH`` refuses (exit 1) if anything exists at PATH, and at exit removes only the
+link it made, if it still points to its pseudo-terminal. ``--monitor S`` prints each servo's
+goal, position, torque and errors every S seconds.
 ``--fault ID:KIND[@SECONDS]`` injects a fault (kinds: see
 :data:`spot_gripper.dynamixel.emulator.FAULT_KINDS`) after that many seconds.
 """
@@ -29,7 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='servo ids on the bus (default 1 2 3 4)')
     parser.add_argument('--protocol', type=float, choices=(1.0, 2.0), default=2.0,
                         help='2.0: MX(2.0) firmware (default); 1.0: legacy firmware')
-    parser.add_argument('--link', help='also make this symlink to the device (stable path)')
+    parser.add_argument('--link', help='also make this symlink to the device (stable path); '
+                        'nothing may exist there (a file or another link is never replaced), '
+                        'and only this link is removed at exit')
     parser.add_argument('--duration', type=float, default=0.0,
                         help='stop after this many seconds (default: run until Ctrl-C)')
     parser.add_argument('--monitor', type=float, default=0.0, metavar='S',

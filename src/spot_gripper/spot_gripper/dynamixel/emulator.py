@@ -82,6 +82,14 @@ class EmulatorError(RuntimeError):
     """The emulator cannot start, or was asked about a servo it does not have."""
 
 
+class LinkRefused(EmulatorError, ValueError):  # noqa: N818 - names the refusal, like the OS
+    """The ``link`` path names something this emulator did not make: it is left alone.
+
+    Also a :class:`ValueError` (a bad value of ``--link`` / ``devices.serial_link``), so a
+    node that starts an emulator fails at start-up with this one line.
+    """
+
+
 class _Reject(Exception):  # noqa: N818 - internal control flow, not an error type users see
     def __init__(self, kind: str) -> None:
         super().__init__(kind)
@@ -640,7 +648,9 @@ class Mx28BusEmulator:
         2.0 (MX(2.0) firmware, model 30) or 1.0 (legacy firmware, model 29).
     link
         Optional path of a symlink to the pseudo-terminal (a stable name, as udev gives
-        ``/dev/ttyUSB0``); it survives :meth:`disconnect` / :meth:`reconnect`.
+        ``/dev/ttyUSB0``); the same path is made again at :meth:`reconnect`. Nothing may
+        exist at that path: :meth:`start` raises :class:`LinkRefused` rather than replace
+        a file or a link it did not make, and :meth:`stop` removes only its own link.
     clock
         Time source in seconds (default ``time.monotonic``).
     initial_positions
@@ -676,6 +686,7 @@ class Mx28BusEmulator:
                                     boot_time_s=boot_time_s)
             for servo_id in sorted(ids)}
         self.link = Path(link) if link is not None else None
+        self._link_target: str | None = None  # the pty this emulator's link points to
         self._master: int | None = None
         self._slave: int | None = None
         self._slave_path: str | None = None
@@ -711,24 +722,47 @@ class Mx28BusEmulator:
         self._master, self._slave = master, slave
         self._slave_path = os.ttyname(slave)
         if self.link is not None:
-            self.link.parent.mkdir(parents=True, exist_ok=True)
-            tmp = self.link.with_name(self.link.name + '.tmp')
-            if tmp.is_symlink() or tmp.exists():
-                tmp.unlink()
-            tmp.symlink_to(self._slave_path)
-            tmp.replace(self.link)
+            try:
+                self._make_link()
+            except LinkRefused:
+                self._close_terminal()
+                self._slave_path = None
+                raise
         self._reader = pk.PacketReader(self.protocol)
         self._stop.clear()
         self._thread = threading.Thread(target=self._serve, name='mx28-bus', daemon=True)
         self._thread.start()
         return self.path
 
-    def stop(self) -> None:
-        """Stop answering and close the pseudo-terminal (the port vanishes)."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+    def _make_link(self) -> None:
+        """Create ``link`` -> the pty slave; refuse if anything is already at that path.
+
+        ``os.symlink`` fails on an existing path (file, directory, anyone's link, a stale
+        one), so nothing is ever replaced, and there is no window between a check and the
+        creation.
+        """
+        try:
+            os.symlink(self._slave_path, self.link)
+        except FileExistsError:
+            raise LinkRefused(f'{self.link} exists ({_describe(self.link)}) and is not a link '
+                              f'this emulator made: left alone; remove it yourself if it is '
+                              f'a stale link, or choose another path') from None
+        except OSError as error:
+            raise LinkRefused(f'cannot make the link {self.link}: {error.strerror}') from None
+        self._link_target = self._slave_path
+
+    def _remove_link(self) -> None:
+        """Remove ``link`` only if it is the one this emulator made, still to its terminal."""
+        target, self._link_target = self._link_target, None
+        if target is None:
+            return
+        try:
+            if os.readlink(self.link) == target:
+                os.unlink(self.link)
+        except OSError:
+            pass  # gone or replaced by something that is not a link: not ours to remove
+
+    def _close_terminal(self) -> None:
         for fd in (self._master, self._slave):
             if fd is not None:
                 try:
@@ -736,8 +770,19 @@ class Mx28BusEmulator:
                 except OSError:
                     pass
         self._master = self._slave = None
-        if self.link is not None and self.link.is_symlink():
-            self.link.unlink()
+
+    def stop(self) -> None:
+        """Stop answering and close the pseudo-terminal (the port vanishes).
+
+        The link is removed only if this emulator made it and it still points to its
+        terminal; whatever else is at that path by then is left alone.
+        """
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        self._close_terminal()
+        self._remove_link()
 
     def disconnect(self) -> None:
         """Make the port vanish as an unplugged USB adapter would; servos keep their state."""
@@ -1051,3 +1096,11 @@ class Mx28BusEmulator:
             return self._reply1(servo, kind=reject.kind, is_read=True)
         return self._reply1(servo, data, is_read=True)
 
+
+def _describe(path: Path) -> str:
+    """Say what is at ``path``, for an error message."""
+    if path.is_symlink():
+        return f'a symlink to {os.readlink(path)}'
+    if path.is_dir():
+        return 'a directory'
+    return 'a file'
