@@ -15,7 +15,15 @@ actuator_bank:
     operating_mode: position
     profile_velocity: 0.0       # servo rad/s, 0 = no profile (fastest response)
     profile_acceleration: 0.0
-    bus_watchdog: 0.1           # s: servos stop if the bus is silent this long (node crash)
+    bus_watchdog: 0.1           # s, the servos' own Bus Watchdog (register 98, 20 ms steps,
+                                # 0.02..2.54; 0 = off): armed when torque goes on, it stops
+                                # every servo by itself once no packet has reached it this long
+                                # (the node killed, the Pi's USB glitching): 10 cycles at
+                                # update_rate 100 Hz, and at least 3 cycles or the node refuses
+                                # to start. A tripped servo holds still, torque on, and refuses
+                                # goals until the bank clears it. Protocol 2.0 only: the legacy
+                                # firmware (1.0) has no Bus Watchdog; set 0 there (a dead node
+                                # then leaves the servos holding their last goal)
     shutdown_on_overload: true  # false lets a sustained grasp keep torque (servo unprotected)
     command_timeout: 0.5        # s without actuator_bank/command -> watchdog_action
     watchdog_action: hold       # hold | torque_off

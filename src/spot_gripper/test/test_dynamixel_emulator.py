@@ -220,13 +220,38 @@ def test_bus_watchdog_stops_the_motor_and_locks_the_goal(bus2, clock):
     where = ph.read4ByteTxRx(port, 1, 132)[0]
     assert to_signed(ph.read1ByteTxRx(port, 1, 98)[0], 1) == -1
     assert ph.read4ByteTxRx(port, 1, 116)[0] == where  # goal = where it stopped
-    assert ph.write4ByteTxRx(port, 1, 116, 3500)[1] == 7  # goal read-only
+    assert ph.read1ByteTxRx(port, 1, 98)[0] == 0xFF  # -1 on the wire
+    assert ph.write4ByteTxRx(port, 1, 116, 3500)[1] == 4  # goal read-only: data range error
+    assert ph.write4ByteTxRx(port, 1, 104, 10)[1] == 4  # every goal register
+    assert bus.servo(1).watchdog_trips == 1
     clock.advance(0.5)
     assert ph.read4ByteTxRx(port, 1, 132)[0] == where
+    ph.write1ByteTxRx(port, 1, 98, 5)  # only 0 clears a trip
+    assert to_signed(ph.read1ByteTxRx(port, 1, 98)[0], 1) == -1
+    assert ph.write4ByteTxRx(port, 1, 116, 3500)[1] == 4
     assert ph.write1ByteTxRx(port, 1, 98, 0) == (sdk.COMM_SUCCESS, 0)
     assert ph.write4ByteTxRx(port, 1, 116, 3500) == (sdk.COMM_SUCCESS, 0)
     bus.inject_fault(2, 'bus_watchdog')
     assert to_signed(ph.read1ByteTxRx(port, 2, 98)[0], 1) == -1
+
+
+def test_bus_watchdog_watches_only_with_torque_on_and_takes_1_to_127(bus2, clock):
+    bus, port, ph = bus2
+    assert ph.write1ByteTxRx(port, 1, 98, 128)[1] == 4  # 1..127 x 20 ms
+    assert ph.write1ByteTxRx(port, 1, 98, 1) == (sdk.COMM_SUCCESS, 0)  # 20 ms
+    clock.advance(1.0)  # torque off: not watched
+    bus.servo(1).advance()
+    assert to_signed(ph.read1ByteTxRx(port, 1, 98)[0], 1) == 1
+    ph.write1ByteTxRx(port, 1, 64, 1)
+    clock.advance(0.019)
+    bus.servo(1).advance()
+    assert to_signed(ph.read1ByteTxRx(port, 1, 98)[0], 1) == 1
+    last_instruction = clock.now
+    clock.advance(0.021)  # 21 ms since the last instruction
+    bus.servo(1).advance()
+    assert bus.servo(1).watchdog_trips == 1
+    assert bus.servo(1).watchdog_tripped_at == pytest.approx(last_instruction + 0.020)
+    assert bus.servo(1).torque_enabled  # stopped, not limp
 
 
 def test_sustained_load_overloads_and_heats(bus2, clock):

@@ -110,6 +110,8 @@ DYNAMIC = ('command_timeout', 'watchdog_action')
 # Diagnostics warn 10 degC below the servos' factory Temperature Limit (80 degC) and outside
 # their factory voltage limits (9.5 ... 16.0 V).
 TEMPERATURE_WARN_C = 70.0
+# The Bus Watchdog must span this many cycles of update_rate, or it trips between them.
+BUS_WATCHDOG_MIN_CYCLES = 3
 VOLTAGE_OK_V = (9.5, 16.0)
 
 _DESCRIPTIONS = {
@@ -121,7 +123,9 @@ _DESCRIPTIONS = {
     'return_delay_us': 'servo Return Delay Time, us (even, 0..508)',
     'profile_velocity': 'servo speed limit, servo rad/s (0 = none)',
     'profile_acceleration': 'servo acceleration limit, servo rad/s^2 (0 = none; 2.0 only)',
-    'bus_watchdog': 'servo Bus Watchdog, s (2.0 only; 0 = off): a silent bus stops the motors',
+    'bus_watchdog': 'servo Bus Watchdog, s (20 ms steps, at least 3 cycles of update_rate; '
+                    '0 = off; Protocol 2.0 only, 1.0 has none): armed with torque, a silent '
+                    'bus (the node killed, the adapter unplugged) stops the motors',
     'latency_timer_ms': 'USB adapter latency timer, ms (sizes reply timeouts; 1 with the '
                         'udev rule)',
     'shutdown_on_overload': 'keep overload in the servos\' Shutdown conditions (false lets '
@@ -234,6 +238,7 @@ class ActuatorBankNode(LifecycleNode):
                               int_range=(0, ct.MAX_ID) if key == 'id' else None)
         for key, (kind, default, text, limits) in NODE_PARAMETERS.items():
             self._declare(key, kind, default, text, read_only=True, float_range=limits)
+        _check_bus_watchdog(config, float(self._value('update_rate')))
         return config
 
     def _declare(self, name: str, kind: type, default: Any, text: str, read_only: bool,
@@ -565,6 +570,7 @@ class ActuatorBankNode(LifecycleNode):
             'invalid_positions': str(self.invalid_positions),
             'watchdog_expiries': str(self.watchdog.expiries),
             'bus_errors': str(self.bus_errors),
+            'bus_watchdog': bus_watchdog_text(self.config),
         }
         if bank is not None:
             values.update({
@@ -632,6 +638,32 @@ class ActuatorBankNode(LifecycleNode):
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         return status
+
+
+def _check_bus_watchdog(config: BankConfig, update_rate_hz: float) -> None:
+    """Refuse a Bus Watchdog shorter than a few cycles: the servos would stop between them."""
+    period_s = config.bus_watchdog_s
+    if not period_s:
+        return
+    armed_s = ct.bus_watchdog_units(period_s) * ct.BUS_WATCHDOG_UNIT_S
+    shortest_s = BUS_WATCHDOG_MIN_CYCLES / update_rate_hz
+    if armed_s < shortest_s - 1e-9:
+        raise ConfigError(
+            f'{NODE_NAME}: bus_watchdog = {period_s} s ({armed_s * 1e3:.0f} ms on the servos) '
+            f'is shorter than {BUS_WATCHDOG_MIN_CYCLES} cycles at update_rate '
+            f'{update_rate_hz:g} Hz ({shortest_s * 1e3:.0f} ms): the servos would stop between '
+            f'cycles; make it longer, or 0 to turn it off')
+
+
+def bus_watchdog_text(config: BankConfig) -> str:
+    """Describe the Bus Watchdog setting for the diagnostics."""
+    if config.protocol_version == ct.PROTOCOL_1:
+        return ('none: Protocol 1.0 (legacy firmware) has no Bus Watchdog; a dead driver '
+                'leaves the servos holding their last goal')
+    if not config.bus_watchdog_s:
+        return 'off (bus_watchdog: 0)'
+    armed_s = ct.bus_watchdog_units(config.bus_watchdog_s) * ct.BUS_WATCHDOG_UNIT_S
+    return f'{armed_s:.2f} s: the servos stop if the bus goes silent'
 
 
 def _number(value: float) -> str:

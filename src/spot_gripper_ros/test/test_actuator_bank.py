@@ -8,8 +8,10 @@ emulator is the same pseudo-terminal bus the SDK would see on the robot.
 import math
 import signal
 import threading
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import dynamixel_sdk as sdk
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 import pytest
@@ -23,6 +25,7 @@ from std_srvs.srv import Trigger
 from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
 from spot_gripper.dynamixel.control_table import RAD_PER_TICK
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
+from spot_gripper.dynamixel.port import BusPort
 from spot_gripper_ros.actuator_bank import ActuatorBankNode
 from spot_gripper_ros.messages import joint_state
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
@@ -424,3 +427,85 @@ def test_an_operator_reset_or_reactivation_re_energises_a_given_up_servo(bus, pr
         wait_for(lambda: all(torques(bus)), 5.0, 're-armed by deactivate/activate')
     finally:
         node.close()
+
+
+def test_a_killed_bank_leaves_servos_that_stop_by_themselves(bus, tmp_path, probe):
+    """SIGKILL: no clean shutdown runs; the servos' Bus Watchdog must stop them."""
+    robot = flatten(node_parameters(load_yaml(config_path('actuator_bank.yaml')),
+                                    'actuator_bank'))
+    assert robot['bus_watchdog'] > 0  # the robot's file arms it
+    arguments = ros_arguments(params_files=[config_path('actuator_bank.yaml')], parameters={
+        **TEST_SETTINGS, 'port': bus.path, 'autostart': True,
+        'bus_watchdog': robot['bus_watchdog'], 'profile_velocity': 0.5})  # slow: in motion
+    process = NodeProcess('actuator_bank', arguments, log_dir=tmp_path)
+    process.start()
+    try:
+        wait_for(lambda: all(torques(bus)) or not process.running, 20.0, 'torque on')
+        assert process.running, process.output()
+        units = round(robot['bus_watchdog'] / 0.020)
+        wait_for(lambda: [bus.servo(i).register('bus_watchdog') for i in bus.ids]
+                 == [units] * 4, 5.0, 'every Bus Watchdog armed')
+        commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+        goal = 2048 + round(2.0 / RAD_PER_TICK)
+        send_until(commands, joint_state(['left_proximal'], [2.0]),
+                   lambda: bus.servo(1).goal_position == goal
+                   and bus.servo(1).present_position > 2048 + 50, 5.0, 'servo 1 moving')
+        trips = bus.servo(1).watchdog_trips
+        killed_at = time.monotonic()
+        process.send_signal(signal.SIGKILL)
+        assert process.wait(10.0) == -signal.SIGKILL
+        wait_for(lambda: all(bus.servo(i).register('bus_watchdog') == -1 for i in bus.ids),
+                 5.0, 'every Bus Watchdog tripped')
+    finally:
+        process.stop()
+    assert bus.servo(1).watchdog_trips == trips + 1
+    print(f'servo 1 stopped {bus.servo(1).watchdog_tripped_at - killed_at:.3f} s after SIGKILL '
+          f'(Bus Watchdog {robot["bus_watchdog"]} s)')
+    servo = bus.servo(1)
+    stopped_at = servo.present_position
+    assert stopped_at < goal - 100  # stopped on its way, not at the last goal
+    assert servo.register('present_velocity') == 0 and servo.register('moving') == 0
+    assert torques(bus) == [True] * 4  # torque on but stopped: the servos hold where they are
+    # the last goal is no longer followed, and a new one is refused until the watchdog is 0
+    assert servo.goal_position != goal
+    port = BusPort(bus.path, latency_timer_ms=16.0)
+    assert port.setBaudRate(1_000_000)
+    try:
+        handler = sdk.PacketHandler(2.0)
+        result, error = handler.write4ByteTxRx(port, 1, 116, goal)
+        assert result == sdk.COMM_SUCCESS and error & 0x7F == 4  # data range error
+        assert servo.present_position == pytest.approx(stopped_at, abs=1.0)
+        assert handler.write1ByteTxRx(port, 1, 98, 0) == (sdk.COMM_SUCCESS, 0)
+        assert handler.write4ByteTxRx(port, 1, 116, goal) == (sdk.COMM_SUCCESS, 0)
+    finally:
+        port.close()
+
+
+def test_a_bus_watchdog_shorter_than_three_cycles_is_refused(bus):
+    with pytest.raises(ConfigError, match='bus_watchdog = 0.04 s .* shorter than 3 cycles'):
+        RunningNode(robot_parameters(port=bus.path, bus_watchdog=0.04, update_rate=50.0))
+
+
+@pytest.mark.parametrize('protocol, period, expected', [
+    (2.0, 0.1, '0.10 s: the servos stop if the bus goes silent'),
+    (2.0, 0.0, 'off'),
+    (1.0, 0.0, 'none: Protocol 1.0 (legacy firmware) has no Bus Watchdog'),
+], ids=['armed', 'off', 'protocol1'])
+def test_diagnostics_say_whether_the_servos_stop_on_a_silent_bus(probe, protocol, period,
+                                                                 expected):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    with Mx28BusEmulator(protocol=protocol) as emulator:
+        node = start(emulator, protocol_version=protocol, bus_watchdog=period, autostart=True)
+        try:
+            def bus_watchdog():
+                for array in list(diagnostics):
+                    for status in array.status:
+                        if status.name == 'actuator_bank: bus':
+                            return {kv.key: kv.value for kv in status.values}['bus_watchdog']
+                return None
+            assert wait_for(bus_watchdog, 5.0, 'the bus status').startswith(expected)
+            if protocol == 2.0:
+                wait_for(lambda: all(torques(emulator)), 5.0, 'torque on')
+                assert emulator.servo(2).register('bus_watchdog') == round(period / 0.020)
+        finally:
+            node.close()

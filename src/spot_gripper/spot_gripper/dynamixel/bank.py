@@ -749,12 +749,6 @@ class ActuatorBank:
             return bool(self._read(servo, 'hardware_error_status'))
         return self._read(servo, 'torque_limit') == 0
 
-    def _bus_watchdog_units(self) -> int:
-        """Return the Bus Watchdog setting (20 ms units), 0 when off."""
-        if not self.config.bus_watchdog_s:
-            return 0
-        return max(1, round(self.config.bus_watchdog_s / ct.BUS_WATCHDOG_UNIT_S))
-
     def _arm(self, servo: ServoStatus) -> None:
         """Arm the Bus Watchdog, seed the goal at the present position and turn torque on.
 
@@ -764,7 +758,7 @@ class ActuatorBank:
         if self.protocol == ct.PROTOCOL_2:
             if self._read(servo, 'bus_watchdog') < 0:
                 self._write(servo, 'bus_watchdog', 0)
-            self._write(servo, 'bus_watchdog', self._bus_watchdog_units())
+            self._write(servo, 'bus_watchdog', ct.bus_watchdog_units(self.config.bus_watchdog_s))
         present = self._read(servo, 'present_position')
         goal = wire_safe_goal(self._joint[servo.joint].transmission.clamp_ticks(present),
                               self.table['goal_position'].size)

@@ -36,6 +36,13 @@ BUS_WATCHDOG_UNIT_S = 0.020
 BUS_WATCHDOG_MAX_UNITS = 127
 BUS_WATCHDOG_TRIPPED = -1
 
+
+def bus_watchdog_units(period_s: float) -> int:
+    """Return the Bus Watchdog register value for ``period_s`` (0 = off; at least 20 ms)."""
+    if not period_s:
+        return 0
+    return max(1, round(period_s / BUS_WATCHDOG_UNIT_S))
+
 # Operating Mode (Protocol 2.0, address 11)
 OPERATING_MODES = {'velocity': 1, 'position': 3, 'extended_position': 4, 'pwm': 16}
 

@@ -8,8 +8,14 @@ serial port, so the driver's real code path runs.
 
 Control-table semantics: EEPROM writable only with torque off (2.0) or unless Lock is set
 (1.0); read-only registers; goal limits; indirect addresses (2.0); status return level;
-REBOOT (2.0) resets the RAM area; the Bus Watchdog trips when the bus goes quiet, stops the
-motor and makes the goal registers read-only until it is written 0.
+REBOOT (2.0) resets the RAM area.
+
+Bus Watchdog (2.0, address 98), as the ROBOTIS e-Manual describes it: 1..127 arms it (units
+of 20 ms; anything else is a data range error), 0 disarms it. It is watched only while Torque
+Enable is 1: when no instruction packet has reached the servo for longer than the setting,
+the motor stops where it is (torque stays on, velocity 0), the register reads -1 (0xFF), and
+every goal register (Goal PWM, Velocity, Position) refuses writes with a data range error
+until 0 is written to the Bus Watchdog (a non-zero write leaves it tripped).
 
 Physics (believable, not identified): in position modes the shaft approaches the goal as a
 first-order lag (time constant :attr:`EmulatedServo.time_constant_s`) limited to the profile
@@ -42,6 +48,9 @@ import tty
 from spot_gripper.dynamixel import packets as pk
 from spot_gripper.dynamixel.control_table import (
     BROADCAST_ID,
+    BUS_WATCHDOG_MAX_UNITS,
+    BUS_WATCHDOG_TRIPPED,
+    BUS_WATCHDOG_UNIT_S,
     EXTENDED_POSITION_TICKS,
     INDIRECT_COUNT,
     INDIRECT_DATA_START,
@@ -138,6 +147,8 @@ class EmulatedServo:
         self.reboots = 0
         self.instructions = 0
         self._watchdog_tripped = False
+        self.watchdog_trips = 0
+        self.watchdog_tripped_at = math.nan  # clock time of the last trip
         self._overload_for = 0.0
         self._booting_until = -math.inf
         now = clock()
@@ -262,6 +273,10 @@ class EmulatedServo:
     def advance(self, now: float | None = None) -> None:
         """Integrate the model up to ``now`` (default: the clock); call with the lock held."""
         now = self._clock() if now is None else now
+        deadline = self._watchdog_deadline()
+        if self._last_update < deadline < now:  # the motor stops at the trip, not later
+            self.advance(deadline)
+            self._trip_watchdog(deadline)
         dt = now - self._last_update
         if dt <= 0.0:
             return
@@ -282,7 +297,6 @@ class EmulatedServo:
             self._raise_error(OVERHEATING_BIT)
         if not self._voltage_ok() and self._shutdown_mask() & (1 << INPUT_VOLTAGE_BIT):
             self._raise_error(INPUT_VOLTAGE_BIT)
-        self._check_bus_watchdog(now, torque)
         self._refresh_measurements(now)
 
     def _move(self, dt: float, torque: bool) -> None:
@@ -352,16 +366,20 @@ class EmulatedServo:
             self._set('torque_limit', 0)
         self.velocity = 0.0
 
-    def _check_bus_watchdog(self, now: float, torque: bool) -> None:
-        if self.protocol != PROTOCOL_2 or self._watchdog_tripped:
-            return
+    def _watchdog_deadline(self) -> float:
+        """Return when the Bus Watchdog trips if no instruction comes (inf: not watching)."""
+        if self.protocol != PROTOCOL_2 or self._watchdog_tripped or not self._torque_on():
+            return math.inf
         setting = self._get('bus_watchdog')
-        if torque and setting > 0 and now - self._last_instruction > setting * 0.020:
-            self._trip_watchdog()
+        if setting <= 0:
+            return math.inf
+        return self._last_instruction + setting * BUS_WATCHDOG_UNIT_S
 
-    def _trip_watchdog(self) -> None:
+    def _trip_watchdog(self, now: float) -> None:
         self._watchdog_tripped = True
-        self._set('bus_watchdog', -1)
+        self.watchdog_trips += 1
+        self.watchdog_tripped_at = now
+        self._set('bus_watchdog', BUS_WATCHDOG_TRIPPED)
         self._set('goal_position', int(round(self.position)))
         self.velocity = 0.0
 
@@ -475,7 +493,7 @@ class EmulatedServo:
             if register.name.startswith('indirect_address') and torque:
                 raise _Reject('access')
             if self._watchdog_tripped and register.name.startswith('goal_'):
-                raise _Reject('access')
+                raise _Reject('range')  # the e-Manual: a tripped watchdog, a range error
         elif register.eeprom and self._get('lock') == 1:
             raise _Reject('access')
 
@@ -496,7 +514,8 @@ class EmulatedServo:
                     raise _Reject('limit')
             if name == 'goal_velocity' and abs(value) > self._get('velocity_limit'):
                 raise _Reject('limit')
-            if name == 'bus_watchdog' and not (value == 0 or 1 <= value <= 127):
+            if name == 'bus_watchdog' and not (value == 0
+                                               or 1 <= value <= BUS_WATCHDOG_MAX_UNITS):
                 raise _Reject('range')
             if name == 'return_delay_time' and value > 254:
                 raise _Reject('range')
@@ -524,8 +543,11 @@ class EmulatedServo:
                           'velocity_i_gain', 'goal_pwm', 'goal_velocity'):
                 register = self.table[reset]
                 self._store(register, register.default or 0)
-        if name == 'bus_watchdog' and value == 0:
-            self._watchdog_tripped = False
+        if name == 'bus_watchdog':
+            if value == 0:
+                self._watchdog_tripped = False
+            elif self._watchdog_tripped:
+                return  # only 0 clears a trip: it keeps reading -1
         if name == 'torque_enable' and value == 1:
             self._last_instruction = self._clock()
         self._set(name, value)
@@ -590,7 +612,7 @@ class EmulatedServo:
         elif kind == 'bus_watchdog':
             if self.protocol != PROTOCOL_2:
                 raise EmulatorError('the bus watchdog exists in Protocol 2.0 only')
-            self._trip_watchdog()
+            self._trip_watchdog(self._clock())
         else:
             raise EmulatorError(f'unknown fault {kind!r}; expected one of {FAULT_KINDS}')
         self._refresh_measurements(self._clock())
