@@ -18,7 +18,10 @@ Topics:
 - subscribes ``actuator_bank/command`` (``sensor_msgs/JointState``; positions are the CSTM
   inputs as joint-equivalent rad, by name; best effort, so it matches any publisher); each
   message becomes one sync write of all goals; a name that is not a configured joint or a
-  non-finite position is counted and ignored;
+  non-finite position is counted and ignored. Commands drive the servos only while exactly
+  one publisher is matched on the topic: a second commander (another controller, a mock
+  suite on the lab network) is an ERROR on ``/diagnostics``, every goal is set to the
+  measured position, and commands (from either) are refused until only one remains;
 - publishes ``actuator_bank/state`` (``sensor_msgs/JointState``) every cycle while active:
   servo position in joint-equivalent rad, velocity in joint-equivalent rad/s, effort = load as
   a fraction of the maximum; NaN for a servo that did not answer that cycle;
@@ -189,6 +192,8 @@ class ActuatorBankNode(LifecycleNode):
         self.unknown_names = 0
         self.invalid_positions = 0
         self.bus_errors = 0
+        self.commands_refused = 0  # while more than one publisher is matched
+        self._second_commander = False
         self._last_attempt = -math.inf
         self._last_configure_error = ''
         self._autostart = bool(self._value('autostart'))
@@ -198,8 +203,8 @@ class ActuatorBankNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._state = self.create_lifecycle_publisher(JointState, STATE_TOPIC, 10)
-        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
-                                 qos_profile_sensor_data)
+        self._command_subscription = self.create_subscription(
+            JointState, COMMAND_TOPIC, self._on_command, qos_profile_sensor_data)
         for joint in self.config.joints:
             self.create_service(Trigger, f'~/{joint.name}/reset',
                                 functools.partial(self._on_reset, joint.name))
@@ -427,6 +432,7 @@ class ActuatorBankNode(LifecycleNode):
                 self._publish(self._state, joint_state(
                     reading.names, reading.positions, reading.velocities, reading.efforts,
                     stamp=self.get_clock().now().to_msg()))
+                self._second_commander_seen()
                 if self.watchdog.poll(now):
                     self._on_watchdog()
         except PortLost:
@@ -440,6 +446,31 @@ class ActuatorBankNode(LifecycleNode):
         if self.bank is None and self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
             return
         self.trigger_activate()
+
+    def command_publishers(self) -> int:
+        """Return how many publishers are matched on ``actuator_bank/command``."""
+        return self._command_subscription.get_publisher_count()
+
+    def _second_commander_seen(self) -> bool:
+        """Return whether more than one commander is matched; hold when one appears.
+
+        The bank drives the servos only while exactly one publisher is matched: two
+        controllers (or a mock suite on the lab network) would fight over the servos. On the
+        first sight of a second one every goal is set to the measured position, and commands
+        are refused until only one remains.
+        """
+        count = self.command_publishers()
+        if count > 1 and not self._second_commander:
+            self._second_commander = True
+            self.get_logger().error(f'{count} publishers on {COMMAND_TOPIC}: holding position '
+                                    f'until only one remains')
+            if self.active and self.bank is not None:
+                self.bank.hold()
+        elif count <= 1 and self._second_commander:
+            self._second_commander = False
+            self.get_logger().info(f'{count} publisher on {COMMAND_TOPIC} again: accepting '
+                                   f'commands')
+        return self._second_commander
 
     def _on_watchdog(self) -> None:
         timeout = self.watchdog.timeout_s
@@ -460,6 +491,13 @@ class ActuatorBankNode(LifecycleNode):
             return
         now = self._now()
         try:
+            if self._second_commander_seen():
+                self.commands_refused += 1
+                self.get_logger().error(
+                    f'command refused: {self.command_publishers()} publishers on '
+                    f'{COMMAND_TOPIC}; holding position until only one remains',
+                    throttle_duration_sec=5.0)
+                return
             if self._watchdog_torque_off:
                 left_off = self.bank.resume_torque()
                 self._watchdog_torque_off = False
@@ -548,12 +586,17 @@ class ActuatorBankNode(LifecycleNode):
         bank = self.bank
         status = DiagnosticStatus(name=f'{NODE_NAME}: bus', hardware_id=self.config.port)
         lifecycle = 'active' if self.active else ('inactive' if bank else 'unconfigured')
+        publishers = self.command_publishers()
         if bank is None:
             status.level = DiagnosticStatus.WARN if self._autostart else DiagnosticStatus.OK
             status.message = self._last_configure_error or 'unconfigured'
         elif not bank.connected:
             status.level = DiagnosticStatus.ERROR
             status.message = 'port lost; reconnecting'
+        elif publishers > 1:
+            status.level = DiagnosticStatus.ERROR
+            status.message = (f'{publishers} publishers on {COMMAND_TOPIC}: holding position '
+                              f'until only one remains')
         elif self.watchdog.expired:
             status.level = DiagnosticStatus.WARN
             status.message = f'command watchdog: {self._watchdog_action}'
@@ -570,6 +613,8 @@ class ActuatorBankNode(LifecycleNode):
             'invalid_positions': str(self.invalid_positions),
             'watchdog_expiries': str(self.watchdog.expiries),
             'bus_errors': str(self.bus_errors),
+            'command_publishers': str(publishers),
+            'commands_refused_second_commander': str(self.commands_refused),
             'bus_watchdog': bus_watchdog_text(self.config),
         }
         if bank is not None:

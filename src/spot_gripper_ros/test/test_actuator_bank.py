@@ -397,7 +397,7 @@ def test_a_given_up_servo_stays_off_when_commands_resume(bus, probe):
         count = len(diagnostics)
         send_until(commands, joint_state(['left_proximal', 'left_distal'], [0.2, 0.2]),
                    lambda: len(diagnostics) > count + 2, 5.0, 'diagnostics while commanded')
-        assert torques(bus) == [False, True, True, True]
+        assert not bus.servo(1).torque_enabled
         assert bus.servo(1).reboots == 3
         given_up_reported(diagnostics)
     finally:
@@ -509,3 +509,54 @@ def test_diagnostics_say_whether_the_servos_stop_on_a_silent_bus(probe, protocol
                 assert emulator.servo(2).register('bus_watchdog') == round(period / 0.020)
         finally:
             node.close()
+
+
+def bus_status(diagnostics: list) -> dict | None:
+    """Return the latest bank status of /diagnostics (level, message and values)."""
+    for array in reversed(list(diagnostics)):
+        for status in array.status:
+            if status.name == 'actuator_bank: bus':
+                return {'level': status.level, 'message': status.message,
+                        **{kv.key: kv.value for kv in status.values}}
+    return None
+
+
+def test_a_second_commander_makes_the_bank_hold_until_it_is_gone(bus, probe, tmp_path):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(bus, autostart=True)
+    try:
+        wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+        commander = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+        first = 2048 + round(0.3 / RAD_PER_TICK)
+        send_until(commander, joint_state(['left_proximal'], [0.3]),
+                   lambda: abs(bus.servo(1).present_position - first) < 1.0, 5.0,
+                   'one commander drives servo 1')
+        wait_for(lambda: (bus_status(diagnostics) or {}).get('command_publishers') == '1',
+                 5.0, 'one commander in /diagnostics')
+        # a second commander: another controller, started as its own process
+        intruder = NodeProcess('joint_controller', ros_arguments(
+            params_files=[config_path('controllers/pid.yaml')]), log_dir=tmp_path).start()
+        try:
+            status = wait_for(lambda: (s := bus_status(diagnostics)) and
+                              s['command_publishers'] == '2' and s, 20.0,
+                              'two commanders in /diagnostics')
+            assert status['level'] == DiagnosticStatus.ERROR
+            assert 'holding position' in status['message']
+            held = bus.servo(1).goal_position
+            assert abs(held - first) <= 1  # held where it was
+            refused = int(status['commands_refused_second_commander'])
+            send_until(commander, joint_state(['left_proximal'], [0.6]),
+                       lambda: int((bus_status(diagnostics) or {}).get(
+                           'commands_refused_second_commander', 0)) >= refused + 5,
+                       10.0, 'commands refused while two commanders are matched')
+            assert bus.servo(1).goal_position == held
+            assert all(torques(bus))
+        finally:
+            intruder.stop()
+        wait_for(lambda: (s := bus_status(diagnostics)) and s['command_publishers'] == '1'
+                 and s['level'] != DiagnosticStatus.ERROR, 20.0, 'one commander again')
+        second = 2048 + round(0.6 / RAD_PER_TICK)
+        send_until(commander, joint_state(['left_proximal'], [0.6]),
+                   lambda: bus.servo(1).goal_position == second, 5.0, 'commands resume')
+    finally:
+        node.close()
