@@ -432,3 +432,22 @@ def test_a_given_up_servo_found_with_torque_on_is_turned_off_again(rig):
     assert bus.servo(1).torque_enabled
     until(bank, lambda: not bus.servo(1).torque_enabled, what='torque off again')
     assert bank.servos[0].state == GIVEN_UP
+
+
+def test_bus_watchdog_trips_from_a_silent_driver_never_give_a_servo_up():
+    """A stalled driver trips every Bus Watchdog: that is the bus, not a servo fault."""
+    with Mx28BusEmulator() as bus:
+        bank = make_bank(bus, bus_watchdog=0.1)
+        bank.configure()
+        bank.enable_torque(True, time.monotonic())
+        servo = bank.servos[0]
+        for trip in range(1, 6):  # more trips than the recovery budget
+            bus.inject_fault(1, 'bus_watchdog')
+            until(bank, lambda t=trip: servo.recoveries == t, what=f'trip {trip} cleared')
+            assert bus.servo(1).register('bus_watchdog') == 5
+        assert servo.state == OK and servo.attempts == 0 and servo.bus_watchdog_trips == 5
+        assert bus.servo(1).torque_enabled and bus.servo(1).reboots == 0
+        bank.command({'left_proximal': 0.2})
+        flush(bank)
+        assert bus.goal_positions()[1] == 2048 + round(2 * 0.2 / RAD_PER_TICK)
+        bank.close()

@@ -677,6 +677,7 @@ class ActuatorBankNode(LifecycleNode):
             'saturated_commands': str(servo.saturated_commands),
             'faults': str(servo.faults),
             'recoveries': str(servo.recoveries),
+            'bus_watchdog_trips': str(servo.bus_watchdog_trips),
             'last_fault': servo.last_fault,
             'model_number': str(servo.model_number),
             'firmware': str(servo.firmware),

@@ -19,7 +19,7 @@ dynamixel-sdk) and the servos on it, one per joint:
   A servo that does not answer gives NaN, never a stale value.
 - Faults, per :class:`~spot_gripper.dynamixel.supervisor.RecoveryPolicy` and decided by
   one :class:`~spot_gripper.dynamixel.supervisor.ServoSupervisor` per servo: a hardware error
-  (or lost torque, or a tripped bus watchdog) is reported and either recovered (2.0: REBOOT,
+  (or lost torque) is reported and either recovered (2.0: REBOOT,
   wait until it answers, restore the RAM settings, re-seed the goal at the present position,
   torque on; 1.0: restore Torque Limit, which clears the alarm) at most ``max_attempts``
   times within ``reset_after_s``, or the servo is given up: left with torque off until an
@@ -29,7 +29,9 @@ dynamixel-sdk) and the servos on it, one per joint:
   torque on every servo that was driven, never on one given up.
 - Bus Watchdog (2.0 only, ``bus_watchdog``): armed at torque on, so the servos stop by
   themselves a few cycles after the driver stops talking (a killed process, an unplugged
-  adapter); cleared at configure and before re-arming a tripped servo.
+  adapter); cleared at configure and before re-arming a tripped servo. A trip seen while the
+  bank runs (it stalled longer than the period) is reported and cleared with the goal at the
+  present position; it spends no recovery budget, since the servo is not at fault.
 
 Time is an argument (``now``, seconds on a monotonic clock); the driver never sleeps. The
 SDK's ``PortHandler`` is not thread safe: every bus transaction here holds one lock, and the
@@ -51,6 +53,7 @@ from spot_gripper.config import ConfigError, flatten, reject_unknown, require
 from spot_gripper.dynamixel import control_table as ct
 from spot_gripper.dynamixel.port import BusPort
 from spot_gripper.dynamixel.supervisor import (
+    BUS_SILENCE,
     GIVEN_UP,
     OK,
     RECOVERING,
@@ -330,6 +333,11 @@ class ServoStatus:
     def attempts(self) -> int:
         """Recoveries used from the current budget."""
         return self.health.attempts
+
+    @property
+    def bus_watchdog_trips(self) -> int:
+        """Bus Watchdog trips seen (the bus went silent; not a servo fault)."""
+        return self.health.bus_watchdog_trips
 
     @property
     def last_fault(self) -> str:
@@ -982,7 +990,7 @@ class ActuatorBank:
             if shutdown:
                 return 'alarm ' + ', '.join(ct.error_names(shutdown, self.protocol))
         if self._watchdog_tripped.get(servo.servo_id):
-            return 'bus watchdog tripped'
+            return BUS_SILENCE
         if self.torque_wanted and not servo.torque_enabled:
             return 'torque lost'
         return ''
@@ -1004,6 +1012,16 @@ class ActuatorBank:
         if not fault:
             return
         if not self.torque_wanted and not servo.hardware_error:
+            return
+        if fault == BUS_SILENCE:
+            health.bus_silence(now)
+            self._event('warn', f'{label}: bus watchdog tripped (no packet for '
+                                f'{self.config.bus_watchdog_s:g} s: the driver stalled or the '
+                                f'bus dropped out); clearing it, goal at the present position')
+            try:
+                self._restore(servo)
+            except ServoError as error:
+                self._event('warn', f'{label}: clearing the bus watchdog failed: {error}')
             return
         if not health.fault(fault, now):
             self._leave_safe(servo, f'{label}: {fault}; left with torque off '

@@ -10,6 +10,10 @@ recovery is allowed. The rules live here and nowhere else:
 - ``RECOVERING``: a recovery is under way (Protocol 2.0: rebooted, waiting for it to answer
   for at most ``boot_timeout_s``). It ends in ``OK`` when the servo is back and re-armed, or,
   if it does not come back and the budget is used, in ``GIVEN_UP``.
+- A tripped Bus Watchdog is not a servo fault: the bus went silent (the driver stalled or the
+  adapter dropped out) and the servo stopped by itself, torque on. It is counted and reported
+  (:meth:`ServoSupervisor.bus_silence`) and the bank clears it with the goal at the present
+  position, without spending the budget: a loaded host must not give up healthy servos.
 - ``GIVEN_UP``: left with torque off and reported as an error. Nothing the bus or the
   command stream does (a port that drops and returns, commands after a command-watchdog
   torque off, healthy reads) leaves this state or restores the budget: only
@@ -28,6 +32,7 @@ OK = 'ok'
 RECOVERING = 'recovering'
 GIVEN_UP = 'given_up'
 STATES = (OK, RECOVERING, GIVEN_UP)
+BUS_SILENCE = 'bus watchdog tripped'
 RECOVERY_ACTIONS = ('reboot', 'torque_off')
 
 
@@ -78,6 +83,8 @@ class ServoSupervisor:
         Recoveries used from the current budget.
     faults, recoveries
         Faults seen and recoveries completed since the bank was built.
+    bus_watchdog_trips
+        Of the faults, Bus Watchdog trips (the bus went silent).
     last_fault
         What the last fault was, for the diagnostics.
     given_up_reason
@@ -91,6 +98,7 @@ class ServoSupervisor:
         self.attempts = 0
         self.faults = 0
         self.recoveries = 0
+        self.bus_watchdog_trips = 0
         self.last_fault = ''
         self.given_up_reason = ''
         self._fault_time = -math.inf
@@ -118,6 +126,12 @@ class ServoSupervisor:
             return False
         self.attempts += 1
         return True
+
+    def bus_silence(self, now: float) -> None:
+        """Record a tripped Bus Watchdog: counted and reported, no budget spent."""
+        self.faults += 1
+        self.bus_watchdog_trips += 1
+        self.last_fault = BUS_SILENCE
 
     def begin_recovery(self, now: float) -> None:
         """Record that a recovery that takes time (a reboot) has started."""
