@@ -220,13 +220,38 @@ def test_bus_watchdog_stops_the_motor_and_locks_the_goal(bus2, clock):
     where = ph.read4ByteTxRx(port, 1, 132)[0]
     assert to_signed(ph.read1ByteTxRx(port, 1, 98)[0], 1) == -1
     assert ph.read4ByteTxRx(port, 1, 116)[0] == where  # goal = where it stopped
-    assert ph.write4ByteTxRx(port, 1, 116, 3500)[1] == 7  # goal read-only
+    assert ph.read1ByteTxRx(port, 1, 98)[0] == 0xFF  # -1 on the wire
+    assert ph.write4ByteTxRx(port, 1, 116, 3500)[1] == 4  # goal read-only: data range error
+    assert ph.write4ByteTxRx(port, 1, 104, 10)[1] == 4  # every goal register
+    assert bus.servo(1).watchdog_trips == 1
     clock.advance(0.5)
     assert ph.read4ByteTxRx(port, 1, 132)[0] == where
+    ph.write1ByteTxRx(port, 1, 98, 5)  # only 0 clears a trip
+    assert to_signed(ph.read1ByteTxRx(port, 1, 98)[0], 1) == -1
+    assert ph.write4ByteTxRx(port, 1, 116, 3500)[1] == 4
     assert ph.write1ByteTxRx(port, 1, 98, 0) == (sdk.COMM_SUCCESS, 0)
     assert ph.write4ByteTxRx(port, 1, 116, 3500) == (sdk.COMM_SUCCESS, 0)
     bus.inject_fault(2, 'bus_watchdog')
     assert to_signed(ph.read1ByteTxRx(port, 2, 98)[0], 1) == -1
+
+
+def test_bus_watchdog_watches_only_with_torque_on_and_takes_1_to_127(bus2, clock):
+    bus, port, ph = bus2
+    assert ph.write1ByteTxRx(port, 1, 98, 128)[1] == 4  # 1..127 x 20 ms
+    assert ph.write1ByteTxRx(port, 1, 98, 1) == (sdk.COMM_SUCCESS, 0)  # 20 ms
+    clock.advance(1.0)  # torque off: not watched
+    bus.servo(1).advance()
+    assert to_signed(ph.read1ByteTxRx(port, 1, 98)[0], 1) == 1
+    ph.write1ByteTxRx(port, 1, 64, 1)
+    clock.advance(0.019)
+    bus.servo(1).advance()
+    assert to_signed(ph.read1ByteTxRx(port, 1, 98)[0], 1) == 1
+    last_instruction = clock.now
+    clock.advance(0.021)  # 21 ms since the last instruction
+    bus.servo(1).advance()
+    assert bus.servo(1).watchdog_trips == 1
+    assert bus.servo(1).watchdog_tripped_at == pytest.approx(last_instruction + 0.020)
+    assert bus.servo(1).torque_enabled  # stopped, not limp
 
 
 def test_sustained_load_overloads_and_heats(bus2, clock):
@@ -378,3 +403,49 @@ def test_the_mx28_emulate_command_serves_a_bus():
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def test_the_link_never_replaces_what_it_did_not_make(tmp_path):
+    regular = tmp_path / 'ttyUSB0'
+    regular.write_text('calibration data\n')
+    with pytest.raises(EmulatorError, match='is not a link this emulator made'):
+        Mx28BusEmulator(link=regular).start()
+    assert regular.read_text() == 'calibration data\n' and not regular.is_symlink()
+    foreign = tmp_path / 'ttyMX28'
+    foreign.symlink_to('/dev/null')  # someone else's (or a stale) link
+    with pytest.raises(EmulatorError, match='is not a link this emulator made'):
+        Mx28BusEmulator(link=foreign).start()
+    assert foreign.is_symlink() and str(foreign.readlink()) == '/dev/null'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['ttyMX28', 'ttyUSB0']
+
+
+def test_stop_removes_only_its_own_link_still_pointing_at_its_terminal(tmp_path):
+    link = tmp_path / 'ttyMX28'
+    bus = Mx28BusEmulator(link=link)
+    bus.start()
+    assert link.is_symlink()
+    bus.stop()
+    assert not link.exists() and not link.is_symlink()
+    bus.start()
+    link.unlink()
+    link.write_text('put here while the emulator ran\n')  # replaced under it
+    bus.stop()
+    assert link.read_text() == 'put here while the emulator ran\n'
+    link.unlink()
+    bus.start()
+    link.unlink()
+    link.symlink_to('/dev/null')
+    bus.stop()
+    assert link.is_symlink() and str(link.readlink()) == '/dev/null'
+
+
+def test_the_mx28_emulate_command_refuses_a_link_over_a_file(tmp_path):
+    regular = tmp_path / 'ttyUSB0'
+    regular.write_text('keep me\n')
+    command = [sys.executable, '-m', 'spot_gripper.cli', 'mx28-emulate', '--link',
+               str(regular), '--duration', '5']
+    result = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(regular) in lines[0] and 'Traceback' not in result.stderr
+    assert regular.read_text() == 'keep me\n'

@@ -8,8 +8,10 @@ emulator is the same pseudo-terminal bus the SDK would see on the robot.
 import math
 import signal
 import threading
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import dynamixel_sdk as sdk
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 import pytest
@@ -18,10 +20,12 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
 from spot_gripper.dynamixel.control_table import RAD_PER_TICK
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
+from spot_gripper.dynamixel.port import BusPort
 from spot_gripper_ros.actuator_bank import ActuatorBankNode
 from spot_gripper_ros.messages import joint_state
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
@@ -223,7 +227,7 @@ def test_a_persistent_fault_leaves_the_servo_safe(bus, probe):
         wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
         bus.inject_fault(3, 'overheating')
         found = wait_for(lambda: [d for d in servo_diagnostics(diagnostics, 'right_proximal')
-                                  if d['state'] == 'failed'], 5.0, 'right_proximal failed')
+                                  if d['state'] == 'given_up'], 5.0, 'right_proximal given up')
         assert found[-1]['level'] == DiagnosticStatus.ERROR
         assert 'overheating' in found[-1]['message']
         assert torques(bus) == [True, True, False, True]
@@ -329,3 +333,230 @@ def test_autostart_waits_for_a_port_that_appears_later(tmp_path, probe):
     finally:
         node.close()
         emulator.stop()
+
+
+def give_up_on_left_proximal(bus, diagnostics, recoveries: int = 3) -> None:
+    """Overload id 1 until ``recoveries`` reboots are used and the policy gives up on it."""
+    before = bus.servo(1).reboots
+    for recovery in range(1, recoveries + 1):
+        bus.inject_fault(1, 'overload')
+        wait_for(lambda r=before + recovery: bus.servo(1).reboots == r
+                 and bus.servo(1).torque_enabled, 5.0, f'recovery {recovery} of left_proximal')
+    seen = len(diagnostics)
+    bus.inject_fault(1, 'overload')
+    wait_for(lambda: [d for d in servo_diagnostics(list(diagnostics)[seen:], 'left_proximal')
+                      if d['state'] == 'given_up'], 5.0, 'left_proximal given up')
+    assert torques(bus) == [False, True, True, True]
+
+
+def given_up_reported(diagnostics) -> dict:
+    """Return the latest left_proximal diagnostics, checking that it reports an ERROR."""
+    last = servo_diagnostics(diagnostics, 'left_proximal')[-1]
+    assert last['state'] == 'given_up' and last['level'] == DiagnosticStatus.ERROR, last
+    return last
+
+
+def test_a_given_up_servo_stays_off_when_the_port_returns(tmp_path, probe):
+    emulator = Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=2.0, link=tmp_path / 'ttyMX28')
+    emulator.start()
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(emulator, autostart=True)
+    try:
+        wait_for(lambda: all(torques(emulator)), 5.0, 'autostart: torque on')
+        give_up_on_left_proximal(emulator, diagnostics)
+        emulator.disconnect()
+        wait_for(lambda: node.node.bank.port_losses == 1, 5.0, 'the port loss noticed')
+        emulator.reconnect()
+        wait_for(lambda: node.node.bank.reconnects == 1 and node.node.bank.connected, 10.0,
+                 'the port back')
+        count = len(diagnostics)
+        wait_for(lambda: len(diagnostics) > count + 2, 5.0, 'diagnostics after the return')
+        assert torques(emulator) == [False, True, True, True]
+        assert emulator.servo(1).reboots == 3  # no fresh budget
+        given_up_reported(diagnostics)
+    finally:
+        node.close()
+        emulator.stop()
+
+
+def test_a_given_up_servo_stays_off_when_commands_resume(bus, probe):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(bus, autostart=True, command_timeout=0.2, watchdog_action='torque_off')
+    try:
+        wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+        give_up_on_left_proximal(bus, diagnostics)
+        commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+        goal = 2048 + round(0.1 / RAD_PER_TICK)
+        send_until(commands, joint_state(['left_distal'], [0.1]),
+                   lambda: bus.servo(2).goal_position == goal, 5.0, 'first command')
+        wait_for(lambda: not any(torques(bus)), 5.0, 'watchdog: torque off')
+        goal = 2048 + round(0.2 / RAD_PER_TICK)
+        send_until(commands, joint_state(['left_proximal', 'left_distal'], [0.2, 0.2]),
+                   lambda: torques(bus)[1:] == [True] * 3
+                   and bus.servo(2).goal_position == goal, 5.0, 'torque on with the command')
+        count = len(diagnostics)
+        send_until(commands, joint_state(['left_proximal', 'left_distal'], [0.2, 0.2]),
+                   lambda: len(diagnostics) > count + 2, 5.0, 'diagnostics while commanded')
+        assert not bus.servo(1).torque_enabled
+        assert bus.servo(1).reboots == 3
+        given_up_reported(diagnostics)
+    finally:
+        node.close()
+
+
+def test_an_operator_reset_or_reactivation_re_energises_a_given_up_servo(bus, probe):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(bus, autostart=True)
+    try:
+        wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+        give_up_on_left_proximal(bus, diagnostics)
+        assert 'left_proximal/reset' in given_up_reported(diagnostics)['message']
+        reset = probe.node.create_client(Trigger, '/actuator_bank/left_distal/reset')
+        answer = probe.call(reset, Trigger.Request())
+        assert not answer.success and 'not given up' in answer.message
+        reset = probe.node.create_client(Trigger, '/actuator_bank/left_proximal/reset')
+        answer = probe.call(reset, Trigger.Request())
+        assert answer.success, answer.message
+        wait_for(lambda: all(torques(bus)), 5.0, 'left_proximal re-armed by the reset')
+        # the reset's reboot is the first of a fresh budget of three; two more, then given up
+        assert bus.servo(1).reboots == 4
+        give_up_on_left_proximal(bus, diagnostics, recoveries=2)
+        assert bus.servo(1).reboots == 6
+        assert change(probe, Transition.TRANSITION_DEACTIVATE)
+        assert change(probe, Transition.TRANSITION_ACTIVATE)
+        wait_for(lambda: all(torques(bus)), 5.0, 're-armed by deactivate/activate')
+    finally:
+        node.close()
+
+
+def test_a_killed_bank_leaves_servos_that_stop_by_themselves(bus, tmp_path, probe):
+    """SIGKILL: no clean shutdown runs; the servos' Bus Watchdog must stop them."""
+    robot = flatten(node_parameters(load_yaml(config_path('actuator_bank.yaml')),
+                                    'actuator_bank'))
+    assert robot['bus_watchdog'] > 0  # the robot's file arms it
+    arguments = ros_arguments(params_files=[config_path('actuator_bank.yaml')], parameters={
+        **TEST_SETTINGS, 'port': bus.path, 'autostart': True,
+        'bus_watchdog': robot['bus_watchdog'], 'profile_velocity': 0.5})  # slow: in motion
+    process = NodeProcess('actuator_bank', arguments, log_dir=tmp_path)
+    process.start()
+    try:
+        wait_for(lambda: all(torques(bus)) or not process.running, 20.0, 'torque on')
+        assert process.running, process.output()
+        units = round(robot['bus_watchdog'] / 0.020)
+        wait_for(lambda: [bus.servo(i).register('bus_watchdog') for i in bus.ids]
+                 == [units] * 4, 5.0, 'every Bus Watchdog armed')
+        commands = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+        goal = 2048 + round(2.0 / RAD_PER_TICK)
+        send_until(commands, joint_state(['left_proximal'], [2.0]),
+                   lambda: bus.servo(1).goal_position == goal
+                   and bus.servo(1).present_position > 2048 + 50, 5.0, 'servo 1 moving')
+        trips = bus.servo(1).watchdog_trips
+        killed_at = time.monotonic()
+        process.send_signal(signal.SIGKILL)
+        assert process.wait(10.0) == -signal.SIGKILL
+        wait_for(lambda: all(bus.servo(i).register('bus_watchdog') == -1 for i in bus.ids),
+                 5.0, 'every Bus Watchdog tripped')
+    finally:
+        process.stop()
+    assert bus.servo(1).watchdog_trips == trips + 1
+    print(f'servo 1 stopped {bus.servo(1).watchdog_tripped_at - killed_at:.3f} s after SIGKILL '
+          f'(Bus Watchdog {robot["bus_watchdog"]} s)')
+    servo = bus.servo(1)
+    stopped_at = servo.present_position
+    assert stopped_at < goal - 100  # stopped on its way, not at the last goal
+    assert servo.register('present_velocity') == 0 and servo.register('moving') == 0
+    assert torques(bus) == [True] * 4  # torque on but stopped: the servos hold where they are
+    # the last goal is no longer followed, and a new one is refused until the watchdog is 0
+    assert servo.goal_position != goal
+    port = BusPort(bus.path, latency_timer_ms=16.0)
+    assert port.setBaudRate(1_000_000)
+    try:
+        handler = sdk.PacketHandler(2.0)
+        result, error = handler.write4ByteTxRx(port, 1, 116, goal)
+        assert result == sdk.COMM_SUCCESS and error & 0x7F == 4  # data range error
+        assert servo.present_position == pytest.approx(stopped_at, abs=1.0)
+        assert handler.write1ByteTxRx(port, 1, 98, 0) == (sdk.COMM_SUCCESS, 0)
+        assert handler.write4ByteTxRx(port, 1, 116, goal) == (sdk.COMM_SUCCESS, 0)
+    finally:
+        port.close()
+
+
+def test_a_bus_watchdog_shorter_than_three_cycles_is_refused(bus):
+    with pytest.raises(ConfigError, match='bus_watchdog = 0.04 s .* shorter than 3 cycles'):
+        RunningNode(robot_parameters(port=bus.path, bus_watchdog=0.04, update_rate=50.0))
+
+
+@pytest.mark.parametrize('protocol, period, expected', [
+    (2.0, 0.1, '0.10 s: the servos stop if the bus goes silent'),
+    (2.0, 0.0, 'off'),
+    (1.0, 0.0, 'none: Protocol 1.0 (legacy firmware) has no Bus Watchdog'),
+], ids=['armed', 'off', 'protocol1'])
+def test_diagnostics_say_whether_the_servos_stop_on_a_silent_bus(probe, protocol, period,
+                                                                 expected):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    with Mx28BusEmulator(protocol=protocol) as emulator:
+        node = start(emulator, protocol_version=protocol, bus_watchdog=period, autostart=True)
+        try:
+            def bus_watchdog():
+                for array in list(diagnostics):
+                    for status in array.status:
+                        if status.name == 'actuator_bank: bus':
+                            return {kv.key: kv.value for kv in status.values}['bus_watchdog']
+                return None
+            assert wait_for(bus_watchdog, 5.0, 'the bus status').startswith(expected)
+            if protocol == 2.0:
+                wait_for(lambda: all(torques(emulator)), 5.0, 'torque on')
+                assert emulator.servo(2).register('bus_watchdog') == round(period / 0.020)
+        finally:
+            node.close()
+
+
+def bus_status(diagnostics: list) -> dict | None:
+    """Return the latest bank status of /diagnostics (level, message and values)."""
+    for array in reversed(list(diagnostics)):
+        for status in array.status:
+            if status.name == 'actuator_bank: bus':
+                return {'level': status.level, 'message': status.message,
+                        **{kv.key: kv.value for kv in status.values}}
+    return None
+
+
+def test_a_second_commander_makes_the_bank_hold_until_it_is_gone(bus, probe, tmp_path):
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    node = start(bus, autostart=True)
+    try:
+        wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+        commander = probe.publisher('actuator_bank/command', JointState, wait_subscribers=1)
+        first = 2048 + round(0.3 / RAD_PER_TICK)
+        send_until(commander, joint_state(['left_proximal'], [0.3]),
+                   lambda: abs(bus.servo(1).present_position - first) < 1.0, 5.0,
+                   'one commander drives servo 1')
+        wait_for(lambda: (bus_status(diagnostics) or {}).get('command_publishers') == '1',
+                 5.0, 'one commander in /diagnostics')
+        # a second commander: another controller, started as its own process
+        intruder = NodeProcess('joint_controller', ros_arguments(
+            params_files=[config_path('controllers/pid.yaml')]), log_dir=tmp_path).start()
+        try:
+            status = wait_for(lambda: (s := bus_status(diagnostics)) and
+                              s['command_publishers'] == '2' and s, 20.0,
+                              'two commanders in /diagnostics')
+            assert status['level'] == DiagnosticStatus.ERROR
+            assert 'holding position' in status['message']
+            held = bus.servo(1).goal_position
+            assert abs(held - first) <= 1  # held where it was
+            refused = int(status['commands_refused_second_commander'])
+            send_until(commander, joint_state(['left_proximal'], [0.6]),
+                       lambda: int((bus_status(diagnostics) or {}).get(
+                           'commands_refused_second_commander', 0)) >= refused + 5,
+                       10.0, 'commands refused while two commanders are matched')
+            assert bus.servo(1).goal_position == held
+            assert all(torques(bus))
+        finally:
+            intruder.stop()
+        wait_for(lambda: (s := bus_status(diagnostics)) and s['command_publishers'] == '1'
+                 and s['level'] != DiagnosticStatus.ERROR, 20.0, 'one commander again')
+        second = 2048 + round(0.6 / RAD_PER_TICK)
+        send_until(commander, joint_state(['left_proximal'], [0.6]),
+                   lambda: bus.servo(1).goal_position == second, 5.0, 'commands resume')
+    finally:
+        node.close()

@@ -8,8 +8,14 @@ serial port, so the driver's real code path runs.
 
 Control-table semantics: EEPROM writable only with torque off (2.0) or unless Lock is set
 (1.0); read-only registers; goal limits; indirect addresses (2.0); status return level;
-REBOOT (2.0) resets the RAM area; the Bus Watchdog trips when the bus goes quiet, stops the
-motor and makes the goal registers read-only until it is written 0.
+REBOOT (2.0) resets the RAM area.
+
+Bus Watchdog (2.0, address 98), as the ROBOTIS e-Manual describes it: 1..127 arms it (units
+of 20 ms; anything else is a data range error), 0 disarms it. It is watched only while Torque
+Enable is 1: when no instruction packet has reached the servo for longer than the setting,
+the motor stops where it is (torque stays on, velocity 0), the register reads -1 (0xFF), and
+every goal register (Goal PWM, Velocity, Position) refuses writes with a data range error
+until 0 is written to the Bus Watchdog (a non-zero write leaves it tripped).
 
 Physics (believable, not identified): in position modes the shaft approaches the goal as a
 first-order lag (time constant :attr:`EmulatedServo.time_constant_s`) limited to the profile
@@ -42,6 +48,9 @@ import tty
 from spot_gripper.dynamixel import packets as pk
 from spot_gripper.dynamixel.control_table import (
     BROADCAST_ID,
+    BUS_WATCHDOG_MAX_UNITS,
+    BUS_WATCHDOG_TRIPPED,
+    BUS_WATCHDOG_UNIT_S,
     EXTENDED_POSITION_TICKS,
     INDIRECT_COUNT,
     INDIRECT_DATA_START,
@@ -80,6 +89,14 @@ _LEGACY_MAX_SPEED_UNITS = 481  # Moving Speed 0 means "as fast as it goes": abou
 
 class EmulatorError(RuntimeError):
     """The emulator cannot start, or was asked about a servo it does not have."""
+
+
+class LinkRefused(EmulatorError, ValueError):  # noqa: N818 - names the refusal, like the OS
+    """The ``link`` path names something this emulator did not make: it is left alone.
+
+    Also a :class:`ValueError` (a bad value of ``--link`` / ``devices.serial_link``), so a
+    node that starts an emulator fails at start-up with this one line.
+    """
 
 
 class _Reject(Exception):  # noqa: N818 - internal control flow, not an error type users see
@@ -130,6 +147,8 @@ class EmulatedServo:
         self.reboots = 0
         self.instructions = 0
         self._watchdog_tripped = False
+        self.watchdog_trips = 0
+        self.watchdog_tripped_at = math.nan  # clock time of the last trip
         self._overload_for = 0.0
         self._booting_until = -math.inf
         now = clock()
@@ -254,6 +273,10 @@ class EmulatedServo:
     def advance(self, now: float | None = None) -> None:
         """Integrate the model up to ``now`` (default: the clock); call with the lock held."""
         now = self._clock() if now is None else now
+        deadline = self._watchdog_deadline()
+        if self._last_update < deadline < now:  # the motor stops at the trip, not later
+            self.advance(deadline)
+            self._trip_watchdog(deadline)
         dt = now - self._last_update
         if dt <= 0.0:
             return
@@ -274,7 +297,6 @@ class EmulatedServo:
             self._raise_error(OVERHEATING_BIT)
         if not self._voltage_ok() and self._shutdown_mask() & (1 << INPUT_VOLTAGE_BIT):
             self._raise_error(INPUT_VOLTAGE_BIT)
-        self._check_bus_watchdog(now, torque)
         self._refresh_measurements(now)
 
     def _move(self, dt: float, torque: bool) -> None:
@@ -344,16 +366,20 @@ class EmulatedServo:
             self._set('torque_limit', 0)
         self.velocity = 0.0
 
-    def _check_bus_watchdog(self, now: float, torque: bool) -> None:
-        if self.protocol != PROTOCOL_2 or self._watchdog_tripped:
-            return
+    def _watchdog_deadline(self) -> float:
+        """Return when the Bus Watchdog trips if no instruction comes (inf: not watching)."""
+        if self.protocol != PROTOCOL_2 or self._watchdog_tripped or not self._torque_on():
+            return math.inf
         setting = self._get('bus_watchdog')
-        if torque and setting > 0 and now - self._last_instruction > setting * 0.020:
-            self._trip_watchdog()
+        if setting <= 0:
+            return math.inf
+        return self._last_instruction + setting * BUS_WATCHDOG_UNIT_S
 
-    def _trip_watchdog(self) -> None:
+    def _trip_watchdog(self, now: float) -> None:
         self._watchdog_tripped = True
-        self._set('bus_watchdog', -1)
+        self.watchdog_trips += 1
+        self.watchdog_tripped_at = now
+        self._set('bus_watchdog', BUS_WATCHDOG_TRIPPED)
         self._set('goal_position', int(round(self.position)))
         self.velocity = 0.0
 
@@ -467,7 +493,7 @@ class EmulatedServo:
             if register.name.startswith('indirect_address') and torque:
                 raise _Reject('access')
             if self._watchdog_tripped and register.name.startswith('goal_'):
-                raise _Reject('access')
+                raise _Reject('range')  # the e-Manual: a tripped watchdog, a range error
         elif register.eeprom and self._get('lock') == 1:
             raise _Reject('access')
 
@@ -488,7 +514,8 @@ class EmulatedServo:
                     raise _Reject('limit')
             if name == 'goal_velocity' and abs(value) > self._get('velocity_limit'):
                 raise _Reject('limit')
-            if name == 'bus_watchdog' and not (value == 0 or 1 <= value <= 127):
+            if name == 'bus_watchdog' and not (value == 0
+                                               or 1 <= value <= BUS_WATCHDOG_MAX_UNITS):
                 raise _Reject('range')
             if name == 'return_delay_time' and value > 254:
                 raise _Reject('range')
@@ -516,8 +543,11 @@ class EmulatedServo:
                           'velocity_i_gain', 'goal_pwm', 'goal_velocity'):
                 register = self.table[reset]
                 self._store(register, register.default or 0)
-        if name == 'bus_watchdog' and value == 0:
-            self._watchdog_tripped = False
+        if name == 'bus_watchdog':
+            if value == 0:
+                self._watchdog_tripped = False
+            elif self._watchdog_tripped:
+                return  # only 0 clears a trip: it keeps reading -1
         if name == 'torque_enable' and value == 1:
             self._last_instruction = self._clock()
         self._set(name, value)
@@ -582,7 +612,7 @@ class EmulatedServo:
         elif kind == 'bus_watchdog':
             if self.protocol != PROTOCOL_2:
                 raise EmulatorError('the bus watchdog exists in Protocol 2.0 only')
-            self._trip_watchdog()
+            self._trip_watchdog(self._clock())
         else:
             raise EmulatorError(f'unknown fault {kind!r}; expected one of {FAULT_KINDS}')
         self._refresh_measurements(self._clock())
@@ -640,7 +670,9 @@ class Mx28BusEmulator:
         2.0 (MX(2.0) firmware, model 30) or 1.0 (legacy firmware, model 29).
     link
         Optional path of a symlink to the pseudo-terminal (a stable name, as udev gives
-        ``/dev/ttyUSB0``); it survives :meth:`disconnect` / :meth:`reconnect`.
+        ``/dev/ttyUSB0``); the same path is made again at :meth:`reconnect`. Nothing may
+        exist at that path: :meth:`start` raises :class:`LinkRefused` rather than replace
+        a file or a link it did not make, and :meth:`stop` removes only its own link.
     clock
         Time source in seconds (default ``time.monotonic``).
     initial_positions
@@ -676,6 +708,7 @@ class Mx28BusEmulator:
                                     boot_time_s=boot_time_s)
             for servo_id in sorted(ids)}
         self.link = Path(link) if link is not None else None
+        self._link_target: str | None = None  # the pty this emulator's link points to
         self._master: int | None = None
         self._slave: int | None = None
         self._slave_path: str | None = None
@@ -711,24 +744,47 @@ class Mx28BusEmulator:
         self._master, self._slave = master, slave
         self._slave_path = os.ttyname(slave)
         if self.link is not None:
-            self.link.parent.mkdir(parents=True, exist_ok=True)
-            tmp = self.link.with_name(self.link.name + '.tmp')
-            if tmp.is_symlink() or tmp.exists():
-                tmp.unlink()
-            tmp.symlink_to(self._slave_path)
-            tmp.replace(self.link)
+            try:
+                self._make_link()
+            except LinkRefused:
+                self._close_terminal()
+                self._slave_path = None
+                raise
         self._reader = pk.PacketReader(self.protocol)
         self._stop.clear()
         self._thread = threading.Thread(target=self._serve, name='mx28-bus', daemon=True)
         self._thread.start()
         return self.path
 
-    def stop(self) -> None:
-        """Stop answering and close the pseudo-terminal (the port vanishes)."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+    def _make_link(self) -> None:
+        """Create ``link`` -> the pty slave; refuse if anything is already at that path.
+
+        ``os.symlink`` fails on an existing path (file, directory, anyone's link, a stale
+        one), so nothing is ever replaced, and there is no window between a check and the
+        creation.
+        """
+        try:
+            os.symlink(self._slave_path, self.link)
+        except FileExistsError:
+            raise LinkRefused(f'{self.link} exists ({_describe(self.link)}) and is not a link '
+                              f'this emulator made: left alone; remove it yourself if it is '
+                              f'a stale link, or choose another path') from None
+        except OSError as error:
+            raise LinkRefused(f'cannot make the link {self.link}: {error.strerror}') from None
+        self._link_target = self._slave_path
+
+    def _remove_link(self) -> None:
+        """Remove ``link`` only if it is the one this emulator made, still to its terminal."""
+        target, self._link_target = self._link_target, None
+        if target is None:
+            return
+        try:
+            if os.readlink(self.link) == target:
+                os.unlink(self.link)
+        except OSError:
+            pass  # gone or replaced by something that is not a link: not ours to remove
+
+    def _close_terminal(self) -> None:
         for fd in (self._master, self._slave):
             if fd is not None:
                 try:
@@ -736,8 +792,19 @@ class Mx28BusEmulator:
                 except OSError:
                     pass
         self._master = self._slave = None
-        if self.link is not None and self.link.is_symlink():
-            self.link.unlink()
+
+    def stop(self) -> None:
+        """Stop answering and close the pseudo-terminal (the port vanishes).
+
+        The link is removed only if this emulator made it and it still points to its
+        terminal; whatever else is at that path by then is left alone.
+        """
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        self._close_terminal()
+        self._remove_link()
 
     def disconnect(self) -> None:
         """Make the port vanish as an unplugged USB adapter would; servos keep their state."""
@@ -1051,3 +1118,11 @@ class Mx28BusEmulator:
             return self._reply1(servo, kind=reject.kind, is_read=True)
         return self._reply1(servo, data, is_read=True)
 
+
+def _describe(path: Path) -> str:
+    """Say what is at ``path``, for an error message."""
+    if path.is_symlink():
+        return f'a symlink to {os.readlink(path)}'
+    if path.is_dir():
+        return 'a directory'
+    return 'a file'
