@@ -425,7 +425,7 @@ def test_joint_loop_switched_on_at_a_nan_sample_waits_for_a_valid_one(tmp_path):
 def test_joint_loop_holds_on_a_stamp_that_does_not_advance(tmp_path):
     loop = loop_for(tmp_path, 'type: pid')
     first = loop.step(-0.5, -0.6, None)
-    assert first == -0.5  # the first command: the reference
+    assert first == -0.6  # the first command: the measured position, not the reference
     u = loop.step(-0.5, -0.6, DT)
     assert loop.step(-0.5, -0.3, 0.0) == u
     assert loop.stale_samples == 1
@@ -460,3 +460,86 @@ def test_l1_check_on_a_bad_file_says_which_key(tmp_path, capsys):
     path = controller_file(tmp_path, 'type: l1\nl1: {gammma: 2.5}')
     assert cli.main(['l1-check', str(path)]) == 2
     assert 'left_proximal.l1.gammma' in capsys.readouterr().err
+
+
+# --- the first command and the rate limit (start, restart, switch-on) --------------------------
+
+RATE_LIMITED = 'limits: {command_min: -1.75, command_max: 0.5, command_rate_max: 2.5}'
+RATE_STEP = 2.5 * DT  # 0.05 rad per sample
+
+
+@pytest.mark.parametrize('kind', CONTROLLER_TYPES)
+@pytest.mark.parametrize('enabled', [True, False])
+def test_a_fresh_loop_starts_at_the_measured_position_and_slews_at_the_rate_limit(
+        tmp_path, kind, enabled):
+    # a controller (re)started with the reference 0.40 rad away from where the joint is
+    loop = loop_for(tmp_path, f'type: {kind}\n{RATE_LIMITED}')
+    measured, reference = -0.3, -0.7
+    commands = [loop.step(reference, measured, None, enabled)]
+    commands += [loop.step(reference, measured, DT, enabled) for _ in range(100)]
+    assert commands[0] == measured
+    assert np.abs(np.diff(commands)).max() <= RATE_STEP + 1e-12
+
+
+@pytest.mark.parametrize('kind', CONTROLLER_TYPES)
+def test_a_fresh_loop_starts_at_the_command_the_actuator_reports_holding(tmp_path, kind):
+    loop = loop_for(tmp_path, f'type: {kind}\n{RATE_LIMITED}')
+    holding = -0.35  # the servo holds the goal a killed controller left (hysteresis: != y)
+    commands = [loop.step(-0.7, -0.3, None, holding=holding)]
+    commands += [loop.step(-0.7, -0.3, DT, holding=-0.2) for _ in range(50)]
+    assert commands[0] == holding  # later reports do not restart the loop
+    assert np.abs(np.diff(commands)).max() <= RATE_STEP + 1e-12
+
+
+def test_a_fresh_loop_without_any_position_sends_no_command_until_it_has_one(tmp_path):
+    loop = loop_for(tmp_path, f'type: pid\n{RATE_LIMITED}')
+    assert loop.step(-0.7, math.nan, None) is None  # the actuator keeps its goal
+    assert loop.step(-0.7, math.nan, DT) is None
+    assert loop.step(-0.7, -0.3, DT) == -0.3
+    assert abs(loop.step(-0.7, -0.3, DT) + 0.3) <= RATE_STEP + 1e-12
+
+
+@pytest.mark.parametrize('kind', CONTROLLER_TYPES)
+def test_a_fresh_law_slews_from_the_measured_position_at_the_rate_limit(kind):
+    controller = make_controller(kind, {'command_rate_max': 2.5})
+    first = controller.update(0.4, 0.0, DT)
+    assert abs(first) <= RATE_STEP + 1e-12
+    assert controller.hold(-0.4, -0.2) == first
+    assert make_controller(kind).hold(-0.4, -0.2) == -0.2  # before any command: where it is
+
+
+# --- references outside the joint's limits ------------------------------------------------------
+
+@pytest.mark.parametrize('absurd', [1e308, -1e308, 1e6, -1e6])
+def test_an_absurd_reference_is_clipped_to_the_limits_before_the_law_sees_it(tmp_path, absurd):
+    shipped = read_controller_file(config_path('controllers/pid.yaml')).settings
+
+    def run(reference):
+        loop = JointLoop('left_proximal', shipped['left_proximal'])
+        loop.step(-0.8, -0.8, None)
+        for _ in range(100):
+            loop.step(-0.8, -0.8, DT)
+        during = [loop.step(reference, -0.8, DT) for _ in range(10)]
+        after = [loop.step(-0.8, -0.8, DT) for _ in range(100)]
+        return loop, during, after
+
+    loop, during, after = run(absurd)
+    limit = loop.law.params['command_max' if absurd > 0 else 'command_min']
+    assert (loop.law.params['command_min'], loop.law.params['command_max']) == (-1.75, 0.5)
+    _, clipped_during, clipped_after = run(limit)
+    assert loop.reference_clipped == 10
+    assert (during, after) == (clipped_during, clipped_after)
+    # the integral moved only as far as 0.2 s at the limit moves it (Ki |e| T = 0.17 rad at
+    # most), so one second after the reference returns the command is off both limits
+    assert all(-1.75 < u < 0.5 for u in after[50:])
+    assert after[-1] == pytest.approx(-0.8, abs=0.9 * 0.95 * 0.2 + 0.01)
+
+
+def test_a_non_finite_reference_is_not_clipped_but_holds(tmp_path):
+    loop = loop_for(tmp_path, 'type: pid')
+    loop.step(-0.8, -0.7, None)
+    last = loop.step(-0.8, -0.7, DT)
+    for bad in (math.nan, math.inf, -math.inf):
+        assert loop.step(bad, -0.7, DT) == last
+    assert loop.reference_clipped == 0
+    assert loop.law.counters.held == 3

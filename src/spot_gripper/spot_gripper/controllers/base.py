@@ -11,8 +11,10 @@ that hold for every law, implemented here once:
   The first good sample after a hold re-primes the law's differences (no derivative or
   prediction-error kick across the gap).
 - The law's raw command is limited to ``[command_min, command_max]`` and, when
-  ``command_rate_max > 0``, to that slew rate (rad/s). The law is told the limited value
-  (``_commit``) so it can stop its integrators (anti-windup).
+  ``command_rate_max > 0``, to that slew rate (rad/s) from the last command; the first command
+  of a law never started (:meth:`Controller.initialize`) slews from the measured position,
+  where the actuator is assumed to sit. The law is told the limited value (``_commit``) so it
+  can stop its integrators (anti-windup).
 - A non-finite raw command (which a correct law never produces) is treated as a hold as well
   and counted; no NaN ever leaves a controller.
 
@@ -228,7 +230,7 @@ class Controller(ABC):
         if not math.isfinite(raw):
             self.counters.invalid_output += 1
             return self.hold(reference, measurement)
-        command = self._limit(raw, dt)
+        command = self._limit(raw, dt, measurement)
         self._commit(command, raw)
         self._primed = True
         self._last_command = command
@@ -237,13 +239,14 @@ class Controller(ABC):
     def hold(self, reference: float = math.nan, measurement: float = math.nan) -> float:
         """Return the last command again without stepping the law (counted as held).
 
-        Before any command exists, the first finite value of ``reference`` and
-        ``measurement`` is held (limited), else 0. The next good sample re-primes the law.
+        Before any command exists, the measured position is held (limited) if it is finite
+        (the actuator is assumed to sit where the joint is), else the reference, else 0. The
+        next good sample re-primes the law.
         """
         self.counters.held += 1
         self._primed = False
         if self._last_command is None:
-            start = next((v for v in (reference, measurement) if math.isfinite(v)), 0.0)
+            start = next((v for v in (measurement, reference) if math.isfinite(v)), 0.0)
             self._last_command = self._clip(start)
         return self._last_command
 
@@ -315,14 +318,17 @@ class Controller(ABC):
     def _clip(self, value: float) -> float:
         return min(max(value, self.params['command_min']), self.params['command_max'])
 
-    def _limit(self, raw: float, dt: float) -> float:
+    def _limit(self, raw: float, dt: float, measurement: float) -> float:
         command = self._clip(raw)
         if command != raw:
             self.counters.saturated += 1
         rate = self.params['command_rate_max']
-        if rate > 0.0 and self._last_command is not None:
+        previous = self._last_command
+        if previous is None and math.isfinite(measurement):
+            previous = self._clip(measurement)  # never started: the actuator is where it is
+        if rate > 0.0 and previous is not None:
             step = rate * dt
-            low, high = self._last_command - step, self._last_command + step
+            low, high = previous - step, previous + step
             if command < low or command > high:
                 command = min(max(command, low), high)
                 self.counters.rate_limited += 1

@@ -98,6 +98,15 @@ class JointSettings:
         """Return the parameter dictionary of law ``kind`` (default: the active one)."""
         return {**self.laws[kind or self.type], **self.limits}
 
+    def build(self, joint: str, kind: str | None = None) -> Controller:
+        """Return law ``kind`` (default: the active one) of ``joint``: a law from a file.
+
+        The one way a law is built from a parameter file; raises :class:`ConfigError` (e.g.
+        for an ``l1`` section that fails the stability condition).
+        """
+        kind = kind or self.type
+        return make_controller(kind, self.params(kind), f'{joint}.{kind}')
+
 
 @dataclass
 class ControllerFile:
