@@ -1,12 +1,19 @@
-"""The offline closed loop: one controller on the simulated plant at 50 Hz, no ROS.
+"""The offline closed loop: one joint's control loop on the simulated plant, no ROS.
 
 The loop reproduces the paper's experiment (Sec. V.B.1) for one gripper joint (the
-left-proximal joint by default). Each sample of period ``dt``:
+left-proximal joint by default) and drives :class:`spot_gripper.controllers.loop.JointLoop`
+exactly as the ``joint_controller`` node does, one step per measurement. Each sample ``k`` of
+period ``dt`` (``t_k = k dt``):
 
-1. the plant's measurement ``y`` (one sample old, noisy) and the reference ``r`` are read;
-2. before the maneuver's ``start_s`` the controller is off and the command is the reference
-   (0); at ``start_s`` it is switched on (initialised bumplessly from the last command), and
-   from then on ``u = controller.update(r, y, dt)``;
+1. the plant's measurement ``y`` (one sample old, noisy) and the reference ``r(t_k)`` are
+   read;
+2. ``u = loop.step(r, y, dt, enabled=maneuver.controller_on(t_k), holding=servo)``: ``dt`` is
+   ``None`` at the first sample, ``enabled`` is the maneuver's ON/OFF switch (the maneuver
+   node's service call: OFF, the reference passed through, before ``start_s``; ON from it),
+   and ``holding`` is the plant's servo position, the command the actuator holds, which
+   starts the loop (the node reads it from ``actuator_bank/state``); every rule of the loop
+   (reference clip, holds, switch-on, limits, rate limit) is the loop's, see
+   :mod:`spot_gripper.controllers.loop`;
 3. the plant advances by ``dt`` with ``u`` held.
 
 Time is simulated (the loop never sleeps), so a 500 s run takes a fraction of a second.
@@ -21,8 +28,9 @@ from typing import Any
 import numpy as np
 
 from spot_gripper.analysis.metrics import summarize, tracking_metrics
-from spot_gripper.config import ConfigError, config_path
-from spot_gripper.controllers import Controller, make_controller, read_controller_file
+from spot_gripper.config import config_path
+from spot_gripper.controllers import read_joint_settings
+from spot_gripper.controllers.loop import JointLoop
 from spot_gripper.maneuvers import Maneuver, load_maneuver
 from spot_gripper.plant import (
     ARM_CONFIGURATIONS,
@@ -69,24 +77,6 @@ class SimulationResult:
                 'metrics': dict(self.metrics)}
 
 
-def build_controller(kind: str, params_file: str | os.PathLike | None = None,
-                     joint: str = 'left_proximal') -> Controller:
-    """Return the controller ``kind`` for ``joint`` with the gains of a parameter file.
-
-    The file (a ``joint_controller`` file, default ``config/controllers/<kind>.yaml``) gives
-    the ``kind`` section and the limits of ``joint``; ``kind`` wins over the file's ``type``,
-    so one file can serve every law.
-    """
-    if kind not in CONTROLLER_KINDS:
-        raise ValueError(f'controller must be one of {CONTROLLER_KINDS}, got {kind!r}')
-    path = params_file if params_file is not None else config_path(
-        f'controllers/{kind}.yaml')
-    parsed = read_controller_file(path)
-    if joint not in parsed.settings:
-        raise ConfigError(f'{path}: no section for joint {joint!r}')
-    return make_controller(kind, parsed.settings[joint].params(kind), f'{joint}.{kind}')
-
-
 def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
                     params_file: str | os.PathLike | None = None, duration: float | None = None,
                     seed: int = 0, dt: float = 0.02, *,
@@ -117,7 +107,8 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
     joint
         The gripper joint that follows the maneuver.
     controller
-        A ready controller object to use instead of building ``controller_kind`` from a file.
+        A ready controller object to run instead of the law ``controller_kind`` of the file
+        (the file still gives the pass-through used before ``start_s``).
     settle_s
         Seconds after the switch-on (and after the start of the steady phase) not scored.
     maneuver_file
@@ -127,6 +118,9 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
     """
     if arm not in ARM_CONFIGURATIONS:
         raise ValueError(f'arm must be one of {ARM_CONFIGURATIONS}, got {arm!r}')
+    if controller_kind not in CONTROLLER_KINDS:
+        raise ValueError(f'controller must be one of {CONTROLLER_KINDS}, got '
+                         f'{controller_kind!r}')
     if not dt > 0.0:
         raise ValueError(f'dt must be > 0, got {dt!r}')
     if isinstance(maneuver, str):
@@ -138,8 +132,9 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
         duration = maneuver_obj.duration_s
     if not isinstance(plant, PlantParameters):
         plant = load_plant_parameters(plant)
-    if controller is None:
-        controller = build_controller(controller_kind, params_file, joint)
+    path = params_file if params_file is not None else config_path(
+        f'controllers/{controller_kind}.yaml')
+    loop = JointLoop(joint, read_joint_settings(path, joint, controller_kind), law=controller)
     sim = GripperPlant(plant, arm=arm, seed=seed, joints=(joint,))
 
     steps = int(round(duration / dt)) + 1
@@ -150,27 +145,24 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
     command = np.empty(steps)
     arm_angle = np.empty(steps)
     start = maneuver_obj.start_s
-    on = False
-    u = float(reference[0])
-    update = controller.update
+    controller_on = maneuver_obj.controller_on
+    step_loop = loop.step
     measure = sim.measure_joint
     step = sim.step
-    commands: dict[str, float] = {joint: u}
+    # the loop reads the position the actuator holds only to start (the first sample)
+    holding: float | None = sim.servo_state()[joint][0]
+    commands: dict[str, float] = {joint: holding}
+    interval: float | None = None
     for k in range(steps):
         y = measure(joint)
-        r = float(reference[k])
-        if t[k] < start - 1e-9:
-            u = r
-        else:
-            if not on:
-                controller.initialize(r, y, u)
-                on = True
-            u = update(r, y, dt)
+        u = step_loop(float(reference[k]), y, interval, controller_on(float(t[k])), holding)
+        if u is not None:
+            commands[joint] = u
+        interval, holding = dt, None
         measured[k] = y
         true_angle[k] = sim.true_angle(joint)
-        command[k] = u
+        command[k] = commands[joint]
         arm_angle[k] = sim.arm_angle()
-        commands[joint] = u
         step(commands, dt)
     result = SimulationResult(controller=controller_kind, arm=arm, maneuver=maneuver_obj.kind,
                               seed=seed, joint=joint, t=t, reference=reference,

@@ -15,8 +15,8 @@ from spot_gripper.controllers import (
     CONTROLLER_TYPES,
     Controller,
     controller_from_file,
-    load_controller_file,
     make_controller,
+    read_joint_settings,
 )
 from spot_gripper.controllers.factory import read_controller_file
 from spot_gripper.controllers.loop import JointLoop
@@ -314,8 +314,7 @@ def test_factory_rejects_an_unknown_type():
 @pytest.mark.parametrize('kind', CONTROLLER_TYPES)
 def test_shipped_parameter_files_configure_their_type_with_the_papers_values(kind):
     path = config_path(f'controllers/{kind}.yaml')
-    joint_type, params = load_controller_file(path)['left_proximal']
-    assert joint_type == kind
+    assert read_joint_settings(path, 'left_proximal').type == kind
     controller = controller_from_file(path, 'left_proximal')
     assert controller.kind == kind
     laws = read_controller_file(path).settings['left_proximal'].laws
@@ -330,20 +329,20 @@ def test_shipped_parameter_files_configure_their_type_with_the_papers_values(kin
 def test_a_file_with_a_bad_key_in_an_inactive_section_is_rejected_naming_it(tmp_path):
     path = controller_file(tmp_path, 'type: pid\nl1: {gamma: 2.5, gama: 1.0}')
     with pytest.raises(ConfigError, match='left_proximal.l1.gama'):
-        load_controller_file(path)
+        read_controller_file(path)
 
 
 def test_the_l1_condition_is_enforced_for_an_active_l1_section_only(tmp_path):
     unstable = 'l1: {theta_max: 3.0}'
-    assert load_controller_file(controller_file(tmp_path, f'type: pid\n{unstable}'))
+    assert read_controller_file(controller_file(tmp_path, f'type: pid\n{unstable}'))
     with pytest.raises(ConfigError, match='left_proximal.l1.allow_unstable'):
-        load_controller_file(controller_file(tmp_path, f'type: l1\n{unstable}'))
+        read_controller_file(controller_file(tmp_path, f'type: l1\n{unstable}'))
 
 
 def test_a_file_with_an_unknown_joint_is_rejected(tmp_path):
     path = controller_file(tmp_path, 'type: pid', joints='[left_pinky]')
     with pytest.raises(ConfigError, match='left_pinky'):
-        load_controller_file(path)
+        read_controller_file(path)
 
 
 def test_controller_from_file_for_an_unconfigured_joint_names_it(tmp_path):

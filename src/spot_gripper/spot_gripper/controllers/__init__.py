@@ -7,7 +7,9 @@
   lives in the base class, once, for every law.
 - Laws: ``none`` (:class:`PassThrough`), ``pid`` (:class:`Pid`), ``indirect``
   (:class:`IndirectAdaptive`, Eqs. 7-25), ``l1`` (:class:`L1Adaptive`, Eqs. 26-46).
-- :func:`make_controller`, :func:`load_controller_file`, :func:`controller_from_file`.
+- :func:`make_controller`; from a file: :func:`read_joint_settings` (a joint's settings),
+  :meth:`JointSettings.build` (its law), :func:`controller_from_file`.
+- :class:`~.loop.JointLoop`: the one sequencer of a joint's law (start, holds, switches).
 - :mod:`.stability`: the L1 condition ``||G||_L1 L < 1`` (Eqs. 47-51).
 """
 
@@ -21,11 +23,11 @@ from spot_gripper.controllers.factory import (
     JointSettings,
     controller_from_file,
     law_specs,
-    load_controller_file,
     make_controller,
     parse_controller_parameters,
     parse_joint_section,
     read_controller_file,
+    read_joint_settings,
 )
 from spot_gripper.controllers.indirect import IndirectAdaptive
 from spot_gripper.controllers.l1 import L1Adaptive, condition_for
@@ -36,6 +38,6 @@ __all__ = [
     'CONTROLLER_TYPES', 'JOINT_SPECS', 'LAWS', 'NODE_SPECS', 'SAFETY_SPECS', 'Controller',
     'ControllerFile', 'IndirectAdaptive', 'JointSettings', 'L1Adaptive', 'ParamSpec',
     'PassThrough', 'Pid', 'condition_for', 'controller_from_file', 'law_specs',
-    'load_controller_file', 'make_controller', 'parse_controller_parameters',
-    'parse_joint_section', 'read_controller_file',
+    'make_controller', 'parse_controller_parameters', 'parse_joint_section',
+    'read_controller_file', 'read_joint_settings',
 ]

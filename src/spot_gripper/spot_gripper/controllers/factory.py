@@ -24,7 +24,7 @@ enforced for the active type only: a switch to ``l1`` is refused when it fails (
 """
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import os
 from typing import Any
 
@@ -199,22 +199,27 @@ def read_controller_file(path: str | os.PathLike) -> ControllerFile:
     return parse_controller_parameters(params, str(path))
 
 
-def load_controller_file(path: str | os.PathLike) -> dict[str, tuple[str, dict[str, Any]]]:
-    """Return ``{joint: (type, params)}`` for the joints listed in a parameter file.
+def read_joint_settings(path: str | os.PathLike, joint: str,
+                        kind: str | None = None) -> JointSettings:
+    """Return the validated settings of ``joint`` in a ``joint_controller`` file.
 
-    ``params`` is the active type's section merged with the joint's ``limits``, ready for
-    :func:`make_controller`.
+    ``kind``, when given, replaces the file's ``type`` (so one file serves every law, as
+    ``spot-gripper simulate --controller K --params FILE`` uses it); the law it selects is
+    built once here, so an ``l1`` section failing the stability condition is refused.
+    Raises :class:`ConfigError` naming the file and the problem.
     """
-    parsed = read_controller_file(path)
-    return {joint: (parsed.settings[joint].type, parsed.settings[joint].params())
-            for joint in parsed.joints}
-
-
-def controller_from_file(path: str | os.PathLike, joint: str) -> Controller:
-    """Return the controller a parameter file configures for ``joint``."""
     parsed = read_controller_file(path)
     if joint not in parsed.settings:
         raise ConfigError(f'{path}: no controller for joint {joint!r} (joints: '
                           f'{parsed.joints})')
     settings = parsed.settings[joint]
-    return make_controller(settings.type, settings.params(), f'{joint}.{settings.type}')
+    if kind is not None and kind != settings.type:
+        _law(kind, f'{joint}.type')
+        settings = replace(settings, type=kind)
+        settings.build(joint)
+    return settings
+
+
+def controller_from_file(path: str | os.PathLike, joint: str) -> Controller:
+    """Return the controller a parameter file configures for ``joint``."""
+    return read_joint_settings(path, joint).build(joint)
