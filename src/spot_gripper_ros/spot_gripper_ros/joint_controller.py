@@ -2,9 +2,10 @@
 
 Topics:
 
-- subscribes ``joint_states`` (``sensor_msgs/JointState``, the measured positions, rad) and
-  ``gripper/reference`` (``sensor_msgs/JointState``, desired positions, rad); both best
-  effort, so they match reliable and best-effort publishers;
+- subscribes ``joint_states`` (``sensor_msgs/JointState``, the measured positions, rad),
+  ``gripper/reference`` (``sensor_msgs/JointState``, desired positions, rad) and
+  ``actuator_bank/state`` (the servo positions, joint-equivalent rad: where each actuator
+  holds); all best effort, so they match reliable and best-effort publishers;
 - publishes ``actuator_bank/command`` (``sensor_msgs/JointState``): exactly one message per
   ``joint_states`` message, positions = the commands (CSTM input as joint-equivalent rad) of
   the ``joints`` parameter's joints in that order, ``header.stamp`` = the measurement's stamp;
@@ -14,12 +15,20 @@ Topics:
   internal state after each update; ``layout.dim[0].label`` lists the field names
   (comma-separated, the order of ``data``), e.g. ``command,updates,...,chi1_hat,...``;
 - ``/diagnostics`` every ``diagnostics_period`` s: per joint the law, ON/OFF, loop rate and
-  saturation, rate-limit and hold counts since start (WARN when commands were saturated or
-  held since the previous report, or no measurement has arrived yet).
+  saturation, rate-limit, hold and reference-clip counts since start (WARN when commands
+  were saturated or held, or references clipped, since the previous report, or no
+  measurement has arrived yet).
 
+Each joint runs a :class:`spot_gripper.controllers.loop.JointLoop` (its rules, in order, are
+documented there). At start (and so after a restart of this node) a joint's first command is
+the position its servo reports on ``actuator_bank/state`` (where the actuator holds), else the
+measured position; until it has either, the joint is left out of the command (its actuator
+keeps its goal). Every command, the first included, respects ``limits.command_rate_max``.
 Before any reference arrives a joint holds where it is: its reference is the first finite
-measured position (logged). A reference entry that is not finite is counted and dropped. A
-joint missing from ``joint_states`` or NaN there holds its last command (the law frozen).
+measured position (logged). A reference entry that is not finite is counted and dropped; a
+finite one outside the joint's ``[command_min, command_max]`` is clipped to it (counted,
+WARN on ``/diagnostics``). A joint missing from ``joint_states`` or NaN there holds its last
+command (the law frozen).
 
 Parameters (declared from :mod:`spot_gripper.controllers`' specs, so descriptions and ranges
 match the core): ``joints`` (read-only), ``enabled``, ``debug``, ``diagnostics_period``
@@ -75,6 +84,7 @@ NODE_NAME = 'joint_controller'
 MEASUREMENT_TOPIC = 'joint_states'
 REFERENCE_TOPIC = 'gripper/reference'
 COMMAND_TOPIC = 'actuator_bank/command'
+SERVO_STATE_TOPIC = 'actuator_bank/state'
 
 _PARAMETER_TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,
@@ -147,13 +157,14 @@ class JointController(Node):
 
         self._references: dict[str, float] = {}
         self._held_reference: dict[str, float] = {}
+        self._holding: dict[str, float] = {}   # servo positions on actuator_bank/state
         self._last_stamp: float | None = None
         self._measurements = 0
         self._window_measurements = 0
         self._window_start = self.get_clock().now()
         self._dropped_references = 0
         self._rate_hz = 0.0
-        self._diagnosed: dict[str, tuple[int, int]] = {}
+        self._diagnosed: dict[str, tuple[int, int, int]] = {}
 
         self.add_pre_set_parameters_callback(self._coerce_numbers)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -167,6 +178,8 @@ class JointController(Node):
                                  qos_profile_sensor_data)
         self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
                                  qos_profile_sensor_data)
+        self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,
+                                 qos_profile_sensor_data)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_timer(float(self.get_parameter('diagnostics_period').value),
                           self._publish_diagnostics)
@@ -174,7 +187,8 @@ class JointController(Node):
         self.get_logger().info(
             f'controlling {laws}; controllers {"ON" if self._enabled else "OFF"}; '
             f'{MEASUREMENT_TOPIC} -> {COMMAND_TOPIC}; until a reference arrives on '
-            f'{REFERENCE_TOPIC} each joint holds its first measured position')
+            f'{REFERENCE_TOPIC} each joint holds its first measured position; each joint '
+            f'starts from its servo position on {SERVO_STATE_TOPIC} (else the measured one)')
 
     # --- parameters ---------------------------------------------------------------------
 
@@ -339,6 +353,11 @@ class JointController(Node):
                 self.get_logger().info(f'{joint}: first reference {value:.4f} rad')
             self._references[joint] = value
 
+    def _on_servo_state(self, msg: JointState) -> None:
+        for joint, value in joint_positions(msg).items():
+            if joint in self._loops and math.isfinite(value):
+                self._holding[joint] = value
+
     def _on_measurement(self, msg: JointState) -> None:
         stamp = to_seconds(msg.header.stamp)
         dt = None if self._last_stamp is None else stamp - self._last_stamp
@@ -351,20 +370,37 @@ class JointController(Node):
         self._measurements += 1
         self._window_measurements += 1
         measured = joint_positions(msg)
-        commands = []
+        names, commands = [], []
         for joint in self._joints:
             loop = self._loops[joint]
             y = measured.get(joint, math.nan)
             reference = self._reference(joint, y)
             held_before = loop.law.counters.held
-            commands.append(loop.step(reference, y, dt, self._enabled))
+            clipped_before = loop.reference_clipped
+            started = loop.last_command is not None
+            command = loop.step(reference, y, dt, self._enabled, self._holding.get(joint))
+            if command is None:
+                self.get_logger().warning(
+                    f'{joint}: no position to start from (no finite measurement, no servo '
+                    f'state); no command sent', throttle_duration_sec=5.0)
+            else:
+                names.append(joint)
+                commands.append(command)
+                if not started:
+                    self.get_logger().info(
+                        f'{joint}: started at {command:.4f} rad (the '
+                        f'{"servo" if joint in self._holding else "measured"} position)')
             if loop.law.counters.held > held_before:
                 self.get_logger().warning(
                     f'{joint}: no valid measurement (NaN, missing or after a gap); command '
                     'held', throttle_duration_sec=5.0)
+            if loop.reference_clipped > clipped_before:
+                self.get_logger().warning(
+                    f'{joint}: reference {reference!r} rad outside the limits; clipped to '
+                    f'{loop.last_reference:.4f} rad', throttle_duration_sec=5.0)
             if self._debug:
                 self._publish_state(joint, loop)
-        self._commands.publish(joint_state(self._joints, commands, stamp=msg.header.stamp))
+        self._commands.publish(joint_state(names, commands, stamp=msg.header.stamp))
 
     def _reference(self, joint: str, measurement: float) -> float:
         if joint in self._references:
@@ -398,11 +434,14 @@ class JointController(Node):
             on = self._enabled and loop.enabled_here
             level = DiagnosticStatus.OK
             message = f'{loop.kind} {"ON" if on else "OFF (pass-through)"}'
-            window = (counters.saturated, counters.held)
-            previous = self._diagnosed.get(joint, (0, 0))
+            window = (counters.saturated, counters.held, loop.reference_clipped)
+            previous = self._diagnosed.get(joint, (0, 0, 0))
             self._diagnosed[joint] = window
             if self._measurements == 0:
                 level, message = DiagnosticStatus.WARN, message + f'; no {MEASUREMENT_TOPIC}'
+            elif window[2] > previous[2]:
+                level = DiagnosticStatus.WARN
+                message += '; references outside the limits clipped since the last report'
             elif window[0] > previous[0] or window[1] > previous[1]:
                 level = DiagnosticStatus.WARN
                 message += '; commands saturated or held since the last report (see counts)'
@@ -413,6 +452,7 @@ class JointController(Node):
                 'held': str(counters.held), 'stale_stamps': str(loop.stale_samples),
                 'law_switches': str(loop.switches),
                 'dropped_references': str(self._dropped_references),
+                'clipped_references': str(loop.reference_clipped),
                 'last_command_rad': f'{loop.last_command}',
             }
             array.status.append(DiagnosticStatus(

@@ -2,7 +2,8 @@
 
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -264,3 +265,50 @@ def test_an_integer_is_accepted_for_a_float_parameter_at_start_up_and_at_run_tim
         assert r.node.get_parameter('left_proximal.pid.kp').value == 1.0
     finally:
         r.close()
+
+
+RATE_STEP = 5.0 * DT  # config/controllers/pid.yaml: command_rate_max 5 rad/s
+
+
+def test_the_first_command_is_the_measured_position_not_the_reference(rig):
+    # a controller (re)started while a maneuver publishes a reference far from the joint
+    rig.reference(-0.8)
+    commands = [rig.measure(-0.3) for _ in range(30)]
+    assert commands[0] == pytest.approx(-0.3)
+    steps = np.abs(np.diff(commands))
+    assert max(steps) <= RATE_STEP + 1e-9, max(steps)
+    assert commands[-1] < -0.3  # and the law does drive the joint
+
+
+def test_the_first_command_is_where_the_servo_holds(rig):
+    servo = rig.probe.publisher('actuator_bank/state', JointState, qos_profile_sensor_data,
+                                wait_subscribers=1)
+    servo.publish(joint_state([JOINT], [-0.35]))
+    wait_for(lambda: rig.node._holding.get(JOINT) == -0.35, TIMEOUT, 'the servo state')
+    rig.reference(-0.8)
+    first = rig.measure(-0.3)
+    assert first == pytest.approx(-0.35)  # the goal the servo holds, not the joint angle
+    assert abs(rig.measure(-0.3) - first) <= RATE_STEP + 1e-9
+
+
+def test_a_reference_outside_the_limits_is_clipped_and_reported(rig):
+    rig.reference(-0.8)
+    for _ in range(5):
+        rig.measure(-0.8)
+    rig.reference(1e308)
+    for _ in range(5):
+        u = rig.measure(-0.8)
+        assert -1.75 <= u <= 0.5
+    loop = rig.node._loops[JOINT]
+    assert loop.last_reference == 0.5  # command_max of config/controllers/pid.yaml
+
+    def clipped_warning():
+        for array in reversed(rig.diagnostics):
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if status.hardware_id == JOINT and values.get('clipped_references') == '5':
+                    return status
+        return None
+    status = wait_for(clipped_warning, TIMEOUT, 'diagnostics counting 5 clipped references')
+    assert status.level == DiagnosticStatus.WARN
+    assert 'clipped' in status.message
