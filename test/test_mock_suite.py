@@ -11,6 +11,7 @@ import signal
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
@@ -162,3 +163,56 @@ def test_occlusion_bursts_never_make_the_controller_command_nan(tmp_path):
     # 40 s at 50 Hz is 2000 commands; the best-effort listener may miss a few
     assert len(commands) > 1000
     assert all(math.isfinite(v) for m in commands for v in m.position)
+
+
+def test_a_restarted_controller_starts_where_the_servo_holds_within_the_rate_limit(tmp_path):
+    # killed while OFF (goal 0) and restarted after the reference stepped to -45 deg at 20 s:
+    # the restarted controller must start where the servo holds, not at the reference
+    rate_step = 5.0 / 50.0  # config/controllers/pid.yaml: command_rate_max 5 rad/s at 50 Hz
+    with lockstep_probe() as probe:
+        commands: list[JointState] = []
+        matched: list[int] = []  # publishers of the commands matched so far (total)
+        probe.node.create_subscription(
+            JointState, 'actuator_bank/command', commands.append, QOS,
+            event_callbacks=SubscriptionEventCallbacks(
+                matched=lambda status: matched.append(status.total_count)))
+        servo = probe.subscribe('actuator_bank/state', JointState, QOS)
+        bringup = start_suite('pid', mock={'lockstep.timeout_s': 0.05}, tmp_path=tmp_path)
+        try:
+            wait_for(lambda: sim_time(commands) > 18.0, 120, 'the loop to reach t = 18 s')
+            controller = process(bringup, 'joint_controller')
+            controller.send_signal(signal.SIGKILL)
+            assert controller.wait(10) is not None
+            killed_at = sim_time(commands)
+            wait_for(lambda: sim_time(servo) > 20.5, 60, 'the mock to step past 20 s alone')
+            # the robot pauses until the restarted controller's commands reach the probe, so
+            # that the probe records them from the first one
+            mock = process(bringup, 'mock_hardware')
+            mock.send_signal(signal.SIGSTOP)
+            restarted = NodeProcess('joint_controller', controller.command[1:],
+                                    log_dir=tmp_path).start()
+            try:
+                wait_for(lambda: matched and matched[-1] >= 2, 30,
+                         'the probe to match the restarted controller')
+                mock.send_signal(signal.SIGCONT)
+                wait_for(lambda: sim_time(commands) > 26.0, 60,
+                         'commands from the restarted controller')
+            finally:
+                restarted.stop()
+        finally:
+            process(bringup, 'mock_hardware').send_signal(signal.SIGCONT)
+            bringup.stop()
+    order = np.argsort([stamp_s(m) for m in commands], kind='stable')
+    t = np.array([stamp_s(commands[i]) for i in order])
+    u = np.array([position(commands[i]) for i in order])
+    steps = np.abs(np.diff(u))
+    restart = int(np.argmax(t > killed_at))
+    assert t[restart] > 20.5  # restarted after the reference step
+    # the servo held the last goal meanwhile: the restarted controller starts there, and no
+    # goal step of the run beats the rate limit
+    at_restart = abs(u[restart] - u[restart - 1])
+    print(f'goal step at the restart: {at_restart:.4f} rad; largest of the run: '
+          f'{steps.max():.4f} rad; allowed {rate_step:.4f} rad per sample')
+    assert at_restart <= rate_step + 1e-9
+    assert steps.max() <= rate_step + 1e-9, (t[1:][steps > rate_step], steps[steps > rate_step])
+    assert u[-1] < math.radians(-30.0)  # and the restarted loop took the joint to the step

@@ -22,8 +22,10 @@ Topics:
 Each joint runs a :class:`spot_gripper.controllers.loop.JointLoop` (its rules, in order, are
 documented there). At start (and so after a restart of this node) a joint's first command is
 the position its servo reports on ``actuator_bank/state`` (where the actuator holds), else the
-measured position; until it has either, the joint is left out of the command (its actuator
-keeps its goal). Every command, the first included, respects ``limits.command_rate_max``.
+measured position (a node that has not heard the servo yet, e.g. just after a restart, starts
+there: the difference is the transmission's hysteresis offset). A joint with neither position
+is left out of the command (its actuator keeps its goal) until it has one. Every command, the
+first included, respects ``limits.command_rate_max``.
 Before any reference arrives a joint holds where it is: its reference is the first finite
 measured position (logged). A reference entry that is not finite is counted and dropped; a
 finite one outside the joint's ``[command_min, command_max]`` is clipped to it (counted,
