@@ -183,31 +183,35 @@ def test_a_restarted_controller_starts_where_the_servo_holds_within_the_rate_lim
             controller = process(bringup, 'joint_controller')
             controller.send_signal(signal.SIGKILL)
             assert controller.wait(10) is not None
-            killed_at = sim_time(commands)
             wait_for(lambda: sim_time(servo) > 20.5, 60, 'the mock to step past 20 s alone')
-            # the robot pauses until the restarted controller's commands reach the probe, so
-            # that the probe records them from the first one
-            mock = process(bringup, 'mock_hardware')
-            mock.send_signal(signal.SIGSTOP)
+            # the measurements pause (the robot, its clock and the reference run on) until
+            # the restarted controller's commands reach the probe, so that the probe records
+            # them from the first one
+            estimator = process(bringup, 'joint_estimator')
+            estimator.send_signal(signal.SIGSTOP)
+            restarted_at = sim_time(servo)  # every later command is the restarted node's
             restarted = NodeProcess('joint_controller', controller.command[1:],
                                     log_dir=tmp_path).start()
             try:
                 wait_for(lambda: matched and matched[-1] >= 2, 30,
                          'the probe to match the restarted controller')
-                mock.send_signal(signal.SIGCONT)
+                paused_at = sim_time(servo)
+                wait_for(lambda: sim_time(servo) > paused_at + 0.5, 30,
+                         'the reference and the servo state to reach the restarted controller')
+                estimator.send_signal(signal.SIGCONT)
                 wait_for(lambda: sim_time(commands) > 26.0, 60,
                          'commands from the restarted controller')
             finally:
                 restarted.stop()
         finally:
-            process(bringup, 'mock_hardware').send_signal(signal.SIGCONT)
+            process(bringup, 'joint_estimator').send_signal(signal.SIGCONT)
             bringup.stop()
     order = np.argsort([stamp_s(m) for m in commands], kind='stable')
     t = np.array([stamp_s(commands[i]) for i in order])
     u = np.array([position(commands[i]) for i in order])
     steps = np.abs(np.diff(u))
-    restart = int(np.argmax(t > killed_at))
-    assert t[restart] > 20.5  # restarted after the reference step
+    restart = int(np.argmax(t > restarted_at))
+    assert t[restart - 1] < 19.0 < 20.5 < t[restart]  # killed while OFF, back after the step
     # the servo held the last goal meanwhile: the restarted controller starts there, and no
     # goal step of the run beats the rate limit
     at_restart = abs(u[restart] - u[restart - 1])
