@@ -29,7 +29,7 @@
     watchdog_action: hold       # hold | torque_off
     update_rate: 100.0          # Hz: state read + watchdog
     diagnostics_period: 1.0
-    autostart: true             # configure + activate at start; false: ros2 lifecycle set
+    autostart: false            # true: configure + activate at start (servos powered at once)
     reconnect_period: 1.0
     recovery:                   # a servo hardware error (overload, overheating, ...):
       action: reboot            # reboot | torque_off

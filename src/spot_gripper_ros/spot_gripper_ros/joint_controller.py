@@ -458,7 +458,8 @@ class JointController(Node):
                 'last_command_rad': f'{loop.last_command}',
             }
             array.status.append(DiagnosticStatus(
-                level=level, name=f'{NODE_NAME}: {joint}', hardware_id=joint, message=message,
+                level=level, name=f'{self.get_name()}: {joint}', hardware_id=joint,
+                message=message,
                 values=[KeyValue(key=k, value=v) for k, v in values.items()]))
         self._diagnostics.publish(array)
 

@@ -289,11 +289,10 @@ def mock_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight',
             'source': 'udp', 'udp.port': int(devices_udp_port),
             'udp.bind_address': '127.0.0.1'}))
         # a pseudo-terminal served by a Python thread answers slower than a servo: give the
-        # SDK the longer timeouts of an FTDI adapter at the default latency timer, and do not
-        # let a busy simulation host trip the servos' bus watchdog
+        # SDK the longer timeouts of an FTDI adapter at the default latency timer (the servos'
+        # bus watchdog stays on: a trip on a busy host is counted and costs no recovery)
         nodes.append(NodeSpec('actuator_bank', [config_dir / 'actuator_bank.yaml'], {
-            'autostart': True, 'port': str(devices_link), 'latency_timer_ms': 16.0,
-            'bus_watchdog': 0.0}))
+            'autostart': True, 'port': str(devices_link), 'latency_timer_ms': 16.0}))
     else:
         nodes.append(NodeSpec('mock_hardware', [], mock))
     common = {'use_sim_time': True} if time_mode != 'real' else {}
