@@ -15,12 +15,16 @@ Parameters reach each node exactly as in the multi-process bring-up: a node is b
 :class:`~spot_gripper_ros.bringup.NodeSpec`'s own ``--ros-args`` (``--params-file`` for each
 parameter file, ``-p name:=value`` for each parameter) as node-local arguments (the
 ``cli_args`` of :class:`rclpy.node.Node`), so rcl parses them with the same parser and the same
-rules (node-name and ``/**`` sections, ``-p`` over files, YAML typing) as it does for a node
-process. ``--ros-args`` given to ``composed`` itself apply to every node, as global arguments: a
-``-p name:=value`` there reaches every node (and a node that does not declare it refuses to
-start), so set one node's parameter with a ``--params-file`` whose section names that node,
-e.g. ``composed --ros-args --params-file rate.yaml`` with
-``mock_hardware: {ros__parameters: {frame_rate: 240.0}}``.
+rules (node-name and ``/**`` sections, later over earlier, YAML typing) as it does for a node
+process. The ``--params-file`` and ``-p`` arguments given to ``composed`` itself after
+``--ros-args`` are the user's: they are appended to every node's own arguments, after its
+files, so a key they set wins over what a node's own file sets, as a file given last does with
+``ros2 run``. A ``-p name:=value`` there reaches every node (and a node that does not declare
+it refuses to start), so set one node's parameter with a ``--params-file`` whose section names
+that node, e.g. ``composed --use-mock-hardware false --ros-args --params-file lab.yaml`` with
+``actuator_bank: {ros__parameters: {port: /dev/spot_gripper_servos}}``. The rest of
+``--ros-args`` (remappings, ``--log-level``, ``--enclave``) applies to the whole process as
+global arguments.
 
 Prefer the single-threaded executor: in rclpy 7.1 the multi-threaded one busy-loops
 (its spin thread keeps handing tasks for callbacks whose node is still busy to the thread pool),
@@ -99,9 +103,42 @@ def node_class(executable: str) -> type[Node]:
     return cls
 
 
-def build_node(spec: NodeSpec, context: Context | None = None) -> Node:
-    """Build the node of ``spec`` in ``context`` with the spec's own ``--ros-args``."""
-    return node_class(spec.executable)(context=context, cli_args=spec.arguments())
+def build_node(spec: NodeSpec, context: Context | None = None,
+               user_arguments: Sequence[str] = ()) -> Node:
+    """Build the node of ``spec`` in ``context`` with the spec's own ``--ros-args``.
+
+    ``user_arguments`` (``--ros-args`` of :func:`user_parameter_arguments`) follow the spec's
+    own, so what they set wins.
+    """
+    return node_class(spec.executable)(context=context,
+                                       cli_args=[*spec.arguments(), *user_arguments])
+
+
+#: The ``--ros-args`` flags that give parameters, each followed by its value.
+_PARAMETER_FLAGS = ('--params-file', '-p', '--param')
+
+
+def user_parameter_arguments(argv: Sequence[str]) -> list[str]:
+    """Return the parameter arguments of the ``--ros-args`` sections of ``argv``.
+
+    The ``--params-file FILE`` and ``-p name:=value`` pairs, in the order given, as one
+    ``--ros-args`` list (empty when there are none); a flag without its value is left to rcl,
+    which reports it.
+    """
+    picked: list[str] = []
+    inside = False
+    tokens = iter(argv)
+    for token in tokens:
+        if token == '--ros-args':
+            inside = True
+        elif token == '--':
+            inside = False
+        elif inside and token in _PARAMETER_FLAGS:
+            value = next(tokens, None)
+            if value is None:
+                break
+            picked += [token, value]
+    return ['--ros-args', *picked] if picked else []
 
 
 class DrainingMultiThreadedExecutor(MultiThreadedExecutor):
@@ -135,6 +172,8 @@ class ComposedSuite:
     threads
         Worker threads of the multi-threaded executor (default: the CPUs this process may
         use).
+    user_arguments
+        ``--ros-args`` appended to every node's own (:func:`user_parameter_arguments`).
 
     Raises
     ------
@@ -144,14 +183,15 @@ class ComposedSuite:
     """
 
     def __init__(self, specs: Sequence[NodeSpec], context: Context | None = None,
-                 executor: str = 'single', threads: int | None = None) -> None:
+                 executor: str = 'single', threads: int | None = None,
+                 user_arguments: Sequence[str] = ()) -> None:
         if executor not in EXECUTORS:
             raise ValueError(f'executor must be one of {EXECUTORS}, got {executor!r}')
         self.context = context if context is not None else rclpy.get_default_context()
         self.nodes: list[Node] = []
         try:
             for spec in specs:
-                self.nodes.append(build_node(spec, self.context))
+                self.nodes.append(build_node(spec, self.context, user_arguments))
         except BaseException:
             self.destroy()
             raise
@@ -220,11 +260,14 @@ def run_composed(specs: Sequence[NodeSpec], executor: str = 'single',
                  threads: int | None = None, args: list[str] | None = None) -> int:
     """Initialise rclpy with ``args``, run ``specs`` composed; return the exit status.
 
-    0 after Ctrl-C, SIGTERM or the maneuver's end; 1 when a node cannot be built.
+    The parameter arguments of ``args``' ``--ros-args`` go to every node after its own
+    (:func:`user_parameter_arguments`). 0 after Ctrl-C, SIGTERM or the maneuver's end; 1 when
+    a node cannot be built.
     """
     rclpy.init(args=args)
     try:
-        suite = ComposedSuite(specs, executor=executor, threads=threads)
+        suite = ComposedSuite(specs, executor=executor, threads=threads,
+                              user_arguments=user_parameter_arguments(args or []))
     except ValueError as error:
         print(f'composed: cannot start: {error}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()
@@ -254,16 +297,27 @@ def run_composed(specs: Sequence[NodeSpec], executor: str = 'single',
     return 0
 
 
-def main(args: list[str] | None = None) -> None:
-    """Run the suite composed in one process; exit with :func:`run_composed`'s status."""
-    argv = list(sys.argv if args is None else ['composed', *args])
-    parser = argparse.ArgumentParser(prog='composed', description=__doc__.splitlines()[0])
+def composed_parser() -> argparse.ArgumentParser:
+    """Return the command line of ``composed``: the bring-up's choices and the executor's."""
+    parser = argparse.ArgumentParser(
+        prog='composed', description=__doc__.splitlines()[0],
+        epilog='After --ros-args: --params-file FILE and -p name:=value go to every node, '
+        'after its own parameter files (a key set there wins); the rest applies to the '
+        'whole process.')
     add_arguments(parser)
     parser.add_argument('--executor', choices=EXECUTORS, default='single',
                         help='one thread for every callback (default), or a thread pool '
                         '(slower: rclpy 7.1 busy-loops it)')
-    parser.add_argument('--threads', type=int, default=None,
-                        help='worker threads of the multi-threaded executor')
+    parser.add_argument('--threads', type=int, default=None, metavar='N',
+                        help='worker threads of the multi-threaded executor (default: the '
+                        'CPUs this process may use)')
+    return parser
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the suite composed in one process; exit with :func:`run_composed`'s status."""
+    argv = list(sys.argv if args is None else ['composed', *args])
+    parser = composed_parser()
     options = parser.parse_args(remove_ros_args(argv)[1:])
     if options.threads is not None and options.threads < 1:
         parser.error('--threads must be at least 1')
@@ -271,7 +325,7 @@ def main(args: list[str] | None = None) -> None:
         specs = bringup_nodes(options.controller, options.arm, options.maneuver,
                               options.use_mock_hardware == 'true', options.time_mode,
                               options.real_time_factor, options.seed, options.duration,
-                              options.record)
+                              options.record, mock_mode=options.mock_mode)
     except ValueError as error:
         parser.error(str(error))
     sys.exit(run_composed(specs, options.executor, options.threads, argv))

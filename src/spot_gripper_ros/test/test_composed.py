@@ -7,8 +7,10 @@ the maneuver is complete; in real time the mock reports the loop's latency; SIGT
 it cleanly.
 """
 
+import argparse
 import math
 import signal
+import socket
 
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
@@ -18,8 +20,10 @@ from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.config import flatten, load_yaml, node_parameters
-from spot_gripper_ros.bringup import NodeSpec, bringup_nodes
-from spot_gripper_ros.composed import ComposedSuite
+from spot_gripper.dynamixel.emulator import Mx28BusEmulator
+from spot_gripper_ros.bringup import NodeSpec, add_arguments, bringup_nodes
+from spot_gripper_ros.composed import ComposedSuite, composed_parser
+from spot_gripper_ros.composed import main as composed_main
 from spot_gripper_ros.processes import NodeProcess
 from spot_gripper_ros.testing import Probe, wait_for
 
@@ -142,3 +146,62 @@ def test_sigterm_stops_every_node_cleanly_in_real_time(tmp_path):
         assert composed.wait(30.0) == 0, composed.output()
     assert 'shutdown requested; 4 nodes destroyed' in composed.output()
     assert 'Traceback' not in composed.output()
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+def test_a_users_params_file_overrides_what_a_nodes_own_file_sets(tmp_path):
+    # The robot bring-up: the bank's own file says port /dev/ttyUSB0; the lab's file, given
+    # last on the command line as with ros2 run, points it at the servo bus here.
+    with Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=2.0) as bus:
+        lab = tmp_path / 'lab.yaml'
+        lab.write_text(
+            'actuator_bank:\n  ros__parameters:\n'
+            f'    port: {bus.path}\n    latency_timer_ms: 16.0\n    bus_watchdog: 0.0\n'
+            'phasespace_bridge:\n  ros__parameters:\n'
+            f'    udp: {{port: {free_udp_port()}}}\n', encoding='utf-8')
+        with Probe() as probe:
+            diagnostics = probe.subscribe('/diagnostics', DiagnosticArray, 50)
+            with NodeProcess('composed', ['--use-mock-hardware', 'false', '--duration', '600',
+                                          '--ros-args', '--params-file', str(lab)],
+                             log_dir=tmp_path) as composed:
+                bus_status = wait_for(lambda: bank_bus_status(diagnostics, bus.path)
+                                      or composed.returncode is not None, 60.0,
+                                      'the bank to report its bus on the port of the lab file')
+                assert bus_status is not True, composed.output()
+                assert bus_status['connected'] == 'true', bus_status
+                composed.send_signal(signal.SIGTERM)
+                assert composed.wait(30.0) == 0, composed.output()
+    assert 'on /dev/ttyUSB0' not in composed.output()
+    assert 'Traceback' not in composed.output()
+
+
+def bank_bus_status(diagnostics: list, port: str) -> dict | None:
+    """Return the values of the bank's bus status once it reports ``port`` configured."""
+    for msg in reversed(diagnostics):
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name == 'actuator_bank: bus' and status.hardware_id == port \
+                    and 'connected' in values:
+                return values
+    return None
+
+
+def test_every_option_composed_adds_has_help_text(capsys):
+    with pytest.raises(SystemExit) as status:
+        composed_main(['--help'])
+    assert status.value.code == 0
+    shown = capsys.readouterr().out
+    bringup = argparse.ArgumentParser()
+    add_arguments(bringup)  # the bring-up's choices: their help text is the launcher's
+    shared = {action.dest for action in bringup._actions}
+    own = [action for action in composed_parser()._actions
+           if action.option_strings and action.dest not in shared]
+    assert {action.dest for action in own} >= {'executor', 'threads'}
+    for action in own:
+        assert action.help, action.dest
+        assert action.option_strings[-1] in shown
