@@ -1,11 +1,23 @@
 """Bags written by spot_gripper.bags read back whole, also with rosbags' own reader."""
 
+import io
 import math
 import shutil
+import sqlite3
 
 import numpy as np
 import pytest
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
+from rosbags.rosbag2.storage_mcap import McapReader, read_string
+import yaml
 
 from spot_gripper.bags import (
     STORAGES,
@@ -245,3 +257,93 @@ def test_stamps_of_a_topic_without_header_are_nan(tmp_path):
     series = read_stamp_topics(tmp_path / 'plain', ['level', 'joint_states'])
     assert np.isnan(series['level'][0]).all() and list(series['level'][1]) == [5.0]
     assert list(series['joint_states'][0]) == [2.5]
+
+
+def _mcap_channel_metadata(bag):
+    """Return ``{topic: {key: value}}`` of a closed MCAP file's channels, read by rosbags."""
+    reader = McapReader(next(bag.glob('*.mcap')))
+    reader.open()
+    try:
+        result = {}
+        for channel in reader.channels.values():
+            stream, pairs = io.BytesIO(channel.metadata), {}
+            while stream.tell() < len(channel.metadata):
+                key = read_string(stream)
+                pairs[key] = read_string(stream)
+            result[channel.topic] = pairs
+        return result
+    finally:
+        reader.close()
+
+
+LATCHED = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
+              QosTime(2147483647, 4294967295), QosTime(2147483647, 4294967295),
+              QosLiveliness.AUTOMATIC, QosTime(2147483647, 4294967295), False)
+
+
+@pytest.mark.parametrize(('environment', 'distro'), [(None, 'jazzy'), ('kilted', 'kilted')])
+@pytest.mark.parametrize('storage', STORAGES)
+def test_a_bag_names_its_distro_and_type_hashes_as_rosbag2_jazzy_does(
+        tmp_path, monkeypatch, storage, environment, distro):
+    if environment is None:
+        monkeypatch.delenv('ROS_DISTRO', raising=False)
+    else:
+        monkeypatch.setenv('ROS_DISTRO', environment)
+    path = tmp_path / 'run'
+    with BagWriter(path, storage=storage) as bag:
+        bag.add_topic('/gripper/reference', 'sensor_msgs/msg/JointState', [LATCHED])
+        bag.add_topic('/level', 'std_msgs/msg/Float64')
+        bag.write('/gripper/reference', 1, joint_state_message(['a'], [0.5]))
+    with Reader(path) as reader:  # the independent reader, from metadata.yaml
+        assert reader.ros_distro == distro
+        digests = {c.topic: c.digest for c in reader.connections}
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    # RIHS01: sha256 of the type description, as Jazzy's rosidl computes it for the type
+    assert digests == {'/gripper/reference': TYPESTORE.hash_rihs01('sensor_msgs/msg/JointState'),
+                       '/level': TYPESTORE.hash_rihs01('std_msgs/msg/Float64')}
+    assert digests['/level'].startswith('RIHS01_') and len(digests['/level']) == 71
+    assert qos == {'/gripper/reference': [LATCHED], '/level': []}
+    if storage == 'mcap':
+        channels = _mcap_channel_metadata(path)
+        for topic, type_hash in digests.items():
+            assert set(channels[topic]) == {'offered_qos_profiles', 'topic_type_hash'}
+            assert channels[topic]['topic_type_hash'] == type_hash
+        assert yaml.safe_load(channels['/gripper/reference']['offered_qos_profiles'])[0][
+            'durability'] == 'transient_local'
+    else:
+        connection = sqlite3.connect(next(path.glob('*.db3')))
+        try:
+            assert connection.execute('SELECT ros_distro FROM schema').fetchone() == (distro,)
+        finally:
+            connection.close()
+
+
+@pytest.mark.parametrize('storage', STORAGES)
+def test_what_the_metadata_would_hold_is_on_disk_before_close(tmp_path, storage, monkeypatch):
+    # A bag whose writer dies before it closed it: topics added, a few messages flushed.
+    monkeypatch.setenv('ROS_DISTRO', 'jazzy')
+    cut = tmp_path / 'cut'
+    with BagWriter(tmp_path / 'live', storage=storage,
+                   custom_data={'case': 'bent_sine_l1'}) as bag:
+        bag.add_topic('/gripper/reference', 'sensor_msgs/msg/JointState', [LATCHED])
+        bag.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        bag.write('/joint_states', 5, joint_state_message(['a'], [0.5]))
+        bag.flush()
+        bag.add_topic('/level', 'std_msgs/msg/Float64')  # added after the last flush
+        shutil.copytree(tmp_path / 'live', cut)
+    assert main(['bag-recover', str(cut)]) == 0
+    recovered = tmp_path / 'cut_recovered'
+    info = yaml.safe_load((recovered / 'metadata.yaml').read_text(encoding='utf-8'))
+    info = info['rosbag2_bagfile_information']
+    assert info['custom_data'] == {'case': 'bent_sine_l1'}
+    assert info['ros_distro'] == 'jazzy'
+    assert info['storage_identifier'] == storage
+    topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
+    assert {name: t['message_count'] for name, t in topics.items()} == {
+        '/gripper/reference': 0, '/joint_states': 1, '/level': 0}
+    with Reader(recovered) as reader:
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+        assert reader.message_count == 1
+    assert qos['/gripper/reference'] == [LATCHED]
+    with BagReader(recovered) as reader:
+        assert reader.custom_data == {'case': 'bent_sine_l1'}

@@ -24,10 +24,15 @@ Parameters (all read-only; see ``config/recorder.yaml``):
   groups trials by it.
 - ``diagnostics_period``: seconds between status messages on ``/diagnostics`` (0: none).
 
+The bag names the ROS distribution of the environment (``ROS_DISTRO``, else ``jazzy``) and
+each topic's type hash (RIHS01, as the publishers announce it on the graph), as ``ros2 bag
+record`` on Jazzy writes them.
+
 Ctrl-C and SIGTERM end the spin; :meth:`Recorder.destroy_node` then closes the bag, so it
-reads back whole. A recorder that is killed outright leaves no ``metadata.yaml``; what it had
-flushed (every ``flush_period``) is rebuilt into a complete bag by
-``spot-gripper bag-recover BAG``.
+reads back whole. A recorder that is killed outright leaves no ``metadata.yaml``, but what it
+would have held is already on disk: the ``case`` label and distribution from the start, each
+topic with its offered QoS as soon as it is subscribed. ``spot-gripper bag-recover BAG``
+rebuilds a complete bag from that and the messages flushed (every ``flush_period``).
 """
 
 from collections.abc import Sequence
@@ -65,7 +70,7 @@ from spot_gripper.bags import STORAGES, BagError, BagWriter
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import reject_undeclared
 
-#: The experiment topics (design.md) recorded by default.
+#: The experiment topics recorded by default.
 EXPERIMENT_TOPICS: tuple[str, ...] = (
     'joint_states',
     'gripper/reference',

@@ -1,17 +1,22 @@
 """The recorder executable leaves a whole bag behind when stopped by SIGTERM or SIGINT."""
 
+import io
+import json
 import signal
 
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
-from rosbags.interfaces import QosReliability
+from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.rosbag2 import Reader
+from rosbags.rosbag2.storage_mcap import McapReader, read_string
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64
+import yaml
 
 from spot_gripper.bags import BagReader, read_joint_states, recover_bag
+from spot_gripper.cli import main as spot_gripper
 from spot_gripper.config import config_path
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
@@ -198,3 +203,126 @@ def test_a_killed_recorder_leaves_what_it_flushed_recoverable(tmp_path):
     assert counts['/joint_states'] == 30
     decoded, _ = _read_all(recovered)
     assert [m.position[0] for m in decoded['/joint_states']] == [float(i) for i in range(30)]
+
+
+def _channel_metadata(bag):
+    """Return ``{topic: {key: value}}`` of the MCAP channel records, read by rosbags."""
+    reader = McapReader(next(bag.glob('*.mcap')))
+    reader.open()
+    try:
+        result = {}
+        for channel in reader.channels.values():
+            stream, pairs = io.BytesIO(channel.metadata), {}
+            while stream.tell() < len(channel.metadata):
+                key = read_string(stream)
+                pairs[key] = read_string(stream)
+            result[channel.topic] = pairs
+        return result
+    finally:
+        reader.close()
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_a_recorded_bag_carries_the_distro_and_the_publishers_type_hashes(
+        tmp_path, storage, monkeypatch):
+    monkeypatch.delenv('ROS_DISTRO', raising=False)  # the recorder falls back to jazzy
+    bag = tmp_path / 'hashes'
+    recorder = _recorder(bag, storage=storage)
+    try:
+        with Probe() as probe:
+            diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1,
+                                     timeout=TIMEOUT)
+            markers = probe.publisher('phasespace/markers', PointCloud2,
+                                      qos_profile_sensor_data, wait_subscribers=1,
+                                      timeout=TIMEOUT)
+            # the hash each publisher announces on the graph, as rosbag2 records it
+            announced = {topic: str(probe.node.get_publishers_info_by_topic(topic)[0]
+                                    .topic_type_hash)
+                         for topic in ('/joint_states', '/phasespace/markers')}
+            states.publish(joint_state(['left_proximal'], [0.1], stamp=to_stamp(1.0)))
+            markers.publish(marker_cloud([1], [1.0], [[0.1, 0.2, 0.3]], stamp=to_stamp(1.0)))
+            wait_for(lambda: _recorded_counts(diagnostics).get('/joint_states') == 1, TIMEOUT,
+                     'the recorder to write a joint state')
+        recorder.send_signal(signal.SIGINT)
+        _assert_clean_exit(recorder)
+    finally:
+        recorder.stop()
+    assert all(h.startswith('RIHS01_') and len(h) == 71 for h in announced.values()), announced
+    with Reader(bag) as reader:
+        assert reader.ros_distro == 'jazzy'
+        digests = {c.topic: c.digest for c in reader.connections}
+    for topic, type_hash in announced.items():
+        assert digests[topic] == type_hash
+    if storage == 'mcap':  # the channel records, as rosbag2_storage_mcap writes them
+        channels = _channel_metadata(bag)
+        for topic, type_hash in announced.items():
+            assert channels[topic]['topic_type_hash'] == type_hash
+            assert 'offered_qos_profiles' in channels[topic]
+
+
+# Each kill: (storage, flush period). A long flush period kills the recorder with messages
+# still in memory; what metadata.yaml would have held must be recoverable all the same.
+KILLS = [('mcap', 0.05), ('sqlite3', 0.05), ('mcap', 0.5)]
+
+
+@pytest.mark.parametrize(('storage', 'flush_period'), KILLS)
+def test_a_killed_recording_keeps_its_case_and_offered_qos_through_bag_recover(
+        tmp_path, storage, flush_period, capsys):
+    bag = tmp_path / 'killed'
+    recorder = _recorder(bag, storage=storage, flush_period=flush_period,
+                         topics=['joint_states', 'gripper/reference', 'phasespace/markers'],
+                         case='bent_sine_l1')
+    latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    try:
+        with Probe() as probe:
+            diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+            states = probe.publisher('joint_states', JointState, DEPTH, wait_subscribers=1,
+                                     timeout=TIMEOUT)
+            references = probe.publisher('gripper/reference', JointState, latched,
+                                         wait_subscribers=1, timeout=TIMEOUT)
+            markers = probe.publisher('phasespace/markers', PointCloud2,
+                                      qos_profile_sensor_data, wait_subscribers=1,
+                                      timeout=TIMEOUT)
+            sent = []
+
+            def publish() -> None:  # a reference that steps away, and the joint following it
+                k = len(sent)
+                sent.append(k)
+                stamp = to_stamp(10.0 + 0.02 * k)
+                target = 0.0 if k < 10 else -0.3
+                references.publish(joint_state(['left_proximal'], [target], stamp=stamp))
+                states.publish(joint_state(['left_proximal'], [target + 0.01], stamp=stamp))
+                markers.publish(marker_cloud([1], [1.0], [[0.1, 0.2, 0.3]], stamp=stamp))
+
+            probe.node.create_timer(0.01, publish)
+            wait_for(lambda: _recorded_counts(diagnostics).get('/joint_states', 0) > 60,
+                     TIMEOUT, 'the recorder to write messages')
+            reports = len(diagnostics)
+            wait_for(lambda: len(diagnostics) >= reports + 2, TIMEOUT, 'two more status reports')
+            recorder.send_signal(signal.SIGKILL)  # mid-recording, messages still coming
+            assert recorder.wait(TIMEOUT) == -signal.SIGKILL
+    finally:
+        recorder.stop()
+    assert not (bag / 'metadata.yaml').exists()
+
+    assert spot_gripper(['bag-recover', str(bag)]) == 0
+    recovered = tmp_path / 'killed_recovered'
+    metadata = yaml.safe_load((recovered / 'metadata.yaml').read_text(encoding='utf-8'))
+    assert metadata['rosbag2_bagfile_information']['custom_data'] == {'case': 'bent_sine_l1'}
+    with Reader(recovered) as reader:  # the independent reader
+        assert reader.ros_distro == 'jazzy'
+        offered = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+        assert reader.message_count > 0
+    reference_qos, = offered['/gripper/reference']
+    assert reference_qos.reliability == QosReliability.RELIABLE
+    assert reference_qos.durability == QosDurability.TRANSIENT_LOCAL
+    assert offered['/joint_states'][0].reliability == QosReliability.RELIABLE
+    assert offered['/phasespace/markers'][0].reliability == QosReliability.BEST_EFFORT
+
+    capsys.readouterr()
+    assert spot_gripper(['analyze', str(recovered), '--out', str(tmp_path / 'report'),
+                         '--no-figures', '--min-steady', '0.1', '--json']) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert list(report['cases']) == ['bent_sine_l1']

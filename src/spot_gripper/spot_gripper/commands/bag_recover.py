@@ -2,7 +2,9 @@
 
 A recorder stopped by Ctrl-C or SIGTERM closes its bag. One that was killed (SIGKILL, power
 loss) leaves the storage file without ``metadata.yaml``; the messages it had flushed (every
-``flush_period`` seconds) are still there. This copies them into a new, complete bag
+``flush_period`` seconds) are still there, and so is what the metadata would have held: the
+topics with their offered QoS and type hashes, the ``case`` label and the other
+``custom_data``, the ROS distribution. This copies them into a new, complete bag
 (:func:`spot_gripper.bags.recover_bag`), default ``<BAG>_recovered``; the original stays as it
 was. Bags from ``ros2 bag record`` have ``ros2 bag reindex`` for the same purpose.
 """
@@ -11,7 +13,7 @@ import argparse
 import json
 import sys
 
-from spot_gripper.bags import BagError, recover_bag
+from spot_gripper.bags import BagError, BagReader, recover_bag
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,13 +27,17 @@ def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit status."""
     try:
         output, counts = recover_bag(args.bag, args.output)
+        with BagReader(output) as recovered:
+            custom_data = recovered.custom_data
     except BagError as error:
         print(f'spot-gripper bag-recover: {error}', file=sys.stderr)
         return 1
     if args.json:
-        print(json.dumps({'bag': str(args.bag), 'output': str(output), 'counts': counts}))
+        print(json.dumps({'bag': str(args.bag), 'output': str(output), 'counts': counts,
+                          'custom_data': custom_data}))
         return 0
-    print(f'{output}: {sum(counts.values())} messages recovered')
+    print(f'{output}: {sum(counts.values())} messages recovered'
+          + ''.join(f', {key} {value}' for key, value in custom_data.items()))
     for topic, count in counts.items():
         print(f'  {topic:32s} {count}')
     return 0
