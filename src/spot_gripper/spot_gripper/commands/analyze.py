@@ -157,6 +157,17 @@ def case_summary(name: str, trials: list[Trial], settle_s: float) -> tuple[CaseT
                     'mean_trajectory': mean_metrics, 'windows': windows}
 
 
+def _output_problem(out: Path) -> str:
+    """Return why ``out`` cannot be the report directory ('' when it can be)."""
+    for directory in (out, *out.parents):
+        if directory.exists():
+            if directory.is_dir():
+                return ''
+            return (f'{directory} is not a directory' if directory == out else
+                    f'{directory} is a file, not a directory')
+    return ''
+
+
 def _safe_name(name: str) -> str:
     return re.sub(r'[^A-Za-z0-9_.-]+', '_', name).strip('_') or 'case'
 
@@ -177,6 +188,11 @@ def _format(value: float) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit status."""
+    out = Path(args.out)
+    problem = _output_problem(out)
+    if problem:
+        print(f'spot-gripper analyze: --out {out}: {problem}', file=sys.stderr)
+        return 1
     trials: list[Trial] = []
     for path in args.bags:
         try:
@@ -184,19 +200,35 @@ def run(args: argparse.Namespace) -> int:
         except (BagError, ValueError) as error:
             print(f'spot-gripper analyze: {error}', file=sys.stderr)
             return 1
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        report = _write_report(trials, args, out)
+    except ValueError as error:
+        print(f'spot-gripper analyze: {error}', file=sys.stderr)
+        return 1
+    except OSError as error:
+        print(f'spot-gripper analyze: --out {out}: cannot write the report '
+              f'({error.strerror}: {error.filename})', file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(_finite(report), indent=2))
+        return 0
+    _print_report(report)
+    return 0
+
+
+def _write_report(trials: list[Trial], args: argparse.Namespace, out: Path) -> dict[str, Any]:
+    """Write each case's figure, ``metrics.csv`` and ``summary.json`` into ``out``.
+
+    Return the report; raises ValueError for a case that cannot be summarised, OSError for a
+    file that cannot be written.
+    """
     cases: dict[str, list[Trial]] = {}
     for trial in trials:
         cases.setdefault(trial.case, []).append(trial)
-
     report: dict[str, Any] = {'joint': args.joint, 'out': str(out), 'cases': {}}
     for name, members in cases.items():
-        try:
-            traces, summary = case_summary(name, members, args.settle)
-        except ValueError as error:
-            print(f'spot-gripper analyze: {error}', file=sys.stderr)
-            return 1
+        traces, summary = case_summary(name, members, args.settle)
         figure = None
         if not args.no_figures:
             figure = str(tracking_figure(traces, out / f'{_safe_name(name)}.png',
@@ -214,11 +246,7 @@ def run(args: argparse.Namespace) -> int:
     _write_csv(out / 'metrics.csv', trials)
     (out / 'summary.json').write_text(json.dumps(_finite(report), indent=2) + '\n',
                                       encoding='utf-8')
-    if args.json:
-        print(json.dumps(_finite(report), indent=2))
-        return 0
-    _print_report(report)
-    return 0
+    return report
 
 
 def _write_csv(path: Path, trials: list[Trial]) -> None:
