@@ -303,6 +303,7 @@ def test_a_bag_names_its_distro_and_type_hashes_as_rosbag2_jazzy_does(
                        '/level': TYPESTORE.hash_rihs01('std_msgs/msg/Float64')}
     assert digests['/level'].startswith('RIHS01_') and len(digests['/level']) == 71
     assert qos == {'/gripper/reference': [LATCHED], '/level': []}
+    assert '&id' not in (path / 'metadata.yaml').read_text(encoding='utf-8')  # plain YAML
     if storage == 'mcap':
         channels = _mcap_channel_metadata(path)
         for topic, type_hash in digests.items():

@@ -303,12 +303,15 @@ class BagWriter:
         file_name = f'{self.path.name}.{"mcap" if self.storage == "mcap" else "db3"}'
         first, last = self._time_range_ns or (0, 0)
         count = sum(self.counts.values())
-        times = {'starting_time': {'nanoseconds_since_epoch': first},
-                 'duration': {'nanoseconds': last - first}}
+
+        def times() -> dict[str, dict[str, int]]:  # fresh each time: YAML without aliases
+            return {'starting_time': {'nanoseconds_since_epoch': first},
+                    'duration': {'nanoseconds': last - first}}
+
         return {
             'version': METADATA_VERSION,
             'storage_identifier': self.storage,
-            **times,
+            **times(),
             'message_count': count,
             'topics_with_message_count': [
                 {'topic_metadata': {
@@ -320,7 +323,7 @@ class BagWriter:
             'compression_format': '',
             'compression_mode': '',
             'relative_file_paths': [file_name],
-            'files': [{'path': file_name, **times, 'message_count': count}],
+            'files': [{'path': file_name, **times(), 'message_count': count}],
             'custom_data': dict(self.custom_data),
             'ros_distro': self.ros_distro,
         }
