@@ -34,6 +34,7 @@
   <exec_depend>rosbag2</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>dynamixel_sdk</test_depend>    <!-- the bank tests talk to the emulator over the SDK -->
 
   <export>
     <build_type>ament_python</build_type>
