@@ -60,6 +60,7 @@ from rclpy.executors import (
     MultiThreadedExecutor,
     SingleThreadedExecutor,
 )
+from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
@@ -200,6 +201,11 @@ class ComposedSuite:
             else DrainingMultiThreadedExecutor(num_threads=threads, context=self.context))
         for node in self.nodes:
             self.executor.add_node(node)
+        # As the robot launch does: a lifecycle node that does not start itself (the actuator
+        # bank with autostart false) is configured now and activated only when asked.
+        for spec, node in zip(specs, self.nodes, strict=True):
+            if isinstance(node, LifecycleNode) and spec.parameters.get('autostart') is False:
+                node.trigger_configure()
 
     def node(self, name: str) -> Node:
         """Return the node called ``name``."""

@@ -166,7 +166,9 @@ def test_a_users_params_file_overrides_what_a_nodes_own_file_sets(tmp_path):
             f'    udp: {{port: {free_udp_port()}}}\n', encoding='utf-8')
         with Probe() as probe:
             diagnostics = probe.subscribe('/diagnostics', DiagnosticArray, 50)
+            # on the robot the maneuver runs only recorded
             with NodeProcess('composed', ['--use-mock-hardware', 'false', '--duration', '600',
+                                          '--record', str(tmp_path / 'bag'),
                                           '--ros-args', '--params-file', str(lab)],
                              log_dir=tmp_path) as composed:
                 bus_status = wait_for(lambda: bank_bus_status(diagnostics, bus.path)
