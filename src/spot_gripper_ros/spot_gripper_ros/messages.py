@@ -103,34 +103,46 @@ MARKER_DTYPE = np.dtype({
     'offsets': [0, 4, 8, 12, 16],
     'itemsize': 20,
 })
+# The same layout as five little-endian 4-byte words per point (x, y, z, id, cond): packing
+# and unpacking are whole-array operations on a (N, 5) view, with no loop over fields.
+_WORDS_PER_MARKER = MARKER_DTYPE.itemsize // 4
+_ID_WORD, _COND_WORD = 3, 4
+_FLOAT_WORD = np.dtype('<f4')
+_UINT_WORD = np.dtype('<u4')
+_MARKER_POINT_FIELDS = tuple(PointField(name=n, offset=o, datatype=t, count=1)
+                             for n, o, t in MARKER_FIELDS)
 
 
 def marker_cloud(ids: Sequence[int], cond: Sequence[float], xyz_m: np.ndarray,
                  stamp: Time | None = None, frame_id: str = 'phasespace') -> PointCloud2:
-    """Pack one PhaseSpace frame as a ``PointCloud2``; untracked markers get NaN positions."""
+    """Pack one PhaseSpace frame as a ``PointCloud2``; untracked markers get NaN positions.
+
+    The message's ``fields`` are shared ``PointField`` objects of the marker layout (built
+    once); do not modify them in place.
+    """
     ids = np.asarray(ids, dtype=np.uint32)
     cond = np.asarray(cond, dtype=np.float32)
     xyz = np.asarray(xyz_m, dtype=np.float32).reshape(-1, 3)
     if not (len(ids) == len(cond) == len(xyz)):
         raise ValueError(f'marker frame: {len(ids)} ids, {len(cond)} cond, {len(xyz)} points')
-    points = np.zeros(len(ids), dtype=MARKER_DTYPE)
-    points['id'] = ids
-    points['cond'] = cond
+    words = np.empty((len(ids), _WORDS_PER_MARKER), dtype=_FLOAT_WORD)
     tracked = cond > 0
-    for axis, column in zip('xyz', xyz.T, strict=True):
-        points[axis] = np.where(tracked, column, np.float32(np.nan))
+    np.copyto(words[:, :3], xyz)
+    words[~tracked, :3] = np.nan
+    words[:, _ID_WORD].view(_UINT_WORD)[:] = ids
+    words[:, _COND_WORD] = cond
     msg = PointCloud2()
     if stamp is not None:
         msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.height = 1
-    msg.width = len(points)
-    msg.fields = [PointField(name=n, offset=o, datatype=t, count=1) for n, o, t in MARKER_FIELDS]
+    msg.width = len(words)
+    msg.fields = list(_MARKER_POINT_FIELDS)
     msg.is_bigendian = False
     msg.point_step = MARKER_DTYPE.itemsize
     msg.row_step = msg.point_step * msg.width
     msg.is_dense = bool(tracked.all())
-    msg.data = points.tobytes()
+    msg.data = words.tobytes()
     return msg
 
 
@@ -138,18 +150,19 @@ def marker_arrays(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     """Unpack a marker ``PointCloud2``: ``(ids uint32, cond float32, xyz float64 (N, 3) m)``.
 
     Raises ``ValueError`` when the fields are not the marker layout. Untracked markers
-    (cond <= 0) come back with NaN positions whatever the message carried.
+    (cond <= 0) come back with NaN positions whatever the message carried. The arrays are
+    new (they do not share the message's buffer).
     """
     layout = tuple((f.name, f.offset, f.datatype) for f in msg.fields)
     if layout != MARKER_FIELDS or msg.point_step != MARKER_DTYPE.itemsize or msg.is_bigendian:
         raise ValueError(f'not a marker cloud: fields {[f.name for f in msg.fields]}, '
                          f'point_step {msg.point_step}')
     count = msg.width * msg.height
-    data = bytes(msg.data)
+    data = msg.data  # array.array('B') from rclpy, or any bytes-like object: no copy
     if len(data) != count * MARKER_DTYPE.itemsize:
         raise ValueError(f'marker cloud: {len(data)} bytes for {count} points')
-    points = np.frombuffer(data, dtype=MARKER_DTYPE)
-    xyz = np.stack([points[a].astype(np.float64) for a in 'xyz'], axis=1)
-    cond = points['cond'].copy()
+    words = np.frombuffer(data, dtype=_FLOAT_WORD).reshape(count, _WORDS_PER_MARKER)
+    cond = words[:, _COND_WORD].copy()
+    xyz = words[:, :3].astype(np.float64)
     xyz[~(cond > 0)] = np.nan
-    return points['id'].copy(), cond, xyz
+    return words[:, _ID_WORD].view(_UINT_WORD).copy(), cond, xyz

@@ -1,0 +1,108 @@
+"""Marker frames as PointCloud2: packed byte for byte as the layout says, unpacked exactly.
+
+The reference packing here writes each field of a numpy structured array of the documented
+layout (x, y, z float32 at 0/4/8, id uint32 at 12, cond float32 at 16, 20 bytes a point) by
+name, the way the message was first packed; the conversion must give the same serialised
+message and the same arrays back, through a real serialise/deserialise as a subscriber sees it.
+"""
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import PointCloud2, PointField
+
+from spot_gripper_ros.messages import marker_arrays, marker_cloud, to_stamp
+
+LAYOUT = np.dtype({'names': ['x', 'y', 'z', 'id', 'cond'],
+                   'formats': ['<f4', '<f4', '<f4', '<u4', '<f4'],
+                   'offsets': [0, 4, 8, 12, 16], 'itemsize': 20})
+
+
+def reference_cloud(ids, cond, xyz, stamp, frame_id) -> PointCloud2:
+    """Pack a frame field by field in the documented layout."""
+    cond = np.asarray(cond, dtype=np.float32)
+    xyz = np.asarray(xyz, dtype=np.float32).reshape(-1, 3)
+    points = np.zeros(len(cond), dtype=LAYOUT)
+    points['id'] = np.asarray(ids, dtype=np.uint32)
+    points['cond'] = cond
+    for axis, column in zip('xyz', xyz.T, strict=True):
+        points[axis] = np.where(cond > 0, column, np.float32(np.nan))
+    msg = PointCloud2()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = 1, len(points)
+    msg.fields = [PointField(name=name, offset=LAYOUT.fields[name][1],
+                             datatype=PointField.UINT32 if name == 'id' else PointField.FLOAT32,
+                             count=1) for name in LAYOUT.names]
+    msg.is_bigendian = False
+    msg.point_step, msg.row_step = 20, 20 * len(points)
+    msg.is_dense = bool((cond > 0).all())
+    msg.data = points.tobytes()
+    return msg
+
+
+def frames():
+    rng = np.random.default_rng(11)
+    for count in (0, 1, 11, 24):
+        cond = rng.uniform(-1.0, 2.0, count)
+        if count > 2:
+            cond[1] = np.nan   # a NaN condition is untracked
+            cond[2] = 0.0      # so is cond 0
+        ids = rng.integers(0, 2**32, count, dtype=np.uint64).astype(np.uint32)
+        ids[:2] = [0, 2**32 - 1][:count]  # the extremes of the id word
+        yield ids, cond, rng.normal(0.0, 2.0, (count, 3))
+    yield [3, 4], [1.0, 1.0], [[0.1, 0.2, 0.3], [1e-30, -1e30, np.inf]]  # all tracked
+
+
+@pytest.mark.parametrize('frame', list(frames()), ids=lambda f: f'{len(f[0])}_markers')
+def test_a_frame_packs_as_the_layout_and_unpacks_exactly(frame):
+    ids, cond, xyz = frame
+    stamp = to_stamp(1234.5678)
+    packed = marker_cloud(ids, cond, xyz, stamp=stamp, frame_id='phasespace')
+    expected = reference_cloud(ids, cond, xyz, stamp, 'phasespace')
+    assert serialize_message(packed) == serialize_message(expected)
+    received = deserialize_message(serialize_message(packed), PointCloud2)
+    for msg in (packed, received):
+        got_ids, got_cond, got_xyz = marker_arrays(msg)
+        assert got_ids.dtype == np.uint32 and got_cond.dtype == np.float32
+        assert got_xyz.dtype == np.float64 and got_xyz.shape == (len(cond), 3)
+        np.testing.assert_array_equal(got_ids, np.asarray(ids, dtype=np.uint32))
+        np.testing.assert_array_equal(got_cond, np.asarray(cond, dtype=np.float32))
+        tracked = np.asarray(cond, dtype=np.float32) > 0
+        np.testing.assert_array_equal(
+            got_xyz[tracked], np.asarray(xyz, dtype=np.float32).reshape(-1, 3)[tracked])
+        assert np.isnan(got_xyz[~tracked]).all()
+
+
+def test_untracked_markers_come_back_nan_whatever_the_message_carried():
+    # a sender that left positions on untracked markers (cond 0, negative, NaN)
+    xyz = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0], [1.5, 2.5, 3.5]]
+    msg = reference_cloud([1, 2, 3, 4], [1.0] * 4, xyz, to_stamp(1.0), 'phasespace')
+    points = np.frombuffer(bytes(msg.data), dtype=LAYOUT).copy()
+    points['cond'][1:] = [0.0, -1.0, np.nan]
+    msg.data = points.tobytes()
+    _, cond, got = marker_arrays(msg)
+    assert cond[:3].tolist() == [1.0, 0.0, -1.0] and np.isnan(cond[3])
+    assert got[0].tolist() == [1.0, 2.0, 3.0] and np.isnan(got[1:]).all()
+
+
+def test_the_arrays_are_the_callers_own():
+    msg = marker_cloud([7], [1.0], [[1.0, 2.0, 3.0]])
+    ids, cond, xyz = marker_arrays(msg)
+    ids[0], cond[0], xyz[0, 0] = 9, -1.0, 0.0
+    assert marker_arrays(msg)[0][0] == 7 and marker_arrays(msg)[1][0] == 1.0
+    assert marker_arrays(msg)[2][0, 0] == 1.0
+
+
+def test_a_cloud_of_another_layout_or_size_is_refused():
+    msg = marker_cloud([1, 2], [1.0, 1.0], np.zeros((2, 3)))
+    short = deserialize_message(serialize_message(msg), PointCloud2)
+    short.data = bytes(short.data)[:-4]
+    with pytest.raises(ValueError, match='marker cloud: 36 bytes for 2 points'):
+        marker_arrays(short)
+    other = deserialize_message(serialize_message(msg), PointCloud2)
+    other.fields[4].name = 'intensity'
+    with pytest.raises(ValueError, match='not a marker cloud'):
+        marker_arrays(other)
+    with pytest.raises(ValueError, match='2 ids, 1 cond, 2 points'):
+        marker_cloud([1, 2], [1.0], np.zeros((2, 3)))
