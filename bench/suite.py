@@ -1,10 +1,18 @@
 """The whole suite on the mock in real time: end-to-end latency, dropped frames, CPU, memory.
 
 For each bring-up mode (``separate``: one process per node, as ``bringup`` starts them;
-``composed``: every node in one process, the ``composed`` executable) and each PhaseSpace
-frame rate (the paper ran at 50 Hz; PhaseSpace streams at up to 240 Hz) the suite runs on the
-mock hardware in ``time_mode: real`` with the controller ON (the maneuver's ``start_s`` is
-moved to 2 s), and for ``--duration`` wall seconds this script measures:
+``composed``: every node in one process, the ``composed`` executable; ``devices``: separate
+processes with the real ``phasespace_bridge`` and ``actuator_bank`` against the mock's
+emulated PhaseSpace stream and MX-28 bus, ``--mock-mode devices``), beside the floor of
+rclpy itself measured in the same run (``chain``: three plain rclpy processes,
+``bench/minimal_chain.py``: a PointCloud2 source of the mock's frame size, a relay to a
+4-joint JointState, a relay to a command, same topics and QoS; ``chain-raw``: the same with
+the relays taking and publishing serialized messages), for each executor kind
+(``--executor``: ``single``, rclpy's default, and ``events``, through
+``spot_gripper_ros.executors`` and ``$SPOT_GRIPPER_EXECUTOR``) and each PhaseSpace frame rate
+(the paper ran at 50 Hz; PhaseSpace streams at up to 240 Hz) the suite runs on the mock
+hardware in ``time_mode: real`` with the controller ON (the maneuver's ``start_s`` is moved to
+2 s), and for ``--duration`` wall seconds this script measures:
 
 - latency: capture stamp -> the marker frame reaching a probe node in this process, capture
   stamp -> the command (which carries the stamp of the frame it answers) reaching the probe,
@@ -19,20 +27,33 @@ moved to 2 s), and for ``--duration`` wall seconds this script measures:
   ``/proc/<pid>/status``) and the proportional set size at the end (``Pss`` in
   ``/proc/<pid>/smaps_rollup``: shared library pages split between the processes, so the
   PSS of the processes adds up to what they take of the RAM);
-- the cost of one controller update in the core (``bench/controller_update.py``).
+- the cost of one controller update in the core (``bench/controller_update.py``);
+- the ratio of each case's CPU per frame to the default-executor chain's at the same rate
+  (the machine's load moves both alike), and a budget table for the Raspberry Pi 3 of the
+  paper: per process, the CPU per frame here and the Pi 3 cores it would take at 50 and
+  240 Hz, taking one Pi 3 core as 5-10 times slower than one core here (the CPU per frame
+  includes each process's fixed cost at the measured rate, so the estimate errs high).
 
 The floor to compare with: one 240 Hz frame is 4.17 ms; one DDS hop between processes on this
 machine has a median of about 0.4 ms. The load average is printed with each table: other jobs
 on the machine move these figures.
 
-    python bench/suite.py [--rate 50 240] [--mode separate composed] [--duration S]
-                          [--controller l1] [--executor single multi]
+    python bench/suite.py [--rate 50 240] [--mode separate composed devices chain chain-raw]
+                          [--duration S] [--controller l1] [--executor single events]
+
+The suite's processes get ``$SPOT_GRIPPER_EXECUTOR``; where the launchers (``node_main``,
+``composed``) do not make their executor through ``spot_gripper_ros.executors`` yet, the suite
+runs on the default executor whatever ``--executor`` says, and the script says so.
 """
 
 import argparse
+import inspect
 import os
 from pathlib import Path
+import signal
+import socket
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -45,11 +66,18 @@ from sensor_msgs.msg import JointState, PointCloud2
 import yaml
 
 from spot_gripper.controllers import CONTROLLER_TYPES
+from spot_gripper.geometry import load_geometry
+from spot_gripper.mock_robot import MockRobot
+from spot_gripper.plant import load_plant_parameters
+from spot_gripper_ros import composed, node_main
 from spot_gripper_ros.bringup import Bringup, bringup_nodes
+from spot_gripper_ros.executors import EXECUTOR_ENVIRONMENT, EXECUTOR_KINDS
 from spot_gripper_ros.processes import NodeProcess
 from spot_gripper_ros.testing import Probe, wait_for
 
-MODES = ('separate', 'composed')
+MODES = ('separate', 'composed', 'devices', 'chain', 'chain-raw')
+CHAIN = Path(__file__).with_name('minimal_chain.py')
+PI3_SLOWDOWN = (5.0, 10.0)  # one Pi 3 core against one core here: the assumption
 QOS = QoSProfile(depth=2000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 CONTROLLER_ON_S = 2.0   # maneuver start_s: the controller switches ON here
@@ -140,12 +168,51 @@ class Listener:
         self.probe.close()
 
 
+class ChainProcesses:
+    """The three processes of ``bench/minimal_chain.py``; stop() ends them (SIGINT)."""
+
+    def __init__(self, rate: float, executor: str, raw: bool, env: dict,
+                 log_dir: Path) -> None:
+        points = MockRobot(load_plant_parameters(None),
+                           geometry=load_geometry(None)).marker_frame()[1].size
+        common = ['--rate', str(rate), '--points', str(points), '--executor', executor]
+        self.processes = []
+        for role in ('command', 'joints', 'source'):
+            log = open(log_dir / f'chain_{role}.log', 'w')  # noqa: SIM115 - kept open
+            self.processes.append(subprocess.Popen(
+                [sys.executable, str(CHAIN), role, *common, *(['--raw'] if raw else [])],
+                env=env, stdout=log, stderr=subprocess.STDOUT))
+
+    def stop(self) -> None:
+        """SIGINT each process, then wait for it."""
+        for process in self.processes:
+            process.send_signal(signal.SIGINT)
+        for process in self.processes:
+            try:
+                process.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+
+
+def free_udp_port() -> int:
+    """Return a UDP port on the loopback that nothing listens on now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as udp:
+        udp.bind(('127.0.0.1', 0))
+        return udp.getsockname()[1]
+
+
 def start_suite(mode: str, rate: float, controller: str, executor: str, env: dict,
                 log_dir: Path) -> tuple[object, dict[str, int]]:
-    """Start the suite; return (what to stop, {process name: pid})."""
+    """Start the suite (or the chain); return (what to stop, {process name: pid})."""
     duration_s = 3600.0  # the maneuver outlasts the measurement
-    if mode == 'separate':
-        specs = bringup_nodes(controller, time_mode='real', duration_s=duration_s)
+    if mode in ('chain', 'chain-raw'):
+        chain = ChainProcesses(rate, executor, mode == 'chain-raw', env, log_dir)
+        names = ('chain_command', 'chain_joints', 'chain_source')
+        return chain, {n: p.pid for n, p in zip(names, chain.processes, strict=True)}
+    if mode in ('separate', 'devices'):
+        devices = {'mock_mode': 'devices', 'devices_link': str(log_dir / 'mx28'),
+                   'devices_udp_port': free_udp_port()} if mode == 'devices' else {}
+        specs = bringup_nodes(controller, time_mode='real', duration_s=duration_s, **devices)
         for spec in specs:
             if spec.executable == 'mock_hardware':
                 spec.parameters['frame_rate'] = float(rate)
@@ -161,9 +228,15 @@ def start_suite(mode: str, rate: float, controller: str, executor: str, env: dic
         'maneuver': {'ros__parameters': {'start_s': CONTROLLER_ON_S}}}))
     process = NodeProcess('composed', [
         '--controller', controller, '--time-mode', 'real', '--duration', str(duration_s),
-        '--executor', executor, '--ros-args', '--params-file', str(overrides)],
+        *(['--executor', executor] if executor == 'multi' else []),
+        '--ros-args', '--params-file', str(overrides)],
         env=env, log_dir=log_dir).start()
     return process, {'composed': process.process.pid}
+
+
+def launchers_use_executor_kind() -> bool:
+    """Return whether node_main and composed make their executor through executors.py."""
+    return all('make_executor' in inspect.getsource(module) for module in (node_main, composed))
 
 
 def run_case(mode: str, rate: float, duration_s: float, controller: str, executor: str,
@@ -171,6 +244,8 @@ def run_case(mode: str, rate: float, duration_s: float, controller: str, executo
     """Run one (mode, rate) case; return its figures."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    if executor in EXECUTOR_KINDS:
+        env[EXECUTOR_ENVIRONMENT] = executor
     log_dir = Path(tempfile.mkdtemp(prefix=f'spot_gripper_bench_suite_{mode}_{rate:g}_'))
     listener = Listener(domain_id)
     suite = None
@@ -199,7 +274,7 @@ def run_case(mode: str, rate: float, duration_s: float, controller: str, executo
     windows = [(when, values) for when, values in listener.diagnostics
                if t0 <= when <= t0 + wall_s + 1.2]
     return {'mode': mode, 'rate': rate, 'wall_s': wall_s, 'ready_s': ready_s,
-            'executor': executor if mode == 'composed' else '',
+            'executor': executor,
             'load': (load_before, load_after), 'cpu': cpu, 'rss': rss, 'pss': pss,
             'markers': list(listener.markers), 'commands': list(listener.commands),
             'windows': windows, 'log_dir': log_dir}
@@ -226,7 +301,7 @@ def mock_figures(windows: list[tuple[float, dict[str, str]]]) -> dict:
 def print_case(r: dict) -> None:
     """Print one table."""
     rate = r['rate']
-    mode = r['mode'] + (f' ({r["executor"]}-threaded executor)' if r['executor'] else '')
+    mode = f'{r["mode"]} ({r["executor"]} executor)'
     print(f'\n== {mode}, {rate:g} Hz (frame {1e3 / rate:.2f} ms), '
           f'{r["wall_s"]:.1f} s measured; first command {r["ready_s"]:.1f} s after start; '
           'load average '
@@ -248,13 +323,18 @@ def print_case(r: dict) -> None:
     last = max((st for st, _ in r['markers']), default=0) - 100_000_000
     unanswered = sum(1 for st, _ in r['markers'] if st <= last and st not in answered)
     seen = sum(1 for st, _ in r['markers'] if st <= last)
-    dropped = mock['frames'] - mock['commands']
-    share = 100.0 * dropped / mock['frames'] if mock['frames'] else float('nan')
-    achieved = mock['frames'] / mock['span_s'] if mock['span_s'] else float('nan')
-    print(f'  frames: mock published {mock["frames"]} ({achieved:.1f} Hz achieved), received '
-          f'{mock["commands"]} commands -> {dropped} dropped ({share:.2f} %; +-1 in flight at '
-          f'the edges); probe: {seen} frames, {unanswered} without a command')
-    frames = achieved * r['wall_s'] if mock['frames'] else rate * r['wall_s']
+    if mock['frames']:
+        dropped = mock['frames'] - mock['commands']
+        share = 100.0 * dropped / mock['frames']
+        achieved = mock['frames'] / mock['span_s']
+        print(f'  frames: mock published {mock["frames"]} ({achieved:.1f} Hz achieved), '
+              f'received {mock["commands"]} commands -> {dropped} dropped ({share:.2f} %; +-1 '
+              f'in flight at the edges); probe: {seen} frames, {unanswered} without a command')
+    else:  # the chain: what the probe heard
+        achieved = len(r['markers']) / r['wall_s']
+        print(f'  frames: probe heard {len(r["markers"])} ({achieved:.1f} Hz), {unanswered} of '
+              f'{seen} without a command')
+    frames = achieved * r['wall_s']
     print(f'  {"process":<22}{"CPU % of a core":>16}{"CPU ms/frame":>14}{"peak RSS MB":>13}'
           f'{"PSS MB":>9}')
     for name in r['cpu']:
@@ -267,21 +347,64 @@ def print_case(r: dict) -> None:
               f'{sum(r["rss"].values()):>13.1f}{sum(r["pss"].values()):>9.1f}')
     r['frames_per_s'] = achieved
     r['cpu_share'] = sum(r['cpu'].values()) / r['wall_s']
+    r['ms_per_frame'] = {name: 1e3 * cpu / frames for name, cpu in r['cpu'].items()}
+    r['command_p99_ms'] = percentiles([(rx - st) * 1e-6 for st, rx in r['commands']])[2]
+
+
+def case_name(r: dict) -> str:
+    """Return ``mode (executor)``."""
+    return f'{r["mode"]} ({r["executor"]})'
+
+
+def print_ratios(results: list[dict]) -> None:
+    """Print each case's CPU per frame against the default-executor chain's at its rate."""
+    for rate in sorted({r['rate'] for r in results}):
+        runs = [r for r in results if r['rate'] == rate]
+        floor = next((r for r in runs if r['mode'] == 'chain' and r['executor'] == 'single'),
+                     None)
+        print(f'\n== {rate:g} Hz, all processes: CPU per frame, against the minimal chain on '
+              'the default executor in the same run')
+        print(f'  {"case":<28}{"ms/frame":>10}{"x chain":>9}{"cmd p99 ms":>12}'
+              f'{"load average (1 min) at start":>32}')
+        for r in runs:
+            total = sum(r['ms_per_frame'].values())
+            ratio = total / sum(floor['ms_per_frame'].values()) if floor else float('nan')
+            print(f'  {case_name(r):<28}{total:>10.3f}{ratio:>9.2f}{r["command_p99_ms"]:>12.2f}'
+                  f'{r["load"][0][0]:>32.1f}')
+
+
+def print_pi3_budget(results: list[dict]) -> None:
+    """Print, per process, CPU per frame here and the Pi 3 cores it would take."""
+    low, high = PI3_SLOWDOWN
+    print(f'\n== Raspberry Pi 3 budget: one Pi 3 core taken as {low:g}-{high:g}x slower than '
+          'one core here; cores = CPU per frame here x slowdown x rate (the CPU per frame '
+          'includes the fixed cost at the measured rate)')
+    print(f'  {"case, rate here":<34}{"process":<20}{"ms/frame":>9}'
+          f'{"Pi 3 cores at 50 Hz":>22}{"at 240 Hz":>14}')
+    for r in results:
+        if r['mode'] in ('chain', 'chain-raw'):
+            continue
+        rows = [*r['ms_per_frame'].items(), ('all', sum(r['ms_per_frame'].values()))]
+        label = f'{case_name(r)}, {r["rate"]:g} Hz'
+        for name, ms in rows:
+            cores = [f'{ms * 1e-3 * factor * hz:.2f}' for hz in (50, 240)
+                     for factor in (low, high)]
+            print(f'  {label:<34}{name:<20}{ms:>9.3f}'
+                  f'{cores[0] + "-" + cores[1]:>22}{cores[2] + "-" + cores[3]:>14}')
 
 
 def print_cpu_model(results: list[dict]) -> None:
     """Fit CPU = fixed + per-frame cost over the rates of each mode, and print it."""
     by_mode: dict[str, list[dict]] = {}
     for r in results:
-        by_mode.setdefault(r['mode'] + (f' ({r["executor"]})' if r['executor'] else ''),
-                           []).append(r)
+        by_mode.setdefault(case_name(r), []).append(r)
     for mode, runs in by_mode.items():
+        if len({r['rate'] for r in runs}) < 2:
+            continue
         short = [r for r in runs if not r['frames_per_s'] >= 0.95 * r['rate']]
         if short:
-            print(f'CPU of {mode}: not fitted: the mock fell short of '
+            print(f'CPU of {mode}: not fitted: the frames fell short of '
                   + ', '.join(f'{r["rate"]:g} Hz' for r in short) + ' (machine load?)')
-            continue
-        if len({round(r['frames_per_s']) for r in runs}) < 2:
             continue
         low, high = min(runs, key=lambda r: r['frames_per_s']), max(
             runs, key=lambda r: r['frames_per_s'])
@@ -302,8 +425,9 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=20.0,
                         help='measured wall seconds per case')
     parser.add_argument('--controller', choices=CONTROLLER_TYPES, default='l1')
-    parser.add_argument('--executor', nargs='+', choices=('single', 'multi'),
-                        default=['single'], help='executor(s) of the composed process')
+    parser.add_argument('--executor', nargs='+', choices=(*EXECUTOR_KINDS, 'multi'),
+                        default=['single', 'events'],
+                        help='executor kinds ($SPOT_GRIPPER_EXECUTOR); multi: composed only')
     parser.add_argument('--domain', type=int,
                         default=int(os.environ.get('ROS_DOMAIN_ID', '30')),
                         help='DDS domain id (default $ROS_DOMAIN_ID)')
@@ -318,8 +442,13 @@ def main() -> int:
         for kind in CONTROLLER_TYPES))
     print('floor: one 240 Hz frame is 4.17 ms; one DDS hop between processes here ~0.4 ms '
           'median')
-    cases = [(mode, executor) for mode in args.mode
-             for executor in (args.executor if mode == 'composed' else ['single'])]
+    if not launchers_use_executor_kind():
+        print(f'note: node_main and composed do not make their executor through '
+              f'spot_gripper_ros.executors yet: the suite runs on the default executor whatever '
+              f'${EXECUTOR_ENVIRONMENT} says (the chain follows it)')
+    cases = [(mode, executor) for executor in args.executor for mode in args.mode
+             if executor != 'multi' or mode == 'composed'
+             if not (mode == 'chain-raw' and executor == 'single')]
     results = []
     for mode, executor in cases:
         for rate in args.rate:
@@ -331,6 +460,8 @@ def main() -> int:
                 return 1
             print_case(result)
             results.append(result)
+    print_ratios(results)
+    print_pi3_budget(results)
     print()
     print_cpu_model(results)
     print('\n[1] from the mock\'s command_latency_ms diagnostics (p50/p99/max per second): '
