@@ -323,7 +323,11 @@ def print_case(r: dict) -> None:
     last = max((st for st, _ in r['markers']), default=0) - 100_000_000
     unanswered = sum(1 for st, _ in r['markers'] if st <= last and st not in answered)
     seen = sum(1 for st, _ in r['markers'] if st <= last)
-    if mock['frames']:
+    if mock['frames'] and r['mode'] == 'devices':  # commands go to the bus, not the mock
+        achieved = mock['frames'] / mock['span_s']
+        print(f'  frames: mock published {mock["frames"]} ({achieved:.1f} Hz achieved) to the '
+              f'emulated stream; probe: {seen} frames, {unanswered} without a command')
+    elif mock['frames']:
         dropped = mock['frames'] - mock['commands']
         share = 100.0 * dropped / mock['frames']
         achieved = mock['frames'] / mock['span_s']
