@@ -1,10 +1,10 @@
 """The ``joint_estimator`` node: marker frames -> joint angles, velocities and base pose.
 
 Subscribes ``phasespace/markers`` (``sensor_msgs/PointCloud2``, one message per PhaseSpace
-frame; best-effort, so it matches best-effort and reliable publishers). For each frame it fits
-the base pose to the base LEDs, evaluates paper Eqs. 54-64 (:mod:`spot_gripper.kinematics`),
-filters joint velocities on the frames' capture stamps (:mod:`spot_gripper.estimation`) and
-publishes
+frame; best-effort, so it matches best-effort and reliable publishers). For each frame the
+core (:class:`spot_gripper.marker_estimator.MarkerEstimator`) fits the base pose to the base
+LEDs, evaluates paper Eqs. 54-64 and filters joint velocities on the frames' capture stamps;
+this node converts the messages and publishes
 
 - ``joint_states`` (``sensor_msgs/JointState``): the ``joints`` parameter's joints, position
   (rad) and filtered velocity (rad/s), stamped with the marker frame's stamp; a joint whose
@@ -21,20 +21,19 @@ A malformed cloud (wrong fields, wrong size, an LED id twice) and a frame whose 
 after the previous one are counted and dropped; a few out-of-order frames in a row that are in
 order among themselves are a new time base (a restarted clock, or one stamp before them far in
 the future): taken, with the velocity filters restarted, and counted, so the node never stops
-on a stamp. The geometry comes from the ``geometry.*``
-parameters (read-only; defaults from ``config/geometry.yaml``, which is also a valid
-``--params-file`` for this node); the other parameters are documented, with their defaults, in
-``config/joint_estimator.yaml``. ``velocity.cutoff_hz``, ``velocity.max_gap_s`` and
-``diagnostics.min_rate_hz`` may be changed at run time. A parameter the node does not declare
-(a typo in a parameter file) stops it at start-up, naming the key.
+on a stamp. The geometry comes from the ``geometry.*`` parameters (read-only; defaults from
+``config/geometry.yaml``, which is also a valid ``--params-file`` for this node); the other
+parameters are documented, with their defaults, in ``config/joint_estimator.yaml``.
+``velocity.cutoff_hz``, ``velocity.max_gap_s`` and ``diagnostics.min_rate_hz`` may be changed
+at run time. A parameter the node does not declare (a typo in a parameter file) stops it at
+start-up, naming the key.
 """
 
-from collections import Counter
 import math
 import sys
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -50,7 +49,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.config import ConfigError, flatten
-from spot_gripper.estimation import JointVelocityEstimator, StampOrderError
+from spot_gripper.estimation import StampOrderError
 from spot_gripper.geometry import (
     KEY_DESCRIPTIONS,
     Geometry,
@@ -59,15 +58,22 @@ from spot_gripper.geometry import (
     geometry_parameters,
 )
 from spot_gripper.joints import ALL_JOINTS
-from spot_gripper.kinematics import joint_angles, points_from_markers
+from spot_gripper.marker_estimator import (
+    MalformedFrameError,
+    MarkerEstimator,
+    window_health,
+)
+from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import joint_state, marker_arrays, to_seconds
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import reject_undeclared
+from spot_gripper_ros.suite_description import (
+    BASE_POSE_TOPIC,
+    JOINT_STATES_TOPIC,
+    MARKERS_TOPIC,
+)
 
 NODE_NAME = 'joint_estimator'
-MARKER_TOPIC = 'phasespace/markers'
-JOINT_STATE_TOPIC = 'joint_states'
-BASE_POSE_TOPIC = 'spot/base_pose'
 
 _DOUBLE = ParameterType.PARAMETER_DOUBLE
 _INTEGER = ParameterType.PARAMETER_INTEGER
@@ -105,55 +111,43 @@ def _pose(x: float, y: float, yaw: float, stamp: Any, frame_id: str) -> PoseStam
 class JointEstimator(Node):
     """Joint angles (Eqs. 54-64) and filtered velocities from PhaseSpace marker frames.
 
+    The node wires :class:`spot_gripper.marker_estimator.MarkerEstimator` to its topics.
     Keyword arguments go to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``,
     ...), so tests can build it in a private context.
     """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self._geometry = self._declare_geometry()
+        geometry = self._declare_geometry()
         self._declare_parameters()
         reject_undeclared(self)
         value = self._value
-        self._joints = self._check_joints(value('joints'))
         self._frame_id = value('frame_id')
-        self._min_base_markers = value('base_pose.min_markers')
-        if self._min_base_markers > len(self._geometry.base_markers):
-            raise ConfigError(
-                f"parameter 'base_pose.min_markers' is {self._min_base_markers}, but the "
-                f'geometry has only {len(self._geometry.base_markers)} base LEDs')
-        self._max_base_residual = value('base_pose.max_residual_m')
         self._min_rate_hz = value('diagnostics.min_rate_hz')
-        self._velocity = JointVelocityEstimator(
-            self._joints, value('velocity.cutoff_hz'), value('velocity.max_gap_s'))
-
-        # counters since start, and the diagnostics window's
-        self._frames = 0
-        self._malformed = 0
-        self._out_of_order = 0
-        self._base_lost = 0
-        self._untracked_total: Counter[int] = Counter()
-        self._window = self._new_window()
-        self._last_untracked: tuple[int, ...] = ()
+        self._core = MarkerEstimator(
+            geometry, value('joints'), value('velocity.cutoff_hz'), value('velocity.max_gap_s'),
+            value('base_pose.min_markers'), value('base_pose.max_residual_m'), self._now_s())
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._joint_states = self.create_publisher(JointState, JOINT_STATE_TOPIC, 10)
+        self._joint_states = self.create_publisher(JointState, JOINT_STATES_TOPIC, 10)
         self._base_pose = self.create_publisher(PoseStamped, BASE_POSE_TOPIC, 10)
-        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._diagnostics = DiagnosticsTimer(self, value('diagnostics.period_s'),
+                                             self._diagnostic_status)
         self._markers = self.create_subscription(
-            PointCloud2, MARKER_TOPIC, self._on_markers, qos_profile_sensor_data)
-        self._diagnostics_timer = self.create_timer(value('diagnostics.period_s'),
-                                                    self._publish_diagnostics)
+            PointCloud2, MARKERS_TOPIC, self._on_markers, qos_profile_sensor_data)
         self.get_logger().info(
-            f'estimating {", ".join(self._joints)} from {MARKER_TOPIC} '
-            f'(LED ids {self._geometry.marker_of_point} for points, base LEDs '
-            f'{list(self._geometry.base_marker_ids)}); velocity cut-off '
-            f'{self._velocity.cutoff_hz:g} Hz')
+            f'estimating {", ".join(self._core.joints)} from {MARKERS_TOPIC} '
+            f'(LED ids {geometry.marker_of_point} for points, base LEDs '
+            f'{list(geometry.base_marker_ids)}); velocity cut-off '
+            f'{self._core.cutoff_hz:g} Hz')
 
     # --- set-up ----------------------------------------------------------------------------
 
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
 
     def _declare(self, name: str, default: Any, descriptor: ParameterDescriptor) -> None:
         try:
@@ -187,7 +181,7 @@ class JointEstimator(Node):
     def _declare_parameters(self) -> None:
         self._declare('joints', list(ALL_JOINTS), ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description=f'joints to publish on {JOINT_STATE_TOPIC}, in order; any of '
+            description=f'joints to publish on {JOINT_STATES_TOPIC}, in order; any of '
                         f'{list(ALL_JOINTS)}'))
         self._declare('frame_id', 'phasespace', ParameterDescriptor(
             type=_STRING, read_only=True,
@@ -212,17 +206,6 @@ class JointEstimator(Node):
             'WARN on /diagnostics when marker frames arrive slower than this (Hz)',
             *DYNAMIC_RANGES['diagnostics.min_rate_hz'], read_only=False))
 
-    @staticmethod
-    def _check_joints(names: Any) -> tuple[str, ...]:
-        names = tuple(names)
-        unknown = [n for n in names if n not in ALL_JOINTS]
-        if unknown:
-            raise ConfigError(f"parameter 'joints': unknown joint(s) {unknown}; expected "
-                              f'some of {list(ALL_JOINTS)}')
-        if not names or len(set(names)) != len(names):
-            raise ConfigError(f"parameter 'joints' must list distinct joints, got {list(names)}")
-        return names
-
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         changes: dict[str, float] = {}
         for parameter in parameters:
@@ -241,9 +224,9 @@ class JointEstimator(Node):
                     successful=False, reason=f'{parameter.name} must be > 0, got {value!r}')
             changes[parameter.name] = float(value)
         if 'velocity.cutoff_hz' in changes:
-            self._velocity.cutoff_hz = changes['velocity.cutoff_hz']
+            self._core.cutoff_hz = changes['velocity.cutoff_hz']
         if 'velocity.max_gap_s' in changes:
-            self._velocity.max_gap_s = changes['velocity.max_gap_s']
+            self._core.max_gap_s = changes['velocity.max_gap_s']
         if 'diagnostics.min_rate_hz' in changes:
             self._min_rate_hz = changes['diagnostics.min_rate_hz']
         for name, value in changes.items():
@@ -255,7 +238,7 @@ class JointEstimator(Node):
     @property
     def geometry(self) -> Geometry:
         """Return the geometry the node uses."""
-        return self._geometry
+        return self._core.geometry
 
     @property
     def counters(self) -> dict[str, int]:
@@ -263,111 +246,54 @@ class JointEstimator(Node):
 
         ... and time_base_changes.
         """
-        return {'frames': self._frames, 'malformed': self._malformed,
-                'out_of_order': self._out_of_order, 'base_lost': self._base_lost,
-                'time_base_changes': self._velocity.time_base_changes}
+        totals = self._core.totals
+        return {'frames': totals.frames, 'malformed': totals.malformed,
+                'out_of_order': totals.out_of_order, 'base_lost': totals.base_lost,
+                'time_base_changes': totals.time_base_changes}
 
     def _on_markers(self, msg: PointCloud2) -> None:
-        self._window['frames'] += 1
         try:
             ids, cond, xyz = marker_arrays(msg)
-            frame = points_from_markers(ids, cond, xyz, self._geometry, self._min_base_markers,
-                                        self._max_base_residual)
         except ValueError as error:
-            self._malformed += 1
-            self._window['malformed'] += 1
-            self.get_logger().warning(f'dropped a malformed marker frame: {error}',
-                                      throttle_duration_sec=5.0)
+            self._core.reject_malformed()
+            self._dropped_malformed(error)
             return
-        stamp_s = to_seconds(msg.header.stamp)
-        angles = joint_angles(frame.points, frame.base.yaw, self._geometry)
-        changes = self._velocity.time_base_changes
         try:
-            velocities = self._velocity.update(stamp_s, angles)
+            estimate = self._core.estimate(to_seconds(msg.header.stamp), ids, cond, xyz)
+        except MalformedFrameError as error:
+            self._dropped_malformed(error)
+            return
         except StampOrderError as error:
-            self._out_of_order += 1
-            self._window['out_of_order'] += 1
             self.get_logger().warning(
                 f'dropped a marker frame: {error} (a restarted or second marker source?)',
                 throttle_duration_sec=5.0)
             return
-        if self._velocity.time_base_changes != changes:
-            self._window['time_base_changes'] += 1
-            self._window['stamps'].clear()
+        if estimate.new_time_base:
             self.get_logger().warning(
-                f'marker stamps stepped back for good: a new time base from {stamp_s:.6f} s',
-                throttle_duration_sec=5.0)
-        self._frames += 1
-        self._window['stamps'].append(stamp_s)
+                'marker stamps stepped back for good: a new time base from '
+                f'{estimate.stamp_s:.6f} s', throttle_duration_sec=5.0)
         self._joint_states.publish(joint_state(
-            self._joints, [angles[n] for n in self._joints],
-            [velocities[n] for n in self._joints], stamp=msg.header.stamp))
-        if frame.base.valid:
-            self._base_pose.publish(_pose(frame.base.x, frame.base.y, frame.base.yaw,
-                                          msg.header.stamp, self._frame_id))
-        else:
-            self._base_lost += 1
-            self._window['base_lost'] += 1
-        self._last_untracked = frame.untracked
-        self._untracked_total.update(frame.untracked)
-        self._window['untracked'].update(frame.untracked)
-        if frame.untracked:
-            self.get_logger().warning(f'untracked LED(s) {list(frame.untracked)}',
+            list(estimate.positions), list(estimate.positions.values()),
+            list(estimate.velocities.values()), stamp=msg.header.stamp))
+        base = estimate.base
+        if base.valid:
+            self._base_pose.publish(_pose(base.x, base.y, base.yaw, msg.header.stamp,
+                                          self._frame_id))
+        if estimate.untracked:
+            self.get_logger().warning(f'untracked LED(s) {list(estimate.untracked)}',
                                       throttle_duration_sec=5.0)
+
+    def _dropped_malformed(self, error: ValueError) -> None:
+        self.get_logger().warning(f'dropped a malformed marker frame: {error}',
+                                  throttle_duration_sec=5.0)
 
     # --- diagnostics -----------------------------------------------------------------------
 
-    def _new_window(self) -> dict[str, Any]:
-        return {'start_ns': self.get_clock().now().nanoseconds, 'frames': 0, 'malformed': 0,
-                'out_of_order': 0, 'base_lost': 0, 'time_base_changes': 0,
-                'untracked': Counter(), 'stamps': []}
-
-    def _publish_diagnostics(self) -> None:
-        window, self._window = self._window, self._new_window()
-        elapsed = (self._window['start_ns'] - window['start_ns']) * 1e-9
-        rate = window['frames'] / elapsed if elapsed > 0.0 else 0.0
-        status = DiagnosticStatus(name=f'{self.get_name()}: joint estimation',
-                                  hardware_id='phasespace', level=DiagnosticStatus.OK)
-        problems = []
-        if window['frames'] == 0:
-            problems.append(f'no marker frames on {MARKER_TOPIC}')
-        elif rate < self._min_rate_hz:
-            problems.append(f'frame rate {rate:.1f} Hz below {self._min_rate_hz:g} Hz')
-        if window['untracked']:
-            problems.append(f'untracked LED(s) {sorted(window["untracked"])}')
-        if window['malformed']:
-            problems.append(f'{window["malformed"]} malformed frame(s) dropped')
-        if window['out_of_order']:
-            problems.append(f'{window["out_of_order"]} out-of-order frame(s) dropped')
-        if window['time_base_changes']:
-            problems.append(f'{window["time_base_changes"]} new time base(s) of the stamps')
-        if window['base_lost']:
-            problems.append(f'base pose lost in {window["base_lost"]} frame(s)')
-        if problems:
-            status.level = DiagnosticStatus.WARN
-            status.message = '; '.join(problems)
-        else:
-            status.message = f'{rate:.1f} frames/s'
-        stamps = window['stamps']
-        span = stamps[-1] - stamps[0] if len(stamps) > 1 else 0.0
-        capture_rate = (len(stamps) - 1) / span if span > 0.0 else math.nan
-        values: dict[str, Any] = {
-            'frame_rate_hz': f'{rate:.2f}',
-            'capture_rate_hz': '' if math.isnan(capture_rate) else f'{capture_rate:.2f}',
-            'frames_received': self._frames + self._malformed + self._out_of_order,
-            'frames_estimated': self._frames,
-            'malformed_frames': self._malformed,
-            'out_of_order_frames': self._out_of_order,
-            'time_base_changes': self._velocity.time_base_changes,
-            'base_pose_lost_frames': self._base_lost,
-            'untracked_now': ' '.join(str(i) for i in self._last_untracked),
-        }
-        for marker in self._geometry.marker_ids:
-            values[f'untracked_frames.{marker}'] = self._untracked_total[marker]
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics.publish(array)
+    def _diagnostic_status(self) -> DiagnosticStatus:
+        window = self._core.take_window(self._now_s())
+        health = window_health(self._core, window, self._min_rate_hz, MARKERS_TOPIC)
+        return diagnostic_status(f'{self.get_name()}: joint estimation', 'phasespace',
+                                 health.level, health.message, health.values)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -15,6 +15,17 @@ Three bring-ups, one per launch file:
 - **experiment** (``experiment.launch.py``): the maneuver and the recording of its topics;
   the recording ends when the maneuver does.
 - **mock** (``mock.launch.py``): the whole suite on the simulated robot.
+
+It is also the vocabulary of the topic graph: the topic and service names
+(``*_TOPIC``, ``ENABLE_SERVICE``), their message types (``*_TYPE``) and the enumerations
+(``CONTROLLERS``, ``ARMS``, ``MANEUVERS``, ``TIME_MODES``, ``MOCK_MODES``). Nodes, launchers and
+command-line defaults import these names instead of spelling them again; the core's own copies
+of the enumerations (``spot_gripper.controllers.CONTROLLER_TYPES``,
+``spot_gripper.plant.ARM_CONFIGURATIONS``, ``spot_gripper.maneuvers.MANEUVER_KINDS``), which this
+module cannot import, are kept equal by the tests. Every ``header.stamp`` on these topics is the
+PhaseSpace capture time of the frame it derives from (``docs/architecture.md``, "Stamps");
+the conversions live in :mod:`spot_gripper_ros.messages` (``builtin_interfaces/Time`` <-> float
+s) and :mod:`spot_gripper.stamps` (integer nanoseconds).
 """
 
 from dataclasses import dataclass, field
@@ -23,6 +34,28 @@ from pathlib import Path
 import shutil
 import textwrap
 from typing import Any
+
+# --- the vocabulary: names, types and choices ------------------------------------------------
+
+#: Topic names as the nodes give them (relative names resolve in the node's namespace).
+MARKERS_TOPIC = 'phasespace/markers'
+JOINT_STATES_TOPIC = 'joint_states'
+BASE_POSE_TOPIC = 'spot/base_pose'
+REFERENCE_TOPIC = 'gripper/reference'
+COMMAND_TOPIC = 'actuator_bank/command'
+SERVO_STATE_TOPIC = 'actuator_bank/state'
+DIAGNOSTICS_TOPIC = '/diagnostics'
+CLOCK_TOPIC = '/clock'
+#: The controller's ON/OFF switch (its ``~/enable``) as the maneuver calls it.
+ENABLE_SERVICE = 'joint_controller/enable'
+
+#: Message and service types, as ``ros2 topic info`` spells them.
+JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
+MARKERS_TYPE = 'sensor_msgs/msg/PointCloud2'
+POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
+DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+ENABLE_TYPE = 'std_srvs/srv/SetBool'
 
 CONTROLLERS = ('none', 'pid', 'indirect', 'l1')
 ARMS = ('straight', 'bent', 'moving')
@@ -69,58 +102,55 @@ class NodeInterface:
     other_parameters: tuple[str, ...] = ()
 
 
-_DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE_10)
+_DIAGNOSTICS = Topic(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, RELIABLE_10)
 # rclpy's time source with use_sim_time (the maneuver adds its own, keep last 10)
-_CLOCK_IN = Topic('/clock', 'rosgraph_msgs/msg/Clock', 'best effort, keep last 1, volatile',
-                  'sim time')
-_JOINT_STATE = 'sensor_msgs/msg/JointState'
-_MARKERS = 'sensor_msgs/msg/PointCloud2'
+_CLOCK_IN = Topic(CLOCK_TOPIC, CLOCK_TYPE, 'best effort, keep last 1, volatile', 'sim time')
 
 #: executable -> its interface. Topic names without a leading ``/`` resolve in the node's
 #: namespace; ``~/`` in the node's own.
 NODES: dict[str, NodeInterface] = {
     'phasespace_bridge': NodeInterface(
         'PhaseSpace markers (UDP datagrams or OWL) -> phasespace/markers',
-        publishes=(Topic('phasespace/markers', _MARKERS,
+        publishes=(Topic(MARKERS_TOPIC, MARKERS_TYPE,
                          'reliable (qos.reliability), keep last 10 (qos.depth), volatile'),
                    _DIAGNOSTICS),
         parameter_files=('phasespace_bridge.yaml',)),
     'joint_estimator': NodeInterface(
         'markers -> joint angles and velocities, and the base pose (paper Eqs. 54-64)',
-        publishes=(Topic('joint_states', _JOINT_STATE, RELIABLE_10),
-                   Topic('spot/base_pose', 'geometry_msgs/msg/PoseStamped', RELIABLE_10),
+        publishes=(Topic(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, RELIABLE_10),
+                   Topic(BASE_POSE_TOPIC, POSE_TYPE, RELIABLE_10),
                    _DIAGNOSTICS),
-        subscribes=(Topic('phasespace/markers', _MARKERS, SENSOR_DATA), _CLOCK_IN),
+        subscribes=(Topic(MARKERS_TOPIC, MARKERS_TYPE, SENSOR_DATA), _CLOCK_IN),
         parameter_files=('geometry.yaml', 'joint_estimator.yaml')),
     'joint_controller': NodeInterface(
         'one loop per joint (none / pid / indirect / l1) -> actuator_bank/command',
-        publishes=(Topic('actuator_bank/command', _JOINT_STATE, RELIABLE_10), _DIAGNOSTICS,
+        publishes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, RELIABLE_10), _DIAGNOSTICS,
                    Topic('~/<joint>/state', 'std_msgs/msg/Float64MultiArray', RELIABLE_10,
                          'debug')),
-        subscribes=(Topic('joint_states', _JOINT_STATE, SENSOR_DATA),
-                    Topic('gripper/reference', _JOINT_STATE, SENSOR_DATA), _CLOCK_IN),
-        services=(('~/enable', 'std_srvs/srv/SetBool'),),
+        subscribes=(Topic(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),
+                    Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA), _CLOCK_IN),
+        services=(('~/enable', ENABLE_TYPE),),
         parameter_files=('controllers/<controller>.yaml',)),
     'actuator_bank': NodeInterface(
         'lifecycle node: commands -> MX-28 goal positions; servo state and diagnostics',
-        publishes=(Topic('actuator_bank/state', _JOINT_STATE, RELIABLE_10), _DIAGNOSTICS),
-        subscribes=(Topic('actuator_bank/command', _JOINT_STATE, SENSOR_DATA),),
+        publishes=(Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, RELIABLE_10), _DIAGNOSTICS),
+        subscribes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),),
         parameter_files=('actuator_bank.yaml',), lifecycle=True),
     'mock_hardware': NodeInterface(
         'the simulated robot in place of the bridge and the actuator bank',
-        publishes=(Topic('phasespace/markers', _MARKERS, SENSOR_DATA),
-                   Topic('actuator_bank/state', _JOINT_STATE, RELIABLE_10), _DIAGNOSTICS,
-                   Topic('/clock', 'rosgraph_msgs/msg/Clock', RELIABLE_10, 'sim time')),
-        subscribes=(Topic('actuator_bank/command', _JOINT_STATE, SENSOR_DATA, 'topics mock'),
-                    Topic('gripper/reference', _JOINT_STATE, SENSOR_DATA, 'lockstep')),
+        publishes=(Topic(MARKERS_TOPIC, MARKERS_TYPE, SENSOR_DATA),
+                   Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, RELIABLE_10), _DIAGNOSTICS,
+                   Topic(CLOCK_TOPIC, CLOCK_TYPE, RELIABLE_10, 'sim time')),
+        subscribes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA, 'topics mock'),
+                    Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA, 'lockstep')),
         other_parameters=('plant_file (config/plant.yaml)', 'arm', 'time_mode',
                           'real_time_factor', 'seed', 'frame_rate', 'mode', 'devices.*',
                           'lockstep.*')),
     'maneuver': NodeInterface(
         "the paper's Table 2 reference on gripper/reference; controller ON at start_s",
-        publishes=(Topic('gripper/reference', _JOINT_STATE, RELIABLE_10),),
+        publishes=(Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, RELIABLE_10),),
         subscribes=(_CLOCK_IN,),
-        clients=(('joint_controller/enable', 'std_srvs/srv/SetBool'),),
+        clients=((ENABLE_SERVICE, ENABLE_TYPE),),
         parameter_files=('maneuver.yaml',),
         other_parameters=('switch_controller', 'controller_enable_service',
                           'exit_when_done')),
@@ -131,9 +161,8 @@ NODES: dict[str, NodeInterface] = {
 }
 
 #: What an experiment records (``config/recorder.yaml``'s ``topics``; a test keeps them equal).
-RECORDED_TOPICS = ('joint_states', 'gripper/reference', 'actuator_bank/command',
-                   'actuator_bank/state', 'phasespace/markers', 'spot/base_pose',
-                   '/diagnostics')
+RECORDED_TOPICS = (JOINT_STATES_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC, SERVO_STATE_TOPIC,
+                   MARKERS_TOPIC, BASE_POSE_TOPIC, DIAGNOSTICS_TOPIC)
 #: ``config/recorder.yaml``'s ``storage``, for ``ros2 bag record -s``.
 RECORDER_STORAGE = 'mcap'
 
