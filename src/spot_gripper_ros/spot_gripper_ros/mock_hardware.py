@@ -18,7 +18,8 @@ Time modes (``time_mode``):
 - ``real``: frames at ``frame_rate`` on the wall clock, stamped with the node's clock.
 - ``sim``: simulated time on ``/clock``, advanced by ``1/frame_rate`` per frame at
   ``real_time_factor`` times real time.
-- ``lockstep``: as fast as the nodes answer, deterministic under ``seed``. For frame k the
+- ``lockstep``: as fast as the nodes answer, deterministic under ``seed``
+  (:class:`spot_gripper.stepping.FrameStepper` sequences it). For frame k the
   node publishes ``/clock`` = t_k, waits for the reference stamped t_k (when a maneuver
   publishes; ``lockstep.wait_for_reference``), publishes the markers of t_k, waits for the
   command stamped t_k (the controller copies the measurement's stamp), then holds that
@@ -46,7 +47,8 @@ import sys
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -60,17 +62,23 @@ from spot_gripper.dynamixel.emulator import Mx28BusEmulator
 from spot_gripper.geometry import load_geometry
 from spot_gripper.mock_robot import MockRobot, Occlusion
 from spot_gripper.phasespace import StreamEmulator
-from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
+from spot_gripper.plant import load_plant_parameters
+from spot_gripper.stamps import stamp_nanoseconds
+from spot_gripper.stepping import FrameStepper
+from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import accept_integers_for_floats, reject_undeclared
-
-MARKER_TOPIC = 'phasespace/markers'
-COMMAND_TOPIC = 'actuator_bank/command'
-STATE_TOPIC = 'actuator_bank/state'
-REFERENCE_TOPIC = 'gripper/reference'
-TIME_MODES = ('real', 'sim', 'lockstep')
-MODES = ('topics', 'devices')
+from spot_gripper_ros.suite_description import (
+    ARMS,
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    MARKERS_TOPIC,
+    MOCK_MODES,
+    REFERENCE_TOPIC,
+    SERVO_STATE_TOPIC,
+    TIME_MODES,
+)
 
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
@@ -83,16 +91,15 @@ class MockHardware(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('mock_hardware', **kwargs)
         p = self._declare_parameters()
-        if p['arm'] not in ARM_CONFIGURATIONS:
-            raise ValueError(f'parameter arm must be one of {ARM_CONFIGURATIONS}, '
-                             f'got {p["arm"]!r}')
+        if p['arm'] not in ARMS:
+            raise ValueError(f'parameter arm must be one of {ARMS}, got {p["arm"]!r}')
         if p['time_mode'] not in TIME_MODES:
             raise ValueError(f'parameter time_mode must be one of {TIME_MODES}, '
                              f'got {p["time_mode"]!r}')
         if self.get_parameter('use_sim_time').value:
             raise ValueError('mock_hardware is the clock source: do not set use_sim_time on it')
-        if p['mode'] not in MODES:
-            raise ValueError(f'parameter mode must be one of {MODES}, got {p["mode"]!r}')
+        if p['mode'] not in MOCK_MODES:
+            raise ValueError(f'parameter mode must be one of {MOCK_MODES}, got {p["mode"]!r}')
         if p['mode'] == 'devices' and p['time_mode'] != 'real':
             raise ValueError('devices mode runs in real time only (time_mode: real): the real '
                              'bridge and actuator bank run on the wall clock')
@@ -106,18 +113,15 @@ class MockHardware(Node):
             occlusion=Occlusion(p['occlusion.probability'], p['occlusion.burst_frames'],
                                 tuple(p['occlusion.markers'])))
         self.frame_id = p['frame_id']
-        self.dt_ns = int(round(1e9 / p['frame_rate']))
-        self.step_ns = 0                 # simulated time of the current frame
         self.commands: dict[str, float] = {}
-        self.counts = {'frames': 0, 'commands': 0, 'nan_commands': 0, 'lockstep_misses': 0}
+        self.counts = {'frames': 0, 'commands': 0, 'nan_commands': 0}
         self._latencies_ns: list[int] = []  # real time: command receipt - its capture stamp
-        self._lockstep = {'timeout_s': p['lockstep.timeout_s'],
-                          'wait_for_reference': p['lockstep.wait_for_reference'],
-                          'startup_timeout_s': p['lockstep.startup_timeout_s'],
-                          'marker_subscribers': p['lockstep.marker_subscribers']}
-        self._phase = 'start'            # lockstep: start | reference | command
-        self._phase_since = time.monotonic()
-        self._reference_ns = -1
+        self._wait_for_reference = p['lockstep.wait_for_reference']
+        self._marker_subscribers = p['lockstep.marker_subscribers']
+        self.stepper = FrameStepper(
+            int(round(1e9 / p['frame_rate'])), self._publish_clock, self._publish_frame,
+            self._step_plant, self._reference_expected, p['lockstep.timeout_s'],
+            p['lockstep.startup_timeout_s'])
         self._wall_start = time.monotonic()
 
         self.devices: _Devices | None = None
@@ -127,11 +131,11 @@ class MockHardware(Node):
             self.get_logger().info(
                 f'devices: MX-28 bus at {self.devices.bus.path}, marker datagrams to '
                 f'127.0.0.1:{p["devices.udp_port"]}')
-        self._markers = self.create_publisher(PointCloud2, MARKER_TOPIC, qos_profile_sensor_data)
-        self._state = self.create_publisher(JointState, STATE_TOPIC, 10)
-        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
-                       if self.time_mode != 'real' else None)
+        self._markers = self.create_publisher(PointCloud2, MARKERS_TOPIC,
+                                              qos_profile_sensor_data)
+        self._state = self.create_publisher(JointState, SERVO_STATE_TOPIC, 10)
+        self._clock_pub = (self.create_publisher(ClockMsg, CLOCK_TOPIC, 10)
+                           if self.time_mode != 'real' else None)
         if self.devices is None:
             self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
                                      qos_profile_sensor_data)
@@ -142,8 +146,8 @@ class MockHardware(Node):
             self.create_timer(0.05, self._lockstep_watchdog, clock=steady)
         else:
             rate = p['frame_rate'] * (p['real_time_factor'] if self.time_mode == 'sim' else 1.0)
-            self.create_timer(1.0 / rate, self._on_frame_timer, clock=steady)
-        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+            self.create_timer(1.0 / rate, self.stepper.tick, clock=steady)
+        self._diagnostics = DiagnosticsTimer(self, 1.0, self._diagnostic_status, clock=steady)
         self.get_logger().info(
             f'mock robot: {p["arm"]} arm, {p["frame_rate"]:g} Hz, {self.time_mode} time'
             + (f' x{p["real_time_factor"]:g}' if self.time_mode == 'sim' else '')
@@ -207,88 +211,53 @@ class MockHardware(Node):
     # --- inputs ---------------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
         self.counts['commands'] += 1
+        stamp_ns = stamp_nanoseconds(msg.header.stamp)
         if self.time_mode == 'real':
-            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             self._latencies_ns.append(self.get_clock().now().nanoseconds - stamp_ns)
         for name, value in zip(msg.name, msg.position, strict=False):
             if math.isnan(value):
                 self.counts['nan_commands'] += 1
                 continue
             self.commands[name] = value
-        if self.time_mode == 'lockstep' and self._phase == 'command':
-            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            if stamp_ns == self.step_ns:
-                self._advance()
+        if self.time_mode == 'lockstep':
+            self.stepper.on_command(stamp_ns)
 
     def _on_reference(self, msg: JointState) -> None:
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self._reference_ns = max(self._reference_ns, stamp_ns)
-        if self._phase == 'reference' and self._reference_ns >= self.step_ns:
-            self._publish_frame()
-            self._enter('command')
+        self.stepper.on_reference(stamp_nanoseconds(msg.header.stamp))
 
-    # --- stepping -------------------------------------------------------------------------
-    def _on_frame_timer(self) -> None:
-        """Real and sim time: hold the last command over one frame, then publish the next."""
-        if self.counts['frames'] > 0:
-            if self.devices is not None:
-                self.commands = self.devices.goals()
-            self.robot.step(self.commands, self.dt_ns * 1e-9)
-            self.step_ns += self.dt_ns
+    # --- stepping: the stepper's hooks ----------------------------------------------------
+    def _publish_clock(self, step_ns: int) -> None:
         if self._clock_pub is not None:
-            self._clock_pub.publish(ClockMsg(clock=to_stamp(self.step_ns * 1e-9)))
-        self._publish_frame()
+            self._clock_pub.publish(ClockMsg(clock=to_stamp(step_ns * 1e-9)))
 
-    def _enter(self, phase: str) -> None:
-        self._phase = phase
-        self._phase_since = time.monotonic()
+    def _step_plant(self, dt_s: float) -> None:
+        """Hold the last command (devices mode: the servos' goals) over one frame."""
+        if self.devices is not None:
+            self.commands = self.devices.goals()
+        self.robot.step(self.commands, dt_s)
 
-    def _begin_step(self) -> None:
-        self._clock_pub.publish(ClockMsg(clock=to_stamp(self.step_ns * 1e-9)))
-        if self._lockstep['wait_for_reference'] and self.count_publishers(REFERENCE_TOPIC):
-            if self._reference_ns >= self.step_ns:
-                self._publish_frame()
-                self._enter('command')
-            else:
-                self._enter('reference')
-        else:
-            self._publish_frame()
-            self._enter('command')
+    def _reference_expected(self) -> bool:
+        return self._wait_for_reference and self.count_publishers(REFERENCE_TOPIC) > 0
 
-    def _advance(self) -> None:
-        self.robot.step(self.commands, self.dt_ns * 1e-9)
-        self.step_ns += self.dt_ns
-        self._begin_step()
+    def _lockstep_ready(self) -> bool:
+        return (self._markers.get_subscription_count() >= self._marker_subscribers
+                and self.count_publishers(COMMAND_TOPIC) > 0
+                and (not self._wait_for_reference
+                     or self.count_publishers(REFERENCE_TOPIC) > 0))
 
     def _lockstep_watchdog(self) -> None:
-        waited = time.monotonic() - self._phase_since
-        if self._phase == 'start':
-            ready = (self._markers.get_subscription_count()
-                     >= self._lockstep['marker_subscribers']
-                     and self.count_publishers(COMMAND_TOPIC) > 0
-                     and (not self._lockstep['wait_for_reference']
-                          or self.count_publishers(REFERENCE_TOPIC) > 0))
-            if ready or waited > self._lockstep['startup_timeout_s']:
-                if not ready:
-                    self.get_logger().warn('lockstep: starting without an estimator, a '
-                                           'controller and a maneuver')
-                self._begin_step()
-        elif waited > self._lockstep['timeout_s']:
-            self.counts['lockstep_misses'] += 1
-            self.get_logger().warn(
-                f'lockstep: no {self._phase} for t = {self.step_ns * 1e-9:.2f} s within '
-                f'{self._lockstep["timeout_s"]:g} s; holding the last command',
-                throttle_duration_sec=5.0)
-            if self._phase == 'reference':
-                self._publish_frame()
-                self._enter('command')
-            else:
-                self._advance()
+        notice = self.stepper.watchdog(self._lockstep_ready)
+        if notice is None:
+            return
+        if notice.kind == 'miss':
+            self.get_logger().warn(notice.message, throttle_duration_sec=5.0)
+        else:
+            self.get_logger().warn(notice.message)
 
-    def _stamp(self):
+    def _stamp(self) -> Time:
         if self.time_mode == 'real':
             return self.get_clock().now().to_msg()
-        return to_stamp(self.step_ns * 1e-9)
+        return to_stamp(self.stepper.step_ns * 1e-9)
 
     def _publish_frame(self) -> None:
         if self.devices is not None:
@@ -305,28 +274,24 @@ class MockHardware(Node):
             [servo[n][2] for n in names], stamp=stamp))
         self.counts['frames'] += 1
 
-    def _publish_diagnostics(self) -> None:
+    def _diagnostic_status(self) -> DiagnosticStatus:
         elapsed = time.monotonic() - self._wall_start
-        sim_s = self.step_ns * 1e-9
-        status = DiagnosticStatus(name=f'{self.get_name()}: simulated robot',
-                                  hardware_id='mock', level=DiagnosticStatus.OK,
-                                  message=f'{self.time_mode} time, t = {sim_s:.1f} s')
-        if self.counts['lockstep_misses'] or self.counts['nan_commands']:
-            status.level = DiagnosticStatus.WARN
-            status.message += (f'; {self.counts["lockstep_misses"]} lockstep misses, '
-                               f'{self.counts["nan_commands"]} NaN commands ignored')
-        values = {**self.counts, 'sim_time_s': f'{sim_s:.3f}',
+        sim_s = self.stepper.step_ns * 1e-9
+        misses = self.stepper.misses
+        level, message = 'ok', f'{self.time_mode} time, t = {sim_s:.1f} s'
+        if misses or self.counts['nan_commands']:
+            level = 'warn'
+            message += (f'; {misses} lockstep misses, '
+                        f'{self.counts["nan_commands"]} NaN commands ignored')
+        values = {**self.counts, 'lockstep_misses': misses, 'sim_time_s': f'{sim_s:.3f}',
                   'real_time_factor': f'{sim_s / elapsed:.2f}' if elapsed > 0 else ''}
         if self._latencies_ns:
             ms = sorted(v * 1e-6 for v in self._latencies_ns)
             values['command_latency_ms'] = (f'{ms[len(ms) // 2]:.2f} / '
                                             f'{ms[int(0.99 * (len(ms) - 1))]:.2f} / {ms[-1]:.2f}')
             self._latencies_ns = []
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics.publish(msg)
-
+        return diagnostic_status(f'{self.get_name()}: simulated robot', 'mock', level, message,
+                                 values)
 
     def destroy_node(self) -> None:
         """Stop the emulated devices, then the node."""
