@@ -32,8 +32,8 @@ from spot_gripper.maneuvers import Maneuver, ManeuverParameters, maneuver_from_p
 from spot_gripper_ros.messages import joint_state, to_seconds, to_stamp
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import accept_integers_for_floats, reject_undeclared
+from spot_gripper_ros.suite_description import CLOCK_TOPIC, ENABLE_SERVICE, REFERENCE_TOPIC
 
-REFERENCE_TOPIC = 'gripper/reference'
 DEFAULTS = ManeuverParameters()
 FILE_KEYS: dict[str, tuple[Any, str]] = {
     'kind': (DEFAULTS.kind, 'hold | sine (Table 2)'),
@@ -67,7 +67,7 @@ class ManeuverNode(Node):
             description='switch the controller OFF before start_s and ON at start_s',
             read_only=True)).value
         service = self.declare_parameter(
-            'controller_enable_service', 'joint_controller/enable', ParameterDescriptor(
+            'controller_enable_service', ENABLE_SERVICE, ParameterDescriptor(
                 description='std_srvs/SetBool service of the controller ON/OFF switch',
                 read_only=True)).value
         self._exit_when_done = self.declare_parameter('exit_when_done', True, ParameterDescriptor(
@@ -84,7 +84,7 @@ class ManeuverNode(Node):
         if self._sim_time:
             clock_qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT,
                                    durability=QoSDurabilityPolicy.VOLATILE)
-            self.create_subscription(Clock, '/clock', self._on_clock, clock_qos)
+            self.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, clock_qos)
         else:
             self.create_timer(1.0 / self.maneuver.params.publish_rate_hz, self._on_timer)
         p = self.maneuver.params

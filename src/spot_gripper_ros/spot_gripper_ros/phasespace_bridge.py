@@ -17,7 +17,7 @@ import sys
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -47,12 +47,13 @@ from spot_gripper.phasespace.sources import (
     UdpMarkerSource,
 )
 from spot_gripper.phasespace.transform import AxisMap
+from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import accept_integers_for_floats, start_up_values
+from spot_gripper_ros.suite_description import MARKERS_TOPIC
 
 NODE_NAME = 'phasespace_bridge'
-TOPIC = 'phasespace/markers'
 DEFAULT_UDP_PORT = 31535  # next to SPOT 4.0's rigid-body datagram port 31534
 
 
@@ -177,10 +178,9 @@ class PhaseSpaceBridge(Node):
                                   backlog_frames=value('backlog_frames'))
         self._source = self._make_source(source_kind)
         self._publisher = self.create_publisher(
-            PointCloud2, TOPIC,
+            PointCloud2, MARKERS_TOPIC,
             QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=value('qos.depth'),
                        reliability=policies[reliability]))
-        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         try:
             self._source.open()
         except SourceError as error:
@@ -191,15 +191,15 @@ class PhaseSpaceBridge(Node):
             self._latency = [0, 0.0, 0.0]  # count, sum, max since the last report (s)
             self._last_report = self._report_snapshot(time.monotonic())
             self.add_on_set_parameters_callback(self._on_set_parameters)
-            self._diagnostics_timer = self.create_timer(value('diagnostics.period_s'),
-                                                        self._publish_diagnostics)
+            self._diagnostics = DiagnosticsTimer(self, value('diagnostics.period_s'),
+                                                 self._locked_status)
             self._reader = SourceReader(self._source, self._on_batch, self._on_source_error)
             self._reader.start()
         except BaseException:
             self._source.close()
             raise
         self.get_logger().info(
-            f'publishing {TOPIC} from {self._source.describe()} (axes {self._core.axes}, '
+            f'publishing {MARKERS_TOPIC} from {self._source.describe()} (axes {self._core.axes}, '
             f'frame_id {self._frame_id!r})')
 
     # --- set-up ----------------------------------------------------------------------------
@@ -317,12 +317,9 @@ class PhaseSpaceBridge(Node):
                 'jumped': stats.clock_outliers + stats.frame_number_outliers,
                 'resets': self._core.clock.resets}
 
-    def _publish_diagnostics(self) -> None:
+    def _locked_status(self) -> DiagnosticStatus:
         with self._lock:
-            status = self._diagnostic_status()
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics.publish(array)
+            return self._diagnostic_status()
 
     def _diagnostic_status(self) -> DiagnosticStatus:
         now = time.monotonic()
@@ -336,24 +333,22 @@ class PhaseSpaceBridge(Node):
         rate = delta['published'] / elapsed if elapsed > 0 else 0.0
         offset = self._core.clock.offset_s
 
-        status = DiagnosticStatus(name=f'{self.get_name()}: marker stream',
-                                  hardware_id=self._source.describe())
+        level = DiagnosticStatus.OK
         problems = []
         if self._source_error:
-            status.level = DiagnosticStatus.ERROR
+            level = DiagnosticStatus.ERROR
             problems.append(self._source_error)
         elif delta['published'] == 0:
-            status.level = DiagnosticStatus.WARN
+            level = DiagnosticStatus.WARN
             problems.append('no frames')
         if delta['dropped'] or delta['malformed'] or delta['rejected']:
-            status.level = max(status.level, DiagnosticStatus.WARN)
+            level = max(level, DiagnosticStatus.WARN)
             problems.append(f"{delta['dropped']} dropped, {delta['malformed']} malformed, "
                             f"{delta['rejected']} from other senders")
         if delta['jumped'] or delta['resets']:
-            status.level = max(status.level, DiagnosticStatus.WARN)
+            level = max(level, DiagnosticStatus.WARN)
             problems.append(f"{delta['jumped']} frames whose capture time or number jumped "
                             f"dropped, {delta['resets']} new time base(s)")
-        status.message = '; '.join(problems) if problems else f'{rate:.1f} frames/s'
 
         values = {
             'frame_rate_hz': f'{rate:.2f}',
@@ -380,8 +375,9 @@ class PhaseSpaceBridge(Node):
         }
         for reason in ERROR_REASONS:
             values[f'malformed_{reason}'] = stats.malformed.get(reason, 0)
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        return status
+        return diagnostic_status(f'{self.get_name()}: marker stream', self._source.describe(),
+                                 level, '; '.join(problems) if problems
+                                 else f'{rate:.1f} frames/s', values)
 
     def destroy_node(self) -> None:
         """Stop the reader thread and release the socket or server connection."""

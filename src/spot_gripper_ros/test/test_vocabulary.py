@@ -1,0 +1,94 @@
+"""The suite description is the graph the nodes build: names, types and choices in one place.
+
+The README's topic table, every node's ``--help`` and the SROS2 policy are generated from
+:mod:`spot_gripper_ros.suite_description`; here the nodes are built in-process and the topics
+they really publish and subscribe (names and types, from the ROS graph) are compared with it.
+"""
+
+from rclpy.parameter import Parameter
+
+from spot_gripper.maneuvers import MANEUVER_KINDS
+from spot_gripper.plant import ARM_CONFIGURATIONS
+from spot_gripper_ros import suite_description as suite
+from spot_gripper_ros.joint_estimator import JointEstimator
+from spot_gripper_ros.maneuver import ManeuverNode
+from spot_gripper_ros.mock_hardware import MockHardware
+from spot_gripper_ros.phasespace_bridge import PhaseSpaceBridge
+from spot_gripper_ros.testing import Probe, wait_for
+
+TIMEOUT = 15.0
+#: What every node has whatever it does.
+NODE_BASICS = {'/rosout', '/parameter_events'}
+
+
+def test_the_enumerations_are_the_cores():
+    assert suite.ARMS == ARM_CONFIGURATIONS
+    assert suite.MANEUVERS == MANEUVER_KINDS
+
+
+def described(executable, modes):
+    """Return ``(publishes, subscribes)`` of the description as {absolute name: type}."""
+    interface = suite.NODES[executable]
+
+    def absolute(topics):
+        return {('/' + t.name).replace('//', '/'): t.type for t in topics
+                if t.when == 'always' or t.when in modes}
+
+    return absolute(interface.publishes), absolute(interface.subscribes)
+
+
+def built(probe, node):
+    """Return ``(publishes, subscribes)`` of a running node as {name: type}, once discovered."""
+    name, namespace = node.get_name(), node.get_namespace()
+
+    def graph(query):
+        return {topic: kinds[0] for topic, kinds in query(name, namespace)
+                if topic not in NODE_BASICS}
+
+    def both():
+        publishes = graph(probe.node.get_publisher_names_and_types_by_node)
+        subscribes = graph(probe.node.get_subscriber_names_and_types_by_node)
+        return (publishes, subscribes) if publishes else None
+
+    return wait_for(both, TIMEOUT, f'the endpoints of {name}')
+
+
+def check(executable, node_class, overrides, modes=()):
+    with Probe(f'{executable}_graph_probe') as probe:
+        node = probe.host(node_class, parameter_overrides=overrides)
+        wanted = described(executable, modes)
+
+        def matches():
+            return built(probe, node) == wanted
+
+        # discovery is incremental: wait until every endpoint has arrived, then compare
+        try:
+            wait_for(matches, TIMEOUT, f'the graph of {executable}')
+        except TimeoutError:
+            assert built(probe, node) == wanted
+
+
+def test_the_estimator_builds_the_described_topics():
+    check('joint_estimator', JointEstimator, [])
+
+
+def test_the_estimator_on_sim_time_also_takes_the_clock():
+    check('joint_estimator', JointEstimator, [Parameter('use_sim_time', value=True)],
+          modes=('sim time',))
+
+
+def test_the_bridge_builds_the_described_topics():
+    check('phasespace_bridge', PhaseSpaceBridge, [Parameter('udp.port', value=0)])
+
+
+def test_the_mock_in_real_time_builds_the_described_topics():
+    check('mock_hardware', MockHardware, [], modes=('topics mock',))
+
+
+def test_the_mock_in_lockstep_builds_the_described_topics_and_the_clock():
+    check('mock_hardware', MockHardware, [Parameter('time_mode', value='lockstep')],
+          modes=('topics mock', 'lockstep', 'sim time'))
+
+
+def test_the_maneuver_builds_the_described_topics():
+    check('maneuver', ManeuverNode, [Parameter('exit_when_done', value=False)])
