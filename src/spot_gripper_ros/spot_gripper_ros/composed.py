@@ -3,13 +3,15 @@
 The nodes are those of :func:`spot_gripper_ros.bringup.bringup_nodes` for the same choices
 (the command line is the bring-up launcher's, :func:`spot_gripper_ros.bringup.add_arguments`),
 but instead of one process per node they are built in this process, in one rclpy context, and
-spun by one executor: a :class:`~rclpy.executors.SingleThreadedExecutor` by default, a
-:class:`~rclpy.executors.MultiThreadedExecutor` with ``--executor multi``. On a small computer
+spun by one executor: the suite's executor by default (:mod:`spot_gripper_ros.executors`:
+rclpy's events executor, or ``single``, rclpy's default executor, by ``--executor`` or
+``$SPOT_GRIPPER_EXECUTOR``), a :class:`~rclpy.executors.MultiThreadedExecutor` with
+``--executor multi``. On a small computer
 (the platform's Raspberry Pi) this saves one Python interpreter, one DDS participant and one
 discovery round per node.
 
     composed [--controller C] [--arm A] [--maneuver M] [--time-mode T] [--duration S] ...
-             [--executor single|multi] [--threads N] [--ros-args ...]
+             [--executor events|single|multi] [--threads N] [--ros-args ...]
 
 Parameters reach each node exactly as in the multi-process bring-up: a node is built with its
 :class:`~spot_gripper_ros.bringup.NodeSpec`'s own ``--ros-args`` (``--params-file`` for each
@@ -26,10 +28,11 @@ that node, e.g. ``composed --use-mock-hardware false --ros-args --params-file la
 ``--ros-args`` (remappings, ``--log-level``, ``--enclave``) applies to the whole process as
 global arguments.
 
-Prefer the single-threaded executor: in rclpy 7.1 the multi-threaded one busy-loops
+Prefer the events executor (about half the CPU per frame of ``single``, ``bench/suite.py``),
+or ``single``, to ``multi``: in rclpy 7.1 the multi-threaded one busy-loops
 (its spin thread keeps handing tasks for callbacks whose node is still busy to the thread pool),
 and composed on the mock in real time it held the suite to about 6 frames/s at a full core,
-where the single-threaded executor keeps 50 and 240 Hz (``bench/suite.py``). The GIL lets one
+where one thread keeps 50 and 240 Hz (``bench/suite.py``). The GIL lets one
 Python thread run at a time anyway; processes are what use several cores.
 
 Messages between the nodes still go through the RMW (DDS, on the loopback): rclpy has no
@@ -58,15 +61,15 @@ from rclpy.executors import (
     Executor,
     ExternalShutdownException,
     MultiThreadedExecutor,
-    SingleThreadedExecutor,
 )
 from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 from spot_gripper_ros.bringup import NodeSpec, add_arguments, bringup_nodes
+from spot_gripper_ros.executors import EXECUTOR_KINDS, executor_kind, make_executor
 
-EXECUTORS = ('single', 'multi')
+EXECUTORS = (*EXECUTOR_KINDS, 'multi')
 
 #: executable -> (module, Node subclass): what runs in place of each node process.
 NODE_CLASSES: dict[str, tuple[str, str]] = {
@@ -168,8 +171,8 @@ class ComposedSuite:
     context
         An initialised rclpy context; default the global one.
     executor
-        ``single`` (:class:`~rclpy.executors.SingleThreadedExecutor`) or ``multi``
-        (:class:`DrainingMultiThreadedExecutor`).
+        ``events`` or ``single`` (:func:`~spot_gripper_ros.executors.make_executor`; None: the
+        suite's default) or ``multi`` (:class:`DrainingMultiThreadedExecutor`).
     threads
         Worker threads of the multi-threaded executor (default: the CPUs this process may
         use).
@@ -184,10 +187,11 @@ class ComposedSuite:
     """
 
     def __init__(self, specs: Sequence[NodeSpec], context: Context | None = None,
-                 executor: str = 'single', threads: int | None = None,
+                 executor: str | None = None, threads: int | None = None,
                  user_arguments: Sequence[str] = ()) -> None:
-        if executor not in EXECUTORS:
+        if executor not in (*EXECUTORS, None):
             raise ValueError(f'executor must be one of {EXECUTORS}, got {executor!r}')
+        self.executor_kind = 'multi' if executor == 'multi' else executor_kind(executor)
         self.context = context if context is not None else rclpy.get_default_context()
         self.nodes: list[Node] = []
         try:
@@ -197,8 +201,8 @@ class ComposedSuite:
             self.destroy()
             raise
         self.executor: Executor = (
-            SingleThreadedExecutor(context=self.context) if executor == 'single'
-            else DrainingMultiThreadedExecutor(num_threads=threads, context=self.context))
+            DrainingMultiThreadedExecutor(num_threads=threads, context=self.context)
+            if executor == 'multi' else make_executor(executor, self.context))
         for node in self.nodes:
             self.executor.add_node(node)
         # As the robot launch does: a lifecycle node that does not start itself (the actuator
@@ -262,7 +266,7 @@ class ComposedSuite:
         self.destroy()
 
 
-def run_composed(specs: Sequence[NodeSpec], executor: str = 'single',
+def run_composed(specs: Sequence[NodeSpec], executor: str | None = None,
                  threads: int | None = None, args: list[str] | None = None) -> int:
     """Initialise rclpy with ``args``, run ``specs`` composed; return the exit status.
 
@@ -288,7 +292,7 @@ def run_composed(specs: Sequence[NodeSpec], executor: str = 'single',
         return 0
     try:
         names = ', '.join(node.get_name() for node in suite.nodes)
-        print(f'composed: {len(suite.nodes)} nodes on one {executor}-threaded executor: '
+        print(f'composed: {len(suite.nodes)} nodes on one {suite.executor_kind} executor: '
               f'{names}; Ctrl-C stops', flush=True)
         suite.spin()
     except KeyboardInterrupt:
@@ -311,9 +315,9 @@ def composed_parser() -> argparse.ArgumentParser:
         'after its own parameter files (a key set there wins); the rest applies to the '
         'whole process.')
     add_arguments(parser)
-    parser.add_argument('--executor', choices=EXECUTORS, default='single',
-                        help='one thread for every callback (default), or a thread pool '
-                        '(slower: rclpy 7.1 busy-loops it)')
+    parser.add_argument('--executor', choices=EXECUTORS, default=None,
+                        help="events (default, or $SPOT_GRIPPER_EXECUTOR), single (rclpy's "
+                        'default executor), or a thread pool (slower: rclpy 7.1 busy-loops it)')
     parser.add_argument('--threads', type=int, default=None, metavar='N',
                         help='worker threads of the multi-threaded executor (default: the '
                         'CPUs this process may use)')

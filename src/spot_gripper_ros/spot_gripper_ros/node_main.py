@@ -8,7 +8,9 @@ line naming the problem and exit status 1. A node that cannot be built from its 
 :class:`ValueError`, which includes :class:`spot_gripper.config.ConfigError`), or that was
 given a parameter file none of whose keys reached it (keyed for another name or namespace),
 fails at start-up with the reason and exit status 1; it never keeps spinning half-built or on
-its defaults. Ctrl-C and SIGTERM end the spin; the node's ``destroy_node()`` then releases
+its defaults. The node spins on the suite's executor (:mod:`spot_gripper_ros.executors`:
+the events executor unless ``$SPOT_GRIPPER_EXECUTOR`` says ``single``). Ctrl-C and SIGTERM
+end the spin; the node's ``destroy_node()`` then releases
 what it owns (and leaves hardware safe).
 """
 
@@ -17,12 +19,13 @@ import sys
 import textwrap
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 
 from spot_gripper.config import ConfigError, config_dir, load_yaml, node_parameters
 from spot_gripper_ros import suite_description as suite
+from spot_gripper_ros.executors import make_executor
 from spot_gripper_ros.parameters import (
     check_parameter_files_applied,
     load_parameter_files,
@@ -55,10 +58,10 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
         try:
             node = factory()
             check_parameter_files_applied(node, file_keys, command_line)
+            executor = make_executor()  # $SPOT_GRIPPER_EXECUTOR: events (default) or single
         except ValueError as error:
             print(f'[{name}] cannot start: {error}', file=sys.stderr, flush=True)
             return 1
-        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

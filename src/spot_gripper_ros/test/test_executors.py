@@ -218,7 +218,11 @@ def test_ctrl_c_and_sigterm_end_the_spin_and_destroy_the_node(tmp_path):
         finally:
             process.kill()
         assert process.returncode == 0, (sent, output)
-        assert output.strip() == 'destroyed', (sent, output)
+        # A signal that lands inside a callback interrupts it (rclpy's handler raises
+        # KeyboardInterrupt there, and the events executor logs it); the spin still ends and
+        # the node is still destroyed, last.
+        assert output.strip().splitlines()[-1] == 'destroyed', (sent, output)
+        assert 'Traceback' not in output, (sent, output)
 
 
 # --- the nodes of the suite on the events executor ---------------------------------------
@@ -316,13 +320,16 @@ def test_the_actuator_bank_lifecycle_on_the_events_executor(probe):
         assert not any(bus.servo(i).torque_enabled for i in bus.ids)
         assert transition(Transition.TRANSITION_ACTIVATE)
         assert state() == State.PRIMARY_STATE_ACTIVE
-        assert all(bus.servo(i).torque_enabled for i in bus.ids)
+        # torque goes out in one sync write, which the servos do not answer: the emulated bus
+        # takes it on its own thread
+        wait_for(lambda: all(bus.servo(i).torque_enabled for i in bus.ids), 5.0, 'torque on')
         # the cycle timer (steady clock) reads the servos
         state_msg = wait_for(lambda: servo_states and servo_states[-1], 15.0, 'servo state')
         assert not any(math.isnan(p) for p in state_msg.position)
         assert transition(Transition.TRANSITION_DEACTIVATE)
         assert state() == State.PRIMARY_STATE_INACTIVE
-        assert not any(bus.servo(i).torque_enabled for i in bus.ids)
+        wait_for(lambda: not any(bus.servo(i).torque_enabled for i in bus.ids), 5.0,
+                 'torque off')
     finally:
         host.close()
         bus.stop()
