@@ -179,7 +179,8 @@ def test_a_restarted_controller_starts_where_the_servo_holds_within_the_rate_lim
         servo = probe.subscribe('actuator_bank/state', JointState, QOS)
         bringup = start_suite('pid', mock={'lockstep.timeout_s': 0.05}, tmp_path=tmp_path)
         try:
-            wait_for(lambda: sim_time(commands) > 18.0, 120, 'the loop to reach t = 18 s')
+            # well before 19 s: on a loaded machine the probe hears the loop seconds late
+            wait_for(lambda: sim_time(commands) > 15.0, 120, 'the loop to reach t = 15 s')
             controller = process(bringup, 'joint_controller')
             controller.send_signal(signal.SIGKILL)
             assert controller.wait(10) is not None
