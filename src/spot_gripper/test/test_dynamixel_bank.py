@@ -15,6 +15,7 @@ from spot_gripper.dynamixel.bank import (
     ServoError,
 )
 from spot_gripper.dynamixel.control_table import INDIRECT_ADDRESS_START, RAD_PER_TICK
+from spot_gripper.dynamixel.emulated_firmware import Reject
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
 
 JOINTS = ('left_proximal', 'left_distal', 'right_proximal', 'right_distal')
@@ -450,4 +451,31 @@ def test_bus_watchdog_trips_from_a_silent_driver_never_give_a_servo_up():
         bank.command({'left_proximal': 0.2})
         flush(bank)
         assert bus.goal_positions()[1] == 2048 + round(2 * 0.2 / RAD_PER_TICK)
+        bank.close()
+
+
+
+@pytest.mark.parametrize('register', ['firmware_version', 'present_position'])
+def test_a_refused_read_is_a_servo_error_naming_the_register(protocol, register):
+    """A servo that refuses a READ answers an error status without data: a ServoError.
+
+    ``present_position`` is 4 bytes in Protocol 2.0: the SDK's 4-byte read indexes data the
+    status packet does not have.
+    """
+    with Mx28BusEmulator(protocol=protocol) as bus:
+        bank = make_bank(bus)
+        servo = bus.servo(1)
+        read = servo.read
+        refused = servo.table[register].address
+
+        def refuse(address: int, count: int) -> bytes:
+            if address == refused:
+                raise Reject('access')
+            return read(address, count)
+
+        servo.read = refuse
+        with pytest.raises(ServoError, match=rf'left_proximal \(id 1\): reading {register} '
+                                             rf'failed'):
+            bank.configure()
+            bank.enable_torque(True, time.monotonic())
         bank.close()

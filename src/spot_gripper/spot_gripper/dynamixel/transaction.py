@@ -152,12 +152,8 @@ class ServoBus:
     def read(self, servo: ServoStatus, name: str) -> int:
         """Read one register (sign-extended); raise ServoError on failure."""
         register = self.codec.table[name]
-        method = {1: self.packets.read1ByteTxRx, 2: self.packets.read2ByteTxRx,
-                  4: self.packets.read4ByteTxRx}[register.size]
-        value, result, error = self._retried(servo, method, register.address)
-        if self._failure(result, error):
-            raise ServoError(f'{servo.label}: reading {name} failed: '
-                             f'{self._failure(result, error)}')
+        data = self._read_bytes(servo, register.address, register.size, name)
+        value = int.from_bytes(data, 'little')
         return ct.to_signed(value, register.size) if register.signed else value
 
     def write(self, servo: ServoStatus, name: str, value: int, check: bool = True) -> bool:
@@ -177,11 +173,7 @@ class ServoBus:
 
     def read_block(self, servo: ServoStatus, address: int, length: int) -> bytes:
         """Read ``length`` bytes from ``address``; raise ServoError on failure."""
-        data, result, error = self._retried(servo, self.packets.readTxRx, address, length)
-        if self._failure(result, error):
-            raise ServoError(f'{servo.label}: reading {length} bytes at {address} failed: '
-                             f'{self._failure(result, error)}')
-        return bytes(data)
+        return self._read_bytes(servo, address, length, f'{length} bytes at {address}')
 
     def read_once(self, servo: ServoStatus, address: int,
                   length: int) -> tuple[bytes, int] | None:
@@ -277,6 +269,20 @@ class ServoBus:
             if reply[-2] not in _RETRY_RESULTS:
                 break
         return reply
+
+    def _read_bytes(self, servo: ServoStatus, address: int, length: int, what: str) -> bytes:
+        """Read and check ``length`` bytes (retried once); raise ServoError naming ``what``.
+
+        The length is checked here: the SDK's sized reads index data that a status packet
+        without data (a refused read) does not have.
+        """
+        data, result, error = self._retried(servo, self.packets.readTxRx, address, length)
+        failure = self._failure(result, error)
+        if not failure and len(data) < length:
+            failure = 'a status packet without the data'
+        if failure:
+            raise ServoError(f'{servo.label}: reading {what} failed: {failure}')
+        return bytes(data[:length])
 
     def _count(self, servo: ServoStatus, result: int) -> None:
         if result == sdk.COMM_RX_TIMEOUT:
