@@ -1,9 +1,10 @@
 """The launch files load under the Pi's ROS: only launch, launch_ros and the standard library.
 
 Each launch file is loaded in a Python of its own (a subprocess) whose import system refuses,
-for the launch files and the description module they use, every module that is not the
-standard library, ``launch``, ``launch_ros``, a message package or
-``spot_gripper_ros.suite_description``: a launch file importing numpy, scipy, yaml or the core
+for the launch files, the description module they use and the core's vocabulary it
+re-exports, every module that is not the standard library, ``launch``, ``launch_ros``, a
+message package, ``spot_gripper_ros.suite_description`` or ``spot_gripper.topics`` (with the
+packages holding them): a launch file importing numpy, scipy, yaml or the rest of the core
 fails here as it would fail under ``ros2 launch`` on ros-base. Where the real ``launch`` /
 ``launch_ros`` are not installed (here: they are not on PyPI), minimal stand-ins written below
 record what the launch file builds; the test then asserts the node lists, their parameters and
@@ -130,19 +131,31 @@ STANDINS = {
 
 # Loads one launch file with the guarded import system; prints a JSON summary of what it built.
 LOADER = r'''
-import importlib.abc, importlib.util, json, os, sys
+import importlib.abc, importlib.machinery, importlib.util, json, os, sys
 
 launch_file, arguments = sys.argv[1], json.loads(sys.argv[2])
-guarded = {os.path.realpath(launch_file)}
-spec = importlib.util.find_spec('spot_gripper_ros.suite_description')
-guarded.add(os.path.realpath(spec.origin))
+# what the launch files may import of the project; their imports are checked too
+PROJECT = ('spot_gripper_ros', 'spot_gripper_ros.suite_description', 'spot_gripper',
+           'spot_gripper.topics')
+
+
+def origin(name):
+    """Return the file of module ``name``, found without importing anything."""
+    package, _, module = name.partition('.')
+    spec = importlib.machinery.PathFinder.find_spec(package)
+    if module:
+        spec = importlib.machinery.PathFinder.find_spec(name, spec.submodule_search_locations)
+    return os.path.realpath(spec.origin)
+
+
+guarded = {os.path.realpath(launch_file)} | {origin(name) for name in PROJECT}
 ALLOWED = {'launch', 'launch_ros', 'builtin_interfaces', 'rcl_interfaces'}
 
 
 def allowed(name):
     top = name.split('.')[0]
     return (top in sys.stdlib_module_names or top in ALLOWED or top.endswith('_msgs')
-            or name in ('spot_gripper_ros', 'spot_gripper_ros.suite_description'))
+            or name in PROJECT)
 
 
 class Guard(importlib.abc.MetaPathFinder):
@@ -363,7 +376,7 @@ def test_every_argument_has_a_description_and_choices_where_it_is_a_choice(stand
 
 
 @pytest.mark.parametrize('module', ['numpy', 'scipy', 'yaml', 'spot_gripper.config',
-                                    'spot_gripper_ros.bringup'])
+                                    'spot_gripper.stamps', 'spot_gripper_ros.bringup'])
 def test_a_launch_file_importing_anything_else_fails_to_load(standins, tmp_path, module):
     bad = tmp_path / 'bad.launch.py'
     bad.write_text((LAUNCH_DIR / 'robot.launch.py').read_text().replace(

@@ -42,8 +42,8 @@ from spot_gripper.config import (
     require,
 )
 from spot_gripper.joints import GRIPPER_JOINTS, check_gripper_joint
+from spot_gripper.topics import MANEUVERS as MANEUVER_KINDS
 
-MANEUVER_KINDS: tuple[str, ...] = ('hold', 'sine')
 SPEED_MEANINGS: tuple[str, ...] = ('angular_frequency', 'ramp_rate')
 
 

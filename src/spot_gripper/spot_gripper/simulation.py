@@ -29,7 +29,7 @@ import numpy as np
 
 from spot_gripper.analysis.metrics import summarize, tracking_metrics
 from spot_gripper.config import config_path
-from spot_gripper.controllers import read_joint_settings
+from spot_gripper.controllers import CONTROLLER_TYPES, read_joint_settings
 from spot_gripper.controllers.loop import JointLoop
 from spot_gripper.maneuvers import Maneuver, load_maneuver
 from spot_gripper.plant import (
@@ -39,7 +39,8 @@ from spot_gripper.plant import (
     load_plant_parameters,
 )
 
-CONTROLLER_KINDS: tuple[str, ...] = ('none', 'pid', 'indirect', 'l1')
+#: The laws (``controllers.CONTROLLER_TYPES``) by the name the simulate and campaign commands use.
+CONTROLLER_KINDS = CONTROLLER_TYPES
 
 
 @dataclass

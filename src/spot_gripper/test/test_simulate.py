@@ -10,8 +10,8 @@ from spot_gripper.analysis.metrics import METRIC_NAMES
 from spot_gripper.cli import main
 from spot_gripper.plant import load_plant_parameters
 from spot_gripper.simulation import run_closed_loop
+from spot_gripper.topics import CONTROLLERS
 
-CONTROLLERS = ('none', 'pid', 'indirect', 'l1')
 #: The paper's cases (Sec. V.B.1): the static arms run the hold maneuver, the moving arm the sine.
 CASES = (('straight', 'hold'), ('bent', 'hold'), ('moving', 'sine'))
 

@@ -31,10 +31,11 @@ from spot_gripper.config import config_dir
 from spot_gripper_ros import suite_description as suite
 from spot_gripper_ros.lifecycle import LifecycleError, change_state
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
-from spot_gripper_ros.suite_description import ARMS, MANEUVERS, MOCK_MODES, TIME_MODES
+from spot_gripper_ros.suite_description import ARMS, MANEUVERS
 
-__all__ = ['ARMS', 'MANEUVERS', 'MOCK_MODES', 'TIME_MODES', 'Bringup', 'NodeSpec',
-           'add_arguments', 'bringup_nodes', 'main']
+# ARMS and MANEUVERS are re-exported for demo.py only: the rest take them from suite_description
+__all__ = ['ARMS', 'MANEUVERS', 'Bringup', 'NodeSpec', 'add_arguments', 'bringup_nodes',
+           'main']
 
 
 @dataclass
@@ -130,20 +131,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     help_text = {a.name: a.description for a in suite.MOCK_ARGUMENTS}
     parser.add_argument('--controller', choices=suite.CONTROLLERS, default='pid',
                         help=help_text['controller'])
-    parser.add_argument('--arm', choices=ARMS, default='straight', help=help_text['arm'])
-    parser.add_argument('--maneuver', choices=MANEUVERS, default='hold',
+    parser.add_argument('--arm', choices=suite.ARMS, default='straight', help=help_text['arm'])
+    parser.add_argument('--maneuver', choices=suite.MANEUVERS, default='hold',
                         help=help_text['maneuver'])
     parser.add_argument('--use-mock-hardware', choices=suite.BOOLEANS, default='true',
                         help='true: the simulated robot; false: the robot (bridge and '
                         'actuator bank), where the maneuver runs only with --record')
-    parser.add_argument('--time-mode', choices=TIME_MODES, default='real',
+    parser.add_argument('--time-mode', choices=suite.TIME_MODES, default='real',
                         help=help_text['time_mode'])
     parser.add_argument('--real-time-factor', type=float, default=1.0,
                         help=help_text['real_time_factor'])
     parser.add_argument('--seed', type=int, default=0, help=help_text['seed'])
     parser.add_argument('--duration', type=float, default=None, help=help_text['duration'])
     parser.add_argument('--record', default='', help=help_text['record'])
-    parser.add_argument('--mock-mode', choices=MOCK_MODES, default='topics',
+    parser.add_argument('--mock-mode', choices=suite.MOCK_MODES, default='topics',
                         help=help_text['mock_mode'])
 
 

@@ -26,9 +26,9 @@ import yaml
 
 from spot_gripper import cli
 from spot_gripper.config import config_path, load_yaml, node_parameters
-from spot_gripper.controllers import CONTROLLER_TYPES
-from spot_gripper_ros.bringup import ARMS, MANEUVERS, Bringup, bringup_nodes
+from spot_gripper_ros.bringup import Bringup, bringup_nodes
 from spot_gripper_ros.messages import to_seconds
+from spot_gripper_ros.suite_description import ARMS, CLOCK_TOPIC, CONTROLLERS, MANEUVERS
 from spot_gripper_ros.testing import Probe
 
 
@@ -88,7 +88,7 @@ class SimulatedClock:
         self.seconds = 0.0
         self._probe = Probe('experiment_progress')
         qos = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.BEST_EFFORT)
-        self._probe.node.create_subscription(Clock, '/clock', self._on_clock, qos)
+        self._probe.node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, qos)
 
     def _on_clock(self, msg: Clock) -> None:
         self.seconds = to_seconds(msg.clock)
@@ -110,7 +110,7 @@ def progress_line(label: str, simulated_s: float | None, wall_s: float, total_s:
 def build_parser() -> argparse.ArgumentParser:
     """Return the command line of ``experiment``."""
     parser = argparse.ArgumentParser(prog='experiment', description=__doc__.splitlines()[0])
-    parser.add_argument('--controller', choices=CONTROLLER_TYPES, default='pid',
+    parser.add_argument('--controller', choices=CONTROLLERS, default='pid',
                         help='joint control law: config/controllers/<law>.yaml')
     parser.add_argument('--arm', choices=ARMS, default='straight',
                         help='arm configuration of the simulated robot (mock only)')

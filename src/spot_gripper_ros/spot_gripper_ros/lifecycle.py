@@ -13,6 +13,8 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
+from spot_gripper_ros.suite_description import DIAGNOSTICS_TOPIC
+
 TRANSITIONS = {
     'configure': Transition.TRANSITION_CONFIGURE,
     'activate': Transition.TRANSITION_ACTIVATE,
@@ -58,7 +60,7 @@ def change_state(node_name: str, transition: str, timeout_s: float = 30.0,
                                  f'{timeout_s:.0f} s')
         if not future.result().success:
             raise LifecycleError(f'{node_name} refused {transition}; see its log and '
-                                 '/diagnostics')
+                                 f'{DIAGNOSTICS_TOPIC}')
     finally:
         rclpy.try_shutdown(context=context)
 

@@ -1,10 +1,11 @@
 """The suite described once: its nodes, their topics, and the bring-ups' arguments and node lists.
 
-Standard library only: the launch files under ``launch/`` import this module in the Python that
-``ros2 launch`` runs (the Pi's system Python: no numpy, scipy or yaml), and the project's own
-launcher (:mod:`spot_gripper_ros.bringup`), the node ``--help`` summaries, the README's topic
-table and the SROS2 policy (``docs/sros2/spot_gripper.policy.xml``) all read the same
-description, so they cannot drift apart.
+The standard library and :mod:`spot_gripper.topics` only: the launch files under ``launch/``
+import this module in the Python that ``ros2 launch`` runs (the Pi's system Python: no numpy,
+scipy or yaml), and the project's own launcher (:mod:`spot_gripper_ros.bringup`), the node
+``--help`` summaries, the README's topic table and the SROS2 policy
+(``docs/sros2/spot_gripper.policy.xml``) all read the same description, so they cannot drift
+apart.
 
 Three bring-ups, one per launch file:
 
@@ -16,16 +17,12 @@ Three bring-ups, one per launch file:
   the recording ends when the maneuver does.
 - **mock** (``mock.launch.py``): the whole suite on the simulated robot.
 
-It is also the vocabulary of the topic graph: the topic and service names
-(``*_TOPIC``, ``ENABLE_SERVICE``), their message types (``*_TYPE``) and the enumerations
-(``CONTROLLERS``, ``ARMS``, ``MANEUVERS``, ``TIME_MODES``, ``MOCK_MODES``). Nodes, launchers and
-command-line defaults import these names instead of spelling them again; the core's own copies
-of the enumerations (``spot_gripper.controllers.CONTROLLER_TYPES``,
-``spot_gripper.plant.ARM_CONFIGURATIONS``, ``spot_gripper.maneuvers.MANEUVER_KINDS``), which this
-module cannot import, are kept equal by the tests. Every ``header.stamp`` on these topics is the
-PhaseSpace capture time of the frame it derives from (``docs/architecture.md``, "Stamps");
-the conversions live in :mod:`spot_gripper_ros.messages` (``builtin_interfaces/Time`` <-> float
-s) and :mod:`spot_gripper.stamps` (integer nanoseconds).
+It also re-exports the vocabulary of the topic graph, :mod:`spot_gripper.topics` (standard
+library only, the one definition): the topic and service names (``*_TOPIC``,
+``ENABLE_SERVICE``), their message types (``*_TYPE``), ``RECORDED_TOPICS`` and the
+enumerations (``CONTROLLERS``, ``ARMS``, ``MANEUVERS``, ``TIME_MODES``); ``MOCK_MODES`` and the
+launch arguments' own choices are defined here. Nodes, launchers and command-line defaults
+import these names instead of spelling them again.
 """
 
 from dataclasses import dataclass, field
@@ -35,32 +32,34 @@ import shutil
 import textwrap
 from typing import Any
 
-# --- the vocabulary: names, types and choices ------------------------------------------------
+from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
+    ARMS,
+    BASE_POSE_TOPIC,
+    CLOCK_TOPIC,
+    CLOCK_TYPE,
+    COMMAND_TOPIC,
+    CONTROLLERS,
+    DIAGNOSTICS_TOPIC,
+    DIAGNOSTICS_TYPE,
+    ENABLE_SERVICE,
+    ENABLE_TYPE,
+    HEADER_TYPE,
+    JOINT_STATE_TYPE,
+    JOINT_STATES_TOPIC,
+    MANEUVERS,
+    MARKERS_TOPIC,
+    MARKERS_TYPE,
+    POSE_TYPE,
+    RECORDED_TOPICS,
+    REFERENCE_TOPIC,
+    SERVO_STATE_TOPIC,
+    TIME_MODES,
+    TIME_TYPE,
+    TOPIC_TYPES,
+)
 
-#: Topic names as the nodes give them (relative names resolve in the node's namespace).
-MARKERS_TOPIC = 'phasespace/markers'
-JOINT_STATES_TOPIC = 'joint_states'
-BASE_POSE_TOPIC = 'spot/base_pose'
-REFERENCE_TOPIC = 'gripper/reference'
-COMMAND_TOPIC = 'actuator_bank/command'
-SERVO_STATE_TOPIC = 'actuator_bank/state'
-DIAGNOSTICS_TOPIC = '/diagnostics'
-CLOCK_TOPIC = '/clock'
-#: The controller's ON/OFF switch (its ``~/enable``) as the maneuver calls it.
-ENABLE_SERVICE = 'joint_controller/enable'
+# --- the bring-ups' own choices and names ---------------------------------------------------
 
-#: Message and service types, as ``ros2 topic info`` spells them.
-JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
-MARKERS_TYPE = 'sensor_msgs/msg/PointCloud2'
-POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
-DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
-CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
-ENABLE_TYPE = 'std_srvs/srv/SetBool'
-
-CONTROLLERS = ('none', 'pid', 'indirect', 'l1')
-ARMS = ('straight', 'bent', 'moving')
-MANEUVERS = ('hold', 'sine')
-TIME_MODES = ('real', 'sim', 'lockstep')
 MOCK_MODES = ('topics', 'devices')
 BOOLEANS = ('true', 'false')
 RECORDERS = ('auto', 'rosbag2', 'project')
@@ -160,9 +159,6 @@ NODES: dict[str, NodeInterface] = {
         parameter_files=('recorder.yaml',)),
 }
 
-#: What an experiment records (``config/recorder.yaml``'s ``topics``; a test keeps them equal).
-RECORDED_TOPICS = (JOINT_STATES_TOPIC, REFERENCE_TOPIC, COMMAND_TOPIC, SERVO_STATE_TOPIC,
-                   MARKERS_TOPIC, BASE_POSE_TOPIC, DIAGNOSTICS_TOPIC)
 #: ``config/recorder.yaml``'s ``storage``, for ``ros2 bag record -s``.
 RECORDER_STORAGE = 'mcap'
 

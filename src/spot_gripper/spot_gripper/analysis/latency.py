@@ -1,11 +1,11 @@
 """End-to-end latency from a bag: capture -> joint estimate -> command -> servo.
 
-Every hop of the pipeline keeps the PhaseSpace capture time in ``header.stamp`` (design.md):
-the bridge stamps ``phasespace/markers`` with it, the estimator copies it to ``joint_states``,
-the controller stamps ``actuator_bank/command`` with the measurement it answers. A bag holds
-each message's receive time too, so for each topic ``receive_time - stamp`` is the time from
-capture to that message reaching the recorder, and matching a command to the measurement with
-the same stamp gives the controller's share.
+Every hop of the pipeline keeps the PhaseSpace capture time in ``header.stamp``
+(``docs/architecture.md``, "Stamps"): the bridge stamps ``phasespace/markers`` with it, the
+estimator copies it to ``joint_states``, the controller stamps ``actuator_bank/command`` with
+the measurement it answers. A bag holds each message's receive time too, so for each topic
+``receive_time - stamp`` is the time from capture to that message reaching the recorder, and
+matching a command to the measurement with the same stamp gives the controller's share.
 
 Hops reported by :func:`bag_latency` (when the topics are in the bag):
 
@@ -33,13 +33,19 @@ import math
 import numpy as np
 
 from spot_gripper.bags import BagReader, BagSource, opened_bag, read_stamp_topics
+from spot_gripper.topics import (
+    COMMAND_TOPIC,
+    JOINT_STATES_TOPIC,
+    MARKERS_TOPIC,
+    SERVO_STATE_TOPIC,
+)
 
 #: (hop name, topic) of the hops measured as receive time - stamp.
 STAMPED_HOPS: tuple[tuple[str, str], ...] = (
-    ('capture_to_markers', 'phasespace/markers'),
-    ('capture_to_joint_states', 'joint_states'),
-    ('capture_to_command', 'actuator_bank/command'),
-    ('capture_to_servo_state', 'actuator_bank/state'),
+    ('capture_to_markers', MARKERS_TOPIC),
+    ('capture_to_joint_states', JOINT_STATES_TOPIC),
+    ('capture_to_command', COMMAND_TOPIC),
+    ('capture_to_servo_state', SERVO_STATE_TOPIC),
 )
 
 
@@ -107,11 +113,11 @@ def matched_latency(cause_stamps_s: Sequence[float], cause_receive_s: Sequence[f
     return out
 
 
-def bag_latency(bag: BagSource, measured_topic: str = 'joint_states',
-                command_topic: str = 'actuator_bank/command') -> dict[str, LatencyStats]:
+def bag_latency(bag: BagSource, measured_topic: str = JOINT_STATES_TOPIC,
+                command_topic: str = COMMAND_TOPIC) -> dict[str, LatencyStats]:
     """Return ``{hop: LatencyStats}`` for every hop whose topics are in the bag."""
     hops: dict[str, LatencyStats] = {}
-    renamed = {'joint_states': measured_topic, 'actuator_bank/command': command_topic}
+    renamed = {JOINT_STATES_TOPIC: measured_topic, COMMAND_TOPIC: command_topic}
     with opened_bag(bag) as reader:
         present = [(hop, renamed.get(topic, topic)) for hop, topic in STAMPED_HOPS
                    if _has_messages(reader, renamed.get(topic, topic))]

@@ -36,6 +36,7 @@ from spot_gripper.analysis.latency import LatencyStats, bag_latency
 from spot_gripper.analysis.metrics import METRIC_NAMES, summarize, tracking_metrics
 from spot_gripper.bags import BagError, BagReader, JointRun, read_joint_run
 from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.topics import COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC
 
 _CHANGE_RAD = 1e-6
 
@@ -109,12 +110,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='shift each trial\'s time so the reference leaves its initial '
                              'value at S (the maneuver\'s start_s; default 20); a negative '
                              'value keeps the time from the first reference received')
-    parser.add_argument('--measured-topic', default='joint_states',
-                        help='JointState topic of the measured angle (default joint_states)')
-    parser.add_argument('--reference-topic', default='gripper/reference',
-                        help='JointState topic of the reference (default gripper/reference)')
-    parser.add_argument('--command-topic', default='actuator_bank/command',
-                        help='JointState topic of the command (default actuator_bank/command)')
+    parser.add_argument('--measured-topic', default=JOINT_STATES_TOPIC,
+                        help=f'JointState topic of the measured angle (default '
+                             f'{JOINT_STATES_TOPIC})')
+    parser.add_argument('--reference-topic', default=REFERENCE_TOPIC,
+                        help=f'JointState topic of the reference (default {REFERENCE_TOPIC})')
+    parser.add_argument('--command-topic', default=COMMAND_TOPIC,
+                        help=f'JointState topic of the command (default {COMMAND_TOPIC})')
     parser.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
 
 

@@ -35,8 +35,8 @@ from spot_gripper.controllers.l1 import L1Adaptive
 from spot_gripper.controllers.passthrough import PassThrough
 from spot_gripper.controllers.pid import Pid
 from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.topics import CONTROLLERS as CONTROLLER_TYPES
 
-CONTROLLER_TYPES: tuple[str, ...] = ('none', 'pid', 'indirect', 'l1')
 LAWS: dict[str, type[Controller]] = {
     'none': PassThrough, 'pid': Pid, 'indirect': IndirectAdaptive, 'l1': L1Adaptive,
 }
