@@ -69,6 +69,7 @@ from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.geometry import load_geometry
 from spot_gripper.mock_robot import MockRobot
 from spot_gripper.plant import load_plant_parameters
+from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper_ros import composed, node_main
 from spot_gripper_ros.bringup import Bringup, bringup_nodes
 from spot_gripper_ros.executors import EXECUTOR_ENVIRONMENT, EXECUTOR_KINDS
@@ -86,7 +87,7 @@ WARM_UP_S = 3.0         # after the first command at the probe, before measuring
 
 def stamp_ns(msg) -> int:
     """Return a message's header stamp in nanoseconds."""
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return stamp_nanoseconds(msg.header.stamp)
 
 
 def cpu_seconds(pid: int) -> float:

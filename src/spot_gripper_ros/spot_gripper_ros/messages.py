@@ -15,28 +15,19 @@ from builtin_interfaces.msg import Time
 import numpy as np
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
+from spot_gripper.stamps import STAMP_LIMIT_S, stamp_fields, to_seconds  # noqa: F401 (re-exported)
+
 # --- stamps -----------------------------------------------------------------------------
-
-
-#: Stamps are earlier than this (s): ``builtin_interfaces/Time.sec`` is an int32 (2038).
-STAMP_LIMIT_S = 2.0 ** 31
-
-
-def to_seconds(stamp: Time) -> float:
-    """Return a ``builtin_interfaces/Time`` as float seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
+# The arithmetic is the core's (spot_gripper.stamps): ``to_seconds`` takes a Time as it is.
 
 
 def to_stamp(seconds: float) -> Time:
     """Return float seconds in [0, :data:`STAMP_LIMIT_S`) as a ``builtin_interfaces/Time``.
 
     Raises ``ValueError`` for anything else (NaN included) rather than let the int32 seconds
-    wrap into a negative or early stamp on the wire.
+    wrap into a negative or early stamp on the wire (:func:`spot_gripper.stamps.stamp_fields`).
     """
-    if not 0.0 <= seconds < STAMP_LIMIT_S:
-        raise ValueError(f'a stamp must be a time in [0, {STAMP_LIMIT_S:.0f}) s, '
-                         f'got {seconds!r}')
-    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
+    sec, nanosec = stamp_fields(seconds)
     return Time(sec=sec, nanosec=nanosec)
 
 

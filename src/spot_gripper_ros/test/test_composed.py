@@ -21,6 +21,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.config import flatten, load_yaml, node_parameters
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
+from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper_ros.bringup import NodeSpec, add_arguments, bringup_nodes
 from spot_gripper_ros.composed import ComposedSuite, composed_parser
 from spot_gripper_ros.composed import main as composed_main
@@ -32,7 +33,7 @@ DURATION_S = 25.0  # simulated; the controller switches ON at 20 s
 
 
 def ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return stamp_nanoseconds(msg.header.stamp)
 
 
 @pytest.fixture

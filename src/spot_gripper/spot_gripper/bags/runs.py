@@ -34,6 +34,15 @@ from spot_gripper.bags.storage import (
     seconds_to_ns,
     stamp_seconds,
 )
+from spot_gripper.stamps import StampFields, from_nanoseconds, stamp_fields, to_seconds
+from spot_gripper.topics import (
+    COMMAND_TOPIC,
+    HEADER_TYPE,
+    JOINT_STATE_TYPE,
+    JOINT_STATES_TOPIC,
+    REFERENCE_TOPIC,
+    TIME_TYPE,
+)
 
 
 @dataclass(frozen=True)
@@ -72,10 +81,10 @@ def joint_state_message(names: Sequence[str], position: Sequence[float],
         return array
 
     types = TYPESTORE.types
-    sec, nanosec = divmod(seconds_to_ns(stamp), 1_000_000_000)
-    header = types['std_msgs/msg/Header'](
-        stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec), frame_id=frame_id)
-    return types['sensor_msgs/msg/JointState'](
+    sec, nanosec = stamp_fields(stamp)
+    header = types[HEADER_TYPE](stamp=types[TIME_TYPE](sec=sec, nanosec=nanosec),
+                                frame_id=frame_id)
+    return types[JOINT_STATE_TYPE](
         header=header, name=list(names), position=floats(position, 'position'),
         velocity=floats(velocity, 'velocity'), effort=floats(effort, 'effort'))
 
@@ -93,7 +102,7 @@ def read_joint_topics(bag: BagSource, topics: Sequence[str],
         resolved = {}
         for topic in topics:
             name = reader.resolve(topic)
-            if reader.topics[name] != 'sensor_msgs/msg/JointState':
+            if reader.topics[name] != JOINT_STATE_TYPE:
                 raise BagError(f'{name} is {reader.topics[name]}, not a JointState topic')
             resolved[name] = topic
         columns: dict[str, dict[str, list[list[float]]]] = {t: {} for t in topics}
@@ -117,7 +126,7 @@ def read_joint_topics(bag: BagSource, topics: Sequence[str],
     return result
 
 
-def read_joint_states(bag: BagSource, topic: str = 'joint_states',
+def read_joint_states(bag: BagSource, topic: str = JOINT_STATES_TOPIC,
                       joints: Iterable[str] | None = None) -> dict[str, JointSeries]:
     """Return ``{joint: JointSeries}`` from a ``sensor_msgs/msg/JointState`` topic.
 
@@ -132,7 +141,7 @@ def _starts_with_header(msgtype: str) -> bool:
         first = TYPESTORE.get_msgdef(msgtype).fields[0]
     except (KeyError, IndexError):
         return False
-    return first[0] == 'header' and first[1][1] == 'std_msgs/msg/Header'
+    return first[0] == 'header' and first[1][1] == HEADER_TYPE
 
 
 def cdr_header_stamp(data: bytes | memoryview) -> float:
@@ -144,9 +153,8 @@ def cdr_header_stamp(data: bytes | memoryview) -> float:
     if len(data) < 12:
         return math.nan
     order = 'little' if data[1] & 1 else 'big'
-    sec = int.from_bytes(data[4:8], order, signed=True)
-    nanosec = int.from_bytes(data[8:12], order)
-    return sec + nanosec * 1e-9
+    return to_seconds(StampFields(sec=int.from_bytes(data[4:8], order, signed=True),
+                                  nanosec=int.from_bytes(data[8:12], order)))
 
 
 def read_stamp_topics(bag: BagSource, topics: Sequence[str]
@@ -165,7 +173,7 @@ def read_stamp_topics(bag: BagSource, topics: Sequence[str]
                 [t for t, header_first in fast.items() if header_first]):
             stamps, received = columns[resolved[topic]]
             stamps.append(cdr_header_stamp(data))
-            received.append(log_time_ns * 1e-9)
+            received.append(from_nanoseconds(log_time_ns))
         if slow:
             for item in reader.messages(slow):
                 stamps, received = columns[resolved[item.topic]]
@@ -240,9 +248,9 @@ def hold(source_times: np.ndarray, source_values: np.ndarray, query_times: np.nd
     return out
 
 
-def read_joint_run(bag: BagSource, joint: str, measured_topic: str = 'joint_states',
-                   reference_topic: str = 'gripper/reference',
-                   command_topic: str = 'actuator_bank/command') -> JointRun:
+def read_joint_run(bag: BagSource, joint: str, measured_topic: str = JOINT_STATES_TOPIC,
+                   reference_topic: str = REFERENCE_TOPIC,
+                   command_topic: str = COMMAND_TOPIC) -> JointRun:
     """Return one joint's measured angle, reference and command from a bag.
 
     The reference is taken as the controller sees it: the last one received before each
@@ -313,20 +321,22 @@ def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float],
     if any(len(c) != len(t) for c in columns):
         raise ValueError('t, reference, measured and command must have the same length')
     names = [joint]
+    reference_topic, measured_topic, command_topic = (
+        f'/{name}' for name in (REFERENCE_TOPIC, JOINT_STATES_TOPIC, COMMAND_TOPIC))
     with BagWriter(path, storage=storage, custom_data={'case': case} if case else None) as bag:
-        bag.add_topic('/gripper/reference', 'sensor_msgs/msg/JointState')
-        bag.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        bag.add_topic(reference_topic, JOINT_STATE_TYPE)
+        bag.add_topic(measured_topic, JOINT_STATE_TYPE)
         if command is not None:
-            bag.add_topic('/actuator_bank/command', 'sensor_msgs/msg/JointState')
+            bag.add_topic(command_topic, JOINT_STATE_TYPE)
         for k, tk in enumerate(t.tolist()):
             capture = start_time_s + tk
             received = capture + estimate_delay_s
-            bag.write('/gripper/reference', seconds_to_ns(received - reference_lead_s),
+            bag.write(reference_topic, seconds_to_ns(received - reference_lead_s),
                       joint_state_message(names, [columns[0][k]], stamp=received -
                                           reference_lead_s))
-            bag.write('/joint_states', seconds_to_ns(received),
+            bag.write(measured_topic, seconds_to_ns(received),
                       joint_state_message(names, [columns[1][k]], stamp=capture))
             if command is not None:
-                bag.write('/actuator_bank/command', seconds_to_ns(received + command_delay_s),
+                bag.write(command_topic, seconds_to_ns(received + command_delay_s),
                           joint_state_message(names, [columns[2][k]], stamp=capture))
     return Path(path)

@@ -44,6 +44,7 @@ from rosbags.typesys import Stores, get_typestore
 import yaml
 
 from spot_gripper.bags import mcap
+from spot_gripper.stamps import from_nanoseconds, nanoseconds, to_seconds
 
 #: Storage plugins a bag can be written with (``ros2 bag record -s ...``).
 STORAGES: tuple[str, ...] = ('mcap', 'sqlite3')
@@ -96,15 +97,15 @@ def stamp_seconds(message: Any) -> float:
     header = getattr(message, 'header', None)
     if header is None:
         return math.nan
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
+    return to_seconds(header.stamp)
 
 
 def seconds_to_ns(seconds: float) -> int:
     """Return float seconds (>= 0) as integer nanoseconds, the bag's time unit."""
-    nanoseconds = int(round(seconds * 1e9))
-    if nanoseconds < 0:
+    time_ns = nanoseconds(seconds)
+    if time_ns < 0:
         raise ValueError(f'a bag time cannot be negative: {seconds!r} s')
-    return nanoseconds
+    return time_ns
 
 
 def bag_ros_distro() -> str:
@@ -467,7 +468,7 @@ class BagReader:
         for topic, msgtype, log_time_ns, data in self.raw_messages(topics):
             message = self._decode(reader, topic, msgtype, data)
             if message is not None:
-                yield BagMessage(topic, msgtype, log_time_ns * 1e-9, message)
+                yield BagMessage(topic, msgtype, from_nanoseconds(log_time_ns), message)
 
     def _decode(self, reader: AnyReader, topic: str, msgtype: str, data: bytes) -> Any:
         typestore = reader.typestore
