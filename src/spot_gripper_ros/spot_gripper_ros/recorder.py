@@ -9,9 +9,11 @@ Both kinds of bag read the same with :mod:`spot_gripper.bags`.
 
 Parameters (all read-only; see ``config/recorder.yaml``):
 
-- ``topics``: topic names, relative ones resolved in the node's namespace. A name may carry its
-  type (``my/topic:std_msgs/msg/Float64``); the experiment topics have known types, and any
-  other topic's type is discovered from the graph once a publisher appears.
+- ``topics``: topic names, relative ones resolved in the node's namespace; by default the
+  experiment topics (``RECORDED_TOPICS``, ``docs/architecture.md``, "Experiment topics"). A
+  name may carry its type (``my/topic:std_msgs/msg/Float64``); the topics of the suite's graph
+  have known types (``TOPIC_TYPES``), and any other topic's type is discovered from the graph
+  once a publisher appears.
 - ``output``: the bag directory to create (default ``spot_gripper_<date>-<time>``).
 - ``storage``: ``mcap`` or ``sqlite3``.
 - ``reliability``: ``auto`` (default, as ``ros2 bag record`` does: a topic is subscribed once
@@ -42,8 +44,7 @@ import sys
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -63,47 +64,22 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.bags import STORAGES, BagError, BagWriter
+from spot_gripper.stamps import NANOSECONDS_PER_SECOND
+from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import reject_undeclared
+from spot_gripper_ros.suite_description import RECORDED_TOPICS, TOPIC_TYPES
 
-#: The experiment topics recorded by default.
-EXPERIMENT_TOPICS: tuple[str, ...] = (
-    'joint_states',
-    'gripper/reference',
-    'actuator_bank/command',
-    'actuator_bank/state',
-    'phasespace/markers',
-    'spot/base_pose',
-    '/diagnostics',
-)
-
-#: Types of the project's topics, by name as listed (leading '/' ignored).
-KNOWN_TYPES: dict[str, type] = {
-    'joint_states': JointState,
-    'gripper/reference': JointState,
-    'actuator_bank/command': JointState,
-    'actuator_bank/state': JointState,
-    'phasespace/markers': PointCloud2,
-    'spot/base_pose': PoseStamped,
-    'diagnostics': DiagnosticArray,
-    'clock': Clock,
-}
+#: Types of the suite's topics, by name as listed (leading '/' ignored).
+_KNOWN_TYPES = {name.lstrip('/'): msgtype for name, msgtype in TOPIC_TYPES.items()}
 
 _TYPE_NAME = re.compile(r'^[A-Za-z_]\w*/msg/[A-Za-z_]\w*$')
 _RELIABILITY = {'best_effort': ReliabilityPolicy.BEST_EFFORT,
                 'reliable': ReliabilityPolicy.RELIABLE}
 RELIABILITY_CHOICES: tuple[str, ...] = ('auto', 'best_effort', 'reliable')
 _INFINITE_SEC, _INFINITE_NSEC = 2147483647, 4294967295  # how rosbag2 writes "infinite"
-
-
-def type_name(msg_class: type) -> str:
-    """Return the ROS type name of a message class, e.g. ``sensor_msgs/msg/JointState``."""
-    package = msg_class.__module__.split('.')[0]
-    return f'{package}/msg/{msg_class.__name__}'
 
 
 def import_message(name: str) -> type:
@@ -118,7 +94,7 @@ def import_message(name: str) -> type:
 
 
 def _qos_time(duration: Duration) -> QosTime:
-    sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
+    sec, nsec = divmod(int(duration.nanoseconds), NANOSECONDS_PER_SECOND)
     if sec >= _INFINITE_SEC:
         return QosTime(_INFINITE_SEC, _INFINITE_NSEC)
     return QosTime(sec, nsec)
@@ -164,8 +140,8 @@ class Recorder(Node):
         self._wanted: dict[str, str | None] = {}
         for entry in get('topics').value:
             name, msgtype = parse_topic(entry)
-            if msgtype is None and name.lstrip('/') in KNOWN_TYPES:
-                msgtype = type_name(KNOWN_TYPES[name.lstrip('/')])
+            if msgtype is None:
+                msgtype = _KNOWN_TYPES.get(name.lstrip('/'))
             if msgtype is not None:
                 import_message(msgtype)  # fail at start-up, not at the first message
             self._wanted[self.resolve_topic_name(name)] = msgtype
@@ -189,11 +165,9 @@ class Recorder(Node):
             self._discovery_timer = self.create_timer(get('discovery_period').value,
                                                       self._discover)
         self._flush_timer = self.create_timer(get('flush_period').value, self._flush)
-        self._diagnostics = None
         period = get('diagnostics_period').value
-        if period > 0.0:
-            self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-            self.create_timer(period, self._publish_diagnostics)
+        self._diagnostics = (DiagnosticsTimer(self, period, self._diagnostic_status)
+                             if period > 0.0 else None)
         self.get_logger().info(
             f'recording {len(self._wanted)} topic(s) into {self._bag.path} ({storage}, '
             f'{reliability})')
@@ -208,7 +182,7 @@ class Recorder(Node):
                 type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=True,
                 floating_point_range=[FloatingPointRange(from_value=low, to_value=3600.0)])
 
-        self.declare_parameter('topics', list(EXPERIMENT_TOPICS), ParameterDescriptor(
+        self.declare_parameter('topics', list(RECORDED_TOPICS), ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
             description='topics to record; an entry may name its type: name:pkg/msg/Type'))
         self.declare_parameter('output', '', text(
@@ -289,26 +263,15 @@ class Recorder(Node):
         if self._bag.is_open:
             self._bag.flush()
 
-    def _publish_diagnostics(self) -> None:
+    def _diagnostic_status(self) -> DiagnosticStatus:
         pending = self._pending()
         message = f'recording {sum(self._bag.counts.values())} messages'
         if pending:
             message += f'; waiting for publishers of {", ".join(pending)}'
         # WARN only while nothing at all is recorded: an experiment need not run every node.
-        status = DiagnosticStatus(
-            name=f'{self.get_name()}: bag', hardware_id=str(self._bag.path),
-            level=DiagnosticStatus.WARN if len(pending) == len(self._wanted)
-            else DiagnosticStatus.OK, message=message)
-        status.values = [KeyValue(key=topic, value=str(count))
-                         for topic, count in self._bag.counts.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics.publish(array)
-
-    @property
-    def message_counts(self) -> dict[str, int]:
-        """Return ``{topic: messages written}``."""
-        return dict(self._bag.counts)
+        return diagnostic_status(f'{self.get_name()}: bag', str(self._bag.path),
+                                 'warn' if len(pending) == len(self._wanted) else 'ok',
+                                 message, self._bag.counts)
 
     def destroy_node(self) -> None:
         """Close the bag (index and metadata written) and release the node."""

@@ -20,7 +20,7 @@ from spot_gripper.cli import main as spot_gripper
 from spot_gripper.config import config_path
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
-from spot_gripper_ros.recorder import EXPERIMENT_TOPICS
+from spot_gripper_ros.suite_description import RECORDED_TOPICS
 from spot_gripper_ros.testing import Probe, wait_for
 
 # A reliable publisher keeps only its history depth for late acknowledgements: deep enough
@@ -84,7 +84,7 @@ def _read_all(bag):
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_sigterm_leaves_a_whole_bag_of_everything_received(tmp_path, storage):
     bag = tmp_path / 'run'
-    topics = list(EXPERIMENT_TOPICS) + ['extra/level']  # type discovered from the graph
+    topics = list(RECORDED_TOPICS) + ['extra/level']  # type discovered from the graph
     recorder = _recorder(bag, storage=storage, topics=topics, case='straight_hold_pid')
     count = 20
     try:
