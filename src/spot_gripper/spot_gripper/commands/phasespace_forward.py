@@ -1,10 +1,10 @@
 """``spot-gripper phasespace-forward``: on the ground station, read PhaseSpace and send markers.
 
 Opens the PhaseSpace server with PhaseSpace's own Python module ``owl`` (installed by the lab,
-never shipped here) and sends every frame's markers as one marker datagram (design.md, "Wire
-format") to each ``--to`` destination, typically the platform's Pi running ``phasespace_bridge``
-with ``source: udp``. Positions go as the server reports them (millimetres, server axes); the
-bridge converts.
+never shipped here) and sends every frame's markers as one marker datagram
+(``docs/architecture.md``, "Wire format") to each ``--to`` destination, typically the
+platform's Pi running ``phasespace_bridge`` with ``source: udp``. Positions go as the server
+reports them (millimetres, server axes); the bridge converts.
 """
 
 import argparse

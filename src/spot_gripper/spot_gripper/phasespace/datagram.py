@@ -1,6 +1,6 @@
-"""The marker datagram: one PhaseSpace frame in one UDP datagram (design.md, "Wire format").
+"""The marker datagram: one PhaseSpace frame in one UDP datagram.
 
-Little-endian layout::
+Little-endian layout (``docs/architecture.md``, "Wire format")::
 
     offset size  field
     0      4     magic    b"SPMK"
