@@ -8,12 +8,12 @@ are added as asked; ``--server-axes`` sends on the axes a differently aligned se
 """
 
 import argparse
-import json
 import math
 import sys
 
 import numpy as np
 
+from spot_gripper.commands.summary import print_summary
 from spot_gripper.config import ConfigError
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS
 from spot_gripper.phasespace.emulator import (
@@ -123,10 +123,5 @@ def run(args: argparse.Namespace) -> int:
         'dropped': stats.dropped, 'occluded_markers': stats.occluded_markers,
         'send_errors': emulator.sender.send_errors, 'interrupted': interrupted,
     }
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        width = max(len(k) for k in summary)
-        for key, value in summary.items():
-            print(f'{key:<{width}}  {value}')
+    print_summary(summary, args.json)
     return 0

@@ -8,10 +8,10 @@ reports them (millimetres, server axes); the bridge converts.
 """
 
 import argparse
-import json
 import sys
 import time
 
+from spot_gripper.commands.summary import print_summary
 from spot_gripper.phasespace.sender import DEFAULT_PORT, DatagramSender, parse_destination
 from spot_gripper.phasespace.sources import OwlMarkerSource, SourceError
 
@@ -79,10 +79,5 @@ def run(args: argparse.Namespace) -> int:
     summary = {'server': args.server, 'destinations': [f'{h}:{p}' for h, p in args.to],
                'frames_forwarded': forwarded, 'seconds': round(elapsed, 3),
                'send_errors': sender.send_errors, 'server_errors': errors[-5:]}
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        width = max(len(k) for k in summary)
-        for key, value in summary.items():
-            print(f'{key:<{width}}  {value}')
+    print_summary(summary, args.json)
     return status
