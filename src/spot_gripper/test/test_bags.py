@@ -21,12 +21,9 @@ import yaml
 
 from spot_gripper.bags import (
     STORAGES,
-    TYPESTORE,
     BagError,
     BagReader,
     BagWriter,
-    cdr_header_stamp,
-    hold,
     iter_messages,
     joint_state_message,
     read_joint_run,
@@ -35,6 +32,8 @@ from spot_gripper.bags import (
     read_stamps,
     write_joint_run,
 )
+from spot_gripper.bags.runs import cdr_header_stamp, hold
+from spot_gripper.bags.storage import TYPESTORE
 from spot_gripper.cli import main
 
 JOINTS = ['left_proximal', 'left_distal']

@@ -24,8 +24,6 @@ from spot_gripper.bags.recovery import recover_bag
 from spot_gripper.bags.runs import (
     JointRun,
     JointSeries,
-    cdr_header_stamp,
-    hold,
     joint_state_message,
     read_joint_run,
     read_joint_states,
@@ -35,25 +33,19 @@ from spot_gripper.bags.runs import (
     write_joint_run,
 )
 from spot_gripper.bags.storage import (
-    DEFAULT_ROS_DISTRO,
     STORAGES,
-    TYPESTORE,
     BagError,
     BagMessage,
     BagReader,
     BagSource,
     BagWriter,
-    bag_ros_distro,
     iter_messages,
     opened_bag,
-    seconds_to_ns,
-    stamp_seconds,
 )
 
 __all__ = [
-    'DEFAULT_ROS_DISTRO', 'STORAGES', 'TYPESTORE', 'BagError', 'BagMessage', 'BagReader',
-    'BagSource', 'BagWriter', 'JointRun', 'JointSeries', 'bag_ros_distro', 'cdr_header_stamp',
-    'hold', 'iter_messages', 'joint_state_message', 'opened_bag', 'read_joint_run',
+    'STORAGES', 'BagError', 'BagMessage', 'BagReader', 'BagSource', 'BagWriter', 'JointRun',
+    'JointSeries', 'iter_messages', 'joint_state_message', 'opened_bag', 'read_joint_run',
     'read_joint_states', 'read_joint_topics', 'read_stamp_topics', 'read_stamps',
-    'recover_bag', 'seconds_to_ns', 'stamp_seconds', 'write_joint_run',
+    'recover_bag', 'write_joint_run',
 ]

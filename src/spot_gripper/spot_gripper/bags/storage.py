@@ -270,10 +270,6 @@ class BagWriter:
         self._connections[topic] = connection
         self.counts[topic] = 0
 
-    def has_topic(self, topic: str) -> bool:
-        """Return whether ``topic`` is registered."""
-        return topic in self._connections
-
     def write_raw(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
         """Write one serialised (CDR) message of ``topic`` received at ``log_time_ns``."""
         storage = self._require_open()
