@@ -1,11 +1,11 @@
 """The launch files load under the Pi's ROS: only launch, launch_ros and the standard library.
 
-Each launch file is loaded in a Python of its own (a subprocess) whose import system refuses,
-for the launch files, the description module they use and the core's vocabulary it
-re-exports, every module that is not the standard library, ``launch``, ``launch_ros``, a
-message package, ``spot_gripper_ros.suite_description`` or ``spot_gripper.topics`` (with the
-packages holding them): a launch file importing numpy, scipy, yaml or the rest of the core
-fails here as it would fail under ``ros2 launch`` on ros-base. Where the real ``launch`` /
+Each launch file is loaded in a Python of its own (a subprocess) whose import system refuses, for
+the launch files, the description module they use and the core's vocabulary and joint names it
+reads, every module that is not the standard library, ``launch``, ``launch_ros``, a message
+package, ``spot_gripper_ros.suite_description``, ``spot_gripper.topics`` or ``spot_gripper.joints``
+(with the packages holding them): a launch file importing numpy, scipy, yaml or the rest of the
+core fails here as it would fail under ``ros2 launch`` on ros-base. Where the real ``launch`` /
 ``launch_ros`` are not installed (here: they are not on PyPI), minimal stand-ins written below
 record what the launch file builds; the test then asserts the node lists, their parameters and
 every argument's description and choices.
@@ -136,7 +136,7 @@ import importlib.abc, importlib.machinery, importlib.util, json, os, sys
 launch_file, arguments = sys.argv[1], json.loads(sys.argv[2])
 # what the launch files may import of the project; their imports are checked too
 PROJECT = ('spot_gripper_ros', 'spot_gripper_ros.suite_description', 'spot_gripper',
-           'spot_gripper.topics')
+           'spot_gripper.topics', 'spot_gripper.joints')
 
 
 def origin(name):

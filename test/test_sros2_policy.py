@@ -9,6 +9,7 @@ from pathlib import Path
 import re
 import xml.etree.ElementTree as ElementTree
 
+from spot_gripper.config import load_yaml, node_parameters
 from spot_gripper_ros import suite_description as suite
 
 WORKSPACE = Path(__file__).resolve().parents[1]
@@ -43,6 +44,16 @@ def test_every_node_has_an_enclave_granting_its_own_topics_and_no_other():
         assert {s.replace('~/', '~') for s, _ in interface.services} <= granted(
             profile, 'services', 'reply')
         assert {s for s, _ in interface.clients} == granted(profile, 'services', 'request')
+
+
+def test_the_actuator_bank_may_answer_the_operator_reset_of_each_of_its_servos():
+    # the bank serves ~/<joint>/reset for every joint of its file: under SROS2 a service the
+    # policy does not grant cannot be answered, and a servo given up could not be re-armed
+    path = WORKSPACE / 'config' / 'actuator_bank.yaml'
+    joints = node_parameters(load_yaml(path), 'actuator_bank', str(path))['joints']
+    enclaves = {e.get('path'): e for e in ElementTree.parse(POLICY).getroot().iter('enclave')}
+    (profile,) = enclaves['/spot_gripper/actuator_bank'].iter('profile')
+    assert {f'~{joint}/reset' for joint in joints} <= granted(profile, 'services', 'reply')
 
 
 def test_only_the_controller_may_command_the_actuator_bank():

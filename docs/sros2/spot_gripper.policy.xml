@@ -105,6 +105,10 @@
             <service>~list_parameters</service>
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
+            <service>~left_proximal/reset</service>
+            <service>~left_distal/reset</service>
+            <service>~right_proximal/reset</service>
+            <service>~right_distal/reset</service>
             <service>~change_state</service>
             <service>~get_available_states</service>
             <service>~get_available_transitions</service>

@@ -21,6 +21,8 @@ DIAGNOSTICS_TOPIC = '/diagnostics'
 CLOCK_TOPIC = '/clock'
 #: The controller's ON/OFF switch (its ``~/enable``) as the maneuver calls it.
 ENABLE_SERVICE = 'joint_controller/enable'
+#: The actuator bank's operator reset of one servo given up (``{joint}``: the joint's name).
+SERVO_RESET_SERVICE = '~/{joint}/reset'
 
 #: Message and service types, as ``ros2 topic info`` spells them.
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
@@ -29,6 +31,7 @@ POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 ENABLE_TYPE = 'std_srvs/srv/SetBool'
+SERVO_RESET_TYPE = 'std_srvs/srv/Trigger'
 #: The types inside a stamped message: its ``header`` and the header's ``stamp``.
 HEADER_TYPE = 'std_msgs/msg/Header'
 TIME_TYPE = 'builtin_interfaces/msg/Time'

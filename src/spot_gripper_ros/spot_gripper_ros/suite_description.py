@@ -1,11 +1,11 @@
 """The suite described once: its nodes, their topics, and the bring-ups' arguments and node lists.
 
-The standard library and :mod:`spot_gripper.topics` only: the launch files under ``launch/``
-import this module in the Python that ``ros2 launch`` runs (the Pi's system Python: no numpy,
-scipy or yaml), and the project's own launcher (:mod:`spot_gripper_ros.bringup`), the node
-``--help`` summaries, the README's topic table and the SROS2 policy
-(``docs/sros2/spot_gripper.policy.xml``) all read the same description, so they cannot drift
-apart.
+The standard library, :mod:`spot_gripper.topics` and :mod:`spot_gripper.joints` only (both standard
+library only themselves): the launch files under ``launch/`` import this module in the Python that
+``ros2 launch`` runs (the Pi's system Python: no numpy, scipy or yaml), and the project's own
+launcher (:mod:`spot_gripper_ros.bringup`), the node ``--help`` summaries, the README's topic table
+and the SROS2 policy (``docs/sros2/spot_gripper.policy.xml``) all read the same description, so
+they cannot drift apart.
 
 Three bring-ups, one per launch file:
 
@@ -32,6 +32,7 @@ import shutil
 import textwrap
 from typing import Any
 
+from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
     ARMS,
     BASE_POSE_TOPIC,
@@ -52,6 +53,8 @@ from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
     POSE_TYPE,
     RECORDED_TOPICS,
     REFERENCE_TOPIC,
+    SERVO_RESET_SERVICE,
+    SERVO_RESET_TYPE,
     SERVO_STATE_TOPIC,
     TIME_MODES,
     TIME_TYPE,
@@ -134,6 +137,8 @@ NODES: dict[str, NodeInterface] = {
         'lifecycle node: commands -> MX-28 goal positions; servo state and diagnostics',
         publishes=(Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, RELIABLE_10), _DIAGNOSTICS),
         subscribes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),),
+        services=tuple((SERVO_RESET_SERVICE.format(joint=joint), SERVO_RESET_TYPE)
+                       for joint in GRIPPER_JOINTS),
         parameter_files=('actuator_bank.yaml',), lifecycle=True),
     'mock_hardware': NodeInterface(
         'the simulated robot in place of the bridge and the actuator bank',
