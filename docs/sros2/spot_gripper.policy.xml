@@ -66,6 +66,7 @@
           </topics>
           <topics subscribe="ALLOW">
             <topic>/clock</topic>
+            <topic>actuator_bank/state</topic>
             <topic>gripper/reference</topic>
             <topic>joint_states</topic>
             <topic>parameter_events</topic>

@@ -130,7 +130,9 @@ NODES: dict[str, NodeInterface] = {
                    Topic('~/<joint>/state', 'std_msgs/msg/Float64MultiArray', RELIABLE_10,
                          'debug')),
         subscribes=(Topic(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),
-                    Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA), _CLOCK_IN),
+                    Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),
+                    # the position each servo holds: where a joint's first command starts
+                    Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA), _CLOCK_IN),
         services=(('~/enable', ENABLE_TYPE),),
         parameter_files=('controllers/<controller>.yaml',)),
     'actuator_bank': NodeInterface(

@@ -7,9 +7,11 @@ they really publish and subscribe (names and types, from the ROS graph) are comp
 
 from rclpy.parameter import Parameter
 
+from spot_gripper.config import config_path, flatten, load_yaml, node_parameters
 from spot_gripper.maneuvers import MANEUVER_KINDS
 from spot_gripper.plant import ARM_CONFIGURATIONS
 from spot_gripper_ros import suite_description as suite
+from spot_gripper_ros.joint_controller import JointController
 from spot_gripper_ros.joint_estimator import JointEstimator
 from spot_gripper_ros.maneuver import ManeuverNode
 from spot_gripper_ros.mock_hardware import MockHardware
@@ -75,6 +77,13 @@ def test_the_estimator_builds_the_described_topics():
 def test_the_estimator_on_sim_time_also_takes_the_clock():
     check('joint_estimator', JointEstimator, [Parameter('use_sim_time', value=True)],
           modes=('sim time',))
+
+
+def test_the_controller_builds_the_described_topics():
+    # it also takes the servo positions (actuator_bank/state): its first command starts there
+    params = node_parameters(load_yaml(config_path('controllers/pid.yaml')), 'joint_controller')
+    check('joint_controller', JointController,
+          [Parameter(name, value=value) for name, value in flatten(params).items()])
 
 
 def test_the_bridge_builds_the_described_topics():
