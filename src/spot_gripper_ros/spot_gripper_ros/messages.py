@@ -15,14 +15,14 @@ from builtin_interfaces.msg import Time
 import numpy as np
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
-from spot_gripper.stamps import STAMP_LIMIT_S, stamp_fields, to_seconds  # noqa: F401 (re-exported)
+from spot_gripper.stamps import stamp_fields, to_seconds  # noqa: F401 (re-exported)
 
 # --- stamps -----------------------------------------------------------------------------
 # The arithmetic is the core's (spot_gripper.stamps): ``to_seconds`` takes a Time as it is.
 
 
 def to_stamp(seconds: float) -> Time:
-    """Return float seconds in [0, :data:`STAMP_LIMIT_S`) as a ``builtin_interfaces/Time``.
+    """Return float seconds in [0, 2**31) as a ``builtin_interfaces/Time``.
 
     Raises ``ValueError`` for anything else (NaN included) rather than let the int32 seconds
     wrap into a negative or early stamp on the wire (:func:`spot_gripper.stamps.stamp_fields`).

@@ -44,7 +44,6 @@ from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
     DIAGNOSTICS_TYPE,
     ENABLE_SERVICE,
     ENABLE_TYPE,
-    HEADER_TYPE,
     JOINT_STATE_TYPE,
     JOINT_STATES_TOPIC,
     MANEUVERS,
@@ -57,7 +56,6 @@ from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
     SERVO_RESET_TYPE,
     SERVO_STATE_TOPIC,
     TIME_MODES,
-    TIME_TYPE,
     TOPIC_TYPES,
 )
 

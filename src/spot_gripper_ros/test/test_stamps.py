@@ -4,7 +4,8 @@ import math
 
 import pytest
 
-from spot_gripper_ros.messages import STAMP_LIMIT_S, to_seconds, to_stamp
+from spot_gripper.stamps import STAMP_LIMIT_S
+from spot_gripper_ros.messages import to_seconds, to_stamp
 
 
 @pytest.mark.parametrize('seconds', [0.0, 1e-9, 1.5, 1_700_000_000.123456789,
