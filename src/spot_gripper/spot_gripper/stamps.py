@@ -51,7 +51,7 @@ def from_nanoseconds(time_ns: int) -> float:
     return time_ns * 1e-9
 
 
-def stamp_fields(seconds: float) -> StampFields:
+def stamp_fields(seconds: float) -> tuple[int, int]:
     """Return float seconds in [0, :data:`STAMP_LIMIT_S`) as a stamp's ``(sec, nanosec)``.
 
     Raises ``ValueError`` for anything else (NaN included) rather than let the int32 seconds
@@ -60,4 +60,4 @@ def stamp_fields(seconds: float) -> StampFields:
     if not 0.0 <= seconds < STAMP_LIMIT_S:
         raise ValueError(f'a stamp must be a time in [0, {STAMP_LIMIT_S:.0f}) s, '
                          f'got {seconds!r}')
-    return StampFields(*divmod(nanoseconds(seconds), NANOSECONDS_PER_SECOND))
+    return divmod(nanoseconds(seconds), NANOSECONDS_PER_SECOND)  # a plain tuple: per message
