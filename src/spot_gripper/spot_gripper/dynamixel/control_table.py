@@ -258,16 +258,6 @@ def to_direction_bit(value: int) -> int:
     return magnitude | (0x400 if value < 0 else 0)
 
 
-def ticks_to_rad(ticks: float) -> float:
-    """Return servo shaft radians for a position in ticks (0 ticks = 0 rad)."""
-    return ticks * RAD_PER_TICK
-
-
-def rad_to_ticks(angle_rad: float) -> float:
-    """Return (fractional) ticks for servo shaft radians."""
-    return angle_rad / RAD_PER_TICK
-
-
 def velocity_to_rad_s(raw: int, protocol: float) -> float:
     """Return servo rad/s for a signed velocity value of ``protocol``'s unit."""
     return raw * RPM_PER_VELOCITY_UNIT[protocol] * 2.0 * math.pi / 60.0

@@ -196,12 +196,6 @@ class EmulatedServo:
             self.advance()
             self.external_load = max(-1.0, min(1.0, float(fraction)))
 
-    def set_temperature(self, celsius: float) -> None:
-        """Set the motor temperature (it then relaxes toward ambient plus load heating)."""
-        with self._lock:
-            self.advance()
-            self.temperature_c = float(celsius)
-
     # --- model -------------------------------------------------------------------------
 
     def _torque_on(self) -> bool:

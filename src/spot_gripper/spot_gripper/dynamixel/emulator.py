@@ -244,11 +244,6 @@ class Mx28BusEmulator:
         with self._lock:
             return {i: s.get('goal_position') for i, s in self._servos.items()}
 
-    def set_loads(self, loads: Mapping[int, float]) -> None:
-        """Set the external load on several servos, ``{id: fraction of max}``."""
-        for servo_id, fraction in loads.items():
-            self.servo(servo_id).set_external_load(fraction)
-
     # --- the bus thread ----------------------------------------------------------------
 
     def _serve(self) -> None:

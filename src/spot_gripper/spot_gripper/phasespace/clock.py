@@ -175,7 +175,3 @@ class ClockOffsetTracker:
             self._applied_capture = capture_s
         return max(capture_s + applied, 0.0)
 
-    @property
-    def applied_offset_s(self) -> float:
-        """Return the offset the last stamp used (NaN before any stamp)."""
-        return self._applied

@@ -1,6 +1,5 @@
 """A readable view of a marker frame (``ros2 topic echo`` of a PointCloud2 is not one)."""
 
-from collections.abc import Mapping
 import math
 from typing import Any
 
@@ -43,8 +42,3 @@ def frame_record(frame: MarkerFrame) -> dict[str, Any]:
                         'xyz_mm': [round(v, 3) for v in point] if tracked else None})
     return {'frame': frame.frame, 'time_us': frame.time_us, 'markers': markers}
 
-
-def format_counts(counts: Mapping[str, int]) -> str:
-    """Return ``name value`` lines for a mapping of counters."""
-    width = max((len(k) for k in counts), default=0)
-    return '\n'.join(f'{k:<{width}}  {v}' for k, v in counts.items())
