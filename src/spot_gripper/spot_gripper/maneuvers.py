@@ -149,11 +149,19 @@ class Maneuver:
         return self.params.duration_s
 
     def transient_window(self) -> tuple[float, float]:
-        """Return ``(t_start, t_end)`` of the transient (oscillating) phase, seconds."""
+        """Return ``(t_start, t_end)`` of the transient (oscillating) phase, seconds.
+
+        A maneuver cut short (``duration_s`` before the last cycle ends) ends inside it.
+        """
+        p = self.params
+        return p.start_s, min(p.duration_s, self._transient_end())
+
+    def _transient_end(self) -> float:
+        """Return when the oscillation gives way to the steady phase (inf for ``sine``)."""
         p = self.params
         if p.kind == 'sine':
-            return p.start_s, p.duration_s
-        return p.start_s, min(p.duration_s, p.start_s + p.transient_cycles * self.period_s)
+            return math.inf
+        return p.start_s + p.transient_cycles * self.period_s
 
     def steady_window(self) -> tuple[float, float] | None:
         """Return ``(t_start, t_end)`` of the steady-state phase, or None if there is none."""
@@ -186,8 +194,9 @@ class Maneuver:
             wave = p.upper_rad - 2.0 * self._amplitude * (1.0 - np.abs(1.0 - 2.0 * phase))
         r = np.where(tau < 0.0, p.initial_rad, wave)
         if p.kind == 'hold':
-            _, end = self.transient_window()
-            r = np.where(t >= end, p.steady_rad, r)
+            # the phase boundary of the whole maneuver, not the end of a shortened one: a
+            # run cut short must not end on a jump to the steady reference
+            r = np.where(t >= self._transient_end(), p.steady_rad, r)
         return r
 
     def joint_references(self, t: float,

@@ -95,3 +95,14 @@ def test_degree_keys_are_converted():
     params = maneuver_from_parameters({'upper_deg': -30.0, 'lower_deg': -60.0, 'kind': 'sine'})
     assert params.upper_rad == pytest.approx(-30.0 * DEG)
     assert params.lower_rad == pytest.approx(-60.0 * DEG)
+
+
+def test_a_shortened_hold_maneuver_ends_inside_the_phase_it_reached():
+    # a 150 s run ends inside the first cycles of the transient phase: its last sample is
+    # still the oscillation, not the steady-state reference the full maneuver reaches later
+    full = load_maneuver(kind='hold')
+    short = load_maneuver(kind='hold', duration_s=150.0)
+    t = np.arange(0.0, 150.0 + 1e-9, 0.02)
+    np.testing.assert_array_equal(short.references(t), full.references(t))
+    assert short.transient_window() == (20.0, 150.0)
+    assert short.steady_window() is None
