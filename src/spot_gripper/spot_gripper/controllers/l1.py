@@ -32,12 +32,28 @@ Choices the paper leaves open, each a parameter:
   limited value, so it stops integrating at a limit (no windup); finally the predictor
   advances over the coming sample with the new estimates and ``u_k``, discretised exactly
   (zero-order hold, stable for any T since ``Am`` is Hurwitz).
+- Second order, scaled: with ``B = [0, 1]`` the model's static gain from ``gamma u`` to
+  the angle is ``1 / (16 / (t_s^2 psi))`` (1/36 at the paper's ``t_s = 2``, ``psi = 1/9``), so
+  a plant of about unit gain needs ``gamma_hat`` near 36, far outside any sensible
+  ``[input_gain_min, input_gain_max]`` (unscaled, the law settled 46 deg off). The law
+  therefore drives the predictor through ``B / s0`` (``s0`` that static gain): ``gamma_hat``
+  and ``sigma_hat`` are relative to a unit-gain plant as in first order, and ``theta_hat``
+  stays in the model's own units (it perturbs ``Am``'s last row, ``theta_hat'x s0`` in the
+  scaled drive). ``||G||_L1 L`` is unchanged by this scaling (``G`` grows by ``1/s0``, ``L``
+  shrinks by ``s0``), so the paper's reading still gives 0.9091. First order is unscaled.
+- Sampling (at ``control_period``, checked when the law is built, :func:`sampling_for`):
+  the forward-Euler filter needs ``k input_gain_max T < 2``, and the Euler-stepped estimates
+  with the exact predictor form a loop whose spectral radius must stay below 1.
+- Zero-order hold: first order in closed form; second order cached per period quantised
+  to 0.1 ms, a jittering ``dt`` corrected from the cached period by a short series of
+  ``exp(Am (dt - T_q))`` (exact to about 1e-14), so real-time frames do not recompute it.
 - Start: ``x_hat = x`` (zero prediction error, as Eq. 44 assumes). A bumpless start
   (:meth:`initialize`) also sets ``sigma_hat`` (within its bounds) so that ``eta_hat = kg r``
   at the given command: the integrator then starts at rest instead of drifting.
 
-The L1 stability condition (Eqs. 47-51) is checked when the controller is built: a
-configuration that fails it is refused unless ``allow_unstable`` is true.
+The L1 stability condition (Eqs. 47-51) and the sampling conditions are checked when the
+controller is built: a configuration that fails one is refused unless ``allow_unstable`` is
+true.
 """
 
 from collections.abc import Mapping
@@ -51,7 +67,17 @@ from scipy.linalg import expm, solve_continuous_lyapunov
 from spot_gripper.config import ConfigError
 from spot_gripper.controllers.base import Controller, ParamSpec
 from spot_gripper.controllers.projection import project_interval
-from spot_gripper.controllers.stability import L1Condition, l1_condition, reference_model
+from spot_gripper.controllers.stability import (
+    L1Condition,
+    SamplingCondition,
+    l1_condition,
+    reference_model,
+    sampling_conditions,
+    static_gain,
+)
+
+#: The ZOH cache's period quantum (s); the remainder is corrected by a series.
+_DT_QUANTUM = 1e-4
 
 
 class L1Adaptive(Controller):
@@ -85,8 +111,12 @@ class L1Adaptive(Controller):
                        minimum=0.0, min_open=True),
         'velocity_tau': ParamSpec(float, 0.05, 'time constant of the velocity estimate for '
                                   'order 2 (s)', minimum=0.0),
+        'control_period': ParamSpec(float, 0.02, 'the nominal sample period T (s) at which '
+                                    'the sampling conditions (k input_gain_max T < 2, the '
+                                    'estimator loop) are checked', minimum=0.0,
+                                    min_open=True),
         'allow_unstable': ParamSpec(bool, False, 'build the controller even when the L1 '
-                                    'condition ||G||_L1 L < 1 fails'),
+                                    'condition ||G||_L1 L < 1 or a sampling condition fails'),
     }
 
     def _validate(self, params: dict, where: str) -> None:
@@ -104,19 +134,28 @@ class L1Adaptive(Controller):
                 f'{where}: the L1 stability condition fails: ||G||_L1 L = '
                 f'{condition.product:.4f} >= 1 (at gamma = {condition.worst_gamma:.3g}); '
                 f'lower theta_max or raise k, or set {where}.allow_unstable: true')
+        failed = [c for c in sampling_for(params) if not c.satisfied]
+        if failed and not params['allow_unstable']:
+            text = '; '.join(f'{c.name}: {c.meaning} = {c.value:.4g} >= {c.limit:g}'
+                             for c in failed)
+            raise ConfigError(
+                f'{where}: a sampling condition fails at T = {params["control_period"]} s: '
+                f'{text}; lower k, gamma or input_gain_max, or set {where}.allow_unstable: '
+                'true')
         self._condition = condition
 
     def _configure(self, params: dict, keep_state: bool) -> None:
         order = params['order']
-        am, b = reference_model(order, params['settling_time'], params['psi'])
+        am, b, scale = scaled_model(params)
         self._am = am
-        self._b = b[:, 0]
-        c = np.zeros(order)
-        c[0] = 1.0
-        self._kg = float(-1.0 / (c @ np.linalg.solve(am, b)[:, 0]))
+        self._am_inverse = np.linalg.inv(am)
+        self._pole = float(am[0, 0]) if order == 1 else None
+        self._b = b
+        self._theta_scale = scale
+        self._kg = 1.0 / static_gain(am, b)  # Eq. 35: -1 / (C Am^-1 B)
         p_matrix = solve_continuous_lyapunov(am.T, -params['q'] * np.eye(order))
         self._pb = p_matrix @ self._b
-        self._discrete: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._discrete: dict[int, tuple[np.ndarray, float]] = {}
         if keep_state and getattr(self, '_x_hat', None) is not None \
                 and len(self._x_hat) == order:
             self._gamma_hat = min(max(self._gamma_hat, params['input_gain_min']),
@@ -145,15 +184,27 @@ class L1Adaptive(Controller):
         self._x_tilde = np.full(order, math.nan)
 
     def _zoh(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        key = round(dt, 9)
+        if self._pole is not None:
+            # first order: exact in closed form, cheaper than any cache
+            ad = math.exp(self._pole * dt)
+            return np.array([[ad]]), np.array([(ad - 1.0) / self._pole * self._b[0]])
+        key = round(dt / _DT_QUANTUM)
         cached = self._discrete.get(key)
         if cached is None:
-            ad = expm(self._am * dt)
-            bd = np.linalg.solve(self._am, (ad - np.eye(len(ad))) @ self._b)
+            period = key * _DT_QUANTUM
+            ad = expm(self._am * period)
             if len(self._discrete) > 64:
                 self._discrete.clear()
-            cached = self._discrete[key] = (ad, bd)
-        return cached
+            cached = self._discrete[key] = (ad, period)
+        ad, period = cached
+        rest = dt - period
+        if rest != 0.0:
+            # exp(Am dt) = exp(Am T_q) exp(Am rest), |Am rest| <= 5e-5 |Am|: four terms
+            step = self._am * rest
+            ad = ad @ (np.eye(len(ad)) + step @ (np.eye(len(ad)) + step @ (
+                np.eye(len(ad)) + step / 3.0) / 2.0))
+        bd = self._am_inverse @ ((ad - np.eye(len(ad))) @ self._b)
+        return ad, bd
 
     def _state(self, measurement: float, dt: float | None, prime: bool) -> tuple[np.ndarray,
                                                                                float]:
@@ -176,7 +227,8 @@ class L1Adaptive(Controller):
         self._previous_y = measurement
         self._u = command
         limit = self.params['sigma_max']
-        rest = self._kg * reference - self._gamma_hat * command - float(self._theta_hat @ x)
+        rest = (self._kg * reference - self._gamma_hat * command
+                - self._theta_scale * float(self._theta_hat @ x))
         self._sigma_hat = min(max(rest, -limit), limit)
 
     def _step(self, reference: float, measurement: float, dt: float, prime: bool) -> float:
@@ -196,16 +248,17 @@ class L1Adaptive(Controller):
             self._gamma_hat, -s * u, p['input_gain_min'], p['input_gain_max'], eps)
         gamma_hat = min(max(gamma_hat, p['input_gain_min']), p['input_gain_max'])
         theta_hat = self._theta_hat.copy()
+        scale = self._theta_scale
         for i in range(len(theta_hat)):
             theta_hat[i] += dt * rate * project_interval(
-                theta_hat[i], -s * x[i], -p['theta_max'], p['theta_max'], eps)
+                theta_hat[i], -s * scale * x[i], -p['theta_max'], p['theta_max'], eps)
         theta_hat = np.clip(theta_hat, -p['theta_max'], p['theta_max'])
         sigma_hat = self._sigma_hat + dt * rate * project_interval(
             self._sigma_hat, -s, -p['sigma_max'], p['sigma_max'], eps)
         sigma_hat = min(max(sigma_hat, -p['sigma_max']), p['sigma_max'])
         # tentative until _commit: a hold (non-finite result) leaves the state untouched
         self._pending = (gamma_hat, theta_hat, sigma_hat, x_tilde, x, velocity, measurement, dt)
-        eta_hat = gamma_hat * u + float(theta_hat @ x) + sigma_hat
+        eta_hat = gamma_hat * u + scale * float(theta_hat @ x) + sigma_hat
         return u - dt * p['k'] * (eta_hat - self._kg * reference)
 
     def _commit(self, command: float, raw: float) -> None:
@@ -213,7 +266,8 @@ class L1Adaptive(Controller):
          self._previous_y, dt) = self._pending
         self._u = command
         ad, bd = self._zoh(dt)
-        drive = self._gamma_hat * command + float(self._theta_hat @ x) + self._sigma_hat
+        drive = (self._gamma_hat * command + self._theta_scale * float(self._theta_hat @ x)
+                 + self._sigma_hat)
         self._x_hat = ad @ self._x_hat + bd * drive
 
     def _law_state(self) -> dict[str, float]:
@@ -237,3 +291,36 @@ def _condition(order: int, settling_time: float, psi: float, k: float, gamma_low
                gamma_high: float, theta_max: float) -> L1Condition:
     am, b = reference_model(order, settling_time, psi)
     return l1_condition(am, b, k, gamma_low, gamma_high, order * theta_max)
+
+
+def scaled_model(params: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, float]:
+    """Return ``(Am, B, s0)``: the reference model the law runs, and the theta scale.
+
+    First order: ``B`` as in Eq. 37 and scale 1. Second order: ``B / s0`` (unit static gain
+    from ``gamma u`` to the angle) and ``s0``, so that ``theta_hat'x`` keeps the model's units.
+    """
+    am, b = reference_model(params['order'], params['settling_time'], params['psi'])
+    b = b[:, 0]
+    if params['order'] == 1:
+        return am, b, 1.0
+    s0 = static_gain(am, b)
+    return am, b / s0, s0
+
+
+def sampling_for(params: Mapping[str, Any]) -> list[SamplingCondition]:
+    """Return the sampling conditions of a validated ``l1`` parameter dictionary.
+
+    The regressor bound takes the angle and the command within the command limits (the
+    joint follows its command) and the angular velocity (second order) within the command
+    rate limit, or the limits' span per period when there is none.
+    """
+    am, b, scale = scaled_model(params)
+    period = params['control_period']
+    reach = max(abs(params['command_min']), abs(params['command_max']))
+    bound = 1.0 + reach ** 2 + (scale * reach) ** 2
+    if params['order'] == 2:
+        rate = params['command_rate_max'] or (params['command_max']
+                                              - params['command_min']) / period
+        bound += (scale * rate) ** 2
+    return sampling_conditions(am, b, params['q'], params['k'], params['input_gain_max'],
+                               params['gamma'], period, bound)

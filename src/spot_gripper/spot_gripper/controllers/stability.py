@@ -24,9 +24,10 @@ reading is plausible, not confirmed.
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg import expm, solve_continuous_lyapunov
 
 _BLOCK = 256
 
@@ -121,3 +122,92 @@ def l1_condition(am: np.ndarray, b: np.ndarray, k: float, gamma_low: float,
     worst = int(np.argmax(norms))
     product = norms[worst] * lipschitz
     return L1Condition(norms[worst], lipschitz, product, float(gammas[worst]), product < 1.0)
+
+
+@dataclass(frozen=True)
+class SamplingCondition:
+    """One condition the law's discretisation at period ``T`` needs: ``value < limit``."""
+
+    name: str        # 'filter' or 'estimator'
+    value: float
+    limit: float
+    satisfied: bool
+    meaning: str     # what the value is, in words
+
+    def as_dict(self) -> dict[str, float | bool | str]:
+        """Return the fields as a plain dictionary."""
+        return {'name': self.name, 'value': self.value, 'limit': self.limit,
+                'satisfied': self.satisfied, 'meaning': self.meaning}
+
+
+def sampling_conditions(am: np.ndarray, b: np.ndarray, q: float, k: float, gamma_high: float,
+                        adaptation_rate: float, period: float,
+                        regressor_bound: float) -> list[SamplingCondition]:
+    """Return the discrete-time conditions of the sampled L1 law (see :mod:`.l1`).
+
+    - ``filter``: the filter ``D(s) = 1/s`` is integrated by forward Euler,
+      ``u_k = u_(k-1) - T k (gamma_hat u_(k-1) + ...)``: its pole ``1 - k gamma T`` lies in
+      the unit circle for every ``gamma`` up to ``gamma_high`` only if
+      ``k gamma_high T < 2`` (beyond, the command alternates and grows until it rides the
+      rate limit).
+    - ``estimator``: the predictor advances exactly (zero-order hold) but the estimates take
+      Euler steps; along the regressor ``phi`` the prediction error and the estimate error
+      form the loop ``x~+ = Ad x~ + Bd xi+``, ``xi+ = xi - g (P B)' x~`` with
+      ``g = T Gamma |phi|^2``, stable only below a critical ``g``. The value is
+      ``g`` at ``|phi|^2 = regressor_bound`` over that critical ``g``.
+    """
+    am = np.atleast_2d(np.asarray(am, dtype=float))
+    b = np.asarray(b, dtype=float).reshape(-1)
+    filter_value = k * gamma_high * period
+    step = period * adaptation_rate * regressor_bound
+    critical = critical_adaptation_step(am, b, q, period)
+    return [
+        SamplingCondition('filter', filter_value, 2.0, filter_value < 2.0,
+                          'k gamma_max T'),
+        SamplingCondition('estimator', step / critical, 1.0, step < critical,
+                          f'T Gamma |phi|^2 (|phi|^2 <= {regressor_bound:.3g}) over its '
+                          f'stability limit {critical:.4g}'),
+    ]
+
+
+def critical_adaptation_step(am: np.ndarray, b: np.ndarray, q: float, period: float) -> float:
+    """Return the smallest ``g = T Gamma |phi|^2`` at which the estimator loop is unstable.
+
+    The loop is ``[x~; xi]+ = M(g) [x~; xi]``, ``M = [[Ad - g Bd (PB)', Bd], [-g (PB)', 1]]``
+    (see :func:`sampling_conditions`); its spectral radius is below 1 for small ``g > 0``.
+    """
+    am = np.atleast_2d(np.asarray(am, dtype=float))
+    b = np.asarray(b, dtype=float).reshape(-1)
+    n = am.shape[0]
+    ad = expm(am * period)
+    bd = np.linalg.solve(am, (ad - np.eye(n)) @ b)
+    pb = solve_lyapunov(am, q) @ b
+
+    def unstable(g: float) -> bool:
+        loop = np.zeros((n + 1, n + 1))
+        loop[:n, :n] = ad - g * np.outer(bd, pb)
+        loop[:n, n] = bd
+        loop[n, :n] = -g * pb
+        loop[n, n] = 1.0
+        return float(np.max(np.abs(np.linalg.eigvals(loop)))) >= 1.0
+
+    low, high = 0.0, 1.0
+    while not unstable(high):
+        low, high = high, high * 4.0
+        if high > 1e12:
+            return math.inf
+    for _ in range(60):
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if unstable(mid) else (mid, high)
+    return high
+
+
+def solve_lyapunov(am: np.ndarray, q: float) -> np.ndarray:
+    """Return ``P`` with ``Am' P + P Am = -q I``."""
+    return solve_continuous_lyapunov(np.asarray(am).T, -q * np.eye(len(am)))
+
+
+def static_gain(am: np.ndarray, b: np.ndarray) -> float:
+    """Return the reference model's static gain from its input to the angle, ``-C Am^-1 B``."""
+    am = np.atleast_2d(np.asarray(am, dtype=float))
+    return float(-np.linalg.solve(am, np.asarray(b, dtype=float).reshape(-1))[0])
