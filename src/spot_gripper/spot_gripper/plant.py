@@ -384,14 +384,7 @@ class GripperPlant:
     def _discrete(self, dt: float) -> tuple[float, ...]:
         cached = self._discrete_cache.get(dt)
         if cached is None:
-            link = self.params.link
-            w, z = link.natural_frequency_rad_s, link.damping_ratio
-            system = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
-            transition = _expm2(system * dt)
-            servo_decay = math.exp(-dt / self.params.servo.time_constant_s)
-            jitter_decay = math.exp(-2.0 * math.pi * self.params.moving.jitter_bandwidth_hz * dt)
-            cached = (*transition.ravel().tolist(), servo_decay, jitter_decay)
-            self._discrete_cache[dt] = cached
+            cached = self._discrete_cache[dt] = sample_constants(self.params, dt)
         return cached
 
     def step(self, commands: Mapping[str, float], dt: float) -> None:
@@ -473,6 +466,21 @@ class GripperPlant:
         self._history.append(self._true_vector())
         del self._history[0]
         self._measured = _add(self._history[0], noise)
+
+
+def sample_constants(params: PlantParameters, dt: float) -> tuple[float, ...]:
+    """Return the per-sample constants of a period ``dt``.
+
+    ``(f00, f01, f10, f11, servo_decay, jitter_decay)``: the link's exact transition matrix
+    over ``dt``, the servo's first-order decay and the sheath jitter filter's decay.
+    """
+    link = params.link
+    w, z = link.natural_frequency_rad_s, link.damping_ratio
+    system = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+    transition = _expm2(system * dt)
+    servo_decay = math.exp(-dt / params.servo.time_constant_s)
+    jitter_decay = math.exp(-2.0 * math.pi * params.moving.jitter_bandwidth_hz * dt)
+    return (*transition.ravel().tolist(), servo_decay, jitter_decay)
 
 
 ALL_MEASURED: tuple[str, ...] = ARM_JOINTS + GRIPPER_JOINTS

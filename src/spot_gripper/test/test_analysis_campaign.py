@@ -50,3 +50,22 @@ def test_a_case_writes_its_figure_and_bags_that_analyze_reads_the_same(tmp_path,
     analysed = json.loads(capsys.readouterr().out)['cases']['straight_hold_pid']
     for row, item in zip(trials, analysed['bags'], strict=True):
         assert abs(item['metrics']['rms_error_deg'] - float(row['rms_error_deg'])) < 0.02
+
+
+def test_the_batched_campaign_reports_what_the_trials_run_one_by_one_give():
+    import math
+
+    from spot_gripper.commands.campaign import run_campaign
+    from spot_gripper.simulation import run_trials
+    cases = run_campaign(['straight', 'moving'], ['pid', 'l1'], 2, seed=4, duration=60.0)
+    for case in cases:
+        runs, summary = run_trials(case.controller, case.arm, case.maneuver, trials=2, seed=4,
+                                   duration=60.0)
+        assert [r.seed for r in case.runs] == [4, 5]
+        for name, value in summary['mean_trajectory'].items():
+            got = case.summary['mean_trajectory'][name]
+            assert (math.isnan(value) and math.isnan(got)) or math.isclose(
+                got, value, rel_tol=1e-6, abs_tol=1e-9), (case.name, name)
+        for single, batched in zip(runs, case.runs, strict=True):
+            assert math.isclose(batched.metrics['max_abs_error_deg'],
+                                single.metrics['max_abs_error_deg'], rel_tol=1e-6)

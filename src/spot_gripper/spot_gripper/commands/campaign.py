@@ -2,7 +2,9 @@
 
 Three arm configurations (straight and bent run the hold maneuver, moving runs the sine, as in
 the paper, Sec. V.B.1) times four controllers (none, PID, indirect adaptive, L1), each run
-``--trials`` times (seeds ``K, K+1, ...``) with :func:`spot_gripper.simulation.run_trials`.
+``--trials`` times (seeds ``K, K+1, ...``): every trial of every case as one batch of
+:func:`spot_gripper.batch.run_batch` (the same trials as
+:func:`spot_gripper.simulation.run_trials`, many times faster).
 Writes into ``--out``:
 
 - ``report.md``: one table, the simulated metrics beside the paper's experimental figures;
@@ -27,12 +29,15 @@ from pathlib import Path
 import sys
 from typing import Any
 
-from spot_gripper.analysis.figures import align_trials, tracking_figure
 from spot_gripper.analysis.metrics import METRIC_NAMES
-from spot_gripper.bags import write_joint_run
 from spot_gripper.config import ConfigError
-from spot_gripper.plant import ARM_CONFIGURATIONS
-from spot_gripper.simulation import CONTROLLER_KINDS, SimulationResult, run_trials
+from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
+from spot_gripper.simulation import (
+    CONTROLLER_KINDS,
+    SimulationResult,
+    build_controller,
+    run_trials,
+)
 
 #: The paper's pairing (Sec. V.B.1): static arms run the hold maneuver, the moving arm the sine.
 PAPER_MANEUVER: dict[str, str] = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}
@@ -124,10 +129,16 @@ def run_campaign(arms: list[str], controllers: list[str], trials: int, seed: int
     """Run every (arm, controller) case, ``jobs`` processes at a time; return the results.
 
     The results do not depend on ``jobs``: each case's trials use the seeds ``seed, seed + 1,
-    ...`` whichever process runs them.
+    ...`` whichever process runs them. With ``jobs`` 1 every trial runs in one batch
+    (:mod:`spot_gripper.batch`); a law the batch does not cover runs trial by trial.
     """
     pairs = [(arm, controller) for arm in arms for controller in controllers]
     if jobs <= 1:
+        try:
+            return _run_batched(pairs, trials, seed, duration, plant)
+        except ValueError as error:
+            if 'batch' not in str(error):
+                raise
         return [run_case(arm, controller, trials, seed, duration, plant)
                 for arm, controller in pairs]
     with ProcessPoolExecutor(max_workers=jobs) as pool:
@@ -136,8 +147,33 @@ def run_campaign(arms: list[str], controllers: list[str], trials: int, seed: int
         return [future.result() for future in futures]
 
 
+def _run_batched(pairs: list[tuple[str, str]], trials: int, seed: int,
+                 duration: float | None, plant: str | None) -> list[CaseResult]:
+    from spot_gripper.batch import Trial, run_batch, simulation_results, trials_summary
+    from spot_gripper.maneuvers import load_maneuver
+    parameters = load_plant_parameters(plant)
+    overrides = {} if duration is None else {'duration_s': float(duration)}
+    maneuvers = {kind: load_maneuver(kind=kind, **overrides) for kind in set(
+        PAPER_MANEUVER[arm] for arm, _ in pairs)}
+    gains = {kind: dict(build_controller(kind).params) for kind in {c for _, c in pairs}}
+    batch_trials = [Trial(controller, gains[controller], arm, seed + i, parameters,
+                          maneuvers[PAPER_MANEUVER[arm]], label=(arm, controller))
+                    for arm, controller in pairs for i in range(trials)]
+    lengths = {m.duration_s for m in maneuvers.values()}
+    if len(lengths) != 1:
+        raise ValueError('the batch needs one duration for every maneuver')
+    runs = simulation_results(run_batch(batch_trials, lengths.pop()))
+    cases = []
+    for index, (arm, controller) in enumerate(pairs):
+        case_runs = runs[index * trials:(index + 1) * trials]
+        cases.append(CaseResult(arm, PAPER_MANEUVER[arm], controller, case_runs,
+                                trials_summary(case_runs)))
+    return cases
+
+
 def case_figure(case: CaseResult, path: Path) -> Path:
     """Draw the paper's figure of one simulated case."""
+    from spot_gripper.analysis.figures import align_trials, tracking_figure
     first = case.runs[0]
     traces = align_trials(case.name, [(r.t, r.reference, r.measured) for r in case.runs])
     return tracking_figure(traces, path, transient=first.transient,
@@ -242,6 +278,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.bags:
+        from spot_gripper.bags import write_joint_run
     for case in cases:
         if not args.no_figures:
             case.figure = case_figure(case, out / f'{case.name}.png')
