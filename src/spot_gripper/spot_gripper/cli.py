@@ -2,7 +2,9 @@
 
 Every subcommand lives in its own module under :mod:`spot_gripper.commands` and takes
 ``--json`` to print one JSON object instead of a table. A subcommand whose part is not built
-yet says so and exits with status 2.
+yet says so and exits with status 2. Only the chosen subcommand's module is imported (the
+list of subcommands and ``--help`` import none), so a command starts without loading what
+the others need (plotting, bags, ROS messages).
 """
 
 import argparse
@@ -16,7 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'campaign': ('campaign', "the paper's 12 cases x N trials, and a report"),
     'identify': ('identify', 'fit the Bouc-Wen CSTM parameters from a bag'),
     'bag-recover': ('bag_recover', 'rebuild a bag whose recorder was killed before closing it'),
-    'l1-check': ('l1_check', 'the L1 stability condition for a parameter file'),
+    'l1-check': ('l1_check', 'the L1 stability and sampling conditions for a parameter file'),
     'phasespace-forward': ('phasespace_forward',
                            'ground station: read PhaseSpace OWL, send marker datagrams'),
     'phasespace-emulate': ('phasespace_emulate',
@@ -26,13 +28,16 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the argument parser with every subcommand."""
+def build_parser(chosen: str | None = None) -> argparse.ArgumentParser:
+    """Return the argument parser; only subcommand ``chosen`` gets its arguments (imported)."""
     parser = argparse.ArgumentParser(prog='spot-gripper', description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for name, (module_name, help_text) in COMMANDS.items():
         sub = subparsers.add_parser(name, help=help_text, description=help_text)
         sub.add_argument('--json', action='store_true', help='print one JSON object')
+        if name != chosen:
+            sub.add_argument('rest', nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+            continue
         module = _load(module_name)
         if module is None:
             sub.add_argument('rest', nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
@@ -62,7 +67,9 @@ def _not_built(name: str):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
-    args = build_parser().parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    chosen = next((word for word in words if not word.startswith('-')), None)
+    args = build_parser(chosen if chosen in COMMANDS else None).parse_args(words)
     return int(args.handler(args) or 0)
 
 
