@@ -87,6 +87,7 @@ class _BatchPlant:
             return np.array([float(get(t.plant)) for t in trials])
 
         self.arm_mm = column(lambda p: p.moment_arm_mm)
+        self.inverse_arm = 1.0 / self.arm_mm
         self.servo_min = column(lambda p: p.servo.min_rad)
         self.servo_max = column(lambda p: p.servo.max_rad)
         self.rate_step = column(lambda p: p.servo.rate_limit_rad_s) * dt
@@ -94,6 +95,8 @@ class _BatchPlant:
         self.f00, self.f01, self.f10, self.f11, self.servo_decay, self.jitter_decay = (
             constants.T.copy())
         self.one_minus_decay = 1.0 - self.servo_decay
+        self.minus_rate_step = -self.rate_step
+        self.inverse_dt = 1.0 / dt
         names = ('alpha1', 'alpha2', 'A', 'nu', 'delta')
         self.straight = {k: column(lambda p, k=k: getattr(p.straight.cstm, k)) for k in names}
         self.bent = {k: column(lambda p, k=k: getattr(p.bent.cstm, k)) for k in names}
@@ -112,6 +115,7 @@ class _BatchPlant:
         self.spring_rest = column(lambda p: p.spring.rest_rad)
         self.spring_span = column(lambda p: p.spring.nominal_rad - p.spring.rest_rad)
         self.exponent = column(lambda p: p.spring.play_exponent)
+        self.min_opening = 0.05 * self.spring_span
         self.any_exponent = bool(np.any(self.exponent > 0.0))
         self.arm_kind = np.array([ARM_CONFIGURATIONS.index(t.arm) for t in trials])
         self.is_moving = self.arm_kind == ARM_CONFIGURATIONS.index('moving')
@@ -131,7 +135,6 @@ class _BatchPlant:
         self.play_scale, self.zeta, self.zero_offset = play_scale, zeta, offset
         self.angle = zeta / self.arm_mm + offset
         self.rest = self.angle.copy()
-        self.goal = np.zeros(n)
         self.servo = np.zeros(n)
         self.x_in = np.zeros(n)
         self.rate = np.zeros(n)
@@ -144,6 +147,8 @@ class _BatchPlant:
         self._jitter_noise = np.empty((_NOISE_BLOCK, n))
         # ring of the true angles: the measurement is `latency` samples old
         self._ring_size = int(self.latency.max()) + 1
+        latencies = set(self.latency.tolist())
+        self._one_latency = latencies.pop() if len(latencies) == 1 else None
         self._ring = np.repeat(self.angle[None, :], self._ring_size, axis=0)
         self._columns = np.arange(n)
         noise, _ = self._draw()
@@ -199,63 +204,71 @@ class _BatchPlant:
         big_a = a['A'] + s * (b['A'] - a['A'])
         delta = a['delta'] + s * (b['delta'] - a['delta'])
         nu = a['nu'] + s * (b['nu'] - a['nu'])
-        self._plan = {
-            'alpha1': a['alpha1'] + s * (b['alpha1'] - a['alpha1']),
-            'alpha2': a['alpha2'] + s * (b['alpha2'] - a['alpha2']),
-            'rising': (big_a + delta) / nu, 'falling': (-big_a + delta) / nu, 'nu': nu,
-            'half': 0.5 * play * self.play_scale,
-            'released': self.path * (3.0 * arm - self.bend0),
-            'jitter_gain': (self.jitter_rad * speed
-                            * np.sqrt(1.0 - self.jitter_decay * self.jitter_decay)),
-        }
+        alpha1 = a['alpha1'] + s * (b['alpha1'] - a['alpha1'])
+        alpha2 = a['alpha2'] + s * (b['alpha2'] - a['alpha2'])
+        # transition(v) = alpha2 + (alpha1 - alpha2) logistic(2 v)
+        #               = mid + half_span tanh(v)   (one tanh a step instead of a branch)
+        half_span = 0.5 * (alpha1 - alpha2)
+        shape = (len(_PLAN_ROWS), *arm.shape)
+        plan = np.empty(shape)
+        plan[_PLAN_ROWS.index('rising')] = (big_a + delta) / nu
+        plan[_PLAN_ROWS.index('falling')] = (-big_a + delta) / nu
+        plan[_PLAN_ROWS.index('minus_nu')] = -nu
+        plan[_PLAN_ROWS.index('mid')] = alpha2 + half_span
+        plan[_PLAN_ROWS.index('half_span')] = half_span
+        plan[_PLAN_ROWS.index('half')] = 0.5 * play * self.play_scale
+        plan[_PLAN_ROWS.index('released')] = self.path * (3.0 * arm - self.bend0)
+        plan[_PLAN_ROWS.index('jitter_gain')] = (
+            self.jitter_rad * speed * np.sqrt(1.0 - self.jitter_decay * self.jitter_decay))
+        # one sample's plan is one contiguous (rows x trials) block
+        self._plan = np.ascontiguousarray(plan.transpose(1, 0, 2))
         self._plan_row = 0
 
     def step(self, command: np.ndarray) -> None:
-        """Advance every trial by ``dt`` with ``command`` (rad) held (NaN keeps the goal)."""
-        dt = self.dt
+        """Advance every trial by ``dt`` with the finite ``command`` (rad) held."""
         if self._plan_row >= _NOISE_BLOCK:
             self._schedule(self.steps + 1)
-        row = self._plan_row
+        rising, falling, minus_nu, mid, half_span, half, released, jitter_gain = (
+            self._plan[self._plan_row])
         self._plan_row += 1
-        plan = {key: value[row] for key, value in self._plan.items()}
         noise, jitter_noise = self._draw()
-        goal = np.where(np.isnan(command), self.goal, command)
-        goal = _clip(goal, self.servo_min, self.servo_max)
-        self.goal = goal
-        move = _clip((goal - self.servo) * self.one_minus_decay, -self.rate_step,
-                     self.rate_step)
-        self.servo = self.servo + move
+        minimum, maximum = np.minimum, np.maximum
+        goal = minimum(maximum(command, self.servo_min), self.servo_max)
+        move = minimum(maximum((goal - self.servo) * self.one_minus_decay, self.minus_rate_step),
+                       self.rate_step)
+        self.servo += move
         x_in = self.arm_mm * self.servo
         dx = x_in - self.x_in
-        zeta_inf = np.where(dx > 0.0, plan['rising'], plan['falling'])
-        moved = zeta_inf + (self.zeta - zeta_inf) * np.exp(-plan['nu'] * np.abs(dx))
-        self.zeta = np.where(dx == 0.0, self.zeta, moved)
         self.x_in = x_in
-        z = 2.0 * (dx / dt)
-        e = np.exp(-np.abs(z))
-        logistic = np.where(z >= 0.0, 1.0 / (1.0 + e), e / (1.0 + e))
-        alpha1, alpha2 = plan['alpha1'], plan['alpha2']
-        transition = alpha2 + (alpha1 - alpha2) * logistic
-        x_out = transition * x_in + self.zeta - plan['released']
-        allowed = x_out / self.arm_mm + self.zero_offset
-        half = plan['half']
-        opening = np.maximum(self.rest - self.spring_rest, 0.05 * self.spring_span)
+        # Eq. 3 exactly along the step (dx = 0 leaves zeta as it is: exp(0) = 1)
+        zeta_inf = np.where(dx > 0.0, rising, falling)
+        self.zeta = zeta_inf + (self.zeta - zeta_inf) * np.exp(minus_nu * np.abs(dx))
+        x_out = (mid + half_span * np.tanh(dx * self.inverse_dt)) * x_in + self.zeta - released
+        allowed = x_out * self.inverse_arm + self.zero_offset
         if self.any_exponent:
+            opening = maximum(self.rest - self.spring_rest, self.min_opening)
             half = np.where(self.exponent > 0.0,
                             half * (self.spring_span / opening) ** self.exponent, half)
-        low, high = allowed - half, allowed + half
-        self.rest = _clip(self.rest, low, high)
-        self.jitter = self.jitter_decay * self.jitter + plan['jitter_gain'] * jitter_noise
+        self.rest = minimum(maximum(self.rest, allowed - half), allowed + half)
+        self.jitter = self.jitter_decay * self.jitter + jitter_gain * jitter_noise
         target = self.rest + self.jitter
         error = self.angle - target
         velocity = self.rate
         self.angle = target + self.f00 * error + self.f01 * velocity
         self.rate = self.f10 * error + self.f11 * velocity
-        self.time_s = self.time_s + dt
+        self.time_s = self.time_s + self.dt
         self.steps += 1
-        self._ring[self.steps % self._ring_size] = self.angle
-        delayed = np.maximum(self.steps - self.latency, 0) % self._ring_size
-        self.measured = self._ring[delayed, self._columns] + noise
+        ring = self._ring
+        ring[self.steps % self._ring_size] = self.angle
+        if self._one_latency is not None:
+            delayed = ring[(self.steps - self._one_latency) % self._ring_size]
+        else:
+            delayed = ring[(self.steps - self.latency) % self._ring_size, self._columns]
+        self.measured = delayed + noise
+
+
+_PLAN_ROWS = ('rising', 'falling', 'minus_nu', 'mid', 'half_span', 'half', 'released',
+              'jitter_gain')
 
 
 # -------------------------------------------------------------------------------- the laws
@@ -355,6 +368,8 @@ class _Pid(_Law):
 
 
 class _Indirect(_Law):
+    """Eqs. 7-25; the three estimates (chi1, chi2, D) are the rows of one array."""
+
     def __init__(self, controllers, dt):
         super().__init__(controllers)
         for c in controllers:
@@ -362,27 +377,36 @@ class _Indirect(_Law):
                 raise ValueError('the batch simulation runs the indirect law with '
                                  "edot_term 'none' only")
         self.k1, self.k2 = self.column('k1'), self.column('k2')
-        self.d1, self.d2, self.d3 = (self.column('delta', i) for i in range(3))
-        self.s1, self.s2, self.s3 = (self.column('sigma', i) for i in range(3))
         self.eps, self.alpha = self.column('epsilon'), self.column('alpha')
         self.leak_chi2 = np.array([c.params['eq24_leakage'] == 'chi2' for c in controllers])
-        self.chi_min, self.chi_max = self.column('chi_min'), self.column('chi_max')
-        self.dist_max = self.column('disturbance_max')
+        chi_min, chi_max = self.column('chi_min'), self.column('chi_max')
+        dist_max = self.column('disturbance_max')
         self.limit = self.column('integral_limit')
-        self.chi1, self.chi2, self.dist = (self.column('initial_estimates', i)
-                                           for i in range(3))
+        rows = range(3)
+        delta = np.array([self.column('delta', i) for i in rows])
+        sigma = np.array([self.column('sigma', i) for i in rows])
+        # chi_i += dt (-delta_i g_i omega - sigma_i leak_i), g = (u1, u2, -tanh(omega / eps))
+        self.minus_dt_delta = -dt * delta
+        self.dt_sigma = dt * sigma
+        self.low = np.array([chi_min, chi_min, np.zeros_like(chi_min)])
+        self.high = np.array([chi_max, chi_max, dist_max])
+        self.bounded_disturbance = dist_max > 0.0
+        self.estimates = np.array([self.column('initial_estimates', i) for i in rows])
+        self.drive = np.empty_like(self.estimates)
         self.n = np.zeros(len(controllers))
 
     def _command(self, r, omega):
+        chi1, chi2, dist = self.estimates
         switch = np.tanh(omega / self.eps)
-        u1 = -self.k1 * omega - switch * self.dist + r
+        u1 = -self.k1 * omega - switch * dist + r
         u2 = -self.k2 * omega
-        return self.chi1 * u1 + self.chi2 * u2, u1, u2
+        return chi1 * u1 + chi2 * u2, u1, u2, switch
 
     def initialize(self, r, y, command):
+        chi1, chi2, dist = self.estimates
         error = y - r
-        slope = self.chi1 * self.k1 + self.chi2 * self.k2
-        span = (np.abs(command) + np.abs(self.chi1) * (np.abs(r) + self.dist)) / slope + 1.0
+        slope = chi1 * self.k1 + chi2 * self.k2
+        span = (np.abs(command) + np.abs(chi1) * (np.abs(r) + dist)) / slope + 1.0
         low, high = -span, span
         for _ in range(80):
             mid = 0.5 * (low + high)
@@ -395,45 +419,46 @@ class _Indirect(_Law):
         error = y - r
         self.next_n = _clip(self.n + dt * error, -self.limit, self.limit)
         omega = error + self.alpha * self.next_n
-        command, u1, u2 = self._command(r, omega)
-        leak2 = np.where(self.leak_chi2, self.chi2, self.chi1)
-        switch = np.tanh(omega / self.eps)
-        self.next_estimates = (
-            _clip(self.chi1 + dt * (-self.d1 * u1 * omega - self.s1 * self.chi1),
-                  self.chi_min, self.chi_max),
-            _clip(self.chi2 + dt * (-self.d2 * u2 * omega - self.s2 * leak2),
-                  self.chi_min, self.chi_max),
-            _clip(self.dist + dt * (self.d3 * omega * switch - self.s3 * self.dist),
-                  0.0, self.dist_max))
+        command, u1, u2, switch = self._command(r, omega)
+        estimates, drive = self.estimates, self.drive
+        drive[0] = u1
+        drive[1] = u2
+        np.negative(switch, out=drive[2])
+        leak = estimates.copy()
+        leak[1] = np.where(self.leak_chi2, estimates[1], estimates[0])
+        self.next_estimates = _clip(
+            estimates + self.minus_dt_delta * drive * omega - self.dt_sigma * leak,
+            self.low, self.high)
         return command
 
     def commit(self, command, raw):
         cut = raw - command
         windup = (cut != 0.0) & ((self.next_n - self.n) * cut < 0.0)
         self.n = np.where(windup, self.n, self.next_n)
-        free = cut == 0.0
-        chi1, chi2, dist = self.next_estimates
-        self.chi1 = np.where(free, chi1, self.chi1)
-        self.chi2 = np.where(free, chi2, self.chi2)
-        self.dist = np.where(free, dist, self.dist)
+        self.estimates = np.where(cut == 0.0, self.next_estimates, self.estimates)
 
     def pinned(self):
-        return ((self.chi1 <= self.chi_min) | (self.chi1 >= self.chi_max)
-                | (self.chi2 <= self.chi_min) | (self.chi2 >= self.chi_max)
-                | (self.dist >= self.dist_max) & (self.dist_max > 0.0))
+        chi1, chi2, dist = self.estimates
+        return ((chi1 <= self.low[0]) | (chi1 >= self.high[0])
+                | (chi2 <= self.low[1]) | (chi2 >= self.high[1])
+                | (dist >= self.high[2]) & self.bounded_disturbance)
 
 
 class _L1(_Law):
+    """Eqs. 26-46 of order 1; the estimates (gamma, theta, sigma) are the rows of one array."""
+
     def __init__(self, controllers, dt):
         super().__init__(controllers)
         for c in controllers:
             if c.params['order'] != 1:
                 raise ValueError('the batch simulation runs the l1 law of order 1 only')
-        self.rate = self.column('gamma')
-        self.k = self.column('k')
-        self.eps = self.column('projection_epsilon')
-        self.g_low, self.g_high = self.column('input_gain_min'), self.column('input_gain_max')
-        self.theta_max, self.sigma_max = self.column('theta_max'), self.column('sigma_max')
+        self.step_size = dt * self.column('gamma')
+        self.dt_k = dt * self.column('k')
+        eps = self.column('projection_epsilon')
+        g_low, g_high = self.column('input_gain_min'), self.column('input_gain_max')
+        theta_max, sigma_max = self.column('theta_max'), self.column('sigma_max')
+        self.low = np.array([g_low, -theta_max, -sigma_max])
+        self.high = np.array([g_high, theta_max, sigma_max])
         self.kg = np.array([c._kg for c in controllers])
         self.pb = np.array([float(c._pb[0]) for c in controllers])
         self.scale = np.array([c._theta_scale for c in controllers])
@@ -441,44 +466,43 @@ class _L1(_Law):
         b = np.array([float(c._b[0]) for c in controllers])
         self.ad = np.array([math.exp(p * dt) for p in pole])
         self.bd = (self.ad - 1.0) / pole * b
-        self.project_gamma = _Projection(self.g_low, self.g_high, self.eps)
-        self.project_theta = _Projection(-self.theta_max, self.theta_max, self.eps)
-        self.project_sigma = _Projection(-self.sigma_max, self.sigma_max, self.eps)
-        self.gamma_hat = self.column('input_gain_initial')
-        self.theta_hat = np.zeros(len(controllers))
-        self.sigma_hat = np.zeros(len(controllers))
+        self.project = _Projection(self.low, self.high, np.array([eps, eps, eps]))
+        n = len(controllers)
+        self.estimates = np.array([self.column('input_gain_initial'), np.zeros(n),
+                                   np.zeros(n)])
+        # the regressor of the estimates: eta_hat = gamma u + theta (scale y) + sigma
+        self.regressor = np.ones((3, n))
 
     def initialize(self, r, y, command):
         self.x_hat = y.copy()
         self.u = command.copy()
-        rest = self.kg * r - self.gamma_hat * command - self.scale * (self.theta_hat * y)
-        self.sigma_hat = _clip(rest, -self.sigma_max, self.sigma_max)
+        gamma_hat, theta_hat, _ = self.estimates
+        rest = self.kg * r - gamma_hat * command - self.scale * (theta_hat * y)
+        self.estimates[2] = _clip(rest, self.low[2], self.high[2])
 
     def step(self, r, y, dt):
-        x_tilde = self.x_hat - y
-        s = x_tilde * self.pb
-        step = dt * self.rate
-        u = self.u
-        gamma_hat = _clip(self.gamma_hat + step * self.project_gamma(self.gamma_hat, -s * u),
-                          self.g_low, self.g_high)
-        theta_hat = _clip(self.theta_hat + step * self.project_theta(
-            self.theta_hat, -s * self.scale * y), -self.theta_max, self.theta_max)
-        sigma_hat = _clip(self.sigma_hat + step * self.project_sigma(self.sigma_hat, -s),
-                          -self.sigma_max, self.sigma_max)
-        self.pending = (gamma_hat, theta_hat, sigma_hat, y)
-        eta_hat = gamma_hat * u + self.scale * (theta_hat * y) + sigma_hat
-        return u - dt * self.k * (eta_hat - self.kg * r)
+        s = (self.x_hat - y) * self.pb
+        regressor = self.regressor
+        regressor[0] = self.u
+        np.multiply(self.scale, y, out=regressor[1])
+        estimates = self.estimates
+        rate = regressor * -s
+        estimates = _clip(estimates + self.step_size * self.project(estimates, rate),
+                          self.low, self.high)
+        self.pending = estimates
+        eta_hat = (estimates * regressor).sum(axis=0)
+        return self.u - self.dt_k * (eta_hat - self.kg * r)
 
     def commit(self, command, raw):
-        self.gamma_hat, self.theta_hat, self.sigma_hat, x = self.pending
+        self.estimates = self.pending
+        regressor = self.regressor
+        regressor[0] = command
         self.u = command
-        drive = self.gamma_hat * command + self.scale * (self.theta_hat * x) + self.sigma_hat
+        drive = (self.estimates * regressor).sum(axis=0)
         self.x_hat = self.ad * self.x_hat + self.bd * drive
 
     def pinned(self):
-        return ((self.gamma_hat <= self.g_low) | (self.gamma_hat >= self.g_high)
-                | (np.abs(self.theta_hat) >= self.theta_max)
-                | (np.abs(self.sigma_hat) >= self.sigma_max))
+        return ((self.estimates <= self.low) | (self.estimates >= self.high)).any(axis=0)
 
 
 _LAWS = {'none': _PassThrough, 'pid': _Pid, 'indirect': _Indirect, 'l1': _L1}
