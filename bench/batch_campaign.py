@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from spot_gripper.batch import Trial, run_batch
+from spot_gripper.batch import Trial, file_params, run_batch
 from spot_gripper.maneuvers import load_maneuver
 from spot_gripper.plant import load_plant_parameters
-from spot_gripper.simulation import build_controller, run_closed_loop
+from spot_gripper.simulation import run_closed_loop
 
 MANEUVER = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}
 KINDS = ('none', 'pid', 'indirect', 'l1')
@@ -30,7 +30,7 @@ def main() -> None:
     args = parser.parse_args()
     plant = load_plant_parameters()
     maneuvers = {k: load_maneuver(kind=k, duration_s=args.duration) for k in ('hold', 'sine')}
-    trials = [Trial(kind, dict(build_controller(kind).params), arm, seed, plant,
+    trials = [Trial(kind, file_params(kind)[0], arm, seed, plant,
                     maneuvers[MANEUVER[arm]])
               for kind in KINDS for arm in MANEUVER for seed in range(args.trials)]
     print(f'load average before {" ".join(f"{v:.2f}" for v in os.getloadavg())}')

@@ -12,28 +12,32 @@ switch-on time. A trial is the same as the single-trial path for the same seed, 
 sample (to rounding): the plant draws its trial variation and noise from the same seeded
 generator in the same order, and the laws follow the same equations in the same order as
 their scalar implementations (:mod:`spot_gripper.controllers`), including the safety layer
-(limits, rate limit, anti-windup) and the switch-on rules of the offline loop:
-
-- before ``start_s`` the command is the reference;
-- at the first sample at or after ``start_s`` the law is initialised bumplessly from the
-  command in force with that sample's reference and measurement, and runs from that sample on.
+(limits, rate limit, anti-windup) and the rules of the loop that sequences them
+(:class:`spot_gripper.controllers.loop.JointLoop`, listed in :func:`run_batch`): the
+reference clipped to the joint's limits, the first command where the actuator holds, the
+pass-through while switched off, each path started from the command in force, every command
+limited and rate-limited.
 
 The laws' constants are taken from the real controller objects, built (and so validated,
 the L1 conditions included) from each trial's parameters. Not covered: the ``l1`` law of
-order 2 and the indirect law's ``edot_term`` other than ``none`` (:class:`ValueError`); a
-non-finite raw command, which a correct law never produces, holds the last command and is
-counted (the trial is then no longer equal to the scalar path's re-primed law).
+order 2 and the indirect law's ``edot_term`` other than ``none`` (:class:`ValueError`), and
+what the loop does with a NaN sample or a non-finite raw command (holds), which the
+simulated plant and a sound law never produce: a non-finite command is counted and turns
+that trial's signals NaN.
 """
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 import math
+import os
 from typing import Any
 
 import numpy as np
 
 from spot_gripper.analysis.metrics import summarize
-from spot_gripper.controllers import Controller, make_controller
+from spot_gripper.config import config_path
+from spot_gripper.controllers import Controller, make_controller, read_joint_settings
+from spot_gripper.controllers.base import SAFETY_SPECS
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS, check_gripper_joint
 from spot_gripper.maneuvers import Maneuver
 from spot_gripper.plant import (
@@ -49,7 +53,12 @@ _NOISE_BLOCK = 2048
 
 @dataclass
 class Trial:
-    """One trial of a batch: law and gains, arm, seed, plant and maneuver."""
+    """One trial of a batch: law and gains, arm, seed, plant and maneuver.
+
+    ``params``: the law's parameters with the joint's limits (as ``JointSettings.params``);
+    ``bypass``: the ``none`` section the loop passes the reference through with while
+    switched off (default: its defaults, with the law's limits).
+    """
 
     controller: str
     params: dict[str, Any]
@@ -59,6 +68,7 @@ class Trial:
     maneuver: Maneuver
     joint: str = 'left_proximal'
     label: Any = None
+    bypass: dict[str, Any] | None = None
 
 
 @dataclass
@@ -97,6 +107,8 @@ class _BatchPlant:
         self.one_minus_decay = 1.0 - self.servo_decay
         self.minus_rate_step = -self.rate_step
         self.inverse_dt = 1.0 / dt
+        #: False when every command is known to lie within the servo's range already
+        self.clip_goal = True
         names = ('alpha1', 'alpha2', 'A', 'nu', 'delta')
         self.straight = {k: column(lambda p, k=k: getattr(p.straight.cstm, k)) for k in names}
         self.bent = {k: column(lambda p, k=k: getattr(p.bent.cstm, k)) for k in names}
@@ -233,7 +245,8 @@ class _BatchPlant:
         self._plan_row += 1
         noise, jitter_noise = self._draw()
         minimum, maximum = np.minimum, np.maximum
-        goal = minimum(maximum(command, self.servo_min), self.servo_max)
+        goal = (minimum(maximum(command, self.servo_min), self.servo_max) if self.clip_goal
+                else command)
         move = minimum(maximum((goal - self.servo) * self.one_minus_decay, self.minus_rate_step),
                        self.rate_step)
         self.servo += move
@@ -390,7 +403,11 @@ class _Indirect(_Law):
         self.dt_sigma = dt * sigma
         self.low = np.array([chi_min, chi_min, np.zeros_like(chi_min)])
         self.high = np.array([chi_max, chi_max, dist_max])
-        self.bounded_disturbance = dist_max > 0.0
+        # pinned: chi at either bound, D at its upper bound (it rests at 0 by design)
+        self.pinned_low = np.array([chi_min, chi_min, np.full_like(chi_min, -np.inf)])
+        self.pinned_high = np.array([chi_max, chi_max,
+                                     np.where(dist_max > 0.0, dist_max, np.inf)])
+        self.all_chi2 = bool(np.all(self.leak_chi2))
         self.estimates = np.array([self.column('initial_estimates', i) for i in rows])
         self.drive = np.empty_like(self.estimates)
         self.n = np.zeros(len(controllers))
@@ -424,8 +441,11 @@ class _Indirect(_Law):
         drive[0] = u1
         drive[1] = u2
         np.negative(switch, out=drive[2])
-        leak = estimates.copy()
-        leak[1] = np.where(self.leak_chi2, estimates[1], estimates[0])
+        if self.all_chi2:
+            leak = estimates
+        else:
+            leak = estimates.copy()
+            leak[1] = np.where(self.leak_chi2, estimates[1], estimates[0])
         self.next_estimates = _clip(
             estimates + self.minus_dt_delta * drive * omega - self.dt_sigma * leak,
             self.low, self.high)
@@ -438,10 +458,8 @@ class _Indirect(_Law):
         self.estimates = np.where(cut == 0.0, self.next_estimates, self.estimates)
 
     def pinned(self):
-        chi1, chi2, dist = self.estimates
-        return ((chi1 <= self.low[0]) | (chi1 >= self.high[0])
-                | (chi2 <= self.low[1]) | (chi2 >= self.high[1])
-                | (dist >= self.high[2]) & self.bounded_disturbance)
+        return ((self.estimates <= self.pinned_low)
+                | (self.estimates >= self.pinned_high)).any(axis=0)
 
 
 class _L1(_Law):
@@ -509,15 +527,65 @@ _LAWS = {'none': _PassThrough, 'pid': _Pid, 'indirect': _Indirect, 'l1': _L1}
 
 
 # ---------------------------------------------------------------------------- the loop
+def file_params(kind: str, params_file: str | os.PathLike | None = None,
+                joint: str = 'left_proximal') -> tuple[dict[str, Any], dict[str, Any]]:
+    """Return ``(law, pass_through)`` parameters of ``joint`` in a ``joint_controller`` file.
+
+    The law ``kind`` (its section and the joint's limits) and the ``none`` section the loop
+    runs while switched off, as :func:`spot_gripper.simulation.run_closed_loop` reads them
+    (default file ``config/controllers/<kind>.yaml``).
+    """
+    path = params_file if params_file is not None else config_path(f'controllers/{kind}.yaml')
+    settings = read_joint_settings(path, joint, kind)
+    return settings.params(kind), settings.params('none')
+
+
+def _groups(trials: Sequence[Trial], controllers: Sequence[Controller], dt: float
+            ) -> list[tuple[slice, _Law]]:
+    """Return the laws of ``trials`` (ordered by law) as contiguous column groups."""
+    groups = []
+    begin = 0
+    for kind, law in _LAWS.items():
+        count = sum(1 for t in trials if t.controller == kind)
+        if count:
+            sl = slice(begin, begin + count)
+            groups.append((sl, law(controllers[sl], dt)))
+            begin += count
+    return groups
+
+
+def _run_path(groups: list[tuple[slice, _Law]], n: int, r: np.ndarray, y: np.ndarray,
+              dt: float, out: np.ndarray) -> np.ndarray:
+    if len(groups) == 1 and groups[0][0] == slice(0, n):
+        return groups[0][1].step(r, y, dt)
+    for sl, law in groups:
+        out[sl] = law.step(r[sl], y[sl], dt)
+    return out
+
+
 def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
               record: bool = True) -> BatchResult:
     """Run every trial's closed loop for ``duration`` seconds at period ``dt``.
 
     Each trial is what :func:`spot_gripper.simulation.run_closed_loop` gives for the same
-    controller, parameters, arm, seed, plant and maneuver (see the module doc). ``record``
-    False keeps only the measurement (no true angle or command history), for the tuner.
-    Counters per trial: ``saturated``, ``rate_limited``, ``invalid_output`` (samples after the
-    switch-on), and ``pinned`` (samples with an estimate at its bound).
+    controller, parameters, arm, seed, plant and maneuver: the rules of
+    :class:`spot_gripper.controllers.loop.JointLoop`, in its order, for a loop that is fresh
+    at t = 0, switched off before the maneuver's ``start_s`` and on from it:
+
+    1. every reference is clipped to the law's ``[command_min, command_max]``;
+    2. the first sample's command is the position the actuator holds (the servo at reset),
+       limited to ``[command_min, command_max]``;
+    3. each path (the pass-through while off, the law from ``start_s``) is initialised from
+       the command in force at the first sample it runs, with that sample's reference and
+       measurement;
+    4. the path's raw command is clipped to the limits (5) and rate-limited from the command in
+       force (6).
+
+    ``record`` False keeps only the measurement (no true angle or command history), for the
+    tuner. Counters per trial, of the law's samples (from ``start_s``): ``saturated``,
+    ``rate_limited``, ``invalid_output`` (a non-finite command: the scalar law would hold;
+    here the trial's signals turn NaN, so such a trial is to be rejected), ``pinned`` (an
+    estimate or integrator at its bound), and ``reference_clipped`` (every sample).
     """
     if not trials:
         raise ValueError('a batch needs at least one trial')
@@ -528,84 +596,90 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
         raise ValueError('the trials of a batch must share the switch-on time')
     start = starts.pop()
     for trial in trials:
+        if trial.controller not in _LAWS:
+            raise ValueError(f'controller must be one of {tuple(_LAWS)}, got '
+                             f'{trial.controller!r}')
         if trial.arm not in ARM_CONFIGURATIONS:
             raise ValueError(f'arm must be one of {ARM_CONFIGURATIONS}, got {trial.arm!r}')
         if trial.joint not in GRIPPER_JOINTS or trial.joint in ARM_JOINTS:
             raise ValueError(f'unknown gripper joint {trial.joint!r}')
     # laws in contiguous column groups
-    order = sorted(range(len(trials)), key=lambda i: list(_LAWS).index(trials[i].controller))
+    kinds = list(_LAWS)
+    order = sorted(range(len(trials)), key=lambda i: kinds.index(trials[i].controller))
     ordered = [trials[i] for i in order]
     controllers = [make_controller(t.controller, t.params, f'{t.joint}.{t.controller}')
                    for t in ordered]
-    groups = []
-    begin = 0
-    for kind in _LAWS:
-        count = sum(1 for t in ordered if t.controller == kind)
-        if count:
-            sl = slice(begin, begin + count)
-            groups.append((sl, _LAWS[kind](controllers[sl], dt)))
-            begin += count
-    n = len(ordered)
-    cmin = np.array([c.params['command_min'] for c in controllers])
-    cmax = np.array([c.params['command_max'] for c in controllers])
-    rate = np.array([c.params['command_rate_max'] for c in controllers])
     for c in controllers:
         if dt > c.params['max_dt']:
             raise ValueError(f'dt {dt} s exceeds max_dt {c.params["max_dt"]} s: every sample '
                              'would hold')
-    rate_step = rate * dt
-    limited_rate = rate > 0.0
+    limits = [{k: c.params[k] for k in SAFETY_SPECS} for c in controllers]
+    bypasses = [make_controller('none', {**(t.bypass or {}), **limit}, f'{t.joint}.none')
+                for t, limit in zip(ordered, limits, strict=True)]
+    laws = _groups(ordered, controllers, dt)
+    bypass = [(slice(0, len(ordered)), _PassThrough(bypasses, dt))]
+    n = len(ordered)
+    cmin = np.array([c.params['command_min'] for c in controllers])
+    cmax = np.array([c.params['command_max'] for c in controllers])
+    rate = np.array([c.params['command_rate_max'] for c in controllers])
+    rate_step = np.where(rate > 0.0, rate * dt, np.inf)
     plant = _BatchPlant(ordered, dt)
+    plant.clip_goal = bool(np.any(cmin < plant.servo_min) or np.any(cmax > plant.servo_max))
     steps = int(round(duration / dt)) + 1
     t = np.arange(steps) * dt
-    kinds = {id(tr.maneuver): tr.maneuver for tr in ordered}
-    reference_of = {key: m.references(t) for key, m in kinds.items()}
+    maneuvers = {id(tr.maneuver): tr.maneuver for tr in ordered}
+    reference_of = {key: m.references(t) for key, m in maneuvers.items()}
     references = np.array([reference_of[id(tr.maneuver)] for tr in ordered])
+    # rule 1: the loop clips every reference to the joint's limits
+    clipped = _clip(references, cmin[:, None], cmax[:, None])
+    law_references = np.ascontiguousarray(clipped.T)
     measured = np.empty((steps, n))
     true_angle = np.empty((steps, n)) if record else None
     command = np.empty((steps, n)) if record else None
-    counts = {name: np.zeros(n, dtype=np.int64)
-              for name in ('saturated', 'rate_limited', 'invalid_output', 'pinned')}
-    u = references[:, 0].copy()
-    raw = np.empty(n)
-    on = False
+    saturated = np.zeros(n, dtype=np.int64)
+    rate_limited = np.zeros(n, dtype=np.int64)
+    invalid = np.zeros(n, dtype=np.int64)
+    pinned = np.zeros(n, dtype=np.int64)
+    # rule 2: the first command is where the actuator holds (the servo at reset), limited
+    u = _clip(plant.servo.copy(), cmin, cmax)
+    out = np.empty(n)
+    switch_on = next((k for k in range(1, steps) if t[k] >= start), steps)
+    minimum, maximum = np.minimum, np.maximum
     for k in range(steps):
         y = plant.measured
-        r = references[:, k]
-        if t[k] < start - 1e-9:
-            u = r.copy()
-        else:
-            if not on:
-                u = _clip(u, cmin, cmax)
+        if k > 0:
+            r = law_references[k]
+            on = k >= switch_on
+            groups = laws if on else bypass
+            if k == 1 or k == switch_on:  # rule 3: a path starts from the command in force
                 for sl, law in groups:
                     law.initialize(r[sl], y[sl], u[sl])
-                on = True
+            raw = _run_path(groups, n, r, y, dt, out)
+            new = minimum(maximum(raw, cmin), cmax)                       # rule 5
+            limited = minimum(maximum(new, u - rate_step), u + rate_step)   # rule 6
             for sl, law in groups:
-                raw[sl] = law.step(r[sl], y[sl], dt)
-            finite = np.isfinite(raw)
-            new = _clip(raw, cmin, cmax)
-            counts['saturated'] += new != raw
-            low, high = u - rate_step, u + rate_step
-            cut = limited_rate & ((new < low) | (new > high))
-            new = np.where(cut, _clip(new, low, high), new)
-            counts['rate_limited'] += cut
-            new = np.where(finite, new, u)
-            counts['invalid_output'] += ~finite
-            for sl, law in groups:
-                law.commit(new[sl], np.where(finite[sl], raw[sl], new[sl]))
-                counts['pinned'][sl] += law.pinned()
-            u = new
+                law.commit(limited[sl], raw[sl])
+            if on:
+                saturated += new != raw
+                rate_limited += limited != new
+                invalid += limited != limited
+                for sl, law in groups:
+                    pinned[sl] += law.pinned()
+            u = limited
         measured[k] = y
         if record:
             true_angle[k] = plant.angle
             command[k] = u
         plant.step(u)
     back = np.argsort(order)
+    counters = {'saturated': saturated, 'rate_limited': rate_limited,
+                'invalid_output': invalid, 'pinned': pinned,
+                'reference_clipped': np.sum(clipped != references, axis=1)}
     return BatchResult(
         trials=list(trials), t=t, reference=references[back], measured=measured.T[back],
         true_angle=true_angle.T[back] if record else None,
         command=command.T[back] if record else None,
-        counters={k: v[back] for k, v in counts.items()})
+        counters={key: value[back] for key, value in counters.items()})
 
 
 def simulation_results(batch: BatchResult, settle_s: float = 10.0) -> list[SimulationResult]:

@@ -5,17 +5,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from spot_gripper.batch import Trial, run_batch
+from spot_gripper.batch import Trial, file_params, run_batch
+from spot_gripper.controllers import make_controller
 from spot_gripper.maneuvers import load_maneuver
 from spot_gripper.plant import load_plant_parameters
-from spot_gripper.simulation import build_controller, run_closed_loop
+from spot_gripper.simulation import run_closed_loop
 
 KINDS = ('none', 'pid', 'indirect', 'l1')
 MANEUVER = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}
 
 
 def paper_params(kind: str) -> dict:
-    return dict(build_controller(kind).params)
+    return file_params(kind)[0]
 
 
 def test_every_case_of_a_batch_equals_its_single_trial_run():
@@ -48,13 +49,37 @@ def test_perturbed_plants_and_other_gains_in_one_batch_equal_their_single_runs()
               Trial('l1', l1, 'bent', 5, slow, hold)]
     batch = run_batch(trials, 60.0)
     for i, trial in enumerate(trials):
-        law = build_controller(trial.controller)
-        law.configure(trial.params)
+        law = make_controller(trial.controller, trial.params)
         single = run_closed_loop(trial.controller, trial.arm, 'hold', duration=60.0,
                                  seed=trial.seed, plant=trial.plant, controller=law)
         np.testing.assert_allclose(batch.measured[i], single.measured, rtol=0, atol=1e-9)
         assert batch.counters['rate_limited'][i] == law.counters.rate_limited
         assert batch.counters['saturated'][i] == law.counters.saturated
+
+
+def test_the_loop_rules_hold_in_a_batch_as_in_the_single_trial_loop():
+    # a reference off zero before the switch-on and outside the joint's limits: the loop
+    # starts where the servo holds (0), passes the clipped reference through at the rate
+    # limit while OFF, and the law starts from the command in force at the switch-on
+    plant = load_plant_parameters()
+    odd = load_maneuver(kind='hold', duration_s=40.0, initial_rad=0.8, lower_rad=-2.0,
+                        start_s=5.0)
+    trials = [Trial(kind, paper_params(kind), arm, 2, plant, odd)
+              for kind in KINDS for arm in ('straight', 'moving')]
+    batch = run_batch(trials, 40.0)
+    for i, trial in enumerate(trials):
+        law = make_controller(trial.controller, trial.params)
+        single = run_closed_loop(trial.controller, trial.arm, odd, duration=40.0,
+                                 seed=trial.seed, plant=plant, controller=law)
+        assert single.command[0] == 0.0
+        np.testing.assert_allclose(batch.command[i], single.command, rtol=0, atol=1e-9,
+                                   err_msg=f'{trial.controller} {trial.arm}')
+        np.testing.assert_allclose(batch.measured[i], single.measured, rtol=0, atol=1e-9)
+        assert batch.counters['rate_limited'][i] == law.counters.rate_limited
+        assert batch.counters['saturated'][i] == law.counters.saturated
+    # the pass-through fades from the held 0 to the clipped 0.5 rad, never past the limits
+    assert 0.49 < np.max(batch.command) <= 0.5 and np.min(batch.command) >= -1.75
+    assert np.all(batch.counters['reference_clipped'] > 0)
 
 
 def test_a_batch_refuses_what_it_does_not_run():

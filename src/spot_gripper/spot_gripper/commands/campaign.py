@@ -35,7 +35,6 @@ from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
 from spot_gripper.simulation import (
     CONTROLLER_KINDS,
     SimulationResult,
-    build_controller,
     run_trials,
 )
 
@@ -128,36 +127,52 @@ def run_campaign(arms: list[str], controllers: list[str], trials: int, seed: int
                  jobs: int = 1) -> list[CaseResult]:
     """Run every (arm, controller) case, ``jobs`` processes at a time; return the results.
 
-    The results do not depend on ``jobs``: each case's trials use the seeds ``seed, seed + 1,
-    ...`` whichever process runs them. With ``jobs`` 1 every trial runs in one batch
-    (:mod:`spot_gripper.batch`); a law the batch does not cover runs trial by trial.
+    Each process runs its share of the cases as one batch (:mod:`spot_gripper.batch`; a law
+    the batch does not cover runs trial by trial). The results do not depend on ``jobs``:
+    each case's trials use the seeds ``seed, seed + 1, ...`` and each trial is one column of
+    the batch, whichever process runs it.
     """
     pairs = [(arm, controller) for arm in arms for controller in controllers]
     if jobs <= 1:
-        try:
-            return _run_batched(pairs, trials, seed, duration, plant)
-        except ValueError as error:
-            if 'batch' not in str(error):
-                raise
-        return [run_case(arm, controller, trials, seed, duration, plant)
-                for arm, controller in pairs]
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(run_case, arm, controller, trials, seed, duration, plant)
-                   for arm, controller in pairs]
-        return [future.result() for future in futures]
+        return _run_cases(pairs, trials, seed, duration, plant)
+    shares = [pairs[i::jobs] for i in range(min(jobs, len(pairs)))]
+    with ProcessPoolExecutor(max_workers=len(shares)) as pool:
+        futures = [pool.submit(_run_cases, share, trials, seed, duration, plant)
+                   for share in shares]
+        done = {(case.arm, case.controller): case
+                for future in futures for case in future.result()}
+    return [done[pair] for pair in pairs]
+
+
+def _run_cases(pairs: list[tuple[str, str]], trials: int, seed: int,
+               duration: float | None, plant: str | None) -> list[CaseResult]:
+    try:
+        return _run_batched(pairs, trials, seed, duration, plant)
+    except ValueError as error:
+        if 'batch' not in str(error):
+            raise
+    return [run_case(arm, controller, trials, seed, duration, plant)
+            for arm, controller in pairs]
 
 
 def _run_batched(pairs: list[tuple[str, str]], trials: int, seed: int,
                  duration: float | None, plant: str | None) -> list[CaseResult]:
-    from spot_gripper.batch import Trial, run_batch, simulation_results, trials_summary
+    from spot_gripper.batch import (
+        Trial,
+        file_params,
+        run_batch,
+        simulation_results,
+        trials_summary,
+    )
     from spot_gripper.maneuvers import load_maneuver
     parameters = load_plant_parameters(plant)
     overrides = {} if duration is None else {'duration_s': float(duration)}
     maneuvers = {kind: load_maneuver(kind=kind, **overrides) for kind in set(
         PAPER_MANEUVER[arm] for arm, _ in pairs)}
-    gains = {kind: dict(build_controller(kind).params) for kind in {c for _, c in pairs}}
-    batch_trials = [Trial(controller, gains[controller], arm, seed + i, parameters,
-                          maneuvers[PAPER_MANEUVER[arm]], label=(arm, controller))
+    gains = {kind: file_params(kind) for kind in {c for _, c in pairs}}
+    batch_trials = [Trial(controller, gains[controller][0], arm, seed + i, parameters,
+                          maneuvers[PAPER_MANEUVER[arm]], label=(arm, controller),
+                          bypass=gains[controller][1])
                     for arm, controller in pairs for i in range(trials)]
     lengths = {m.duration_s for m in maneuvers.values()}
     if len(lengths) != 1:
