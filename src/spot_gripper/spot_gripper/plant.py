@@ -51,9 +51,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 import math
 import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from spot_gripper.config import (
     ConfigError,
@@ -638,6 +640,53 @@ def load_plant_parameters(path: str | os.PathLike | None = None,
     if not isinstance(plant, Mapping):
         raise ConfigError(f'{source}: key plant must be a mapping')
     return plant_parameters_from_mapping(plant)
+
+
+def plant_text_with_cstm(path: str | os.PathLike, arm: str, cstm: BoucWenParameters,
+                         header: str = '', node_name: str = 'mock_hardware') -> str:
+    """Return the text of the plant file ``path`` with the CSTM of ``arm`` replaced.
+
+    ``arm`` is ``'straight'`` or ``'bent'`` (the moving arm interpolates between them). The
+    five Bouc-Wen values are replaced on their own lines, so every other key, the comments and
+    the file's node key stay as they are; ``header`` (comment lines) goes first. The result is
+    checked by loading it: :class:`ConfigError` if the file's layout does not allow the edit.
+    """
+    if arm not in ('straight', 'bent'):
+        raise ConfigError(f"the CSTM is fitted for the straight or the bent arm, not {arm!r}")
+    lines = Path(path).read_text(encoding='utf-8').splitlines(keepends=True)
+    values = {key: float(value) for key, value in cstm.as_dict().items()}
+    section = None
+    replaced = set()
+    for index, line in enumerate(lines):
+        stripped = line.lstrip(' ')
+        indent = len(line) - len(stripped)
+        if not stripped.strip() or stripped.startswith('#'):
+            continue
+        if section is not None and indent <= section:
+            section = None
+        if stripped.startswith(f'{arm}:'):
+            section = indent
+            continue
+        key = stripped.split(':', 1)[0]
+        if section is not None and key in values:
+            body = f'{" " * indent}{key}: {values[key]!r}'
+            if '#' in line:  # keep the comment, in its column where there is room
+                column = line.index('#')
+                body = body.ljust(column) if len(body) < column else body + '  '
+                lines[index] = body + line[line.index('#'):]
+            else:
+                lines[index] = body + '\n'
+            replaced.add(key)
+    if replaced != set(values):
+        raise ConfigError(f'{path}: no {arm}: section with the keys {sorted(values)} to '
+                          'replace')
+    text = header + ''.join(lines)
+    document = yaml.safe_load(text)
+    section_params = node_parameters(document, node_name, str(path))
+    check = plant_parameters_from_mapping(section_params.get('plant', {}))
+    if getattr(check, arm).cstm != cstm:
+        raise ConfigError(f'{path}: the {arm} CSTM could not be replaced in place')
+    return text
 
 
 def with_seed(params: PlantParameters, seed: int) -> PlantParameters:

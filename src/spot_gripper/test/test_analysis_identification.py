@@ -76,3 +76,47 @@ def test_data_that_cannot_support_a_fit_is_refused():
     with pytest.raises(IdentificationError, match='moment_arm'):
         fit_cstm(T, COMMAND, COMMAND, moment_arm_mm=0.0)
     assert math.isfinite(simulate_joint_angle(T[:3], COMMAND[:3], DO_ET_AL)[-1])
+
+
+def test_identify_on_a_bag_without_commands_names_the_topic(tmp_path, capsys):
+    angle = simulate_joint_angle(T, COMMAND, DO_ET_AL)
+    bag = write_joint_run(tmp_path / 'run', 'left_proximal', T, COMMAND, angle)
+    status = main(['identify', str(bag), '--joint', 'left_proximal', '--starts', '1',
+                   '--out', str(tmp_path / 'out')])
+    assert status == 1
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1
+    assert 'actuator_bank/command' in error and 'Traceback' not in error
+
+
+def test_identify_writes_the_fit_into_a_copy_of_the_plant_file(tmp_path, capsys):
+    from spot_gripper.config import config_path
+    from spot_gripper.plant import load_plant_parameters
+    angle = np.full(len(T), np.nan)
+    angle[1:] = simulate_joint_angle(T[1:], COMMAND[:-1], DO_ET_AL)
+    bag = write_joint_run(tmp_path / 'run', 'left_proximal', T, COMMAND, angle,
+                          command=COMMAND)
+    shipped = config_path('plant.yaml')
+    before = shipped.read_bytes()
+    out = tmp_path / 'robot_plant.yaml'
+    assert main(['identify', str(bag), '--joint', 'left_proximal', '--starts', '2',
+                 '--out', str(tmp_path / 'out'), '--plant-out', str(out),
+                 '--arm', 'bent']) == 0
+    assert str(out) in capsys.readouterr().out
+    fitted, original = load_plant_parameters(out), load_plant_parameters()
+    for name, value in DO_ET_AL.as_dict().items():
+        assert getattr(fitted.bent.cstm, name) == pytest.approx(value, rel=1e-4)
+    # everything else is the source file's: the other arm case, the play, the servo
+    assert fitted.straight == original.straight
+    assert fitted.bent.play_rad == original.bent.play_rad
+    assert fitted.servo == original.servo and fitted.link == original.link
+    # the shipped file is never the target, and is left as it was
+    assert main(['identify', str(bag), '--joint', 'left_proximal', '--starts', '1',
+                 '--out', str(tmp_path / 'out'), '--plant-out', str(shipped),
+                 '--arm', 'bent']) == 1
+    assert 'shipped' in capsys.readouterr().err
+    assert shipped.read_bytes() == before
+    # --plant-out needs the arm case the run was recorded in
+    assert main(['identify', str(bag), '--joint', 'left_proximal',
+                 '--plant-out', str(tmp_path / 'x.yaml')]) == 1
+    assert '--arm' in capsys.readouterr().err

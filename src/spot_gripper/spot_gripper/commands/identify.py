@@ -7,6 +7,12 @@ The command becomes tendon displacement through the moment arm ``--moment-arm`` 
 per rad, default 10; not fitted, see the module's notes), so ``nu`` is per mm of tendon at that
 moment arm. Prints the parameters and the fit's residual and saves the measured and fitted
 hysteresis loops as ``<out>/identify_<joint>.png``.
+
+``--plant-out FILE --arm {straight,bent}`` also writes a copy of the plant file (``--plant``,
+default ``config/plant.yaml``) with that arm case's CSTM replaced by the fit, for
+``spot-gripper simulate --plant FILE`` and ``spot-gripper tune --plant FILE``: from one
+recorded identification run on the robot to gains tuned for that robot. The shipped plant
+file is never the target.
 """
 
 import argparse
@@ -25,7 +31,9 @@ from spot_gripper.analysis.identification import (
     simulate_joint_angle,
 )
 from spot_gripper.bags import BagError, read_joint_run
+from spot_gripper.config import ConfigError, config_path
 from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.plant import load_plant_parameters, plant_text_with_cstm
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,6 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='JointState topic of the measured angle (default joint_states)')
     parser.add_argument('--command-topic', default='actuator_bank/command',
                         help='JointState topic of the command (default actuator_bank/command)')
+    parser.add_argument('--plant-out', metavar='FILE', default=None,
+                        help='write a copy of the plant file with the fitted CSTM for --arm')
+    parser.add_argument('--arm', choices=('straight', 'bent'), default=None,
+                        help='the arm configuration the run was recorded in (for --plant-out)')
+    parser.add_argument('--plant', metavar='FILE', default=None,
+                        help='the plant file --plant-out copies (default config/plant.yaml)')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,10 +76,20 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 1
     try:
+        source = _plant_target(args)
+    except ConfigError as error:
+        print(f'spot-gripper identify: {error}', file=sys.stderr)
+        return 1
+    try:
         data = read_joint_run(args.bag, args.joint, args.measured_topic,
                               command_topic=args.command_topic)
     except BagError as error:
         print(f'spot-gripper identify: {error}', file=sys.stderr)
+        return 1
+    if not np.any(np.isfinite(data.command)):
+        print(f'spot-gripper identify: {args.bag}: no {args.joint!r} commands on '
+              f'{args.command_topic} (the fit needs the recorded command; see '
+              '--command-topic)', file=sys.stderr)
         return 1
     keep = (np.isfinite(data.command) & np.isfinite(data.measured)
             & (data.t >= args.start) & (data.t <= args.end))
@@ -79,6 +103,19 @@ def run(args: argparse.Namespace) -> int:
     except IdentificationError as error:
         print(f'spot-gripper identify: {args.bag}: {error}', file=sys.stderr)
         return 1
+    plant_out = None
+    if args.plant_out is not None:
+        header = (f'# {args.arm} CSTM fitted by `spot-gripper identify {args.bag} --joint '
+                  f'{args.joint}` (RMS residual {math.degrees(result.rms_residual_rad):.3f} '
+                  f'deg); everything else is {source}\n')
+        try:
+            text = plant_text_with_cstm(source, args.arm, result.params, header)
+        except ConfigError as error:
+            print(f'spot-gripper identify: {error}', file=sys.stderr)
+            return 1
+        plant_out = Path(args.plant_out)
+        plant_out.parent.mkdir(parents=True, exist_ok=True)
+        plant_out.write_text(text, encoding='utf-8')
     fitted = simulate_joint_angle(t, command, result.params, result.moment_arm_mm,
                                   result.offset_rad)
     plot = identification_figure(
@@ -88,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     document = {'bag': str(args.bag), 'joint': args.joint, **result.as_dict(),
                 'rms_residual_deg': math.degrees(result.rms_residual_rad),
                 'max_residual_deg': math.degrees(result.max_residual_rad),
-                'plot': str(plot)}
+                'plot': str(plot), 'plant_out': None if plant_out is None else str(plant_out)}
     if args.json:
         print(json.dumps(document, indent=2))
         return 0
@@ -103,4 +140,27 @@ def run(args: argparse.Namespace) -> int:
     print(f'  residual        RMS {document["rms_residual_deg"]:.3f} deg, '
           f'max {document["max_residual_deg"]:.3f} deg')
     print(f'  plot            {plot}')
+    if plant_out is not None:
+        print(f'  plant file      {plant_out} ({args.arm} arm; spot-gripper tune --plant '
+              f'{plant_out})')
     return 0
+
+
+def _plant_target(args: argparse.Namespace) -> Path | None:
+    """Return the plant file that --plant-out copies (None without --plant-out)."""
+    if args.plant_out is None:
+        return None
+    if args.arm is None:
+        raise ConfigError('--plant-out needs --arm straight|bent: the arm configuration the '
+                          'run was recorded in')
+    source = Path(args.plant) if args.plant is not None else config_path('plant.yaml')
+    if Path(args.plant_out).resolve() in {config_path('plant.yaml').resolve(),
+                                          source.resolve()}:
+        raise ConfigError(f'--plant-out {args.plant_out} is the shipped plant file (or the '
+                          'one copied): write the fit to a new file')
+    plant = load_plant_parameters(source)
+    if not math.isclose(plant.moment_arm_mm, args.moment_arm):
+        raise ConfigError(f'--moment-arm {args.moment_arm:g} differs from the plant file\'s '
+                          f'moment_arm_mm {plant.moment_arm_mm:g}: the fitted nu would not '
+                          'apply')
+    return source
