@@ -5,7 +5,7 @@
 # joint-equivalent rad (sign = winding direction; winch and joint have the same moment arm, so
 # 1.0 until calibrated), zero = servo ticks at command 0. min/max are the command limits (rad);
 # the servos' own position limits are set to the same range at configure.
-actuator_bank:
+/**:
   ros__parameters:
     port: /dev/ttyUSB0          # or the udev symlink; see config/udev/99-spot-gripper-ftdi.rules
     baud_rate: 1000000          # the servos must already be set to this rate
@@ -15,19 +15,31 @@ actuator_bank:
     operating_mode: position
     profile_velocity: 0.0       # servo rad/s, 0 = no profile (fastest response)
     profile_acceleration: 0.0
-    bus_watchdog: 0.1           # s: servos stop if the bus is silent this long (node crash)
+    bus_watchdog: 0.1           # s, the servos' own Bus Watchdog (register 98, 20 ms steps,
+                                # 0.02..2.54; 0 = off): armed when torque goes on, it stops
+                                # every servo by itself once no packet has reached it this long
+                                # (the node killed, the Pi's USB glitching): 10 cycles at
+                                # update_rate 100 Hz, and at least 3 cycles or the node refuses
+                                # to start. A tripped servo holds still, torque on, and refuses
+                                # goals until the bank clears it. Protocol 2.0 only: the legacy
+                                # firmware (1.0) has no Bus Watchdog; set 0 there (a dead node
+                                # then leaves the servos holding their last goal)
     shutdown_on_overload: true  # false lets a sustained grasp keep torque (servo unprotected)
     command_timeout: 0.5        # s without actuator_bank/command -> watchdog_action
     watchdog_action: hold       # hold | torque_off
     update_rate: 100.0          # Hz: state read + watchdog
     diagnostics_period: 1.0
-    autostart: true             # configure + activate at start; false: ros2 lifecycle set
+    autostart: false            # true: configure + activate at start (servos powered at once)
     reconnect_period: 1.0
-    recovery:
+    recovery:                   # a servo hardware error (overload, overheating, ...):
       action: reboot            # reboot | torque_off
-      max_attempts: 3
-      reset_after: 60.0
-      boot_timeout: 0.5
+      max_attempts: 3           # recoveries within reset_after s; then the servo is given up:
+                                # torque off, ERROR on /diagnostics, until an operator re-arms
+                                # it (ros2 service call /actuator_bank/<joint>/reset
+                                # std_srvs/srv/Trigger, or deactivate + activate); a port that
+                                # returns or a command after a watchdog torque off does not
+      reset_after: 60.0         # s without a fault after which the count starts again
+      boot_timeout: 0.5         # s a rebooted servo may stay silent
     joints: [left_proximal, left_distal, right_proximal, right_distal]
     left_proximal: {id: 1, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}
     left_distal: {id: 2, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}

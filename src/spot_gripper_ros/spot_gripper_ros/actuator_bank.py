@@ -18,7 +18,10 @@ Topics:
 - subscribes ``actuator_bank/command`` (``sensor_msgs/JointState``; positions are the CSTM
   inputs as joint-equivalent rad, by name; best effort, so it matches any publisher); each
   message becomes one sync write of all goals; a name that is not a configured joint or a
-  non-finite position is counted and ignored;
+  non-finite position is counted and ignored. Commands drive the servos only while exactly
+  one publisher is matched on the topic: a second commander (another controller, a mock
+  suite on the lab network) is an ERROR on ``/diagnostics``, every goal is set to the
+  measured position, and commands (from either) are refused until only one remains;
 - publishes ``actuator_bank/state`` (``sensor_msgs/JointState``) every cycle while active:
   servo position in joint-equivalent rad, velocity in joint-equivalent rad/s, effort = load as
   a fraction of the maximum; NaN for a servo that did not answer that cycle;
@@ -29,8 +32,18 @@ Topics:
 Safety: the command watchdog fires after ``command_timeout`` s without a command (armed by
 the first command after activation) and then holds the present position (``watchdog_action``
 ``hold``) or turns torque off (``torque_off``; the next command turns it back on). A servo
-hardware error is recovered per ``recovery.*`` (see :mod:`spot_gripper.dynamixel.bank`). A
-port that vanishes is reopened every ``reconnect_period`` s without restarting the node.
+hardware error is recovered per ``recovery.*`` (see :mod:`spot_gripper.dynamixel.supervisor`);
+once the recoveries are used the servo is given up: torque off, ERROR on ``/diagnostics``,
+and it stays so (through reconnects and command-watchdog resumptions) until an operator
+re-arms it, with a fresh recovery budget: a deactivate/activate cycle (every servo), or the
+servo's reset service (below). A port that vanishes is reopened every ``reconnect_period`` s
+without restarting the node.
+
+Services: ``~/<joint>/reset`` (``std_srvs/srv/Trigger``, one per joint, e.g.
+``/actuator_bank/left_proximal/reset``): operator reset of a servo given up (rebooted first if
+it has a latched hardware error; torque on if the bank is active). It answers
+``success: false`` with the reason for a servo that is not given up. A Trigger per servo,
+because the installed interface packages have no service that takes a servo's name.
 The cycle runs on a steady clock (hardware time, also under ``use_sim_time``); the bus is
 used from the executor's thread only.
 
@@ -66,12 +79,13 @@ import rclpy.logging
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from spot_gripper.config import ConfigError
 from spot_gripper.dynamixel import control_table as ct
 from spot_gripper.dynamixel.bank import (
-    FAILED,
-    REBOOTING,
+    GIVEN_UP,
+    RECOVERING,
     ActuatorBank,
     BankConfig,
     BankError,
@@ -99,6 +113,8 @@ DYNAMIC = ('command_timeout', 'watchdog_action')
 # Diagnostics warn 10 degC below the servos' factory Temperature Limit (80 degC) and outside
 # their factory voltage limits (9.5 ... 16.0 V).
 TEMPERATURE_WARN_C = 70.0
+# The Bus Watchdog must span this many cycles of update_rate, or it trips between them.
+BUS_WATCHDOG_MIN_CYCLES = 3
 VOLTAGE_OK_V = (9.5, 16.0)
 
 _DESCRIPTIONS = {
@@ -110,7 +126,9 @@ _DESCRIPTIONS = {
     'return_delay_us': 'servo Return Delay Time, us (even, 0..508)',
     'profile_velocity': 'servo speed limit, servo rad/s (0 = none)',
     'profile_acceleration': 'servo acceleration limit, servo rad/s^2 (0 = none; 2.0 only)',
-    'bus_watchdog': 'servo Bus Watchdog, s (2.0 only; 0 = off): a silent bus stops the motors',
+    'bus_watchdog': 'servo Bus Watchdog, s (20 ms steps, at least 3 cycles of update_rate; '
+                    '0 = off; Protocol 2.0 only, 1.0 has none): armed with torque, a silent '
+                    'bus (the node killed, the adapter unplugged) stops the motors',
     'latency_timer_ms': 'USB adapter latency timer, ms (sizes reply timeouts; 1 with the '
                         'udev rule)',
     'shutdown_on_overload': 'keep overload in the servos\' Shutdown conditions (false lets '
@@ -174,6 +192,8 @@ class ActuatorBankNode(LifecycleNode):
         self.unknown_names = 0
         self.invalid_positions = 0
         self.bus_errors = 0
+        self.commands_refused = 0  # while more than one publisher is matched
+        self._second_commander = False
         self._last_attempt = -math.inf
         self._last_configure_error = ''
         self._autostart = bool(self._value('autostart'))
@@ -183,8 +203,11 @@ class ActuatorBankNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._state = self.create_lifecycle_publisher(JointState, STATE_TOPIC, 10)
-        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
-                                 qos_profile_sensor_data)
+        self._command_subscription = self.create_subscription(
+            JointState, COMMAND_TOPIC, self._on_command, qos_profile_sensor_data)
+        for joint in self.config.joints:
+            self.create_service(Trigger, f'~/{joint.name}/reset',
+                                functools.partial(self._on_reset, joint.name))
         self.create_timer(1.0 / float(self._value('update_rate')), self._cycle,
                           clock=self._steady)
         self.create_timer(float(self._value('diagnostics_period')), self._publish_diagnostics,
@@ -220,6 +243,7 @@ class ActuatorBankNode(LifecycleNode):
                               int_range=(0, ct.MAX_ID) if key == 'id' else None)
         for key, (kind, default, text, limits) in NODE_PARAMETERS.items():
             self._declare(key, kind, default, text, read_only=True, float_range=limits)
+        _check_bus_watchdog(config, float(self._value('update_rate')))
         return config
 
     def _declare(self, name: str, kind: type, default: Any, text: str, read_only: bool,
@@ -396,7 +420,7 @@ class ActuatorBankNode(LifecycleNode):
             if now - self._last_attempt >= self._value('reconnect_period'):
                 self._last_attempt = now
                 try:
-                    bank.reconnect(now if self.active else None)
+                    bank.reconnect()
                 except BankError as error:
                     self.get_logger().warning(f'bus still missing: {error}',
                                               throttle_duration_sec=10.0)
@@ -408,6 +432,7 @@ class ActuatorBankNode(LifecycleNode):
                 self._publish(self._state, joint_state(
                     reading.names, reading.positions, reading.velocities, reading.efforts,
                     stamp=self.get_clock().now().to_msg()))
+                self._second_commander_seen()
                 if self.watchdog.poll(now):
                     self._on_watchdog()
         except PortLost:
@@ -421,6 +446,31 @@ class ActuatorBankNode(LifecycleNode):
         if self.bank is None and self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
             return
         self.trigger_activate()
+
+    def command_publishers(self) -> int:
+        """Return how many publishers are matched on ``actuator_bank/command``."""
+        return self._command_subscription.get_publisher_count()
+
+    def _second_commander_seen(self) -> bool:
+        """Return whether more than one commander is matched; hold when one appears.
+
+        The bank drives the servos only while exactly one publisher is matched: two
+        controllers (or a mock suite on the lab network) would fight over the servos. On the
+        first sight of a second one every goal is set to the measured position, and commands
+        are refused until only one remains.
+        """
+        count = self.command_publishers()
+        if count > 1 and not self._second_commander:
+            self._second_commander = True
+            self.get_logger().error(f'{count} publishers on {COMMAND_TOPIC}: holding position '
+                                    f'until only one remains')
+            if self.active and self.bank is not None:
+                self.bank.hold()
+        elif count <= 1 and self._second_commander:
+            self._second_commander = False
+            self.get_logger().info(f'{count} publisher on {COMMAND_TOPIC} again: accepting '
+                                   f'commands')
+        return self._second_commander
 
     def _on_watchdog(self) -> None:
         timeout = self.watchdog.timeout_s
@@ -441,10 +491,18 @@ class ActuatorBankNode(LifecycleNode):
             return
         now = self._now()
         try:
+            if self._second_commander_seen():
+                self.commands_refused += 1
+                self.get_logger().error(
+                    f'command refused: {self.command_publishers()} publishers on '
+                    f'{COMMAND_TOPIC}; holding position until only one remains',
+                    throttle_duration_sec=5.0)
+                return
             if self._watchdog_torque_off:
-                self.bank.enable_torque(True, now)
+                left_off = self.bank.resume_torque()
                 self._watchdog_torque_off = False
-                self.get_logger().info('commands again: torque on')
+                self.get_logger().info('commands again: torque on' + (
+                    f' (left off: {", ".join(left_off)})' if left_off else ''))
             if self.watchdog.feed(now):
                 self.get_logger().info('commands again: watchdog cleared')
             result = self.bank.command(joint_positions(msg))
@@ -465,6 +523,26 @@ class ActuatorBankNode(LifecycleNode):
             self.invalid_positions += len(result.invalid)
             self.get_logger().warning(f'non-finite command ignored for {list(result.invalid)}',
                                       throttle_duration_sec=5.0)
+
+    def _on_reset(self, joint: str, request: Trigger.Request,
+                  response: Trigger.Response) -> Trigger.Response:
+        """Operator reset of a servo given up: a fresh recovery budget, torque on if active."""
+        if self.bank is None or not self.bank.connected:
+            response.success = False
+            response.message = f'{joint}: the bank is not configured or its port is lost'
+            return response
+        try:
+            done = self.bank.reset_servo(joint, self._now())
+        except BankError as error:
+            response.success = False
+            response.message = str(error)
+        else:
+            response.success = True
+            response.message = f'{joint}: {done}'
+            self.get_logger().info(f'operator reset: {response.message}')
+        finally:
+            self._log_events(self.bank)
+        return response
 
     @contextlib.contextmanager
     def _unless_shutting_down(self) -> Iterator[None]:
@@ -508,12 +586,17 @@ class ActuatorBankNode(LifecycleNode):
         bank = self.bank
         status = DiagnosticStatus(name=f'{NODE_NAME}: bus', hardware_id=self.config.port)
         lifecycle = 'active' if self.active else ('inactive' if bank else 'unconfigured')
+        publishers = self.command_publishers()
         if bank is None:
             status.level = DiagnosticStatus.WARN if self._autostart else DiagnosticStatus.OK
             status.message = self._last_configure_error or 'unconfigured'
         elif not bank.connected:
             status.level = DiagnosticStatus.ERROR
             status.message = 'port lost; reconnecting'
+        elif publishers > 1:
+            status.level = DiagnosticStatus.ERROR
+            status.message = (f'{publishers} publishers on {COMMAND_TOPIC}: holding position '
+                              f'until only one remains')
         elif self.watchdog.expired:
             status.level = DiagnosticStatus.WARN
             status.message = f'command watchdog: {self._watchdog_action}'
@@ -530,6 +613,9 @@ class ActuatorBankNode(LifecycleNode):
             'invalid_positions': str(self.invalid_positions),
             'watchdog_expiries': str(self.watchdog.expiries),
             'bus_errors': str(self.bus_errors),
+            'command_publishers': str(publishers),
+            'commands_refused_second_commander': str(self.commands_refused),
+            'bus_watchdog': bus_watchdog_text(self.config),
         }
         if bank is not None:
             values.update({
@@ -548,10 +634,12 @@ class ActuatorBankNode(LifecycleNode):
         status = DiagnosticStatus(name=f'{NODE_NAME}: {servo.joint}',
                                   hardware_id=f'MX-28 id {servo.servo_id} on {self.config.port}')
         errors = servo.error_names(protocol)
-        if servo.state == FAILED:
+        if servo.state == GIVEN_UP:
             status.level = DiagnosticStatus.ERROR
-            status.message = f'left with torque off: {servo.last_fault}'
-        elif servo.state == REBOOTING:
+            status.message = (f'given up, torque off: {servo.last_fault}; re-arm with '
+                              f'{self.get_fully_qualified_name()}/{servo.joint}/reset '
+                              f'(std_srvs/Trigger) or deactivate and activate')
+        elif servo.state == RECOVERING:
             status.level = DiagnosticStatus.WARN
             status.message = f'recovering: {servo.last_fault}'
         elif servo.consecutive_failures >= 5:
@@ -589,12 +677,39 @@ class ActuatorBankNode(LifecycleNode):
             'saturated_commands': str(servo.saturated_commands),
             'faults': str(servo.faults),
             'recoveries': str(servo.recoveries),
+            'bus_watchdog_trips': str(servo.bus_watchdog_trips),
             'last_fault': servo.last_fault,
             'model_number': str(servo.model_number),
             'firmware': str(servo.firmware),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         return status
+
+
+def _check_bus_watchdog(config: BankConfig, update_rate_hz: float) -> None:
+    """Refuse a Bus Watchdog shorter than a few cycles: the servos would stop between them."""
+    period_s = config.bus_watchdog_s
+    if not period_s:
+        return
+    armed_s = ct.bus_watchdog_units(period_s) * ct.BUS_WATCHDOG_UNIT_S
+    shortest_s = BUS_WATCHDOG_MIN_CYCLES / update_rate_hz
+    if armed_s < shortest_s - 1e-9:
+        raise ConfigError(
+            f'{NODE_NAME}: bus_watchdog = {period_s} s ({armed_s * 1e3:.0f} ms on the servos) '
+            f'is shorter than {BUS_WATCHDOG_MIN_CYCLES} cycles at update_rate '
+            f'{update_rate_hz:g} Hz ({shortest_s * 1e3:.0f} ms): the servos would stop between '
+            f'cycles; make it longer, or 0 to turn it off')
+
+
+def bus_watchdog_text(config: BankConfig) -> str:
+    """Describe the Bus Watchdog setting for the diagnostics."""
+    if config.protocol_version == ct.PROTOCOL_1:
+        return ('none: Protocol 1.0 (legacy firmware) has no Bus Watchdog; a dead driver '
+                'leaves the servos holding their last goal')
+    if not config.bus_watchdog_s:
+        return 'off (bus_watchdog: 0)'
+    armed_s = ct.bus_watchdog_units(config.bus_watchdog_s) * ct.BUS_WATCHDOG_UNIT_S
+    return f'{armed_s:.2f} s: the servos stop if the bus goes silent'
 
 
 def _number(value: float) -> str:

@@ -30,6 +30,19 @@ LOAD_FRACTION_PER_UNIT = 0.001
 VOLT_PER_UNIT = 0.1
 ACCELERATION_RPM2_PER_UNIT = 214.577  # Protocol 2.0 Profile Acceleration, rev/min^2
 
+# Bus Watchdog (Protocol 2.0, address 98): 1..127 x 20 ms arms it, 0 disarms it and clears a
+# trip, -1 (0xFF) reads after a trip (the motor stopped, goal registers refuse writes).
+BUS_WATCHDOG_UNIT_S = 0.020
+BUS_WATCHDOG_MAX_UNITS = 127
+BUS_WATCHDOG_TRIPPED = -1
+
+
+def bus_watchdog_units(period_s: float) -> int:
+    """Return the Bus Watchdog register value for ``period_s`` (0 = off; at least 20 ms)."""
+    if not period_s:
+        return 0
+    return max(1, round(period_s / BUS_WATCHDOG_UNIT_S))
+
 # Operating Mode (Protocol 2.0, address 11)
 OPERATING_MODES = {'velocity': 1, 'position': 3, 'extended_position': 4, 'pwm': 16}
 
