@@ -67,6 +67,7 @@ from spot_gripper.config import (
 )
 from spot_gripper.cstm import BoucWenParameters, transition, zeta_update
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS, check_gripper_joint
+from spot_gripper.yaml_text import replace_values
 
 ARM_CONFIGURATIONS: tuple[str, ...] = ('straight', 'bent', 'moving')
 
@@ -653,34 +654,9 @@ def plant_text_with_cstm(path: str | os.PathLike, arm: str, cstm: BoucWenParamet
     """
     if arm not in ('straight', 'bent'):
         raise ConfigError(f"the CSTM is fitted for the straight or the bent arm, not {arm!r}")
-    lines = Path(path).read_text(encoding='utf-8').splitlines(keepends=True)
     values = {key: float(value) for key, value in cstm.as_dict().items()}
-    section = None
-    replaced = set()
-    for index, line in enumerate(lines):
-        stripped = line.lstrip(' ')
-        indent = len(line) - len(stripped)
-        if not stripped.strip() or stripped.startswith('#'):
-            continue
-        if section is not None and indent <= section:
-            section = None
-        if stripped.startswith(f'{arm}:'):
-            section = indent
-            continue
-        key = stripped.split(':', 1)[0]
-        if section is not None and key in values:
-            body = f'{" " * indent}{key}: {values[key]!r}'
-            if '#' in line:  # keep the comment, in its column where there is room
-                column = line.index('#')
-                body = body.ljust(column) if len(body) < column else body + '  '
-                lines[index] = body + line[line.index('#'):]
-            else:
-                lines[index] = body + '\n'
-            replaced.add(key)
-    if replaced != set(values):
-        raise ConfigError(f'{path}: no {arm}: section with the keys {sorted(values)} to '
-                          'replace')
-    text = header + ''.join(lines)
+    text = header + replace_values(Path(path).read_text(encoding='utf-8'), ('plant', arm),
+                                   values, str(path))
     document = yaml.safe_load(text)
     section_params = node_parameters(document, node_name, str(path))
     check = plant_parameters_from_mapping(section_params.get('plant', {}))

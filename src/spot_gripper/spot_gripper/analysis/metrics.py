@@ -249,3 +249,78 @@ def summarize(trials: list[Mapping[str, float]]) -> dict[str, dict[str, float]]:
                                                                       else math.nan),
         }
     return summary
+
+
+# ------------------------------------------------------------------- many runs at once
+def batch_error_metrics(t: np.ndarray, reference: np.ndarray, measured: np.ndarray,
+                        start: float, end: float, transient: tuple[float, float],
+                        max_lag_s: float = 10.0, ripple_window_s: float = 1.0
+                        ) -> dict[str, np.ndarray]:
+    """Return the metrics of many runs on one uniform time base (one run a row).
+
+    ``reference`` and ``measured`` are ``(runs, samples)`` arrays (rad) without NaN, sampled
+    at the uniform times ``t``. Per row: ``max_abs_error_deg`` and ``rms_error_deg`` over
+    ``start <= t <= end``, ``phase_lag_s`` over the transient window from ``start`` (as
+    :func:`phase_lag_s`), and ``ripple_deg``: the RMS of the error about its own moving
+    average over ``ripple_window_s`` (what a steady oscillation of the loop shows and a slow
+    tracking error does not). A row with a non-finite sample gives NaN.
+    """
+    t = np.asarray(t, dtype=float)
+    reference = np.atleast_2d(np.asarray(reference, dtype=float))
+    measured = np.atleast_2d(np.asarray(measured, dtype=float))
+    window = _window(t, start, end)
+    error = np.degrees(measured[:, window] - reference[:, window])
+    finite = np.all(np.isfinite(error), axis=1)
+    error = np.where(finite[:, None], error, 0.0)
+    dt = float(t[1] - t[0])
+    width = max(1, int(round(ripple_window_s / dt)))
+    sums = np.concatenate([np.zeros((error.shape[0], 1)), np.cumsum(error, axis=1)], axis=1)
+    average = (sums[:, width:] - sums[:, :-width]) / width
+    centred = error[:, width // 2:width // 2 + average.shape[1]] - average
+    lag_window = _window(t, max(start, transient[0]), transient[1])
+    metrics = {
+        'max_abs_error_deg': np.max(np.abs(error), axis=1),
+        'rms_error_deg': np.sqrt(np.mean(error ** 2, axis=1)),
+        'phase_lag_s': _batch_phase_lags(reference[:, lag_window], measured[:, lag_window],
+                                         dt, max_lag_s),
+        'ripple_deg': np.sqrt(np.mean(centred ** 2, axis=1)),
+    }
+    return {name: np.where(finite, value, np.nan) for name, value in metrics.items()}
+
+
+def _batch_phase_lags(reference: np.ndarray, measured: np.ndarray, dt: float,
+                      max_lag_s: float) -> np.ndarray:
+    """Return :func:`phase_lag_s` of every row (uniform samples, no NaN), one FFT for all."""
+    runs, size = measured.shape
+    reference = np.broadcast_to(reference, measured.shape)
+    r = reference - reference.mean(axis=1, keepdims=True)
+    y = measured - measured.mean(axis=1, keepdims=True)
+    y = np.where(np.isfinite(y), y, 0.0)
+    max_lag = min(int(round(max_lag_s / dt)), (size - 4) // 3)
+    lags = np.full(runs, np.nan)
+    if size < 8 or max_lag < 1:
+        return lags
+    segment = r[:, max_lag:size - max_lag]
+    n = size + segment.shape[1] - 1
+    fft_size = 1 << (n - 1).bit_length()
+    spectrum = np.fft.rfft(y, fft_size, axis=1) * np.conj(np.fft.rfft(segment, fft_size, axis=1))
+    numerator = np.fft.irfft(spectrum, fft_size, axis=1)[:, :size - segment.shape[1] + 1]
+    energy = np.concatenate([np.zeros((runs, 1)), np.cumsum(y * y, axis=1)], axis=1)
+    window_energy = energy[:, segment.shape[1]:] - energy[:, :energy.shape[1] - segment.shape[1]]
+    power = np.sum(segment * segment, axis=1, keepdims=True)
+    denominator = np.sqrt(np.maximum(window_energy, 0.0) * power)
+    scores = np.where(denominator > 0.0,
+                      numerator / np.where(denominator > 0.0, denominator, 1.0), -np.inf)
+    neighbourhood = max(1, int(round(min(2.0, max_lag_s / 4.0) / dt)))
+    for row in range(runs):
+        if not np.any(np.abs(segment[row]) > 1e-12):
+            continue
+        best = _nearest_peak(scores[row], max_lag, neighbourhood)
+        shift = 0.0
+        if 0 < best < scores.shape[1] - 1:
+            left, mid, right = scores[row, best - 1], scores[row, best], scores[row, best + 1]
+            curvature = left - 2.0 * mid + right
+            if curvature < 0.0:
+                shift = 0.5 * (left - right) / curvature
+        lags[row] = (best - max_lag + shift) * dt
+    return lags
