@@ -1,0 +1,294 @@
+"""``spot-gripper tune --controller {pid,indirect,l1}``: robust gains on the simulated plant.
+
+Searches the law's gains (the keys and ranges of :data:`spot_gripper.tuning.SEARCH_SPACES`,
+printed first) against the worst case over ``--seeds`` seeds x the three arm configurations,
+each seed on a perturbed plant, under the constraints and with the neighbourhood check of
+:mod:`spot_gripper.tuning`; validates the chosen set against the starting gains (the paper's,
+from ``--params``) on seeds it never searched; prints the table and writes ``--out``: a
+``joint_controller`` parameter file like ``--params`` with the tuned values, its header
+recording the command, the commit, the plant file's hash, the seeds, the objective and the
+validation figures. It never writes over a shipped file or the files it read.
+
+The tuned gains are found on a model: they are a starting point for the hardware, to be
+checked on the robot (``experiment``, ``analyze``), not a result. ``--plant`` takes the file
+``identify --plant-out`` writes, so gains can be tuned to one robot's fitted transmission.
+"""
+
+import argparse
+import hashlib
+import json
+import math
+from pathlib import Path
+import subprocess
+import sys
+import time
+from typing import Any
+
+from spot_gripper.batch import file_params
+from spot_gripper.config import ConfigError, config_dir, config_path
+from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
+from spot_gripper.tuning import (
+    LAG_WEIGHT,
+    SEARCH_SPACES,
+    Tuner,
+    gains_text,
+    scenarios,
+    search,
+    validate,
+)
+from spot_gripper.yaml_text import replace_values
+
+JOINT = 'left_proximal'
+SEARCH_SEED_BASE = 100
+VALIDATION_SEED_BASE = 1000
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's arguments."""
+    parser.add_argument('--controller', choices=tuple(SEARCH_SPACES), required=True,
+                        help='the law to tune')
+    parser.add_argument('--plant', metavar='FILE', default=None,
+                        help='plant parameter file (default config/plant.yaml; or one that '
+                             'identify --plant-out wrote)')
+    parser.add_argument('--params', metavar='FILE', default=None,
+                        help='the starting joint_controller file: the gains compared against '
+                             'and every key not searched (default config/controllers/<law>.yaml)')
+    parser.add_argument('--out', metavar='FILE', default=None,
+                        help='the tuned parameter file to write (default tuned_<law>.yaml)')
+    parser.add_argument('--budget-s', type=float, default=360.0, metavar='S',
+                        help='wall-time budget of the whole run (default 360)')
+    parser.add_argument('--seeds', type=int, default=10, metavar='N',
+                        help=f'search seeds {SEARCH_SEED_BASE}.. (default 10), each on a '
+                             'perturbed plant, in each arm configuration')
+    parser.add_argument('--validation-seeds', type=int, default=10, metavar='N',
+                        help=f'unseen seeds {VALIDATION_SEED_BASE}.. for the validation '
+                             '(default 10)')
+    parser.add_argument('--rounds', type=int, default=None, metavar='R',
+                        help='refinement rounds (default: as many as the budget allows); '
+                             'the file records the number run, to reproduce the search')
+    parser.add_argument('--search-seed', type=int, default=0, metavar='K',
+                        help='seed of the search itself (default 0)')
+    parser.add_argument('--duration', type=float, default=None, metavar='S',
+                        help='simulated seconds of each search run (default 164: two cycles)')
+    parser.add_argument('--validation-duration', type=float, default=None, metavar='S',
+                        help="simulated seconds of each validation run (default the "
+                             "maneuver's, 500)")
+
+
+def _refuse_target(out: Path, read: list[Path]) -> str:
+    """Return why ``out`` may not be written ('' if it may)."""
+    resolved = out.resolve()
+    if resolved in {p.resolve() for p in read}:
+        return f'--out {out} is a file this run reads'
+    try:
+        shipped = config_dir().resolve()
+    except ConfigError:
+        return ''
+    if resolved.is_relative_to(shipped) and resolved.exists():
+        return (f'--out {out} is a shipped parameter file: write the tuned set to a new file '
+                '(and copy it into config/ by hand)')
+    return ''
+
+
+def _commit() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(['git', '-C', str(here), 'rev-parse', '--short=12', 'HEAD'],
+                              capture_output=True, text=True, timeout=10, check=True)
+        dirty = subprocess.run(['git', '-C', str(here), 'status', '--porcelain', '--',
+                                'src', 'config'], capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown (not a git checkout)'
+    return head.stdout.strip() + (' with local changes' if dirty.stdout.strip() else '')
+
+
+def _cell(summary: dict[str, Any], name: str, digits: int = 2) -> str:
+    stats = summary['per_trial'][name]
+    mean, std = stats['mean'], stats['std']
+    if not math.isfinite(mean):
+        return '–'
+    return f'{mean:.{digits}f} ± {std:.{digits}f}'
+
+
+def _traj(summary: dict[str, Any], name: str, digits: int = 2) -> str:
+    value = summary['mean_trajectory'][name]
+    return f'{value:.{digits}f}' if math.isfinite(value) else '–'
+
+
+def table(validation: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
+    """Return the table of the validation: each set per arm, per-trial mean ± std."""
+    lines = ['| arm | gains | max abs error (deg) | worst trial | mean traj. max | phase lag (s) '
+             '| mean traj. lag | RMS error (deg) | ripple (deg) | limited samples |',
+             '|---|---|---|---|---|---|---|---|---|---|']
+    for arm in ARM_CONFIGURATIONS:
+        for name, cases in validation.items():
+            s = cases[arm]
+            lines.append(
+                f'| {arm} | {name} | {_cell(s, "max_abs_error_deg")} '
+                f'| {s["worst_max_abs_error_deg"]:.2f} | {_traj(s, "max_abs_error_deg")} '
+                f'| {_cell(s, "phase_lag_s")} | {_traj(s, "phase_lag_s")} '
+                f'| {_cell(s, "rms_error_deg")} | {s["worst_ripple_deg"]:.2f} '
+                f'| {s["limit_samples"]} |')
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit status."""
+    started = time.perf_counter()
+    kind = args.controller
+    if args.seeds < 1 or args.validation_seeds < 1 or not args.budget_s > 0.0 or (
+            args.rounds is not None and args.rounds < 0):
+        print('spot-gripper tune: --seeds and --validation-seeds must be >= 1, --budget-s > 0, '
+              '--rounds >= 0', file=sys.stderr)
+        return 1
+    try:
+        plant_file = Path(args.plant) if args.plant else config_path('plant.yaml')
+        params_file = (Path(args.params) if args.params
+                       else config_path(f'controllers/{kind}.yaml'))
+        plant = load_plant_parameters(plant_file)
+        law, bypass = file_params(kind, params_file, JOINT)
+    except (ConfigError, OSError) as error:
+        print(f'spot-gripper tune: {error}', file=sys.stderr)
+        return 1
+    out = Path(args.out) if args.out else Path(f'tuned_{kind}.yaml')
+    refusal = _refuse_target(out, [plant_file, params_file])
+    if refusal:
+        print(f'spot-gripper tune: {refusal}', file=sys.stderr)
+        return 1
+
+    def progress(line: str) -> None:
+        if not args.json:
+            print(f'tune {kind}: {line}', file=sys.stderr, flush=True)
+
+    tuner = Tuner(kind, law, bypass, **({} if args.duration is None
+                                        else {'duration_s': args.duration}))
+    keys = ', '.join(f'{k.name} [{k.low:g}, {k.high:g}]'
+                     + (f' (all {k.size} elements)' if k.size > 1 else '') for k in tuner.keys)
+    if not args.json:
+        print(f'tune {kind}: searching {keys} (log scale) on {args.seeds} seeds x '
+              f'{len(ARM_CONFIGURATIONS)} arms, perturbed plants; budget {args.budget_s:g} s')
+    search_seeds = list(range(SEARCH_SEED_BASE, SEARCH_SEED_BASE + args.seeds))
+    validation_seeds = list(range(VALIDATION_SEED_BASE,
+                                  VALIDATION_SEED_BASE + args.validation_seeds))
+    cases = scenarios(plant, search_seeds)
+    validation_samples = (2 * len(ARM_CONFIGURATIONS) * len(validation_seeds)
+                          * ((args.validation_duration or 500.0) / 0.02 + 1))
+    found = search(tuner, cases, args.budget_s, rounds=args.rounds,
+                   search_seed=args.search_seed, reserve_samples=validation_samples,
+                   progress=progress)
+    if found.best is found.start:
+        progress('no searched set passed the constraints and the neighbourhood check: '
+                 'the starting gains are kept')
+    tuned_gains = found.best.gains
+    progress(f'chosen: {gains_text(tuned_gains)}; validating on unseen seeds')
+    unseen = tuner.evaluate([found.start.gains, tuned_gains], scenarios(plant, validation_seeds))
+    validation = validate(kind, {'paper': tuner.params(found.start.gains),
+                                 'tuned': tuner.params(tuned_gains)},
+                          bypass, plant, validation_seeds, args.validation_duration)
+    elapsed = time.perf_counter() - started
+    command = (f'spot-gripper tune --controller {kind}'
+               + (f' --plant {args.plant}' if args.plant else '')
+               + (f' --params {args.params}' if args.params else '')
+               + f' --seeds {args.seeds} --validation-seeds {args.validation_seeds}'
+               + f' --rounds {found.rounds} --search-seed {args.search_seed}'
+               + (f' --duration {args.duration:g}' if args.duration else '')
+               + (f' --validation-duration {args.validation_duration:g}'
+                  if args.validation_duration else '')
+               + f' --out {out}')
+    record = {
+        'controller': kind, 'command': command, 'commit': _commit(),
+        'plant_file': str(plant_file),
+        'plant_sha256': hashlib.sha256(plant_file.read_bytes()).hexdigest(),
+        'params_file': str(params_file),
+        'search_seeds': search_seeds, 'validation_seeds': validation_seeds,
+        'searched': {k.name: [k.low, k.high] for k in tuner.keys},
+        'rounds': found.rounds, 'sets_scored': found.evaluated, 'seconds': round(elapsed, 1),
+        'paper_gains': found.start.gains, 'tuned_gains': tuned_gains,
+        'objective': {'search': {'paper': found.start.objective,
+                                 'tuned': found.best.objective},
+                      'unseen': {'paper': unseen[0].objective, 'tuned': unseen[1].objective}},
+        'unseen_worst': {'paper': unseen[0].worst, 'tuned': unseen[1].worst},
+        'rejected_on_a_cliff': [{'gains': e.gains, 'why': why}
+                                for e, why in found.rejected_on_cliff],
+        'validation': {name: {arm: {'per_trial': s['per_trial'],
+                                    'mean_trajectory': s['mean_trajectory'],
+                                    'worst_max_abs_error_deg': s['worst_max_abs_error_deg'],
+                                    'worst_ripple_deg': s['worst_ripple_deg'],
+                                    'limit_samples': s['limit_samples']}
+                              for arm, s in cases_.items()}
+                       for name, cases_ in validation.items()},
+    }
+    try:
+        text = _tuned_file(params_file, kind, tuned_gains, record, validation)
+    except ConfigError as error:
+        print(f'spot-gripper tune: {error}', file=sys.stderr)
+        return 1
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text, encoding='utf-8')
+    if args.json:
+        print(json.dumps(_finite(record), indent=2))
+        return 0
+    print(f'\ntuned {kind}: {gains_text(tuned_gains)}  (paper: {gains_text(found.start.gains)})')
+    print(f'objective (worst case over seeds and arms, perturbed plants: max |e| deg + '
+          f'{LAG_WEIGHT:g} x lag s + RMS deg): search paper {found.start.objective:.3f}, tuned '
+          f'{found.best.objective:.3f}; unseen seeds paper {unseen[0].objective:.3f}, tuned '
+          f'{unseen[1].objective:.3f}')
+    print(f'validation: nominal plant, unseen seeds {validation_seeds[0]}-{validation_seeds[-1]}'
+          ', per-trial mean ± std; "mean traj." is the paper\'s reading (the trials\' mean '
+          'trajectory)')
+    print('\n'.join(table(validation)))
+    print(f'\nwrote {out} ({found.evaluated} sets scored, {found.rounds} rounds, '
+          f'{elapsed:.0f} s); tuned gains are a starting point for the hardware, found on a '
+          'model')
+    return 0
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    return value
+
+
+def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dict[str, Any],
+                validation: dict[str, dict[str, dict[str, Any]]]) -> str:
+    """Return the tuned parameter file: ``params_file`` with the gains and a recording header."""
+    body = params_file.read_text(encoding='utf-8').splitlines(keepends=True)
+    while body and body[0].startswith('#'):  # the starting file's own header
+        body.pop(0)
+    text = replace_values(''.join(body), (JOINT, kind), gains, str(params_file))
+    objective = record['objective']
+    lines = [
+        f'joint_controller parameters: the {kind} law tuned on the simulated plant by',
+        f'  {record["command"]}',
+        'Tuned gains are a starting point for the hardware, found on a model: check them on',
+        'the robot (experiment, analyze) before relying on them.',
+        'Use: joint_controller --ros-args --params-file <this file>; keys as in '
+        f'{params_file.name}.',
+        f'commit {record["commit"]}; plant {record["plant_file"]} sha256 '
+        f'{record["plant_sha256"][:16]}',
+        'searched: ' + ', '.join(f'{k} [{lo:g}, {hi:g}]'
+                                 for k, (lo, hi) in record['searched'].items()),
+        f'search seeds {record["search_seeds"][0]}-{record["search_seeds"][-1]} (perturbed '
+        f'plants), x straight, bent, moving; {record["sets_scored"]} sets scored',
+        f'objective (worst of max|e| deg + {LAG_WEIGHT:g} lag s + RMS deg): search paper '
+        f'{objective["search"]["paper"]:.3f} tuned {objective["search"]["tuned"]:.3f}; unseen '
+        f'seeds paper {objective["unseen"]["paper"]:.3f} tuned '
+        f'{objective["unseen"]["tuned"]:.3f}',
+        f'validation, nominal plant, seeds {record["validation_seeds"][0]}-'
+        f'{record["validation_seeds"][-1]} (per-trial mean; mean trajectory in brackets):',
+    ]
+    for arm in ARM_CONFIGURATIONS:
+        parts = []
+        for name in ('paper', 'tuned'):
+            s = validation[name][arm]
+            parts.append(f'{name} max {s["per_trial"]["max_abs_error_deg"]["mean"]:.2f} '
+                         f'({s["mean_trajectory"]["max_abs_error_deg"]:.2f}) deg, lag '
+                         f'{s["per_trial"]["phase_lag_s"]["mean"]:.3f} '
+                         f'({s["mean_trajectory"]["phase_lag_s"]:.3f}) s')
+        lines.append(f'  {arm}: ' + '; '.join(parts))
+    header = ''.join(f'# {line}'.rstrip() + '\n' for line in lines)
+    return header + text

@@ -1,0 +1,420 @@
+"""Robust tuning of a law's gains on the simulated plant (the core of ``spot-gripper tune``).
+
+A candidate set of gains is scored on *scenarios*: every search seed in each of the three arm
+configurations (straight and bent arms on the hold maneuver, the moving arm on the sine, as
+the paper pairs them), each seed on its own perturbed plant (:func:`perturbed_plant`: output
+play +-30 %, link natural frequency +-30 %, 0-2 extra samples of measurement latency, noise
+and sheath jitter doubled). All candidates x scenarios of a round run as one numpy batch
+(:mod:`spot_gripper.batch`).
+
+- **Objective** (lower is better): the worst case over the scenarios of max |error| (deg)
+  plus ``LAG_WEIGHT`` x phase lag (s) plus RMS error (deg), each term its own worst case.
+- **Constraints** (a candidate that fails one is infeasible): the law builds (the L1
+  condition and the sampling conditions, checked by the law itself); on every scenario at
+  most ``MAX_LIMIT_SAMPLES`` samples saturated or rate-limited after the switch-on; no
+  non-finite command; estimates (or the PID integrator) at a bound on at most
+  ``MAX_PINNED_FRACTION`` of the samples; a ripple (the error's RMS about its 1-s moving
+  average) of at most ``MAX_RIPPLE_DEG``: a loop that oscillates fails it.
+- **Search**: a scrambled Sobol sample of the box :data:`SEARCH_SPACES` (log scale) with the
+  starting gains, then rounds of Gaussian steps (log scale, shrinking) around the best
+  feasible sets.
+- **Neighbourhood check**: the best sets in turn, each key x0.8 and x1.2 alone; a set whose
+  neighbour is infeasible or scores worse than ``CLIFF_FACTOR`` x its own objective sits on a
+  cliff and is rejected.
+- **Validation** on seeds never searched: the full maneuvers on the nominal plant (the
+  paper's comparison) and the objective on perturbed plants, for the starting and the tuned
+  gains.
+"""
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from spot_gripper.analysis.metrics import batch_error_metrics
+from spot_gripper.batch import Trial, run_batch, simulation_results, trials_summary
+from spot_gripper.config import ConfigError
+from spot_gripper.controllers import make_controller
+from spot_gripper.maneuvers import Maneuver, load_maneuver
+from spot_gripper.plant import ARM_CONFIGURATIONS, PlantParameters
+
+#: The paper's pairing (Sec. V.B.1): static arms run the hold maneuver, the moving arm the sine.
+ARM_MANEUVER: dict[str, str] = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}
+
+
+@dataclass(frozen=True)
+class SearchKey:
+    """One searched key of a law's section, on a log scale within ``[low, high]``.
+
+    ``size`` > 1: a list key (the indirect law's ``delta``) whose elements share one value.
+    """
+
+    name: str
+    low: float
+    high: float
+    size: int = 1
+
+    def value(self, log_value: float) -> float | list[float]:
+        """Return the key's value (a list for a list key) at a point of the log scale."""
+        value = float(min(max(math.exp(log_value), self.low), self.high))
+        value = float(f'{value:.4g}')  # what the file records is what was scored
+        return [value] * self.size if self.size > 1 else value
+
+    def log_of(self, value: Any) -> float:
+        """Return the log-scale point of a value (the first element of a list)."""
+        scalar = float(value[0] if isinstance(value, (list, tuple)) else value)
+        return math.log(min(max(scalar, self.low), self.high))
+
+
+#: What ``tune`` searches, per law (keys of the law's section of a ``joint_controller`` file).
+SEARCH_SPACES: dict[str, tuple[SearchKey, ...]] = {
+    'pid': (SearchKey('kp', 0.1, 5.0), SearchKey('ki', 0.05, 10.0),
+            SearchKey('kd', 0.002, 1.0), SearchKey('derivative_tau', 0.02, 0.6)),
+    'indirect': (SearchKey('k1', 0.3, 20.0), SearchKey('k2', 0.05, 10.0),
+                 SearchKey('alpha', 0.1, 10.0), SearchKey('delta', 1e-4, 0.3, size=3)),
+    'l1': (SearchKey('gamma', 1.0, 400.0), SearchKey('k', 0.5, 40.0),
+           SearchKey('settling_time', 0.2, 4.0), SearchKey('input_gain_max', 1.0, 8.0)),
+}
+
+LAG_WEIGHT = 3.0            # deg of error per second of lag in the objective
+MAX_LIMIT_SAMPLES = 25      # saturated or rate-limited samples allowed per scenario (0.5 s)
+MAX_PINNED_FRACTION = 0.05  # share of the law's samples an estimate may sit at a bound
+MAX_RIPPLE_DEG = 0.6        # RMS of the error about its 1-s moving average
+CLIFF_FACTOR = 1.5          # a neighbour scoring worse than this x the set: a cliff
+SEARCH_DURATION_S = 164.0   # 20 s off, then two cycles of the 72-s reference
+SETTLE_S = 10.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One arm configuration, seed and (perturbed) plant a candidate is scored on."""
+
+    arm: str
+    seed: int
+    plant: PlantParameters
+
+
+@dataclass
+class Evaluation:
+    """A candidate's scores over the scenarios (worst cases), and why it is infeasible."""
+
+    gains: dict[str, Any]
+    objective: float = math.inf
+    worst: dict[str, float] = field(default_factory=dict)
+    reason: str = ''
+
+    @property
+    def feasible(self) -> bool:
+        """Return True if the candidate met every constraint."""
+        return not self.reason
+
+
+def perturbed_plant(plant: PlantParameters, seed: int) -> PlantParameters:
+    """Return the plant of one search seed: play, link speed and latency drawn, noise doubled.
+
+    Output play x U(0.7, 1.3) (both arm cases), link natural frequency x U(0.7, 1.3), 0, 1 or
+    2 extra samples of measurement latency, measurement noise and sheath jitter x2.
+    """
+    rng = np.random.default_rng([0x7E5E, int(seed)])
+    play = float(rng.uniform(0.7, 1.3))
+    speed = float(rng.uniform(0.7, 1.3))
+    extra = int(rng.integers(0, 3))
+    m = plant.measurement
+    return replace(
+        plant,
+        straight=replace(plant.straight, play_rad=plant.straight.play_rad * play),
+        bent=replace(plant.bent, play_rad=plant.bent.play_rad * play),
+        link=replace(plant.link, natural_frequency_rad_s=plant.link.natural_frequency_rad_s
+                     * speed),
+        measurement=replace(m, latency_samples=m.latency_samples + extra,
+                            noise_rad=2.0 * m.noise_rad),
+        moving=replace(plant.moving, jitter_rad=2.0 * plant.moving.jitter_rad))
+
+
+def scenarios(plant: PlantParameters, seeds: Sequence[int], perturbed: bool = True
+              ) -> list[Scenario]:
+    """Return every seed in each arm configuration, on its perturbed plant if ``perturbed``."""
+    return [Scenario(arm, int(seed), perturbed_plant(plant, seed) if perturbed else plant)
+            for seed in seeds for arm in ARM_CONFIGURATIONS]
+
+
+class Tuner:
+    """Scores candidate gains of one law on a set of scenarios, many candidates per batch.
+
+    Parameters
+    ----------
+    kind
+        ``'pid'``, ``'indirect'`` or ``'l1'``.
+    law_params, bypass_params
+        The starting file's law section (with the joint's limits) and its ``none`` section
+        (:func:`spot_gripper.batch.file_params`); the searched keys replace the law's.
+    duration_s
+        Simulated seconds of each search run.
+
+    """
+
+    def __init__(self, kind: str, law_params: Mapping[str, Any],
+                 bypass_params: Mapping[str, Any], duration_s: float = SEARCH_DURATION_S
+                 ) -> None:
+        if kind not in SEARCH_SPACES:
+            raise ValueError(f'tune searches {tuple(SEARCH_SPACES)}, not {kind!r}')
+        self.kind = kind
+        self.keys = SEARCH_SPACES[kind]
+        self.law_params = dict(law_params)
+        self.bypass_params = dict(bypass_params)
+        self.duration_s = duration_s
+        self.maneuvers = {name: load_maneuver(kind=name, duration_s=duration_s)
+                          for name in set(ARM_MANEUVER.values())}
+        self.column_samples = 0   # trial-samples run so far (for the time estimates)
+        self.seconds = 0.0
+
+    # ------------------------------------------------------------------ candidates
+    def gains_at(self, point: Sequence[float]) -> dict[str, Any]:
+        """Return the gains at a point of the log-scale search box."""
+        return {key.name: key.value(x) for key, x in zip(self.keys, point, strict=True)}
+
+    def point_of(self, gains: Mapping[str, Any]) -> np.ndarray:
+        """Return the log-scale point of a set of gains."""
+        return np.array([key.log_of(gains[key.name]) for key in self.keys])
+
+    def starting_gains(self) -> dict[str, Any]:
+        """Return the searched keys' values in the starting file (the paper's gains)."""
+        return {key.name: self.law_params[key.name] for key in self.keys}
+
+    def params(self, gains: Mapping[str, Any]) -> dict[str, Any]:
+        """Return the law's full parameters with ``gains``."""
+        return {**self.law_params, **gains}
+
+    # ------------------------------------------------------------------ scoring
+    def seconds_per_sample(self) -> float:
+        """Return the wall time of one trial-sample in the batches so far."""
+        return self.seconds / self.column_samples if self.column_samples else 0.0
+
+    def seconds_per_candidate(self, count: int) -> float:
+        """Return the expected wall time of scoring one candidate on ``count`` scenarios."""
+        return self.seconds_per_sample() * count * (self.duration_s / 0.02 + 1)
+
+    def evaluate(self, candidates: Sequence[Mapping[str, Any]],
+                 cases: Sequence[Scenario]) -> list[Evaluation]:
+        """Score every candidate on every scenario (one batch); return their evaluations."""
+        results = [Evaluation(dict(gains)) for gains in candidates]
+        runnable = []
+        for result in results:
+            try:
+                make_controller(self.kind, self.params(result.gains), f'tune.{self.kind}')
+            except (ConfigError, ValueError) as error:
+                result.reason = f'law refused: {error}'
+                continue
+            runnable.append(result)
+        if not runnable:
+            return results
+        trials = [Trial(self.kind, self.params(result.gains), case.arm, case.seed, case.plant,
+                        self.maneuvers[ARM_MANEUVER[case.arm]], bypass=self.bypass_params)
+                  for result in runnable for case in cases]
+        started = time.perf_counter()
+        batch = run_batch(trials, self.duration_s, record=False)
+        self.seconds += time.perf_counter() - started
+        self.column_samples += len(trials) * batch.t.size
+        start = trials[0].maneuver.start_s
+        law_samples = int(np.sum(batch.t >= start))
+        metrics = {}
+        for maneuver in self.maneuvers.values():
+            rows = [i for i, trial in enumerate(trials) if trial.maneuver is maneuver]
+            if not rows:
+                continue
+            found = batch_error_metrics(batch.t, batch.reference[rows], batch.measured[rows],
+                                        start + SETTLE_S, batch.t[-1],
+                                        maneuver.transient_window())
+            for key, values in found.items():
+                metrics.setdefault(key, np.full(len(trials), np.nan))[rows] = values
+        count = len(cases)
+        limits = batch.counters['saturated'] + batch.counters['rate_limited']
+        for index, result in enumerate(runnable):
+            rows = slice(index * count, (index + 1) * count)
+            self._score(result, {k: v[rows] for k, v in metrics.items()}, limits[rows],
+                        batch.counters['invalid_output'][rows],
+                        batch.counters['pinned'][rows] / max(1, law_samples))
+        return results
+
+    @staticmethod
+    def _score(result: Evaluation, metrics: Mapping[str, np.ndarray], limits: np.ndarray,
+               invalid: np.ndarray, pinned: np.ndarray) -> None:
+        lag = np.abs(metrics['phase_lag_s'])
+        worst = {
+            'max_abs_error_deg': float(np.max(metrics['max_abs_error_deg'])),
+            'phase_lag_s': float(np.max(lag)),
+            'rms_error_deg': float(np.max(metrics['rms_error_deg'])),
+            'ripple_deg': float(np.max(metrics['ripple_deg'])),
+            'limit_samples': int(np.max(limits)),
+            'pinned_fraction': float(np.max(pinned)),
+        }
+        result.worst = worst
+        values = [metrics[k] for k in ('max_abs_error_deg', 'phase_lag_s', 'rms_error_deg',
+                                       'ripple_deg')]
+        if np.any(invalid > 0) or not all(np.all(np.isfinite(v)) for v in values):
+            result.reason = 'non-finite command or metric'
+        elif worst['limit_samples'] > MAX_LIMIT_SAMPLES:
+            result.reason = (f'{worst["limit_samples"]} samples saturated or rate-limited '
+                             f'(at most {MAX_LIMIT_SAMPLES})')
+        elif worst['pinned_fraction'] > MAX_PINNED_FRACTION:
+            result.reason = (f'an estimate at its bound on {worst["pinned_fraction"]:.0%} of '
+                             'the samples')
+        elif worst['ripple_deg'] > MAX_RIPPLE_DEG:
+            result.reason = f'oscillates (ripple {worst["ripple_deg"]:.2f} deg)'
+        if not result.reason:
+            result.objective = (worst['max_abs_error_deg'] + LAG_WEIGHT * worst['phase_lag_s']
+                                + worst['rms_error_deg'])
+
+    # ------------------------------------------------------------------ search
+    def neighbours(self, gains: Mapping[str, Any]) -> list[dict[str, Any]]:
+        """Return the sets with one key x0.8 or x1.2 (the neighbourhood check)."""
+        out = []
+        for key in self.keys:
+            for factor in (0.8, 1.2):
+                value = gains[key.name]
+                scaled = ([v * factor for v in value] if isinstance(value, list)
+                          else value * factor)
+                out.append({**gains, key.name: scaled})
+        return out
+
+    def on_a_cliff(self, evaluation: Evaluation, neighbours: Sequence[Evaluation]) -> str:
+        """Return why a set sits on a cliff (an empty string if it does not)."""
+        for neighbour in neighbours:
+            changed = next((k for k in neighbour.gains
+                            if neighbour.gains[k] != evaluation.gains[k]), '?')
+            if not neighbour.feasible:
+                return f'{changed} +-20 %: {neighbour.reason}'
+            if neighbour.objective > CLIFF_FACTOR * evaluation.objective:
+                return (f'{changed} +-20 %: objective {neighbour.objective:.2f} against '
+                        f'{evaluation.objective:.2f}')
+        return ''
+
+
+@dataclass
+class SearchResult:
+    """What a search found: the chosen set, the evaluations, and the rounds run."""
+
+    best: Evaluation
+    start: Evaluation
+    rounds: int
+    evaluated: int
+    rejected_on_cliff: list[tuple[Evaluation, str]]
+
+
+def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
+           rounds: int | None = None, search_seed: int = 0, per_batch: int = 16,
+           reserve_samples: float = 0.0,
+           progress: Callable[[str], None] = lambda line: None) -> SearchResult:
+    """Search the law's gains; return the best feasible set that is not on a cliff.
+
+    ``rounds`` fixes the number of refinement rounds (reproducible); otherwise rounds run
+    while the budget allows another, keeping time for two neighbourhood checks and for
+    ``reserve_samples`` trial-samples more (the validation).
+    """
+    from scipy.stats import qmc
+
+    started = time.perf_counter()
+    rng = np.random.default_rng(search_seed)
+    dims = len(tuner.keys)
+    low = np.array([math.log(k.low) for k in tuner.keys])
+    high = np.array([math.log(k.high) for k in tuner.keys])
+
+    def left() -> float:
+        neighbourhood = 2 * 2 * dims * tuner.seconds_per_candidate(len(cases))
+        validation = tuner.seconds_per_sample() * reserve_samples
+        return budget_s - neighbourhood - validation - (time.perf_counter() - started)
+
+    start = tuner.evaluate([tuner.starting_gains()], cases)[0]
+    sobol = qmc.Sobol(dims, scramble=True, seed=rng).random(per_batch * 2)
+    first = [tuner.gains_at(low + u * (high - low)) for u in sobol]
+    evaluated = [start]
+    for chunk in range(0, len(first), per_batch):
+        evaluated += tuner.evaluate(first[chunk:chunk + per_batch], cases)
+    done_rounds = 0
+    spread = 0.35 * (high - low)
+    while True:
+        ranked = sorted((e for e in evaluated if e.feasible), key=lambda e: e.objective)
+        best = ranked[0] if ranked else start
+        progress(f'round {done_rounds}: {len(evaluated)} sets scored, '
+                 f'{sum(e.feasible for e in evaluated)} feasible, best objective '
+                 f'{best.objective:.3f} ({gains_text(best.gains)}); {max(0.0, left()):.0f} s '
+                 'left')
+        next_cost = tuner.seconds_per_candidate(len(cases)) * per_batch * 1.3
+        if rounds is not None:
+            if done_rounds >= rounds:
+                break
+        elif not (left() > next_cost):
+            break
+        parents = ranked[:4] or [start]
+        batch = []
+        for index in range(per_batch):
+            parent = tuner.point_of(parents[index % len(parents)].gains)
+            step = rng.standard_normal(dims) * spread * (0.5 + rng.random())
+            batch.append(tuner.gains_at(np.clip(parent + step, low, high)))
+        evaluated += tuner.evaluate(batch, cases)
+        spread = np.maximum(spread * 0.75, 0.03 * (high - low))
+        done_rounds += 1
+    ranked = sorted((e for e in evaluated if e.feasible), key=lambda e: e.objective)
+    rejected = []
+    chosen = None
+    for candidate in ranked[:6]:
+        neighbours = tuner.evaluate(tuner.neighbours(candidate.gains), cases)
+        cliff = tuner.on_a_cliff(candidate, neighbours)
+        if not cliff:
+            chosen = candidate
+            break
+        rejected.append((candidate, cliff))
+        progress(f'rejected on a cliff: {gains_text(candidate.gains)}: {cliff}')
+    if chosen is None:
+        chosen = start
+    return SearchResult(best=chosen, start=start, rounds=done_rounds,
+                        evaluated=len(evaluated), rejected_on_cliff=rejected)
+
+
+def gains_text(gains: Mapping[str, Any]) -> str:
+    """Return ``key=value, ...`` for a set of gains (a list key shown by its first value)."""
+    def one(value: Any) -> str:
+        return f'{value[0] if isinstance(value, list) else value:.4g}'
+    return ', '.join(f'{k}={one(v)}' for k, v in gains.items())
+
+
+# ---------------------------------------------------------------------- validation
+def validate(kind: str, sets: Mapping[str, Mapping[str, Any]], bypass: Mapping[str, Any],
+             plant: PlantParameters, seeds: Sequence[int], duration_s: float | None = None
+             ) -> dict[str, dict[str, dict[str, Any]]]:
+    """Run each named parameter set on the full maneuvers, nominal plant, unseen seeds.
+
+    Returns ``{set name: {arm: trials_summary}}`` (per-trial mean and std of every metric,
+    and the metrics of the trials' mean trajectory: the paper's reading).
+    """
+    overrides = {} if duration_s is None else {'duration_s': float(duration_s)}
+    maneuvers: dict[str, Maneuver] = {name: load_maneuver(kind=name, **overrides)
+                                      for name in set(ARM_MANEUVER.values())}
+    duration = {m.duration_s for m in maneuvers.values()}.pop()
+    trials = [Trial(kind, dict(params), arm, int(seed), plant, maneuvers[ARM_MANEUVER[arm]],
+                    bypass=dict(bypass), label=(name, arm))
+              for name, params in sets.items() for arm in ARM_CONFIGURATIONS
+              for seed in seeds]
+    batch = run_batch(trials, duration)
+    runs = simulation_results(batch)
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for name in sets:
+        for arm in ARM_CONFIGURATIONS:
+            chosen = [run for run, trial in zip(runs, trials, strict=True)
+                      if trial.label == (name, arm)]
+            summary = trials_summary(chosen)
+            index = [i for i, trial in enumerate(trials) if trial.label == (name, arm)]
+            summary['limit_samples'] = int(np.max(batch.counters['saturated'][index]
+                                                  + batch.counters['rate_limited'][index]))
+            summary['worst_max_abs_error_deg'] = float(np.max(
+                [run.metrics['max_abs_error_deg'] for run in chosen]))
+            m = chosen[0]
+            ripple = batch_error_metrics(batch.t, batch.reference[index],
+                                         batch.measured[index], m.start_s + m.settle_s,
+                                         float(batch.t[-1]), m.transient)['ripple_deg']
+            summary['worst_ripple_deg'] = float(np.max(ripple))
+            out.setdefault(name, {})[arm] = summary
+    return out
