@@ -95,8 +95,9 @@ def _commit() -> str:
     try:
         head = subprocess.run(['git', '-C', str(here), 'rev-parse', '--short=12', 'HEAD'],
                               capture_output=True, text=True, timeout=10, check=True)
-        dirty = subprocess.run(['git', '-C', str(here), 'status', '--porcelain', '--untracked-files=no', '--',
-                                'src', 'config'], capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(['git', '-C', str(here), 'status', '--porcelain',
+                                '--untracked-files=no', '--', ':/src', ':/config'],
+                               capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return 'unknown (not a git checkout)'
     return head.stdout.strip() + (' with local changes' if dirty.stdout.strip() else '')
