@@ -78,15 +78,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _refuse_target(out: Path, read: list[Path]) -> str:
     """Return why ``out`` may not be written ('' if it may)."""
     resolved = out.resolve()
-    if resolved in {p.resolve() for p in read}:
-        return f'--out {out} is a file this run reads'
     try:
         shipped = config_dir().resolve()
     except ConfigError:
-        return ''
-    if resolved.is_relative_to(shipped) and resolved.exists():
+        shipped = None
+    if shipped is not None and resolved.is_relative_to(shipped) and resolved.exists():
         return (f'--out {out} is a shipped parameter file: write the tuned set to a new file '
                 '(and copy it into config/ by hand)')
+    if resolved in {p.resolve() for p in read}:
+        return f'--out {out} is a file this run reads'
     return ''
 
 
