@@ -11,6 +11,11 @@ Sped up: the hold maneuver is shortened to one reference cycle (72 s) of the tra
 and 160 s in all, so that it finishes in a few minutes; ``--paper`` runs the paper's 500 s with
 four cycles.
 
+A second table compares the paper's gains with the tuned presets
+(``config/controllers/tuned/``, written by ``spot-gripper tune``) on all three arm cases,
+five trials each, in the offline batch simulation (:mod:`spot_gripper.presets`; seconds, no
+ROS). Tuned gains are a starting point for the hardware, found on a model.
+
     python -m spot_gripper_ros.demo [--controllers none pid indirect l1] [--paper] [--json]
 """
 
@@ -177,6 +182,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="the paper's full maneuver: 500 s, 4 cycles (takes longer)")
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--logs', default=None, help='directory for the node logs')
+    parser.add_argument('--offline-trials', type=int, default=5, metavar='N',
+                        help="trials per case of the offline table, paper's gains vs the "
+                             'tuned presets (default 5; 0 skips it)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     args = parser.parse_args(argv)
     if args.paper:
@@ -202,12 +210,18 @@ def main(argv: list[str] | None = None) -> int:
         print('\ndemo: interrupted; every node was stopped', file=sys.stderr)
         return 130
     wall_s = time.monotonic() - started
+    offline = []
+    if args.offline_trials > 0:
+        from spot_gripper.presets import compare, comparison_rows
+        offline = comparison_rows(compare(seeds=range(args.seed, args.seed + args.offline_trials),
+                                          duration_s=args.duration))
     if args.json:
         print(json.dumps({'arm': args.arm, 'maneuver': args.maneuver, 'joint': JOINT,
                           'duration_s': args.duration, 'seed': args.seed,
                           'results': [{**r, 'metrics': {k: (v if math.isfinite(v) else None)
                                                         for k, v in r['metrics'].items()}}
-                                      for r in results]}, indent=2))
+                                      for r in results],
+                          'offline_paper_vs_tuned': _finite(offline)}, indent=2))
         return 0
     header = f'{"controller":10s}' + ''.join(f'{name:>24s}' for name in SHOWN)
     print(f'\n{header}')
@@ -216,7 +230,42 @@ def main(argv: list[str] | None = None) -> int:
                                                  for n in SHOWN))
     print(f'\n{len(results)} suites, {args.duration:.0f} s simulated each, in {wall_s:.0f} s '
           'wall time')
+    if offline:
+        print_offline(offline, args.offline_trials, args.duration)
     return 0
+
+
+def print_offline(rows: list[dict], trials: int, duration_s: float) -> None:
+    """Print the paper's gains beside the tuned presets (offline batch, three arm cases)."""
+    print(f'\npaper gains vs tuned presets (config/controllers/tuned/), offline batch, {trials} '
+          f'trials per case, {duration_s:.0f} s; straight and bent arms hold, moving arm sine.'
+          '\nmax |error| (deg) and phase lag (s) of the trials\' mean trajectory (the paper\'s '
+          'reading), ± the per-trial spread; the paper\'s published figure last.')
+    print(f'{"law":9s}{"arm":9s}{"paper max":>16s}{"tuned max":>16s}{"paper lag":>11s}'
+          f'{"tuned lag":>11s}  published')
+    for row in rows:
+        paper, tuned = row['paper'], row['tuned']
+        print(f'{row["law"]:9s}{row["arm"]:9s}'
+              f'{_spread(paper):>16s}{_spread(tuned):>16s}'
+              f'{_cell(paper["phase_lag_s"]):>11s}{_cell(tuned["phase_lag_s"]):>11s}'
+              f'  {row["published_note"] or "-"}')
+    print('tuned gains are a starting point for the hardware, found on a model '
+          '(spot-gripper tune; each file records how it was found)')
+
+
+def _spread(figures: dict) -> str:
+    return (f'{_cell(figures["max_abs_error_deg"])} ± '
+            f'{_cell(figures["max_abs_error_deg_trial_std"])}')
+
+
+def _finite(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
 
 
 if __name__ == '__main__':
