@@ -540,6 +540,23 @@ def file_params(kind: str, params_file: str | os.PathLike | None = None,
     return settings.params(kind), settings.params('none')
 
 
+def _controllers(trials: Sequence[Trial]) -> list[Controller]:
+    """Return each trial's law, built (and so validated) once per distinct parameter set.
+
+    The batch only reads a law's constants, so trials with equal parameters share one object.
+    """
+    built: dict[tuple, Controller] = {}
+    out = []
+    for trial in trials:
+        key = (trial.controller, trial.joint, tuple(sorted(
+            (k, tuple(v) if isinstance(v, list) else v) for k, v in trial.params.items())))
+        if key not in built:
+            built[key] = make_controller(trial.controller, trial.params,
+                                         f'{trial.joint}.{trial.controller}')
+        out.append(built[key])
+    return out
+
+
 def _groups(trials: Sequence[Trial], controllers: Sequence[Controller], dt: float
             ) -> list[tuple[slice, _Law]]:
     """Return the laws of ``trials`` (ordered by law) as contiguous column groups."""
@@ -607,8 +624,7 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
     kinds = list(_LAWS)
     order = sorted(range(len(trials)), key=lambda i: kinds.index(trials[i].controller))
     ordered = [trials[i] for i in order]
-    controllers = [make_controller(t.controller, t.params, f'{t.joint}.{t.controller}')
-                   for t in ordered]
+    controllers = _controllers(ordered)
     for c in controllers:
         if dt > c.params['max_dt']:
             raise ValueError(f'dt {dt} s exceeds max_dt {c.params["max_dt"]} s: every sample '

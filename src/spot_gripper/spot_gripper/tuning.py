@@ -18,9 +18,10 @@ and sheath jitter doubled). All candidates x scenarios of a round run as one num
 - **Search**: a scrambled Sobol sample of the box :data:`SEARCH_SPACES` (log scale) with the
   starting gains, then rounds of Gaussian steps (log scale, shrinking) around the best
   feasible sets.
-- **Neighbourhood check**: the best sets in turn, each key x0.8 and x1.2 alone; a set whose
-  neighbour is infeasible or scores worse than ``CLIFF_FACTOR`` x its own objective sits on a
-  cliff and is rejected.
+- **Neighbourhood check**: the best sets in turn (a few at a time, each distinct from those
+  checked before, so one cliff does not reject a whole cluster after another), each key x0.8
+  and x1.2 alone; a set whose neighbour is infeasible or scores worse than ``CLIFF_FACTOR``
+  x its own objective sits on a cliff and is rejected.
 - **Validation** on seeds never searched: the full maneuvers on the nominal plant (the
   paper's comparison) and the objective on perturbed plants, for the starting and the tuned
   gains.
@@ -84,6 +85,9 @@ MAX_LIMIT_SAMPLES = 25      # saturated or rate-limited samples allowed per scen
 MAX_PINNED_FRACTION = 0.05  # share of the law's samples an estimate may sit at a bound
 MAX_RIPPLE_DEG = 0.6        # RMS of the error about its 1-s moving average
 CLIFF_FACTOR = 1.5          # a neighbour scoring worse than this x the set: a cliff
+CLIFF_GROUP = 3             # sets whose neighbourhoods are checked in one batch
+CLIFF_PASSES = 3            # at most this many such batches
+DISTINCT = 0.08             # sets checked in turn differ by this share of the box (a key)
 SEARCH_DURATION_S = 164.0   # 20 s off, then two cycles of the 72-s reference
 SETTLE_S = 10.0
 
@@ -311,8 +315,10 @@ def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
     """Search the law's gains; return the best feasible set that is not on a cliff.
 
     ``rounds`` fixes the number of refinement rounds (reproducible); otherwise rounds run
-    while the budget allows another, keeping time for two neighbourhood checks and for
-    ``reserve_samples`` trial-samples more (the validation).
+    while the budget allows another, keeping time for the neighbourhood checks and for
+    ``reserve_samples`` trial-samples more (the validation). The neighbourhood check takes
+    the best sets ``CLIFF_GROUP`` at a time, each at least ``DISTINCT`` (a share of the box,
+    per key) from every set checked before, for at most ``CLIFF_PASSES`` passes.
     """
     from scipy.stats import qmc
 
@@ -323,8 +329,11 @@ def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
     high = np.array([math.log(k.high) for k in tuner.keys])
 
     def left() -> float:
-        neighbourhood = 2 * 2 * dims * tuner.seconds_per_candidate(len(cases))
-        validation = tuner.seconds_per_sample() * reserve_samples
+        # kept back: the neighbourhood checks, and the validation (smaller batches cost more
+        # per sample than the search's)
+        neighbourhood = (CLIFF_PASSES * CLIFF_GROUP * 2 * dims
+                         * tuner.seconds_per_candidate(len(cases)))
+        validation = 2.0 * tuner.seconds_per_sample() * reserve_samples
         return budget_s - neighbourhood - validation - (time.perf_counter() - started)
 
     start = tuner.evaluate([tuner.starting_gains()], cases)[0]
@@ -360,14 +369,31 @@ def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
     ranked = sorted((e for e in evaluated if e.feasible), key=lambda e: e.objective)
     rejected = []
     chosen = None
-    for candidate in ranked[:6]:
-        neighbours = tuner.evaluate(tuner.neighbours(candidate.gains), cases)
-        cliff = tuner.on_a_cliff(candidate, neighbours)
-        if not cliff:
-            chosen = candidate
+    tried: list[np.ndarray] = []
+    for _ in range(CLIFF_PASSES):
+        # the best sets not close to one already checked, a few at once in one batch
+        group = []
+        for candidate in ranked:
+            point = (tuner.point_of(candidate.gains) - low) / (high - low)
+            if all(np.max(np.abs(point - other)) > DISTINCT for other in tried):
+                group.append(candidate)
+                tried.append(point)
+            if len(group) == CLIFF_GROUP:
+                break
+        if not group:
             break
-        rejected.append((candidate, cliff))
-        progress(f'rejected on a cliff: {gains_text(candidate.gains)}: {cliff}')
+        neighbours = tuner.evaluate([n for c in group for n in tuner.neighbours(c.gains)],
+                                    cases)
+        per = len(neighbours) // len(group)
+        for index, candidate in enumerate(group):  # in the objective's order
+            cliff = tuner.on_a_cliff(candidate, neighbours[index * per:(index + 1) * per])
+            if not cliff:
+                chosen = candidate
+                break
+            rejected.append((candidate, cliff))
+            progress(f'rejected on a cliff: {gains_text(candidate.gains)}: {cliff}')
+        if chosen is not None:
+            break
     if chosen is None:
         chosen = start
     return SearchResult(best=chosen, start=start, rounds=done_rounds,

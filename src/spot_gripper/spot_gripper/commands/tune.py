@@ -209,6 +209,10 @@ def run(args: argparse.Namespace) -> int:
                                  'tuned': found.best.objective},
                       'unseen': {'paper': unseen[0].objective, 'tuned': unseen[1].objective}},
         'unseen_worst': {'paper': unseen[0].worst, 'tuned': unseen[1].worst},
+        'infeasible': {name: e.reason for name, e in (('paper (search)', found.start),
+                                                       ('paper (unseen)', unseen[0]),
+                                                       ('tuned (unseen)', unseen[1]))
+                       if e.reason},
         'rejected_on_a_cliff': [{'gains': e.gains, 'why': why}
                                 for e, why in found.rejected_on_cliff],
         'validation': {name: {arm: {'per_trial': s['per_trial'],
@@ -234,6 +238,8 @@ def run(args: argparse.Namespace) -> int:
           f'{LAG_WEIGHT:g} x lag s + RMS deg): search paper {found.start.objective:.3f}, tuned '
           f'{found.best.objective:.3f}; unseen seeds paper {unseen[0].objective:.3f}, tuned '
           f'{unseen[1].objective:.3f}')
+    for name, reason in record['infeasible'].items():
+        print(f'  {name} infeasible: {reason}')
     print(f'validation: nominal plant, unseen seeds {validation_seeds[0]}-{validation_seeds[-1]}'
           ', per-trial mean ± std; "mean traj." is the paper\'s reading (the trials\' mean '
           'trajectory)')

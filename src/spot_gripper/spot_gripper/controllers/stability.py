@@ -24,6 +24,7 @@ reading is plausible, not confirmed.
 """
 
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
@@ -178,6 +179,15 @@ def critical_adaptation_step(am: np.ndarray, b: np.ndarray, q: float, period: fl
     """
     am = np.atleast_2d(np.asarray(am, dtype=float))
     b = np.asarray(b, dtype=float).reshape(-1)
+    # a tuner builds the law for every candidate: the same model gives the same limit
+    return _critical_step(tuple(map(tuple, am.tolist())), tuple(b.tolist()), float(q),
+                          float(period))
+
+
+@functools.lru_cache(maxsize=512)
+def _critical_step(am_rows: tuple, b_values: tuple, q: float, period: float) -> float:
+    am = np.array(am_rows, dtype=float)
+    b = np.array(b_values, dtype=float)
     n = am.shape[0]
     ad = expm(am * period)
     bd = np.linalg.solve(am, (ad - np.eye(n)) @ b)
