@@ -1,0 +1,67 @@
+# joint_controller parameters: the l1 law tuned on the simulated plant by
+#   spot-gripper tune --controller l1 --seeds 10 --validation-seeds 10 --rounds 54 --search-seed 0 --out config/controllers/tuned/l1.yaml
+# Tuned gains are a starting point for the hardware, found on a model: check them on
+# the robot (experiment, analyze) before relying on them.
+# Use: joint_controller --ros-args --params-file <this file>; keys as in l1.yaml.
+# commit d9a04fe05367; plant /work/wt/tune/config/plant.yaml sha256 c86c6faa4c9000f0
+# searched: gamma [1, 400], k [0.5, 40], settling_time [0.2, 4], input_gain_max [1, 8]
+# search seeds 100-109 (perturbed plants), x straight, bent, moving; 897 sets scored
+# objective (worst of max|e| deg + 3 lag s + RMS deg): search paper 7.999 tuned 3.661; unseen seeds paper 7.493 tuned 3.132
+# validation, nominal plant, seeds 1000-1009 (per-trial mean; mean trajectory in brackets):
+#   straight: paper max 2.18 (1.96) deg, lag 0.625 (0.625) s; tuned max 0.92 (0.72) deg, lag -0.047 (-0.047) s
+#   bent: paper max 2.93 (2.71) deg, lag 0.773 (0.772) s; tuned max 1.18 (0.95) deg, lag -0.011 (-0.011) s
+#   moving: paper max 3.77 (3.53) deg, lag 0.646 (0.646) s; tuned max 1.51 (1.23) deg, lag -0.046 (-0.046) s
+/**:
+  ros__parameters:
+    joints: [left_proximal]
+    enabled: true                 # global ON/OFF; off passes the reference through
+    debug: false                  # true: ~/<joint>/state topics
+    diagnostics_period: 1.0       # s
+    left_proximal:
+      type: l1
+      enabled: true
+      limits:
+        command_min: -1.75        # rad (about -100 deg); the actuator bank clamps again
+        command_max: 0.5          # rad
+        command_rate_max: 5.0     # rad/s, 0 = no rate limit
+        max_dt: 0.5               # s; a longer gap between measurements holds the command
+      none:
+        transfer_time: 0.5        # s, fade from the previous command on a switch to none
+      pid:                        # paper Sec. V.B.3; the PID output is the whole command
+        kp: 0.5
+        ki: 0.9
+        kd: 0.15
+        derivative_tau: 0.3       # s, low-pass on the derivative (not given in the paper)
+        derivative_on: error      # error | measurement
+        integral_limit: 1.5       # rad
+        feedforward: false        # true: command = reference + PID (not the paper's law)
+      indirect:                   # paper Sec. V.B.4, Eqs. 7-25
+        k1: 2.0
+        k2: 1.0
+        delta: [0.005, 0.005, 0.005]
+        sigma: [0.01, 0.01, 0.01]
+        epsilon: 0.05
+        alpha: 1.0
+        edot_term: none           # none | filtered | raw: the -de/dt/alpha term of Eq. 20
+        edot_tau: 2.0             # s, for edot_term: filtered (must be slow: 0.5 s rings)
+        eq24_leakage: chi2        # chi2 (corrected) | chi1 (Eq. 24 as printed)
+        initial_estimates: [1.0, 1.0, 0.0]   # chi1_hat, chi2_hat, D_hat (rad)
+        chi_min: 0.05
+        chi_max: 20.0
+        disturbance_max: 1.0      # rad
+        integral_limit: 10.0      # rad s
+      l1:                         # paper Sec. V.B.5, Eqs. 26-46, D(s) = 1/s
+        gamma: 8.095              # adaptation rate Gamma
+        k: 9.91
+        order: 1                  # 1: the angle; 2: angle and velocity
+        settling_time: 1.344      # t_s (s)
+        psi: 0.1111111111111111   # 1/9; second pole -4/(t_s psi), order 2 only
+        input_gain_min: 0.5       # gamma_l
+        input_gain_max: 3.077     # gamma_u
+        input_gain_initial: 1.0
+        theta_max: 1.0            # |theta_hat_i| bound; L = order * theta_max
+        sigma_max: 2.0            # Delta_o
+        projection_epsilon: 0.1
+        q: 1.0                    # Q = q I
+        velocity_tau: 0.05        # s, order 2 only
+        allow_unstable: false     # refuse a configuration with ||G||_L1 L >= 1
