@@ -51,9 +51,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 import math
 import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from spot_gripper.config import (
     ConfigError,
@@ -65,6 +67,7 @@ from spot_gripper.config import (
 )
 from spot_gripper.cstm import BoucWenParameters, transition, zeta_update
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS, check_gripper_joint
+from spot_gripper.yaml_text import replace_values
 
 ARM_CONFIGURATIONS: tuple[str, ...] = ('straight', 'bent', 'moving')
 
@@ -384,14 +387,7 @@ class GripperPlant:
     def _discrete(self, dt: float) -> tuple[float, ...]:
         cached = self._discrete_cache.get(dt)
         if cached is None:
-            link = self.params.link
-            w, z = link.natural_frequency_rad_s, link.damping_ratio
-            system = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
-            transition = _expm2(system * dt)
-            servo_decay = math.exp(-dt / self.params.servo.time_constant_s)
-            jitter_decay = math.exp(-2.0 * math.pi * self.params.moving.jitter_bandwidth_hz * dt)
-            cached = (*transition.ravel().tolist(), servo_decay, jitter_decay)
-            self._discrete_cache[dt] = cached
+            cached = self._discrete_cache[dt] = sample_constants(self.params, dt)
         return cached
 
     def step(self, commands: Mapping[str, float], dt: float) -> None:
@@ -473,6 +469,21 @@ class GripperPlant:
         self._history.append(self._true_vector())
         del self._history[0]
         self._measured = _add(self._history[0], noise)
+
+
+def sample_constants(params: PlantParameters, dt: float) -> tuple[float, ...]:
+    """Return the per-sample constants of a period ``dt``.
+
+    ``(f00, f01, f10, f11, servo_decay, jitter_decay)``: the link's exact transition matrix
+    over ``dt``, the servo's first-order decay and the sheath jitter filter's decay.
+    """
+    link = params.link
+    w, z = link.natural_frequency_rad_s, link.damping_ratio
+    system = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+    transition = _expm2(system * dt)
+    servo_decay = math.exp(-dt / params.servo.time_constant_s)
+    jitter_decay = math.exp(-2.0 * math.pi * params.moving.jitter_bandwidth_hz * dt)
+    return (*transition.ravel().tolist(), servo_decay, jitter_decay)
 
 
 ALL_MEASURED: tuple[str, ...] = ARM_JOINTS + GRIPPER_JOINTS
@@ -630,6 +641,28 @@ def load_plant_parameters(path: str | os.PathLike | None = None,
     if not isinstance(plant, Mapping):
         raise ConfigError(f'{source}: key plant must be a mapping')
     return plant_parameters_from_mapping(plant)
+
+
+def plant_text_with_cstm(path: str | os.PathLike, arm: str, cstm: BoucWenParameters,
+                         header: str = '', node_name: str = 'mock_hardware') -> str:
+    """Return the text of the plant file ``path`` with the CSTM of ``arm`` replaced.
+
+    ``arm`` is ``'straight'`` or ``'bent'`` (the moving arm interpolates between them). The
+    five Bouc-Wen values are replaced on their own lines, so every other key, the comments and
+    the file's node key stay as they are; ``header`` (comment lines) goes first. The result is
+    checked by loading it: :class:`ConfigError` if the file's layout does not allow the edit.
+    """
+    if arm not in ('straight', 'bent'):
+        raise ConfigError(f"the CSTM is fitted for the straight or the bent arm, not {arm!r}")
+    values = {key: float(value) for key, value in cstm.as_dict().items()}
+    text = header + replace_values(Path(path).read_text(encoding='utf-8'), ('plant', arm),
+                                   values, str(path))
+    document = yaml.safe_load(text)
+    section_params = node_parameters(document, node_name, str(path))
+    check = plant_parameters_from_mapping(section_params.get('plant', {}))
+    if getattr(check, arm).cstm != cstm:
+        raise ConfigError(f'{path}: the {arm} CSTM could not be replaced in place')
+    return text
 
 
 def with_seed(params: PlantParameters, seed: int) -> PlantParameters:

@@ -1,0 +1,725 @@
+"""Many closed-loop trials at once: the offline loop of :mod:`spot_gripper.simulation` in numpy.
+
+One trial of :func:`spot_gripper.simulation.run_closed_loop` steps one plant and one law per
+sample in Python (tens of microseconds a sample). Here every trial of a batch is a column of
+the same arrays, so one sample of the whole batch costs a few dozen numpy operations whatever
+the number of trials: the paper's 12 cases x 5 trials (60 trials) run together, and the tuner
+evaluates hundreds of candidate-seed-case trials per pass.
+
+Each trial has its own seed, arm configuration, plant parameters (e.g. a perturbed plant),
+control law and gains; the trials of one batch share the period ``dt``, the duration and the
+switch-on time. A trial is the same as the single-trial path for the same seed, sample for
+sample (to rounding): the plant draws its trial variation and noise from the same seeded
+generator in the same order, and the laws follow the same equations in the same order as
+their scalar implementations (:mod:`spot_gripper.controllers`), including the safety layer
+(limits, rate limit, anti-windup) and the rules of the loop that sequences them
+(:class:`spot_gripper.controllers.loop.JointLoop`, listed in :func:`run_batch`): the
+reference clipped to the joint's limits, the first command where the actuator holds, the
+pass-through while switched off, each path started from the command in force, every command
+limited and rate-limited.
+
+The laws' constants are taken from the real controller objects, built (and so validated,
+the L1 conditions included) from each trial's parameters. Not covered: the ``l1`` law of
+order 2 and the indirect law's ``edot_term`` other than ``none`` (:class:`ValueError`), and
+what the loop does with a NaN sample or a non-finite raw command (holds), which the
+simulated plant and a sound law never produce: a non-finite command is counted and turns
+that trial's signals NaN.
+"""
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from spot_gripper.analysis.metrics import summarize
+from spot_gripper.config import config_path
+from spot_gripper.controllers import Controller, make_controller, read_joint_settings
+from spot_gripper.controllers.base import SAFETY_SPECS
+from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS, check_gripper_joint
+from spot_gripper.maneuvers import Maneuver
+from spot_gripper.plant import (
+    ALL_MEASURED,
+    ARM_CONFIGURATIONS,
+    PlantParameters,
+    sample_constants,
+)
+from spot_gripper.simulation import SimulationResult
+
+_NOISE_BLOCK = 2048
+
+
+@dataclass
+class Trial:
+    """One trial of a batch: law and gains, arm, seed, plant and maneuver.
+
+    ``params``: the law's parameters with the joint's limits (as ``JointSettings.params``);
+    ``bypass``: the ``none`` section the loop passes the reference through with while
+    switched off (default: its defaults, with the law's limits).
+    """
+
+    controller: str
+    params: dict[str, Any]
+    arm: str
+    seed: int
+    plant: PlantParameters
+    maneuver: Maneuver
+    joint: str = 'left_proximal'
+    label: Any = None
+    bypass: dict[str, Any] | None = None
+
+
+@dataclass
+class BatchResult:
+    """The recorded signals of every trial (rows) at the times ``t`` (rad, s), and counts."""
+
+    trials: list[Trial]
+    t: np.ndarray
+    reference: np.ndarray
+    measured: np.ndarray
+    true_angle: np.ndarray
+    command: np.ndarray
+    counters: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+# ------------------------------------------------------------------------------- the plant
+class _BatchPlant:
+    """The plant of :class:`spot_gripper.plant.GripperPlant` for one joint, one column a trial."""
+
+    def __init__(self, trials: Sequence[Trial], dt: float) -> None:
+        n = len(trials)
+        self.dt = dt
+        self.trials = trials
+
+        def column(get) -> np.ndarray:
+            return np.array([float(get(t.plant)) for t in trials])
+
+        self.arm_mm = column(lambda p: p.moment_arm_mm)
+        self.inverse_arm = 1.0 / self.arm_mm
+        self.servo_min = column(lambda p: p.servo.min_rad)
+        self.servo_max = column(lambda p: p.servo.max_rad)
+        self.rate_step = column(lambda p: p.servo.rate_limit_rad_s) * dt
+        constants = np.array([sample_constants(t.plant, dt) for t in trials])
+        self.f00, self.f01, self.f10, self.f11, self.servo_decay, self.jitter_decay = (
+            constants.T.copy())
+        self.one_minus_decay = 1.0 - self.servo_decay
+        self.minus_rate_step = -self.rate_step
+        self.inverse_dt = 1.0 / dt
+        #: False when every command is known to lie within the servo's range already
+        self.clip_goal = True
+        names = ('alpha1', 'alpha2', 'A', 'nu', 'delta')
+        self.straight = {k: column(lambda p, k=k: getattr(p.straight.cstm, k)) for k in names}
+        self.bent = {k: column(lambda p, k=k: getattr(p.bent.cstm, k)) for k in names}
+        self.play_straight = column(lambda p: p.straight.play_rad)
+        self.play_bent = column(lambda p: p.bent.play_rad)
+        self.bent_arm = column(lambda p: p.bent_arm_rad)
+        self.low = column(lambda p: p.moving.low_rad)
+        self.high = column(lambda p: p.moving.high_rad)
+        self.period = column(lambda p: p.moving.period_s)
+        self.moving_start = column(lambda p: p.moving.start_s)
+        self.path = column(lambda p: p.moving.path_length_mm_per_rad)
+        self.play_reduction = column(lambda p: p.moving.play_reduction)
+        self.jitter_rad = column(lambda p: p.moving.jitter_rad)
+        self.noise_rad = column(lambda p: p.measurement.noise_rad)
+        self.latency = np.array([t.plant.measurement.latency_samples for t in trials])
+        self.spring_rest = column(lambda p: p.spring.rest_rad)
+        self.spring_span = column(lambda p: p.spring.nominal_rad - p.spring.rest_rad)
+        self.exponent = column(lambda p: p.spring.play_exponent)
+        self.min_opening = 0.05 * self.spring_span
+        self.any_exponent = bool(np.any(self.exponent > 0.0))
+        self.arm_kind = np.array([ARM_CONFIGURATIONS.index(t.arm) for t in trials])
+        self.is_moving = self.arm_kind == ARM_CONFIGURATIONS.index('moving')
+        self.noise_column = np.array([ALL_MEASURED.index(check_gripper_joint(t.joint))
+                                      for t in trials])
+        self.width = len(ALL_MEASURED) + 1  # the joints' noise and one chain's jitter noise
+        # trial variation, drawn as GripperPlant.reset draws it
+        self.rngs = []
+        play_scale, zeta, offset = np.empty(n), np.empty(n), np.empty(n)
+        for i, trial in enumerate(trials):
+            rng = np.random.default_rng(int(trial.seed))
+            v = trial.plant.variation
+            play_scale[i] = max(0.0, 1.0 + v.play_fraction * float(rng.standard_normal()))
+            zeta[i] = v.zeta0_mm * float(rng.uniform(-1.0, 1.0))
+            offset[i] = v.zero_offset_rad * float(rng.standard_normal())
+            self.rngs.append(rng)
+        self.play_scale, self.zeta, self.zero_offset = play_scale, zeta, offset
+        self.angle = zeta / self.arm_mm + offset
+        self.rest = self.angle.copy()
+        self.servo = np.zeros(n)
+        self.x_in = np.zeros(n)
+        self.rate = np.zeros(n)
+        self.jitter = np.zeros(n)
+        self.time_s = 0.0
+        self.steps = 0
+        self.bend0 = 3.0 * self._arm_angle(0.0)
+        self._row = _NOISE_BLOCK
+        self._noise = np.empty((_NOISE_BLOCK, n))
+        self._jitter_noise = np.empty((_NOISE_BLOCK, n))
+        # ring of the true angles: the measurement is `latency` samples old
+        self._ring_size = int(self.latency.max()) + 1
+        latencies = set(self.latency.tolist())
+        self._one_latency = latencies.pop() if len(latencies) == 1 else None
+        self._ring = np.repeat(self.angle[None, :], self._ring_size, axis=0)
+        self._columns = np.arange(n)
+        noise, _ = self._draw()
+        self.measured = self.angle + noise
+        self._schedule_time = 0.0
+        self._schedule(1)
+
+    def _draw(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._row >= _NOISE_BLOCK:
+            for i, rng in enumerate(self.rngs):
+                block = rng.standard_normal((_NOISE_BLOCK, self.width))
+                self._noise[:, i] = block[:, self.noise_column[i]] * self.noise_rad[i]
+                self._jitter_noise[:, i] = block[:, -1]
+            self._row = 0
+        row = self._row
+        self._row += 1
+        return self._noise[row], self._jitter_noise[row]
+
+    def _arm_angle(self, t: float) -> np.ndarray:
+        phase = 2.0 * math.pi * (t - self.moving_start) / self.period
+        sweep = self.low + (self.high - self.low) * 0.5 * (1.0 - np.cos(phase))
+        sweep = np.where(t <= self.moving_start, self.low, sweep)
+        return np.choose(self.arm_kind, [np.zeros_like(self.low), self.bent_arm, sweep])
+
+    def _arm_speed(self, t: float) -> np.ndarray:
+        w = 2.0 * math.pi / self.period
+        speed = np.abs((self.high - self.low) * 0.5 * w * np.sin(w * (t - self.moving_start)))
+        return np.where(self.is_moving & (t > self.moving_start), speed, 0.0)
+
+    def arm_angle(self) -> np.ndarray:
+        """Return the arm joints' common angle (rad) of every trial now."""
+        return self._arm_angle(self.time_s)
+
+    def _schedule(self, first: int) -> None:
+        """Compute what depends on time only (the arm's motion) for the next steps at once."""
+        k = np.arange(first, first + _NOISE_BLOCK)[:, None]
+        # the times GripperPlant reaches by adding dt once a step
+        t_next = np.empty(k.shape[0])
+        time_s = self._schedule_time
+        for i in range(t_next.size):
+            time_s = time_s + self.dt
+            t_next[i] = time_s
+        self._schedule_time = time_s
+        t = t_next[:, None]
+        arm = self._arm_angle(t)
+        s = np.minimum(1.0, np.maximum(0.0, arm / self.bent_arm))
+        a, b = self.straight, self.bent
+        peak = 0.5 * (self.high - self.low) * 2.0 * math.pi / self.period
+        speed = np.where(self.is_moving & (peak > 0.0),
+                         self._arm_speed(t) / np.where(peak > 0.0, peak, 1.0), 0.0)
+        play = self.play_straight + s * (self.play_bent - self.play_straight)
+        play = np.where(self.is_moving, play * (1.0 - self.play_reduction * speed), play)
+        big_a = a['A'] + s * (b['A'] - a['A'])
+        delta = a['delta'] + s * (b['delta'] - a['delta'])
+        nu = a['nu'] + s * (b['nu'] - a['nu'])
+        alpha1 = a['alpha1'] + s * (b['alpha1'] - a['alpha1'])
+        alpha2 = a['alpha2'] + s * (b['alpha2'] - a['alpha2'])
+        # transition(v) = alpha2 + (alpha1 - alpha2) logistic(2 v)
+        #               = mid + half_span tanh(v)   (one tanh a step instead of a branch)
+        half_span = 0.5 * (alpha1 - alpha2)
+        shape = (len(_PLAN_ROWS), *arm.shape)
+        plan = np.empty(shape)
+        plan[_PLAN_ROWS.index('rising')] = (big_a + delta) / nu
+        plan[_PLAN_ROWS.index('falling')] = (-big_a + delta) / nu
+        plan[_PLAN_ROWS.index('minus_nu')] = -nu
+        plan[_PLAN_ROWS.index('mid')] = alpha2 + half_span
+        plan[_PLAN_ROWS.index('half_span')] = half_span
+        plan[_PLAN_ROWS.index('half')] = 0.5 * play * self.play_scale
+        plan[_PLAN_ROWS.index('released')] = self.path * (3.0 * arm - self.bend0)
+        plan[_PLAN_ROWS.index('jitter_gain')] = (
+            self.jitter_rad * speed * np.sqrt(1.0 - self.jitter_decay * self.jitter_decay))
+        # one sample's plan is one contiguous (rows x trials) block
+        self._plan = np.ascontiguousarray(plan.transpose(1, 0, 2))
+        self._plan_row = 0
+
+    def step(self, command: np.ndarray) -> None:
+        """Advance every trial by ``dt`` with the finite ``command`` (rad) held."""
+        if self._plan_row >= _NOISE_BLOCK:
+            self._schedule(self.steps + 1)
+        rising, falling, minus_nu, mid, half_span, half, released, jitter_gain = (
+            self._plan[self._plan_row])
+        self._plan_row += 1
+        noise, jitter_noise = self._draw()
+        minimum, maximum = np.minimum, np.maximum
+        goal = (minimum(maximum(command, self.servo_min), self.servo_max) if self.clip_goal
+                else command)
+        move = minimum(maximum((goal - self.servo) * self.one_minus_decay, self.minus_rate_step),
+                       self.rate_step)
+        self.servo += move
+        x_in = self.arm_mm * self.servo
+        dx = x_in - self.x_in
+        self.x_in = x_in
+        # Eq. 3 exactly along the step (dx = 0 leaves zeta as it is: exp(0) = 1)
+        zeta_inf = np.where(dx > 0.0, rising, falling)
+        self.zeta = zeta_inf + (self.zeta - zeta_inf) * np.exp(minus_nu * np.abs(dx))
+        x_out = (mid + half_span * np.tanh(dx * self.inverse_dt)) * x_in + self.zeta - released
+        allowed = x_out * self.inverse_arm + self.zero_offset
+        if self.any_exponent:
+            opening = maximum(self.rest - self.spring_rest, self.min_opening)
+            half = np.where(self.exponent > 0.0,
+                            half * (self.spring_span / opening) ** self.exponent, half)
+        self.rest = minimum(maximum(self.rest, allowed - half), allowed + half)
+        self.jitter = self.jitter_decay * self.jitter + jitter_gain * jitter_noise
+        target = self.rest + self.jitter
+        error = self.angle - target
+        velocity = self.rate
+        self.angle = target + self.f00 * error + self.f01 * velocity
+        self.rate = self.f10 * error + self.f11 * velocity
+        self.time_s = self.time_s + self.dt
+        self.steps += 1
+        ring = self._ring
+        ring[self.steps % self._ring_size] = self.angle
+        if self._one_latency is not None:
+            delayed = ring[(self.steps - self._one_latency) % self._ring_size]
+        else:
+            delayed = ring[(self.steps - self.latency) % self._ring_size, self._columns]
+        self.measured = delayed + noise
+
+
+_PLAN_ROWS = ('rising', 'falling', 'minus_nu', 'mid', 'half_span', 'half', 'released',
+              'jitter_gain')
+
+
+# -------------------------------------------------------------------------------- the laws
+def _clip(value: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    return np.minimum(np.maximum(value, low), high)
+
+
+class _Projection:
+    """Vectorised :func:`spot_gripper.controllers.projection.project_interval` for fixed bounds."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray, eps: np.ndarray) -> None:
+        self.centre = 0.5 * (low + high)
+        half_width = 0.5 * (high - low)
+        self.square = half_width ** 2
+        self.scaled = eps * half_width ** 2
+        self.eps1 = eps + 1.0
+
+    def __call__(self, value: np.ndarray, rate: np.ndarray) -> np.ndarray:
+        shifted = value - self.centre
+        f = (self.eps1 * shifted * shifted - self.square) / self.scaled
+        return np.where((f > 0.0) & (rate * shifted > 0.0), rate * (1.0 - f), rate)
+
+
+class _Law:
+    """A batch of one law: the columns of its trials, with their gains as arrays."""
+
+    def __init__(self, controllers: Sequence[Controller]) -> None:
+        self.controllers = controllers
+
+    def column(self, key: str, index: int | None = None) -> np.ndarray:
+        """Return one parameter of every trial (element ``index`` of a list parameter)."""
+        if index is None:
+            return np.array([float(c.params[key]) for c in self.controllers])
+        return np.array([float(c.params[key][index]) for c in self.controllers])
+
+    def pinned(self) -> np.ndarray:
+        """Return which trials have an estimate (or integrator) at its bound."""
+        return np.zeros(len(self.controllers), dtype=bool)
+
+
+class _PassThrough(_Law):
+    def __init__(self, controllers, dt):
+        super().__init__(controllers)
+        tau = self.column('transfer_time')
+        self.decay = np.array([0.0 if x == 0.0 else math.exp(-dt / x) for x in tau])
+        self.instant = tau == 0.0
+
+    def initialize(self, r, y, command):
+        self.offset = command - r
+
+    def step(self, r, y, dt):
+        self.next_offset = np.where(self.instant, 0.0, self.offset * self.decay)
+        return r + self.next_offset
+
+    def commit(self, command, raw):
+        self.offset = self.next_offset
+
+
+class _Pid(_Law):
+    def __init__(self, controllers, dt):
+        super().__init__(controllers)
+        self.kp, self.ki, self.kd = (self.column(k) for k in ('kp', 'ki', 'kd'))
+        self.limit = self.column('integral_limit')
+        tau = self.column('derivative_tau')
+        self.a = np.array([math.exp(-dt / x) if x > 0.0 else 0.0 for x in tau])
+        self.feedforward = np.array([bool(c.params['feedforward']) for c in controllers])
+        self.on_error = np.array([c.params['derivative_on'] == 'error' for c in controllers])
+
+    def initialize(self, r, y, command):
+        error = r - y
+        base = np.where(self.feedforward, r, 0.0)
+        self.integral = _clip(command - base - self.kp * error, -self.limit, self.limit)
+        self.derivative = np.zeros_like(r)
+        self.previous = np.where(self.on_error, error, -y)
+
+    def step(self, r, y, dt):
+        error = r - y
+        signal = np.where(self.on_error, error, -y)
+        rate = (signal - self.previous) / dt
+        derivative = self.a * self.derivative + (1.0 - self.a) * rate
+        increment = self.ki * error * dt
+        integral = _clip(self.integral + increment, -self.limit, self.limit)
+        self.pending = (integral, derivative, signal, increment)
+        base = np.where(self.feedforward, r, 0.0)
+        return base + self.kp * error + integral + self.kd * derivative
+
+    def commit(self, command, raw):
+        integral, derivative, signal, increment = self.pending
+        cut = raw - command
+        against = (cut != 0.0) & (increment * cut > 0.0)
+        self.integral = np.where(against, self.integral, integral)
+        self.derivative = derivative
+        self.previous = signal
+
+    def pinned(self):
+        return np.abs(self.integral) >= self.limit
+
+
+class _Indirect(_Law):
+    """Eqs. 7-25; the three estimates (chi1, chi2, D) are the rows of one array."""
+
+    def __init__(self, controllers, dt):
+        super().__init__(controllers)
+        for c in controllers:
+            if c.params['edot_term'] != 'none':
+                raise ValueError('the batch simulation runs the indirect law with '
+                                 "edot_term 'none' only")
+        self.k1, self.k2 = self.column('k1'), self.column('k2')
+        self.eps, self.alpha = self.column('epsilon'), self.column('alpha')
+        self.leak_chi2 = np.array([c.params['eq24_leakage'] == 'chi2' for c in controllers])
+        chi_min, chi_max = self.column('chi_min'), self.column('chi_max')
+        dist_max = self.column('disturbance_max')
+        self.limit = self.column('integral_limit')
+        rows = range(3)
+        delta = np.array([self.column('delta', i) for i in rows])
+        sigma = np.array([self.column('sigma', i) for i in rows])
+        # chi_i += dt (-delta_i g_i omega - sigma_i leak_i), g = (u1, u2, -tanh(omega / eps))
+        self.minus_dt_delta = -dt * delta
+        self.dt_sigma = dt * sigma
+        self.low = np.array([chi_min, chi_min, np.zeros_like(chi_min)])
+        self.high = np.array([chi_max, chi_max, dist_max])
+        # pinned: chi at either bound, D at its upper bound (it rests at 0 by design)
+        self.pinned_low = np.array([chi_min, chi_min, np.full_like(chi_min, -np.inf)])
+        self.pinned_high = np.array([chi_max, chi_max,
+                                     np.where(dist_max > 0.0, dist_max, np.inf)])
+        self.all_chi2 = bool(np.all(self.leak_chi2))
+        self.estimates = np.array([self.column('initial_estimates', i) for i in rows])
+        self.drive = np.empty_like(self.estimates)
+        self.n = np.zeros(len(controllers))
+
+    def _command(self, r, omega):
+        chi1, chi2, dist = self.estimates
+        switch = np.tanh(omega / self.eps)
+        u1 = -self.k1 * omega - switch * dist + r
+        u2 = -self.k2 * omega
+        return chi1 * u1 + chi2 * u2, u1, u2, switch
+
+    def initialize(self, r, y, command):
+        chi1, chi2, dist = self.estimates
+        error = y - r
+        slope = chi1 * self.k1 + chi2 * self.k2
+        span = (np.abs(command) + np.abs(chi1) * (np.abs(r) + dist)) / slope + 1.0
+        low, high = -span, span
+        for _ in range(80):
+            mid = 0.5 * (low + high)
+            above = self._command(r, mid)[0] > command
+            low, high = np.where(above, mid, low), np.where(above, high, mid)
+        omega = 0.5 * (low + high)
+        self.n = _clip((omega - error) / self.alpha, -self.limit, self.limit)
+
+    def step(self, r, y, dt):
+        error = y - r
+        self.next_n = _clip(self.n + dt * error, -self.limit, self.limit)
+        omega = error + self.alpha * self.next_n
+        command, u1, u2, switch = self._command(r, omega)
+        estimates, drive = self.estimates, self.drive
+        drive[0] = u1
+        drive[1] = u2
+        np.negative(switch, out=drive[2])
+        if self.all_chi2:
+            leak = estimates
+        else:
+            leak = estimates.copy()
+            leak[1] = np.where(self.leak_chi2, estimates[1], estimates[0])
+        self.next_estimates = _clip(
+            estimates + self.minus_dt_delta * drive * omega - self.dt_sigma * leak,
+            self.low, self.high)
+        return command
+
+    def commit(self, command, raw):
+        cut = raw - command
+        windup = (cut != 0.0) & ((self.next_n - self.n) * cut < 0.0)
+        self.n = np.where(windup, self.n, self.next_n)
+        self.estimates = np.where(cut == 0.0, self.next_estimates, self.estimates)
+
+    def pinned(self):
+        return ((self.estimates <= self.pinned_low)
+                | (self.estimates >= self.pinned_high)).any(axis=0)
+
+
+class _L1(_Law):
+    """Eqs. 26-46 of order 1; the estimates (gamma, theta, sigma) are the rows of one array."""
+
+    def __init__(self, controllers, dt):
+        super().__init__(controllers)
+        for c in controllers:
+            if c.params['order'] != 1:
+                raise ValueError('the batch simulation runs the l1 law of order 1 only')
+        self.step_size = dt * self.column('gamma')
+        self.dt_k = dt * self.column('k')
+        eps = self.column('projection_epsilon')
+        g_low, g_high = self.column('input_gain_min'), self.column('input_gain_max')
+        theta_max, sigma_max = self.column('theta_max'), self.column('sigma_max')
+        self.low = np.array([g_low, -theta_max, -sigma_max])
+        self.high = np.array([g_high, theta_max, sigma_max])
+        self.kg = np.array([c._kg for c in controllers])
+        self.pb = np.array([float(c._pb[0]) for c in controllers])
+        self.scale = np.array([c._theta_scale for c in controllers])
+        pole = np.array([c._pole for c in controllers])
+        b = np.array([float(c._b[0]) for c in controllers])
+        self.ad = np.array([math.exp(p * dt) for p in pole])
+        self.bd = (self.ad - 1.0) / pole * b
+        self.project = _Projection(self.low, self.high, np.array([eps, eps, eps]))
+        n = len(controllers)
+        self.estimates = np.array([self.column('input_gain_initial'), np.zeros(n),
+                                   np.zeros(n)])
+        # the regressor of the estimates: eta_hat = gamma u + theta (scale y) + sigma
+        self.regressor = np.ones((3, n))
+
+    def initialize(self, r, y, command):
+        self.x_hat = y.copy()
+        self.u = command.copy()
+        gamma_hat, theta_hat, _ = self.estimates
+        rest = self.kg * r - gamma_hat * command - self.scale * (theta_hat * y)
+        self.estimates[2] = _clip(rest, self.low[2], self.high[2])
+
+    def step(self, r, y, dt):
+        s = (self.x_hat - y) * self.pb
+        regressor = self.regressor
+        regressor[0] = self.u
+        np.multiply(self.scale, y, out=regressor[1])
+        estimates = self.estimates
+        rate = regressor * -s
+        estimates = _clip(estimates + self.step_size * self.project(estimates, rate),
+                          self.low, self.high)
+        self.pending = estimates
+        eta_hat = (estimates * regressor).sum(axis=0)
+        return self.u - self.dt_k * (eta_hat - self.kg * r)
+
+    def commit(self, command, raw):
+        self.estimates = self.pending
+        regressor = self.regressor
+        regressor[0] = command
+        self.u = command
+        drive = (self.estimates * regressor).sum(axis=0)
+        self.x_hat = self.ad * self.x_hat + self.bd * drive
+
+    def pinned(self):
+        return ((self.estimates <= self.low) | (self.estimates >= self.high)).any(axis=0)
+
+
+_LAWS = {'none': _PassThrough, 'pid': _Pid, 'indirect': _Indirect, 'l1': _L1}
+
+
+# ---------------------------------------------------------------------------- the loop
+def file_params(kind: str, params_file: str | os.PathLike | None = None,
+                joint: str = 'left_proximal') -> tuple[dict[str, Any], dict[str, Any]]:
+    """Return ``(law, pass_through)`` parameters of ``joint`` in a ``joint_controller`` file.
+
+    The law ``kind`` (its section and the joint's limits) and the ``none`` section the loop
+    runs while switched off, as :func:`spot_gripper.simulation.run_closed_loop` reads them
+    (default file ``config/controllers/<kind>.yaml``).
+    """
+    path = params_file if params_file is not None else config_path(f'controllers/{kind}.yaml')
+    settings = read_joint_settings(path, joint, kind)
+    return settings.params(kind), settings.params('none')
+
+
+def _controllers(trials: Sequence[Trial]) -> list[Controller]:
+    """Return each trial's law, built (and so validated) once per distinct parameter set.
+
+    The batch only reads a law's constants, so trials with equal parameters share one object.
+    """
+    built: dict[tuple, Controller] = {}
+    out = []
+    for trial in trials:
+        key = (trial.controller, trial.joint, tuple(sorted(
+            (k, tuple(v) if isinstance(v, list) else v) for k, v in trial.params.items())))
+        if key not in built:
+            built[key] = make_controller(trial.controller, trial.params,
+                                         f'{trial.joint}.{trial.controller}')
+        out.append(built[key])
+    return out
+
+
+def _groups(trials: Sequence[Trial], controllers: Sequence[Controller], dt: float
+            ) -> list[tuple[slice, _Law]]:
+    """Return the laws of ``trials`` (ordered by law) as contiguous column groups."""
+    groups = []
+    begin = 0
+    for kind, law in _LAWS.items():
+        count = sum(1 for t in trials if t.controller == kind)
+        if count:
+            sl = slice(begin, begin + count)
+            groups.append((sl, law(controllers[sl], dt)))
+            begin += count
+    return groups
+
+
+def _run_path(groups: list[tuple[slice, _Law]], n: int, r: np.ndarray, y: np.ndarray,
+              dt: float, out: np.ndarray) -> np.ndarray:
+    if len(groups) == 1 and groups[0][0] == slice(0, n):
+        return groups[0][1].step(r, y, dt)
+    for sl, law in groups:
+        out[sl] = law.step(r[sl], y[sl], dt)
+    return out
+
+
+def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
+              record: bool = True) -> BatchResult:
+    """Run every trial's closed loop for ``duration`` seconds at period ``dt``.
+
+    Each trial is what :func:`spot_gripper.simulation.run_closed_loop` gives for the same
+    controller, parameters, arm, seed, plant and maneuver: the rules of
+    :class:`spot_gripper.controllers.loop.JointLoop`, in its order, for a loop that is fresh
+    at t = 0, switched off before the maneuver's ``start_s`` and on from it:
+
+    1. every reference is clipped to the law's ``[command_min, command_max]``;
+    2. the first sample's command is the position the actuator holds (the servo at reset),
+       limited to ``[command_min, command_max]``;
+    3. each path (the pass-through while off, the law from ``start_s``) is initialised from
+       the command in force at the first sample it runs, with that sample's reference and
+       measurement;
+    4. the path's raw command is clipped to the limits (5) and rate-limited from the command in
+       force (6).
+
+    ``record`` False keeps only the measurement (no true angle or command history), for the
+    tuner. Counters per trial, of the law's samples (from ``start_s``): ``saturated``,
+    ``rate_limited``, ``invalid_output`` (a non-finite command: the scalar law would hold;
+    here the trial's signals turn NaN, so such a trial is to be rejected), ``pinned`` (an
+    estimate or integrator at its bound), and ``reference_clipped`` (every sample).
+    """
+    if not trials:
+        raise ValueError('a batch needs at least one trial')
+    if not dt > 0.0:
+        raise ValueError(f'dt must be > 0, got {dt!r}')
+    starts = {t.maneuver.start_s for t in trials}
+    if len(starts) != 1:
+        raise ValueError('the trials of a batch must share the switch-on time')
+    start = starts.pop()
+    for trial in trials:
+        if trial.controller not in _LAWS:
+            raise ValueError(f'controller must be one of {tuple(_LAWS)}, got '
+                             f'{trial.controller!r}')
+        if trial.arm not in ARM_CONFIGURATIONS:
+            raise ValueError(f'arm must be one of {ARM_CONFIGURATIONS}, got {trial.arm!r}')
+        if trial.joint not in GRIPPER_JOINTS or trial.joint in ARM_JOINTS:
+            raise ValueError(f'unknown gripper joint {trial.joint!r}')
+    # laws in contiguous column groups
+    kinds = list(_LAWS)
+    order = sorted(range(len(trials)), key=lambda i: kinds.index(trials[i].controller))
+    ordered = [trials[i] for i in order]
+    controllers = _controllers(ordered)
+    for c in controllers:
+        if dt > c.params['max_dt']:
+            raise ValueError(f'dt {dt} s exceeds max_dt {c.params["max_dt"]} s: every sample '
+                             'would hold')
+    limits = [{k: c.params[k] for k in SAFETY_SPECS} for c in controllers]
+    bypasses = [make_controller('none', {**(t.bypass or {}), **limit}, f'{t.joint}.none')
+                for t, limit in zip(ordered, limits, strict=True)]
+    laws = _groups(ordered, controllers, dt)
+    bypass = [(slice(0, len(ordered)), _PassThrough(bypasses, dt))]
+    n = len(ordered)
+    cmin = np.array([c.params['command_min'] for c in controllers])
+    cmax = np.array([c.params['command_max'] for c in controllers])
+    rate = np.array([c.params['command_rate_max'] for c in controllers])
+    rate_step = np.where(rate > 0.0, rate * dt, np.inf)
+    plant = _BatchPlant(ordered, dt)
+    plant.clip_goal = bool(np.any(cmin < plant.servo_min) or np.any(cmax > plant.servo_max))
+    steps = int(round(duration / dt)) + 1
+    t = np.arange(steps) * dt
+    maneuvers = {id(tr.maneuver): tr.maneuver for tr in ordered}
+    reference_of = {key: m.references(t) for key, m in maneuvers.items()}
+    references = np.array([reference_of[id(tr.maneuver)] for tr in ordered])
+    # rule 1: the loop clips every reference to the joint's limits
+    clipped = _clip(references, cmin[:, None], cmax[:, None])
+    law_references = np.ascontiguousarray(clipped.T)
+    measured = np.empty((steps, n))
+    true_angle = np.empty((steps, n)) if record else None
+    command = np.empty((steps, n)) if record else None
+    saturated = np.zeros(n, dtype=np.int64)
+    rate_limited = np.zeros(n, dtype=np.int64)
+    invalid = np.zeros(n, dtype=np.int64)
+    pinned = np.zeros(n, dtype=np.int64)
+    # rule 2: the first command is where the actuator holds (the servo at reset), limited
+    u = _clip(plant.servo.copy(), cmin, cmax)
+    out = np.empty(n)
+    switch_on = next((k for k in range(1, steps) if t[k] >= start), steps)
+    minimum, maximum = np.minimum, np.maximum
+    for k in range(steps):
+        y = plant.measured
+        if k > 0:
+            r = law_references[k]
+            on = k >= switch_on
+            groups = laws if on else bypass
+            if k == 1 or k == switch_on:  # rule 3: a path starts from the command in force
+                for sl, law in groups:
+                    law.initialize(r[sl], y[sl], u[sl])
+            raw = _run_path(groups, n, r, y, dt, out)
+            new = minimum(maximum(raw, cmin), cmax)                       # rule 5
+            limited = minimum(maximum(new, u - rate_step), u + rate_step)   # rule 6
+            for sl, law in groups:
+                law.commit(limited[sl], raw[sl])
+            if on:
+                saturated += new != raw
+                rate_limited += limited != new
+                invalid += limited != limited
+                for sl, law in groups:
+                    pinned[sl] += law.pinned()
+            u = limited
+        measured[k] = y
+        if record:
+            true_angle[k] = plant.angle
+            command[k] = u
+        plant.step(u)
+    back = np.argsort(order)
+    counters = {'saturated': saturated, 'rate_limited': rate_limited,
+                'invalid_output': invalid, 'pinned': pinned,
+                'reference_clipped': np.sum(clipped != references, axis=1)}
+    return BatchResult(
+        trials=list(trials), t=t, reference=references[back], measured=measured.T[back],
+        true_angle=true_angle.T[back] if record else None,
+        command=command.T[back] if record else None,
+        counters={key: value[back] for key, value in counters.items()})
+
+
+def simulation_results(batch: BatchResult, settle_s: float = 10.0) -> list[SimulationResult]:
+    """Return each trial of a recorded batch as a scored :class:`SimulationResult`."""
+    if batch.command is None:
+        raise ValueError('the batch was run without record=True')
+    results = []
+    for i, trial in enumerate(batch.trials):
+        m = trial.maneuver
+        plant = _BatchPlant([trial], 1.0)
+        arm_angle = plant._arm_angle(batch.t[:, None])[:, 0]
+        result = SimulationResult(
+            controller=trial.controller, arm=trial.arm, maneuver=m.kind, seed=trial.seed,
+            joint=trial.joint, t=batch.t, reference=batch.reference[i],
+            measured=batch.measured[i], true_angle=batch.true_angle[i],
+            command=batch.command[i], arm_angle=arm_angle, start_s=m.start_s,
+            transient=m.transient_window(), steady=m.steady_window(), settle_s=settle_s)
+        result.metrics = result.score()
+        results.append(result)
+    return results
+
+
+def trials_summary(runs: Sequence[SimulationResult]) -> dict[str, Any]:
+    """Return what :func:`spot_gripper.simulation.run_trials` summarises for its runs."""
+    mean_measured = np.mean([run.measured for run in runs], axis=0)
+    return {'trials': len(runs), 'per_trial': summarize([run.metrics for run in runs]),
+            'mean_trajectory': runs[0].score(mean_measured)}
