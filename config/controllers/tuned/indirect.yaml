@@ -3,7 +3,7 @@
 # Tuned gains are a starting point for the hardware, found on a model: check them on
 # the robot (experiment, analyze) before relying on them.
 # Use: joint_controller --ros-args --params-file <this file>; keys as in indirect.yaml.
-# commit d9a04fe05367; plant /work/wt/tune/config/plant.yaml sha256 c86c6faa4c9000f0
+# commit d9a04fe05367; plant config/plant.yaml sha256 c86c6faa4c9000f0
 # searched: k1 [0.3, 20], k2 [0.05, 10], alpha [0.1, 10], delta [0.0001, 0.3]
 # search seeds 100-109 (perturbed plants), x straight, bent, moving; 1489 sets scored
 # objective (worst of max|e| deg + 3 lag s + RMS deg): search paper inf tuned 3.554; unseen seeds paper inf tuned 3.615

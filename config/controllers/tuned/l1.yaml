@@ -3,7 +3,7 @@
 # Tuned gains are a starting point for the hardware, found on a model: check them on
 # the robot (experiment, analyze) before relying on them.
 # Use: joint_controller --ros-args --params-file <this file>; keys as in l1.yaml.
-# commit d9a04fe05367; plant /work/wt/tune/config/plant.yaml sha256 c86c6faa4c9000f0
+# commit d9a04fe05367; plant config/plant.yaml sha256 c86c6faa4c9000f0
 # searched: gamma [1, 400], k [0.5, 40], settling_time [0.2, 4], input_gain_max [1, 8]
 # search seeds 100-109 (perturbed plants), x straight, bent, moving; 897 sets scored
 # objective (worst of max|e| deg + 3 lag s + RMS deg): search paper 7.999 tuned 3.661; unseen seeds paper 7.493 tuned 3.132

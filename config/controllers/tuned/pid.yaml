@@ -3,7 +3,7 @@
 # Tuned gains are a starting point for the hardware, found on a model: check them on
 # the robot (experiment, analyze) before relying on them.
 # Use: joint_controller --ros-args --params-file <this file>; keys as in pid.yaml.
-# commit d9a04fe05367; plant /work/wt/tune/config/plant.yaml sha256 c86c6faa4c9000f0
+# commit d9a04fe05367; plant config/plant.yaml sha256 c86c6faa4c9000f0
 # searched: kp [0.1, 5], ki [0.05, 10], kd [0.002, 1], derivative_tau [0.02, 0.6]
 # search seeds 100-109 (perturbed plants), x straight, bent, moving; 1057 sets scored
 # objective (worst of max|e| deg + 3 lag s + RMS deg): search paper 10.101 tuned 3.029; unseen seeds paper 9.986 tuned 2.983

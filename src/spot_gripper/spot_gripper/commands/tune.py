@@ -90,6 +90,14 @@ def _refuse_target(out: Path, read: list[Path]) -> str:
     return ''
 
 
+def _shown(path: Path) -> str:
+    """Return ``path`` relative to the working directory when it lies inside it."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def _commit() -> str:
     here = Path(__file__).resolve().parent
     try:
@@ -198,9 +206,9 @@ def run(args: argparse.Namespace) -> int:
                + f' --out {out}')
     record = {
         'controller': kind, 'command': command, 'commit': _commit(),
-        'plant_file': str(plant_file),
+        'plant_file': _shown(plant_file),
         'plant_sha256': hashlib.sha256(plant_file.read_bytes()).hexdigest(),
-        'params_file': str(params_file),
+        'params_file': _shown(params_file),
         'search_seeds': search_seeds, 'validation_seeds': validation_seeds,
         'searched': {k.name: [k.low, k.high] for k in tuner.keys},
         'rounds': found.rounds, 'sets_scored': found.evaluated, 'seconds': round(elapsed, 1),
