@@ -211,8 +211,12 @@ def test_a_restarted_controller_starts_where_the_servo_holds_within_the_rate_lim
     t = np.array([stamp_s(commands[i]) for i in order])
     u = np.array([position(commands[i]) for i in order])
     steps = np.abs(np.diff(u))
-    restart = int(np.argmax(t > restarted_at))
-    assert t[restart - 1] < 19.0 < 20.5 < t[restart]  # killed while OFF, back after the step
+    # the old controller's commands end before 19 s (killed while OFF), the restarted one's
+    # begin after the 20 s step; a loaded estimator may hand the restarted controller frames
+    # stamped before the probe's last servo state (restarted_at), so split at the gap
+    restart = int(np.argmax(t > 19.5))
+    assert t[restart - 1] < 19.0 and 20.0 < t[restart], (t[restart - 1], t[restart])
+    assert restarted_at > 20.5
     # the servo held the last goal meanwhile: the restarted controller starts there, and no
     # goal step of the run beats the rate limit
     at_restart = abs(u[restart] - u[restart - 1])

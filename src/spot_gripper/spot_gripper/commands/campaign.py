@@ -27,6 +27,7 @@ import json
 import math
 from pathlib import Path
 import sys
+import time
 from typing import Any
 
 from spot_gripper.analysis.metrics import METRIC_NAMES
@@ -269,6 +270,12 @@ def _write_csv(out: Path, cases: list[CaseResult]) -> None:
                                  *(run.metrics[m] for m in METRIC_NAMES)])
 
 
+def _case_progress(done: int, total: int, name: str, elapsed_s: float) -> None:
+    """Print which case's figure and bags are being written, with the time left."""
+    left = f', about {elapsed_s / (done - 1) * (total - done + 1):.0f} s left' if done > 1 else ''
+    print(f'campaign: case {done}/{total} {name}{left}', file=sys.stderr, flush=True)
+
+
 def _finite(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -285,6 +292,10 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0.0:
         print('spot-gripper campaign: --duration must be > 0', file=sys.stderr)
         return 1
+    count = len(args.arms) * len(args.controllers)
+    started = time.monotonic()
+    print(f'campaign: {count} cases x {args.trials} trials, simulating', file=sys.stderr,
+          flush=True)
     try:
         cases = run_campaign(args.arms, args.controllers, args.trials, args.seed,
                              args.duration, args.plant, args.jobs)
@@ -295,7 +306,12 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if args.bags:
         from spot_gripper.bags import write_joint_run
-    for case in cases:
+    print(f'campaign: simulated in {time.monotonic() - started:.1f} s', file=sys.stderr,
+          flush=True)
+    writing = time.monotonic()
+    for done, case in enumerate(cases, start=1):
+        if not args.no_figures or args.bags:
+            _case_progress(done, len(cases), case.name, time.monotonic() - writing)
         if not args.no_figures:
             case.figure = case_figure(case, out / f'{case.name}.png')
         if args.bags:
