@@ -32,6 +32,7 @@ from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.analysis.metrics import tracking_metrics
+from spot_gripper.commands.summary import json_safe
 from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.maneuvers import load_maneuver
 from spot_gripper_ros.bringup import ARMS, MANEUVERS, Bringup, bringup_nodes
@@ -221,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
                           'results': [{**r, 'metrics': {k: (v if math.isfinite(v) else None)
                                                         for k, v in r['metrics'].items()}}
                                       for r in results],
-                          'offline_paper_vs_tuned': _finite(offline)}, indent=2))
+                          'offline_paper_vs_tuned': json_safe(offline)}, indent=2))
         return 0
     header = f'{"controller":10s}' + ''.join(f'{name:>24s}' for name in SHOWN)
     print(f'\n{header}')
@@ -257,15 +258,6 @@ def _spread(figures: dict) -> str:
     return (f'{_cell(figures["max_abs_error_deg"])} ± '
             f'{_cell(figures["max_abs_error_deg_trial_std"])}')
 
-
-def _finite(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    return value
 
 
 if __name__ == '__main__':

@@ -35,6 +35,7 @@ from spot_gripper.analysis.figures import CaseTraces, align_trials, tracking_fig
 from spot_gripper.analysis.latency import LatencyStats, bag_latency
 from spot_gripper.analysis.metrics import METRIC_NAMES, summarize, tracking_metrics
 from spot_gripper.bags import BagError, BagReader, JointRun, read_joint_run
+from spot_gripper.commands.summary import json_safe
 from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.topics import COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC
 
@@ -174,15 +175,6 @@ def _safe_name(name: str) -> str:
     return re.sub(r'[^A-Za-z0-9_.-]+', '_', name).strip('_') or 'case'
 
 
-def _finite(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    return value
-
 
 def _format(value: float) -> str:
     return '-' if not math.isfinite(value) else f'{value:.3f}'
@@ -213,7 +205,7 @@ def run(args: argparse.Namespace) -> int:
               f'({error.strerror}: {error.filename})', file=sys.stderr)
         return 1
     if args.json:
-        print(json.dumps(_finite(report), indent=2))
+        print(json.dumps(json_safe(report), indent=2))
         return 0
     _print_report(report)
     return 0
@@ -246,7 +238,7 @@ def _write_report(trials: list[Trial], args: argparse.Namespace, out: Path) -> d
                       'latency': {hop: s.as_dict() for hop, s in tr.latency.items()}}
                      for tr in members]}
     _write_csv(out / 'metrics.csv', trials)
-    (out / 'summary.json').write_text(json.dumps(_finite(report), indent=2) + '\n',
+    (out / 'summary.json').write_text(json.dumps(json_safe(report), indent=2) + '\n',
                                       encoding='utf-8')
     return report
 

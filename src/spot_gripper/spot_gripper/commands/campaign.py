@@ -31,6 +31,7 @@ import time
 from typing import Any
 
 from spot_gripper.analysis.metrics import METRIC_NAMES
+from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import ConfigError
 from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
 from spot_gripper.simulation import (
@@ -276,13 +277,6 @@ def _case_progress(done: int, total: int, name: str, elapsed_s: float) -> None:
     print(f'campaign: case {done}/{total} {name}{left}', file=sys.stderr, flush=True)
 
 
-def _finite(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    return value
-
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit status."""
@@ -325,8 +319,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({'trials': args.trials, 'seed': args.seed, 'out': str(out), 'cases': [
             {'arm': c.arm, 'maneuver': c.maneuver, 'controller': c.controller,
-             'mean_trajectory': _finite(c.summary['mean_trajectory']),
-             'per_trial': _finite(c.summary['per_trial']),
+             'mean_trajectory': json_safe(c.summary['mean_trajectory']),
+             'per_trial': json_safe(c.summary['per_trial']),
              'paper': {'max_abs_error_deg': c.paper.max_abs_error_deg,
                        'phase_lag_s': c.paper.phase_lag_s, 'note': c.paper.note},
              'figure': str(c.figure) if c.figure else None} for c in cases]}, indent=2))

@@ -25,6 +25,7 @@ import time
 from typing import Any
 
 from spot_gripper.batch import file_params
+from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import ConfigError, config_dir, config_path
 from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
 from spot_gripper.tuning import (
@@ -239,7 +240,7 @@ def run(args: argparse.Namespace) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text, encoding='utf-8')
     if args.json:
-        print(json.dumps(_finite(record), indent=2))
+        print(json.dumps(json_safe(record), indent=2))
         return 0
     print(f'\ntuned {kind}: {gains_text(tuned_gains)}  (paper: {gains_text(found.start.gains)})')
     print(f'objective (worst case over seeds and arms, perturbed plants: max |e| deg + '
@@ -257,15 +258,6 @@ def run(args: argparse.Namespace) -> int:
           'model')
     return 0
 
-
-def _finite(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_finite(v) for v in value]
-    return value
 
 
 def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dict[str, Any],
