@@ -14,6 +14,7 @@
     base_pose:
       min_markers: 3            # base LEDs needed to fit the pose: 3 of 4 survives one loss
       max_residual_m: 0.01      # RMS LED misfit above this rejects the fit (a reflection?)
+      rate_hz: 50.0             # most spot/base_pose per second of capture time (0: every frame)
     diagnostics:
       period_s: 1.0
       min_rate_hz: 20.0         # WARN below this frame rate (the paper streamed at 50 Hz)

@@ -16,6 +16,9 @@ over one frame).
   ``startup_timeout_s``. A periodic :meth:`FrameStepper.watchdog` call drives the waits.
 
 Wall time is read from ``clock`` (``time.monotonic`` by default), so a test drives it by hand.
+
+:class:`RateGate` thins a per-frame stream to a set rate on the frames' own time base (the
+slow topics: servo state, base pose, published at a parameter's rate rather than every frame).
 """
 
 from collections.abc import Callable
@@ -25,6 +28,8 @@ import time
 START = 'start'
 REFERENCE = 'reference'
 COMMAND = 'command'
+
+NANOSECONDS_PER_SECOND = 1_000_000_000
 
 
 @dataclass(frozen=True)
@@ -147,3 +152,39 @@ class FrameStepper:
     def _advance_plant(self) -> None:
         self._step_plant(self.frame_period_ns * 1e-9)
         self.step_ns += self.frame_period_ns
+
+
+class RateGate:
+    """Let through at most ``rate_hz`` events per second of the events' own time (ns).
+
+    :meth:`due` answers, per event (a frame, a cycle), whether to publish it. ``rate_hz`` 0
+    lets every event through. Over a long run the rate passed is ``rate_hz`` exactly when the
+    events come faster (due times advance by one period, not from the last event), and every
+    event when they come at ``rate_hz`` or slower: an event up to half a period early is
+    taken, so jitter of the event times around a period drops none. (So the second event
+    passed may come half a period after the first; the others come within one event of a
+    period apart.) A time that steps back
+    (a new time base) or jumps more than a period ahead restarts the schedule there.
+    """
+
+    def __init__(self, rate_hz: float) -> None:
+        if not (rate_hz >= 0.0 and rate_hz != float('inf')):
+            raise ValueError(f'a rate must be a finite number >= 0 Hz, got {rate_hz!r}')
+        self.rate_hz = float(rate_hz)
+        self._period_ns = round(NANOSECONDS_PER_SECOND / rate_hz) if rate_hz > 0 else 0
+        self._next_ns: int | None = None  # the next event's due time
+        self._last_ns: int | None = None
+
+    def due(self, time_ns: int) -> bool:
+        """Return whether the event at ``time_ns`` is to be published (and count it so)."""
+        if self._period_ns == 0:
+            return True
+        period, last = self._period_ns, self._last_ns
+        self._last_ns = time_ns
+        if self._next_ns is None or time_ns < last or time_ns - self._next_ns >= period:
+            self._next_ns = time_ns + period
+            return True
+        if time_ns < self._next_ns - period // 2:
+            return False
+        self._next_ns += period
+        return True

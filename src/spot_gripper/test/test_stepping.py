@@ -1,8 +1,9 @@
 """The mock robot's frame sequencing without DDS: free-running ticks and lockstep."""
 
+import numpy as np
 import pytest
 
-from spot_gripper.stepping import COMMAND, REFERENCE, START, FrameStepper
+from spot_gripper.stepping import COMMAND, REFERENCE, START, FrameStepper, RateGate
 
 PERIOD_NS = 20_000_000   # 50 Hz
 
@@ -112,3 +113,45 @@ def test_without_the_graph_stepping_starts_after_the_startup_timeout_saying_so()
 def test_a_frame_period_must_be_a_positive_integer_of_nanoseconds(period):
     with pytest.raises(ValueError, match='frame_period_ns'):
         FrameStepper(period, print, print, print)
+
+
+def _passed(gate, times_ns):
+    return [t for t in times_ns if gate.due(t)]
+
+
+def test_a_rate_gate_thins_240_hz_frames_to_50_hz_over_a_long_run():
+    frames = [round(k * 1e9 / 240) for k in range(240 * 60)]  # one minute at 240 Hz
+    passed = _passed(RateGate(50.0), frames)
+    assert len(passed) == pytest.approx(50 * 60, abs=1)
+    assert passed[0] == 0
+    gaps_ms = list(np.diff(passed) * 1e-6)
+    # after the first gap (at least half a period) within a frame of the period
+    assert gaps_ms[0] >= 10.0
+    assert min(gaps_ms[1:]) > 15.0 and max(gaps_ms) < 25.0
+
+
+def test_a_rate_gate_at_the_frame_rate_keeps_every_jittering_frame():
+    jitter_ns = [0, 3_000_000, -4_000_000, 1_000_000, -2_000_000]
+    frames = [k * PERIOD_NS + jitter_ns[k % 5] for k in range(1, 500)]
+    assert _passed(RateGate(50.0), frames) == frames
+
+
+def test_a_rate_gate_passes_every_frame_of_a_slower_stream_and_at_rate_zero():
+    slow = [k * 100_000_000 for k in range(20)]  # 10 Hz
+    assert _passed(RateGate(50.0), slow) == slow
+    fast = [k * 1_000_000 for k in range(100)]
+    assert _passed(RateGate(0.0), fast) == fast
+
+
+def test_a_rate_gate_restarts_on_a_time_that_steps_back():
+    gate = RateGate(10.0)
+    assert gate.due(50 * 10**9) and not gate.due(50 * 10**9 + 10**6)
+    # a restarted clock: the first frame of the new time base is published
+    assert gate.due(10**6)
+    assert not gate.due(2 * 10**6)
+
+
+@pytest.mark.parametrize('rate', [-1.0, float('nan'), float('inf')])
+def test_a_rate_gate_refuses_a_rate_that_is_not_a_finite_number_at_least_zero(rate):
+    with pytest.raises(ValueError, match='rate'):
+        RateGate(rate)

@@ -10,14 +10,20 @@ this node converts the messages and publishes
   (rad) and filtered velocity (rad/s), stamped with the marker frame's stamp; a joint whose
   LEDs are untracked is NaN (position and velocity), never a stale value;
 - ``spot/base_pose`` (``geometry_msgs/PoseStamped``): p0 = (x0, y0) at z = 0 and the yaw as
-  a rotation about z, in ``frame_id``; not published for a frame whose base LEDs are too few
-  to fit (the diagnostics count those frames);
+  a rotation about z, in ``frame_id``, stamped with the frame's stamp, at most
+  ``base_pose.rate_hz`` per second of capture time (default 50 Hz, the paper's frame rate:
+  every frame at 50 Hz or below; 0 = every frame; the base is the platform, slow beside the
+  joints); not published for a frame whose base LEDs are too few to fit (the diagnostics
+  count those frames);
 - ``/diagnostics`` every ``diagnostics.period_s``: frame rate (arrivals on the node clock,
   and from the capture stamps), frames received, untracked LEDs by id, malformed and
   out-of-order frames; WARN when LEDs are untracked, frames are malformed or the rate is
   below ``diagnostics.min_rate_hz``.
 
-A malformed cloud (wrong fields, wrong size, an LED id twice) and a frame whose stamp is not
+The markers are taken serialized and read straight from their CDR bytes
+(:func:`spot_gripper_ros.messages.marker_frame_from_cdr`; anything but the marker layout is
+deserialised and read as a message). A malformed cloud (wrong fields, wrong size, an LED id
+twice, bytes that are no PointCloud2) and a frame whose stamp is not
 after the previous one are counted and dropped; a few out-of-order frames in a row that are in
 order among themselves are a new time base (a restarted clock, or one stamp before them far in
 the future): taken, with the velocity filters restarted, and counted, so the node never stops
@@ -29,6 +35,7 @@ at run time. A parameter the node does not declare (a typo in a parameter file) 
 start-up, naming the key.
 """
 
+from array import array
 import math
 import sys
 from typing import Any
@@ -63,8 +70,10 @@ from spot_gripper.marker_estimator import (
     MarkerEstimator,
     window_health,
 )
+from spot_gripper.stamps import stamp_nanoseconds
+from spot_gripper.stepping import RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
-from spot_gripper_ros.messages import joint_state, marker_arrays, to_seconds
+from spot_gripper_ros.messages import joint_state, marker_frame_from_cdr, to_seconds
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import reject_undeclared
 from spot_gripper_ros.suite_description import (
@@ -96,18 +105,6 @@ def _double(description: str, low: float, high: float, read_only: bool) -> Param
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
 
 
-def _pose(x: float, y: float, yaw: float, stamp: Any, frame_id: str) -> PoseStamped:
-    msg = PoseStamped()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.pose.position.x = x
-    msg.pose.position.y = y
-    msg.pose.position.z = 0.0
-    msg.pose.orientation.w = math.cos(yaw / 2.0)
-    msg.pose.orientation.z = math.sin(yaw / 2.0)
-    return msg
-
-
 class JointEstimator(Node):
     """Joint angles (Eqs. 54-64) and filtered velocities from PhaseSpace marker frames.
 
@@ -129,12 +126,17 @@ class JointEstimator(Node):
             value('base_pose.min_markers'), value('base_pose.max_residual_m'), self._now_s())
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        # one message per topic, its fixed fields set once; a frame fills in the rest
+        self._joint_state = joint_state(self._core.joints, [math.nan] * len(self._core.joints))
+        self._pose = PoseStamped()
+        self._pose.header.frame_id = self._frame_id
+        self._base_pose_gate = RateGate(value('base_pose.rate_hz'))
         self._joint_states = self.create_publisher(JointState, JOINT_STATES_TOPIC, 10)
         self._base_pose = self.create_publisher(PoseStamped, BASE_POSE_TOPIC, 10)
         self._diagnostics = DiagnosticsTimer(self, value('diagnostics.period_s'),
                                              self._diagnostic_status)
         self._markers = self.create_subscription(
-            PointCloud2, MARKERS_TOPIC, self._on_markers, qos_profile_sensor_data)
+            PointCloud2, MARKERS_TOPIC, self._on_markers, qos_profile_sensor_data, raw=True)
         self.get_logger().info(
             f'estimating {", ".join(self._core.joints)} from {MARKERS_TOPIC} '
             f'(LED ids {geometry.marker_of_point} for points, base LEDs '
@@ -200,6 +202,9 @@ class JointEstimator(Node):
         self._declare('base_pose.max_residual_m', 0.01, _double(
             'reject a base pose fit whose RMS LED residual exceeds this (m)',
             0.0, 10.0, read_only=True))
+        self._declare('base_pose.rate_hz', 50.0, _double(
+            f'most {BASE_POSE_TOPIC} messages per second of capture time (0 = every frame)',
+            0.0, 1000.0, read_only=True))
         self._declare('diagnostics.period_s', 1.0, _double(
             'seconds between status messages on /diagnostics', 0.01, 3600.0, read_only=True))
         self._declare('diagnostics.min_rate_hz', 20.0, _double(
@@ -251,15 +256,15 @@ class JointEstimator(Node):
                 'out_of_order': totals.out_of_order, 'base_lost': totals.base_lost,
                 'time_base_changes': totals.time_base_changes}
 
-    def _on_markers(self, msg: PointCloud2) -> None:
+    def _on_markers(self, data: bytes) -> None:
         try:
-            ids, cond, xyz = marker_arrays(msg)
+            stamp, ids, cond, xyz = marker_frame_from_cdr(data)
         except ValueError as error:
             self._core.reject_malformed()
             self._dropped_malformed(error)
             return
         try:
-            estimate = self._core.estimate(to_seconds(msg.header.stamp), ids, cond, xyz)
+            estimate = self._core.estimate(to_seconds(stamp), ids, cond, xyz)
         except MalformedFrameError as error:
             self._dropped_malformed(error)
             return
@@ -272,16 +277,27 @@ class JointEstimator(Node):
             self.get_logger().warning(
                 'marker stamps stepped back for good: a new time base from '
                 f'{estimate.stamp_s:.6f} s', throttle_duration_sec=5.0)
-        self._joint_states.publish(joint_state(
-            list(estimate.positions), list(estimate.positions.values()),
-            list(estimate.velocities.values()), stamp=msg.header.stamp))
+        state = self._joint_state
+        state.header.stamp = stamp
+        state.position = array('d', estimate.positions.values())
+        state.velocity = array('d', estimate.velocities.values())
+        self._joint_states.publish(state)
         base = estimate.base
-        if base.valid:
-            self._base_pose.publish(_pose(base.x, base.y, base.yaw, msg.header.stamp,
-                                          self._frame_id))
+        if base.valid and self._base_pose_gate.due(stamp_nanoseconds(stamp)):
+            self._publish_base_pose(base.x, base.y, base.yaw, stamp)
         if estimate.untracked:
             self.get_logger().warning(f'untracked LED(s) {list(estimate.untracked)}',
                                       throttle_duration_sec=5.0)
+
+    def _publish_base_pose(self, x: float, y: float, yaw: float, stamp: Any) -> None:
+        """Publish p0 = (x, y) at z = 0 and the yaw as a rotation about z."""
+        pose = self._pose
+        pose.header.stamp = stamp
+        pose.pose.position.x = x
+        pose.pose.position.y = y
+        pose.pose.orientation.w = math.cos(yaw / 2.0)
+        pose.pose.orientation.z = math.sin(yaw / 2.0)
+        self._base_pose.publish(pose)
 
     def _dropped_malformed(self, error: ValueError) -> None:
         self.get_logger().warning(f'dropped a malformed marker frame: {error}',

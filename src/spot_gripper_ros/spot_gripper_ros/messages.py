@@ -4,15 +4,22 @@
 - ``sensor_msgs/JointState``: :func:`joint_state`, :func:`joint_positions`.
 - ``sensor_msgs/PointCloud2`` marker frames (fields x, y, z float32 m, id uint32,
   cond float32; an untracked marker has cond <= 0 and NaN x, y, z): :func:`marker_cloud`,
-  :func:`marker_arrays`. ``sensor_msgs_py`` is not among the Jazzy wheels, so packing is done
-  with a numpy structured dtype built from the ``PointField`` list.
+  :func:`marker_arrays`, and :func:`marker_frame_from_cdr` for a frame taken serialized (a
+  ``raw=True`` subscription). ``sensor_msgs_py`` is not among the Jazzy wheels, so packing is
+  done with a numpy view of five 4-byte words per marker.
+
+Float arrays are handed to messages as ``array.array('d')``: rclpy then checks the type once,
+where a list is checked element by element (about 20 times slower for a 7-joint state).
 """
 
+from array import array
 from collections.abc import Iterable, Mapping, Sequence
 import math
+import struct
 
 from builtin_interfaces.msg import Time
 import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
 # --- stamps -----------------------------------------------------------------------------
@@ -53,12 +60,11 @@ def joint_state(names: Sequence[str], positions: Sequence[float],
     trailing padding that strict CDR readers (rosbags) reject.
     """
     count = len(names)
-    nan = [math.nan] * count
 
-    def floats(values: Sequence[float] | None, field: str) -> list[float]:
+    def floats(values: Sequence[float] | None, field: str) -> array:
         if values is None:
-            return list(nan)
-        values = [float(v) for v in values]
+            return array('d', [math.nan]) * count
+        values = array('d', values)
         if len(values) != count:
             raise ValueError(f'JointState {field}: {len(values)} values for {count} names')
         return values
@@ -154,6 +160,14 @@ def marker_cloud(ids: Sequence[int], cond: Sequence[float], xyz_m: np.ndarray,
     return msg
 
 
+def _marker_arrays_of_words(words: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``(ids, cond, xyz)`` of a (N, 5) float32 word view; NaN where untracked."""
+    cond = words[:, _COND_WORD].copy()
+    xyz = words[:, :3].astype(np.float64)
+    xyz[~(cond > 0)] = np.nan
+    return words[:, _ID_WORD].view(_UINT_WORD).copy(), cond, xyz
+
+
 def marker_arrays(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unpack a marker ``PointCloud2``: ``(ids uint32, cond float32, xyz float64 (N, 3) m)``.
 
@@ -170,7 +184,101 @@ def marker_arrays(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     if len(data) != count * MARKER_DTYPE.itemsize:
         raise ValueError(f'marker cloud: {len(data)} bytes for {count} points')
     words = np.frombuffer(data, dtype=_FLOAT_WORD).reshape(count, _WORDS_PER_MARKER)
-    cond = words[:, _COND_WORD].copy()
-    xyz = words[:, :3].astype(np.float64)
-    xyz[~(cond > 0)] = np.nan
-    return words[:, _ID_WORD].view(_UINT_WORD).copy(), cond, xyz
+    return _marker_arrays_of_words(words)
+
+
+# --- marker frames taken serialized ---------------------------------------------------------
+# A PointCloud2 in CDR (little-endian, as every rmw of the suite writes it): the 4-byte
+# encapsulation header, then header.stamp (int32 sec, uint32 nanosec), header.frame_id
+# (uint32 length with the NUL, the bytes), height and width (uint32, 4-aligned), fields,
+# is_bigendian (uint8), point_step, row_step (uint32, 4-aligned), data (uint32 length, the
+# bytes), is_dense. Alignment counts from the end of the encapsulation header. From ``fields``
+# to ``point_step`` a marker cloud's bytes are always the same but for the padding (which
+# writers leave uninitialised): they are compared under a mask that ignores the padding.
+
+_CDR_LITTLE_ENDIAN = b'\x00\x01'
+_CDR_ORIGIN = 4
+_STAMP_AND_NAME_LENGTH = struct.Struct('<iII')
+_TWO_UINT32 = struct.Struct('<II')
+
+
+def _aligned(position: int) -> int:
+    """Return ``position`` moved up to the next 4-byte boundary of the CDR stream."""
+    return position + (-(position - _CDR_ORIGIN)) % 4
+
+
+def _marker_layout() -> tuple[int, int, int]:
+    """Return (size, bits, mask) of the serialized marker layout, fields to point_step.
+
+    Walked once over the serialization of an empty marker cloud; ``mask`` keeps every byte of
+    a value and drops the padding between them.
+    """
+    data = serialize_message(marker_cloud([], [], np.empty((0, 3)), frame_id=''))
+    start = _aligned(_STAMP_AND_NAME_LENGTH.size + _CDR_ORIGIN + 1) + _TWO_UINT32.size
+    values = [(start, 4)]                                   # the number of fields
+    position = start + 4
+    for _ in _MARKER_POINT_FIELDS:
+        (name_length,) = struct.unpack_from('<I', data, position)
+        values.append((position, 4 + name_length))          # the name
+        position = _aligned(position + 4 + name_length)
+        values += [(position, 4), (position + 4, 1)]        # offset, datatype
+        position = _aligned(position + 5)
+        values.append((position, 4))                        # count
+        position += 4
+    values.append((position, 1))                            # is_bigendian
+    position = _aligned(position + 1)
+    values.append((position, 4))                            # point_step
+    end = position + 4
+    mask = bytearray(end - start)
+    for offset, size in values:
+        mask[offset - start:offset - start + size] = b'\xff' * size
+    bits = int.from_bytes(data[start:end], 'little')
+    mask_bits = int.from_bytes(mask, 'little')
+    return end - start, bits & mask_bits, mask_bits
+
+
+_LAYOUT_SIZE, _LAYOUT_BITS, _LAYOUT_MASK = _marker_layout()
+
+
+def marker_frame_from_cdr(data: bytes) -> tuple[Time, np.ndarray, np.ndarray, np.ndarray]:
+    """Unpack a serialized marker ``PointCloud2``: ``(stamp, ids, cond, xyz)``.
+
+    The stamp and the (N, 5) words are read straight from the CDR bytes when they hold the
+    marker layout in little-endian CDR; anything else is deserialised and read as
+    :func:`marker_arrays` reads a message, so the result (or the ``ValueError``) is the same
+    either way. Bytes that do not deserialise raise ``ValueError``.
+    """
+    words = _marker_words_of_cdr(data)
+    if words is None:
+        try:
+            msg = deserialize_message(data, PointCloud2)
+        except Exception as error:  # noqa: BLE001 - rclpy raises several kinds here
+            raise ValueError(f'not a serialized PointCloud2 ({len(data)} bytes): '
+                             f'{error}') from None
+        return msg.header.stamp, *marker_arrays(msg)
+    sec, nanosec, words = words
+    return Time(sec=sec, nanosec=nanosec), *_marker_arrays_of_words(words)
+
+
+def _marker_words_of_cdr(data: bytes) -> tuple[int, int, np.ndarray] | None:
+    """Return (sec, nanosec, words) of a marker cloud in the expected CDR, else None."""
+    if data[:2] != _CDR_LITTLE_ENDIAN:
+        return None
+    try:
+        sec, nanosec, name_length = _STAMP_AND_NAME_LENGTH.unpack_from(data, _CDR_ORIGIN)
+        start = _aligned(_CDR_ORIGIN + _STAMP_AND_NAME_LENGTH.size + name_length)
+        height, width = _TWO_UINT32.unpack_from(data, start)
+        layout = start + _TWO_UINT32.size
+        end = layout + _LAYOUT_SIZE
+        if int.from_bytes(data[layout:end], 'little') & _LAYOUT_MASK != _LAYOUT_BITS:
+            return None
+        _, size = _TWO_UINT32.unpack_from(data, end)
+    except struct.error:
+        return None
+    count = width * height
+    offset = end + _TWO_UINT32.size
+    if size != count * MARKER_DTYPE.itemsize or len(data) < offset + size + 1:
+        return None
+    words = np.frombuffer(data, dtype=_FLOAT_WORD, count=count * _WORDS_PER_MARKER,
+                          offset=offset).reshape(count, _WORDS_PER_MARKER)
+    return sec, nanosec, words

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
 from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
@@ -146,6 +147,54 @@ def test_a_malformed_cloud_is_dropped_and_counted_and_the_next_frame_works(rig):
     rig.state_at(5.0)
     assert len(rig.states) == 1
     assert rig.node.counters['frames'] == 1
+
+
+def test_bytes_that_are_no_point_cloud_are_dropped_and_counted_and_the_next_frame_works(rig):
+    # the node takes its markers serialized: a writer of garbage reaches it as bytes
+    raw = rig.probe.node.create_publisher(PointCloud2, 'phasespace/markers',
+                                          qos_profile_sensor_data)
+    wait_for(lambda: raw.get_subscription_count() >= 1, TIMEOUT, 'the estimator to match')
+    ids, cond, xyz = marker_frame(BENT, BASE)
+    cut = serialize_message(marker_cloud(ids, cond, xyz, to_stamp(4.0)))[:40]
+    for data in (b'\x00\x01\x00\x00', cut, bytes(range(200))):
+        raw.publish(data)
+    wait_for(lambda: rig.node.counters['malformed'] == 3, TIMEOUT, 'three malformed frames')
+    rig.send(BENT, 5.0)
+    assert joint_positions(rig.state_at(5.0))['elbow'] == pytest.approx(BENT['elbow'],
+                                                                        abs=1e-4)
+    assert rig.node.counters['frames'] == 1
+
+
+def test_a_marker_cloud_serialized_another_way_is_read_the_same(rig):
+    # the fields in their declared order but with count 0 (as some writers send them), and a
+    # long frame_id: not the bytes the fast path expects, so the node deserialises it
+    ids, cond, xyz = marker_frame(BENT, BASE)
+    cloud = marker_cloud(ids, cond, xyz, to_stamp(7.25), frame_id='phasespace_server_table')
+    cloud.fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=0)
+                    for f in cloud.fields]
+    rig.send_cloud(cloud)
+    positions = joint_positions(rig.state_at(7.25))
+    for name in ALL_JOINTS:
+        assert wrap_angle(positions[name] - BENT[name]) == pytest.approx(0.0, abs=1e-4)
+
+
+def test_at_240_hz_the_base_pose_comes_at_its_rate_and_every_joint_state_comes():
+    rig = Rig([Parameter('base_pose.rate_hz', value=50.0)])
+    try:
+        stamps = [10.0 + k / 240.0 for k in range(240)]
+        for stamp in stamps:
+            rig.send(BENT, stamp)
+            rig.state_at(stamp)  # lock-step: no frame is lost
+        assert len(rig.states) == 240
+        wait_for(lambda: len(rig.poses) >= 49, TIMEOUT, 'the base poses of one second')
+        pose_stamps = [to_seconds(m.header.stamp) for m in rig.poses]
+        assert len(pose_stamps) in (50, 51)  # one second, both of its ends included
+        assert pose_stamps[0] == pytest.approx(10.0)
+        assert min(np.diff(pose_stamps)) >= 0.010
+        frame_stamps = {round(stamp, 9) for stamp in stamps}
+        assert {round(stamp, 9) for stamp in pose_stamps} <= frame_stamps  # frames' stamps
+    finally:
+        rig.close()
 
 
 def test_a_frame_stamped_before_the_last_is_dropped_and_counted(rig):

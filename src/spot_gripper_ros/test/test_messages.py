@@ -9,9 +9,15 @@ message and the same arrays back, through a real serialise/deserialise as a subs
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import PointCloud2, PointField
+from sensor_msgs.msg import JointState, PointCloud2, PointField
 
-from spot_gripper_ros.messages import marker_arrays, marker_cloud, to_stamp
+from spot_gripper_ros.messages import (
+    joint_state,
+    marker_arrays,
+    marker_cloud,
+    marker_frame_from_cdr,
+    to_stamp,
+)
 
 LAYOUT = np.dtype({'names': ['x', 'y', 'z', 'id', 'cond'],
                    'formats': ['<f4', '<f4', '<f4', '<u4', '<f4'],
@@ -106,3 +112,59 @@ def test_a_cloud_of_another_layout_or_size_is_refused():
         marker_arrays(other)
     with pytest.raises(ValueError, match='2 ids, 1 cond, 2 points'):
         marker_cloud([1, 2], [1.0], np.zeros((2, 3)))
+
+
+def _same_arrays(left, right):
+    for a, b in zip(left, right, strict=True):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize('frame_id', ['', 'p', 'ph', 'phasespace', 'phasespace_table_frame'])
+@pytest.mark.parametrize('frame', list(frames()), ids=lambda f: f'{len(f[0])}_markers')
+def test_a_serialized_frame_reads_as_the_deserialised_message(frame, frame_id):
+    # every frame_id length puts the words at another padding of the CDR stream
+    ids, cond, xyz = frame
+    stamp = to_stamp(1234.5678)
+    data = serialize_message(reference_cloud(ids, cond, xyz, stamp, frame_id))
+    read_stamp, *arrays = marker_frame_from_cdr(data)
+    assert (read_stamp.sec, read_stamp.nanosec) == (stamp.sec, stamp.nanosec)
+    _same_arrays(arrays, marker_arrays(deserialize_message(data, PointCloud2)))
+
+
+def test_a_serialized_cloud_of_another_encoding_reads_or_fails_as_the_message_does():
+    msg = reference_cloud([1, 2], [1.0, 0.0], np.ones((2, 3)), to_stamp(3.0), 'phasespace')
+    counted = deserialize_message(serialize_message(msg), PointCloud2)
+    for field in counted.fields:
+        field.count = 0  # some writers leave count 0: not the expected bytes, still markers
+    stamp, *arrays = marker_frame_from_cdr(serialize_message(counted))
+    assert stamp.sec == 3
+    _same_arrays(arrays, marker_arrays(msg))
+    for change, match in ((lambda m: setattr(m, 'is_bigendian', True), 'not a marker cloud'),
+                          (lambda m: setattr(m.fields[4], 'name', 'intensity'),
+                           'not a marker cloud'),
+                          (lambda m: setattr(m, 'width', 3), '40 bytes for 3 points')):
+        other = deserialize_message(serialize_message(msg), PointCloud2)
+        change(other)
+        with pytest.raises(ValueError, match=match):
+            marker_arrays(other)
+        with pytest.raises(ValueError, match=match):
+            marker_frame_from_cdr(serialize_message(other))
+
+
+@pytest.mark.parametrize('cut', [0, 3, 4, 20, 60, -30, -1])
+def test_serialized_bytes_that_are_no_point_cloud_are_a_value_error(cut):
+    data = serialize_message(marker_cloud([1, 2], [1.0, 1.0], np.zeros((2, 3))))
+    with pytest.raises(ValueError):
+        marker_frame_from_cdr(data[:cut])
+
+
+def test_a_joint_state_serializes_as_one_built_from_lists():
+    names = ['a', 'b', 'c']
+    built = joint_state(names, [1, 2.5, -3.0], [0.0, float('nan'), 1e300], stamp=to_stamp(2.0))
+    listed = JointState(name=names, position=[1.0, 2.5, -3.0],
+                        velocity=[0.0, float('nan'), 1e300], effort=[float('nan')] * 3)
+    listed.header.stamp = to_stamp(2.0)
+    assert serialize_message(built) == serialize_message(listed)
+    with pytest.raises(ValueError, match='position: 2 values for 3 names'):
+        joint_state(names, [1.0, 2.0])
