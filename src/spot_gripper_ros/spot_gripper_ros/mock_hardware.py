@@ -7,7 +7,9 @@ by ``actuator_bank/command`` and publishes what the real devices would:
   with the capture time) from the forward kinematics, with optional marker noise and
   occlusion bursts;
 - ``actuator_bank/state`` (``sensor_msgs/JointState``): servo position and velocity
-  (joint-equivalent rad, rad/s) and load (fraction of max);
+  (joint-equivalent rad, rad/s) and load (fraction of max), stamped like the frame, at most
+  ``servo_state.rate_hz`` per second of the frames' time (default 50 Hz, the paper's frame
+  rate: every frame at 50 Hz or below; 0 = every frame);
 - ``/clock`` in ``sim`` and ``lockstep`` time (run the other nodes with ``use_sim_time``);
 - ``/diagnostics`` once a second (wall time); in real time it includes
   ``command_latency_ms``, "p50 / p99 / max" over that second of (command received - capture
@@ -64,7 +66,7 @@ from spot_gripper.mock_robot import MockRobot, Occlusion
 from spot_gripper.phasespace import StreamEmulator
 from spot_gripper.plant import load_plant_parameters
 from spot_gripper.stamps import stamp_nanoseconds
-from spot_gripper.stepping import FrameStepper
+from spot_gripper.stepping import FrameStepper, RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
@@ -123,6 +125,7 @@ class MockHardware(Node):
             self._step_plant, self._reference_expected, p['lockstep.timeout_s'],
             p['lockstep.startup_timeout_s'])
         self._wall_start = time.monotonic()
+        self._servo_state_gate = RateGate(p['servo_state.rate_hz'])
 
         self.devices: _Devices | None = None
         if self.mode == 'devices':
@@ -176,6 +179,8 @@ class MockHardware(Node):
             ('base_pose.y', 1.2, 'platform base point y on the table (m)', {}),
             ('base_pose.yaw_deg', 0.0, 'platform yaw on the table (deg)', {}),
             ('frame_id', 'phasespace', 'frame of the marker clouds', {}),
+            ('servo_state.rate_hz', 50.0, 'most actuator_bank/state messages per second of '
+             'frame time (0 = every frame)', {'floating_point_range': _float_range(0.0, 960.0)}),
             ('lockstep.timeout_s', 0.5, 'wall time to wait for an answer before stepping on',
              {'floating_point_range': _float_range(0.001, 60.0)}),
             ('lockstep.wait_for_reference', True,
@@ -267,11 +272,12 @@ class MockHardware(Node):
         stamp = self._stamp()
         _, ids, cond, xyz = self.robot.marker_frame()
         self._markers.publish(marker_cloud(ids, cond, xyz, stamp=stamp, frame_id=self.frame_id))
-        servo = self.robot.servo_state()
-        names = list(servo)
-        self._state.publish(joint_state(
-            names, [servo[n][0] for n in names], [servo[n][1] for n in names],
-            [servo[n][2] for n in names], stamp=stamp))
+        if self._servo_state_gate.due(stamp_nanoseconds(stamp)):
+            servo = self.robot.servo_state()
+            names = list(servo)
+            self._state.publish(joint_state(
+                names, [servo[n][0] for n in names], [servo[n][1] for n in names],
+                [servo[n][2] for n in names], stamp=stamp))
         self.counts['frames'] += 1
 
     def _diagnostic_status(self) -> DiagnosticStatus:
