@@ -48,7 +48,7 @@ import math
 import sys
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -78,15 +78,18 @@ from spot_gripper.controllers import (
 )
 from spot_gripper.controllers.loop import JointLoop
 from spot_gripper.joints import GRIPPER_JOINTS
-from spot_gripper_ros.messages import joint_positions, joint_state, to_seconds
+from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
+from spot_gripper_ros.messages import SerializedJointState, joint_positions, to_seconds
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import accept_integers_for_floats, start_up_values
+from spot_gripper_ros.suite_description import (
+    COMMAND_TOPIC,
+    JOINT_STATES_TOPIC,
+    REFERENCE_TOPIC,
+    SERVO_STATE_TOPIC,
+)
 
 NODE_NAME = 'joint_controller'
-MEASUREMENT_TOPIC = 'joint_states'
-REFERENCE_TOPIC = 'gripper/reference'
-COMMAND_TOPIC = 'actuator_bank/command'
-SERVO_STATE_TOPIC = 'actuator_bank/state'
 
 _PARAMETER_TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,
@@ -172,23 +175,25 @@ class JointController(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self._commands = self.create_publisher(JointState, COMMAND_TOPIC, 10)
-        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # the commands' serialized templates, one per set of commanded joints
+        self._command_templates: dict[tuple[str, ...], SerializedJointState] = {}
         self._state_publishers: dict[str, Any] = {}
         if self._debug:
             self._create_state_publishers()
-        self.create_subscription(JointState, MEASUREMENT_TOPIC, self._on_measurement,
+        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_measurement,
                                  qos_profile_sensor_data)
         self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
                                  qos_profile_sensor_data)
         self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,
                                  qos_profile_sensor_data)
         self.create_service(SetBool, '~/enable', self._on_enable)
-        self.create_timer(float(self.get_parameter('diagnostics_period').value),
-                          self._publish_diagnostics)
+        self._diagnostics = DiagnosticsTimer(
+            self, float(self.get_parameter('diagnostics_period').value),
+            self._diagnostic_statuses)
         laws = ', '.join(f'{j}: {self._loops[j].kind}' for j in self._joints)
         self.get_logger().info(
             f'controlling {laws}; controllers {"ON" if self._enabled else "OFF"}; '
-            f'{MEASUREMENT_TOPIC} -> {COMMAND_TOPIC}; until a reference arrives on '
+            f'{JOINT_STATES_TOPIC} -> {COMMAND_TOPIC}; until a reference arrives on '
             f'{REFERENCE_TOPIC} each joint holds its first measured position; each joint '
             f'starts from its servo position on {SERVO_STATE_TOPIC} (else the measured one)')
 
@@ -365,7 +370,7 @@ class JointController(Node):
         dt = None if self._last_stamp is None else stamp - self._last_stamp
         if dt is not None and dt <= 0.0:
             self.get_logger().warning(
-                f'{MEASUREMENT_TOPIC}: stamp {stamp:.6f} s does not advance; command held',
+                f'{JOINT_STATES_TOPIC}: stamp {stamp:.6f} s does not advance; command held',
                 throttle_duration_sec=5.0)
         else:
             self._last_stamp = stamp
@@ -402,7 +407,14 @@ class JointController(Node):
                     f'{loop.last_reference:.4f} rad', throttle_duration_sec=5.0)
             if self._debug:
                 self._publish_state(joint, loop)
-        self._commands.publish(joint_state(names, commands, stamp=msg.header.stamp))
+        self._publish_command(tuple(names), commands, msg.header.stamp)
+
+    def _publish_command(self, names: tuple[str, ...], commands: list[float], stamp) -> None:
+        """Publish the command as bytes: its joints' template with stamp and positions."""
+        template = self._command_templates.get(names)
+        if template is None:
+            template = self._command_templates[names] = SerializedJointState(names)
+        self._commands.publish(template.serialize(stamp, commands))
 
     def _reference(self, joint: str, measurement: float) -> float:
         if joint in self._references:
@@ -421,31 +433,30 @@ class JointController(Node):
         msg.data = [float(v) for v in state.values()]
         self._state_publishers[joint].publish(msg)
 
-    def _publish_diagnostics(self) -> None:
+    def _diagnostic_statuses(self) -> list[DiagnosticStatus]:
         now = self.get_clock().now()
         elapsed = (now - self._window_start).nanoseconds * 1e-9
         if elapsed > 0.0:
             self._rate_hz = self._window_measurements / elapsed
         self._window_start = now
         self._window_measurements = 0
-        array = DiagnosticArray()
-        array.header.stamp = now.to_msg()
+        statuses = []
         for joint in self._joints:
             loop = self._loops[joint]
             counters = loop.law.counters
             on = self._enabled and loop.enabled_here
-            level = DiagnosticStatus.OK
+            level = 'ok'
             message = f'{loop.kind} {"ON" if on else "OFF (pass-through)"}'
             window = (counters.saturated, counters.held, loop.reference_clipped)
             previous = self._diagnosed.get(joint, (0, 0, 0))
             self._diagnosed[joint] = window
             if self._measurements == 0:
-                level, message = DiagnosticStatus.WARN, message + f'; no {MEASUREMENT_TOPIC}'
+                level, message = 'warn', message + f'; no {JOINT_STATES_TOPIC}'
             elif window[2] > previous[2]:
-                level = DiagnosticStatus.WARN
+                level = 'warn'
                 message += '; references outside the limits clipped since the last report'
             elif window[0] > previous[0] or window[1] > previous[1]:
-                level = DiagnosticStatus.WARN
+                level = 'warn'
                 message += '; commands saturated or held since the last report (see counts)'
             values = {
                 'type': loop.kind, 'enabled': str(on), 'loop_rate_hz': f'{self._rate_hz:.2f}',
@@ -457,11 +468,9 @@ class JointController(Node):
                 'clipped_references': str(loop.reference_clipped),
                 'last_command_rad': f'{loop.last_command}',
             }
-            array.status.append(DiagnosticStatus(
-                level=level, name=f'{self.get_name()}: {joint}', hardware_id=joint,
-                message=message,
-                values=[KeyValue(key=k, value=v) for k, v in values.items()]))
-        self._diagnostics.publish(array)
+            statuses.append(diagnostic_status(f'{self.get_name()}: {joint}', joint, level,
+                                              message, values))
+        return statuses
 
 
 def main(args: list[str] | None = None) -> None:

@@ -80,6 +80,49 @@ def joint_state(names: Sequence[str], positions: Sequence[float],
     return msg
 
 
+class SerializedJointState:
+    """A ``JointState`` of fixed names serialized once; each message patches stamp and positions.
+
+    :meth:`serialize` returns the CDR bytes of ``joint_state(names, positions, stamp=stamp)``
+    (velocity and effort NaN, frame_id empty) for a ``publish(bytes)``, without building a
+    message: the template's bytes with the stamp and the float64 positions written in place.
+    """
+
+    _STAMP = struct.Struct('<iI')
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = tuple(names)
+        self._positions = struct.Struct(f'<{len(self.names)}d')
+        template = serialize_message(joint_state(self.names, [math.nan] * len(self.names)))
+        self._bytes = bytearray(template)
+        self._positions_at = self._walk_to_positions()
+        # the walk is checked once against a real deserialisation
+        check = [float(i) + 0.5 for i in range(len(self.names))]
+        msg = deserialize_message(self.serialize(Time(sec=1, nanosec=2), check), JointState)
+        if list(msg.position) != check or (msg.header.stamp.sec, msg.header.stamp.nanosec) != (
+                1, 2) or tuple(msg.name) != self.names:
+            raise RuntimeError('the JointState template does not serialize as CDR expects')
+
+    def _walk_to_positions(self) -> int:
+        """Return where the position values start: after stamp, frame_id, names, the count."""
+        data = self._bytes
+        (frame_id_length,) = struct.unpack_from('<I', data, _CDR_ORIGIN + self._STAMP.size)
+        position = _aligned(_CDR_ORIGIN + self._STAMP.size + 4 + frame_id_length)
+        (count,) = struct.unpack_from('<I', data, position)
+        position += 4
+        for _ in range(count):
+            (length,) = struct.unpack_from('<I', data, position)
+            position = _aligned(position + 4 + length)
+        position += 4  # the number of positions
+        return position + (-(position - _CDR_ORIGIN)) % 8
+
+    def serialize(self, stamp: Time, positions: Sequence[float]) -> bytes:
+        """Return the serialized message stamped ``stamp`` with ``positions`` (rad)."""
+        self._STAMP.pack_into(self._bytes, _CDR_ORIGIN, stamp.sec, stamp.nanosec)
+        self._positions.pack_into(self._bytes, self._positions_at, *positions)
+        return bytes(self._bytes)
+
+
 def joint_positions(msg: JointState) -> dict[str, float]:
     """Return ``{name: position}`` of a ``JointState`` (NaN where a position is missing)."""
     positions = list(msg.position)

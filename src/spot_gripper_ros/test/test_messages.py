@@ -12,6 +12,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
 from spot_gripper_ros.messages import (
+    SerializedJointState,
     joint_state,
     marker_arrays,
     marker_cloud,
@@ -168,3 +169,26 @@ def test_a_joint_state_serializes_as_one_built_from_lists():
     assert serialize_message(built) == serialize_message(listed)
     with pytest.raises(ValueError, match='position: 2 values for 3 names'):
         joint_state(names, [1.0, 2.0])
+
+
+@pytest.mark.parametrize('names', [(), ('left_proximal',),
+                                   ('left_proximal', 'left_distal', 'right_proximal',
+                                    'right_distal'), ('a', 'bc', 'def', 'ghij', 'klmno')])
+def test_a_serialized_joint_state_is_the_message_it_replaces(names):
+    # every name length pads the float64 positions differently
+    template = SerializedJointState(names)
+    rng = np.random.default_rng(len(names))
+    for seconds in (0.0, 1.5, 1797317409.816419239):
+        stamp = to_stamp(seconds)
+        positions = list(rng.normal(0.0, 1.0, len(names)))
+        if names:
+            positions[0] = float('nan')  # a NaN command goes through as NaN
+        sent = deserialize_message(template.serialize(stamp, positions), JointState)
+        built = joint_state(names, positions, stamp=stamp)
+        # rclpy's own serialisation of the message, read back the same way
+        expected = deserialize_message(serialize_message(built), JointState)
+        assert sent.header == expected.header
+        assert sent.name == expected.name == list(names)
+        for field in ('position', 'velocity', 'effort'):
+            np.testing.assert_array_equal(getattr(sent, field), getattr(expected, field))
+        assert len(template.serialize(stamp, positions)) == len(serialize_message(built))
