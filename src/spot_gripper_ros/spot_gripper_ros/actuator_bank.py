@@ -22,9 +22,11 @@ Topics:
   one publisher is matched on the topic: a second commander (another controller, a mock
   suite on the lab network) is an ERROR on ``/diagnostics``, every goal is set to the
   measured position, and commands (from either) are refused until only one remains;
-- publishes ``actuator_bank/state`` (``sensor_msgs/JointState``) every cycle while active:
-  servo position in joint-equivalent rad, velocity in joint-equivalent rad/s, effort = load as
-  a fraction of the maximum; NaN for a servo that did not answer that cycle;
+- publishes ``actuator_bank/state`` (``sensor_msgs/JointState``) while active, from the
+  cycle's read, at most ``state_rate`` per second (default 50 Hz, the paper's frame rate;
+  0 = every cycle; the state is read every cycle whatever the rate): servo position in
+  joint-equivalent rad, velocity in joint-equivalent rad/s, effort = load as a fraction of the
+  maximum; NaN for a servo that did not answer that cycle;
 - publishes ``/diagnostics`` every ``diagnostics_period`` s: per servo the temperature,
   voltage, hardware-error bits, torque, timeouts, CRC errors, faults and recoveries; for the
   bank the port, connection, lifecycle state and the command watchdog.
@@ -53,7 +55,7 @@ Parameters (``config/actuator_bank.yaml`` is the robot's file): ``port``, ``baud
 ``profile_acceleration``, ``bus_watchdog``, ``latency_timer_ms``, ``shutdown_on_overload``,
 ``recovery.action``, ``recovery.max_attempts``, ``recovery.reset_after``,
 ``recovery.boot_timeout`` (all read-only); ``command_timeout`` and ``watchdog_action``
-(change at run time); ``update_rate``, ``diagnostics_period``, ``autostart``,
+(change at run time); ``update_rate``, ``state_rate``, ``diagnostics_period``, ``autostart``,
 ``reconnect_period`` (read-only). An unknown key or a bad value fails at start-up naming it.
 """
 
@@ -64,7 +66,7 @@ import math
 import sys
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -92,17 +94,20 @@ from spot_gripper.dynamixel.bank import (
     PortLost,
 )
 from spot_gripper.dynamixel.watchdog import WATCHDOG_ACTIONS, CommandWatchdog
+from spot_gripper.stepping import RateGate
+from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import joint_positions, joint_state
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import accept_integers_for_floats, start_up_values
+from spot_gripper_ros.suite_description import COMMAND_TOPIC, SERVO_STATE_TOPIC
 
 NODE_NAME = 'actuator_bank'
-COMMAND_TOPIC = 'actuator_bank/command'
-STATE_TOPIC = 'actuator_bank/state'
 
 # The node's own parameters: name -> (kind, default, description, (min, max) or None)
 NODE_PARAMETERS: dict[str, tuple[type, Any, str, tuple[float, float] | None]] = {
     'update_rate': (float, 100.0, 'state read / watchdog cycle rate, Hz', (1.0, 1000.0)),
+    'state_rate': (float, 50.0, f'most {SERVO_STATE_TOPIC} messages per second, Hz (0 = every '
+                   'cycle)', (0.0, 1000.0)),
     'diagnostics_period': (float, 1.0, 'period of /diagnostics, s', (0.01, 60.0)),
     'autostart': (bool, False, 'configure and activate at start (retrying while the bus is '
                   'missing); false keeps the servos limp until activated', None),
@@ -201,8 +206,8 @@ class ActuatorBankNode(LifecycleNode):
 
         self.add_pre_set_parameters_callback(self._coerce_numbers)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._state = self.create_lifecycle_publisher(JointState, STATE_TOPIC, 10)
+        self._state = self.create_lifecycle_publisher(JointState, SERVO_STATE_TOPIC, 10)
+        self._state_gate = RateGate(float(self._value('state_rate')))
         self._command_subscription = self.create_subscription(
             JointState, COMMAND_TOPIC, self._on_command, qos_profile_sensor_data)
         for joint in self.config.joints:
@@ -210,8 +215,8 @@ class ActuatorBankNode(LifecycleNode):
                                 functools.partial(self._on_reset, joint.name))
         self.create_timer(1.0 / float(self._value('update_rate')), self._cycle,
                           clock=self._steady)
-        self.create_timer(float(self._value('diagnostics_period')), self._publish_diagnostics,
-                          clock=self._steady)
+        self._diagnostics = DiagnosticsTimer(self, float(self._value('diagnostics_period')),
+                                             self._diagnostic_statuses, clock=self._steady)
         joints = ', '.join(f'{j.name}: id {j.servo_id}' for j in self.config.joints)
         self.get_logger().info(
             f'MX-28 bank on {self.config.port} at {self.config.baud_rate} baud, Protocol '
@@ -429,9 +434,10 @@ class ActuatorBankNode(LifecycleNode):
         try:
             reading = bank.read_state(now)
             if self.active:
-                self._publish(self._state, joint_state(
-                    reading.names, reading.positions, reading.velocities, reading.efforts,
-                    stamp=self.get_clock().now().to_msg()))
+                if self._state_gate.due(round(now * 1e9)):
+                    self._publish(self._state, joint_state(
+                        reading.names, reading.positions, reading.velocities, reading.efforts,
+                        stamp=self.get_clock().now().to_msg()))
                 self._second_commander_seen()
                 if self.watchdog.poll(now):
                     self._on_watchdog()
@@ -574,35 +580,32 @@ class ActuatorBankNode(LifecycleNode):
 
     # --- diagnostics --------------------------------------------------------------------
 
-    def _publish_diagnostics(self) -> None:
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status.append(self._bank_status())
+    def _diagnostic_statuses(self) -> list[DiagnosticStatus]:
+        statuses = [self._bank_status()]
         if self.bank is not None:
-            array.status.extend(self._servo_status(s) for s in self.bank.servos)
-        self._publish(self._diagnostics, array)
+            statuses.extend(self._servo_status(s) for s in self.bank.servos)
+        return statuses
 
     def _bank_status(self) -> DiagnosticStatus:
         bank = self.bank
-        status = DiagnosticStatus(name=f'{NODE_NAME}: bus', hardware_id=self.config.port)
         lifecycle = 'active' if self.active else ('inactive' if bank else 'unconfigured')
         publishers = self.command_publishers()
         if bank is None:
-            status.level = DiagnosticStatus.WARN if self._autostart else DiagnosticStatus.OK
-            status.message = self._last_configure_error or 'unconfigured'
+            level = DiagnosticStatus.WARN if self._autostart else DiagnosticStatus.OK
+            message = self._last_configure_error or 'unconfigured'
         elif not bank.connected:
-            status.level = DiagnosticStatus.ERROR
-            status.message = 'port lost; reconnecting'
+            level = DiagnosticStatus.ERROR
+            message = 'port lost; reconnecting'
         elif publishers > 1:
-            status.level = DiagnosticStatus.ERROR
-            status.message = (f'{publishers} publishers on {COMMAND_TOPIC}: holding position '
-                              f'until only one remains')
+            level = DiagnosticStatus.ERROR
+            message = (f'{publishers} publishers on {COMMAND_TOPIC}: holding position '
+                       f'until only one remains')
         elif self.watchdog.expired:
-            status.level = DiagnosticStatus.WARN
-            status.message = f'command watchdog: {self._watchdog_action}'
+            level = DiagnosticStatus.WARN
+            message = f'command watchdog: {self._watchdog_action}'
         else:
-            status.level = DiagnosticStatus.OK
-            status.message = lifecycle
+            level = DiagnosticStatus.OK
+            message = lifecycle
         values = {
             'lifecycle': lifecycle,
             'protocol': f'{self.config.protocol_version}',
@@ -626,41 +629,38 @@ class ActuatorBankNode(LifecycleNode):
                 'port_losses': str(bank.port_losses),
                 'reconnects': str(bank.reconnects),
             })
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        return status
+        return diagnostic_status(f'{NODE_NAME}: bus', self.config.port, level, message, values)
 
     def _servo_status(self, servo) -> DiagnosticStatus:
         protocol = self.config.protocol_version
-        status = DiagnosticStatus(name=f'{NODE_NAME}: {servo.joint}',
-                                  hardware_id=f'MX-28 id {servo.servo_id} on {self.config.port}')
         errors = servo.error_names(protocol)
         if servo.state == GIVEN_UP:
-            status.level = DiagnosticStatus.ERROR
-            status.message = (f'given up, torque off: {servo.last_fault}; re-arm with '
-                              f'{self.get_fully_qualified_name()}/{servo.joint}/reset '
-                              f'(std_srvs/Trigger) or deactivate and activate')
+            level = DiagnosticStatus.ERROR
+            message = (f'given up, torque off: {servo.last_fault}; re-arm with '
+                       f'{self.get_fully_qualified_name()}/{servo.joint}/reset '
+                       f'(std_srvs/Trigger) or deactivate and activate')
         elif servo.state == RECOVERING:
-            status.level = DiagnosticStatus.WARN
-            status.message = f'recovering: {servo.last_fault}'
+            level = DiagnosticStatus.WARN
+            message = f'recovering: {servo.last_fault}'
         elif servo.consecutive_failures >= 5:
-            status.level = DiagnosticStatus.ERROR
-            status.message = f'not answering ({servo.consecutive_failures} reads)'
+            level = DiagnosticStatus.ERROR
+            message = f'not answering ({servo.consecutive_failures} reads)'
         elif errors:
-            status.level = DiagnosticStatus.ERROR
-            status.message = 'hardware error: ' + ', '.join(errors)
+            level = DiagnosticStatus.ERROR
+            message = 'hardware error: ' + ', '.join(errors)
         elif servo.consecutive_failures:
-            status.level = DiagnosticStatus.WARN
-            status.message = 'missed a read'
+            level = DiagnosticStatus.WARN
+            message = 'missed a read'
         elif servo.temperature_c >= TEMPERATURE_WARN_C:
-            status.level = DiagnosticStatus.WARN
-            status.message = f'hot: {servo.temperature_c:.0f} degC'
+            level = DiagnosticStatus.WARN
+            message = f'hot: {servo.temperature_c:.0f} degC'
         elif math.isfinite(servo.voltage_v) and \
                 not VOLTAGE_OK_V[0] <= servo.voltage_v <= VOLTAGE_OK_V[1]:
-            status.level = DiagnosticStatus.WARN
-            status.message = f'supply {servo.voltage_v:.1f} V outside {VOLTAGE_OK_V} V'
+            level = DiagnosticStatus.WARN
+            message = f'supply {servo.voltage_v:.1f} V outside {VOLTAGE_OK_V} V'
         else:
-            status.level = DiagnosticStatus.OK
-            status.message = 'ok'
+            level = DiagnosticStatus.OK
+            message = 'ok'
         values = {
             'state': servo.state,
             'torque_enabled': str(servo.torque_enabled).lower(),
@@ -682,8 +682,9 @@ class ActuatorBankNode(LifecycleNode):
             'model_number': str(servo.model_number),
             'firmware': str(servo.firmware),
         }
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        return status
+        return diagnostic_status(f'{NODE_NAME}: {servo.joint}',
+                                 f'MX-28 id {servo.servo_id} on {self.config.port}', level,
+                                 message, values)
 
 
 def _check_bus_watchdog(config: BankConfig, update_rate_hz: float) -> None:

@@ -67,6 +67,7 @@ from spot_gripper.phasespace import StreamEmulator
 from spot_gripper.plant import load_plant_parameters
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import FrameStepper, RateGate
+from spot_gripper_ros.actuator_bank import NODE_PARAMETERS as BANK_NODE_PARAMETERS
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
@@ -353,7 +354,7 @@ class _Devices:
 
 
 # actuator_bank parameters that are the node's, not the bank's
-_BANK_NODE_KEYS = ('update_rate', 'diagnostics_period', 'autostart', 'reconnect_period')
+_BANK_NODE_KEYS = tuple(BANK_NODE_PARAMETERS)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -14,10 +14,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import dynamixel_sdk as sdk
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -27,7 +27,8 @@ from spot_gripper.dynamixel.control_table import RAD_PER_TICK
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
 from spot_gripper.dynamixel.port import BusPort
 from spot_gripper_ros.actuator_bank import ActuatorBankNode
-from spot_gripper_ros.messages import joint_state
+from spot_gripper_ros.executors import make_executor
+from spot_gripper_ros.messages import joint_state, to_seconds
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
 from spot_gripper_ros.testing import Probe, wait_for
 
@@ -63,7 +64,7 @@ class RunningNode:
         except BaseException:
             rclpy.shutdown(context=self.context)
             raise
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(context=self.context)  # the suite's executor
         self.executor.add_node(self.node)
         self._running = True
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -139,6 +140,23 @@ def servo_diagnostics(messages: list, joint: str) -> list[dict]:
                 found.append({'level': status.level, 'message': status.message,
                               **{kv.key: kv.value for kv in status.values}})
     return found
+
+
+def test_the_servo_state_comes_at_state_rate_while_the_cycle_runs_faster(bus, probe):
+    # cycles at 200 Hz, the state at 50 Hz
+    node = start(bus, update_rate=200.0, state_rate=50.0, autostart=True)
+    try:
+        states = probe.subscribe('actuator_bank/state', JointState)
+        wait_for(lambda: len(states) >= 150, 30.0, '150 servo states')
+        reads = node.node.bank.state_reads
+    finally:
+        node.close()
+    # stamped when published, after the cycle's bus read: a gap may be shorter than the
+    # gate's, the rate over the run is not
+    stamps = np.array([to_seconds(m.header.stamp) for m in states])
+    assert (len(stamps) - 1) / (stamps[-1] - stamps[0]) < 60.0
+    assert np.median(np.diff(stamps)) > 0.015
+    assert reads > len(states)  # the state is read every cycle, published at its rate
 
 
 @pytest.mark.parametrize('protocol', [2.0, 1.0], ids=['protocol2', 'protocol1'])
