@@ -1,8 +1,10 @@
 """Helpers for node and system tests: a private-context probe node and DDS isolation.
 
-:class:`Probe` is a node in its own rclpy context spinning in a background thread; tests use it
-to publish, subscribe and call services, and wait on conditions with bounded timeouts instead
-of sleeps. :func:`isolated_domain` gives each test its own DDS domain on loopback.
+:class:`Probe` is a node in its own rclpy context spinning in a background thread on the
+suite's executor (:func:`spot_gripper_ros.executors.make_executor`: events unless
+``$SPOT_GRIPPER_EXECUTOR`` or ``executor`` says ``single``); tests use it to publish,
+subscribe and call services, host nodes under test, and wait on conditions with bounded
+timeouts instead of sleeps. :func:`isolated_domain` gives each test its own DDS domain on loopback.
 """
 
 from collections.abc import Callable
@@ -14,8 +16,9 @@ from typing import Any
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+
+from spot_gripper_ros.executors import make_executor
 
 _domains = itertools.count()
 
@@ -52,14 +55,16 @@ class Probe:
     """A test node in a private context, spun by a background thread.
 
     Use as a context manager. Messages received by :meth:`subscribe` are appended to the list it
-    returns. ``domain_id`` defaults to ``$ROS_DOMAIN_ID``.
+    returns. ``domain_id`` defaults to ``$ROS_DOMAIN_ID``; ``executor`` is the kind of
+    :func:`~spot_gripper_ros.executors.make_executor` (default: the suite's).
     """
 
-    def __init__(self, name: str = 'test_probe', domain_id: int | None = None) -> None:
+    def __init__(self, name: str = 'test_probe', domain_id: int | None = None,
+                 executor: str | None = None) -> None:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(executor, self.context)
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
         self._hosted: list[Node] = []
