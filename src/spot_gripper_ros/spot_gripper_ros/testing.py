@@ -1,10 +1,12 @@
 """Helpers for node and system tests: a private-context probe node and DDS isolation.
 
-:class:`Probe` is a node in its own rclpy context spinning in a background thread on the
-suite's executor (:func:`spot_gripper_ros.executors.make_executor`: events unless
-``$SPOT_GRIPPER_EXECUTOR`` or ``executor`` says ``single``); tests use it to publish,
-subscribe and call services, host nodes under test, and wait on conditions with bounded
-timeouts instead of sleeps. :func:`isolated_domain` gives each test its own DDS domain on loopback.
+:class:`Probe` is a node in its own rclpy context spinning in a background thread on an
+executor of :func:`spot_gripper_ros.executors.make_executor` (rclpy's default one unless
+``executor`` says ``events``: as a listener of a lockstep suite running flat out, the events
+executor of rclpy 7.1 was seen to lose messages the default one keeps); tests use it to
+publish, subscribe and call services, host nodes under test, and wait on conditions with
+bounded timeouts instead of sleeps. :func:`isolated_domain` gives each test its own DDS
+domain on loopback.
 """
 
 from collections.abc import Callable
@@ -56,11 +58,11 @@ class Probe:
 
     Use as a context manager. Messages received by :meth:`subscribe` are appended to the list it
     returns. ``domain_id`` defaults to ``$ROS_DOMAIN_ID``; ``executor`` is the kind of
-    :func:`~spot_gripper_ros.executors.make_executor` (default: the suite's).
+    :func:`~spot_gripper_ros.executors.make_executor` (``single`` or ``events``).
     """
 
     def __init__(self, name: str = 'test_probe', domain_id: int | None = None,
-                 executor: str | None = None) -> None:
+                 executor: str = 'single') -> None:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node(name, context=self.context)
