@@ -23,7 +23,9 @@ from spot_gripper_ros.processes import NodeProcess
 from spot_gripper_ros.testing import Probe, wait_for
 
 JOINT = 'left_proximal'
-QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+# deep enough to hold a whole lockstep run: the suite runs flat out, and the probe may hear it
+# late but must not lose what it heard
+QOS = QoSProfile(depth=30000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
 
 
 def stamp_s(msg) -> float:
@@ -38,20 +40,29 @@ def sim_time(messages) -> float:
     return stamp_s(messages[-1]) if messages else 0.0
 
 
-def start_suite(controller: str, duration_s: float = 500.0, mock: dict | None = None,
-                tmp_path=None) -> Bringup:
+def start_suite(controller: str, probe: Probe, duration_s: float = 500.0,
+                mock: dict | None = None, tmp_path=None) -> Bringup:
+    """Start the suite in lockstep so that ``probe`` hears it from t = 0.
+
+    The mock waits for two marker subscribers (the estimator and the probe) before its first
+    frame; the probe subscribes the markers only once each of its other subscriptions has
+    matched a publisher, so no topic it listens to starts before it hears it.
+    """
     nodes = bringup_nodes(controller, 'straight', 'hold', use_mock_hardware=True,
                           time_mode='lockstep', seed=3, duration_s=duration_s)
-    # the mock waits for the test's probe too (lockstep_probe), so it hears the run from t = 0
     nodes[0].parameters.update({'lockstep.marker_subscribers': 2, **(mock or {})})
-    return Bringup(nodes, log_dir=tmp_path).start()
-
-
-def lockstep_probe() -> Probe:
-    """Return a probe that the lockstep mock waits for: it subscribes the markers too."""
-    probe = Probe()
-    probe.subscribe('phasespace/markers', PointCloud2, QOS)
-    return probe
+    bringup = Bringup(nodes, log_dir=tmp_path).start()
+    try:
+        subscriptions = list(probe.node.subscriptions)
+        wait_for(lambda: all(s.get_publisher_count() > 0 for s in subscriptions), 60.0,
+                 "the probe's subscriptions to match the suite's publishers")
+        # matched only so the mock waits for the probe: taken raw, never decoded (keeps up)
+        probe.node.create_subscription(PointCloud2, 'phasespace/markers', lambda _: None, QOS,
+                                       raw=True)
+    except BaseException:
+        bringup.stop()
+        raise
+    return bringup
 
 
 def process(bringup: Bringup, name: str) -> NodeProcess:
@@ -73,9 +84,9 @@ def test_every_controller_tracks_better_than_none_on_the_same_seeded_run(tmp_pat
 
 
 def test_switching_the_law_at_run_time_is_accepted_and_bumpless(tmp_path):
-    with lockstep_probe() as probe:
+    with Probe() as probe:
         commands = probe.subscribe('actuator_bank/command', JointState, QOS)
-        bringup = start_suite('pid', tmp_path=tmp_path)
+        bringup = start_suite('pid', probe, tmp_path=tmp_path)
         try:
             wait_for(lambda: sim_time(commands) > 30.0, 120, 'the pid loop to reach t = 30 s')
             client = AsyncParameterClient(probe.node, 'joint_controller')
@@ -107,22 +118,26 @@ def test_switching_the_law_at_run_time_is_accepted_and_bumpless(tmp_path):
 
 
 def test_a_killed_controller_leaves_the_robot_holding_and_a_restarted_one_takes_over(tmp_path):
-    with lockstep_probe() as probe:
+    with Probe() as probe:
         commands = probe.subscribe('actuator_bank/command', JointState, QOS)
         servo = probe.subscribe('actuator_bank/state', JointState, QOS)
         diagnostics = probe.subscribe('/diagnostics', DiagnosticArray, 50)
         mock = {'lockstep.timeout_s': 0.05}
-        bringup = start_suite('pid', mock=mock, tmp_path=tmp_path)
+        bringup = start_suite('pid', probe, mock=mock, tmp_path=tmp_path)
         try:
             wait_for(lambda: sim_time(commands) > 35.0, 120, 'the pid loop to reach t = 35 s')
             controller = process(bringup, 'joint_controller')
             controller.send_signal(signal.SIGKILL)
             assert controller.wait(10) is not None
             killed_at = sim_time(commands)
-            held_from = len(servo)
-            # the mock steps on alone (lockstep misses) and its servos hold the last goal
-            wait_for(lambda: len(servo) > held_from + 40, 60, 'servo states without control')
-            held = [position(m) for m in servo[held_from + 5:]]
+            # the mock steps on alone (lockstep misses) and its servos hold the last goal; on a
+            # loaded machine the probe hears the suite late, so judge the servo states stamped
+            # after the killed controller's last command (plus 0.1 s to settle)
+            def held_positions() -> list[float]:
+                last_goal_s = max(stamp_s(m) for m in commands)
+                return [position(m) for m in servo if stamp_s(m) > last_goal_s + 0.1]
+            wait_for(lambda: len(held_positions()) > 40, 60, 'servo states without control')
+            held = held_positions()
             assert all(math.isfinite(p) for p in held)
             assert max(held) - min(held) < math.radians(0.5)
 
@@ -150,10 +165,10 @@ def test_a_killed_controller_leaves_the_robot_holding_and_a_restarted_one_takes_
 
 def test_occlusion_bursts_never_make_the_controller_command_nan(tmp_path):
     occlusion = {'occlusion.probability': 0.02, 'occlusion.burst_frames': 10}
-    with lockstep_probe() as probe:
+    with Probe() as probe:
         commands = probe.subscribe('actuator_bank/command', JointState, QOS)
         states = probe.subscribe('joint_states', JointState, QOS)
-        bringup = start_suite('l1', mock=occlusion, tmp_path=tmp_path)
+        bringup = start_suite('l1', probe, mock=occlusion, tmp_path=tmp_path)
         try:
             wait_for(lambda: sim_time(commands) > 40.0, 120, 'the l1 loop to reach t = 40 s')
         finally:
@@ -169,7 +184,7 @@ def test_a_restarted_controller_starts_where_the_servo_holds_within_the_rate_lim
     # killed while OFF (goal 0) and restarted after the reference stepped to -45 deg at 20 s:
     # the restarted controller must start where the servo holds, not at the reference
     rate_step = 5.0 / 50.0  # config/controllers/pid.yaml: command_rate_max 5 rad/s at 50 Hz
-    with lockstep_probe() as probe:
+    with Probe() as probe:
         commands: list[JointState] = []
         matched: list[int] = []  # publishers of the commands matched so far (total)
         probe.node.create_subscription(
@@ -177,7 +192,8 @@ def test_a_restarted_controller_starts_where_the_servo_holds_within_the_rate_lim
             event_callbacks=SubscriptionEventCallbacks(
                 matched=lambda status: matched.append(status.total_count)))
         servo = probe.subscribe('actuator_bank/state', JointState, QOS)
-        bringup = start_suite('pid', mock={'lockstep.timeout_s': 0.05}, tmp_path=tmp_path)
+        bringup = start_suite('pid', probe, mock={'lockstep.timeout_s': 0.05},
+                              tmp_path=tmp_path)
         try:
             # well before 19 s: on a loaded machine the probe hears the loop seconds late
             wait_for(lambda: sim_time(commands) > 15.0, 120, 'the loop to reach t = 15 s')
