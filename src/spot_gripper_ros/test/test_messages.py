@@ -166,7 +166,12 @@ def test_a_joint_state_serializes_as_one_built_from_lists():
     listed = JointState(name=names, position=[1.0, 2.5, -3.0],
                         velocity=[0.0, float('nan'), 1e300], effort=[float('nan')] * 3)
     listed.header.stamp = to_stamp(2.0)
-    assert serialize_message(built) == serialize_message(listed)
+    # compared as read back, not byte for byte: rclpy's CDR leaves its padding uninitialised
+    ours, theirs = (deserialize_message(serialize_message(m), JointState) for m in (built, listed))
+    assert ours.header == theirs.header
+    assert list(ours.name) == list(theirs.name)
+    for field in ('position', 'velocity', 'effort'):
+        np.testing.assert_array_equal(getattr(ours, field), getattr(theirs, field), field)
     with pytest.raises(ValueError, match='position: 2 values for 3 names'):
         joint_state(names, [1.0, 2.0])
 
