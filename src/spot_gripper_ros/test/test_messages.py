@@ -61,13 +61,24 @@ def frames():
     yield [3, 4], [1.0, 1.0], [[0.1, 0.2, 0.3], [1e-30, -1e30, np.inf]]  # all tracked
 
 
+def cloud_fields(cloud: PointCloud2) -> tuple:
+    """Return every field of ``cloud`` as plain values, the data as bytes."""
+    layout = [(f.name, f.offset, f.datatype, f.count) for f in cloud.fields]
+    return (cloud.header.stamp.sec, cloud.header.stamp.nanosec, cloud.header.frame_id,
+            cloud.height, cloud.width, layout, cloud.is_bigendian, cloud.point_step,
+            cloud.row_step, bytes(cloud.data), cloud.is_dense)
+
+
 @pytest.mark.parametrize('frame', list(frames()), ids=lambda f: f'{len(f[0])}_markers')
 def test_a_frame_packs_as_the_layout_and_unpacks_exactly(frame):
     ids, cond, xyz = frame
     stamp = to_stamp(1234.5678)
     packed = marker_cloud(ids, cond, xyz, stamp=stamp, frame_id='phasespace')
     expected = reference_cloud(ids, cond, xyz, stamp, 'phasespace')
-    assert serialize_message(packed) == serialize_message(expected)
+    # field by field as read back (rclpy's CDR leaves its padding bytes uninitialised)
+    ours, theirs = (deserialize_message(serialize_message(m), PointCloud2)
+                    for m in (packed, expected))
+    assert cloud_fields(ours) == cloud_fields(theirs)
     received = deserialize_message(serialize_message(packed), PointCloud2)
     for msg in (packed, received):
         got_ids, got_cond, got_xyz = marker_arrays(msg)
