@@ -8,8 +8,9 @@ import argparse
 import statistics
 import time
 
+from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.plant import load_plant_parameters
-from spot_gripper.simulation import CONTROLLER_KINDS, run_closed_loop
+from spot_gripper.simulation import run_closed_loop
 
 CASES = (('straight', 'hold'), ('bent', 'hold'), ('moving', 'sine'))
 
@@ -23,7 +24,7 @@ def main() -> None:
     print(f'{"arm":8s} {"maneuver":8s} {"controller":10s} {"best s":>7s} {"median s":>8s} '
           f'{"x real time":>11s} {"max |e| deg":>11s} {"lag s":>6s}')
     for arm, maneuver in CASES:
-        for kind in CONTROLLER_KINDS:
+        for kind in CONTROLLER_TYPES:
             times = []
             for _ in range(args.repeat):
                 start = time.perf_counter()

@@ -39,9 +39,6 @@ from spot_gripper.plant import (
     load_plant_parameters,
 )
 
-#: The laws (``controllers.CONTROLLER_TYPES``) by the name the simulate and campaign commands use.
-CONTROLLER_KINDS = CONTROLLER_TYPES
-
 
 @dataclass
 class SimulationResult:
@@ -119,8 +116,8 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
     """
     if arm not in ARM_CONFIGURATIONS:
         raise ValueError(f'arm must be one of {ARM_CONFIGURATIONS}, got {arm!r}')
-    if controller_kind not in CONTROLLER_KINDS:
-        raise ValueError(f'controller must be one of {CONTROLLER_KINDS}, got '
+    if controller_kind not in CONTROLLER_TYPES:
+        raise ValueError(f'controller must be one of {CONTROLLER_TYPES}, got '
                          f'{controller_kind!r}')
     if not dt > 0.0:
         raise ValueError(f'dt must be > 0, got {dt!r}')

@@ -31,11 +31,8 @@ from spot_gripper.config import config_dir
 from spot_gripper_ros import suite_description as suite
 from spot_gripper_ros.lifecycle import LifecycleError, change_state
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
-from spot_gripper_ros.suite_description import ARMS, MANEUVERS
 
-# ARMS and MANEUVERS are re-exported for demo.py only: the rest take them from suite_description
-__all__ = ['ARMS', 'MANEUVERS', 'Bringup', 'NodeSpec', 'add_arguments', 'bringup_nodes',
-           'main']
+__all__ = ['Bringup', 'NodeSpec', 'add_arguments', 'bringup_nodes', 'main']
 
 
 @dataclass

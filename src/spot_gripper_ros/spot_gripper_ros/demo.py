@@ -35,7 +35,8 @@ from spot_gripper.analysis.metrics import tracking_metrics
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.maneuvers import load_maneuver
-from spot_gripper_ros.bringup import ARMS, MANEUVERS, Bringup, bringup_nodes
+from spot_gripper_ros.bringup import Bringup, bringup_nodes
+from spot_gripper_ros.suite_description import ARMS, MANEUVERS
 from spot_gripper_ros.testing import Probe
 
 JOINT = 'left_proximal'

@@ -33,9 +33,9 @@ from typing import Any
 from spot_gripper.analysis.metrics import METRIC_NAMES
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import ConfigError
+from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
 from spot_gripper.simulation import (
-    CONTROLLER_KINDS,
     SimulationResult,
     run_trials,
 )
@@ -104,8 +104,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="simulated seconds per trial (default the maneuver's, 500)")
     parser.add_argument('--arms', nargs='+', choices=ARM_CONFIGURATIONS,
                         default=list(ARM_CONFIGURATIONS), help='arm configurations (all)')
-    parser.add_argument('--controllers', nargs='+', choices=CONTROLLER_KINDS,
-                        default=list(CONTROLLER_KINDS), help='controllers (all)')
+    parser.add_argument('--controllers', nargs='+', choices=CONTROLLER_TYPES,
+                        default=list(CONTROLLER_TYPES), help='controllers (all)')
     parser.add_argument('--plant', metavar='FILE', default=None,
                         help='plant parameter file (default config/plant.yaml)')
     parser.add_argument('--jobs', type=int, default=1, metavar='J',

@@ -14,10 +14,11 @@ import sys
 
 from spot_gripper.analysis.metrics import METRIC_NAMES
 from spot_gripper.config import ConfigError
+from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.maneuvers import MANEUVER_KINDS
 from spot_gripper.plant import ARM_CONFIGURATIONS
-from spot_gripper.simulation import CONTROLLER_KINDS, finite_or_none, run_trials
+from spot_gripper.simulation import finite_or_none, run_trials
 
 #: The paper's pairing (Sec. V.B.1): static arms run the hold maneuver, the moving arm the sine.
 PAPER_MANEUVER = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}
@@ -25,7 +26,7 @@ PAPER_MANEUVER = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's arguments."""
-    parser.add_argument('--controller', choices=CONTROLLER_KINDS, default='none',
+    parser.add_argument('--controller', choices=CONTROLLER_TYPES, default='none',
                         help='control law (default none: the command is the reference)')
     parser.add_argument('--arm', choices=ARM_CONFIGURATIONS, default='straight',
                         help='arm configuration (default straight)')
