@@ -33,15 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from spot_gripper.config import (
-    ConfigError,
-    config_path,
-    load_yaml,
-    node_parameters,
-    reject_unknown,
-    require,
-)
+from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
 from spot_gripper.joints import GRIPPER_JOINTS, check_gripper_joint
+from spot_gripper.schema import NodeSchema, ParamSpec
+from spot_gripper.topics import ENABLE_SERVICE
 from spot_gripper.topics import MANEUVERS as MANEUVER_KINDS
 
 SPEED_MEANINGS: tuple[str, ...] = ('angular_frequency', 'ramp_rate')
@@ -207,40 +202,71 @@ class Maneuver:
                 for j in joints}
 
 
+_DEFAULTS = ManeuverParameters()
+# file key -> ManeuverParameters field, for the keys given in degrees
 _DEG_KEYS = {'initial_deg': 'initial_rad', 'upper_deg': 'upper_rad', 'lower_deg': 'lower_rad',
              'speed_deg_s': 'speed_rad_s', 'steady_deg': 'steady_rad'}
-_PLAIN_FLOAT_KEYS = ('start_s', 'duration_s', 'publish_rate_hz')
-_ALLOWED = frozenset({'kind', 'speed_meaning', 'transient_cycles', 'joints',
-                      *_DEG_KEYS, *_PLAIN_FLOAT_KEYS})
+
+
+def _degrees(key: str) -> float:
+    return math.degrees(getattr(_DEFAULTS, _DEG_KEYS[key]))
+
+
+#: The ``maneuver`` node's parameters (every one read-only; the defaults are the paper's, from
+#: :class:`ManeuverParameters`). ``config/maneuver.yaml`` writes the first group; the last
+#: three are the node's own.
+MANEUVER_SCHEMA = NodeSchema('maneuver', {
+    'kind': ParamSpec(str, _DEFAULTS.kind, 'Table 2 maneuver', choices=MANEUVER_KINDS,
+                      read_only=True),
+    'joints': ParamSpec('strings', list(_DEFAULTS.joints), 'gripper joints that follow the '
+                        'maneuver; the others hold initial_deg', choices=GRIPPER_JOINTS,
+                        unique=True, read_only=True),
+    'publish_rate_hz': ParamSpec(float, _DEFAULTS.publish_rate_hz, 'reference rate in real '
+                                 'time, Hz', minimum=0.0, min_open=True, read_only=True),
+    'start_s': ParamSpec(float, _DEFAULTS.start_s, 'end of the zero hold; controller ON here, s',
+                         minimum=0.0, read_only=True),
+    'duration_s': ParamSpec(float, _DEFAULTS.duration_s, 'end of the experiment, s',
+                            read_only=True),
+    'initial_deg': ParamSpec(float, _degrees('initial_deg'), 'reference before start_s, deg',
+                             read_only=True),
+    'upper_deg': ParamSpec(float, _degrees('upper_deg'), 'upper limit of the transient, deg',
+                           read_only=True),
+    'lower_deg': ParamSpec(float, _degrees('lower_deg'), 'lower limit of the transient, deg',
+                           read_only=True),
+    'speed_deg_s': ParamSpec(float, _degrees('speed_deg_s'), 'the paper\'s "5 deg/s", deg/s',
+                             minimum=0.0, min_open=True, read_only=True),
+    'speed_meaning': ParamSpec(str, _DEFAULTS.speed_meaning, 'how "5 deg/s" is read: a '
+                               'sinusoid\'s angular frequency or a triangle wave\'s rate',
+                               choices=SPEED_MEANINGS, read_only=True),
+    'transient_cycles': ParamSpec(int, _DEFAULTS.transient_cycles, 'hold: cycles before the '
+                                  'steady state', minimum=1, read_only=True),
+    'steady_deg': ParamSpec(float, _degrees('steady_deg'), 'hold: steady-state reference, deg',
+                            read_only=True),
+    'switch_controller': ParamSpec(bool, True, 'switch the controller OFF before start_s and '
+                                   'ON at start_s', read_only=True),
+    'controller_enable_service': ParamSpec(str, ENABLE_SERVICE, 'std_srvs/SetBool service of '
+                                           'the controller ON/OFF switch', read_only=True),
+    'exit_when_done': ParamSpec(bool, True, 'exit once duration_s is reached', read_only=True),
+})
 
 
 def maneuver_from_parameters(params: Mapping[str, Any], where: str = 'maneuver'
                              ) -> ManeuverParameters:
-    """Build :class:`ManeuverParameters` from a ``maneuver`` node's parameter mapping.
+    """Build :class:`ManeuverParameters` from a ``maneuver`` node's parameters.
 
-    Every key is optional (the defaults are the paper's); unknown keys and bad values raise
+    ``params`` is flat (dotted names) and checked against :data:`MANEUVER_SCHEMA`: every key
+    is optional (the defaults are the paper's); unknown keys and bad values raise
     :class:`~spot_gripper.config.ConfigError` naming the key.
     """
-    reject_unknown(params, _ALLOWED, where)
-    values: dict[str, Any] = {}
-    for key, target in _DEG_KEYS.items():
-        if key in params:
-            values[target] = math.radians(require(params, key, float, where))
-    for key in _PLAIN_FLOAT_KEYS:
-        if key in params:
-            values[key] = require(params, key, float, where)
-    for key in ('kind', 'speed_meaning'):
-        if key in params:
-            values[key] = require(params, key, str, where)
-    if 'transient_cycles' in params:
-        values['transient_cycles'] = require(params, 'transient_cycles', int, where)
-    if 'joints' in params:
-        joints = require(params, 'joints', list, where)
-        if not all(isinstance(j, str) for j in joints):
-            raise ConfigError(f'key {where}.joints must be a list of joint names')
-        values['joints'] = tuple(joints)
+    values = MANEUVER_SCHEMA.check(params, where)
+    fields: dict[str, Any] = {target: math.radians(values[key])
+                              for key, target in _DEG_KEYS.items()}
+    for key in ('kind', 'speed_meaning', 'transient_cycles', 'start_s', 'duration_s',
+                'publish_rate_hz'):
+        fields[key] = values[key]
+    fields['joints'] = tuple(values['joints'])
     try:
-        return ManeuverParameters(**values)
+        return ManeuverParameters(**fields)
     except ValueError as error:
         raise ConfigError(f'{where}: {error}') from error
 
@@ -261,7 +287,7 @@ def load_maneuver(path: str | os.PathLike | None = None, kind: str | None = None
     """
     source = path if path is not None else config_path('maneuver.yaml')
     section = node_parameters(load_yaml(source), 'maneuver', str(source))
-    params = maneuver_from_parameters(section)
+    params = maneuver_from_parameters(flatten(section), str(source))
     if kind is not None:
         overrides['kind'] = kind
     if overrides:
@@ -272,5 +298,5 @@ def load_maneuver(path: str | os.PathLike | None = None, kind: str | None = None
     return Maneuver(params)
 
 
-__all__ = ['MANEUVER_KINDS', 'SPEED_MEANINGS', 'Maneuver', 'ManeuverParameters',
+__all__ = ['MANEUVER_KINDS', 'MANEUVER_SCHEMA', 'SPEED_MEANINGS', 'Maneuver', 'ManeuverParameters',
            'load_maneuver', 'maneuver_from_parameters']

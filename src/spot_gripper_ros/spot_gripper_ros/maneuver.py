@@ -20,7 +20,6 @@ import math
 import sys
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -28,51 +27,25 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from spot_gripper.joints import GRIPPER_JOINTS
-from spot_gripper.maneuvers import Maneuver, ManeuverParameters, maneuver_from_parameters
+from spot_gripper.maneuvers import MANEUVER_SCHEMA, Maneuver, maneuver_from_parameters
 from spot_gripper_ros.messages import joint_state, to_seconds, to_stamp
 from spot_gripper_ros.node_main import run_node
-from spot_gripper_ros.parameters import accept_integers_for_floats, reject_undeclared
-from spot_gripper_ros.suite_description import CLOCK_TOPIC, ENABLE_SERVICE, REFERENCE_TOPIC
-
-DEFAULTS = ManeuverParameters()
-FILE_KEYS: dict[str, tuple[Any, str]] = {
-    'kind': (DEFAULTS.kind, 'hold | sine (Table 2)'),
-    'joints': (list(DEFAULTS.joints), 'gripper joints that follow the maneuver'),
-    'publish_rate_hz': (DEFAULTS.publish_rate_hz, 'reference rate in real time, Hz'),
-    'start_s': (DEFAULTS.start_s, 'end of the zero hold; controller ON here, s'),
-    'duration_s': (DEFAULTS.duration_s, 'end of the experiment, s'),
-    'initial_deg': (math.degrees(DEFAULTS.initial_rad), 'reference before start_s, deg'),
-    'upper_deg': (math.degrees(DEFAULTS.upper_rad), 'upper limit of the transient, deg'),
-    'lower_deg': (math.degrees(DEFAULTS.lower_rad), 'lower limit of the transient, deg'),
-    'speed_deg_s': (math.degrees(DEFAULTS.speed_rad_s), 'the paper\'s "5 deg/s", deg/s'),
-    'speed_meaning': (DEFAULTS.speed_meaning, 'angular_frequency | ramp_rate'),
-    'transient_cycles': (DEFAULTS.transient_cycles, 'hold: cycles before the steady state'),
-    'steady_deg': (math.degrees(DEFAULTS.steady_rad), 'hold: steady-state reference, deg'),
-}
+from spot_gripper_ros.parameters import DeclaredParameters
+from spot_gripper_ros.suite_description import CLOCK_TOPIC, REFERENCE_TOPIC
 
 
 class ManeuverNode(Node):
     """Publish the Table 2 reference and switch the controller ON at ``start_s``."""
 
+    SCHEMA = MANEUVER_SCHEMA
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('maneuver', **kwargs)
-        accept_integers_for_floats(
-            self, lambda name: isinstance(FILE_KEYS.get(name, (None,))[0], float))
-        values = {}
-        for name, (default, description) in FILE_KEYS.items():
-            descriptor = ParameterDescriptor(description=description, read_only=True)
-            values[name] = self.declare_parameter(name, default, descriptor).value
-        self.maneuver = Maneuver(maneuver_from_parameters(values, 'maneuver'))
-        self._switch = self.declare_parameter('switch_controller', True, ParameterDescriptor(
-            description='switch the controller OFF before start_s and ON at start_s',
-            read_only=True)).value
-        service = self.declare_parameter(
-            'controller_enable_service', ENABLE_SERVICE, ParameterDescriptor(
-                description='std_srvs/SetBool service of the controller ON/OFF switch',
-                read_only=True)).value
-        self._exit_when_done = self.declare_parameter('exit_when_done', True, ParameterDescriptor(
-            description='exit once duration_s is reached', read_only=True)).value
-        reject_undeclared(self)
+        parameters = DeclaredParameters(self, MANEUVER_SCHEMA)
+        self.maneuver = Maneuver(maneuver_from_parameters(parameters.values, 'maneuver'))
+        self._switch = parameters['switch_controller']
+        service = parameters['controller_enable_service']
+        self._exit_when_done = parameters['exit_when_done']
 
         self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
         self._enable = self.create_client(SetBool, service)

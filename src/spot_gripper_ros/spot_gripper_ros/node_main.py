@@ -1,9 +1,10 @@
 """The one way a node executable starts, spins and shuts down.
 
 ``--help`` (before ``--ros-args``) prints a one-screen summary of the node's topics and
-parameters (from :mod:`spot_gripper_ros.suite_description` and the shipped parameter files)
-and exits 0 without starting anything. A ``--params-file`` that is missing or not a YAML
-mapping of ``ros__parameters`` sections, or ROS arguments rcl refuses, end the start with one
+parameters (from :mod:`spot_gripper_ros.suite_description` and the node's parameter schema,
+its class attribute ``SCHEMA``, or else the shipped parameter files) and exits 0 without
+starting anything. A ``--params-file`` that is missing or not a YAML mapping of
+``ros__parameters`` sections, or ROS arguments rcl refuses, end the start with one
 line naming the problem and exit status 1. A node that cannot be built from its parameters (a
 :class:`ValueError`, which includes :class:`spot_gripper.config.ConfigError`), or that was
 given a parameter file none of whose keys reached it (keyed for another name or namespace),
@@ -24,6 +25,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 
 from spot_gripper.config import ConfigError, config_dir, load_yaml, node_parameters
+from spot_gripper.schema import NodeSchema
 from spot_gripper_ros import suite_description as suite
 from spot_gripper_ros.executors import make_executor
 from spot_gripper_ros.parameters import (
@@ -38,7 +40,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     """Initialise rclpy, build the node with ``factory``, spin it; return the exit status."""
     argv = list(sys.argv if args is None else args)
     if wants_help(argv):
-        print(node_help(name))
+        print(node_help(name, getattr(factory, 'SCHEMA', None)))
         return 0
     files, command_line = ros_argument_sources(argv)
     try:
@@ -84,8 +86,11 @@ def wants_help(argv: Sequence[str]) -> bool:
     return any(item in ('-h', '--help') for item in own[1:])
 
 
-def node_help(executable: str, width: int = 99) -> str:
-    """Return the one-screen summary of ``executable``: topics, services and parameters."""
+def node_help(executable: str, schema: NodeSchema | None = None, width: int = 99) -> str:
+    """Return the one-screen summary of ``executable``: topics, services and parameters.
+
+    With the node's ``schema`` every parameter is listed with its default and range.
+    """
     interface = suite.NODES.get(executable)
     if interface is None:
         return f'{executable}: no summary; see the module docstring'
@@ -93,6 +98,12 @@ def node_help(executable: str, width: int = 99) -> str:
              f'usage: ros2 run {suite.PACKAGE} {executable} [--ros-args [--params-file FILE]',
              '           [-p NAME:=VALUE] [-r __ns:=/NS] [-r __node:=NAME]]', '']
     lines += ['interfaces:', *suite.topics_summary(executable), '']
+    if schema is not None:
+        files = ', '.join(f'config/{n}' for n in interface.parameter_files) or 'none shipped'
+        lines += ['parameters and defaults (ros2 param describe: meaning, range)',
+                  f'  files: {files}', *schema.help_lines(width)]
+        lines += ['', f'more: python3 -m pydoc {suite.PACKAGE}.{executable}']
+        return '\n'.join(lines)
     for name in interface.parameter_files:
         shown = name.replace('<controller>', 'pid')
         lines.append(f'parameters of config/{name} (documented there):')

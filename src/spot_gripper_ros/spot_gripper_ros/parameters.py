@@ -1,20 +1,35 @@
-"""Start-up parameters of a node: the one place that reads what rclpy was given.
+"""A node's parameters, declared from its schema: the one place that reads what rclpy was given.
 
-rclpy keeps the parameters given at start-up (``--params-file`` and ``-p``) only in a private
-attribute, and silently ignores one the node never declares, so a typo in a parameter file
-would run on the default. Nodes use these helpers to validate them as a whole, accept whole
-numbers for float parameters (YAML writes ``1`` for ``1.0``) and refuse what they do not
-declare, naming the key; and they check that a parameter file given at start-up applied at
-all (:func:`check_parameter_files_applied`).
+Every node describes its parameters once, as a :class:`spot_gripper.schema.NodeSchema` in the
+core; :class:`DeclaredParameters` declares them from it. At start-up it validates what the
+node was given (``--params-file`` and ``-p``) as a whole with the schema: an unknown key (a
+typo, which rclpy would silently ignore) or a bad value stops the node naming the key, a whole
+number is accepted for a float parameter (YAML writes ``1`` for ``1.0``), and the defaults
+are the schema's. At run time it coerces, validates and applies ``ros2 param set`` the same
+way, refusing read-only keys. :func:`check_parameter_files_applied` checks that a parameter
+file given at start-up applied at all.
+
+rclpy keeps the parameters given at start-up only in a private attribute
+(``Node._parameter_overrides``; it has no public accessor), read here and nowhere else.
 """
 
 from collections.abc import Callable, Mapping, Sequence
+import sys
 from typing import Any
 
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from spot_gripper.config import ConfigError, flatten, load_yaml
+from spot_gripper.schema import NodeSchema, ParamSpec, section
 
 
 def _overrides(node: Node) -> dict[str, Parameter]:
@@ -66,6 +81,124 @@ def reject_undeclared(node: Node, prefix: str = '') -> None:
                           f'declared: {declared}')
 
 
+_ROS_TYPES = {
+    float: ParameterType.PARAMETER_DOUBLE,
+    int: ParameterType.PARAMETER_INTEGER,
+    bool: ParameterType.PARAMETER_BOOL,
+    str: ParameterType.PARAMETER_STRING,
+    'float3': ParameterType.PARAMETER_DOUBLE_ARRAY,
+    'floats': ParameterType.PARAMETER_DOUBLE_ARRAY,
+    'ints': ParameterType.PARAMETER_INTEGER_ARRAY,
+    'strings': ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def descriptor_of(spec: ParamSpec, name: str) -> ParameterDescriptor:
+    """Return the ROS descriptor of a spec: type, description with its range, read-only.
+
+    ROS ranges are closed and hold one bound pair: open bounds and element ranges of lists
+    are enforced by the schema's validation, which runs first.
+    """
+    descriptor = ParameterDescriptor(name=name, type=_ROS_TYPES[spec.kind],
+                                     description=spec.described(), read_only=spec.read_only)
+    if spec.kind is float and (spec.minimum is not None or spec.maximum is not None):
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=spec.minimum if spec.minimum is not None else -sys.float_info.max,
+            to_value=spec.maximum if spec.maximum is not None else sys.float_info.max,
+            step=0.0)]
+    elif spec.kind is int and spec.minimum is not None and spec.maximum is not None:
+        descriptor.integer_range = [IntegerRange(from_value=int(spec.minimum),
+                                                 to_value=int(spec.maximum), step=1)]
+    return descriptor
+
+
+def _plain(value: Any) -> Any:
+    """Return a parameter value with arrays as lists."""
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+        return list(value)
+    return value
+
+
+class DeclaredParameters:
+    """A node's parameters declared from its schema, validated at start-up and on every set.
+
+    ``validate(values)`` (optional) checks relations between keys on the complete values and
+    raises :class:`ConfigError`; ``apply(changed, values)`` (optional) is called after an
+    accepted run-time change with the names that changed. Raises :class:`ConfigError` naming
+    the key at start-up.
+    """
+
+    def __init__(self, node: Node, schema: NodeSchema,
+                 validate: Callable[[dict[str, Any]], None] | None = None,
+                 apply: Callable[[set[str], dict[str, Any]], None] | None = None) -> None:
+        self.schema = schema
+        self._node = node
+        self._validate = validate
+        self._apply = apply
+        self._pending: dict[str, Any] | None = None
+        self.values = schema.check(start_up_values(node), node.get_name())
+        if validate is not None:
+            validate(self.values)
+        for name, value in self.values.items():
+            self._declare(name, value)
+        if any(not schema.spec_of(name).read_only for name in self.values):
+            node.add_pre_set_parameters_callback(self._coerce)
+            node.add_on_set_parameters_callback(self._on_set)
+            node.add_post_set_parameters_callback(self._after_set)
+
+    def __getitem__(self, name: str) -> Any:
+        return self.values[name]
+
+    def section(self, prefix: str) -> dict[str, Any]:
+        """Return the values under ``prefix.`` with the prefix removed."""
+        return section(self.values, prefix)
+
+    def _declare(self, name: str, value: Any) -> None:
+        descriptor = descriptor_of(self.schema.spec_of(name), name)
+        # an empty list has no type of its own: declare the type, leave the value unset
+        initial = Parameter.Type(descriptor.type) if value == [] else value
+        try:
+            self._node.declare_parameter(name, initial, descriptor, ignore_override=True)
+        except (ParameterException, TypeError, ValueError) as error:
+            raise ConfigError(f'{self._node.get_name()}: parameter {name!r}: {error}') from error
+
+    def _coerce(self, parameters: list[Parameter]) -> list[Parameter]:
+        """Accept ``ros2 param set ... kp 1`` for a float parameter (convert to 1.0)."""
+        coerced = []
+        for parameter in parameters:
+            spec = self.schema.spec_of(parameter.name)
+            if spec is not None and spec.is_float:
+                if parameter.type_ == Parameter.Type.INTEGER:
+                    parameter = Parameter(parameter.name, Parameter.Type.DOUBLE,
+                                          float(parameter.value))
+                elif parameter.type_ == Parameter.Type.INTEGER_ARRAY:
+                    parameter = Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
+                                          [float(v) for v in parameter.value])
+            coerced.append(parameter)
+        return coerced
+
+    def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: _plain(p.value) for p in parameters}
+        try:
+            updated = self.schema.check_change(self.values, changes)
+            if self._validate is not None:
+                self._validate(updated)
+        except ConfigError as error:
+            self._node.get_logger().warning(f'rejected parameter change: {error}')
+            return SetParametersResult(successful=False, reason=str(error))
+        self._pending = updated
+        return SetParametersResult(successful=True)
+
+    def _after_set(self, parameters: list[Parameter]) -> None:
+        updated, self._pending = self._pending, None
+        if updated is None:
+            return
+        changed = {name for name in updated if updated[name] != self.values.get(name)}
+        self.values = updated
+        if changed and self._apply is not None:
+            self._apply(changed, updated)
+
+
 def ros_argument_sources(argv: Sequence[str]) -> tuple[list[str], set[str]]:
     """Return the ``--params-file`` paths and the ``-p`` parameter names in ``argv``.
 
@@ -98,11 +231,11 @@ def load_parameter_files(files: Sequence[str]) -> dict[str, set[str]]:
     for path in files:
         document = load_yaml(path)
         names: set[str] = set()
-        for key, section in document.items():
-            if not isinstance(section, Mapping) or not isinstance(
-                    section.get('ros__parameters'), Mapping):
+        for key, entry in document.items():
+            if not isinstance(entry, Mapping) or not isinstance(
+                    entry.get('ros__parameters'), Mapping):
                 raise ConfigError(f'{path}: {key}: expected a "ros__parameters" mapping')
-            names |= set(flatten(section['ros__parameters']))
+            names |= set(flatten(entry['ros__parameters']))
         keys[path] = names
     return keys
 

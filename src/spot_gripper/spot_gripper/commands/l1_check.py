@@ -16,10 +16,11 @@ import json
 import sys
 
 from spot_gripper.config import ConfigError, load_yaml, node_parameters
-from spot_gripper.controllers.base import SAFETY_SPECS, check_params
+from spot_gripper.controllers.base import SAFETY_SPECS
 from spot_gripper.controllers.factory import NODE_NAME
 from spot_gripper.controllers.l1 import L1Adaptive, condition_for, sampling_for
 from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.schema import check_params
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -13,7 +13,7 @@
 - :mod:`.stability`: the L1 condition ``||G||_L1 L < 1`` (Eqs. 47-51).
 """
 
-from spot_gripper.controllers.base import SAFETY_SPECS, Controller, ParamSpec
+from spot_gripper.controllers.base import SAFETY_SPECS, Controller
 from spot_gripper.controllers.factory import (
     CONTROLLER_TYPES,
     JOINT_SPECS,
@@ -33,6 +33,7 @@ from spot_gripper.controllers.indirect import IndirectAdaptive
 from spot_gripper.controllers.l1 import L1Adaptive, condition_for
 from spot_gripper.controllers.passthrough import PassThrough
 from spot_gripper.controllers.pid import Pid
+from spot_gripper.schema import ParamSpec
 
 __all__ = [
     'CONTROLLER_TYPES', 'JOINT_SPECS', 'LAWS', 'NODE_SPECS', 'SAFETY_SPECS', 'Controller',

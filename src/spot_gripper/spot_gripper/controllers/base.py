@@ -23,87 +23,13 @@ angle, the measurement the joint angle.
 """
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 import math
 from typing import Any
 
 from spot_gripper.config import ConfigError
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter of a law: type, default, allowed range or choices, and what it means.
-
-    ``kind`` is ``float``, ``int``, ``bool``, ``str`` or ``'float3'`` (a list of three floats,
-    e.g. the paper's ``delta_1..3``). Bounds apply to every element; ``min_open``/``max_open``
-    make a bound exclusive. The node declares its ROS parameters from these specs, so the
-    description and range a user sees with ``ros2 param describe`` are these.
-    """
-
-    kind: Any
-    default: Any
-    description: str
-    minimum: float | None = None
-    maximum: float | None = None
-    min_open: bool = False
-    max_open: bool = False
-    choices: tuple[str, ...] = ()
-
-    def check(self, value: Any, name: str) -> Any:
-        """Return ``value`` converted to this spec's type; raise :class:`ConfigError` naming it."""
-        if self.kind == 'float3':
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                value = [value] * 3
-            if (not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 3):
-                raise ConfigError(f'key {name!r} must be a list of 3 numbers, got {value!r}')
-            return [self._number(v, f'{name}[{i}]') for i, v in enumerate(value)]
-        if self.kind is float:
-            return self._number(value, name)
-        if self.kind is int:
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ConfigError(f'key {name!r} must be an integer, got {value!r}')
-            self._range(value, name)
-            return value
-        if self.kind is bool:
-            if not isinstance(value, bool):
-                raise ConfigError(f'key {name!r} must be true or false, got {value!r}')
-            return value
-        if not isinstance(value, str):
-            raise ConfigError(f'key {name!r} must be a string, got {value!r}')
-        if self.choices and value not in self.choices:
-            raise ConfigError(f'key {name!r} must be one of {list(self.choices)}, got {value!r}')
-        return value
-
-    def _number(self, value: Any, name: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f'key {name!r} must be a number, got {value!r}')
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(f'key {name!r} must be finite, got {value!r}')
-        self._range(value, name)
-        return value
-
-    def _range(self, value: float, name: str) -> None:
-        low, high = self.minimum, self.maximum
-        if low is not None and (value < low or (self.min_open and value == low)):
-            raise ConfigError(f'key {name!r} = {value!r} is out of range: must be '
-                              f'{">" if self.min_open else ">="} {low}')
-        if high is not None and (value > high or (self.max_open and value == high)):
-            raise ConfigError(f'key {name!r} = {value!r} is out of range: must be '
-                              f'{"<" if self.max_open else "<="} {high}')
-
-    def range_text(self) -> str:
-        """Return the allowed values in words, for parameter descriptions."""
-        if self.choices:
-            return 'one of ' + ', '.join(self.choices)
-        parts = []
-        if self.minimum is not None:
-            parts.append(f'{">" if self.min_open else ">="} {self.minimum:g}')
-        if self.maximum is not None:
-            parts.append(f'{"<" if self.max_open else "<="} {self.maximum:g}')
-        return ' and '.join(parts)
-
+from spot_gripper.schema import ParamSpec, check_params
 
 #: The safety keys every law accepts (in a parameter file: ``<joint>.limits``).
 SAFETY_SPECS: dict[str, ParamSpec] = {
@@ -116,25 +42,6 @@ SAFETY_SPECS: dict[str, ParamSpec] = {
                         'one is stale: the last command is held and the law frozen (s)',
                         minimum=0.0, min_open=True),
 }
-
-
-def check_params(specs: Mapping[str, ParamSpec], params: Mapping[str, Any] | None,
-                 where: str = '') -> dict[str, Any]:
-    """Validate ``params`` against ``specs``; return them complete (defaults filled in).
-
-    Raises :class:`ConfigError` naming every unknown key, or the first bad value.
-    """
-    params = dict(params or {})
-    unknown = sorted(set(params) - set(specs))
-    if unknown:
-        names = ', '.join(f'{where}.{k}' if where else k for k in unknown)
-        raise ConfigError(f'unknown key(s) {names}; allowed: {sorted(specs)}')
-    checked = {}
-    for key, spec in specs.items():
-        name = f'{where}.{key}' if where else key
-        value = params.get(key, spec.default)
-        checked[key] = spec.check(value, name)
-    return checked
 
 
 @dataclass

@@ -29,12 +29,13 @@ import os
 from typing import Any
 
 from spot_gripper.config import ConfigError, load_yaml, node_parameters
-from spot_gripper.controllers.base import SAFETY_SPECS, Controller, ParamSpec, check_params
+from spot_gripper.controllers.base import SAFETY_SPECS, Controller
 from spot_gripper.controllers.indirect import IndirectAdaptive
 from spot_gripper.controllers.l1 import L1Adaptive
 from spot_gripper.controllers.passthrough import PassThrough
 from spot_gripper.controllers.pid import Pid
 from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.schema import ParamSpec, check_params
 from spot_gripper.topics import CONTROLLERS as CONTROLLER_TYPES
 
 LAWS: dict[str, type[Controller]] = {

@@ -38,7 +38,8 @@ estimates are frozen (anti-windup).
 import math
 
 from spot_gripper.config import ConfigError
-from spot_gripper.controllers.base import Controller, ParamSpec
+from spot_gripper.controllers.base import Controller
+from spot_gripper.schema import ParamSpec
 
 
 class IndirectAdaptive(Controller):

@@ -65,7 +65,7 @@ import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
 from spot_gripper.config import ConfigError
-from spot_gripper.controllers.base import Controller, ParamSpec
+from spot_gripper.controllers.base import Controller
 from spot_gripper.controllers.projection import project_interval
 from spot_gripper.controllers.stability import (
     L1Condition,
@@ -75,6 +75,7 @@ from spot_gripper.controllers.stability import (
     sampling_conditions,
     static_gain,
 )
+from spot_gripper.schema import ParamSpec
 
 #: The ZOH cache's period quantum (s); the remainder is corrected by a series.
 _DT_QUANTUM = 1e-4

@@ -7,7 +7,8 @@ command differed from the reference, the difference decays to zero with the time
 
 import math
 
-from spot_gripper.controllers.base import Controller, ParamSpec
+from spot_gripper.controllers.base import Controller
+from spot_gripper.schema import ParamSpec
 
 
 class PassThrough(Controller):

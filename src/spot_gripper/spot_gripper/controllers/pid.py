@@ -20,7 +20,8 @@ Discretisation (per sample of length ``dt``):
 
 import math
 
-from spot_gripper.controllers.base import Controller, ParamSpec, saturated_against
+from spot_gripper.controllers.base import Controller, saturated_against
+from spot_gripper.schema import ParamSpec
 
 
 class Pid(Controller):
