@@ -29,6 +29,7 @@ import time
 
 import numpy as np
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.analysis.metrics import tracking_metrics
@@ -36,7 +37,13 @@ from spot_gripper.commands.summary import json_safe
 from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.maneuvers import load_maneuver
 from spot_gripper_ros.bringup import Bringup, bringup_nodes
-from spot_gripper_ros.suite_description import ARMS, MANEUVERS
+from spot_gripper_ros.suite_description import (
+    ARMS,
+    JOINT_STATES_TOPIC,
+    MANEUVERS,
+    MARKERS_TOPIC,
+    REFERENCE_TOPIC,
+)
 from spot_gripper_ros.testing import Probe
 
 JOINT = 'left_proximal'
@@ -63,11 +70,15 @@ class Case:
         # the mock starts stepping once this listener hears its markers too: no lost start
         nodes[0].parameters['lockstep.marker_subscribers'] = 2
         self.probe = Probe(f'demo_listener_{controller}', domain_id=domain_id)
-        # Best effort matches every publisher; deep queues so no sample is dropped here.
-        qos = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
-        self.probe.subscribe('phasespace/markers', PointCloud2, qos)
-        self.states = self.probe.subscribe('joint_states', JointState, qos)
-        self.references = self.probe.subscribe('gripper/reference', JointState, qos)
+        # The scored topics reliable (their publishers are), with deep queues and the samples
+        # kept as bytes (no work per message), so a loaded machine loses none here; the
+        # markers, best effort like their publisher, only gate the start.
+        scored = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE)
+        markers = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+        self.probe.subscribe(MARKERS_TOPIC, PointCloud2, markers, raw=True)
+        self._states = self.probe.subscribe(JOINT_STATES_TOPIC, JointState, scored, raw=True)
+        self._references = self.probe.subscribe(REFERENCE_TOPIC, JointState, scored,
+                                                raw=True)
         self.bringup = Bringup(nodes, env=env, log_dir=os.path.join(log_dir, controller))
         self.started = time.monotonic()
         self.wall_s = math.nan
@@ -77,7 +88,8 @@ class Case:
         """Return how far the run is, for the progress line."""
         if not math.isnan(self.wall_s):
             return f'{self.controller} done'
-        t = self.states[-1].header.stamp.sec if self.states else 0
+        t = deserialize_message(self._states[-1], JointState).header.stamp.sec \
+            if self._states else 0
         return f'{self.controller} {min(t, self.duration_s):3.0f} s'
 
     def poll(self) -> bool:
@@ -100,7 +112,9 @@ class Case:
 
     def result(self) -> dict:
         """Return the metrics of the run."""
-        return score(list(self.states), list(self.references), self.maneuver,
+        states = [deserialize_message(data, JointState) for data in list(self._states)]
+        references = [deserialize_message(data, JointState) for data in list(self._references)]
+        return score(states, references, self.maneuver,
                      self.duration_s, self.transient_cycles) | {
                          'controller': self.controller, 'wall_s': self.wall_s}
 

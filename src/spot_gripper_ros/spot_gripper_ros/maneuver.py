@@ -33,6 +33,9 @@ from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import CLOCK_TOPIC, REFERENCE_TOPIC
 
+#: simulated time: how long a step's reference waits for the controller's switch service, s
+SWITCH_WAIT_S = 5.0
+
 
 class ManeuverNode(Node):
     """Publish the Table 2 reference and switch the controller ON at ``start_s``."""
@@ -51,6 +54,8 @@ class ManeuverNode(Node):
         self._enable = self.create_client(SetBool, service)
         self._controller_on: bool | None = None
         self._pending = None
+        self._deferred: JointState | None = None  # sim time: a reference held for a switch
+        self._hold_for_switch = bool(self.get_parameter('use_sim_time').value)
         self._t0: float | None = None
         self.done = False
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
@@ -86,21 +91,36 @@ class ManeuverNode(Node):
                 self.context.try_shutdown()  # ends the spin; main() exits with status 0
             return
         references = self.maneuver.joint_references(t, GRIPPER_JOINTS)
-        self._publisher.publish(joint_state(
-            list(references), list(references.values()), stamp=to_stamp(now_s)))
+        msg = joint_state(list(references), list(references.values()), stamp=to_stamp(now_s))
+        on = self.maneuver.controller_on(t)
+        if self._switch and self._hold_for_switch and self._controller_on != on:
+            # On simulated time the mock steps only once it has this step's reference: held
+            # back until the switch is answered, the switch takes effect before the step's
+            # measurement, at the same step on every run.
+            self._deferred = msg
+            self._switch_controller(on, wait_s=SWITCH_WAIT_S)
+            return
+        self._publisher.publish(msg)
         if self._switch:
-            self._switch_controller(self.maneuver.controller_on(t))
+            self._switch_controller(on)
 
-    def _switch_controller(self, on: bool) -> None:
+    def _switch_controller(self, on: bool, wait_s: float = 0.0) -> None:
         if self._controller_on == on or self._pending is not None:
             return
-        if not self._enable.service_is_ready():
+        if not self._enable.service_is_ready() and not (
+                wait_s > 0.0 and self._enable.wait_for_service(timeout_sec=wait_s)):
             self.get_logger().warn(f'controller switch {self._enable.srv_name} not available '
                                    'yet', throttle_duration_sec=5.0)
+            self._release_deferred()
             return
         request = SetBool.Request(data=on)
         self._pending = self._enable.call_async(request)
         self._pending.add_done_callback(lambda future: self._switched(on, future))
+
+    def _release_deferred(self) -> None:
+        msg, self._deferred = self._deferred, None
+        if msg is not None:
+            self._publisher.publish(msg)
 
     def _switched(self, on: bool, future) -> None:
         self._pending = None
@@ -111,6 +131,8 @@ class ManeuverNode(Node):
         else:
             reason = response.message if response is not None else 'no response'
             self.get_logger().error(f'controller switch refused: {reason}')
+            self._hold_for_switch = False  # retried on later steps, without holding them
+        self._release_deferred()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -92,15 +92,20 @@ class Probe:
         self._hosted.append(node)
         return node
 
-    def subscribe(self, topic: str, msg_type: type, qos: Any = 10) -> list:
-        """Subscribe to ``topic``; return the list the messages are appended to."""
+    def subscribe(self, topic: str, msg_type: type, qos: Any = 10, raw: bool = False) -> list:
+        """Subscribe to ``topic``; return the list the messages are appended to.
+
+        ``raw``: keep the serialized bytes (deserialise them with
+        ``rclpy.serialization.deserialize_message``): a listener that must not fall behind a
+        fast publisher does no work per message.
+        """
         received: list = []
 
         def keep(msg: Any) -> None:
             with self._lock:
                 received.append(msg)
 
-        self.node.create_subscription(msg_type, topic, keep, qos)
+        self.node.create_subscription(msg_type, topic, keep, qos, raw=raw)
         return received
 
     def publisher(self, topic: str, msg_type: type, qos: Any = 10,
