@@ -28,6 +28,8 @@
     command_timeout: 0.5        # s without actuator_bank/command -> watchdog_action
     watchdog_action: hold       # hold | torque_off
     update_rate: 100.0          # Hz: state read + watchdog
+    state_rate: 50.0            # Hz: most actuator_bank/state messages per second (the state
+                                # is read every cycle; 0 = publish every cycle)
     diagnostics_period: 1.0
     autostart: false            # true: configure + activate at start (servos powered at once)
     reconnect_period: 1.0

@@ -18,7 +18,7 @@ from spot_gripper.dynamixel.transmission import Transmission
 from spot_gripper.dynamixel.watchdog import CommandWatchdog
 from spot_gripper.joints import GRIPPER_JOINTS
 
-NODE_KEYS = ('update_rate', 'diagnostics_period', 'autostart', 'reconnect_period')
+NODE_KEYS = ('update_rate', 'state_rate', 'diagnostics_period', 'autostart', 'reconnect_period')
 
 
 def test_ticks_from_ratio_and_zero():

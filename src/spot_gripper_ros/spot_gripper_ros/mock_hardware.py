@@ -67,7 +67,6 @@ from spot_gripper.phasespace import StreamEmulator
 from spot_gripper.plant import load_plant_parameters
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import FrameStepper, RateGate
-from spot_gripper_ros.actuator_bank import NODE_PARAMETERS as BANK_NODE_PARAMETERS
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
@@ -314,8 +313,7 @@ class _Devices:
     def __init__(self, serial_link: str, udp_port: int, bank_file: str) -> None:
         path = bank_file or config_path('actuator_bank.yaml')
         bank = BankConfig.from_parameters(
-            node_parameters(load_yaml(path), 'actuator_bank', str(path)),
-            ignore=_BANK_NODE_KEYS, where=str(path))
+            node_parameters(load_yaml(path), 'actuator_bank', str(path)), where=str(path))
         self.joints = {j.name: j for j in bank.joints}
         self.bus = Mx28BusEmulator(
             ids=[j.servo_id for j in bank.joints], protocol=bank.protocol_version,
@@ -351,10 +349,6 @@ class _Devices:
         """Stop the bus and close the socket."""
         self.bus.stop()
         self.stream.close()
-
-
-# actuator_bank parameters that are the node's, not the bank's
-_BANK_NODE_KEYS = tuple(BANK_NODE_PARAMETERS)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -1,23 +1,26 @@
-"""The actuator bank's configuration, validated from parameters against tables.
+"""The actuator bank's configuration: the ``actuator_bank`` node's parameter schema and rules.
 
-:attr:`BankConfig.PARAMETERS` and :attr:`BankConfig.JOINT_PARAMETERS` name every key with its
-type and default (the only place the defaults live); :data:`_REQUIREMENTS` and
-:data:`_LEGACY_REQUIREMENTS` say what a value must be. :meth:`BankConfig.from_parameters`
-reads the keys, checks them against those tables and builds the joints; every error is a
+:data:`BANK_SCHEMA` names every parameter of the node with its type, default (the only place
+the defaults live), range or choices, meaning and whether it may change at run time;
+:func:`validate_bank` holds the rules that are not a range (an even return delay, what
+Protocol 1.0 cannot do, the baud rates of each protocol, a Bus Watchdog long enough for
+``update_rate``, the joints' ids and limits). :meth:`BankConfig.from_parameters` checks a
+parameter set with both and builds the joints; every error is a
 :class:`~spot_gripper.config.ConfigError` that names the key.
 """
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
 from typing import Any
 
-from spot_gripper.config import ConfigError, flatten, reject_unknown, require
+from spot_gripper.config import ConfigError, flatten
 from spot_gripper.dynamixel import control_table as ct
-from spot_gripper.dynamixel.supervisor import RecoveryPolicy
+from spot_gripper.dynamixel.supervisor import RECOVERY_ACTIONS, RecoveryPolicy
 from spot_gripper.dynamixel.transmission import Transmission
 from spot_gripper.dynamixel.watchdog import WATCHDOG_ACTIONS
 from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.schema import NodeSchema, ParamSpec
 
 # Baud rates both the SDK's PortHandler and the MX-28 accept (4.5 Mbps: the SDK refuses it).
 BAUD_RATES = {
@@ -26,37 +29,82 @@ BAUD_RATES = {
 }
 OPERATING_MODE_NAMES = ('position', 'extended_position')
 _LONGEST_BUS_WATCHDOG_S = ct.BUS_WATCHDOG_MAX_UNITS * ct.BUS_WATCHDOG_UNIT_S
+# The Bus Watchdog must span this many cycles of update_rate, or it trips between them.
+BUS_WATCHDOG_MIN_CYCLES = 3
 
 
-def _at_least_zero(value: float) -> bool:
-    return value >= 0.0 and math.isfinite(value)
+def _fixed(kind: Any, default: Any, description: str, **limits: Any) -> ParamSpec:
+    """Return the spec of a parameter fixed once the node has started."""
+    return ParamSpec(kind, default, description, read_only=True, **limits)
 
 
-# key -> (the test its value must pass, what it must be), checked in this order
-_REQUIREMENTS: dict[str, tuple[Callable[[Any], bool], str]] = {
-    'operating_mode': (OPERATING_MODE_NAMES.__contains__,
-                       f'must be one of {OPERATING_MODE_NAMES}'),
-    'return_delay_us': (lambda v: 0 <= v <= 508 and not v % 2,
-                        'must be an even number of microseconds in 0..508'),
-    'profile_velocity': (_at_least_zero, 'must be >= 0'),
-    'profile_acceleration': (_at_least_zero, 'must be >= 0'),
-    'latency_timer_ms': (_at_least_zero, 'must be >= 0'),
-    'command_timeout': (_at_least_zero, 'must be >= 0'),
-    'bus_watchdog': (lambda v: 0.0 <= v <= _LONGEST_BUS_WATCHDOG_S + 1e-9,
-                     f'must be in 0..{_LONGEST_BUS_WATCHDOG_S:.2f} s (20 ms steps; 0 = off)'),
-    'watchdog_action': (WATCHDOG_ACTIONS.__contains__, f'must be one of {WATCHDOG_ACTIONS}'),
-    'port': (bool, 'must name a serial device'),
-}
-# what the legacy firmware (Protocol 1.0) cannot do
-_LEGACY_REQUIREMENTS: dict[str, tuple[Callable[[Any], bool], str]] = {
-    'operating_mode': (lambda v: v == 'position',
-                       'the legacy firmware (Protocol 1.0) is driven in position (joint) '
-                       'mode only'),
-    'bus_watchdog': (lambda v: not v,
-                     'the legacy firmware (Protocol 1.0) has no bus watchdog; set it to 0'),
-}
+#: The ``actuator_bank`` node's parameters. ``command_timeout`` and ``watchdog_action`` may
+#: change at run time; the rest are read-only. Per joint named in ``joints``: ``<joint>.id``
+#: (required), ``.ratio``, ``.zero``, ``.min``, ``.max``.
+BANK_SCHEMA = NodeSchema('actuator_bank', {
+    'port': _fixed(str, None, 'serial device of the servo bus (e.g. /dev/ttyUSB0 or a udev '
+                   'symlink)'),
+    'baud_rate': _fixed(int, 1_000_000, 'bus baud rate, bps (the servos must already use it)'),
+    'protocol_version': _fixed(float, ct.PROTOCOL_2, '2.0 (MX(2.0) firmware, model 30) or 1.0 '
+                               '(legacy firmware, model 29)', choices=(ct.PROTOCOL_2,
+                                                                       ct.PROTOCOL_1)),
+    'joints': _fixed('strings', list(GRIPPER_JOINTS), 'joints driven by this bank, one servo '
+                     'each', choices=GRIPPER_JOINTS, non_empty=True, unique=True),
+    'operating_mode': _fixed(str, 'position', 'position (0..4095 ticks) or extended_position '
+                             '(2.0 only, multi-turn)', choices=OPERATING_MODE_NAMES),
+    'return_delay_us': _fixed(int, 0, 'servo Return Delay Time, us (even)', minimum=0,
+                              maximum=508),
+    'profile_velocity': _fixed(float, 0.0, 'servo speed limit, servo rad/s (0 = none)',
+                               minimum=0.0),
+    'profile_acceleration': _fixed(float, 0.0, 'servo acceleration limit, servo rad/s^2 '
+                                   '(0 = none; 2.0 only)', minimum=0.0),
+    'bus_watchdog': _fixed(float, 0.0, 'servo Bus Watchdog, s (20 ms steps, at least '
+                           f'{BUS_WATCHDOG_MIN_CYCLES} cycles of update_rate; 0 = off; '
+                           'Protocol 2.0 only, 1.0 has none): armed with torque, a silent bus '
+                           '(the node killed, the adapter unplugged) stops the motors',
+                           minimum=0.0, maximum=_LONGEST_BUS_WATCHDOG_S),
+    'latency_timer_ms': _fixed(float, 16.0, 'USB adapter latency timer, ms (sizes reply '
+                               'timeouts; 1 with the udev rule)', minimum=0.0),
+    'shutdown_on_overload': _fixed(bool, True, 'keep overload in the servos\' Shutdown '
+                                   'conditions (false lets a sustained grasp keep torque)'),
+    'command_timeout': ParamSpec(float, 0.5, 'command watchdog: allowed silence on '
+                                 'actuator_bank/command, s (0 = off)', minimum=0.0),
+    'watchdog_action': ParamSpec(str, 'hold', 'what the command watchdog does',
+                                 choices=WATCHDOG_ACTIONS),
+    'recovery.action': _fixed(str, RecoveryPolicy.action, 'after a servo hardware error: '
+                              'reboot (recover) or torque_off', choices=RECOVERY_ACTIONS),
+    'recovery.max_attempts': _fixed(int, RecoveryPolicy.max_attempts, 'recoveries allowed per '
+                                    'servo within recovery.reset_after', minimum=0),
+    'recovery.reset_after': _fixed(float, RecoveryPolicy.reset_after_s, 'healthy time after '
+                                   'which the recovery count restarts, s', minimum=0.0,
+                                   min_open=True),
+    'recovery.boot_timeout': _fixed(float, RecoveryPolicy.boot_timeout_s, 'how long a rebooted '
+                                    'servo may stay silent, s', minimum=0.0, min_open=True),
+    # the node's own
+    'update_rate': _fixed(float, 100.0, 'state read / watchdog cycle rate, Hz', minimum=1.0,
+                          maximum=1000.0),
+    'state_rate': _fixed(float, 50.0, 'most actuator_bank/state messages per second, Hz '
+                         '(0 = every cycle)', minimum=0.0, maximum=1000.0),
+    'diagnostics_period': _fixed(float, 1.0, 'period of /diagnostics, s', minimum=0.01,
+                                 maximum=60.0),
+    'autostart': _fixed(bool, False, 'configure and activate at start (retrying while the bus '
+                        'is missing); false keeps the servos limp until activated'),
+    'reconnect_period': _fixed(float, 1.0, 'retry period for a missing port or servos, s',
+                               minimum=0.05, maximum=60.0),
+}, per_joint={
+    'id': _fixed(int, None, 'servo id on the bus', minimum=0, maximum=ct.MAX_ID),
+    'ratio': _fixed(float, 1.0, 'servo rad per joint-equivalent rad (sign = winding '
+                    'direction)'),
+    'zero': _fixed(int, 2048, 'servo ticks at command 0'),
+    'min': _fixed(float, -math.pi / 2, 'lowest command, joint-equivalent rad'),
+    'max': _fixed(float, math.pi / 2, 'highest command, joint-equivalent rad'),
+})
+
 # parameter key -> BankConfig field, where the two differ
 _FIELDS = {'bus_watchdog': 'bus_watchdog_s', 'command_timeout': 'command_timeout_s'}
+# keys of the schema that are not BankConfig fields
+_NOT_FIELDS = ('joints', 'update_rate', 'state_rate', 'diagnostics_period', 'autostart',
+               'reconnect_period')
 
 
 @dataclass(frozen=True)
@@ -87,130 +135,112 @@ class BankConfig:
     watchdog_action: str
     recovery: RecoveryPolicy
 
-    # parameter name -> (kind, default; None: required); per-joint keys are '<joint>.<key>'
-    PARAMETERS = {
-        'port': (str, None),
-        'baud_rate': (int, 1_000_000),
-        'protocol_version': (float, ct.PROTOCOL_2),
-        'joints': (list, list(GRIPPER_JOINTS)),
-        'operating_mode': (str, 'position'),
-        'return_delay_us': (int, 0),
-        'profile_velocity': (float, 0.0),
-        'profile_acceleration': (float, 0.0),
-        'bus_watchdog': (float, 0.0),
-        'latency_timer_ms': (float, 16.0),
-        'shutdown_on_overload': (bool, True),
-        'command_timeout': (float, 0.5),
-        'watchdog_action': (str, 'hold'),
-        'recovery.action': (str, RecoveryPolicy.action),
-        'recovery.max_attempts': (int, RecoveryPolicy.max_attempts),
-        'recovery.reset_after': (float, RecoveryPolicy.reset_after_s),
-        'recovery.boot_timeout': (float, RecoveryPolicy.boot_timeout_s),
-    }
-    JOINT_PARAMETERS = {
-        'id': (int, None),
-        'ratio': (float, 1.0),
-        'zero': (int, 2048),
-        'min': (float, -math.pi / 2),
-        'max': (float, math.pi / 2),
-    }
-
     @classmethod
     def from_parameters(cls, params: Mapping, ignore: Sequence[str] = (),
                         where: str = '') -> 'BankConfig':
-        """Validate parameters (nested or dotted, as in ``config/actuator_bank.yaml``).
+        """Check parameters (nested or dotted, as in ``config/actuator_bank.yaml``) and build.
 
-        ``ignore`` names keys that belong to someone else (the node's own); every other
-        unknown key is an error naming it. Raises :class:`ConfigError`.
+        The node's own keys (``update_rate``...) are part of :data:`BANK_SCHEMA` and checked
+        too; ``ignore`` names further keys that belong to someone else. Every other unknown
+        key is an error naming it; ``where`` (a file or node name) prefixes the errors.
+        Raises :class:`ConfigError`.
         """
-        flat = flatten(params)
-        values = _read(flat, cls.PARAMETERS, where)
-        joints = values['joints']
-        if not joints or not all(isinstance(j, str) for j in joints) \
-                or len(set(joints)) != len(joints):
-            raise ConfigError(f'{_name(where, "joints")!r} must be a non-empty list of '
-                              f'distinct joint names, got {joints!r}')
-        reject_unknown(flat, set(cls.PARAMETERS) | set(ignore)
-                       | {f'{j}.{k}' for j in joints for k in cls.JOINT_PARAMETERS}, where)
-        protocol = _checked(lambda: ct.check_protocol(values['protocol_version']),
-                            where, 'protocol_version')
-        _require(values, _REQUIREMENTS, where)
-        if protocol == ct.PROTOCOL_1:
-            _require(values, _LEGACY_REQUIREMENTS, where)
-        if values['baud_rate'] not in BAUD_RATES[protocol]:
-            raise ConfigError(f'{_name(where, "baud_rate")!r} = {values["baud_rate"]} is not '
-                              f'usable with Protocol {protocol}; choose one of '
-                              f'{BAUD_RATES[protocol]}')
-        mode = values['operating_mode']
-        ids: dict[int, str] = {}
-        joint_configs = tuple(_joint(flat, joint, mode, ids, where) for joint in joints)
+        flat = {key: value for key, value in flatten(params).items()
+                if key not in ignore or BANK_SCHEMA.spec_of(key) is not None}
+        values = BANK_SCHEMA.check(flat, where)
+        try:
+            validate_bank(values)
+        except ConfigError as error:
+            raise ConfigError(f'{where}: {error}' if where else str(error)) from error
+        return cls.from_values(values)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> 'BankConfig':
+        """Build from values already checked by :data:`BANK_SCHEMA` and :func:`validate_bank`."""
         recovery = RecoveryPolicy(values['recovery.action'], values['recovery.max_attempts'],
                                   values['recovery.reset_after'],
                                   values['recovery.boot_timeout'])
         scalars = {_FIELDS.get(key, key): value for key, value in values.items()
-                   if key != 'joints' and not key.startswith('recovery.')}
-        return cls(**{**scalars, 'protocol_version': protocol}, joints=joint_configs,
-                   recovery=recovery)
+                   if key in BANK_SCHEMA.specs and key not in _NOT_FIELDS
+                   and not key.startswith('recovery.')}
+        return cls(**scalars, joints=_joints(values), recovery=recovery)
 
 
-def _joint(flat: Mapping[str, Any], joint: str, mode: str, ids: dict[int, str],
-           where: str) -> JointConfig:
-    """Read and check one joint's keys; ``ids`` collects the ids used so far."""
-    jwhere = _name(where, joint)
-    prefix = f'{joint}.'
-    values = _read({k[len(prefix):]: v for k, v in flat.items() if k.startswith(prefix)},
-                   BankConfig.JOINT_PARAMETERS, jwhere)
-    servo_id = values['id']
-    if not 0 <= servo_id <= ct.MAX_ID:
-        raise ConfigError(f'{_name(jwhere, "id")!r} must be in 0..{ct.MAX_ID}, got {servo_id}')
-    if servo_id in ids:
-        raise ConfigError(f'{_name(jwhere, "id")!r} = {servo_id} is already used by '
-                          f'{ids[servo_id]!r}')
-    ids[servo_id] = joint
+# what the legacy firmware (Protocol 1.0) cannot do: key -> (acceptable, requirement)
+_LEGACY_REQUIREMENTS = {
+    'operating_mode': (lambda v: v == 'position',
+                       'the legacy firmware (Protocol 1.0) is driven in position (joint) '
+                       'mode only'),
+    'bus_watchdog': (lambda v: not v,
+                     'the legacy firmware (Protocol 1.0) has no bus watchdog; set it to 0'),
+}
+
+
+def validate_bank(values: Mapping[str, Any]) -> None:
+    """Check the rules between keys that a range cannot say; raise :class:`ConfigError`.
+
+    ``values`` are complete and checked by :data:`BANK_SCHEMA` (at start-up, or the values a
+    run-time set would leave). Every error names the key.
+    """
+    if not values['port']:
+        raise ConfigError(f"'port' must name a serial device, got {values['port']!r}")
+    if values['return_delay_us'] % 2:
+        raise ConfigError(f"'return_delay_us' must be an even number of microseconds, got "
+                          f"{values['return_delay_us']!r}")
+    protocol = values['protocol_version']
+    if protocol == ct.PROTOCOL_1:
+        for key, (acceptable, requirement) in _LEGACY_REQUIREMENTS.items():
+            if not acceptable(values[key]):
+                raise ConfigError(f'{key!r} {requirement}, got {values[key]!r}')
+    if values['baud_rate'] not in BAUD_RATES[protocol]:
+        raise ConfigError(f"'baud_rate' = {values['baud_rate']} is not usable with Protocol "
+                          f'{protocol}; choose one of {BAUD_RATES[protocol]}')
+    _check_bus_watchdog(values['bus_watchdog'], values['update_rate'])
+    _joints(values)
+
+
+def _check_bus_watchdog(period_s: float, update_rate_hz: float) -> None:
+    """Refuse a Bus Watchdog shorter than a few cycles: the servos would stop between them."""
+    if not period_s:
+        return
+    armed_s = ct.bus_watchdog_units(period_s) * ct.BUS_WATCHDOG_UNIT_S
+    shortest_s = BUS_WATCHDOG_MIN_CYCLES / update_rate_hz
+    if armed_s < shortest_s - 1e-9:
+        raise ConfigError(
+            f'bus_watchdog = {period_s} s ({armed_s * 1e3:.0f} ms on the servos) is shorter '
+            f'than {BUS_WATCHDOG_MIN_CYCLES} cycles at update_rate {update_rate_hz:g} Hz '
+            f'({shortest_s * 1e3:.0f} ms): the servos would stop between cycles; make it '
+            f'longer, or 0 to turn it off')
+
+
+def _joints(values: Mapping[str, Any]) -> tuple[JointConfig, ...]:
+    """Return the joints of checked ``values``; raise :class:`ConfigError` naming the key."""
+    mode = values['operating_mode']
     limits = ct.POSITION_MODE_TICKS if mode == 'position' else ct.EXTENDED_POSITION_TICKS
-    transmission = _checked(lambda: Transmission(values['ratio'], values['zero'], values['min'],
-                                                 values['max'], limits), jwhere, 'ratio')
-    ticks = {'zero': values['zero'], 'min': transmission.to_ticks(values['min']),
-             'max': transmission.to_ticks(values['max'])}
-    for key, tick in ticks.items():
-        if not limits[0] <= tick <= limits[1]:
-            given = f'{tick} is' if key == 'zero' else \
-                f'{values[key]} rad maps to {tick:.0f} ticks,'
-            raise ConfigError(f'{_name(jwhere, key)!r} = {given} outside the servo range '
-                              f'{limits} in {mode} mode; change zero/ratio or use '
-                              f'operating_mode extended_position')
-    return JointConfig(joint, servo_id, transmission)
-
-
-def _read(flat: Mapping[str, Any], spec: Mapping[str, tuple[type, Any]],
-          where: str) -> dict[str, Any]:
-    """Return every key of ``spec``, checked for its kind, or its default; None: required."""
-    values = {}
-    for key, (kind, default) in spec.items():
-        if key in flat:
-            values[key] = require(flat, key, kind, where)
-        elif default is None:
-            raise ConfigError(f'missing key {_name(where, key)!r}')
-        else:
-            values[key] = default
-    return values
-
-
-def _require(values: Mapping[str, Any],
-             requirements: Mapping[str, tuple[Callable[[Any], bool], str]], where: str) -> None:
-    for key, (acceptable, requirement) in requirements.items():
-        if not acceptable(values[key]):
-            raise ConfigError(f'{_name(where, key)!r} {requirement}, got {values[key]!r}')
-
-
-def _name(where: str, key: str) -> str:
-    return f'{where}.{key}' if where else key
-
-
-def _checked(build: Callable[[], Any], where: str, key: str) -> Any:
-    try:
-        return build()
-    except ConfigError:
-        raise
-    except ValueError as error:
-        raise ConfigError(f'{_name(where, key)!r}: {error}') from error
+    ids: dict[int, str] = {}
+    joints = []
+    for joint in values['joints']:
+        own = {k: values[f'{joint}.{k}'] for k in BANK_SCHEMA.per_joint}
+        servo_id = own['id']
+        if servo_id in ids:
+            raise ConfigError(f"'{joint}.id' = {servo_id} is already used by {ids[servo_id]!r}")
+        ids[servo_id] = joint
+        if not own['min'] < own['max']:
+            raise ConfigError(f"'{joint}.min' ({own['min']!r}) must be below '{joint}.max' "
+                              f"({own['max']!r})")
+        try:
+            transmission = Transmission(own['ratio'], own['zero'], own['min'], own['max'],
+                                        limits)
+        except ValueError as error:
+            raise ConfigError(f"'{joint}.ratio': {error}") from error
+        ticks = {'zero': own['zero'], 'min': transmission.to_ticks(own['min']),
+                 'max': transmission.to_ticks(own['max'])}
+        for name, tick in ticks.items():
+            if not limits[0] <= tick <= limits[1]:
+                given = f'{tick} is' if name == 'zero' else \
+                    f'{own[name]} rad maps to {tick:.0f} ticks,'
+                raise ConfigError(f"'{joint}.{name}' = {given} outside the servo range "
+                                  f'{limits} in {mode} mode; change zero/ratio or use '
+                                  f'operating_mode extended_position')
+        joints.append(JointConfig(joint, servo_id, transmission))
+    return tuple(joints)
