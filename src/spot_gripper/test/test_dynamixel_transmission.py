@@ -6,8 +6,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 import pytest
 
-from spot_gripper.config import ConfigError, config_path, load_yaml, node_parameters
+from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
 from spot_gripper.dynamixel.bank import BankConfig, wire_safe_goal
+from spot_gripper.dynamixel.bank_config import BANK_SCHEMA, validate_bank
 from spot_gripper.dynamixel.control_table import (
     RAD_PER_TICK,
     load_to_fraction,
@@ -162,3 +163,54 @@ def test_protocol1_restrictions():
     with pytest.raises(ConfigError, match='operating_mode'):
         BankConfig.from_parameters({**params, 'operating_mode': 'extended_position'},
                                    ignore=NODE_KEYS)
+
+
+def test_the_robot_file_writes_every_parameter_of_the_schema():
+    written = set(flatten(robot_file()))
+    expected = set(BANK_SCHEMA.expanded(GRIPPER_JOINTS))
+    assert written == expected, (sorted(expected - written), sorted(written - expected))
+
+
+def test_the_defaults_live_in_the_schema():
+    params = {'port': '/dev/null', **{f'{j}.id': i for i, j in enumerate(GRIPPER_JOINTS, 1)}}
+    config = BankConfig.from_parameters(params)
+    assert config.command_timeout_s == BANK_SCHEMA.specs['command_timeout'].default
+    assert config.baud_rate == BANK_SCHEMA.specs['baud_rate'].default
+    assert config.joints[0].transmission.max_rad == BANK_SCHEMA.per_joint['max'].default
+
+
+def test_whole_numbers_are_accepted_for_float_keys():
+    config = BankConfig.from_parameters({**robot_file(), 'command_timeout': 2,
+                                         'protocol_version': 2})
+    assert config.command_timeout_s == 2.0 and isinstance(config.command_timeout_s, float)
+    assert config.protocol_version == 2.0
+
+
+@pytest.mark.parametrize(('change', 'key'), [
+    ({'bus_watchdog': 0.04, 'update_rate': 50.0}, 'bus_watchdog'),  # < 3 cycles
+    ({'return_delay_us': 510}, 'return_delay_us'),
+    ({'port': ''}, 'port'),
+    ({'state_rate': -1.0}, 'state_rate'),
+    ({'update_rate': 0.5}, 'update_rate'),
+    ({'joints': ['left_proximal', 'left_proximal']}, 'joints'),
+    ({'joints': ['thumb']}, 'joints'),
+    ({'recovery': {'reset_after': 0.0}}, 'recovery.reset_after'),
+    ({'left_proximal': {'id': 253}}, 'left_proximal.id'),
+    ({'left_proximal': {'min': 1.0, 'max': 1.0}}, 'left_proximal.min'),
+])
+def test_rules_between_keys_and_ranges_name_the_key(change, key):
+    params = robot_file()
+    for name, value in change.items():
+        params[name] = {**params[name], **value} if isinstance(value, dict) else value
+    with pytest.raises(ConfigError, match=key.replace('.', r'\.')):
+        BankConfig.from_parameters(params, where='actuator_bank.yaml')
+
+
+def test_the_rules_check_values_a_run_time_set_would_leave():
+    values = BANK_SCHEMA.check(flatten(robot_file()))
+    validate_bank(values)
+    legacy = {**values, 'protocol_version': 1.0}
+    with pytest.raises(ConfigError, match="'bus_watchdog' the legacy firmware"):
+        validate_bank(legacy)
+    with pytest.raises(ConfigError, match="'baud_rate' = 2000000 is not usable with Protocol 1"):
+        validate_bank({**legacy, 'bus_watchdog': 0.0, 'baud_rate': 2_000_000})

@@ -312,6 +312,58 @@ def test_run_time_parameters_are_validated(bus):
         node.close()
 
 
+def test_run_time_sets_apply_and_refusals_give_the_reason(bus):
+    node = start(bus, command_timeout=0.5)
+    try:
+        results = node.node.set_parameters([Parameter('command_timeout', value=1)])
+        assert results[0].successful
+        assert node.node.get_parameter('command_timeout').value == 1.0
+        assert node.node.watchdog.timeout_s == 1.0
+        results = node.node.set_parameters([Parameter('command_timeout', value=-0.5)])
+        assert not results[0].successful and 'command_timeout' in results[0].reason
+        assert node.node.watchdog.timeout_s == 1.0  # unchanged
+        results = node.node.set_parameters([Parameter('watchdog_action', value='torque_off')])
+        assert results[0].successful
+        assert node.node.get_parameter('watchdog_action').value == 'torque_off'
+        results = node.node.set_parameters([Parameter('watchdog_action', value='panic')])
+        assert not results[0].successful and 'hold' in results[0].reason  # the choices
+        results = node.node.set_parameters([Parameter('state_rate', value=10.0)])
+        assert not results[0].successful and 'read-only' in results[0].reason
+    finally:
+        node.close()
+
+
+def test_parameters_are_described_with_their_range(bus):
+    node = start(bus)
+    try:
+        rate, port, timeout, servo_id = node.node.describe_parameters(
+            ['state_rate', 'port', 'command_timeout', 'left_distal.id'])
+        assert rate.read_only and 'actuator_bank/state' in rate.description
+        assert (rate.floating_point_range[0].from_value,
+                rate.floating_point_range[0].to_value) == (0.0, 1000.0)
+        assert port.read_only and 'serial device' in port.description
+        assert not timeout.read_only and timeout.floating_point_range[0].from_value == 0.0
+        assert (servo_id.integer_range[0].from_value,
+                servo_id.integer_range[0].to_value) == (0, 252)
+    finally:
+        node.close()
+
+
+@pytest.mark.parametrize('change, key', [
+    ({'protocol_version': 1.0, 'bus_watchdog': 0.1}, 'bus_watchdog'),
+    ({'protocol_version': 1.0, 'operating_mode': 'extended_position'}, 'operating_mode'),
+    ({'state_rate': 2000.0}, 'state_rate'),
+    ({'update_rate': 100}, None),  # a whole number is taken for a float
+], ids=['protocol1-bus-watchdog', 'protocol1-mode', 'state-rate-range', 'integer-rate'])
+def test_start_up_values_are_checked_as_a_whole(bus, change, key):
+    params = robot_parameters(port=bus.path, **change)
+    if key is None:
+        RunningNode(params).close()
+        return
+    with pytest.raises(ConfigError, match=key):
+        RunningNode(params)
+
+
 def test_a_bad_parameter_fails_at_start_naming_the_key(bus):
     params = robot_parameters(port=bus.path)
     del params['left_distal.id']
