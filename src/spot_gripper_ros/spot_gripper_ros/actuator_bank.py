@@ -53,8 +53,8 @@ Parameters (``config/actuator_bank.yaml`` is the robot's file): every key, its d
 and meaning is in :data:`spot_gripper.dynamixel.bank_config.BANK_SCHEMA` (``--help`` lists
 them, ``ros2 param describe`` explains one); ``command_timeout`` and ``watchdog_action`` change
 at run time, the rest are read-only. An unknown key or a bad value fails at start-up naming it;
-a refused run-time set answers with the reason. The lifecycle state is the node's own
-(``active`` reads it); no separate flag.
+a refused run-time set answers with the reason. Whether the bank is active is read from its
+lifecycle state, not kept in a flag of its own.
 """
 
 from collections.abc import Callable, Iterator
