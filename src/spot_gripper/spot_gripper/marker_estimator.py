@@ -12,24 +12,37 @@ untracked is NaN, never a stale value; a base pose that cannot be fitted is coun
 :meth:`MarkerEstimator.take_window` closes one reporting window (arrivals, the capture stamps
 of the estimated frames, the problems of the window) and :func:`window_health` turns it into
 the level, message and values the node's ``/diagnostics`` carries.
+
+:data:`JOINT_ESTIMATOR_SCHEMA` is the ``joint_estimator`` node's parameters (the read-only
+``geometry.*`` keys of ``config/geometry.yaml``, whose defaults are that file's, and the
+estimator's own); :func:`estimator_from_parameters` builds the estimator from them.
 """
 
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 import math
+from typing import Any
 
 from numpy.typing import ArrayLike
 
-from spot_gripper.config import ConfigError
+from spot_gripper.config import ConfigError, flatten
 from spot_gripper.estimation import JointVelocityEstimator, StampOrderError
-from spot_gripper.geometry import Geometry
+from spot_gripper.geometry import (
+    KEY_DESCRIPTIONS,
+    Geometry,
+    default_geometry,
+    geometry_from_parameters,
+    geometry_parameters,
+)
 from spot_gripper.joints import ALL_JOINTS
 from spot_gripper.kinematics import BasePose, joint_angles, points_from_markers
+from spot_gripper.schema import NodeSchema, ParamSpec, nest, section
+from spot_gripper.topics import BASE_POSE_TOPIC, JOINT_STATES_TOPIC
 
-__all__ = ['EstimationCounts', 'EstimationWindow', 'Health', 'JointEstimate',
-           'MalformedFrameError', 'MarkerEstimator', 'StampOrderError', 'check_joints',
-           'window_health']
+__all__ = ['JOINT_ESTIMATOR_SCHEMA', 'EstimationCounts', 'EstimationWindow', 'Health',
+           'JointEstimate', 'MalformedFrameError', 'MarkerEstimator', 'StampOrderError',
+           'check_joints', 'estimator_from_parameters', 'window_health']
 
 
 class MalformedFrameError(ValueError):
@@ -262,3 +275,67 @@ def window_health(estimator: MarkerEstimator, window: EstimationWindow, min_rate
     if problems:
         return Health('warn', '; '.join(problems), values)
     return Health('ok', f'{rate:.1f} frames/s', values)
+
+
+# --- the joint_estimator node's parameters ------------------------------------------------
+
+_LIST_KINDS = {int: 'ints', float: 'floats'}
+
+
+def _geometry_specs() -> dict[str, ParamSpec]:
+    """Return the read-only ``geometry.*`` specs, shaped and defaulted as the geometry file.
+
+    Their ranges and the relations between them are :func:`geometry_from_parameters`'s.
+    """
+    specs = {}
+    for name, default in flatten(geometry_parameters(default_geometry()), 'geometry.').items():
+        kind = _LIST_KINDS[type(default[0])] if isinstance(default, list) else type(default)
+        description = KEY_DESCRIPTIONS[name.split('.')[1]] + ' (config/geometry.yaml)'
+        specs[name] = ParamSpec(kind, default, description, read_only=True)
+    return specs
+
+
+#: The ``joint_estimator`` node's parameters; ``velocity.*`` and ``diagnostics.min_rate_hz``
+#: may change at run time.
+JOINT_ESTIMATOR_SCHEMA = NodeSchema('joint_estimator', {
+    **_geometry_specs(),
+    'joints': ParamSpec('strings', list(ALL_JOINTS), f'joints to publish on '
+                        f'{JOINT_STATES_TOPIC}, in order', choices=ALL_JOINTS, non_empty=True,
+                        unique=True, read_only=True),
+    'frame_id': ParamSpec(str, 'phasespace', f'frame_id of {BASE_POSE_TOPIC} (the PhaseSpace '
+                          'table frame)', read_only=True),
+    'velocity.cutoff_hz': ParamSpec(float, 5.0, 'cut-off of the first-order low-pass on the '
+                                    'joint velocity (Hz)', minimum=0.01, maximum=200.0),
+    'velocity.max_gap_s': ParamSpec(float, 0.5, 'a gap between frames longer than this (s) '
+                                    'restarts the velocity filter', minimum=0.001, maximum=60.0),
+    'base_pose.min_markers': ParamSpec(int, 3, 'fewest tracked base LEDs to fit the base pose '
+                                       'from (3 of 4 tolerates one lost LED)', minimum=2,
+                                       maximum=64, read_only=True),
+    'base_pose.max_residual_m': ParamSpec(float, 0.01, 'reject a base pose fit whose RMS LED '
+                                          'residual exceeds this (m)', minimum=0.0,
+                                          maximum=10.0, read_only=True),
+    'base_pose.rate_hz': ParamSpec(float, 50.0, f'most {BASE_POSE_TOPIC} messages per second '
+                                   'of capture time (0 = every frame)', minimum=0.0,
+                                   maximum=1000.0, read_only=True),
+    'diagnostics.period_s': ParamSpec(float, 1.0, 'seconds between status messages on '
+                                      '/diagnostics', minimum=0.01, maximum=3600.0,
+                                      read_only=True),
+    'diagnostics.min_rate_hz': ParamSpec(float, 20.0, 'WARN on /diagnostics when marker frames '
+                                         'arrive slower than this (Hz)', minimum=0.0,
+                                         maximum=1000.0),
+})
+
+
+def estimator_from_parameters(params: Mapping[str, Any], start_s: float = 0.0,
+                              where: str = 'joint_estimator') -> MarkerEstimator:
+    """Build the :class:`MarkerEstimator` of a ``joint_estimator`` node's flat parameters.
+
+    ``params`` is checked against :data:`JOINT_ESTIMATOR_SCHEMA` (missing keys take their
+    defaults); a bad geometry, unknown keys and bad values raise
+    :class:`~spot_gripper.config.ConfigError` naming the key.
+    """
+    values = JOINT_ESTIMATOR_SCHEMA.check(params, where)
+    geometry = geometry_from_parameters(nest(section(values, 'geometry')), 'geometry')
+    return MarkerEstimator(geometry, values['joints'], values['velocity.cutoff_hz'],
+                           values['velocity.max_gap_s'], values['base_pose.min_markers'],
+                           values['base_pose.max_residual_m'], start_s)

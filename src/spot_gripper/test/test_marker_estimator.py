@@ -10,9 +10,11 @@ from spot_gripper.geometry import default_geometry
 from spot_gripper.joints import ALL_JOINTS
 from spot_gripper.kinematics import marker_frame, wrap_angle
 from spot_gripper.marker_estimator import (
+    JOINT_ESTIMATOR_SCHEMA,
     MalformedFrameError,
     MarkerEstimator,
     StampOrderError,
+    estimator_from_parameters,
     window_health,
 )
 
@@ -140,3 +142,26 @@ def test_a_slow_stream_warns_with_its_rate():
 def test_bad_settings_are_refused_naming_them(arguments, message):
     with pytest.raises((ConfigError, ValueError), match=message):
         MarkerEstimator(GEOMETRY, **arguments)
+
+
+def test_the_node_parameters_build_the_estimator_with_the_geometry_file_as_defaults():
+    estimator = estimator_from_parameters({'velocity.cutoff_hz': 7, 'joints': ['wrist']})
+    assert estimator.cutoff_hz == 7.0
+    assert estimator.joints == ('wrist',)
+    assert estimator.geometry.marker_of_point == GEOMETRY.marker_of_point
+    assert estimator.geometry.l1 == pytest.approx(GEOMETRY.l1)
+    assert JOINT_ESTIMATOR_SCHEMA.spec_of('geometry.point_marker_ids.p2').read_only
+    assert not JOINT_ESTIMATOR_SCHEMA.spec_of('velocity.cutoff_hz').read_only
+
+
+@pytest.mark.parametrize(('params', 'key'), [
+    ({'velocity.cutoff_hz': 0.0}, 'velocity.cutoff_hz'),
+    ({'geometry.l2_mm': -4.0}, 'geometry.l2_mm'),
+    ({'geometry.base_marker_ids': [0, 1]}, 'base_marker_ids'),
+    ({'geometry.l9_mm': 4.0}, 'geometry.l9_mm'),
+    ({'joints': ['elbow', 'elbow']}, 'joints'),
+    ({'base_pose.min_markers': 5}, 'base_pose.min_markers'),
+])
+def test_bad_node_parameters_are_refused_naming_the_key(params, key):
+    with pytest.raises(ConfigError, match=key.replace('.', r'\.')):
+        estimator_from_parameters(params)

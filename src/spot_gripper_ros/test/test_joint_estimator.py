@@ -363,3 +363,33 @@ def test_the_shipped_parameter_file_sets_declared_parameters_only():
         node.destroy_node()
     finally:
         plain.close()
+
+
+def test_whole_numbers_are_accepted_for_float_parameters_at_start_up_and_at_run_time():
+    rig = Rig([Parameter('velocity.cutoff_hz', value=8), Parameter('geometry.l0_mm', value=231)])
+    try:
+        node = rig.node
+        assert node.get_parameter('velocity.cutoff_hz').value == 8.0
+        assert node.geometry.l0 == pytest.approx(0.231)
+        result = node.set_parameters([Parameter('velocity.max_gap_s', value=2)])
+        assert result[0].successful, result[0].reason
+        assert node.get_parameter('velocity.max_gap_s').value == 2.0
+        assert node._core.max_gap_s == 2.0
+    finally:
+        rig.close()
+
+
+def test_a_run_time_change_out_of_range_is_refused_naming_the_key_and_changes_nothing(rig):
+    node = rig.node
+    for name, bad in (('velocity.cutoff_hz', 0.0), ('velocity.max_gap_s', 0.0),
+                      ('diagnostics.min_rate_hz', -1.0), ('diagnostics.min_rate_hz', 2000.0)):
+        before = node.get_parameter(name).value
+        result = node.set_parameters([Parameter(name, value=bad)])
+        assert not result[0].successful, (name, bad)
+        assert name in result[0].reason
+        assert node.get_parameter(name).value == before
+    assert node._core.cutoff_hz == 5.0 and node._core.max_gap_s == 0.5
+    # the diagnostics threshold may be 0 (never WARN on the rate); the filter's may not
+    assert node.set_parameters([Parameter('diagnostics.min_rate_hz', value=0.0)])[0].successful
+    result = node.set_parameters([Parameter('base_pose.rate_hz', value=10.0)])
+    assert not result[0].successful
