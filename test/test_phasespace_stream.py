@@ -107,10 +107,11 @@ def test_bad_parameters_stop_the_bridge_at_start_up_with_the_reason():
 
 
 @pytest.mark.parametrize(('name', 'text', 'allowed'), [
-    ('udp.port', '70000', 'in 0..65535'),
-    ('udp.max_markers', '0', 'in 1..'),
-    ('clock.window_s', '.nan', 'in [0.1, 600]'),
-    ('clock.reset_threshold_s', '.inf', 'in [0.001, 3600]'),
+    ('udp.port', '70000', 'out of range: must be <= 65535'),
+    ('udp.max_markers', '0', 'out of range: must be >= 1'),
+    ('clock.window_s', '0.05', 'out of range: must be >= 0.1'),
+    ('clock.window_s', '.nan', 'must be finite'),
+    ('clock.reset_threshold_s', '.inf', 'must be finite'),
 ])
 def test_an_out_of_range_start_up_value_is_one_line_naming_the_range(name, text, allowed):
     arguments = ros_arguments(params_files=[config_path('phasespace_bridge.yaml')])
@@ -123,4 +124,4 @@ def test_an_out_of_range_start_up_value_is_one_line_naming_the_range(name, text,
     assert status == 1, output
     assert 'Traceback' not in output, output
     [line] = [text for text in output.splitlines() if 'cannot start' in text]
-    assert f"parameter '{name}' must be" in line and allowed in line, line
+    assert f"'{name}'" in line and allowed in line, line

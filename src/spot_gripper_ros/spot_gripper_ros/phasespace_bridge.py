@@ -9,25 +9,18 @@ stamped with the capture time mapped onto the ROS clock. When frames queue up, o
 newest ``backlog_frames`` + 1 are published and the others are counted as skipped. Counters,
 the frame rate, the clock offset and the added latency go to ``/diagnostics`` once per
 ``diagnostics.period_s``. The logic lives in :mod:`spot_gripper.phasespace`; this node wires
-it.
+it. Its parameters are :data:`BRIDGE_SCHEMA` (``config/phasespace_bridge.yaml`` shows them
+with their defaults); ``axes`` and ``clock.window_s`` may be changed at run time.
 """
 
 import math
 import sys
 import threading
 import time
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 
@@ -47,140 +40,102 @@ from spot_gripper.phasespace.sources import (
     UdpMarkerSource,
 )
 from spot_gripper.phasespace.transform import AxisMap
+from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
-from spot_gripper_ros.parameters import accept_integers_for_floats, start_up_values
+from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import MARKERS_TOPIC
 
 NODE_NAME = 'phasespace_bridge'
 DEFAULT_UDP_PORT = 31535  # next to SPOT 4.0's rigid-body datagram port 31534
+_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+                'best_effort': ReliabilityPolicy.BEST_EFFORT}
+
+#: The node's parameters; ``axes`` and ``clock.window_s`` may change at run time.
+BRIDGE_SCHEMA = NodeSchema(NODE_NAME, {
+    'source': ParamSpec(str, 'udp', 'where markers come from: udp (marker datagrams) or owl '
+                        '(PhaseSpace owl module on this machine)', choices=('udp', 'owl'),
+                        read_only=True),
+    'udp.port': ParamSpec(int, DEFAULT_UDP_PORT, 'UDP port of the marker datagrams (0 picks a '
+                          'free port)', minimum=0, maximum=65535, read_only=True),
+    'udp.bind_address': ParamSpec(str, '127.0.0.1', 'local IPv4 address to listen on: '
+                                  '127.0.0.1 hears only this machine; the Pi\'s address or '
+                                  '0.0.0.0 to hear a ground station (then set allowed_sender)',
+                                  read_only=True),
+    'udp.allowed_sender': ParamSpec(str, '', 'IPv4 address of the only sender accepted (empty: '
+                                    'any sender)', read_only=True),
+    'udp.max_markers': ParamSpec(int, DEFAULT_MAX_MARKERS, 'datagrams announcing more markers '
+                                 'than this are counted malformed', minimum=1,
+                                 maximum=MAX_MARKERS_PER_DATAGRAM, read_only=True),
+    'udp.receive_buffer_bytes': ParamSpec(int, 0, 'socket receive buffer SO_RCVBUF in bytes '
+                                          '(0: system default)', minimum=0,
+                                          maximum=64 * 1024 * 1024, read_only=True),
+    'owl.server': ParamSpec(str, '', 'PhaseSpace server for source owl: host or host:offset',
+                            read_only=True),
+    'owl.frequency': ParamSpec(float, 240.0, 'requested PhaseSpace frame rate, Hz (source owl)',
+                               minimum=1.0, maximum=960.0, read_only=True),
+    'owl.streaming': ParamSpec(int, 1, 'OWL streaming mode: 1 TCP, 2 UDP unicast, 3 UDP '
+                               'broadcast', minimum=1, maximum=3, read_only=True),
+    'owl.slave': ParamSpec(bool, False, 'join a session another OWL client runs instead of '
+                           'configuring the server', read_only=True),
+    'owl.options': ParamSpec(str, '', 'extra OWL initialize options, space-separated (e.g. '
+                             '"profile=all120")', read_only=True),
+    'owl.timeout_s': ParamSpec(float, 5.0, 'OWL connection timeout, s', minimum=0.1,
+                               maximum=60.0, read_only=True),
+    'frame_id': ParamSpec(str, 'phasespace', 'header.frame_id of the marker clouds (not empty)',
+                          read_only=True),
+    'axes': ParamSpec(str, 'x,y,z', 'output x,y,z from signed server axes, e.g. "x,-z,y" for a '
+                      'Y-up server; "x,y,z" when the server is aligned table x-y, z up'),
+    'backlog_frames': ParamSpec(int, 2, 'frames queued behind the newest that are still '
+                                'published when several arrive at once (older ones are skipped '
+                                'and counted); 0: only the newest', minimum=0, maximum=100,
+                                read_only=True),
+    'clock.window_s': ParamSpec(float, 5.0, 'window of the capture->ROS clock offset estimate '
+                                '(minimum delay), s', minimum=0.1, maximum=600.0),
+    'clock.reset_threshold_s': ParamSpec(float, 1.0, 'a capture time this much earlier than '
+                                         'the last one restarts the estimate', minimum=0.001,
+                                         maximum=3600.0, read_only=True),
+    'qos.reliability': ParamSpec(str, 'reliable', 'marker topic reliability: reliable (matches '
+                                 'every subscriber) or best_effort', choices=tuple(_RELIABILITY),
+                                 read_only=True),
+    'qos.depth': ParamSpec(int, 10, 'marker topic queue depth', minimum=1, maximum=1000,
+                           read_only=True),
+    'diagnostics.period_s': ParamSpec(float, 1.0, 'period of the /diagnostics status, s',
+                                      minimum=0.1, maximum=60.0, read_only=True),
+})
 
 
-def _descriptor(kind: int, description: str, read_only: bool = True,
-                float_range: tuple[float, float] | None = None,
-                int_range: tuple[int, int] | None = None) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(type=kind, description=description, read_only=read_only)
-    if float_range is not None:
-        descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float_range[0], to_value=float_range[1], step=0.0)]
-    if int_range is not None:
-        descriptor.integer_range = [
-            IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
-    return descriptor
-
-
-_STRING = ParameterType.PARAMETER_STRING
-_INTEGER = ParameterType.PARAMETER_INTEGER
-_DOUBLE = ParameterType.PARAMETER_DOUBLE
-_BOOL = ParameterType.PARAMETER_BOOL
-_TYPE_NAMES = {_STRING: 'a string', _INTEGER: 'an integer', _DOUBLE: 'a number',
-               _BOOL: 'true or false'}
-
-#: name -> (default, descriptor)
-PARAMETERS = {
-    'source': ('udp', _descriptor(_STRING, 'where markers come from: udp (marker datagrams) '
-                                           'or owl (PhaseSpace owl module on this machine)')),
-    'udp.port': (DEFAULT_UDP_PORT, _descriptor(
-        _INTEGER, 'UDP port of the marker datagrams (0 picks a free port)',
-        int_range=(0, 65535))),
-    'udp.bind_address': ('127.0.0.1', _descriptor(
-        _STRING, 'local IPv4 address to listen on: 127.0.0.1 hears only this machine; the '
-                 "Pi's address or 0.0.0.0 to hear a ground station (then set allowed_sender)")),
-    'udp.allowed_sender': ('', _descriptor(
-        _STRING, 'IPv4 address of the only sender accepted (empty: any sender)')),
-    'udp.max_markers': (DEFAULT_MAX_MARKERS, _descriptor(
-        _INTEGER, 'datagrams announcing more markers than this are counted malformed',
-        int_range=(1, MAX_MARKERS_PER_DATAGRAM))),
-    'udp.receive_buffer_bytes': (0, _descriptor(
-        _INTEGER, 'socket receive buffer SO_RCVBUF in bytes (0: system default)',
-        int_range=(0, 64 * 1024 * 1024))),
-    'owl.server': ('', _descriptor(
-        _STRING, 'PhaseSpace server for source owl: host or host:offset')),
-    'owl.frequency': (240.0, _descriptor(
-        _DOUBLE, 'requested PhaseSpace frame rate, Hz (source owl)', float_range=(1.0, 960.0))),
-    'owl.streaming': (1, _descriptor(
-        _INTEGER, 'OWL streaming mode: 1 TCP, 2 UDP unicast, 3 UDP broadcast',
-        int_range=(1, 3))),
-    'owl.slave': (False, _descriptor(
-        _BOOL, 'join a session another OWL client runs instead of configuring the server')),
-    'owl.options': ('', _descriptor(
-        _STRING, 'extra OWL initialize options, space-separated (e.g. "profile=all120")')),
-    'owl.timeout_s': (5.0, _descriptor(
-        _DOUBLE, 'OWL connection timeout, s', float_range=(0.1, 60.0))),
-    'frame_id': ('phasespace', _descriptor(_STRING, 'header.frame_id of the marker clouds')),
-    'axes': ('x,y,z', _descriptor(
-        _STRING, 'output x,y,z from signed server axes, e.g. "x,-z,y" for a Y-up server; '
-                 '"x,y,z" when the server is aligned table x-y, z up', read_only=False)),
-    'backlog_frames': (2, _descriptor(
-        _INTEGER, 'frames queued behind the newest that are still published when several '
-                  'arrive at once (older ones are skipped and counted); 0: only the newest',
-        int_range=(0, 100))),
-    'clock.window_s': (5.0, _descriptor(
-        _DOUBLE, 'window of the capture->ROS clock offset estimate (minimum delay), s',
-        read_only=False, float_range=(0.1, 600.0))),
-    'clock.reset_threshold_s': (1.0, _descriptor(
-        _DOUBLE, 'a capture time this much earlier than the last one restarts the estimate',
-        float_range=(0.001, 3600.0))),
-    'qos.reliability': ('reliable', _descriptor(
-        _STRING, 'marker topic reliability: reliable (matches every subscriber) or '
-                 'best_effort')),
-    'qos.depth': (10, _descriptor(_INTEGER, 'marker topic queue depth', int_range=(1, 1000))),
-    'diagnostics.period_s': (1.0, _descriptor(
-        _DOUBLE, 'period of the /diagnostics status, s', float_range=(0.1, 60.0))),
-}
-
-
-def _range_error(name: str, value) -> str:
-    """Return the one-line reason a value of parameter ``name`` is refused."""
-    descriptor = PARAMETERS[name][1]
-    allowed = ''
-    if descriptor.integer_range:
-        allowed = (f' in {descriptor.integer_range[0].from_value}..'
-                   f'{descriptor.integer_range[0].to_value}')
-    elif descriptor.floating_point_range:
-        allowed = (f' in [{descriptor.floating_point_range[0].from_value:g}, '
-                   f'{descriptor.floating_point_range[0].to_value:g}]')
-    return (f'parameter {name!r} must be {_TYPE_NAMES[descriptor.type]}{allowed}, '
-            f'got {value!r}')
+def _check_parameters(values: dict[str, Any]) -> None:
+    """Refuse an empty ``frame_id`` and ``axes`` that are no rotation (start-up and sets)."""
+    if not values['frame_id']:
+        raise ConfigError("parameter 'frame_id' must not be empty")
+    AxisMap.parse(values['axes'], 'parameter axes')
 
 
 class PhaseSpaceBridge(Node):
     """Marker source -> ``phasespace/markers`` (see the module docstring)."""
 
+    SCHEMA = BRIDGE_SCHEMA
+
     def __init__(self, **node_options) -> None:
         super().__init__(NODE_NAME, **node_options)
-        self._check_overrides()
-        for name, (default, descriptor) in PARAMETERS.items():
-            try:
-                self.declare_parameter(name, default, descriptor)
-            except ParameterException:
-                raise ConfigError(_range_error(name, self._start_up_value(name))) from None
-        value = self._value
-        source_kind = value('source')
-        if source_kind not in ('udp', 'owl'):
-            raise ConfigError(f"parameter 'source' must be udp or owl, got {source_kind!r}")
-        self._frame_id = value('frame_id')
-        if not self._frame_id:
-            raise ConfigError("parameter 'frame_id' must not be empty")
-        reliability = value('qos.reliability')
-        policies = {'reliable': ReliabilityPolicy.RELIABLE,
-                    'best_effort': ReliabilityPolicy.BEST_EFFORT}
-        if reliability not in policies:
-            raise ConfigError(f"parameter 'qos.reliability' must be reliable or best_effort, "
-                              f'got {reliability!r}')
+        params = DeclaredParameters(self, BRIDGE_SCHEMA, validate=_check_parameters,
+                                    apply=self._apply_parameters).values
+        source_kind = params['source']
+        self._frame_id = params['frame_id']
         try:
-            tracker = ClockOffsetTracker(value('clock.window_s'),
-                                         value('clock.reset_threshold_s'))
+            tracker = ClockOffsetTracker(params['clock.window_s'],
+                                         params['clock.reset_threshold_s'])
         except ValueError as error:
             raise ConfigError(f'clock: {error}') from error
-        self._core = MarkerBridge(AxisMap.parse(value('axes'), 'parameter axes'), tracker,
-                                  backlog_frames=value('backlog_frames'))
-        self._source = self._make_source(source_kind)
+        self._core = MarkerBridge(AxisMap.parse(params['axes'], 'parameter axes'), tracker,
+                                  backlog_frames=params['backlog_frames'])
+        self._source = self._make_source(source_kind, params)
         self._publisher = self.create_publisher(
             PointCloud2, MARKERS_TOPIC,
-            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=value('qos.depth'),
-                       reliability=policies[reliability]))
+            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=params['qos.depth'],
+                       reliability=_RELIABILITY[params['qos.reliability']]))
         try:
             self._source.open()
         except SourceError as error:
@@ -190,8 +145,7 @@ class PhaseSpaceBridge(Node):
             self._source_error = ''
             self._latency = [0, 0.0, 0.0]  # count, sum, max since the last report (s)
             self._last_report = self._report_snapshot(time.monotonic())
-            self.add_on_set_parameters_callback(self._on_set_parameters)
-            self._diagnostics = DiagnosticsTimer(self, value('diagnostics.period_s'),
+            self._diagnostics = DiagnosticsTimer(self, params['diagnostics.period_s'],
                                                  self._locked_status)
             self._reader = SourceReader(self._source, self._on_batch, self._on_source_error)
             self._reader.start()
@@ -204,42 +158,19 @@ class PhaseSpaceBridge(Node):
 
     # --- set-up ----------------------------------------------------------------------------
 
-    def _check_overrides(self) -> None:
-        """Refuse unknown keys (typos) and accept whole numbers for float parameters."""
-        values = start_up_values(self)
-        unknown = sorted(name for name in values
-                         if name not in PARAMETERS and name != 'use_sim_time')
-        if unknown:
-            raise ConfigError(f'unknown parameter(s) {", ".join(unknown)} for {NODE_NAME}; '
-                              f'known: {", ".join(PARAMETERS)}')
-        accept_integers_for_floats(
-            self, lambda name: name in PARAMETERS and PARAMETERS[name][1].type == _DOUBLE)
-        for name, value in start_up_values(self).items():
-            descriptor = PARAMETERS.get(name, (None, None))[1]
-            if descriptor is not None and (
-                    descriptor.type != Parameter.Type.from_parameter_value(value).value):
-                raise ConfigError(f'parameter {name!r} must be {_TYPE_NAMES[descriptor.type]}, '
-                                  f'got {value!r}')
-
-    def _value(self, name: str):
-        return self.get_parameter(name).value
-
-    def _start_up_value(self, name: str):
-        return start_up_values(self).get(name, PARAMETERS[name][0])
-
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _make_source(self, kind: str) -> UdpMarkerSource | OwlMarkerSource:
-        value = self._value
+    def _make_source(self, kind: str, params: dict[str, Any]
+                     ) -> UdpMarkerSource | OwlMarkerSource:
         try:
             if kind == 'udp':
                 return UdpMarkerSource(
-                    value('udp.port'), value('udp.bind_address'), value('udp.allowed_sender'),
-                    value('udp.max_markers'), self._now_s, value('udp.receive_buffer_bytes'))
+                    params['udp.port'], params['udp.bind_address'], params['udp.allowed_sender'],
+                    params['udp.max_markers'], self._now_s, params['udp.receive_buffer_bytes'])
             return OwlMarkerSource(
-                value('owl.server'), value('owl.frequency'), value('owl.streaming'),
-                value('owl.slave'), value('owl.options'), value('owl.timeout_s'), self._now_s)
+                params['owl.server'], params['owl.frequency'], params['owl.streaming'],
+                params['owl.slave'], params['owl.options'], params['owl.timeout_s'], self._now_s)
         except ValueError as error:
             raise ConfigError(f'source {kind}: {error}') from error
 
@@ -282,30 +213,15 @@ class PhaseSpaceBridge(Node):
 
     # --- parameters ------------------------------------------------------------------------
 
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        axes = None
-        window = None
-        for parameter in parameters:
-            if parameter.name == 'axes':
-                try:
-                    axes = AxisMap.parse(parameter.value, 'axes')
-                except ConfigError as error:
-                    return SetParametersResult(successful=False, reason=str(error))
-            elif parameter.name == 'clock.window_s':
-                if not (isinstance(parameter.value, float) and math.isfinite(parameter.value)
-                        and parameter.value > 0):
-                    return SetParametersResult(
-                        successful=False, reason=_range_error('clock.window_s',
-                                                              parameter.value))
-                window = parameter.value
+    def _apply_parameters(self, changed: set[str], values: dict[str, Any]) -> None:
+        axes = AxisMap.parse(values['axes'], 'parameter axes') if 'axes' in changed else None
         with self._lock:
             if axes is not None:
                 self._core.axes = axes
-            if window is not None:
-                self._core.clock.window_s = window
+            if 'clock.window_s' in changed:
+                self._core.clock.window_s = values['clock.window_s']
         if axes is not None:
             self.get_logger().info(f'axes set to {axes}')
-        return SetParametersResult(successful=True)
 
     # --- diagnostics -----------------------------------------------------------------------
 

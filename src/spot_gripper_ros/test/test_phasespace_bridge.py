@@ -222,9 +222,11 @@ def test_bad_parameters_fail_at_start_up_naming_the_key(changes, message):
 
 
 @pytest.mark.parametrize('changes, message', [
-    ({'udp__port': 70000}, "'udp.port' must be an integer in 0..65535, got 70000"),
-    ({'udp__max_markers': 0}, "'udp.max_markers' must be an integer in 1..3274, got 0"),
-    ({'clock__window_s': math.nan}, r"'clock.window_s' must be a number in \[0.1, 600\]"),
+    ({'udp__port': 70000}, "'udp.port' = 70000 is out of range: must be <= 65535"),
+    ({'udp__max_markers': 0}, "'udp.max_markers' = 0 is out of range: must be >= 1"),
+    ({'clock__window_s': 0.05}, "'clock.window_s' = 0.05 is out of range: must be >= 0.1"),
+    ({'clock__window_s': math.nan}, "'clock.window_s' must be finite, got nan"),
+    ({'owl__streaming': 4}, "'owl.streaming' = 4 is out of range: must be <= 3"),
 ])
 def test_an_out_of_range_value_fails_at_start_up_naming_the_key_and_range(changes, message):
     with pytest.raises(ConfigError, match=message):
@@ -242,8 +244,25 @@ def test_whole_numbers_are_accepted_for_float_parameters():
     rig = Rig(parameters(clock__window_s=3))
     try:
         assert rig.node.get_parameter('clock.window_s').value == 3.0
+        result = rig.node.set_parameters([Parameter('clock.window_s', value=7)])[0]
+        assert result.successful, result.reason
+        assert rig.node.get_parameter('clock.window_s').value == 7.0
+        assert rig.node.core.clock.window_s == 7.0
     finally:
         rig.close()
+
+
+def test_a_run_time_change_out_of_range_or_of_a_fixed_key_is_refused_naming_the_key(rig):
+    for name, bad in (('clock.window_s', 0.0), ('clock.window_s', 601.0),
+                      ('clock.window_s', math.inf)):
+        result = rig.node.set_parameters([Parameter(name, value=bad)])[0]
+        assert not result.successful, bad
+        assert name in result.reason
+    assert rig.node.core.clock.window_s == 5.0
+    assert rig.node.get_parameter('clock.window_s').value == 5.0
+    result = rig.node.set_parameters([Parameter('qos.depth', value=5)])[0]
+    assert not result.successful
+    assert rig.node.get_parameter('qos.depth').value == 10
 
 
 def test_without_the_owl_module_start_up_says_what_to_install(monkeypatch):
