@@ -6,16 +6,24 @@ joint angles into a PhaseSpace marker frame through the forward kinematics
 occlusion bursts (:class:`Occlusion`), so the real joint estimator has real work to do.
 The plant's measurement already carries its latency and angle noise; ``marker_noise_m`` adds
 position noise per LED on top. Time is an argument (``dt``); nothing here reads a clock.
+
+:data:`MOCK_ROBOT_SPECS` are the ``mock_hardware`` node's parameters that describe the robot
+(files, arm, seed, base pose, marker noise, occlusion); :func:`mock_robot_from_parameters`
+builds the robot from them.
 """
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+import math
+from typing import Any
 
 import numpy as np
 
-from spot_gripper.geometry import Geometry, default_geometry
+from spot_gripper.geometry import Geometry, default_geometry, load_geometry
 from spot_gripper.kinematics import marker_frame
-from spot_gripper.plant import GripperPlant, PlantParameters
+from spot_gripper.plant import GripperPlant, PlantParameters, load_plant_parameters
+from spot_gripper.schema import ParamSpec, check_params
+from spot_gripper.topics import ARMS
 
 
 @dataclass(frozen=True)
@@ -124,3 +132,47 @@ class MockRobot:
     def servo_state(self) -> dict[str, tuple[float, float, float]]:
         """Return ``{joint: (position rad, velocity rad/s, load fraction)}`` of the servos."""
         return self.plant.servo_state()
+
+
+#: The robot's parameters of the ``mock_hardware`` node (flat dotted names), all read-only.
+MOCK_ROBOT_SPECS: dict[str, ParamSpec] = {
+    'plant_file': ParamSpec(str, '', 'plant parameter file; empty = config/plant.yaml',
+                            read_only=True),
+    'geometry_file': ParamSpec(str, '', 'marker geometry file; empty = config/geometry.yaml',
+                               read_only=True),
+    'arm': ParamSpec(str, 'straight', 'arm configuration', choices=ARMS, read_only=True),
+    'seed': ParamSpec(int, 0, 'seed of the plant noise, trial variation, marker noise and '
+                      'occlusion', minimum=0, maximum=2**31 - 1, read_only=True),
+    'marker_noise_mm': ParamSpec(float, 0.0, 'extra LED position noise (std per axis, mm)',
+                                 minimum=0.0, maximum=10.0, read_only=True),
+    'occlusion.probability': ParamSpec(float, 0.0, 'chance per frame and LED that an occlusion '
+                                       'starts', minimum=0.0, maximum=1.0, read_only=True),
+    'occlusion.burst_frames': ParamSpec(int, 5, 'frames an occlusion lasts', minimum=1,
+                                        maximum=100000, read_only=True),
+    'occlusion.markers': ParamSpec('ints', [-1], 'LED ids that can be occluded; [-1] = every '
+                                   'LED', read_only=True),
+    'base_pose.x': ParamSpec(float, 1.2, 'platform base point x on the table (m)',
+                             read_only=True),
+    'base_pose.y': ParamSpec(float, 1.2, 'platform base point y on the table (m)',
+                             read_only=True),
+    'base_pose.yaw_deg': ParamSpec(float, 0.0, 'platform yaw on the table (deg)',
+                                   read_only=True),
+}
+
+
+def mock_robot_from_parameters(params: Mapping[str, Any], where: str = '') -> MockRobot:
+    """Build the :class:`MockRobot` of the ``mock_hardware`` node's robot parameters.
+
+    ``params`` is flat (dotted names; the node's other keys are ignored), checked against
+    :data:`MOCK_ROBOT_SPECS`. A negative LED id in ``occlusion.markers`` (the default
+    ``[-1]``) stands for every LED.
+    """
+    p = check_params(MOCK_ROBOT_SPECS, {k: v for k, v in params.items()
+                                        if k in MOCK_ROBOT_SPECS}, where)
+    return MockRobot(
+        load_plant_parameters(p['plant_file'] or None), arm=p['arm'], seed=p['seed'],
+        geometry=load_geometry(p['geometry_file'] or None),
+        base_pose=(p['base_pose.x'], p['base_pose.y'], math.radians(p['base_pose.yaw_deg'])),
+        marker_noise_m=p['marker_noise_mm'] * 1e-3,
+        occlusion=Occlusion(p['occlusion.probability'], p['occlusion.burst_frames'],
+                            tuple(m for m in p['occlusion.markers'] if m >= 0)))

@@ -51,28 +51,25 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, PointCloud2
 
-from spot_gripper.config import config_path, load_yaml, node_parameters
+from spot_gripper.config import ConfigError, config_path, load_yaml, node_parameters
 from spot_gripper.dynamixel.bank import BankConfig
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
-from spot_gripper.geometry import load_geometry
-from spot_gripper.mock_robot import MockRobot, Occlusion
+from spot_gripper.mock_robot import MOCK_ROBOT_SPECS, MockRobot, mock_robot_from_parameters
 from spot_gripper.phasespace import StreamEmulator
-from spot_gripper.plant import load_plant_parameters
+from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import FrameStepper, RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.node_main import run_node
-from spot_gripper_ros.parameters import accept_integers_for_floats, reject_undeclared
+from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
-    ARMS,
     CLOCK_TOPIC,
     COMMAND_TOPIC,
     MARKERS_TOPIC,
@@ -82,38 +79,65 @@ from spot_gripper_ros.suite_description import (
     TIME_MODES,
 )
 
+#: The node's parameters (all read-only): the robot's (:data:`MOCK_ROBOT_SPECS`), then how
+#: it is run and published.
+MOCK_HARDWARE_SCHEMA = NodeSchema('mock_hardware', {
+    **MOCK_ROBOT_SPECS,
+    'frame_rate': ParamSpec(float, 50.0, 'marker frames per second (simulated time)',
+                            minimum=1.0, maximum=960.0, read_only=True),
+    'time_mode': ParamSpec(str, 'real', 'how time runs: the wall clock, /clock at '
+                           'real_time_factor, or lockstep with the nodes', choices=TIME_MODES,
+                           read_only=True),
+    'real_time_factor': ParamSpec(float, 1.0, 'speed-up of simulated time in sim mode',
+                                  minimum=0.01, maximum=1000.0, read_only=True),
+    'frame_id': ParamSpec(str, 'phasespace', 'frame of the marker clouds', read_only=True),
+    'servo_state.rate_hz': ParamSpec(float, 50.0, f'most {SERVO_STATE_TOPIC} messages per '
+                                     'second of frame time (0 = every frame)', minimum=0.0,
+                                     maximum=960.0, read_only=True),
+    'lockstep.timeout_s': ParamSpec(float, 0.5, 'wall time to wait for an answer before '
+                                    'stepping on', minimum=0.001, maximum=60.0, read_only=True),
+    'lockstep.wait_for_reference': ParamSpec(bool, True, 'lockstep: wait for the reference of '
+                                             'each step when a maneuver publishes',
+                                             read_only=True),
+    'lockstep.marker_subscribers': ParamSpec(int, 1, 'lockstep: marker subscribers to wait for '
+                                             'before stepping (the estimator, plus any '
+                                             'listener that must hear the run from its start)',
+                                             minimum=0, maximum=100, read_only=True),
+    'lockstep.startup_timeout_s': ParamSpec(float, 30.0, 'lockstep: wall time to wait for the '
+                                            'estimator and controller to appear', minimum=0.0,
+                                            maximum=600.0, read_only=True),
+    'mode': ParamSpec(str, 'topics', 'topics, or devices (emulated MX-28 bus and PhaseSpace '
+                      'stream)', choices=MOCK_MODES, read_only=True),
+    'devices.serial_link': ParamSpec(str, '/tmp/spot_gripper_mx28', 'devices mode: path of the '
+                                     'link to the emulated MX-28 bus (actuator_bank.port)',
+                                     read_only=True),
+    'devices.udp_port': ParamSpec(int, 31535, 'devices mode: UDP port of the phasespace_bridge',
+                                  minimum=1, maximum=65535, read_only=True),
+    'devices.actuator_bank_file': ParamSpec(str, '', 'devices mode: actuator bank file (servo '
+                                            'ids, transmission); empty = '
+                                            'config/actuator_bank.yaml', read_only=True),
+})
 
-def _float_range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high)]
+
+def _check_parameters(values: dict[str, Any]) -> None:
+    if values['mode'] == 'devices' and values['time_mode'] != 'real':
+        raise ConfigError('devices mode runs in real time only (time_mode: real): the real '
+                          'bridge and actuator bank run on the wall clock')
 
 
 class MockHardware(Node):
     """The simulated robot on topics: markers and servo state out, commands in."""
 
+    SCHEMA = MOCK_HARDWARE_SCHEMA
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('mock_hardware', **kwargs)
-        p = self._declare_parameters()
-        if p['arm'] not in ARMS:
-            raise ValueError(f'parameter arm must be one of {ARMS}, got {p["arm"]!r}')
-        if p['time_mode'] not in TIME_MODES:
-            raise ValueError(f'parameter time_mode must be one of {TIME_MODES}, '
-                             f'got {p["time_mode"]!r}')
+        p = DeclaredParameters(self, MOCK_HARDWARE_SCHEMA, validate=_check_parameters).values
         if self.get_parameter('use_sim_time').value:
             raise ValueError('mock_hardware is the clock source: do not set use_sim_time on it')
-        if p['mode'] not in MOCK_MODES:
-            raise ValueError(f'parameter mode must be one of {MOCK_MODES}, got {p["mode"]!r}')
-        if p['mode'] == 'devices' and p['time_mode'] != 'real':
-            raise ValueError('devices mode runs in real time only (time_mode: real): the real '
-                             'bridge and actuator bank run on the wall clock')
         self.mode = p['mode']
         self.time_mode = p['time_mode']
-        self.robot = MockRobot(
-            load_plant_parameters(p['plant_file'] or None), arm=p['arm'], seed=p['seed'],
-            geometry=load_geometry(p['geometry_file'] or None),
-            base_pose=(p['base_pose.x'], p['base_pose.y'], math.radians(p['base_pose.yaw_deg'])),
-            marker_noise_m=p['marker_noise_mm'] * 1e-3,
-            occlusion=Occlusion(p['occlusion.probability'], p['occlusion.burst_frames'],
-                                tuple(p['occlusion.markers'])))
+        self.robot = mock_robot_from_parameters(p, 'mock_hardware')
         self.frame_id = p['frame_id']
         self.commands: dict[str, float] = {}
         self.counts = {'frames': 0, 'commands': 0, 'nan_commands': 0}
@@ -155,63 +179,6 @@ class MockHardware(Node):
             f'mock robot: {p["arm"]} arm, {p["frame_rate"]:g} Hz, {self.time_mode} time'
             + (f' x{p["real_time_factor"]:g}' if self.time_mode == 'sim' else '')
             + f', seed {p["seed"]}')
-
-    def _declare_parameters(self) -> dict[str, Any]:
-        specs = [
-            ('plant_file', '', 'plant parameter file; empty = config/plant.yaml', {}),
-            ('geometry_file', '', 'marker geometry file; empty = config/geometry.yaml', {}),
-            ('arm', 'straight', 'arm configuration: straight | bent | moving', {}),
-            ('frame_rate', 50.0, 'marker frames per second (simulated time)',
-             {'floating_point_range': _float_range(1.0, 960.0)}),
-            ('time_mode', 'real', 'real | sim | lockstep', {}),
-            ('real_time_factor', 1.0, 'speed-up of simulated time in sim mode',
-             {'floating_point_range': _float_range(0.01, 1000.0)}),
-            ('seed', 0, 'seed of the plant noise, trial variation, marker noise and occlusion',
-             {'integer_range': [IntegerRange(from_value=0, to_value=2**31 - 1)]}),
-            ('marker_noise_mm', 0.0, 'extra LED position noise (std per axis, mm)',
-             {'floating_point_range': _float_range(0.0, 10.0)}),
-            ('occlusion.probability', 0.0, 'chance per frame and LED that an occlusion starts',
-             {'floating_point_range': _float_range(0.0, 1.0)}),
-            ('occlusion.burst_frames', 5, 'frames an occlusion lasts',
-             {'integer_range': [IntegerRange(from_value=1, to_value=100000)]}),
-            ('occlusion.markers', [-1], 'LED ids that can be occluded; [-1] = every LED', {}),
-            ('base_pose.x', 1.2, 'platform base point x on the table (m)', {}),
-            ('base_pose.y', 1.2, 'platform base point y on the table (m)', {}),
-            ('base_pose.yaw_deg', 0.0, 'platform yaw on the table (deg)', {}),
-            ('frame_id', 'phasespace', 'frame of the marker clouds', {}),
-            ('servo_state.rate_hz', 50.0, 'most actuator_bank/state messages per second of '
-             'frame time (0 = every frame)', {'floating_point_range': _float_range(0.0, 960.0)}),
-            ('lockstep.timeout_s', 0.5, 'wall time to wait for an answer before stepping on',
-             {'floating_point_range': _float_range(0.001, 60.0)}),
-            ('lockstep.wait_for_reference', True,
-             'lockstep: wait for the reference of each step when a maneuver publishes', {}),
-            ('mode', 'topics', 'topics | devices (emulated MX-28 bus and PhaseSpace stream)',
-             {}),
-            ('devices.serial_link', '/tmp/spot_gripper_mx28',
-             'devices mode: path of the link to the emulated MX-28 bus (actuator_bank.port)',
-             {}),
-            ('devices.udp_port', 31535, 'devices mode: UDP port of the phasespace_bridge',
-             {'integer_range': [IntegerRange(from_value=1, to_value=65535)]}),
-            ('devices.actuator_bank_file', '',
-             'devices mode: actuator bank file (servo ids, transmission); empty = '
-             'config/actuator_bank.yaml', {}),
-            ('lockstep.marker_subscribers', 1,
-             'lockstep: marker subscribers to wait for before stepping (the estimator, plus '
-             'any listener that must hear the run from its start)',
-             {'integer_range': [IntegerRange(from_value=0, to_value=100)]}),
-            ('lockstep.startup_timeout_s', 30.0,
-             'lockstep: wall time to wait for the estimator and controller to appear',
-             {'floating_point_range': _float_range(0.0, 600.0)}),
-        ]
-        floats = {name for name, default, _, _ in specs if isinstance(default, float)}
-        accept_integers_for_floats(self, floats.__contains__)
-        values = {}
-        for name, default, description, extra in specs:
-            descriptor = ParameterDescriptor(description=description, read_only=True, **extra)
-            values[name] = self.declare_parameter(name, default, descriptor).value
-        reject_undeclared(self)
-        values['occlusion.markers'] = [m for m in values['occlusion.markers'] if m >= 0]
-        return values
 
     # --- inputs ---------------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:

@@ -6,6 +6,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
 
+from spot_gripper.config import ConfigError
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper_ros.mock_hardware import MockHardware
 from spot_gripper_ros.testing import Probe, wait_for
@@ -49,3 +50,30 @@ def test_at_rate_zero_the_servo_state_comes_with_every_frame():
     frames, servo = _run_at_240_hz([Parameter('servo_state.rate_hz', value=0.0)])
     assert len(servo) == pytest.approx(480, abs=10)
     assert len(frames) >= 470
+
+
+def test_whole_numbers_are_accepted_for_float_parameters_and_occlusion_minus_one_is_every_led():
+    with Probe('mock_params_probe') as probe:
+        node = probe.host(MockHardware, parameter_overrides=[
+            Parameter('frame_rate', value=100), Parameter('base_pose.x', value=2),
+            Parameter('occlusion.probability', value=1)])
+        assert node.get_parameter('frame_rate').value == 100.0
+        assert node.robot.base_pose[0] == 2.0
+        assert node.robot.occlusion.probability == 1.0
+        assert node.robot.occlusion.markers == ()  # [-1]: every LED may be occluded
+        result = node.set_parameters([Parameter('frame_rate', value=50.0)])[0]
+        assert not result.successful  # every mock parameter is fixed once it runs
+
+
+@pytest.mark.parametrize(('overrides', 'message'), [
+    ([Parameter('arm', value='crooked')], "'arm'"),
+    ([Parameter('time_mode', value='fast')], "'time_mode'"),
+    ([Parameter('frame_rate', value=2000.0)], "'frame_rate'"),
+    ([Parameter('occlusion.markers', value=['tip'])], r"'occlusion\.markers\[0\]'"),
+    ([Parameter('mode', value='devices'), Parameter('time_mode', value='sim')],
+     'devices mode runs in real time only'),
+    ([Parameter('frame_rat', value=50.0)], 'frame_rat'),
+])
+def test_bad_parameters_fail_at_construction_naming_the_key(overrides, message):
+    with Probe('mock_bad_params') as probe, pytest.raises(ConfigError, match=message):
+        MockHardware(context=probe.context, parameter_overrides=overrides)
