@@ -45,12 +45,6 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 import rclpy.logging
@@ -66,10 +60,11 @@ from rosbags.interfaces import (
 )
 
 from spot_gripper.bags import STORAGES, BagError, BagWriter
+from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import NANOSECONDS_PER_SECOND
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.node_main import run_node
-from spot_gripper_ros.parameters import reject_undeclared
+from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import RECORDED_TOPICS, TOPIC_TYPES
 
 #: Types of the suite's topics, by name as listed (leading '/' ignored).
@@ -80,6 +75,34 @@ _RELIABILITY = {'best_effort': ReliabilityPolicy.BEST_EFFORT,
                 'reliable': ReliabilityPolicy.RELIABLE}
 RELIABILITY_CHOICES: tuple[str, ...] = ('auto', 'best_effort', 'reliable')
 _INFINITE_SEC, _INFINITE_NSEC = 2147483647, 4294967295  # how rosbag2 writes "infinite"
+
+
+def _seconds(default: float, description: str, low: float) -> ParamSpec:
+    return ParamSpec(float, default, description, minimum=low, maximum=3600.0, read_only=True)
+
+
+#: The node's parameters, all read-only (``config/recorder.yaml`` shows them).
+RECORDER_SCHEMA = NodeSchema('recorder', {
+    'topics': ParamSpec('strings', list(RECORDED_TOPICS), 'topics to record; an entry may name '
+                        'its type: name:pkg/msg/Type', read_only=True),
+    'output': ParamSpec(str, '', 'bag directory to create (must not exist); empty: '
+                        'spot_gripper_<date>-<time>', read_only=True),
+    'storage': ParamSpec(str, 'mcap', 'bag storage', choices=STORAGES, read_only=True),
+    'reliability': ParamSpec(str, 'auto', 'subscription reliability: auto (reliable when every '
+                             'publisher is, decided once they are discovered), best_effort '
+                             '(matches every publisher) or reliable',
+                             choices=RELIABILITY_CHOICES, read_only=True),
+    'queue_depth': ParamSpec(int, 100, 'history depth of each subscription', minimum=1,
+                             maximum=100000, read_only=True),
+    'case': ParamSpec(str, '', 'experiment label stored in the bag metadata (custom_data.case)',
+                      read_only=True),
+    'flush_period': _seconds(1.0, 'seconds between pushes of buffered messages to the bag '
+                             'file', 0.01),
+    'discovery_period': _seconds(0.5, 'seconds between looks for the type of topics not yet '
+                                 'discovered', 0.01),
+    'diagnostics_period': _seconds(1.0, 'seconds between status messages on /diagnostics; 0 '
+                                   'disables them', 0.0),
+})
 
 
 def import_message(name: str) -> type:
@@ -122,23 +145,19 @@ def parse_topic(entry: str) -> tuple[str, str | None]:
 class Recorder(Node):
     """Subscribe to topics and write every message into a rosbag2 bag as it arrives."""
 
+    SCHEMA = RECORDER_SCHEMA
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
-        self._declare_parameters()
-        reject_undeclared(self)  # a typo would otherwise record with the default
-        get = self.get_parameter
-        storage = get('storage').value
-        if storage not in STORAGES:
-            raise ValueError(f'storage must be one of {STORAGES}, got {storage!r}')
-        reliability = get('reliability').value
-        if reliability not in RELIABILITY_CHOICES:
-            raise ValueError(f'reliability must be one of {RELIABILITY_CHOICES}, '
-                             f'got {reliability!r}')
+        # a typo is refused: it would otherwise record with the default
+        p = DeclaredParameters(self, RECORDER_SCHEMA).values
+        storage = p['storage']
+        reliability = p['reliability']
         self._reliability = reliability
-        self._depth = get('queue_depth').value
+        self._depth = p['queue_depth']
         # topic (resolved) -> message type name, or None until discovered
         self._wanted: dict[str, str | None] = {}
-        for entry in get('topics').value:
+        for entry in p['topics']:
             name, msgtype = parse_topic(entry)
             if msgtype is None:
                 msgtype = _KNOWN_TYPES.get(name.lstrip('/'))
@@ -148,8 +167,8 @@ class Recorder(Node):
         if not self._wanted:
             raise ValueError('topics: nothing to record')
 
-        output = get('output').value or time.strftime('spot_gripper_%Y_%m_%d-%H_%M_%S')
-        case = get('case').value
+        output = p['output'] or time.strftime('spot_gripper_%Y_%m_%d-%H_%M_%S')
+        case = p['case']
         try:
             self._bag = BagWriter(output, storage=storage,
                                   custom_data={'case': case} if case else None).open()
@@ -162,47 +181,14 @@ class Recorder(Node):
                     self._subscribe(topic, msgtype, reliability)
         self._discovery_timer = None
         if self._pending():
-            self._discovery_timer = self.create_timer(get('discovery_period').value,
-                                                      self._discover)
-        self._flush_timer = self.create_timer(get('flush_period').value, self._flush)
-        period = get('diagnostics_period').value
+            self._discovery_timer = self.create_timer(p['discovery_period'], self._discover)
+        self._flush_timer = self.create_timer(p['flush_period'], self._flush)
+        period = p['diagnostics_period']
         self._diagnostics = (DiagnosticsTimer(self, period, self._diagnostic_status)
                              if period > 0.0 else None)
         self.get_logger().info(
             f'recording {len(self._wanted)} topic(s) into {self._bag.path} ({storage}, '
             f'{reliability})')
-
-    def _declare_parameters(self) -> None:
-        def text(description: str) -> ParameterDescriptor:
-            return ParameterDescriptor(type=ParameterType.PARAMETER_STRING,
-                                       description=description, read_only=True)
-
-        def seconds(description: str, low: float) -> ParameterDescriptor:
-            return ParameterDescriptor(
-                type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=low, to_value=3600.0)])
-
-        self.declare_parameter('topics', list(RECORDED_TOPICS), ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='topics to record; an entry may name its type: name:pkg/msg/Type'))
-        self.declare_parameter('output', '', text(
-            'bag directory to create (must not exist); empty: spot_gripper_<date>-<time>'))
-        self.declare_parameter('storage', 'mcap', text('bag storage: mcap or sqlite3'))
-        self.declare_parameter('reliability', 'auto', text(
-            'subscription reliability: auto (reliable when every publisher is, decided once '
-            'they are discovered), best_effort (matches every publisher) or reliable'))
-        self.declare_parameter('queue_depth', 100, ParameterDescriptor(
-            type=ParameterType.PARAMETER_INTEGER, read_only=True,
-            description='history depth of each subscription',
-            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
-        self.declare_parameter('case', '', text(
-            'experiment label stored in the bag metadata (custom_data.case)'))
-        self.declare_parameter('flush_period', 1.0, seconds(
-            'seconds between pushes of buffered messages to the bag file', 0.01))
-        self.declare_parameter('discovery_period', 0.5, seconds(
-            'seconds between looks for the type of topics not yet discovered', 0.01))
-        self.declare_parameter('diagnostics_period', 1.0, seconds(
-            'seconds between status messages on /diagnostics; 0 disables them', 0.0))
 
     def _pending(self) -> list[str]:
         return [topic for topic in self._wanted if topic not in self._subscriptions_by_topic]

@@ -6,6 +6,7 @@ import signal
 
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from rosbags.interfaces import QosDurability, QosReliability
@@ -17,9 +18,10 @@ import yaml
 
 from spot_gripper.bags import BagReader, read_joint_states, recover_bag
 from spot_gripper.cli import main as spot_gripper
-from spot_gripper.config import config_path
+from spot_gripper.config import ConfigError, config_path
 from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
+from spot_gripper_ros.recorder import Recorder
 from spot_gripper_ros.suite_description import RECORDED_TOPICS
 from spot_gripper_ros.testing import Probe, wait_for
 
@@ -326,3 +328,29 @@ def test_a_killed_recording_keeps_its_case_and_offered_qos_through_bag_recover(
                          '--no-figures', '--min-steady', '0.1', '--json']) == 0
     report = json.loads(capsys.readouterr().out)
     assert list(report['cases']) == ['bent_sine_l1']
+
+
+def test_whole_numbers_are_accepted_for_the_periods_and_every_parameter_is_fixed(tmp_path):
+    bag = tmp_path / 'in_process'
+    with Probe('recorder_params_probe') as probe:
+        node = probe.host(Recorder, parameter_overrides=[
+            Parameter('output', value=str(bag)), Parameter('flush_period', value=2),
+            Parameter('diagnostics_period', value=0), Parameter('topics', value=['level'])])
+        assert node.get_parameter('flush_period').value == 2.0
+        assert node.get_parameter('diagnostics_period').value == 0.0
+        result = node.set_parameters([Parameter('case', value='later')])[0]
+        assert not result.successful
+    assert (bag / 'metadata.yaml').is_file()
+
+
+@pytest.mark.parametrize(('name', 'value', 'message'), [
+    ('queue_depth', 0, "'queue_depth' = 0 is out of range: must be >= 1"),
+    ('flush_period', 0.001, "'flush_period' = 0.001 is out of range: must be >= 0.01"),
+    ('storage', 'zip', "'storage' must be one of"),
+    ('topics', [1, 2], r"'topics\[0\]' must be a string"),
+])
+def test_a_bad_value_fails_in_process_naming_the_key(tmp_path, name, value, message):
+    with Probe('recorder_bad_probe') as probe, pytest.raises(ConfigError, match=message):
+        probe.host(Recorder, parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'never')), Parameter(name, value=value)])
+    assert not (tmp_path / 'never').exists()
