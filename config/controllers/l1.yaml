@@ -1,9 +1,12 @@
 # joint_controller parameters: the L1 adaptive controller.
 # Use: joint_controller --ros-args --params-file config/controllers/l1.yaml
 #  or: spot-gripper simulate --controller l1 --params config/controllers/l1.yaml
-# Every law's section is validated at start-up, so the law can be switched at run time
-# (`ros2 param set /joint_controller left_proximal.type pid`). Angles in radians; the command
-# is the CSTM input as a joint-equivalent angle. Missing keys take the documented defaults.
+# Only this law's section is written here: the other laws take their defaults (the paper's
+# gains), so the law can be switched at run time (`ros2 param set /joint_controller
+# left_proximal.type pid`) and a gain is written in one place; `ros2 param describe
+# /joint_controller <name>` and `joint_controller --help` list every key and its default.
+# Angles in radians; the command is the CSTM input as a joint-equivalent angle. Missing keys
+# take their defaults.
 /**:
   ros__parameters:
     joints: [left_proximal]
@@ -18,31 +21,6 @@
         command_max: 0.5          # rad
         command_rate_max: 5.0     # rad/s, 0 = no rate limit
         max_dt: 0.5               # s; a longer gap between measurements holds the command
-      none:
-        transfer_time: 0.5        # s, fade from the previous command on a switch to none
-      pid:                        # paper Sec. V.B.3; the PID output is the whole command
-        kp: 0.5
-        ki: 0.9
-        kd: 0.15
-        derivative_tau: 0.3       # s, low-pass on the derivative (not given in the paper)
-        derivative_on: error      # error | measurement
-        integral_limit: 1.5       # rad
-        feedforward: false        # true: command = reference + PID (not the paper's law)
-      indirect:                   # paper Sec. V.B.4, Eqs. 7-25
-        k1: 2.0
-        k2: 1.0
-        delta: [0.005, 0.005, 0.005]
-        sigma: [0.01, 0.01, 0.01]
-        epsilon: 0.05
-        alpha: 1.0
-        edot_term: none           # none | filtered | raw: the -de/dt/alpha term of Eq. 20
-        edot_tau: 2.0             # s, for edot_term: filtered (must be slow: 0.5 s rings)
-        eq24_leakage: chi2        # chi2 (corrected) | chi1 (Eq. 24 as printed)
-        initial_estimates: [1.0, 1.0, 0.0]   # chi1_hat, chi2_hat, D_hat (rad)
-        chi_min: 0.05
-        chi_max: 20.0
-        disturbance_max: 1.0      # rad
-        integral_limit: 10.0      # rad s
       l1:                         # paper Sec. V.B.5, Eqs. 26-46, D(s) = 1/s
         gamma: 2.5                # adaptation rate Gamma
         k: 1.0

@@ -25,8 +25,6 @@
         command_max: 0.5          # rad
         command_rate_max: 5.0     # rad/s, 0 = no rate limit
         max_dt: 0.5               # s; a longer gap between measurements holds the command
-      none:
-        transfer_time: 0.5        # s, fade from the previous command on a switch to none
       pid:                        # paper Sec. V.B.3; the PID output is the whole command
         kp: 0.2867
         ki: 7.159
@@ -35,33 +33,3 @@
         derivative_on: error      # error | measurement
         integral_limit: 1.5       # rad
         feedforward: false        # true: command = reference + PID (not the paper's law)
-      indirect:                   # paper Sec. V.B.4, Eqs. 7-25
-        k1: 2.0
-        k2: 1.0
-        delta: [0.005, 0.005, 0.005]
-        sigma: [0.01, 0.01, 0.01]
-        epsilon: 0.05
-        alpha: 1.0
-        edot_term: none           # none | filtered | raw: the -de/dt/alpha term of Eq. 20
-        edot_tau: 2.0             # s, for edot_term: filtered (must be slow: 0.5 s rings)
-        eq24_leakage: chi2        # chi2 (corrected) | chi1 (Eq. 24 as printed)
-        initial_estimates: [1.0, 1.0, 0.0]   # chi1_hat, chi2_hat, D_hat (rad)
-        chi_min: 0.05
-        chi_max: 20.0
-        disturbance_max: 1.0      # rad
-        integral_limit: 10.0      # rad s
-      l1:                         # paper Sec. V.B.5, Eqs. 26-46, D(s) = 1/s
-        gamma: 2.5                # adaptation rate Gamma
-        k: 1.0
-        order: 1                  # 1: the angle; 2: angle and velocity
-        settling_time: 2.0        # t_s (s)
-        psi: 0.1111111111111111   # 1/9; second pole -4/(t_s psi), order 2 only
-        input_gain_min: 0.5       # gamma_l
-        input_gain_max: 5.0       # gamma_u
-        input_gain_initial: 1.0
-        theta_max: 1.0            # |theta_hat_i| bound; L = order * theta_max
-        sigma_max: 2.0            # Delta_o
-        projection_epsilon: 0.1
-        q: 1.0                    # Q = q I
-        velocity_tau: 0.05        # s, order 2 only
-        allow_unstable: false     # refuse a configuration with ||G||_L1 L >= 1

@@ -32,31 +32,24 @@ finite one outside the joint's ``[command_min, command_max]`` is clipped to it (
 WARN on ``/diagnostics``). A joint missing from ``joint_states`` or NaN there holds its last
 command (the law frozen).
 
-Parameters (declared from :mod:`spot_gripper.controllers`' specs, so descriptions and ranges
-match the core): ``joints`` (read-only), ``enabled``, ``debug``, ``diagnostics_period``
-(read-only), and per joint ``<joint>.type`` (``none | pid | indirect | l1``),
-``<joint>.enabled``, ``<joint>.limits.*`` and ``<joint>.<type>.*`` for every type. All but
-``joints`` and ``diagnostics_period`` change at run time; a change is validated as a whole
-(ranges, relations, the L1 stability condition) and rejected with the reason, and a change of
-``<joint>.type`` switches the law bumplessly. The service ``~/enable``
-(``std_srvs/SetBool``) sets ``enabled``. While a joint is OFF its reference is passed through.
+Parameters (declared from :data:`spot_gripper.controllers.factory.CONTROLLER_SCHEMA`, so
+descriptions, defaults and ranges are the core's; ``--help`` lists them): ``joints``
+(read-only), ``enabled``, ``debug``, ``diagnostics_period`` (read-only), and per joint
+``<joint>.type`` (``none | pid | indirect | l1``), ``<joint>.enabled``, ``<joint>.limits.*``
+and ``<joint>.<type>.*`` for every type (a law without a section in the parameter file takes
+its defaults, the paper's gains). All but ``joints`` and ``diagnostics_period`` change at run
+time; a change is validated as a whole (ranges, relations, the L1 stability condition) and
+rejected with the reason, and a change of ``<joint>.type`` switches the law bumplessly. The
+service ``~/enable`` (``std_srvs/SetBool``) sets ``enabled``. While a joint is OFF its
+reference is passed through.
 A parameter file with an unknown key or a bad value fails at start-up, naming the key.
 """
 
-import copy
 import math
 import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
@@ -64,24 +57,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 
-from spot_gripper.config import ConfigError
-from spot_gripper.controllers import (
-    CONTROLLER_TYPES,
-    JOINT_SPECS,
-    LAWS,
-    NODE_SPECS,
-    SAFETY_SPECS,
-    JointSettings,
-    ParamSpec,
-    parse_controller_parameters,
-    parse_joint_section,
+from spot_gripper.controllers.factory import (
+    CONTROLLER_SCHEMA,
+    controller_settings,
+    joint_settings,
 )
 from spot_gripper.controllers.loop import JointLoop
-from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.schema import section
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.messages import SerializedJointState, joint_positions, to_seconds
 from spot_gripper_ros.node_main import run_node
-from spot_gripper_ros.parameters import accept_integers_for_floats, start_up_values
+from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
     COMMAND_TOPIC,
     JOINT_STATES_TOPIC,
@@ -91,56 +77,6 @@ from spot_gripper_ros.suite_description import (
 
 NODE_NAME = 'joint_controller'
 
-_PARAMETER_TYPES = {
-    float: ParameterType.PARAMETER_DOUBLE,
-    int: ParameterType.PARAMETER_INTEGER,
-    bool: ParameterType.PARAMETER_BOOL,
-    str: ParameterType.PARAMETER_STRING,
-    'float3': ParameterType.PARAMETER_DOUBLE_ARRAY,
-}
-_FLOAT_TYPES = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY)
-
-
-def _descriptor(spec: ParamSpec, name: str, read_only: bool = False) -> ParameterDescriptor:
-    """Return the ROS descriptor of a core parameter spec (type, description, range)."""
-    text = spec.description
-    allowed = spec.range_text()
-    if allowed:
-        text += f' ({allowed})'
-    descriptor = ParameterDescriptor(name=name, type=_PARAMETER_TYPES[spec.kind],
-                                     description=text, read_only=read_only)
-    if spec.kind is float and (spec.minimum is not None or spec.maximum is not None):
-        # ROS ranges are closed; open bounds are enforced by the core's validation
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=spec.minimum if spec.minimum is not None else -sys.float_info.max,
-            to_value=spec.maximum if spec.maximum is not None else sys.float_info.max,
-            step=0.0)]
-    elif spec.kind is int and spec.minimum is not None and spec.maximum is not None:
-        descriptor.integer_range = [IntegerRange(from_value=int(spec.minimum),
-                                                 to_value=int(spec.maximum), step=1)]
-    return descriptor
-
-
-def _unflatten(flat: dict[str, Any]) -> dict[str, Any]:
-    nested: dict[str, Any] = {}
-    for name, value in flat.items():
-        parts = name.split('.')
-        section = nested
-        for part in parts[:-1]:
-            child = section.setdefault(part, {})
-            if not isinstance(child, dict):
-                raise ConfigError(f'parameter {name!r} conflicts with {part!r}')
-            section = child
-        section[parts[-1]] = value
-    return nested
-
-
-def _settings_dict(settings: JointSettings) -> dict[str, Any]:
-    """Return a joint's settings as the nested section of a parameter file."""
-    return {'type': settings.type, 'enabled': settings.enabled,
-            'limits': dict(settings.limits),
-            **{kind: copy.deepcopy(params) for kind, params in settings.laws.items()}}
-
 
 class JointController(Node):
     """Per-joint controllers between ``joint_states``/``gripper/reference`` and the actuators.
@@ -149,16 +85,18 @@ class JointController(Node):
     so tests can build it in a private context.
     """
 
+    SCHEMA = CONTROLLER_SCHEMA
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        parsed = self._validated_overrides()
-        self._joints = parsed.joints
-        self._declare_all(parsed)
-        self._settings = {j: parsed.settings[j] for j in self._joints}
-        self._loops = {j: JointLoop(j, self._settings[j]) for j in self._joints}
-        self._enabled = bool(self.get_parameter('enabled').value)
-        self._debug = bool(self.get_parameter('debug').value)
-        self._pending: dict[str, JointSettings] = {}
+        self._declared: DeclaredParameters | None = None
+        self._declared = DeclaredParameters(self, CONTROLLER_SCHEMA, self._validate,
+                                              self._apply)
+        values = self._declared.values
+        self._joints: list[str] = list(values['joints'])
+        self._loops = {j: JointLoop(j, joint_settings(values, j)) for j in self._joints}
+        self._enabled: bool = values['enabled']
+        self._debug: bool = values['debug']
 
         self._references: dict[str, float] = {}
         self._held_reference: dict[str, float] = {}
@@ -171,9 +109,6 @@ class JointController(Node):
         self._rate_hz = 0.0
         self._diagnosed: dict[str, tuple[int, int, int]] = {}
 
-        self.add_pre_set_parameters_callback(self._coerce_numbers)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.add_post_set_parameters_callback(self._after_set_parameters)
         self._commands = self.create_publisher(JointState, COMMAND_TOPIC, 10)
         # the commands' serialized templates, one per set of commanded joints
         self._command_templates: dict[tuple[str, ...], SerializedJointState] = {}
@@ -187,9 +122,8 @@ class JointController(Node):
         self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,
                                  qos_profile_sensor_data)
         self.create_service(SetBool, '~/enable', self._on_enable)
-        self._diagnostics = DiagnosticsTimer(
-            self, float(self.get_parameter('diagnostics_period').value),
-            self._diagnostic_statuses)
+        self._diagnostics = DiagnosticsTimer(self, values['diagnostics_period'],
+                                             self._diagnostic_statuses)
         laws = ', '.join(f'{j}: {self._loops[j].kind}' for j in self._joints)
         self.get_logger().info(
             f'controlling {laws}; controllers {"ON" if self._enabled else "OFF"}; '
@@ -199,133 +133,28 @@ class JointController(Node):
 
     # --- parameters ---------------------------------------------------------------------
 
-    def _validated_overrides(self):
-        """Validate the parameters given at start-up (file and -p) with the core's rules."""
-        # Validated as a whole with the core's rules, so that an unknown key (a typo) fails
-        # instead of being silently ignored.
-        values = start_up_values(self)
-        parsed = parse_controller_parameters(_unflatten(values), f'{NODE_NAME} parameters')
-        # A float parameter given as an integer in YAML (``k: 1``) would be refused by the
-        # declaration's type check: convert it, since the core accepted it as a number.
-        accept_integers_for_floats(self, self._is_float_key)
-        return parsed
+    def _validate(self, values: dict[str, Any]) -> None:
+        """Build the laws of every joint whose keys changed (relations, the L1 condition)."""
+        current = self._declared.values if self._declared is not None else {}
+        controller_settings(values, [j for j in values['joints']
+                                     if section(values, j) != section(current, j)])
 
-    @staticmethod
-    def _spec_of(name: str) -> ParamSpec | None:
-        parts = name.split('.')
-        if len(parts) == 1:
-            return NODE_SPECS.get(parts[0])
-        if parts[0] not in GRIPPER_JOINTS:
-            return None
-        if len(parts) == 2:
-            return JOINT_SPECS.get(parts[1])
-        if len(parts) == 3 and parts[1] == 'limits':
-            return SAFETY_SPECS.get(parts[2])
-        if len(parts) == 3 and parts[1] in LAWS:
-            return LAWS[parts[1]].SPECS.get(parts[2])
-        return None
-
-    def _is_float_key(self, name: str) -> bool:
-        spec = self._spec_of(name)
-        return spec is not None and spec.kind in (float, 'float3')
-
-    def _declare(self, name: str, value: Any, descriptor: ParameterDescriptor) -> None:
-        try:
-            self.declare_parameter(name, value, descriptor)
-        except ParameterException as error:
-            raise ConfigError(f'parameter {name!r}: {error}') from error
-
-    def _declare_all(self, parsed) -> None:
-        self._declare('joints', list(parsed.joints), ParameterDescriptor(
-            name='joints', type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description=f'gripper joints to control, in command order; some of '
-                        f'{list(GRIPPER_JOINTS)}'))
-        for key, spec in NODE_SPECS.items():
-            self._declare(key, parsed.node[key],
-                          _descriptor(spec, key, read_only=key == 'diagnostics_period'))
-        for joint in parsed.joints:
-            settings = parsed.settings[joint]
-            self._declare(f'{joint}.type', settings.type,
-                          _descriptor(JOINT_SPECS['type'], f'{joint}.type'))
-            self._declare(f'{joint}.enabled', settings.enabled,
-                          _descriptor(JOINT_SPECS['enabled'], f'{joint}.enabled'))
-            for key, spec in SAFETY_SPECS.items():
-                name = f'{joint}.limits.{key}'
-                self._declare(name, settings.limits[key], _descriptor(spec, name))
-            for kind in CONTROLLER_TYPES:
-                for key, spec in LAWS[kind].SPECS.items():
-                    name = f'{joint}.{kind}.{key}'
-                    self._declare(name, settings.laws[kind][key], _descriptor(spec, name))
-
-    def _coerce_numbers(self, parameters: list[Parameter]) -> list[Parameter]:
-        """Accept ``ros2 param set ... kp 1`` for a float parameter (convert to 1.0)."""
-        coerced = []
-        for parameter in parameters:
-            if self._is_float_key(parameter.name):
-                if parameter.type_ == Parameter.Type.INTEGER:
-                    parameter = Parameter(parameter.name, Parameter.Type.DOUBLE,
-                                          float(parameter.value))
-                elif parameter.type_ == Parameter.Type.INTEGER_ARRAY:
-                    parameter = Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY,
-                                          [float(v) for v in parameter.value])
-            coerced.append(parameter)
-        return coerced
-
-    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        """Validate a change as a whole; keep the validated settings for the post-set step."""
-        candidates: dict[str, dict[str, Any]] = {}
-        for parameter in parameters:
-            name = parameter.name
-            if name in ('joints', 'diagnostics_period'):
-                return SetParametersResult(successful=False,
-                                           reason=f'{name!r} is read-only')
-            if name in ('enabled', 'debug', 'use_sim_time'):
+    def _apply(self, changed: set[str], values: dict[str, Any]) -> None:
+        """Apply an accepted change: ON/OFF, debug topics, switch laws, new gains."""
+        if 'enabled' in changed:
+            self._enabled = values['enabled']
+            self.get_logger().info(f'controllers switched {"ON" if self._enabled else "OFF"}'
+                                   + ('' if self._enabled else
+                                      ': the reference is passed through'))
+        if 'debug' in changed:
+            self._debug = values['debug']
+            if self._debug:
+                self._create_state_publishers()
+        for joint, loop in self._loops.items():
+            if not any(name.startswith(joint + '.') for name in changed):
                 continue
-            joint, _, rest = name.partition('.')
-            if joint not in self._settings:
-                return SetParametersResult(successful=False,
-                                           reason=f'{name!r}: {joint!r} is not a controlled '
-                                                  f'joint ({self._joints})')
-            section = candidates.setdefault(joint, _settings_dict(self._settings[joint]))
-            path = rest.split('.')
-            target = section
-            for part in path[:-1]:
-                target = target.get(part)
-                if not isinstance(target, dict):
-                    return SetParametersResult(successful=False,
-                                               reason=f'unknown parameter {name!r}')
-            value = parameter.value
-            if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
-                value = list(value)
-            target[path[-1]] = value
-        pending = {}
-        for joint, section in candidates.items():
-            try:
-                pending[joint] = parse_joint_section(section, joint)
-            except ConfigError as error:
-                self.get_logger().warning(f'rejected parameter change: {error}')
-                return SetParametersResult(successful=False, reason=str(error))
-        self._pending = pending
-        return SetParametersResult(successful=True)
-
-    def _after_set_parameters(self, parameters: list[Parameter]) -> None:
-        """Apply an accepted change: switch laws, new gains, ON/OFF, debug topics."""
-        for parameter in parameters:
-            if parameter.name == 'enabled' and bool(parameter.value) != self._enabled:
-                self._enabled = bool(parameter.value)
-                self.get_logger().info(f'controllers switched {"ON" if self._enabled else "OFF"}'
-                                       + ('' if self._enabled else
-                                          ': the reference is passed through'))
-            elif parameter.name == 'debug':
-                self._debug = bool(parameter.value)
-                if self._debug:
-                    self._create_state_publishers()
-        pending, self._pending = self._pending, {}
-        for joint, settings in pending.items():
-            loop = self._loops[joint]
             before = loop.kind
-            loop.apply(settings)
-            self._settings[joint] = settings
+            loop.apply(joint_settings(values, joint))
             if loop.kind != before:
                 self.get_logger().info(f'{joint}: switched {before} -> {loop.kind} (bumpless, '
                                        f'from command {loop.last_command})')

@@ -7,20 +7,17 @@ at the worst input gain of ``[input_gain_min, input_gain_max]`` and whether
 at the joint's ``l1.control_period`` (:func:`spot_gripper.controllers.l1.sampling_for`): the
 forward-Euler filter's ``k input_gain_max T < 2`` and the estimator loop's spectral radius
 below 1. Exit status 0 when every condition holds for every joint, 1 when any fails (each
-failed one is named), 2 when the file cannot be read or has a bad ``l1`` or ``limits``
-section.
+failed one is named), 2 when the file cannot be read or has an unknown key or a bad value
+(in any section: the file is checked as the node checks it).
 """
 
 import argparse
 import json
 import sys
 
-from spot_gripper.config import ConfigError, load_yaml, node_parameters
-from spot_gripper.controllers.base import SAFETY_SPECS
-from spot_gripper.controllers.factory import NODE_NAME
-from spot_gripper.controllers.l1 import L1Adaptive, condition_for, sampling_for
-from spot_gripper.joints import GRIPPER_JOINTS
-from spot_gripper.schema import check_params
+from spot_gripper.config import ConfigError
+from spot_gripper.controllers.factory import read_controller_file
+from spot_gripper.controllers.l1 import condition_for, sampling_for
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,22 +28,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def check_file(path: str) -> dict[str, dict]:
     """Return ``{joint: condition}`` for the joints of a parameter file (see module doc)."""
-    params = node_parameters(load_yaml(path), NODE_NAME, path)
-    joints = params.get('joints', ['left_proximal'])
-    if not isinstance(joints, list) or not joints:
-        raise ConfigError(f"{path}: key 'joints' must be a non-empty list")
+    # every key checked by the node's schema; no law built, so a failing condition is
+    # reported here rather than refused
+    parsed = read_controller_file(path, build=False)
     results = {}
-    for joint in joints:
-        if joint not in GRIPPER_JOINTS:
-            raise ConfigError(f"{path}: key 'joints': unknown gripper joint {joint!r}")
-        section = params.get(joint) or {}
-        if not isinstance(section, dict):
-            raise ConfigError(f'{path}: key {joint!r} must be a mapping')
-        l1 = check_params(L1Adaptive.SPECS, section.get('l1') or {}, f'{joint}.l1')
-        limits = check_params(SAFETY_SPECS, section.get('limits') or {}, f'{joint}.limits')
+    for joint in parsed.joints:
+        settings = parsed.settings[joint]
+        l1, limits = settings.laws['l1'], settings.limits
         condition = condition_for(l1)
         sampling = [c.as_dict() for c in sampling_for({**l1, **limits})]
-        results[joint] = {'type': section.get('type', 'none'), **condition.as_dict(),
+        results[joint] = {'type': settings.type, **condition.as_dict(),
                           'l1_satisfied': condition.satisfied,
                           'satisfied': condition.satisfied and all(
                               c['satisfied'] for c in sampling),

@@ -27,6 +27,7 @@ from typing import Any
 from spot_gripper.batch import file_params
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import ConfigError, config_dir, config_path
+from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
 from spot_gripper.tuning import (
     LAG_WEIGHT,
@@ -262,11 +263,16 @@ def run(args: argparse.Namespace) -> int:
 
 def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dict[str, Any],
                 validation: dict[str, dict[str, dict[str, Any]]]) -> str:
-    """Return the tuned parameter file: ``params_file`` with the gains and a recording header."""
+    """Return the tuned parameter file: ``params_file`` with the gains and a recording header.
+
+    Of the joint's law sections only the tuned law's is written (the others take their
+    defaults), so each gain is written in one place.
+    """
     body = params_file.read_text(encoding='utf-8').splitlines(keepends=True)
     while body and body[0].startswith('#'):  # the starting file's own header
         body.pop(0)
-    text = replace_values(''.join(body), (JOINT, kind), gains, str(params_file))
+    text = replace_values(_only_law_section(''.join(body), kind), (JOINT, kind), gains,
+                          str(params_file))
     objective = record['objective']
     lines = [
         f'joint_controller parameters: the {kind} law tuned on the simulated plant by',
@@ -299,3 +305,29 @@ def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dic
         lines.append(f'  {arm}: ' + '; '.join(parts))
     header = ''.join(f'# {line}'.rstrip() + '\n' for line in lines)
     return header + text
+
+
+def _only_law_section(text: str, kind: str) -> str:
+    """Return ``text`` without the sections of ``JOINT``'s laws other than ``kind``."""
+    others = set(CONTROLLER_TYPES) - {kind}
+    kept = []
+    joint_indent = None   # the indent of the JOINT key while inside its block
+    skip_indent = None    # the indent of a dropped section's key while inside it
+    for line in text.splitlines(keepends=True):
+        stripped = line.lstrip(' ')
+        indent = len(line) - len(stripped)
+        content = stripped.strip() and not stripped.startswith('#')
+        if content and skip_indent is not None and indent <= skip_indent:
+            skip_indent = None
+        if content and joint_indent is not None and indent <= joint_indent:
+            joint_indent = None
+        if skip_indent is not None:
+            continue
+        key = stripped.split(':', 1)[0].strip() if content and ':' in stripped else None
+        if joint_indent is None and key == JOINT:
+            joint_indent = indent
+        elif joint_indent is not None and key in others:
+            skip_indent = indent
+            continue
+        kept.append(line)
+    return ''.join(kept)

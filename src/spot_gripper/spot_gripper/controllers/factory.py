@@ -8,19 +8,20 @@ A ``joint_controller`` parameter file (``config/controllers/*.yaml``)::
         enabled: true                    # global ON/OFF (off: reference passed through)
         debug: false                     # per-joint state topics
         left_proximal:
-          type: indirect                 # none | pid | indirect | l1
+          type: pid                      # none | pid | indirect | l1
           enabled: true                  # this joint's ON/OFF
-          limits: {command_min: -2.0, command_max: 0.5, command_rate_max: 5.0, max_dt: 0.5}
-          none: {transfer_time: 0.5}
+          limits: {command_min: -1.75, command_max: 0.5, command_rate_max: 5.0, max_dt: 0.5}
           pid: {kp: 0.5, ki: 0.9, kd: 0.15}
-          indirect: {k1: 2.0, k2: 1.0, ...}
-          l1: {gamma: 2.5, k: 1.0, ...}
 
-Every section present is validated (so a switch at run time to another type cannot meet a bad
-value); missing keys take the defaults of the law's specs. The L1 stability condition is
-enforced for the active type only: a switch to ``l1`` is refused when it fails (unless
-``l1.allow_unstable``). Sections for gripper joints not in
-``joints`` are allowed (one file may describe all four) and validated too.
+Every key is described once, in :data:`CONTROLLER_SCHEMA` (the node's keys and, per joint,
+``type``, ``enabled``, ``limits.<key>`` of :data:`SAFETY_SPECS` and ``<law>.<key>`` of every
+law's ``SPECS``, which hold the laws' defaults and ranges). A file need carry only its own
+law's section: every other law takes its defaults (the paper's gains), so a switch at run time
+to another type runs the paper's law. Every key present is validated, missing keys take their
+defaults, and each law is built once (relations between its keys); the L1 stability
+condition is enforced for the active type only: a switch to ``l1`` is refused when it fails
+(unless ``l1.allow_unstable``). Sections for gripper joints not in ``joints`` are allowed (one
+file may describe all four) and validated too.
 """
 
 from collections.abc import Mapping
@@ -28,14 +29,14 @@ from dataclasses import dataclass, field, replace
 import os
 from typing import Any
 
-from spot_gripper.config import ConfigError, load_yaml, node_parameters
+from spot_gripper.config import ConfigError, flatten, load_yaml, node_parameters
 from spot_gripper.controllers.base import SAFETY_SPECS, Controller
 from spot_gripper.controllers.indirect import IndirectAdaptive
 from spot_gripper.controllers.l1 import L1Adaptive
 from spot_gripper.controllers.passthrough import PassThrough
 from spot_gripper.controllers.pid import Pid
 from spot_gripper.joints import GRIPPER_JOINTS
-from spot_gripper.schema import ParamSpec, check_params
+from spot_gripper.schema import NodeSchema, ParamSpec, section
 from spot_gripper.topics import CONTROLLERS as CONTROLLER_TYPES
 
 LAWS: dict[str, type[Controller]] = {
@@ -45,11 +46,14 @@ NODE_NAME = 'joint_controller'
 
 #: Node-level keys of a ``joint_controller`` file (besides the joint sections).
 NODE_SPECS: dict[str, ParamSpec] = {
+    'joints': ParamSpec('strings', ['left_proximal'], 'gripper joints to control, in command '
+                        'order', choices=GRIPPER_JOINTS, read_only=True, non_empty=True,
+                        unique=True),
     'enabled': ParamSpec(bool, True, 'global ON/OFF switch; off passes the reference through'),
     'debug': ParamSpec(bool, False, 'publish each joint\'s controller state on '
                        '~/<joint>/state'),
     'diagnostics_period': ParamSpec(float, 1.0, 'period of /diagnostics (s)', minimum=0.0,
-                                    min_open=True),
+                                    min_open=True, read_only=True),
 }
 #: Joint-level keys besides the per-type sections and ``limits``.
 JOINT_SPECS: dict[str, ParamSpec] = {
@@ -58,7 +62,15 @@ JOINT_SPECS: dict[str, ParamSpec] = {
     'enabled': ParamSpec(bool, True, 'this joint\'s ON/OFF switch (off: reference passed '
                          'through)'),
 }
-_ROS_KEYS = frozenset({'use_sim_time', 'start_type_description_service'})
+
+#: Every parameter of the ``joint_controller`` node; per joint: ``type``, ``enabled``,
+#: ``limits.<key>`` and ``<law>.<key>`` for every law (all of them change at run time).
+CONTROLLER_SCHEMA = NodeSchema(NODE_NAME, NODE_SPECS, {
+    **JOINT_SPECS,
+    **{f'limits.{key}': spec for key, spec in SAFETY_SPECS.items()},
+    **{f'{kind}.{key}': spec for kind in CONTROLLER_TYPES
+       for key, spec in LAWS[kind].SPECS.items()},
+})
 
 
 def law_specs(kind: str) -> dict[str, ParamSpec]:
@@ -118,86 +130,74 @@ class ControllerFile:
     settings: dict[str, JointSettings]
 
 
-def parse_controller_parameters(params: Mapping[str, Any], source: str = '') -> ControllerFile:
-    """Validate the ``ros__parameters`` of a ``joint_controller`` (nested mapping).
+def joint_settings(values: Mapping[str, Any], joint: str) -> JointSettings:
+    """Return ``joint``'s settings from checked flat values (``<joint>.pid.kp``...).
 
-    Raises :class:`ConfigError` naming the key path of the first problem.
+    The one place that knows how a joint's keys group into a law's parameters.
     """
-    prefix = f'{source}: ' if source else ''
-    try:
-        return _parse(params)
-    except ConfigError as error:
-        raise ConfigError(f'{prefix}{error}') from error
+    own = section(values, joint)
+    return JointSettings(own['type'], own['enabled'], section(own, 'limits'),
+                         {kind: section(own, kind) for kind in CONTROLLER_TYPES})
 
 
-def _parse(params: Mapping[str, Any]) -> ControllerFile:
-    joints = params.get('joints', ['left_proximal'])
-    if (not isinstance(joints, list) or not joints
-            or not all(isinstance(j, str) for j in joints)):
-        raise ConfigError(f"key 'joints' must be a non-empty list of joint names, got "
-                          f'{joints!r}')
-    for joint in joints:
-        if joint not in GRIPPER_JOINTS:
-            raise ConfigError(f"key 'joints': unknown gripper joint {joint!r}; expected some "
-                              f'of {list(GRIPPER_JOINTS)}')
-    if len(set(joints)) != len(joints):
-        raise ConfigError(f"key 'joints' lists a joint twice: {joints!r}")
-    allowed = set(NODE_SPECS) | {'joints'} | set(GRIPPER_JOINTS) | _ROS_KEYS
-    unknown = sorted(set(params) - allowed)
-    if unknown:
-        raise ConfigError(f'unknown key(s) {", ".join(unknown)}; allowed: joints, '
-                          f'{", ".join(sorted(NODE_SPECS))} and the gripper joints '
-                          f'{list(GRIPPER_JOINTS)}')
-    node = check_params(NODE_SPECS, {k: v for k, v in params.items() if k in NODE_SPECS})
+def controller_settings(values: Mapping[str, Any],
+                        joints: list[str] | None = None) -> dict[str, JointSettings]:
+    """Return the settings of ``joints`` (default ``values['joints']``), each law built once.
+
+    ``values`` are checked by :data:`CONTROLLER_SCHEMA`; building every law checks the
+    relations between its keys (``command_min < command_max``...). The L1 stability
+    condition is checked for an active ``l1`` only: an inactive one is checked when the joint
+    is switched to ``l1``, and ``spot-gripper l1-check`` reports it in any case. Raises
+    :class:`ConfigError`.
+    """
     settings = {}
-    for joint in GRIPPER_JOINTS:
-        section = params.get(joint)
-        if section is None:
-            if joint in joints:
-                section = {}
-            else:
-                continue
-        settings[joint] = parse_joint_section(section, joint)
-    return ControllerFile(list(joints), node, settings)
-
-
-def parse_joint_section(section: Any, joint: str) -> JointSettings:
-    """Validate one joint's section (``type``, ``enabled``, ``limits``, per-type sections)."""
-    if not isinstance(section, Mapping):
-        raise ConfigError(f'key {joint!r} must be a mapping, got {section!r}')
-    allowed = set(JOINT_SPECS) | {'limits'} | set(CONTROLLER_TYPES)
-    unknown = sorted(set(section) - allowed)
-    if unknown:
-        names = ', '.join(f'{joint}.{k}' for k in unknown)
-        raise ConfigError(f'unknown key(s) {names}; allowed: {sorted(allowed)}')
-    top = check_params(JOINT_SPECS, {k: section[k] for k in JOINT_SPECS if k in section}, joint)
-    limits_section = section.get('limits', {})
-    if not isinstance(limits_section, Mapping):
-        raise ConfigError(f'key {joint + ".limits"!r} must be a mapping')
-    limits = check_params(SAFETY_SPECS, limits_section, f'{joint}.limits')
-    laws = {}
-    for kind in CONTROLLER_TYPES:
-        law_section = section.get(kind, {})
-        if not isinstance(law_section, Mapping):
-            raise ConfigError(f'key {joint}.{kind!r} must be a mapping')
-        laws[kind] = check_params(LAWS[kind].SPECS, law_section, f'{joint}.{kind}')
-    settings = JointSettings(top['type'], top['enabled'], limits, laws)
-    # build every law once: relations between keys are checked here for every section; the
-    # L1 stability condition only for an active l1 section (an inactive one is checked when
-    # the joint is switched to l1, and `spot-gripper l1-check` reports it in any case)
-    for kind in CONTROLLER_TYPES:
-        params = settings.params(kind)
-        if kind == 'l1' and settings.type != 'l1':
-            params['allow_unstable'] = True
-        make_controller(kind, params, f'{joint}.{kind}')
+    for joint in values['joints'] if joints is None else joints:
+        settings[joint] = joint_settings(values, joint)
+        for kind in CONTROLLER_TYPES:
+            params = settings[joint].params(kind)
+            if kind == 'l1' and settings[joint].type != 'l1':
+                params['allow_unstable'] = True
+            make_controller(kind, params, f'{joint}.{kind}')
     return settings
 
 
-def read_controller_file(path: str | os.PathLike) -> ControllerFile:
-    """Load and validate a ``joint_controller`` parameter file."""
+def parse_controller_parameters(params: Mapping[str, Any], source: str = '',
+                                build: bool = True) -> ControllerFile:
+    """Validate the ``ros__parameters`` of a ``joint_controller`` (nested mapping).
+
+    Settings are returned for the ``joints`` and every other gripper joint the parameters
+    have a section for. ``build=False`` checks the keys and values only (no law is built:
+    relations and the L1 condition are not checked). Raises :class:`ConfigError` naming the
+    key path of the first problem, prefixed by ``source``.
+    """
+    flat = flatten(params)
+    prefix = f'{source}: ' if source else ''
+    try:
+        joints = CONTROLLER_SCHEMA.joints(flat)
+    except ConfigError as error:
+        raise ConfigError(f'{prefix}{error}') from error
+    described = joints + [j for j in GRIPPER_JOINTS if j not in joints
+                          and any(name.startswith(j + '.') for name in flat)]
+    values = CONTROLLER_SCHEMA.check({**flat, 'joints': described}, source)
+    try:
+        settings = (controller_settings(values, described) if build
+                    else {j: joint_settings(values, j) for j in described})
+    except ConfigError as error:
+        raise ConfigError(f'{prefix}{error}') from error
+    node = {key: values[key] for key in NODE_SPECS if key != 'joints'}
+    return ControllerFile(joints, node, settings)
+
+
+def parse_joint_section(joint_section: Mapping[str, Any], joint: str) -> JointSettings:
+    """Validate one joint's section (``type``, ``enabled``, ``limits``, per-type sections)."""
+    return parse_controller_parameters({'joints': [joint], joint: joint_section}).settings[joint]
+
+
+def read_controller_file(path: str | os.PathLike, build: bool = True) -> ControllerFile:
+    """Load and validate a ``joint_controller`` file (:func:`parse_controller_parameters`)."""
     document = load_yaml(path)
     params = node_parameters(document, NODE_NAME, str(path))
-    return parse_controller_parameters(params, str(path))
+    return parse_controller_parameters(params, str(path), build)
 
 
 def read_joint_settings(path: str | os.PathLike, joint: str,
@@ -205,9 +205,10 @@ def read_joint_settings(path: str | os.PathLike, joint: str,
     """Return the validated settings of ``joint`` in a ``joint_controller`` file.
 
     ``kind``, when given, replaces the file's ``type`` (so one file serves every law, as
-    ``spot-gripper simulate --controller K --params FILE`` uses it); the law it selects is
-    built once here, so an ``l1`` section failing the stability condition is refused.
-    Raises :class:`ConfigError` naming the file and the problem.
+    ``spot-gripper simulate --controller K --params FILE`` uses it: a law without a section
+    in the file takes its defaults); the law it selects is built once here, so an ``l1``
+    section failing the stability condition is refused. Raises :class:`ConfigError` naming
+    the file and the problem.
     """
     parsed = read_controller_file(path)
     if joint not in parsed.settings:
