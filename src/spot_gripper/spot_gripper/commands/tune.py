@@ -5,9 +5,10 @@ printed first) against the worst case over ``--seeds`` seeds x the three arm con
 each seed on a perturbed plant, under the constraints and with the neighbourhood check of
 :mod:`spot_gripper.tuning`; validates the chosen set against the starting gains (the paper's,
 from ``--params``) on seeds it never searched; prints the table and writes ``--out``: a
-``joint_controller`` parameter file like ``--params`` with the tuned values, its header
-recording the command, the commit, the plant file's hash, the seeds, the objective and the
-validation figures. It never writes over a shipped file or the files it read.
+``joint_controller`` parameter file like ``--params`` with the tuned values and, of the
+laws' sections, only the tuned law's (the others take their defaults), its header recording
+the command, the commit, the plant file's hash, the seeds, the objective and the validation
+figures. It never writes over a shipped file or the files it read.
 
 The tuned gains are found on a model: they are a starting point for the hardware, to be
 checked on the robot (``experiment``, ``analyze``), not a result. ``--plant`` takes the file
