@@ -52,35 +52,6 @@ def start_up_values(node: Node) -> dict[str, Any]:
     return values
 
 
-def accept_integers_for_floats(node: Node, is_float: Callable[[str], bool]) -> None:
-    """Retype integer start-up values of float parameters so their declaration accepts them.
-
-    Call before declaring; ``is_float(name)`` says which parameters are floats.
-    """
-    overrides = _overrides(node)
-    for name, parameter in list(overrides.items()):
-        if not is_float(name):
-            continue
-        if parameter.type_ == Parameter.Type.INTEGER:
-            overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(parameter.value))
-        elif parameter.type_ == Parameter.Type.INTEGER_ARRAY:
-            overrides[name] = Parameter(name, Parameter.Type.DOUBLE_ARRAY,
-                                        [float(v) for v in parameter.value])
-
-
-def reject_undeclared(node: Node, prefix: str = '') -> None:
-    """Raise :class:`ConfigError` naming start-up parameters (under ``prefix``) not declared.
-
-    Call after declaring every parameter.
-    """
-    unknown = sorted(name for name in start_up_values(node)
-                     if name.startswith(prefix) and not node.has_parameter(name))
-    if unknown:
-        declared = sorted(n for n in node.list_parameters([], 0).names if n.startswith(prefix))
-        raise ConfigError(f'unknown parameter(s) {unknown} for {node.get_name()}; '
-                          f'declared: {declared}')
-
-
 _ROS_TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,
     int: ParameterType.PARAMETER_INTEGER,
