@@ -216,6 +216,12 @@ class NodeSchema:
             return self.per_joint.get(key)
         return None
 
+    def _known_spec(self, name: str) -> ParamSpec:
+        spec = self.spec_of(name)
+        if spec is None:
+            raise ConfigError(f'unknown parameter {name!r} for {self.node}')
+        return spec
+
     # --- validation -----------------------------------------------------------------------
 
     def check(self, values: Mapping[str, Any], where: str = '') -> dict[str, Any]:
@@ -244,7 +250,7 @@ class NodeSchema:
             checked[name] = spec.check(given.get(name, spec.default), name)
         for name, value in given.items():
             if name not in checked:  # a section of a joint the node does not drive
-                self.spec_of(name).check(value, name)
+                self._known_spec(name).check(value, name)
         return checked
 
     def check_change(self, current: Mapping[str, Any],
@@ -259,7 +265,7 @@ class NodeSchema:
                 continue
             if name not in current:
                 raise ConfigError(f'unknown parameter {name!r} for {self.node}')
-            spec = self.spec_of(name)
+            spec = self._known_spec(name)
             if spec.read_only:
                 raise ConfigError(f'parameter {name!r} is read-only')
             updated[name] = spec.check(value, name)

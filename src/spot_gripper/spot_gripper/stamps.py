@@ -18,10 +18,15 @@ STAMP_LIMIT_S = 2.0 ** 31
 
 
 class Stamp(Protocol):
-    """What a stamp offers: whole seconds and the nanoseconds past them."""
+    """What a stamp offers: whole seconds and the nanoseconds past them (read only here)."""
 
-    sec: int
-    nanosec: int
+    @property
+    def sec(self) -> int:
+        """Whole seconds."""
+
+    @property
+    def nanosec(self) -> int:
+        """Nanoseconds past ``sec``, < 1e9."""
 
 
 class StampFields(NamedTuple):

@@ -30,6 +30,7 @@ with ``fit_offset`` the two trade off and ``delta`` is known only from the trans
 from collections.abc import Sequence
 from dataclasses import dataclass
 import math
+from typing import TypeAlias
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -43,6 +44,9 @@ PARAMETER_NAMES: tuple[str, ...] = ('alpha1', 'alpha2', 'A', 'nu', 'delta')
 #: Search bounds of (alpha1, alpha2, A, nu, delta).
 LOWER_BOUNDS = np.array([0.05, 0.05, -5.0, 0.05, -5.0])
 UPPER_BOUNDS = np.array([3.0, 3.0, 5.0, 60.0, 5.0])
+
+#: One value per sample: a sequence or a 1-D array.
+Samples: TypeAlias = Sequence[float] | np.ndarray
 
 
 class IdentificationError(ValueError):
@@ -90,7 +94,7 @@ class IdentificationResult:
                 'starts': self.starts, 'success': self.success}
 
 
-def simulate_joint_angle(t: Sequence[float], command_rad: Sequence[float],
+def simulate_joint_angle(t: Samples, command_rad: Samples,
                          params: BoucWenParameters,
                          moment_arm_mm: float = DEFAULT_MOMENT_ARM_MM,
                          offset_rad: float = 0.0) -> np.ndarray:
@@ -98,15 +102,15 @@ def simulate_joint_angle(t: Sequence[float], command_rad: Sequence[float],
 
     The transmission starts at rest at the first command with zero hysteresis state.
     """
-    t = np.asarray(t, dtype=np.float64)
+    times = np.asarray(t, dtype=np.float64)
     x_in = moment_arm_mm * np.asarray(command_rad, dtype=np.float64)
-    if len(t) != len(x_in) or len(t) == 0:
-        raise IdentificationError(f'{len(t)} times for {len(x_in)} commands')
-    steps = np.diff(t)
+    if len(times) != len(x_in) or len(times) == 0:
+        raise IdentificationError(f'{len(times)} times for {len(x_in)} commands')
+    steps = np.diff(times)
     if not (steps > 0.0).all():
         raise IdentificationError('times must increase strictly')
     model = CstmModel(params, x_in=float(x_in[0]))
-    out = np.empty(len(t))
+    out = np.empty(len(times))
     out[0] = model.output()
     step = model.step
     for i, (x, dt) in enumerate(zip(x_in[1:].tolist(), steps.tolist(), strict=True), start=1):
@@ -136,7 +140,7 @@ def _decimate(t: np.ndarray, u: np.ndarray, y: np.ndarray, max_samples: int
     return t[::every], u[::every], y[::every]
 
 
-def fit_cstm(t: Sequence[float], command_rad: Sequence[float], angle_rad: Sequence[float],
+def fit_cstm(t: Samples, command_rad: Samples, angle_rad: Samples,
              moment_arm_mm: float = DEFAULT_MOMENT_ARM_MM, fit_offset: bool = True,
              starts: int = 6, seed: int = 0, max_samples: int = 5000,
              initial: BoucWenParameters | None = None) -> IdentificationResult:
@@ -171,18 +175,18 @@ def fit_cstm(t: Sequence[float], command_rad: Sequence[float], angle_rad: Sequen
     """
     if not moment_arm_mm > 0.0:
         raise IdentificationError(f'moment_arm_mm must be > 0, got {moment_arm_mm!r}')
-    t = np.asarray(t, dtype=np.float64)
+    times = np.asarray(t, dtype=np.float64)
     u = np.asarray(command_rad, dtype=np.float64)
     y = np.asarray(angle_rad, dtype=np.float64)
-    if not (len(t) == len(u) == len(y)):
-        raise IdentificationError(f'{len(t)} times, {len(u)} commands, {len(y)} angles')
-    keep = np.isfinite(t) & np.isfinite(u) & np.isfinite(y)
-    t, u, y = _decimate(t[keep], u[keep], y[keep], max_samples)
-    if len(t) < 20:
-        raise IdentificationError(f'only {len(t)} usable samples; need at least 20')
+    if not (len(times) == len(u) == len(y)):
+        raise IdentificationError(f'{len(times)} times, {len(u)} commands, {len(y)} angles')
+    keep = np.isfinite(times) & np.isfinite(u) & np.isfinite(y)
+    times, u, y = _decimate(times[keep], u[keep], y[keep], max_samples)
+    if len(times) < 20:
+        raise IdentificationError(f'only {len(times)} usable samples; need at least 20')
     if np.ptp(u) * moment_arm_mm < 0.1:
         raise IdentificationError('the command hardly moves: nothing to identify')
-    if not (np.diff(t) > 0.0).all():
+    if not (np.diff(times) > 0.0).all():
         raise IdentificationError('sample times must increase strictly')
 
     def unpack(z: np.ndarray) -> tuple[BoucWenParameters, float]:
@@ -190,7 +194,7 @@ def fit_cstm(t: Sequence[float], command_rad: Sequence[float], angle_rad: Sequen
 
     def residual(z: np.ndarray) -> np.ndarray:
         params, offset = unpack(z)
-        return simulate_joint_angle(t, u, params, moment_arm_mm, offset) - y
+        return simulate_joint_angle(times, u, params, moment_arm_mm, offset) - y
 
     lower, upper = LOWER_BOUNDS, UPPER_BOUNDS
     if fit_offset:
@@ -205,18 +209,20 @@ def fit_cstm(t: Sequence[float], command_rad: Sequence[float], angle_rad: Sequen
         if fit_offset:
             params, _ = unpack(np.append(start, 0.0))
             z0 = np.append(start, float(np.mean(
-                y - simulate_joint_angle(t, u, params, moment_arm_mm))))
+                y - simulate_joint_angle(times, u, params, moment_arm_mm))))
             z0[5] = float(np.clip(z0[5], lower[5], upper[5]))
         solution = least_squares(residual, z0, bounds=(lower, upper), x_scale='jac',
                                  xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=400)
         if best is None or solution.cost < best.cost:
             best = solution
+    if best is None:  # _starts gives at least one point
+        raise IdentificationError('no starting point to fit from')
     params, offset = unpack(best.x)
     error = best.fun
     return IdentificationResult(
         params=params, offset_rad=offset, moment_arm_mm=moment_arm_mm,
         rms_residual_rad=float(np.sqrt(np.mean(error ** 2))),
-        max_residual_rad=float(np.max(np.abs(error))), samples=len(t),
+        max_residual_rad=float(np.max(np.abs(error))), samples=len(times),
         starts=len(start_points), success=bool(best.success))
 
 

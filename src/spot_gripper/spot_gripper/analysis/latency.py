@@ -29,6 +29,7 @@ Times in seconds.
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 import math
+from typing import TypeAlias
 
 import numpy as np
 
@@ -39,6 +40,9 @@ from spot_gripper.topics import (
     MARKERS_TOPIC,
     SERVO_STATE_TOPIC,
 )
+
+#: A series of times in seconds: a sequence or a 1-D array.
+Seconds: TypeAlias = Sequence[float] | np.ndarray
 
 #: (hop name, topic) of the hops measured as receive time - stamp.
 STAMPED_HOPS: tuple[tuple[str, str], ...] = (
@@ -65,7 +69,7 @@ class LatencyStats:
         return asdict(self)
 
 
-def latency_stats(latencies_s: Sequence[float]) -> LatencyStats:
+def latency_stats(latencies_s: Seconds) -> LatencyStats:
     """Return the distribution of the finite values of ``latencies_s``."""
     values = np.asarray(latencies_s, dtype=np.float64)
     values = values[np.isfinite(values)]
@@ -76,7 +80,7 @@ def latency_stats(latencies_s: Sequence[float]) -> LatencyStats:
                         float(values.max()), float(values.mean()))
 
 
-def stamped_latency(stamps_s: Sequence[float], receive_times_s: Sequence[float]) -> np.ndarray:
+def stamped_latency(stamps_s: Seconds, receive_times_s: Seconds) -> np.ndarray:
     """Return ``receive_time - stamp`` per message (NaN where a message was not stamped)."""
     stamps = np.asarray(stamps_s, dtype=np.float64)
     received = np.asarray(receive_times_s, dtype=np.float64)
@@ -85,8 +89,8 @@ def stamped_latency(stamps_s: Sequence[float], receive_times_s: Sequence[float])
     return latency
 
 
-def matched_latency(cause_stamps_s: Sequence[float], cause_receive_s: Sequence[float],
-                    effect_stamps_s: Sequence[float], effect_receive_s: Sequence[float],
+def matched_latency(cause_stamps_s: Seconds, cause_receive_s: Seconds,
+                    effect_stamps_s: Seconds, effect_receive_s: Seconds,
                     tolerance_s: float = 1e-6) -> np.ndarray:
     """Return, per effect message, its receive time minus that of the cause with its stamp.
 

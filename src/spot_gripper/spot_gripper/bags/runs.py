@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -152,7 +152,7 @@ def cdr_header_stamp(data: bytes | memoryview) -> float:
     """
     if len(data) < 12:
         return math.nan
-    order = 'little' if data[1] & 1 else 'big'
+    order: Literal['little', 'big'] = 'little' if data[1] & 1 else 'big'
     return to_seconds(StampFields(sec=int.from_bytes(data[4:8], order, signed=True),
                                   nanosec=int.from_bytes(data[8:12], order)))
 
@@ -300,9 +300,11 @@ def read_joint_run(bag: BagSource, joint: str, measured_topic: str = JOINT_STATE
                     command=command_values[order], origin=origin)
 
 
-def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float],
-                    reference: Sequence[float], measured: Sequence[float],
-                    command: Sequence[float] | None = None, *, storage: str = 'mcap',
+def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float] | np.ndarray,
+                    reference: Sequence[float] | np.ndarray,
+                    measured: Sequence[float] | np.ndarray,
+                    command: Sequence[float] | np.ndarray | None = None, *,
+                    storage: str = 'mcap',
                     case: str = '', start_time_s: float = 1000.0,
                     estimate_delay_s: float = 0.0, command_delay_s: float = 0.0,
                     reference_lead_s: float = 1e-4) -> Path:
@@ -314,11 +316,11 @@ def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float],
     (if given) on ``/actuator_bank/command`` stamped with the same capture time and received
     ``command_delay_s`` after the measurement. For synthetic data, tests and simulated trials.
     """
-    t = np.asarray(t, dtype=np.float64)
+    times = np.asarray(t, dtype=np.float64)
     columns = [np.asarray(reference, dtype=np.float64), np.asarray(measured, dtype=np.float64)]
     if command is not None:
         columns.append(np.asarray(command, dtype=np.float64))
-    if any(len(c) != len(t) for c in columns):
+    if any(len(c) != len(times) for c in columns):
         raise ValueError('t, reference, measured and command must have the same length')
     names = [joint]
     reference_topic, measured_topic, command_topic = (
@@ -328,7 +330,7 @@ def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float],
         bag.add_topic(measured_topic, JOINT_STATE_TYPE)
         if command is not None:
             bag.add_topic(command_topic, JOINT_STATE_TYPE)
-        for k, tk in enumerate(t.tolist()):
+        for k, tk in enumerate(times.tolist()):
             capture = start_time_s + tk
             received = capture + estimate_delay_s
             bag.write(reference_topic, seconds_to_ns(received - reference_lead_s),

@@ -288,7 +288,7 @@ class ActuatorBank:
             if not math.isfinite(angle):
                 invalid.append(name)
                 continue
-            ticks, clipped = servo.transmission.command_ticks(angle)
+            ticks, clipped = servo.require_transmission().command_ticks(angle)
             if clipped:
                 servo.saturated_commands += 1
                 saturated.append(name)
@@ -300,7 +300,7 @@ class ActuatorBank:
         """Set every goal to the last measured position and send it (the watchdog's hold)."""
         for servo in self.servos:
             if math.isfinite(servo.position_ticks):
-                servo.goal_ticks = servo.transmission.clamp_ticks(servo.position_ticks)
+                servo.goal_ticks = servo.require_transmission().clamp_ticks(servo.position_ticks)
         return self._send_goals()
 
     def _send_goals(self) -> int:
@@ -349,7 +349,7 @@ class ActuatorBank:
     def _joint_state(self) -> BankState:
         positions, velocities, efforts = [], [], []
         for servo in self.servos:
-            transmission = servo.transmission
+            transmission = servo.require_transmission()
             if servo.answered:
                 positions.append(transmission.to_joint(servo.position_ticks))
                 velocities.append(transmission.velocity_to_joint(servo.velocity_rad_s))

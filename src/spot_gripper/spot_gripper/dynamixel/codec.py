@@ -65,6 +65,9 @@ class Codec:
         self.block_length = max(offset + self.table[name].size for name, offset in self._layout)
         overload = 1 << ct.OVERLOAD_BIT
         default = self.table['shutdown'].default
+        if default is None:
+            raise ValueError(f'the Protocol {self.protocol} control table gives no factory '
+                             f'value for the Alarm Shutdown register')
         self.shutdown_mask = default | overload if config.shutdown_on_overload \
             else default & ~overload
 
@@ -169,7 +172,7 @@ class Protocol2Codec(Codec):
         settings = super().eeprom_settings(servo)
         settings['operating_mode'] = ct.OPERATING_MODES[self.config.operating_mode]
         if self.config.operating_mode == 'position':
-            low, high = servo.transmission.tick_range()
+            low, high = servo.require_transmission().tick_range()
             settings['min_position_limit'] = low
             settings['max_position_limit'] = high
         return settings
@@ -239,7 +242,7 @@ class Protocol1Codec(Codec):
         return ''
 
     def eeprom_settings(self, servo: ServoStatus) -> dict[str, int]:  # noqa: D102
-        low, high = servo.transmission.tick_range()
+        low, high = servo.require_transmission().tick_range()
         return {**super().eeprom_settings(servo), 'cw_angle_limit': low,
                 'ccw_angle_limit': high, 'status_return_level': 2}
 

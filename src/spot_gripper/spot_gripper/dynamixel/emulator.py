@@ -131,21 +131,22 @@ class Mx28BusEmulator:
         tty.setraw(slave)
         os.set_blocking(master, False)
         self._master, self._slave = master, slave
-        self._slave_path = os.ttyname(slave)
+        self._slave_path = slave_path = os.ttyname(slave)
         if self.link is not None:
             try:
-                self._make_link()
+                self._make_link(self.link, slave_path)
             except LinkRefused:
                 self._close_terminal()
                 self._slave_path = None
                 raise
         self._reader = pk.PacketReader(self.protocol)
         self._stop.clear()
-        self._thread = threading.Thread(target=self._serve, name='mx28-bus', daemon=True)
+        self._thread = threading.Thread(target=self._serve, args=(master,), name='mx28-bus',
+                                        daemon=True)
         self._thread.start()
         return self.path
 
-    def _make_link(self) -> None:
+    def _make_link(self, link: Path, slave_path: str) -> None:
         """Create ``link`` -> the pty slave; refuse if anything is already at that path.
 
         ``os.symlink`` fails on an existing path (file, directory, anyone's link, a stale
@@ -153,23 +154,24 @@ class Mx28BusEmulator:
         creation.
         """
         try:
-            os.symlink(self._slave_path, self.link)
+            os.symlink(slave_path, link)
         except FileExistsError:
-            raise LinkRefused(f'{self.link} exists ({_describe(self.link)}) and is not a link '
+            raise LinkRefused(f'{link} exists ({_describe(link)}) and is not a link '
                               f'this emulator made: left alone; remove it yourself if it is '
                               f'a stale link, or choose another path') from None
         except OSError as error:
-            raise LinkRefused(f'cannot make the link {self.link}: {error.strerror}') from None
-        self._link_target = self._slave_path
+            raise LinkRefused(f'cannot make the link {link}: {error.strerror}') from None
+        self._link_target = slave_path
 
     def _remove_link(self) -> None:
         """Remove ``link`` only if it is the one this emulator made, still to its terminal."""
         target, self._link_target = self._link_target, None
-        if target is None:
+        link = self.link
+        if target is None or link is None:  # a target is only ever set with a link
             return
         try:
-            if os.readlink(self.link) == target:
-                os.unlink(self.link)
+            if os.readlink(link) == target:
+                os.unlink(link)
         except OSError:
             pass  # gone or replaced by something that is not a link: not ours to remove
 
@@ -246,8 +248,7 @@ class Mx28BusEmulator:
 
     # --- the bus thread ----------------------------------------------------------------
 
-    def _serve(self) -> None:
-        master = self._master
+    def _serve(self, master: int) -> None:
         try:
             while not self._stop.is_set():
                 readable, _, _ = select.select([master], [], [], 0.01)

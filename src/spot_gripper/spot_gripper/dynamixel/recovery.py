@@ -49,7 +49,7 @@ class ServoRecovery:
         """Arm the Bus Watchdog, seed the goal at the present position and turn torque on."""
         self.codec.arm_watchdog(self.bus, servo)
         present = self.bus.read(servo, 'present_position')
-        goal = wire_safe_goal(servo.transmission.clamp_ticks(present),
+        goal = wire_safe_goal(servo.require_transmission().clamp_ticks(present),
                               self.codec.table['goal_position'].size)
         self.bus.write(servo, 'goal_position', goal)
         servo.goal_ticks = goal

@@ -63,6 +63,12 @@ class ServoStatus:
         """The servo in words, for messages: ``left_distal (id 2)``."""
         return f'{self.joint} (id {self.servo_id})'
 
+    def require_transmission(self) -> Transmission:
+        """Return the transmission; a :class:`ValueError` if the servo was given none."""
+        if self.transmission is None:
+            raise ValueError(f'{self.label} has no transmission (joint radians <-> ticks)')
+        return self.transmission
+
     @property
     def state(self) -> str:
         """The fault state: ``ok``, ``recovering`` or ``given_up``."""

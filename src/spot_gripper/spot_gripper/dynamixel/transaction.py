@@ -47,8 +47,13 @@ class ServoError(BankError):
 class StatusMeaning(Protocol):
     """What a protocol's status-packet error byte means (a codec provides it)."""
 
-    protocol: float
-    table: Mapping[str, ct.Register]
+    @property
+    def protocol(self) -> float:
+        """The protocol version, 1.0 or 2.0."""
+
+    @property
+    def table(self) -> Mapping[str, ct.Register]:
+        """The control table, by register name."""
 
     def refused(self, error: int) -> bool:
         """Return whether the servo refused the instruction."""
