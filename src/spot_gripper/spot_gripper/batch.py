@@ -73,14 +73,17 @@ class Trial:
 
 @dataclass
 class BatchResult:
-    """The recorded signals of every trial (rows) at the times ``t`` (rad, s), and counts."""
+    """The recorded signals of every trial (rows) at the times ``t`` (rad, s), and counts.
+
+    ``true_angle`` and ``command`` are None for a batch run with ``record=False``.
+    """
 
     trials: list[Trial]
     t: np.ndarray
     reference: np.ndarray
     measured: np.ndarray
-    true_angle: np.ndarray
-    command: np.ndarray
+    true_angle: np.ndarray | None
+    command: np.ndarray | None
     counters: dict[str, np.ndarray] = field(default_factory=dict)
 
 
@@ -179,13 +182,13 @@ class _BatchPlant:
         self._row += 1
         return self._noise[row], self._jitter_noise[row]
 
-    def _arm_angle(self, t: float) -> np.ndarray:
+    def _arm_angle(self, t: float | np.ndarray) -> np.ndarray:
         phase = 2.0 * math.pi * (t - self.moving_start) / self.period
         sweep = self.low + (self.high - self.low) * 0.5 * (1.0 - np.cos(phase))
         sweep = np.where(t <= self.moving_start, self.low, sweep)
         return np.choose(self.arm_kind, [np.zeros_like(self.low), self.bent_arm, sweep])
 
-    def _arm_speed(self, t: float) -> np.ndarray:
+    def _arm_speed(self, t: float | np.ndarray) -> np.ndarray:
         w = 2.0 * math.pi / self.period
         speed = np.abs((self.high - self.low) * 0.5 * w * np.sin(w * (t - self.moving_start)))
         return np.where(self.is_moving & (t > self.moving_start), speed, 0.0)
@@ -316,6 +319,18 @@ class _Law:
         if index is None:
             return np.array([float(c.params[key]) for c in self.controllers])
         return np.array([float(c.params[key][index]) for c in self.controllers])
+
+    def initialize(self, r: np.ndarray, y: np.ndarray, command: np.ndarray) -> None:
+        """Start from the command in force, with this sample's reference and measurement."""
+        raise NotImplementedError
+
+    def step(self, r: np.ndarray, y: np.ndarray, dt: float) -> np.ndarray:
+        """Return every trial's raw command for this sample (taken in only by commit)."""
+        raise NotImplementedError
+
+    def commit(self, command: np.ndarray, raw: np.ndarray) -> None:
+        """Take in the command sent (limited) and the raw one it came from."""
+        raise NotImplementedError
 
     def pinned(self) -> np.ndarray:
         """Return which trials have an estimate (or integrator) at its bound."""
@@ -571,7 +586,7 @@ def _groups(trials: Sequence[Trial], controllers: Sequence[Controller], dt: floa
     return groups
 
 
-def _run_path(groups: list[tuple[slice, _Law]], n: int, r: np.ndarray, y: np.ndarray,
+def _run_path(groups: Sequence[tuple[slice, _Law]], n: int, r: np.ndarray, y: np.ndarray,
               dt: float, out: np.ndarray) -> np.ndarray:
     if len(groups) == 1 and groups[0][0] == slice(0, n):
         return groups[0][1].step(r, y, dt)
@@ -683,8 +698,9 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
                     pinned[sl] += law.pinned()
             u = limited
         measured[k] = y
-        if record:
+        if true_angle is not None:  # record
             true_angle[k] = plant.angle
+        if command is not None:
             command[k] = u
         plant.step(u)
     back = np.argsort(order)
@@ -693,14 +709,14 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
                 'reference_clipped': np.sum(clipped != references, axis=1)}
     return BatchResult(
         trials=list(trials), t=t, reference=references[back], measured=measured.T[back],
-        true_angle=true_angle.T[back] if record else None,
-        command=command.T[back] if record else None,
+        true_angle=None if true_angle is None else true_angle.T[back],
+        command=None if command is None else command.T[back],
         counters={key: value[back] for key, value in counters.items()})
 
 
 def simulation_results(batch: BatchResult, settle_s: float = 10.0) -> list[SimulationResult]:
     """Return each trial of a recorded batch as a scored :class:`SimulationResult`."""
-    if batch.command is None:
+    if batch.command is None or batch.true_angle is None:
         raise ValueError('the batch was run without record=True')
     results = []
     for i, trial in enumerate(batch.trials):

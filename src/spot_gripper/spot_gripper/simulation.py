@@ -148,8 +148,9 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
     measure = sim.measure_joint
     step = sim.step
     # the loop reads the position the actuator holds only to start (the first sample)
-    holding: float | None = sim.servo_state()[joint][0]
-    commands: dict[str, float] = {joint: holding}
+    start_position = sim.servo_state()[joint][0]
+    holding: float | None = start_position
+    commands: dict[str, float] = {joint: start_position}
     interval: float | None = None
     for k in range(steps):
         y = measure(joint)

@@ -224,7 +224,7 @@ class Tuner:
         self.column_samples += len(trials) * batch.t.size
         start = trials[0].maneuver.start_s
         law_samples = int(np.sum(batch.t >= start))
-        metrics = {}
+        metrics: dict[str, np.ndarray] = {}
         for maneuver in self.maneuvers.values():
             rows = [i for i, trial in enumerate(trials) if trial.maneuver is maneuver]
             if not rows:
@@ -237,10 +237,10 @@ class Tuner:
         count = len(cases)
         limits = batch.counters['saturated'] + batch.counters['rate_limited']
         for index, result in enumerate(runnable):
-            rows = slice(index * count, (index + 1) * count)
-            self._score(result, {k: v[rows] for k, v in metrics.items()}, limits[rows],
-                        batch.counters['invalid_output'][rows],
-                        batch.counters['pinned'][rows] / max(1, law_samples))
+            cells = slice(index * count, (index + 1) * count)
+            self._score(result, {k: v[cells] for k, v in metrics.items()}, limits[cells],
+                        batch.counters['invalid_output'][cells],
+                        batch.counters['pinned'][cells] / max(1, law_samples))
         return results
 
     @staticmethod
@@ -416,7 +416,7 @@ def validate(kind: str, sets: Mapping[str, Mapping[str, Any]], bypass: Mapping[s
     Returns ``{set name: {arm: trials_summary}}`` (per-trial mean and std of every metric,
     and the metrics of the trials' mean trajectory: the paper's reading).
     """
-    overrides = {} if duration_s is None else {'duration_s': float(duration_s)}
+    overrides: dict[str, Any] = {} if duration_s is None else {'duration_s': float(duration_s)}
     maneuvers: dict[str, Maneuver] = {name: load_maneuver(kind=name, **overrides)
                                       for name in set(ARM_MANEUVER.values())}
     duration = {m.duration_s for m in maneuvers.values()}.pop()
@@ -438,6 +438,8 @@ def validate(kind: str, sets: Mapping[str, Mapping[str, Any]], bypass: Mapping[s
             summary['worst_max_abs_error_deg'] = float(np.max(
                 [run.metrics['max_abs_error_deg'] for run in chosen]))
             m = chosen[0]
+            if m.transient is None:  # simulation_results gives every run its window
+                raise ValueError(f'{name}, {arm}: the run has no transient window')
             ripple = batch_error_metrics(batch.t, batch.reference[index],
                                          batch.measured[index], m.start_s + m.settle_s,
                                          float(batch.t[-1]), m.transient)['ripple_deg']

@@ -168,7 +168,7 @@ def _run_batched(pairs: list[tuple[str, str]], trials: int, seed: int,
     )
     from spot_gripper.maneuvers import load_maneuver
     parameters = load_plant_parameters(plant)
-    overrides = {} if duration is None else {'duration_s': float(duration)}
+    overrides: dict[str, Any] = {} if duration is None else {'duration_s': float(duration)}
     maneuvers = {kind: load_maneuver(kind=kind, **overrides) for kind in set(
         PAPER_MANEUVER[arm] for arm, _ in pairs)}
     gains = {kind: file_params(kind) for kind in {c for _, c in pairs}}
@@ -200,7 +200,7 @@ def case_figure(case: CaseResult, path: Path) -> Path:
                                  '(simulated)')
 
 
-def _cell(value: float, spread: float | None = None, digits: int = 2) -> str:
+def _cell(value: float | None, spread: float | None = None, digits: int = 2) -> str:
     if value is None or not math.isfinite(value):
         return '–'
     text = f'{value:.{digits}f}'
@@ -237,10 +237,10 @@ def markdown_report(cases: list[CaseResult], trials: int) -> str:
             f'| {_cell(mean["steady_state_error_deg"], std["steady_state_error_deg"])} '
             f'| {_cell(mean["overshoot_deg"], std["overshoot_deg"])} '
             f'| {paper.note or "–"} |')
-    figures = [case for case in cases if case.figure is not None]
+    figures = [(case.name, case.figure) for case in cases if case.figure is not None]
     if figures:
         lines += ['', '## Figures', '']
-        lines += [f'- {case.name}: [{case.figure.name}]({case.figure.name})' for case in figures]
+        lines += [f'- {name}: [{figure.name}]({figure.name})' for name, figure in figures]
     return '\n'.join(lines) + '\n'
 
 

@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         print(f'spot-gripper identify: {args.bag}: {error}', file=sys.stderr)
         return 1
     plant_out = None
-    if args.plant_out is not None:
+    if source is not None:  # --plant-out was given (see _plant_target)
         header = (f'# {args.arm} CSTM fitted by `spot-gripper identify {args.bag} --joint '
                   f'{args.joint}` (RMS residual {math.degrees(result.rms_residual_rad):.3f} '
                   f'deg); everything else is {source}\n')

@@ -170,7 +170,7 @@ class UdpMarkerSource:
 
     def read(self, timeout_s: float) -> SourceBatch:
         """Wait up to ``timeout_s`` for a datagram, then decode every datagram queued."""
-        if self._socket is None:
+        if self._socket is None or self._poller is None:
             raise SourceError('the UDP source is not open')
         batch = SourceBatch()
         try:

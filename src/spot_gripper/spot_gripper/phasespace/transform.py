@@ -49,7 +49,7 @@ class AxisMap:
             sign.append(-1.0 if negative else 1.0)
         if sorted(source) != [0, 1, 2]:
             raise ConfigError(f'{where}: {text!r} must use each of x, y, z exactly once')
-        axis_map = cls(tuple(source), tuple(sign))
+        axis_map = cls((source[0], source[1], source[2]), (sign[0], sign[1], sign[2]))
         if axis_map.determinant() < 0:
             raise ConfigError(f'{where}: {text!r} is a mirror image (left-handed); flip the sign '
                               f'of one axis to make it a rotation')
