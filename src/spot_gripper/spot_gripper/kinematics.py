@@ -61,6 +61,7 @@ marker frame (ids, cond, xyz) into the points :func:`joint_angles` takes.
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 import math
+from typing import TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -70,6 +71,9 @@ from spot_gripper.joints import ALL_JOINTS
 
 #: Points :func:`joint_angles` takes: 0 (the base reference point) and the measured ones.
 INPUT_POINTS: tuple[int, ...] = (0, *MEASURED_POINTS)
+
+#: One point: (x, y) or (x, y, z), a sequence or an array (only x and y are read).
+Point: TypeAlias = Sequence[float] | np.ndarray
 
 _TWO_PI = 2.0 * math.pi
 _NAN_XY = (math.nan, math.nan)
@@ -97,7 +101,7 @@ def _direction(start: XY, end: XY) -> float:
     return math.atan2(end[1] - start[1], end[0] - start[0])
 
 
-def _xy(points: Mapping[int, ArrayLike], number: int) -> XY:
+def _xy(points: Mapping[int, Point], number: int) -> XY:
     """Return point ``number`` as (x, y); NaN for an absent or non-finite point."""
     if number not in points:
         return _NAN_XY
@@ -111,7 +115,7 @@ def _xy(points: Mapping[int, ArrayLike], number: int) -> XY:
     return x, y
 
 
-def joint_angles(points: Mapping[int, ArrayLike], base_yaw: float,
+def joint_angles(points: Mapping[int, Point], base_yaw: float,
                  geometry: Geometry | None = None) -> dict[str, float]:
     """Return the seven joint angles (rad, wrapped to (-pi, pi]) from marker points.
 
@@ -286,7 +290,7 @@ class BasePose:
         return not (math.isnan(self.x) or math.isnan(self.y) or math.isnan(self.yaw))
 
 
-def fit_base_pose(markers: Mapping[int, ArrayLike], geometry: Geometry | None = None,
+def fit_base_pose(markers: Mapping[int, Point], geometry: Geometry | None = None,
                   min_markers: int = 3,
                   max_rms_residual: float = math.inf) -> BasePose:
     """Fit the base pose (x0, y0, theta_B) to the tracked base LEDs (2-D least squares).

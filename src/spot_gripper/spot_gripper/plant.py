@@ -221,6 +221,10 @@ class _JointChain:
                  'play_scale', 'jitter', 'zero_offset')
 
     def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        """Return to rest at zero with the nominal play."""
         self.goal = 0.0
         self.servo = 0.0
         self.servo_velocity = 0.0
@@ -277,7 +281,7 @@ class GripperPlant:
         variation = self.params.variation
         self._bend0 = self._bend(0.0)
         for chain in self._chains.values():
-            chain.__init__()
+            chain.reset()
             chain.play_scale = max(0.0, 1.0 + variation.play_fraction
                                    * float(self._rng.standard_normal()))
             chain.zeta = variation.zeta0_mm * float(self._rng.uniform(-1.0, 1.0))

@@ -181,7 +181,8 @@ class RateGate:
             return True
         period, last = self._period_ns, self._last_ns
         self._last_ns = time_ns
-        if self._next_ns is None or time_ns < last or time_ns - self._next_ns >= period:
+        if (self._next_ns is None or last is None or time_ns < last
+                or time_ns - self._next_ns >= period):
             self._next_ns = time_ns + period
             return True
         if time_ns < self._next_ns - period // 2:

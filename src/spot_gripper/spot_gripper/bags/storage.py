@@ -123,6 +123,13 @@ def metadata_text(metadata: Mapping[str, Any]) -> str:
     return yaml.safe_dump(dict(metadata), sort_keys=False, default_flow_style=False)
 
 
+def _offered_qos(connection: Connection) -> list[Qos]:
+    """Return the QoS profiles of a connection the writer made (always a rosbag2 one)."""
+    if not isinstance(connection.ext, ConnectionExtRosbag2):
+        raise BagError(f'{connection.topic}: not a rosbag2 connection')
+    return connection.ext.offered_qos_profiles
+
+
 def _one_line(error: Exception) -> str:
     """Return an error's message on one line (a YAML or reader error may span several)."""
     return ' '.join(str(error).split())
@@ -313,7 +320,7 @@ class BagWriter:
             'topics_with_message_count': [
                 {'topic_metadata': {
                     'name': c.topic, 'type': c.msgtype, 'serialization_format': 'cdr',
-                    'offered_qos_profiles': dump_qos_v9(c.ext.offered_qos_profiles),
+                    'offered_qos_profiles': dump_qos_v9(_offered_qos(c)),
                     'type_description_hash': c.digest},
                  'message_count': self.counts[c.topic]}
                 for c in self._connections.values()],

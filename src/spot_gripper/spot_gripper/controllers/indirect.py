@@ -47,6 +47,11 @@ class IndirectAdaptive(Controller):
 
     kind = 'indirect'
     retune_bumpless = True
+    # the law's state: set by _reset_law, kept (bounded) across a reconfiguration
+    _chi1: float
+    _chi2: float
+    _dist: float
+    _n: float
     SPECS = {
         'k1': ParamSpec(float, 2.0, 'gain of the first virtual controller, Eq. 20',
                         minimum=0.0, min_open=True),

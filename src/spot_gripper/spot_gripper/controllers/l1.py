@@ -85,6 +85,12 @@ class L1Adaptive(Controller):
     """The L1 adaptive controller with a first-order filter ``D(s) = 1/s``."""
 
     kind = 'l1'
+    # the law's state: set by _reset_law, kept (bounded) across a reconfiguration
+    _gamma_hat: float
+    _theta_hat: np.ndarray
+    _sigma_hat: float
+    _x_hat: np.ndarray | None
+    _previous_y: float | None
     SPECS = {
         'gamma': ParamSpec(float, 2.5, 'adaptation rate Gamma of Eqs. 39-41', minimum=0.0,
                            min_open=True),
@@ -157,8 +163,8 @@ class L1Adaptive(Controller):
         p_matrix = solve_continuous_lyapunov(am.T, -params['q'] * np.eye(order))
         self._pb = p_matrix @ self._b
         self._discrete: dict[int, tuple[np.ndarray, float]] = {}
-        if keep_state and getattr(self, '_x_hat', None) is not None \
-                and len(self._x_hat) == order:
+        x_hat = getattr(self, '_x_hat', None)  # None before the first reset
+        if keep_state and x_hat is not None and len(x_hat) == order:
             self._gamma_hat = min(max(self._gamma_hat, params['input_gain_min']),
                                   params['input_gain_max'])
             self._theta_hat = np.clip(self._theta_hat, -params['theta_max'],
@@ -178,17 +184,17 @@ class L1Adaptive(Controller):
         self._gamma_hat = self.params['input_gain_initial']
         self._theta_hat = np.zeros(order)
         self._sigma_hat = 0.0
-        self._x_hat: np.ndarray | None = None
+        self._x_hat = None
         self._u = 0.0
         self._velocity = 0.0
-        self._previous_y: float | None = None
+        self._previous_y = None
         self._x_tilde = np.full(order, math.nan)
 
     def _zoh(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         if self._pole is not None:
             # first order: exact in closed form, cheaper than any cache
-            ad = math.exp(self._pole * dt)
-            return np.array([[ad]]), np.array([(ad - 1.0) / self._pole * self._b[0]])
+            decay = math.exp(self._pole * dt)
+            return np.array([[decay]]), np.array([(decay - 1.0) / self._pole * self._b[0]])
         key = round(dt / _DT_QUANTUM)
         cached = self._discrete.get(key)
         if cached is None:
