@@ -202,6 +202,9 @@ class ActuatorBankNode(LifecycleNode):
     @_logged('activate')
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Seed the goals at the present positions, torque on, accept commands."""
+        if self.bank is None:  # activation only follows a successful configure
+            self.get_logger().error('cannot activate: the bank is not configured')
+            return TransitionCallbackReturn.FAILURE
         try:
             self.bank.enable_torque(True, self._now())
         except BankError as error:
@@ -354,7 +357,8 @@ class ActuatorBankNode(LifecycleNode):
             self._watchdog_torque_off = True
         else:
             self.get_logger().warning(f'no command for {timeout:.3g} s: holding position')
-            self.bank.hold()
+            if self.bank is not None:
+                self.bank.hold()
 
     def _on_command(self, msg: JointState) -> None:
         if not self.active or self.bank is None:

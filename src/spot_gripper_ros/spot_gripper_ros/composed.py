@@ -50,7 +50,7 @@ status 1, after the nodes already built are destroyed.
 """
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 import importlib
 import inspect
 import sys
@@ -83,7 +83,7 @@ NODE_CLASSES: dict[str, tuple[str, str]] = {
 }
 
 
-def node_class(executable: str) -> type[Node]:
+def node_class(executable: str) -> Callable[..., Node]:
     """Return the Node subclass that the executable ``executable`` runs.
 
     Raises

@@ -22,6 +22,7 @@ from typing import Any
 
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
@@ -53,7 +54,7 @@ class ManeuverNode(Node):
         self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
         self._enable = self.create_client(SetBool, service)
         self._controller_on: bool | None = None
-        self._pending = None
+        self._pending: Future | None = None
         self._deferred: JointState | None = None  # sim time: a reference held for a switch
         self._hold_for_switch = bool(self.get_parameter('use_sim_time').value)
         self._t0: float | None = None

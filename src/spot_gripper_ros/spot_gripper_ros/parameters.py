@@ -13,7 +13,7 @@ rclpy keeps the parameters given at start-up only in a private attribute
 (``Node._parameter_overrides``; it has no public accessor), read here and nowhere else.
 """
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence, Set
 import sys
 from typing import Any
 
@@ -212,7 +212,7 @@ def load_parameter_files(files: Sequence[str]) -> dict[str, set[str]]:
 
 
 def check_parameter_files_applied(node: Node, file_keys: Mapping[str, set[str]],
-                                  command_line: set[str] = frozenset()) -> None:
+                                  command_line: Set[str] = frozenset()) -> None:
     """Raise :class:`ConfigError` naming a parameter file none of whose keys reached ``node``.
 
     A file keyed for another node name or namespace (or with a typo in the key) is ignored by

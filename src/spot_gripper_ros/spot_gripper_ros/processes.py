@@ -108,7 +108,7 @@ class NodeProcess:
 
     def send_signal(self, signum: int) -> None:
         """Send ``signum`` to the process if it runs."""
-        if self.running:
+        if self.running and self.process is not None:
             self.process.send_signal(signum)
 
     def wait(self, timeout: float) -> int | None:

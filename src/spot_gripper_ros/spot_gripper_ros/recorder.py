@@ -38,6 +38,7 @@ rebuilds a complete bag from that and the messages flushed (every ``flush_period
 """
 
 from collections.abc import Sequence
+import functools
 import importlib
 import re
 import sys
@@ -205,12 +206,14 @@ class Recorder(Node):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth,
                          reliability=_RELIABILITY[reliability],
                          durability=DurabilityPolicy.VOLATILE)
-        events = SubscriptionEventCallbacks(
-            incompatible_qos=lambda _event, t=topic: self.get_logger().warning(
-                f'a publisher of {t} offers QoS the {reliability} subscription cannot match; '
-                'its messages are not recorded (set reliability: best_effort)'))
+        def incompatible(_event: object) -> None:
+            self.get_logger().warning(
+                f'a publisher of {topic} offers QoS the {reliability} subscription cannot '
+                'match; its messages are not recorded (set reliability: best_effort)')
+
+        events = SubscriptionEventCallbacks(incompatible_qos=incompatible)
         self._subscriptions_by_topic[topic] = self.create_subscription(
-            msg_class, topic, lambda data, t=topic: self._write(t, data), qos, raw=True,
+            msg_class, topic, functools.partial(self._write, topic), qos, raw=True,
             event_callbacks=events)
         self.get_logger().info(f'recording {topic} ({msgtype}, {reliability})')
 
@@ -262,15 +265,15 @@ class Recorder(Node):
     def destroy_node(self) -> None:
         """Close the bag (index and metadata written) and release the node."""
         bag = getattr(self, '_bag', None)
-        closed = bag is not None and bag.is_open
-        if closed:
-            bag.close()
+        if bag is None or not bag.is_open:
+            super().destroy_node()
+            return
+        bag.close()
         name = self.get_name()
         super().destroy_node()
-        if closed:
-            # After a signal the context is gone: log to the console only, not to /rosout.
-            rclpy.logging.get_logger(name).info(
-                f'bag {bag.path} closed: {sum(bag.counts.values())} messages')
+        # After a signal the context is gone: log to the console only, not to /rosout.
+        rclpy.logging.get_logger(name).info(
+            f'bag {bag.path} closed: {sum(bag.counts.values())} messages')
 
 
 def main(args: list[str] | None = None) -> None:
