@@ -15,7 +15,7 @@ import numpy as np
 
 from spot_gripper.batch import Trial, file_params, run_batch
 from spot_gripper.maneuvers import load_maneuver
-from spot_gripper.plant import load_plant_parameters
+from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.simulation import run_closed_loop
 
 MANEUVER = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}

@@ -9,7 +9,7 @@ import statistics
 import time
 
 from spot_gripper.controllers import CONTROLLER_TYPES
-from spot_gripper.plant import load_plant_parameters
+from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.simulation import run_closed_loop
 
 CASES = (('straight', 'hold'), ('bent', 'hold'), ('moving', 'sine'))

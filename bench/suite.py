@@ -68,7 +68,7 @@ import yaml
 from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.geometry import load_geometry
 from spot_gripper.mock_robot import MockRobot
-from spot_gripper.plant import load_plant_parameters
+from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper_ros import composed, node_main
 from spot_gripper_ros.bringup import Bringup, bringup_nodes

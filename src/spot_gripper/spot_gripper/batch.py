@@ -41,12 +41,8 @@ from spot_gripper.controllers import Controller, make_controller, read_joint_set
 from spot_gripper.controllers.base import SAFETY_SPECS
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS, check_gripper_joint
 from spot_gripper.maneuvers import Maneuver
-from spot_gripper.plant import (
-    ALL_MEASURED,
-    ARM_CONFIGURATIONS,
-    PlantParameters,
-    sample_constants,
-)
+from spot_gripper.plant import ALL_MEASURED, ARM_CONFIGURATIONS, sample_constants
+from spot_gripper.plant_parameters import PlantParameters
 from spot_gripper.simulation import SimulationResult
 
 _NOISE_BLOCK = 2048

@@ -21,7 +21,8 @@ import numpy as np
 
 from spot_gripper.geometry import Geometry, default_geometry, load_geometry
 from spot_gripper.kinematics import marker_frame
-from spot_gripper.plant import GripperPlant, PlantParameters, load_plant_parameters
+from spot_gripper.plant import GripperPlant
+from spot_gripper.plant_parameters import PlantParameters, load_plant_parameters
 from spot_gripper.schema import ParamSpec, check_params
 from spot_gripper.topics import ARMS
 
@@ -58,7 +59,7 @@ class MockRobot:
     Parameters
     ----------
     plant_params
-        The plant (:func:`spot_gripper.plant.load_plant_parameters`).
+        The plant (:func:`spot_gripper.plant_parameters.load_plant_parameters`).
     arm
         ``'straight'``, ``'bent'`` or ``'moving'``.
     seed

@@ -14,7 +14,8 @@ from typing import Any
 from spot_gripper.batch import file_params
 from spot_gripper.commands.campaign import PAPER_FIGURES, PaperFigure
 from spot_gripper.config import config_path
-from spot_gripper.plant import ARM_CONFIGURATIONS, PlantParameters, load_plant_parameters
+from spot_gripper.plant import ARM_CONFIGURATIONS
+from spot_gripper.plant_parameters import PlantParameters, load_plant_parameters
 from spot_gripper.tuning import validate
 
 TUNED_LAWS: tuple[str, ...] = ('pid', 'indirect', 'l1')

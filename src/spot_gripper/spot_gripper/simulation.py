@@ -32,12 +32,8 @@ from spot_gripper.config import config_path
 from spot_gripper.controllers import CONTROLLER_TYPES, read_joint_settings
 from spot_gripper.controllers.loop import JointLoop
 from spot_gripper.maneuvers import Maneuver, load_maneuver
-from spot_gripper.plant import (
-    ARM_CONFIGURATIONS,
-    GripperPlant,
-    PlantParameters,
-    load_plant_parameters,
-)
+from spot_gripper.plant import ARM_CONFIGURATIONS, GripperPlant
+from spot_gripper.plant_parameters import PlantParameters, load_plant_parameters
 
 
 @dataclass

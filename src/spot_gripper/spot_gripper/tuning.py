@@ -40,7 +40,8 @@ from spot_gripper.batch import Trial, run_batch, simulation_results, trials_summ
 from spot_gripper.config import ConfigError
 from spot_gripper.controllers import make_controller
 from spot_gripper.maneuvers import Maneuver, load_maneuver
-from spot_gripper.plant import ARM_CONFIGURATIONS, PlantParameters
+from spot_gripper.plant import ARM_CONFIGURATIONS
+from spot_gripper.plant_parameters import PlantParameters
 
 #: The paper's pairing (Sec. V.B.1): static arms run the hold maneuver, the moving arm the sine.
 ARM_MANEUVER: dict[str, str] = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}

@@ -91,7 +91,7 @@ def test_identify_on_a_bag_without_commands_names_the_topic(tmp_path, capsys):
 
 def test_identify_writes_the_fit_into_a_copy_of_the_plant_file(tmp_path, capsys):
     from spot_gripper.config import config_path
-    from spot_gripper.plant import load_plant_parameters
+    from spot_gripper.plant_parameters import load_plant_parameters
     angle = np.full(len(T), np.nan)
     angle[1:] = simulate_joint_angle(T[1:], COMMAND[:-1], DO_ET_AL)
     bag = write_joint_run(tmp_path / 'run', 'left_proximal', T, COMMAND, angle,

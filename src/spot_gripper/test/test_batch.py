@@ -8,7 +8,7 @@ import pytest
 from spot_gripper.batch import Trial, file_params, run_batch
 from spot_gripper.controllers import make_controller
 from spot_gripper.maneuvers import load_maneuver
-from spot_gripper.plant import load_plant_parameters
+from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.simulation import run_closed_loop
 
 KINDS = ('none', 'pid', 'indirect', 'l1')

@@ -14,9 +14,9 @@ import pytest
 from spot_gripper.config import ConfigError, load_yaml, node_parameters
 from spot_gripper.cstm import BoucWenParameters, CstmModel
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS
-from spot_gripper.plant import (
+from spot_gripper.plant import GripperPlant
+from spot_gripper.plant_parameters import (
     FrictionCase,
-    GripperPlant,
     MeasurementParameters,
     TrialVariation,
     load_plant_parameters,

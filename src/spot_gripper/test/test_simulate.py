@@ -8,7 +8,7 @@ import pytest
 
 from spot_gripper.analysis.metrics import METRIC_NAMES
 from spot_gripper.cli import main
-from spot_gripper.plant import load_plant_parameters
+from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.simulation import run_closed_loop
 from spot_gripper.topics import CONTROLLERS
 

@@ -14,7 +14,7 @@ from spot_gripper.config import config_path
 from spot_gripper.controllers import read_controller_file
 from spot_gripper.cstm import DO_ET_AL
 from spot_gripper.maneuvers import load_maneuver
-from spot_gripper.plant import load_plant_parameters, plant_text_with_cstm
+from spot_gripper.plant_parameters import load_plant_parameters, plant_text_with_cstm
 from spot_gripper.tuning import (
     MAX_RIPPLE_DEG,
     SEARCH_SPACES,

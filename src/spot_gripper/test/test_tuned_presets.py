@@ -12,7 +12,8 @@ from spot_gripper.batch import file_params
 from spot_gripper.commands.campaign import PAPER_FIGURES
 from spot_gripper.config import config_path, load_yaml
 from spot_gripper.controllers import read_controller_file
-from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
+from spot_gripper.plant import ARM_CONFIGURATIONS
+from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.presets import TUNED_LAWS, tuned_path
 from spot_gripper.tuning import MAX_LIMIT_SAMPLES, MAX_RIPPLE_DEG, SEARCH_SPACES, validate
 

@@ -34,7 +34,8 @@ from spot_gripper.analysis.metrics import METRIC_NAMES
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import ConfigError
 from spot_gripper.controllers import CONTROLLER_TYPES
-from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
+from spot_gripper.plant import ARM_CONFIGURATIONS
+from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.simulation import (
     SimulationResult,
     run_trials,

@@ -33,7 +33,7 @@ from spot_gripper.analysis.identification import (
 from spot_gripper.bags import BagError, read_joint_run
 from spot_gripper.config import ConfigError, config_path
 from spot_gripper.joints import GRIPPER_JOINTS
-from spot_gripper.plant import load_plant_parameters, plant_text_with_cstm
+from spot_gripper.plant_parameters import load_plant_parameters, plant_text_with_cstm
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -29,7 +29,8 @@ from spot_gripper.batch import file_params
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import ConfigError, config_dir, config_path
 from spot_gripper.controllers import CONTROLLER_TYPES
-from spot_gripper.plant import ARM_CONFIGURATIONS, load_plant_parameters
+from spot_gripper.plant import ARM_CONFIGURATIONS
+from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.tuning import (
     LAG_WEIGHT,
     SEARCH_SPACES,
