@@ -2,11 +2,12 @@
 
 Bags are read and written with ``rosbags`` and the ROS 2 Jazzy type store, so a bag written
 here is what ``ros2 bag play`` on Jazzy reads (metadata version 9), and a bag made by
-``ros2 bag record`` (either storage) reads here the same. Three parts:
+``ros2 bag record`` (either storage) reads here the same. Four parts:
 
-- :mod:`~spot_gripper.bags.storage`: :class:`BagWriter` and :class:`BagReader`, message by
-  message (:func:`iter_messages` yields :class:`BagMessage`: topic, type, receive time,
-  decoded message); the metadata as rosbag2 Jazzy writes it, on disk from the start;
+- :mod:`~spot_gripper.bags.storage`: :class:`BagWriter`, message by message, with the
+  metadata as rosbag2 Jazzy writes it, on disk from the start;
+- :mod:`~spot_gripper.bags.reading`: :class:`BagReader` (:func:`iter_messages` yields
+  :class:`BagMessage`: topic, type, receive time, decoded message);
 - :mod:`~spot_gripper.bags.runs`: the project's JointState topics as numpy arrays
   (:func:`read_joint_states`, :func:`read_stamps`) and one joint's experiment run
   (:func:`read_joint_run`, :func:`write_joint_run`);
@@ -20,6 +21,12 @@ without them and counted in :attr:`BagReader.repaired`. A message that still doe
 is counted in :attr:`BagReader.dropped` and skipped, never guessed.
 """
 
+from spot_gripper.bags.reading import (
+    BagReader,
+    BagSource,
+    iter_messages,
+    opened_bag,
+)
 from spot_gripper.bags.recovery import recover_bag
 from spot_gripper.bags.runs import (
     JointRun,
@@ -36,11 +43,7 @@ from spot_gripper.bags.storage import (
     STORAGES,
     BagError,
     BagMessage,
-    BagReader,
-    BagSource,
     BagWriter,
-    iter_messages,
-    opened_bag,
 )
 
 __all__ = [

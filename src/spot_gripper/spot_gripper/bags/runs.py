@@ -25,12 +25,14 @@ from typing import Any, Literal
 
 import numpy as np
 
+from spot_gripper.bags.reading import (
+    BagSource,
+    opened_bag,
+)
 from spot_gripper.bags.storage import (
     TYPESTORE,
     BagError,
-    BagSource,
     BagWriter,
-    opened_bag,
     seconds_to_ns,
     stamp_seconds,
 )

@@ -1,4 +1,4 @@
-"""Bag storage: writing and reading rosbag2 bags (MCAP and sqlite3) without a ROS install.
+"""Bag storage: writing rosbag2 bags (MCAP and sqlite3) without a ROS install.
 
 A bag written here is what ``ros2 bag record`` on Jazzy writes (metadata version 9): the
 ``metadata.yaml`` and the storage file's own copy of it name the ROS distribution
@@ -18,16 +18,13 @@ therefore leaves everything :mod:`spot_gripper.bags.recovery` needs to rebuild t
 ``metadata.yaml`` it would have written.
 """
 
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-import contextlib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
-import sqlite3
 from typing import Any
 
-from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import (
     Connection,
     ConnectionExtRosbag2,
@@ -39,12 +36,11 @@ from rosbags.rosbag2 import CompressionMode
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import Channel, McapWriter, Schema, write_channel, write_schema
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
-from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 import yaml
 
 from spot_gripper.bags import mcap
-from spot_gripper.stamps import from_nanoseconds, nanoseconds, to_seconds
+from spot_gripper.stamps import nanoseconds, to_seconds
 
 #: Storage plugins a bag can be written with (``ros2 bag record -s ...``).
 STORAGES: tuple[str, ...] = ('mcap', 'sqlite3')
@@ -61,9 +57,6 @@ DEFAULT_ROS_DISTRO = 'jazzy'
 #: Name of the MCAP metadata record, and the key in it, that hold the bag's metadata.
 MCAP_METADATA_NAME = 'rosbag2'
 MCAP_METADATA_KEY = 'serialized_metadata'
-
-_MAX_CDR_PADDING = 7
-
 
 class BagError(RuntimeError):
     """A bag cannot be opened, written, or lacks what was asked of it."""
@@ -130,7 +123,7 @@ def _offered_qos(connection: Connection) -> list[Qos]:
     return connection.ext.offered_qos_profiles
 
 
-def _one_line(error: Exception) -> str:
+def one_line(error: Exception) -> str:
     """Return an error's message on one line (a YAML or reader error may span several)."""
     return ' '.join(str(error).split())
 
@@ -354,170 +347,3 @@ class BagWriter:
 
     def __exit__(self, *exc_info: object) -> None:
         self.close()
-
-
-# --- reading --------------------------------------------------------------------------------
-
-
-class BagReader:
-    """Read a rosbag2 bag (MCAP or sqlite3, by this project or by ``ros2 bag record``).
-
-    Use as a context manager.
-
-    Attributes
-    ----------
-    topics
-        ``{topic: msgtype}`` of the bag.
-    message_counts
-        ``{topic: count}`` as the bag's index states it.
-    custom_data
-        The metadata's ``custom_data`` (empty when there is none).
-    ros_distro
-        The ROS distribution the metadata names (empty when it names none).
-    repaired
-        ``{topic: count}`` of messages decoded only after dropping trailing CDR padding.
-    dropped
-        ``{topic: count}`` of messages that could not be decoded and were skipped.
-
-    """
-
-    def __init__(self, path: str | os.PathLike) -> None:
-        self.path = Path(path)
-        self._reader: AnyReader | None = None
-        self.topics: dict[str, str] = {}
-        self.message_counts: dict[str, int] = {}
-        self.custom_data: dict[str, str] = {}
-        self.storage = ''
-        self.ros_distro = ''
-        self.repaired: dict[str, int] = {}
-        self.dropped: dict[str, int] = {}
-
-    def open(self) -> 'BagReader':
-        """Open the bag; return self."""
-        if not self.path.exists():
-            raise BagError(f'{self.path} does not exist')
-        if not self.path.is_dir():
-            raise BagError(f'{self.path} is not a directory: a bag is the directory its '
-                           'recorder made')
-        if not (self.path / 'metadata.yaml').is_file():
-            raise BagError(f'{self.path} is not a rosbag2 bag (no metadata.yaml): a bag is '
-                           'complete only once its recorder has stopped (spot-gripper '
-                           'bag-recover rebuilds one whose recorder was killed)')
-        try:
-            info = yaml.safe_load((self.path / 'metadata.yaml').read_text(encoding='utf-8'))
-            info = info['rosbag2_bagfile_information']
-            if not isinstance(info, dict):
-                raise TypeError('rosbag2_bagfile_information is not a mapping')
-        except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError) as error:
-            raise BagError(f'{self.path}: unreadable metadata.yaml ({_one_line(error)})'
-                           ) from error
-        self.storage = str(info.get('storage_identifier', ''))
-        self.custom_data = {str(k): str(v) for k, v in (info.get('custom_data') or {}).items()}
-        self.ros_distro = str(info.get('ros_distro') or '')
-        reader = AnyReader([self.path], default_typestore=TYPESTORE)
-        try:
-            reader.open()
-        except (AnyReaderError, OSError, sqlite3.DatabaseError) as error:
-            raise BagError(f'cannot read bag {self.path}: {_one_line(error)}') from error
-        self._reader = reader
-        self.topics = {c.topic: c.msgtype for c in reader.connections}
-        self.message_counts = {topic: 0 for topic in self.topics}
-        for connection in reader.connections:
-            self.message_counts[connection.topic] += connection.msgcount
-        return self
-
-    def close(self) -> None:
-        """Close the bag."""
-        if self._reader is not None:
-            self._reader.close()
-            self._reader = None
-
-    def find_topic(self, name: str) -> str | None:
-        """Return the bag topic ``name`` refers to, or None.
-
-        ``name`` may be relative (``joint_states``): it matches ``/joint_states`` or a single
-        namespaced ``/<ns>/joint_states``.
-        """
-        if name in self.topics:
-            return name
-        relative = name.lstrip('/')
-        if '/' + relative in self.topics:
-            return '/' + relative
-        matches = [t for t in self.topics if t.endswith('/' + relative)]
-        return matches[0] if len(matches) == 1 else None
-
-    def resolve(self, name: str) -> str:
-        """Return the bag topic ``name`` refers to; raise :class:`BagError` when there is none."""
-        topic = self.find_topic(name)
-        if topic is None:
-            raise BagError(f'bag {self.path} has no (single) topic {name!r}; it has '
-                           f'{sorted(self.topics)}')
-        return topic
-
-    def raw_messages(self, topics: Iterable[str] | None = None
-                     ) -> Iterator[tuple[str, str, int, bytes]]:
-        """Yield ``(topic, msgtype, log_time_ns, cdr_bytes)`` in log-time order."""
-        reader = self._require_open()
-        wanted = None if topics is None else {self.resolve(t) for t in topics}
-        connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
-        if not connections:
-            return
-        for connection, log_time_ns, data in reader.messages(connections=connections):
-            yield connection.topic, connection.msgtype, log_time_ns, data
-
-    def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-        """Yield the decoded messages of ``topics`` (default all) in log-time order."""
-        reader = self._require_open()
-        for topic, msgtype, log_time_ns, data in self.raw_messages(topics):
-            message = self._decode(reader, topic, msgtype, data)
-            if message is not None:
-                yield BagMessage(topic, msgtype, from_nanoseconds(log_time_ns), message)
-
-    def _decode(self, reader: AnyReader, topic: str, msgtype: str, data: bytes) -> Any:
-        typestore = reader.typestore
-        try:
-            return typestore.deserialize_cdr(data, msgtype)
-        except SerdeError as error:
-            if 'size mismatch' not in str(error):
-                self.dropped[topic] = self.dropped.get(topic, 0) + 1
-                return None
-        # Trailing alignment padding after a final empty array: decode without it.
-        for trim in range(1, _MAX_CDR_PADDING + 1):
-            if len(data) - trim < 4:
-                break
-            with contextlib.suppress(SerdeError):
-                message = typestore.deserialize_cdr(data[:-trim], msgtype)
-                self.repaired[topic] = self.repaired.get(topic, 0) + 1
-                return message
-        self.dropped[topic] = self.dropped.get(topic, 0) + 1
-        return None
-
-    def _require_open(self) -> AnyReader:
-        if self._reader is None:
-            raise BagError(f'bag {self.path} is not open')
-        return self._reader
-
-    def __enter__(self) -> 'BagReader':
-        return self.open()
-
-    def __exit__(self, *exc_info: object) -> None:
-        self.close()
-
-
-BagSource = str | os.PathLike | BagReader
-
-
-@contextlib.contextmanager
-def opened_bag(bag: BagSource) -> Iterator[BagReader]:
-    """Yield an open :class:`BagReader` for a path (closed afterwards) or an open reader."""
-    if isinstance(bag, BagReader):
-        yield bag
-    else:
-        with BagReader(bag) as reader:
-            yield reader
-
-
-def iter_messages(bag: BagSource, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-    """Yield the decoded messages of ``topics`` (default all) of a bag, in log-time order."""
-    with opened_bag(bag) as reader:
-        yield from reader.messages(topics)
