@@ -70,12 +70,13 @@ class Case:
         # the mock starts stepping once this listener hears its markers too: no lost start
         nodes[0].parameters['lockstep.marker_subscribers'] = 2
         self.probe = Probe(f'demo_listener_{controller}', domain_id=domain_id)
-        # The scored topics reliable (their publishers are), with deep queues and the samples
-        # kept as bytes (no work per message), so a loaded machine loses none here; the
-        # markers, best effort like their publisher, only gate the start.
-        scored = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE)
-        markers = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT)
-        self.probe.subscribe(MARKERS_TOPIC, PointCloud2, markers, raw=True)
+        # Best effort matches every publisher; the queues hold a whole run and the samples are
+        # kept as bytes (no work per message), so a listener that falls behind on a loaded
+        # machine loses none. The markers only gate the start: dropped once the run is on.
+        scored = QoSProfile(depth=10000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
+        self._markers = self.probe.node.create_subscription(
+            PointCloud2, MARKERS_TOPIC, lambda _data: None,
+            QoSProfile(depth=1, reliability=QoSReliabilityPolicy.BEST_EFFORT), raw=True)
         self._states = self.probe.subscribe(JOINT_STATES_TOPIC, JointState, scored, raw=True)
         self._references = self.probe.subscribe(REFERENCE_TOPIC, JointState, scored,
                                                 raw=True)
@@ -96,6 +97,9 @@ class Case:
         """Return True once the maneuver has ended; raise RuntimeError if a node died."""
         if not math.isnan(self.wall_s):
             return True
+        if self._markers is not None and self._states:  # stepping: no longer needed
+            self.probe.node.destroy_subscription(self._markers)
+            self._markers = None
         try:
             done = self.bringup.maneuver_done()
         except RuntimeError as error:
