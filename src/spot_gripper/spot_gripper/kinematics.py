@@ -77,6 +77,7 @@ Point: TypeAlias = Sequence[float] | np.ndarray
 
 _TWO_PI = 2.0 * math.pi
 _NAN_XY = (math.nan, math.nan)
+_NAN_XYZ = (math.nan, math.nan, math.nan)
 
 # The per-frame work uses plain floats: numpy's per-call overhead on 2-vectors would cost
 # several times the arithmetic.
@@ -198,8 +199,13 @@ def chain_points(angles: Mapping[str, float], base_pose: Sequence[float],
 
     """
     g = default_geometry() if geometry is None else geometry
-    a = _angles(angles)
-    x0, y0, yaw = _base(base_pose)
+    return {n: np.array(xy) for n, xy in _chain_xy(_angles(angles), _base(base_pose), g).items()}
+
+
+def _chain_xy(a: Mapping[str, float], base: tuple[float, float, float],
+              g: Geometry) -> dict[int, XY]:
+    """Return the points of :func:`chain_points` as plain (x, y) floats."""
+    x0, y0, yaw = base
     p: dict[int, XY] = {0: (x0, y0)}
     p[1] = _along(p[0], g.l0, yaw + g.beta0)
     phi_s = math.pi / 2.0 + yaw + a['shoulder']
@@ -217,16 +223,21 @@ def chain_points(angles: Mapping[str, float], base_pose: Sequence[float],
     phi_rp = phi_w + a['right_proximal']
     p[10] = _along(p[9], g.proximal_link, phi_rp)
     p[11] = _along(p[10], g.distal_link, phi_rp + g.beta2 + a['right_distal'])
-    return {n: np.array(xy) for n, xy in p.items()}
+    return p
 
 
 def base_marker_points(base_pose: Sequence[float],
                        geometry: Geometry | None = None) -> dict[int, np.ndarray]:
     """Return ``{LED id: (x, y)}`` of the base LEDs for base pose ``(x0, y0, theta_B)``."""
     g = default_geometry() if geometry is None else geometry
-    x0, y0, yaw = _base(base_pose)
+    return {marker: np.array(xy) for marker, xy in _base_marker_xy(_base(base_pose), g).items()}
+
+
+def _base_marker_xy(base: tuple[float, float, float], g: Geometry) -> dict[int, XY]:
+    """Return the points of :func:`base_marker_points` as plain (x, y) floats."""
+    x0, y0, yaw = base
     c, s = math.cos(yaw), math.sin(yaw)
-    return {marker: np.array([x0 + c * bx - s * by, y0 + s * bx + c * by])
+    return {marker: (x0 + c * bx - s * by, y0 + s * bx + c * by)
             for marker, bx, by in g.base_markers}
 
 
@@ -239,9 +250,17 @@ def marker_points(angles: Mapping[str, float], base_pose: Sequence[float],
     (``point_marker_ids``, ``base_marker_ids``).
     """
     g = default_geometry() if geometry is None else geometry
-    points = chain_points(angles, base_pose, g)
+    return {marker: np.array(xy) for marker, xy in _marker_xy(angles, base_pose, g).items()}
+
+
+def _marker_xy(angles: Mapping[str, float], base_pose: Sequence[float],
+               g: Geometry) -> dict[int, XY]:
+    """Return the LEDs of :func:`marker_points` as plain (x, y) floats."""
+    a = _angles(angles)
+    base = _base(base_pose)
+    points = _chain_xy(a, base, g)
     leds = {marker: points[point] for point, marker in g.point_marker_ids}
-    leds.update(base_marker_points(base_pose, g))
+    leds.update(_base_marker_xy(base, g))
     return leds
 
 
@@ -255,15 +274,20 @@ def marker_frame(angles: Mapping[str, float], base_pose: Sequence[float],
     (N, 3) metres at height ``z_m``. The arrays fit ``marker_cloud`` of the ROS package.
     """
     g = default_geometry() if geometry is None else geometry
-    leds = marker_points(angles, base_pose, g)
-    ids = np.array(g.marker_ids, dtype=np.uint32)
-    cond = np.array([-1.0 if int(i) in untracked else 1.0 for i in ids], dtype=np.float32)
-    xyz = np.empty((len(ids), 3))
-    for row, marker in enumerate(ids):
-        xyz[row, :2] = leds[int(marker)]
-        xyz[row, 2] = z_m
-    xyz[cond <= 0] = math.nan
-    return ids, cond, xyz
+    leds = _marker_xy(angles, base_pose, g)
+    order = g.marker_ids
+    z = float(z_m)
+    rows = []
+    for marker in order:
+        if marker in untracked:
+            rows.append(_NAN_XYZ)
+        else:
+            x, y = leds[marker]
+            rows.append((x, y, z))
+    ids = np.array(order, dtype=np.uint32)
+    cond = np.array([-1.0 if marker in untracked else 1.0 for marker in order],
+                    dtype=np.float32)
+    return ids, cond, np.array(rows, dtype=float).reshape(len(order), 3)
 
 
 # --- base pose and marker frames --------------------------------------------------------
@@ -372,16 +396,22 @@ def tracked_markers(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike) -> dict[int
 
     Raises ``ValueError`` for arrays of different lengths or an id appearing twice.
     """
+    return {marker: np.array(row) for marker, row in _tracked_rows(ids, cond, xyz).items()}
+
+
+def _tracked_rows(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike) -> dict[int, list[float]]:
+    """Return the markers of :func:`tracked_markers` as plain [x, y, z] floats."""
     ids = np.asarray(ids).reshape(-1).tolist()
     cond = np.asarray(cond, dtype=float).reshape(-1).tolist()
-    xyz = np.array(xyz, dtype=float).reshape(-1, 3)  # a copy: the result must not alias it
-    if not len(ids) == len(cond) == len(xyz):
-        raise ValueError(f'marker frame: {len(ids)} ids, {len(cond)} cond, {len(xyz)} points')
+    rows = np.asarray(xyz, dtype=float).reshape(-1, 3).tolist()
+    if not len(ids) == len(cond) == len(rows):
+        raise ValueError(f'marker frame: {len(ids)} ids, {len(cond)} cond, {len(rows)} points')
     if len(set(ids)) != len(ids):
         twice = sorted({int(i) for i in ids if ids.count(i) > 1})
         raise ValueError(f'marker frame: LED id(s) {twice} appear twice')
-    finite = np.isfinite(xyz).all(axis=1).tolist()
-    return {int(i): xyz[row] for row, i in enumerate(ids) if cond[row] > 0 and finite[row]}
+    finite = math.isfinite
+    return {int(i): row for i, c, row in zip(ids, cond, rows, strict=True)
+            if c > 0 and finite(row[0]) and finite(row[1]) and finite(row[2])}
 
 
 def points_from_markers(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike,
@@ -407,10 +437,26 @@ def points_from_markers(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike,
 
     """
     g = default_geometry() if geometry is None else geometry
-    tracked = tracked_markers(ids, cond, xyz)
+    points, base, untracked = marker_frame_points(ids, cond, xyz, g, min_base_markers,
+                                                  max_base_residual)
+    return MarkerPoints(points={n: np.array(xy[:2]) for n, xy in points.items()}, base=base,
+                        untracked=untracked)
+
+
+def marker_frame_points(ids: ArrayLike, cond: ArrayLike, xyz: ArrayLike, geometry: Geometry,
+                        min_base_markers: int = 3, max_base_residual: float = math.inf,
+                        ) -> tuple[dict[int, Sequence[float]], BasePose, tuple[int, ...]]:
+    """Return what :func:`points_from_markers` does, the points as plain floats.
+
+    ``(points, base, untracked)``: ``{point number: (x, y[, z])}`` (NaN where unknown), the
+    fitted base pose and the untracked LED ids; the per-frame path of the joint estimator,
+    which feeds the points straight to :func:`joint_angles`.
+    """
+    g = geometry
+    tracked = _tracked_rows(ids, cond, xyz)
     base = fit_base_pose(tracked, g, min_base_markers, max_base_residual)
-    points = {0: np.array([base.x, base.y])}
+    points: dict[int, Sequence[float]] = {0: (base.x, base.y)}
     for point, marker in g.point_marker_ids:
-        points[point] = tracked[marker][:2] if marker in tracked else np.array(_NAN_XY)
+        points[point] = tracked.get(marker, _NAN_XY)
     untracked = tuple(marker for marker in g.marker_ids if marker not in tracked)
-    return MarkerPoints(points=points, base=base, untracked=untracked)
+    return points, base, untracked

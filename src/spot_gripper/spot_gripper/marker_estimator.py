@@ -36,7 +36,7 @@ from spot_gripper.geometry import (
     geometry_parameters,
 )
 from spot_gripper.joints import ALL_JOINTS
-from spot_gripper.kinematics import BasePose, joint_angles, points_from_markers
+from spot_gripper.kinematics import BasePose, joint_angles, marker_frame_points
 from spot_gripper.schema import NodeSchema, ParamSpec, nest, section
 from spot_gripper.topics import BASE_POSE_TOPIC, JOINT_STATES_TOPIC
 
@@ -198,12 +198,13 @@ class MarkerEstimator:
         in metres. Raises :class:`MalformedFrameError` or :class:`StampOrderError`, counted.
         """
         try:
-            frame = points_from_markers(ids, cond, xyz_m, self.geometry, self.min_base_markers,
-                                        self.max_base_residual_m)
+            points, base, untracked = marker_frame_points(
+                ids, cond, xyz_m, self.geometry, self.min_base_markers,
+                self.max_base_residual_m)
         except ValueError as error:
             self._count('malformed')
             raise MalformedFrameError(str(error)) from error
-        angles = joint_angles(frame.points, frame.base.yaw, self.geometry)
+        angles = joint_angles(points, base.yaw, self.geometry)
         changes = self._velocity.time_base_changes
         try:
             velocities = self._velocity.update(stamp_s, angles)
@@ -217,14 +218,15 @@ class MarkerEstimator:
             self._window.stamps.clear()
         self._count('frames')
         self._window.stamps.append(stamp_s)
-        if not frame.base.valid:
+        if not base.valid:
             self._count('base_lost')
-        self.last_untracked = frame.untracked
-        self.totals.untracked.update(frame.untracked)
-        self._window.counts.untracked.update(frame.untracked)
+        self.last_untracked = untracked
+        if untracked:
+            self.totals.untracked.update(untracked)
+            self._window.counts.untracked.update(untracked)
         return JointEstimate(stamp_s, {n: angles[n] for n in self.joints},
-                             {n: velocities[n] for n in self.joints}, frame.base,
-                             frame.untracked, new_time_base)
+                             {n: velocities[n] for n in self.joints}, base,
+                             untracked, new_time_base)
 
     def take_window(self, now_s: float) -> EstimationWindow:
         """Close the reporting window at ``now_s`` (the caller's clock); start the next."""

@@ -65,7 +65,12 @@ from spot_gripper.controllers.factory import (
 from spot_gripper.controllers.loop import JointLoop
 from spot_gripper.schema import section
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
-from spot_gripper_ros.messages import SerializedJointState, joint_positions, to_seconds
+from spot_gripper_ros.messages import (
+    SerializedJointState,
+    joint_positions,
+    joint_state_fields,
+    to_seconds,
+)
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
@@ -116,7 +121,7 @@ class JointController(Node):
         if self._debug:
             self._create_state_publishers()
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_measurement,
-                                 qos_profile_sensor_data)
+                                 qos_profile_sensor_data, raw=True)
         self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
                                  qos_profile_sensor_data)
         self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,
@@ -194,8 +199,15 @@ class JointController(Node):
             if joint in self._loops and math.isfinite(value):
                 self._holding[joint] = value
 
-    def _on_measurement(self, msg: JointState) -> None:
-        stamp = to_seconds(msg.header.stamp)
+    def _on_measurement(self, data: bytes) -> None:
+        """Answer one measurement, serialized (stamp, names, positions read from the CDR)."""
+        try:
+            msg = joint_state_fields(data)
+        except ValueError as error:
+            self.get_logger().warning(f'{JOINT_STATES_TOPIC}: {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        stamp = to_seconds(msg.stamp)
         dt = None if self._last_stamp is None else stamp - self._last_stamp
         if dt is not None and dt <= 0.0:
             self.get_logger().warning(
@@ -205,7 +217,9 @@ class JointController(Node):
             self._last_stamp = stamp
         self._measurements += 1
         self._window_measurements += 1
-        measured = joint_positions(msg)
+        positions = msg.position
+        measured = {name: positions[i] if i < len(positions) else math.nan
+                    for i, name in enumerate(msg.name)}
         names, commands = [], []
         for joint in self._joints:
             loop = self._loops[joint]
@@ -236,7 +250,7 @@ class JointController(Node):
                     f'{loop.last_reference:.4f} rad', throttle_duration_sec=5.0)
             if self._debug:
                 self._publish_state(joint, loop)
-        self._publish_command(tuple(names), commands, msg.header.stamp)
+        self._publish_command(tuple(names), commands, msg.stamp)
 
     def _publish_command(self, names: tuple[str, ...], commands: list[float], stamp) -> None:
         """Publish the command as bytes: its joints' template with stamp and positions."""

@@ -35,7 +35,6 @@ at run time. A parameter the node does not declare (a typo in a parameter file) 
 start-up, naming the key.
 """
 
-from array import array
 import math
 import sys
 from typing import Any
@@ -57,7 +56,12 @@ from spot_gripper.marker_estimator import (
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
-from spot_gripper_ros.messages import joint_state, marker_frame_from_cdr, to_seconds
+from spot_gripper_ros.messages import (
+    SerializedJointState,
+    joint_state,
+    marker_frame_from_cdr,
+    to_seconds,
+)
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
@@ -79,6 +83,10 @@ class JointEstimator(Node):
     """
 
     SCHEMA = JOINT_ESTIMATOR_SCHEMA
+
+    #: ``joint_states`` serialized (positions and velocities written in place), made at the
+    #: first frame
+    _states: SerializedJointState | None = None
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
@@ -160,11 +168,12 @@ class JointEstimator(Node):
             self.get_logger().warning(
                 'marker stamps stepped back for good: a new time base from '
                 f'{estimate.stamp_s:.6f} s', throttle_duration_sec=5.0)
-        state = self._joint_state
-        state.header.stamp = stamp
-        state.position = array('d', estimate.positions.values())
-        state.velocity = array('d', estimate.velocities.values())
-        self._joint_states.publish(state)
+        states = self._states
+        if states is None:
+            states = self._states = SerializedJointState(self._core.joints,
+                                                         with_velocities=True)
+        self._joint_states.publish(states.serialize(
+            stamp, tuple(estimate.positions.values()), tuple(estimate.velocities.values())))
         base = estimate.base
         if base.valid and self._base_pose_gate.due(stamp_nanoseconds(stamp)):
             self._publish_base_pose(base.x, base.y, base.yaw, stamp)

@@ -16,6 +16,7 @@ from array import array
 from collections.abc import Iterable, Mapping, Sequence
 import math
 import struct
+from typing import NamedTuple
 
 from builtin_interfaces.msg import Time
 import numpy as np
@@ -72,26 +73,36 @@ def joint_state(names: Sequence[str], positions: Sequence[float],
 
 
 class SerializedJointState:
-    """A ``JointState`` of fixed names serialized once; each message patches stamp and positions.
+    """A ``JointState`` of fixed names serialized once; each message patches stamp and values.
 
     :meth:`serialize` returns the CDR bytes of ``joint_state(names, positions, stamp=stamp)``
     (velocity and effort NaN, frame_id empty) for a ``publish(bytes)``, without building a
     message: the template's bytes with the stamp and the float64 positions written in place.
+    Made ``with_velocities``, the template also takes the velocities of each message
+    (``joint_state(names, positions, velocities, stamp=stamp)``, effort NaN).
     """
 
     _STAMP = struct.Struct('<iI')
 
-    def __init__(self, names: Sequence[str]) -> None:
+    def __init__(self, names: Sequence[str], with_velocities: bool = False) -> None:
         self.names = tuple(names)
-        self._positions = struct.Struct(f'<{len(self.names)}d')
-        template = serialize_message(joint_state(self.names, [math.nan] * len(self.names)))
+        self.with_velocities = with_velocities
+        count = len(self.names)
+        self._values = struct.Struct(f'<{count}d')
+        template = serialize_message(joint_state(self.names, [math.nan] * count))
         self._bytes = bytearray(template)
         self._positions_at = self._walk_to_positions()
+        self._velocities_at = _aligned8(_aligned(self._positions_at + 8 * count) + 4)
         # the walk is checked once against a real deserialisation
-        check = [float(i) + 0.5 for i in range(len(self.names))]
-        msg = deserialize_message(self.serialize(Time(sec=1, nanosec=2), check), JointState)
+        check = [float(i) + 0.5 for i in range(count)]
+        speeds = [float(i) - 0.25 for i in range(count)] if with_velocities else None
+        data = self.serialize(Time(sec=1, nanosec=2), check, speeds)
+        msg = deserialize_message(data, JointState)
+        velocities = [math.nan] * count if speeds is None else speeds
         if list(msg.position) != check or (msg.header.stamp.sec, msg.header.stamp.nanosec) != (
-                1, 2) or tuple(msg.name) != self.names:
+                1, 2) or tuple(msg.name) != self.names or len(msg.velocity) != count or any(
+                not (a == b or (math.isnan(a) and math.isnan(b)))
+                for a, b in zip(msg.velocity, velocities, strict=True)):
             raise RuntimeError('the JointState template does not serialize as CDR expects')
 
     def _walk_to_positions(self) -> int:
@@ -105,13 +116,103 @@ class SerializedJointState:
             (length,) = struct.unpack_from('<I', data, position)
             position = _aligned(position + 4 + length)
         position += 4  # the number of positions
-        return position + (-(position - _CDR_ORIGIN)) % 8
+        return _aligned8(position)
 
-    def serialize(self, stamp: Time, positions: Sequence[float]) -> bytes:
-        """Return the serialized message stamped ``stamp`` with ``positions`` (rad)."""
+    def serialize(self, stamp: Time, positions: Sequence[float],
+                  velocities: Sequence[float] | None = None) -> bytes:
+        """Return the serialized message stamped ``stamp`` with ``positions`` (rad).
+
+        ``velocities`` (rad/s): required for a template made ``with_velocities``, else refused.
+        """
         self._STAMP.pack_into(self._bytes, _CDR_ORIGIN, stamp.sec, stamp.nanosec)
-        self._positions.pack_into(self._bytes, self._positions_at, *positions)
+        self._values.pack_into(self._bytes, self._positions_at, *positions)
+        if (velocities is not None) != self.with_velocities:
+            raise ValueError('velocities are given exactly when the template is made '
+                             'with_velocities')
+        if velocities is not None:
+            self._values.pack_into(self._bytes, self._velocities_at, *velocities)
         return bytes(self._bytes)
+
+
+class JointStateFields(NamedTuple):
+    """What a loop node reads of a ``JointState``: the stamp, the names, the positions."""
+
+    stamp: Time
+    name: tuple[str, ...]
+    position: tuple[float, ...]
+
+
+def joint_state_fields(data: bytes) -> JointStateFields:
+    """Return the stamp, names and positions of a serialized ``JointState``.
+
+    Read straight from little-endian CDR (names of bytes seen before come from a cache);
+    anything else is deserialised, so the result is that of the message either way. Bytes
+    that do not deserialise raise ``ValueError``.
+    """
+    fields = _joint_state_fields_of_cdr(data)
+    if fields is not None:
+        return fields
+    try:
+        msg = deserialize_message(data, JointState)
+    except Exception as error:  # noqa: BLE001 - rclpy raises several kinds here
+        raise ValueError(f'not a serialized JointState ({len(data)} bytes): {error}') from None
+    return JointStateFields(msg.header.stamp, tuple(msg.name), tuple(msg.position))
+
+
+_NAMES_CACHE_SIZE = 64
+_names_of_bytes: dict[bytes, tuple[str, ...]] = {}
+
+
+def _joint_state_fields_of_cdr(data: bytes) -> JointStateFields | None:
+    """Return the fields of a JointState in little-endian CDR, else None."""
+    if data[:2] != _CDR_LITTLE_ENDIAN:
+        return None
+    try:
+        sec, nanosec, frame_id_length = _STAMP_AND_NAME_LENGTH.unpack_from(data, _CDR_ORIGIN)
+        start = _aligned(_CDR_ORIGIN + _STAMP_AND_NAME_LENGTH.size + frame_id_length)
+        (count,) = _UINT32.unpack_from(data, start)
+        position = start + 4
+        for _ in range(count):
+            (length,) = _UINT32.unpack_from(data, position)
+            position = _aligned(position + 4 + length)
+        key = data[start:position]
+        names = _names_of_bytes.get(key)
+        if names is None:
+            names = _names_of_cdr(data, start + 4, count, position)
+            if names is None:
+                return None
+            if len(_names_of_bytes) >= _NAMES_CACHE_SIZE:
+                _names_of_bytes.clear()
+            _names_of_bytes[key] = names
+        (values,) = _UINT32.unpack_from(data, position)
+        position += 4
+        if values:
+            position = _aligned8(position)
+            positions = struct.unpack_from(f'<{values}d', data, position)
+            position += 8 * values
+        else:
+            positions = ()
+    except struct.error:
+        return None
+    if len(data) < position:
+        return None
+    return JointStateFields(Time(sec=sec, nanosec=nanosec), names, positions)
+
+
+def _names_of_cdr(data: bytes, position: int, count: int, end: int) -> tuple[str, ...] | None:
+    """Return ``count`` CDR strings from ``position`` (None unless each ends in NUL)."""
+    names = []
+    for _ in range(count):
+        (length,) = _UINT32.unpack_from(data, position)
+        text = data[position + 4:position + 4 + length]
+        if length == 0 or text[-1:] != b'\x00':
+            return None
+        try:
+            names.append(text[:-1].decode())
+        except UnicodeDecodeError:
+            return None
+        position = _aligned(position + 4 + length)
+    return tuple(names) if position == end else None
 
 
 def joint_positions(msg: JointState) -> dict[str, float]:
@@ -168,6 +269,25 @@ def marker_cloud(ids: Sequence[int], cond: Sequence[float], xyz_m: np.ndarray,
     The message's ``fields`` are shared ``PointField`` objects of the marker layout (built
     once); do not modify them in place.
     """
+    words, dense = _marker_words(ids, cond, xyz_m)
+    msg = PointCloud2()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.height = 1
+    msg.width = len(words)
+    msg.fields = list(_MARKER_POINT_FIELDS)
+    msg.is_bigendian = False
+    msg.point_step = MARKER_DTYPE.itemsize
+    msg.row_step = msg.point_step * msg.width
+    msg.is_dense = dense
+    msg.data = words.tobytes()
+    return msg
+
+
+def _marker_words(ids: Sequence[int], cond: Sequence[float],
+                  xyz_m: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Return the (N, 5) float32 words of a marker frame and whether every marker is tracked."""
     ids = np.asarray(ids, dtype=np.uint32)
     cond = np.asarray(cond, dtype=np.float32)
     xyz = np.asarray(xyz_m, dtype=np.float32).reshape(-1, 3)
@@ -179,19 +299,63 @@ def marker_cloud(ids: Sequence[int], cond: Sequence[float], xyz_m: np.ndarray,
     words[~tracked, :3] = np.nan
     words[:, _ID_WORD].view(_UINT_WORD)[:] = ids
     words[:, _COND_WORD] = cond
-    msg = PointCloud2()
-    if stamp is not None:
-        msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.height = 1
-    msg.width = len(words)
-    msg.fields = list(_MARKER_POINT_FIELDS)
-    msg.is_bigendian = False
-    msg.point_step = MARKER_DTYPE.itemsize
-    msg.row_step = msg.point_step * msg.width
-    msg.is_dense = bool(tracked.all())
-    msg.data = words.tobytes()
-    return msg
+    return words, bool(tracked.all())
+
+
+class SerializedMarkerCloud:
+    """Marker clouds of one ``frame_id`` serialized without building a message.
+
+    :meth:`serialize` returns the CDR bytes of ``marker_cloud(ids, cond, xyz_m, stamp,
+    frame_id)`` for a ``publish(bytes)``: a template per marker count (serialized once, and
+    checked once against a real deserialisation) with the stamp, the data and ``is_dense``
+    written in place.
+    """
+
+    _STAMP = struct.Struct('<iI')
+
+    def __init__(self, frame_id: str = 'phasespace') -> None:
+        self.frame_id = frame_id
+        self._templates: dict[int, tuple[bytearray, int, int]] = {}
+
+    def serialize(self, ids: Sequence[int], cond: Sequence[float], xyz_m: np.ndarray,
+                  stamp: Time) -> bytes:
+        """Return the serialized marker cloud of one frame (see :func:`marker_cloud`)."""
+        words, dense = _marker_words(ids, cond, xyz_m)
+        data, offset, size = self._template(len(words))
+        self._STAMP.pack_into(data, _CDR_ORIGIN, stamp.sec, stamp.nanosec)
+        data[offset:offset + size] = words.tobytes()
+        data[offset + size] = dense
+        return bytes(data)
+
+    def _template(self, count: int) -> tuple[bytearray, int, int]:
+        """Return (bytes, data offset, data size) of the template for ``count`` markers."""
+        template = self._templates.get(count)
+        if template is None:
+            template = self._templates[count] = self._made(count)
+        return template
+
+    def _made(self, count: int) -> tuple[bytearray, int, int]:
+        words = np.arange(count * 3, dtype=np.float64).reshape(count, 3)
+        ids = np.arange(count, dtype=np.uint32) + 1
+        sample = marker_cloud(ids, np.ones(count), words, frame_id=self.frame_id)
+        data = bytearray(serialize_message(sample))
+        found = _marker_data_of_cdr(bytes(data))
+        if found is None:
+            raise RuntimeError('the PointCloud2 template is not the marker layout')
+        size, offset = count * MARKER_DTYPE.itemsize, found[3]  # the data, then is_dense
+        # the walk is checked once against a real deserialisation
+        check_ids, check_cond = ids[::-1].copy(), np.where(ids % 2 == 0, 1.0, -1.0)
+        self._STAMP.pack_into(data, _CDR_ORIGIN, 3, 4)
+        check_words, dense = _marker_words(check_ids, check_cond, words + 0.5)
+        data[offset:offset + size] = check_words.tobytes()
+        data[offset + size] = dense
+        msg = deserialize_message(bytes(data), PointCloud2)
+        expected = marker_cloud(check_ids, check_cond, words + 0.5, frame_id=self.frame_id)
+        if (msg.header.stamp.sec, msg.header.stamp.nanosec) != (3, 4) or (
+                msg.header.frame_id != self.frame_id or bytes(msg.data) != bytes(expected.data)
+                or msg.is_dense != expected.is_dense or msg.width != count):
+            raise RuntimeError('the PointCloud2 template does not serialize as CDR expects')
+        return data, offset, size
 
 
 def _marker_arrays_of_words(words: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -234,11 +398,17 @@ _CDR_LITTLE_ENDIAN = b'\x00\x01'
 _CDR_ORIGIN = 4
 _STAMP_AND_NAME_LENGTH = struct.Struct('<iII')
 _TWO_UINT32 = struct.Struct('<II')
+_UINT32 = struct.Struct('<I')
 
 
 def _aligned(position: int) -> int:
     """Return ``position`` moved up to the next 4-byte boundary of the CDR stream."""
     return position + (-(position - _CDR_ORIGIN)) % 4
+
+
+def _aligned8(position: int) -> int:
+    """Return ``position`` moved up to the next 8-byte boundary of the CDR stream."""
+    return position + (-(position - _CDR_ORIGIN)) % 8
 
 
 def _marker_layout() -> tuple[int, int, int]:
@@ -296,6 +466,17 @@ def marker_frame_from_cdr(data: bytes) -> tuple[Time, np.ndarray, np.ndarray, np
 
 def _marker_words_of_cdr(data: bytes) -> tuple[int, int, np.ndarray] | None:
     """Return (sec, nanosec, words) of a marker cloud in the expected CDR, else None."""
+    found = _marker_data_of_cdr(data)
+    if found is None:
+        return None
+    sec, nanosec, count, offset = found
+    words = np.frombuffer(data, dtype=_FLOAT_WORD, count=count * _WORDS_PER_MARKER,
+                          offset=offset).reshape(count, _WORDS_PER_MARKER)
+    return sec, nanosec, words
+
+
+def _marker_data_of_cdr(data: bytes) -> tuple[int, int, int, int] | None:
+    """Return (sec, nanosec, markers, data offset) of a marker cloud in the expected CDR."""
     if data[:2] != _CDR_LITTLE_ENDIAN:
         return None
     try:
@@ -313,6 +494,4 @@ def _marker_words_of_cdr(data: bytes) -> tuple[int, int, np.ndarray] | None:
     offset = end + _TWO_UINT32.size
     if size != count * MARKER_DTYPE.itemsize or len(data) < offset + size + 1:
         return None
-    words = np.frombuffer(data, dtype=_FLOAT_WORD, count=count * _WORDS_PER_MARKER,
-                          offset=offset).reshape(count, _WORDS_PER_MARKER)
-    return sec, nanosec, words
+    return sec, nanosec, count, offset

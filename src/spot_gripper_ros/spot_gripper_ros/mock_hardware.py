@@ -66,7 +66,12 @@ from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import FrameStepper, RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
-from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
+from spot_gripper_ros.messages import (
+    SerializedMarkerCloud,
+    joint_state,
+    joint_state_fields,
+    to_stamp,
+)
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
@@ -130,6 +135,9 @@ class MockHardware(Node):
 
     SCHEMA = MOCK_HARDWARE_SCHEMA
 
+    #: the marker clouds' serializer, made at the first frame
+    _clouds: SerializedMarkerCloud | None = None
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('mock_hardware', **kwargs)
         p = DeclaredParameters(self, MOCK_HARDWARE_SCHEMA, validate=_check_parameters).values
@@ -165,7 +173,7 @@ class MockHardware(Node):
                            if self.time_mode != 'real' else None)
         if self.devices is None:
             self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
-                                     qos_profile_sensor_data)
+                                     qos_profile_sensor_data, raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.time_mode == 'lockstep':
             self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
@@ -181,9 +189,15 @@ class MockHardware(Node):
             + f', seed {p["seed"]}')
 
     # --- inputs ---------------------------------------------------------------------------
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, data: bytes) -> None:
+        """Take one command, serialized (its stamp, names and positions read from the CDR)."""
+        try:
+            msg = joint_state_fields(data)
+        except ValueError as error:
+            self.get_logger().warning(f'{COMMAND_TOPIC}: {error}', throttle_duration_sec=5.0)
+            return
         self.counts['commands'] += 1
-        stamp_ns = stamp_nanoseconds(msg.header.stamp)
+        stamp_ns = stamp_nanoseconds(msg.stamp)
         if self.time_mode == 'real':
             self._latencies_ns.append(self.get_clock().now().nanoseconds - stamp_ns)
         for name, value in zip(msg.name, msg.position, strict=False):
@@ -238,7 +252,9 @@ class MockHardware(Node):
             return
         stamp = self._stamp()
         _, ids, cond, xyz = self.robot.marker_frame()
-        self._markers.publish(marker_cloud(ids, cond, xyz, stamp=stamp, frame_id=self.frame_id))
+        if self._clouds is None:
+            self._clouds = SerializedMarkerCloud(self.frame_id)
+        self._markers.publish(self._clouds.serialize(ids, cond, xyz, stamp))
         if self._servo_state_gate.due(stamp_nanoseconds(stamp)):
             servo = self.robot.servo_state()
             names = list(servo)
