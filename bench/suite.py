@@ -21,7 +21,9 @@ hardware in ``time_mode: real`` with the controller ON (the maneuver's ``start_s
   median of the per-second p50s, the worst per-second p99 and the maximum). In real time the
   stamps are the mock's clock at capture, the same machine clock the receive times use;
 - frames dropped: marker frames the mock published against commands it received (from the
-  mock's diagnostics counts), and frames the probe saw that no command answered;
+  mock's diagnostics counts), and frames the probe saw that no command answered, with when
+  they were lost (a run of frames is a stall) and, with ``--hops`` (the probe then also hears
+  ``joint_states``: one reader more for the estimator), on which hop;
 - CPU (% of one core) and CPU time per frame of each process (``/proc/<pid>/stat``), and a
   fit of CPU = fixed + cost per frame over the rates; peak resident memory (``VmHWM`` in
   ``/proc/<pid>/status``) and the proportional set size at the end (``Pss`` in
@@ -39,7 +41,7 @@ machine has a median of about 0.4 ms. The load average is printed with each tabl
 on the machine move these figures.
 
     python bench/suite.py [--rate 50 240] [--mode separate composed devices chain chain-raw]
-                          [--duration S] [--controller l1] [--executor single events]
+                          [--duration S] [--controller l1] [--executor single events] [--hops]
 
 The suite's processes get ``$SPOT_GRIPPER_EXECUTOR``; where the launchers (``node_main``,
 ``composed``) do not make their executor through ``spot_gripper_ros.executors`` yet, the suite
@@ -126,11 +128,13 @@ class Listener:
     ``start()`` opens the measurement window.
     """
 
-    def __init__(self, domain_id: int) -> None:
+    def __init__(self, domain_id: int, hops: bool = False) -> None:
         self.probe = Probe('suite_bench_probe', domain_id=domain_id)
         self._lock = threading.Lock()
         self.markers: list[tuple[int, int]] = []    # (capture stamp, received), ns
         self.commands: list[tuple[int, int]] = []
+        #: with ``hops``: the joint_states too (a reader more for the estimator to serve)
+        self.states: list[tuple[int, int]] | None = [] if hops else None
         self.diagnostics: list[tuple[float, dict[str, str]]] = []  # (monotonic, values)
         self.measuring = False
         node = self.probe.node
@@ -139,6 +143,10 @@ class Listener:
         node.create_subscription(JointState, 'actuator_bank/command',
                                  lambda m: self._keep(self.commands, m), QOS)
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+        if self.states is not None:
+            states = self.states
+            node.create_subscription(JointState, 'joint_states',
+                                     lambda m: self._keep(states, m), QOS)
 
     def _keep(self, kept: list, msg) -> None:
         received = time.time_ns()
@@ -158,6 +166,8 @@ class Listener:
         with self._lock:
             self.markers.clear()
             self.commands.clear()
+            if self.states is not None:
+                self.states.clear()
             self.measuring = True
 
     def stop(self) -> None:
@@ -241,14 +251,14 @@ def launchers_use_executor_kind() -> bool:
 
 
 def run_case(mode: str, rate: float, duration_s: float, controller: str, executor: str,
-             domain_id: int) -> dict:
-    """Run one (mode, rate) case; return its figures."""
+             domain_id: int, hops: bool = False) -> dict:
+    """Run one (mode, rate) case; return its figures (``hops``: hear joint_states too)."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     if executor in EXECUTOR_KINDS:
         env[EXECUTOR_ENVIRONMENT] = executor
     log_dir = Path(tempfile.mkdtemp(prefix=f'spot_gripper_bench_suite_{mode}_{rate:g}_'))
-    listener = Listener(domain_id)
+    listener = Listener(domain_id, hops)
     suite = None
     try:
         started = time.monotonic()
@@ -278,6 +288,7 @@ def run_case(mode: str, rate: float, duration_s: float, controller: str, executo
             'executor': executor,
             'load': (load_before, load_after), 'cpu': cpu, 'rss': rss, 'pss': pss,
             'markers': list(listener.markers), 'commands': list(listener.commands),
+            'states': None if listener.states is None else list(listener.states),
             'windows': windows, 'log_dir': log_dir}
 
 
@@ -339,6 +350,7 @@ def print_case(r: dict) -> None:
         achieved = len(r['markers']) / r['wall_s']
         print(f'  frames: probe heard {len(r["markers"])} ({achieved:.1f} Hz), {unanswered} of '
               f'{seen} without a command')
+    print_unanswered(r, last)
     frames = achieved * r['wall_s']
     print(f'  {"process":<22}{"CPU % of a core":>16}{"CPU ms/frame":>14}{"peak RSS MB":>13}'
           f'{"PSS MB":>9}')
@@ -354,6 +366,29 @@ def print_case(r: dict) -> None:
     r['cpu_share'] = sum(r['cpu'].values()) / r['wall_s']
     r['ms_per_frame'] = {name: 1e3 * cpu / frames for name, cpu in r['cpu'].items()}
     r['command_p99_ms'] = percentiles([(rx - st) * 1e-6 for st, rx in r['commands']])[2]
+
+
+def print_unanswered(r: dict, last: int) -> None:
+    """Print where the frames without a command were lost, and when.
+
+    With the joint_states heard (``--hops``): a frame without joint_states was lost on the
+    marker hop (or in the estimator), joint_states without a command on the joint_states hop
+    (or in the controller). The times (s into the window) show a stall (a run of frames) or
+    lone losses.
+    """
+    answered = {st for st, _ in r['commands']}
+    lost = sorted(st for st, _ in r['markers'] if st <= last and st not in answered)
+    if not lost:
+        return
+    start = min(st for st, _ in r['markers'])
+    if r['states'] is not None:
+        states = {st for st, _ in r['states']}
+        at_markers = sum(1 for st in lost if st not in states)
+        print(f'  hops: {at_markers} lost between markers and joint_states, '
+              f'{len(lost) - at_markers} between joint_states and the command')
+    shown = ', '.join(f'{(st - start) * 1e-9:.3f}' for st in lost[:20])
+    print(f'  frames without a command, s into the window: {shown}'
+          + (' ...' if len(lost) > 20 else ''))
 
 
 def case_name(r: dict) -> str:
@@ -433,6 +468,9 @@ def main() -> int:
     parser.add_argument('--executor', nargs='+', choices=(*EXECUTOR_KINDS, 'multi'),
                         default=['single', 'events'],
                         help='executor kinds ($SPOT_GRIPPER_EXECUTOR); multi: composed only')
+    parser.add_argument('--hops', action='store_true',
+                        help='hear joint_states too, to tell on which hop frames are lost '
+                             '(one reader more for the estimator)')
     parser.add_argument('--domain', type=int,
                         default=int(os.environ.get('ROS_DOMAIN_ID', '30')),
                         help='DDS domain id (default $ROS_DOMAIN_ID)')
@@ -459,7 +497,7 @@ def main() -> int:
         for rate in args.rate:
             try:
                 result = run_case(mode, rate, args.duration, args.controller, executor,
-                                  args.domain)
+                                  args.domain, args.hops)
             except TimeoutError as error:
                 print(f'\n== {mode}, {rate:g} Hz: {error}', file=sys.stderr)
                 return 1

@@ -13,6 +13,7 @@ from spot_gripper.kinematics import (
     fit_base_pose,
     joint_angles,
     marker_frame,
+    marker_frame_points,
     marker_points,
     points_from_markers,
     tracked_markers,
@@ -385,3 +386,28 @@ def test_frame_points_do_not_alias_the_callers_arrays():
     before = joint_angles(frame.points, frame.base.yaw)
     xyz[:] = 0.0
     assert joint_angles(frame.points, frame.base.yaw) == before
+
+
+def test_the_estimators_frame_points_are_the_frames_points_as_floats():
+    rng = np.random.default_rng(5)
+    for number in range(50):
+        angles = {n: rng.uniform(-1.2, 1.2) for n in ALL_JOINTS}
+        lost = set(rng.choice(GEOMETRY.marker_ids, size=number % 3, replace=False).tolist())
+        ids, cond, xyz = marker_frame(angles, BASE, untracked=lost)
+        xyz += rng.normal(0.0, 1e-4, xyz.shape)
+        frame = points_from_markers(ids, cond, xyz, GEOMETRY, 3, 0.01)
+        points, base, untracked = marker_frame_points(ids, cond, xyz, GEOMETRY, 3, 0.01)
+        np.testing.assert_array_equal(
+            [base.x, base.y, base.yaw, base.rms_residual, base.markers_used],
+            [frame.base.x, frame.base.y, frame.base.yaw, frame.base.rms_residual,
+             frame.base.markers_used])
+        assert untracked == frame.untracked == tuple(m for m in GEOMETRY.marker_ids if m in lost)
+        assert points.keys() == frame.points.keys()
+        for number_, xy in points.items():
+            np.testing.assert_array_equal(np.array(xy[:2]), frame.points[number_])
+        np.testing.assert_array_equal(  # NaN where a lost LED leaves a joint unknown
+            list(joint_angles(points, base.yaw).values()),
+            list(joint_angles(frame.points, frame.base.yaw).values()))
+    with pytest.raises(ValueError, match='twice'):
+        marker_frame_points(np.append(ids, ids[0]), np.append(cond, 1.0),
+                            np.vstack([xyz, xyz[:1]]), GEOMETRY)

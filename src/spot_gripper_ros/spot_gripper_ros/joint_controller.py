@@ -65,6 +65,7 @@ from spot_gripper.controllers.factory import (
 from spot_gripper.controllers.loop import JointLoop
 from spot_gripper.schema import section
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
+from spot_gripper_ros.log_gate import log_gate
 from spot_gripper_ros.messages import (
     SerializedJointState,
     joint_positions,
@@ -186,9 +187,11 @@ class JointController(Node):
                 continue
             if not math.isfinite(value):
                 self._dropped_references += 1
-                self.get_logger().warning(
-                    f'{REFERENCE_TOPIC}: non-finite reference for {joint} dropped',
-                    throttle_duration_sec=5.0)
+                gate = log_gate(self, 'reference', 5.0)
+                if gate.open():
+                    gate.record(self.get_logger().warning(
+                        f'{REFERENCE_TOPIC}: non-finite reference for {joint} dropped',
+                        throttle_duration_sec=5.0))
                 continue
             if joint not in self._references:
                 self.get_logger().info(f'{joint}: first reference {value:.4f} rad')
@@ -210,9 +213,11 @@ class JointController(Node):
         stamp = to_seconds(msg.stamp)
         dt = None if self._last_stamp is None else stamp - self._last_stamp
         if dt is not None and dt <= 0.0:
-            self.get_logger().warning(
-                f'{JOINT_STATES_TOPIC}: stamp {stamp:.6f} s does not advance; command held',
-                throttle_duration_sec=5.0)
+            gate = log_gate(self, 'stale_stamp', 5.0)
+            if gate.open():
+                gate.record(self.get_logger().warning(
+                    f'{JOINT_STATES_TOPIC}: stamp {stamp:.6f} s does not advance; command held',
+                    throttle_duration_sec=5.0))
         else:
             self._last_stamp = stamp
         self._measurements += 1
@@ -230,9 +235,11 @@ class JointController(Node):
             started = loop.last_command is not None
             command = loop.step(reference, y, dt, self._enabled, self._holding.get(joint))
             if command is None:
-                self.get_logger().warning(
-                    f'{joint}: no position to start from (no finite measurement, no servo '
-                    f'state); no command sent', throttle_duration_sec=5.0)
+                gate = log_gate(self, 'no_start', 5.0)
+                if gate.open():
+                    gate.record(self.get_logger().warning(
+                        f'{joint}: no position to start from (no finite measurement, no servo '
+                        f'state); no command sent', throttle_duration_sec=5.0))
             else:
                 names.append(joint)
                 commands.append(command)
@@ -240,14 +247,18 @@ class JointController(Node):
                     self.get_logger().info(
                         f'{joint}: started at {command:.4f} rad (the '
                         f'{"servo" if joint in self._holding else "measured"} position)')
-            if loop.law.counters.held > held_before:
-                self.get_logger().warning(
-                    f'{joint}: no valid measurement (NaN, missing or after a gap); command '
-                    'held', throttle_duration_sec=5.0)
+            if loop.law.counters.held > held_before:  # an occluded LED: every frame
+                gate = log_gate(self, 'held', 5.0)
+                if gate.open():
+                    gate.record(self.get_logger().warning(
+                        f'{joint}: no valid measurement (NaN, missing or after a gap); command '
+                        'held', throttle_duration_sec=5.0))
             if loop.reference_clipped > clipped_before:
-                self.get_logger().warning(
-                    f'{joint}: reference {reference!r} rad outside the limits; clipped to '
-                    f'{loop.last_reference:.4f} rad', throttle_duration_sec=5.0)
+                gate = log_gate(self, 'clipped', 5.0)
+                if gate.open():
+                    gate.record(self.get_logger().warning(
+                        f'{joint}: reference {reference!r} rad outside the limits; clipped to '
+                        f'{loop.last_reference:.4f} rad', throttle_duration_sec=5.0))
             if self._debug:
                 self._publish_state(joint, loop)
         self._publish_command(tuple(names), commands, msg.stamp)

@@ -56,6 +56,7 @@ from spot_gripper.marker_estimator import (
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
+from spot_gripper_ros.log_gate import log_gate
 from spot_gripper_ros.messages import (
     SerializedJointState,
     joint_state,
@@ -160,9 +161,11 @@ class JointEstimator(Node):
             self._dropped_malformed(error)
             return
         except StampOrderError as error:
-            self.get_logger().warning(
-                f'dropped a marker frame: {error} (a restarted or second marker source?)',
-                throttle_duration_sec=5.0)
+            gate = log_gate(self, 'stamp_order', 5.0)
+            if gate.open():
+                gate.record(self.get_logger().warning(
+                    f'dropped a marker frame: {error} (a restarted or second marker source?)',
+                    throttle_duration_sec=5.0))
             return
         if estimate.new_time_base:
             self.get_logger().warning(
@@ -178,8 +181,10 @@ class JointEstimator(Node):
         if base.valid and self._base_pose_gate.due(stamp_nanoseconds(stamp)):
             self._publish_base_pose(base.x, base.y, base.yaw, stamp)
         if estimate.untracked:
-            self.get_logger().warning(f'untracked LED(s) {list(estimate.untracked)}',
-                                      throttle_duration_sec=5.0)
+            gate = log_gate(self, 'untracked', 5.0)  # an occluded LED: every frame
+            if gate.open():
+                gate.record(self.get_logger().warning(
+                    f'untracked LED(s) {list(estimate.untracked)}', throttle_duration_sec=5.0))
 
     def _publish_base_pose(self, x: float, y: float, yaw: float, stamp: Any) -> None:
         """Publish p0 = (x, y) at z = 0 and the yaw as a rotation about z."""
@@ -192,8 +197,10 @@ class JointEstimator(Node):
         self._base_pose.publish(pose)
 
     def _dropped_malformed(self, error: ValueError) -> None:
-        self.get_logger().warning(f'dropped a malformed marker frame: {error}',
-                                  throttle_duration_sec=5.0)
+        gate = log_gate(self, 'malformed', 5.0)
+        if gate.open():
+            gate.record(self.get_logger().warning(f'dropped a malformed marker frame: {error}',
+                                                  throttle_duration_sec=5.0))
 
     # --- diagnostics -----------------------------------------------------------------------
 

@@ -192,6 +192,11 @@ def _joint_state_fields_of_cdr(data: bytes) -> JointStateFields | None:
             position += 8 * values
         else:
             positions = ()
+        for _ in range(2):  # velocity and effort: only their sizes are checked
+            (values,) = _UINT32.unpack_from(data, _aligned(position))
+            position = _aligned(position) + 4
+            if values:
+                position = _aligned8(position) + 8 * values
     except struct.error:
         return None
     if len(data) < position:

@@ -13,7 +13,9 @@ from sensor_msgs.msg import JointState, PointCloud2, PointField
 
 from spot_gripper_ros.messages import (
     SerializedJointState,
+    SerializedMarkerCloud,
     joint_state,
+    joint_state_fields,
     marker_arrays,
     marker_cloud,
     marker_frame_from_cdr,
@@ -208,3 +210,74 @@ def test_a_serialized_joint_state_is_the_message_it_replaces(names):
         for field in ('position', 'velocity', 'effort'):
             np.testing.assert_array_equal(getattr(sent, field), getattr(expected, field))
         assert len(template.serialize(stamp, positions)) == len(serialize_message(built))
+
+
+@pytest.mark.parametrize('names', [('left_proximal',),
+                                   ('shoulder', 'elbow', 'wrist', 'left_proximal',
+                                    'left_distal', 'right_proximal', 'right_distal'),
+                                   ('a', 'bc', 'def', 'ghij', 'klmno')])
+def test_a_serialized_joint_state_with_velocities_is_the_message_it_replaces(names):
+    template = SerializedJointState(names, with_velocities=True)
+    rng = np.random.default_rng(len(names))
+    for seconds in (0.25, 1797317409.816419239):
+        stamp = to_stamp(seconds)
+        positions = list(rng.normal(0.0, 1.0, len(names)))
+        velocities = list(rng.normal(0.0, 5.0, len(names)))
+        positions[0] = velocities[-1] = float('nan')  # an untracked joint is NaN
+        sent = deserialize_message(template.serialize(stamp, positions, velocities),
+                                   JointState)
+        expected = deserialize_message(serialize_message(
+            joint_state(names, positions, velocities, stamp=stamp)), JointState)
+        assert sent.header == expected.header
+        assert sent.name == expected.name == list(names)
+        for field in ('position', 'velocity', 'effort'):
+            np.testing.assert_array_equal(getattr(sent, field), getattr(expected, field))
+    with pytest.raises(ValueError, match='with_velocities'):
+        template.serialize(stamp, positions)
+    with pytest.raises(ValueError, match='with_velocities'):
+        SerializedJointState(names).serialize(stamp, positions, velocities)
+
+
+@pytest.mark.parametrize('frame_id', ['', 'p', 'phasespace', 'phasespace_table_frame'])
+def test_a_serialized_marker_cloud_is_the_message_it_replaces(frame_id):
+    clouds = SerializedMarkerCloud(frame_id)
+    for number, (ids, cond, xyz) in enumerate(frames()):
+        stamp = to_stamp(1000.0 + number / 3.0)
+        sent = deserialize_message(clouds.serialize(ids, cond, xyz, stamp), PointCloud2)
+        expected = deserialize_message(serialize_message(
+            marker_cloud(ids, cond, xyz, stamp=stamp, frame_id=frame_id)), PointCloud2)
+        assert cloud_fields(sent) == cloud_fields(expected)
+    # the template of a count, used again, carries only this frame
+    ids, cond, xyz = [5, 6], [1.0, -1.0], [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
+    first = clouds.serialize(ids, [1.0, 1.0], xyz, to_stamp(1.0))
+    again = deserialize_message(clouds.serialize(ids, cond, xyz, to_stamp(2.0)), PointCloud2)
+    assert deserialize_message(first, PointCloud2).is_dense and not again.is_dense
+    assert cloud_fields(again) == cloud_fields(deserialize_message(serialize_message(
+        marker_cloud(ids, cond, xyz, stamp=to_stamp(2.0), frame_id=frame_id)), PointCloud2))
+    with pytest.raises(ValueError, match='2 ids, 1 cond, 2 points'):
+        clouds.serialize([1, 2], [1.0], np.zeros((2, 3)), to_stamp(1.0))
+
+
+@pytest.mark.parametrize('frame_id', ['', 'j', 'joints_frame'])
+@pytest.mark.parametrize('names, positions', [
+    ((), ()), (('left_proximal',), (0.5,)), (('a', 'bc', 'def', 'ghij'), (1.0, -2.0, 3.5, 4.25)),
+    (('a', 'bc', 'def'), ()), (('a', 'bc'), (1.0, 2.0, 3.0))])
+def test_the_fields_of_a_serialized_joint_state_are_the_messages(names, positions, frame_id):
+    msg = JointState(name=list(names), position=list(positions))
+    msg.header.stamp, msg.header.frame_id = to_stamp(17.125), frame_id
+    msg.velocity = [float('nan')] * len(positions)
+    data = serialize_message(msg)
+    for _ in range(2):  # the names' bytes heard before come from the cache
+        fields = joint_state_fields(data)
+        back = deserialize_message(data, JointState)
+        assert (fields.stamp.sec, fields.stamp.nanosec) == (back.header.stamp.sec,
+                                                             back.header.stamp.nanosec)
+        assert fields.name == tuple(back.name) == names
+        assert fields.position == tuple(back.position) == positions
+
+
+@pytest.mark.parametrize('cut', [0, 3, 10, 20, -9])
+def test_serialized_bytes_that_are_no_joint_state_are_a_value_error(cut):
+    data = serialize_message(joint_state(['left_proximal', 'left_distal'], [1.0, 2.0]))
+    with pytest.raises(ValueError, match='not a serialized JointState'):
+        joint_state_fields(data[:cut])
