@@ -19,6 +19,11 @@ COMMAND_TOPIC = 'actuator_bank/command'
 SERVO_STATE_TOPIC = 'actuator_bank/state'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 CLOCK_TOPIC = '/clock'
+#: Messages a reader on the loop (the estimator's markers, the controller's joint_states, the
+#: mock's commands) keeps while its node is busy: 30 frames, 125 ms at 240 Hz, so a stall of a
+#: process of about 100 ms drops no frame (rclpy's ``qos_profile_sensor_data`` keeps 5,
+#: 21 ms). Best effort and volatile like that profile, so the readers match the same writers.
+LOOP_QUEUE_DEPTH = 30
 #: The controller's ON/OFF switch (its ``~/enable``) as the maneuver calls it.
 ENABLE_SERVICE = 'joint_controller/enable'
 #: The actuator bank's operator reset of one servo given up (``{joint}``: the joint's name).

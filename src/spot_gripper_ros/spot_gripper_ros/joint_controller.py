@@ -66,6 +66,7 @@ from spot_gripper.controllers.loop import JointLoop
 from spot_gripper.schema import section
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.log_gate import log_gate
+from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.messages import (
     SerializedJointState,
     joint_positions,
@@ -122,7 +123,7 @@ class JointController(Node):
         if self._debug:
             self._create_state_publishers()
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_measurement,
-                                 qos_profile_sensor_data, raw=True)
+                                 LOOP_QOS, raw=True)
         self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
                                  qos_profile_sensor_data)
         self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,

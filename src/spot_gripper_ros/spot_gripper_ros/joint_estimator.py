@@ -42,7 +42,6 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.estimation import StampOrderError
@@ -57,6 +56,7 @@ from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.log_gate import log_gate
+from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.messages import (
     SerializedJointState,
     joint_state,
@@ -108,7 +108,7 @@ class JointEstimator(Node):
         self._diagnostics = DiagnosticsTimer(self, parameters['diagnostics.period_s'],
                                              self._diagnostic_status)
         self._markers = self.create_subscription(
-            PointCloud2, MARKERS_TOPIC, self._on_markers, qos_profile_sensor_data, raw=True)
+            PointCloud2, MARKERS_TOPIC, self._on_markers, LOOP_QOS, raw=True)
         self.get_logger().info(
             f'estimating {", ".join(self._core.joints)} from {MARKERS_TOPIC} '
             f'(LED ids {geometry.marker_of_point} for points, base LEDs '

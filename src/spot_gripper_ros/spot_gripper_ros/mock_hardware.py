@@ -66,6 +66,7 @@ from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import FrameStepper, RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
+from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.messages import (
     SerializedMarkerCloud,
     joint_state,
@@ -173,7 +174,7 @@ class MockHardware(Node):
                            if self.time_mode != 'real' else None)
         if self.devices is None:
             self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
-                                     qos_profile_sensor_data, raw=True)
+                                     LOOP_QOS, raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.time_mode == 'lockstep':
             self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,

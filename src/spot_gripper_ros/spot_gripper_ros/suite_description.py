@@ -46,6 +46,7 @@ from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
     ENABLE_TYPE,
     JOINT_STATE_TYPE,
     JOINT_STATES_TOPIC,
+    LOOP_QUEUE_DEPTH,
     MANEUVERS,
     MARKERS_TOPIC,
     MARKERS_TYPE,
@@ -70,6 +71,8 @@ ENCLAVE_ROOT = '/spot_gripper'
 # --- the nodes' interfaces, as the code creates them ---------------------------------------
 
 SENSOR_DATA = 'best effort, keep last 5, volatile'
+#: the loop's readers (``spot_gripper_ros.loop_qos``): a stall of about 100 ms drops no frame
+LOOP_READER = f'best effort, keep last {LOOP_QUEUE_DEPTH}, volatile'
 RELIABLE_10 = 'reliable, keep last 10, volatile'
 
 
@@ -120,14 +123,14 @@ NODES: dict[str, NodeInterface] = {
         publishes=(Topic(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, RELIABLE_10),
                    Topic(BASE_POSE_TOPIC, POSE_TYPE, RELIABLE_10),
                    _DIAGNOSTICS),
-        subscribes=(Topic(MARKERS_TOPIC, MARKERS_TYPE, SENSOR_DATA), _CLOCK_IN),
+        subscribes=(Topic(MARKERS_TOPIC, MARKERS_TYPE, LOOP_READER), _CLOCK_IN),
         parameter_files=('geometry.yaml', 'joint_estimator.yaml')),
     'joint_controller': NodeInterface(
         'one loop per joint (none / pid / indirect / l1) -> actuator_bank/command',
         publishes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, RELIABLE_10), _DIAGNOSTICS,
                    Topic('~/<joint>/state', 'std_msgs/msg/Float64MultiArray', RELIABLE_10,
                          'debug')),
-        subscribes=(Topic(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),
+        subscribes=(Topic(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, LOOP_READER),
                     Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),
                     # the position each servo holds: where a joint's first command starts
                     Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA), _CLOCK_IN),
@@ -145,7 +148,7 @@ NODES: dict[str, NodeInterface] = {
         publishes=(Topic(MARKERS_TOPIC, MARKERS_TYPE, SENSOR_DATA),
                    Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, RELIABLE_10), _DIAGNOSTICS,
                    Topic(CLOCK_TOPIC, CLOCK_TYPE, RELIABLE_10, 'sim time')),
-        subscribes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA, 'topics mock'),
+        subscribes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, LOOP_READER, 'topics mock'),
                     Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA, 'lockstep')),
         other_parameters=('plant_file (config/plant.yaml)', 'arm', 'time_mode',
                           'real_time_factor', 'seed', 'frame_rate', 'mode', 'devices.*',
