@@ -239,6 +239,8 @@ class L1Adaptive(Controller):
         self._sigma_hat = min(max(rest, -limit), limit)
 
     def _step(self, reference: float, measurement: float, dt: float, prime: bool) -> float:
+        if self._pole is not None:
+            return self._step_first_order(reference, measurement, dt, prime)
         p = self.params
         x, velocity = self._state(measurement, dt, prime)
         if prime or self._x_hat is None:
@@ -268,7 +270,39 @@ class L1Adaptive(Controller):
         eta_hat = gamma_hat * u + scale * float(theta_hat @ x) + sigma_hat
         return u - dt * p['k'] * (eta_hat - self._kg * reference)
 
+    def _step_first_order(self, reference: float, y: float, dt: float, prime: bool) -> float:
+        """Do :meth:`_step` for order 1 on floats: the state is the angle alone.
+
+        Each array operation of the general step is, on one element, the same single float
+        operation, done here without numpy's per-call cost: the same numbers come out.
+        """
+        p = self.params
+        if prime or self._x_hat is None:
+            self._x_hat = np.array([y])
+            if self._last_command is not None:
+                self._u = self._last_command
+        x_tilde = float(self._x_hat[0]) - y
+        s = x_tilde * float(self._pb[0])
+        rate, eps = p['gamma'], p['projection_epsilon']
+        u = self._u
+        gamma_hat = self._gamma_hat + dt * rate * project_interval(
+            self._gamma_hat, -s * u, p['input_gain_min'], p['input_gain_max'], eps)
+        gamma_hat = min(max(gamma_hat, p['input_gain_min']), p['input_gain_max'])
+        scale, bound = self._theta_scale, p['theta_max']
+        theta = float(self._theta_hat[0])
+        theta += dt * rate * project_interval(theta, -s * scale * y, -bound, bound, eps)
+        theta = min(max(theta, -bound), bound)
+        sigma_hat = self._sigma_hat + dt * rate * project_interval(
+            self._sigma_hat, -s, -p['sigma_max'], p['sigma_max'], eps)
+        sigma_hat = min(max(sigma_hat, -p['sigma_max']), p['sigma_max'])
+        self._pending = (gamma_hat, theta, sigma_hat, x_tilde, y, 0.0, y, dt)
+        eta_hat = gamma_hat * u + scale * (theta * y) + sigma_hat
+        return u - dt * p['k'] * (eta_hat - self._kg * reference)
+
     def _commit(self, command: float, raw: float) -> None:
+        if self._pole is not None:
+            self._commit_first_order(command)
+            return
         (self._gamma_hat, self._theta_hat, self._sigma_hat, self._x_tilde, x, self._velocity,
          self._previous_y, dt) = self._pending
         self._u = command
@@ -276,6 +310,18 @@ class L1Adaptive(Controller):
         drive = (self._gamma_hat * command + self._theta_scale * float(self._theta_hat @ x)
                  + self._sigma_hat)
         self._x_hat = ad @ self._x_hat + bd * drive
+
+    def _commit_first_order(self, command: float) -> None:
+        """Do :meth:`_commit` for order 1 on floats (see :meth:`_step_first_order`)."""
+        (self._gamma_hat, theta, self._sigma_hat, x_tilde, y, self._velocity,
+         self._previous_y, dt) = self._pending
+        self._theta_hat = np.array([theta])
+        self._x_tilde = np.array([x_tilde])
+        self._u = command
+        ad = math.exp(self._pole * dt)
+        bd = (ad - 1.0) / self._pole * float(self._b[0])
+        drive = self._gamma_hat * command + self._theta_scale * (theta * y) + self._sigma_hat
+        self._x_hat = np.array([ad * float(self._x_hat[0]) + bd * drive])
 
     def _law_state(self) -> dict[str, float]:
         state = {'gamma_hat': self._gamma_hat, 'sigma_hat': self._sigma_hat,
