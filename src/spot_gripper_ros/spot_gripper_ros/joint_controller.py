@@ -69,8 +69,8 @@ from spot_gripper_ros.log_gate import log_gate
 from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.messages import (
     SerializedJointState,
-    joint_positions,
     joint_state_fields,
+    positions_by_name,
     to_seconds,
 )
 from spot_gripper_ros.node_main import run_node
@@ -125,9 +125,9 @@ class JointController(Node):
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_measurement,
                                  LOOP_QOS, raw=True)
         self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
-                                 qos_profile_sensor_data)
+                                 qos_profile_sensor_data, raw=True)
         self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,
-                                 qos_profile_sensor_data)
+                                 qos_profile_sensor_data, raw=True)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self._diagnostics = DiagnosticsTimer(self, values['diagnostics_period'],
                                              self._diagnostic_statuses)
@@ -182,8 +182,9 @@ class JointController(Node):
 
     # --- the loop -----------------------------------------------------------------------
 
-    def _on_reference(self, msg: JointState) -> None:
-        for joint, value in joint_positions(msg).items():
+    def _on_reference(self, data: bytes) -> None:
+        """Take the references, serialized (names and positions read from the CDR)."""
+        for joint, value in self._positions(data, REFERENCE_TOPIC).items():
             if joint not in self._loops:
                 continue
             if not math.isfinite(value):
@@ -198,10 +199,19 @@ class JointController(Node):
                 self.get_logger().info(f'{joint}: first reference {value:.4f} rad')
             self._references[joint] = value
 
-    def _on_servo_state(self, msg: JointState) -> None:
-        for joint, value in joint_positions(msg).items():
+    def _on_servo_state(self, data: bytes) -> None:
+        """Take the servo positions, serialized (names and positions read from the CDR)."""
+        for joint, value in self._positions(data, SERVO_STATE_TOPIC).items():
             if joint in self._loops and math.isfinite(value):
                 self._holding[joint] = value
+
+    def _positions(self, data: bytes, topic: str) -> dict[str, float]:
+        """Return ``{name: position}`` of a serialized JointState (none if unreadable)."""
+        try:
+            return positions_by_name(joint_state_fields(data))
+        except ValueError as error:
+            self.get_logger().warning(f'{topic}: {error}', throttle_duration_sec=5.0)
+            return {}
 
     def _on_measurement(self, data: bytes) -> None:
         """Answer one measurement, serialized (stamp, names, positions read from the CDR)."""
@@ -223,9 +233,7 @@ class JointController(Node):
             self._last_stamp = stamp
         self._measurements += 1
         self._window_measurements += 1
-        positions = msg.position
-        measured = {name: positions[i] if i < len(positions) else math.nan
-                    for i, name in enumerate(msg.name)}
+        measured = positions_by_name(msg)
         names, commands = [], []
         for joint in self._joints:
             loop = self._loops[joint]

@@ -59,7 +59,6 @@ from spot_gripper_ros.log_gate import log_gate
 from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.messages import (
     SerializedJointState,
-    joint_state,
     marker_frame_from_cdr,
     to_seconds,
 )
@@ -98,8 +97,8 @@ class JointEstimator(Node):
         self._min_rate_hz = parameters['diagnostics.min_rate_hz']
         geometry = self._core.geometry
 
-        # one message per topic, its fixed fields set once; a frame fills in the rest
-        self._joint_state = joint_state(self._core.joints, [math.nan] * len(self._core.joints))
+        # the pose message's fixed fields set once, a frame fills in the rest (joint_states:
+        # a serialized template, made at the first frame)
         self._pose = PoseStamped()
         self._pose.header.frame_id = self._frame_id
         self._base_pose_gate = RateGate(parameters['base_pose.rate_hz'])

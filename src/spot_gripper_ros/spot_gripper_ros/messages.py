@@ -78,31 +78,39 @@ class SerializedJointState:
     :meth:`serialize` returns the CDR bytes of ``joint_state(names, positions, stamp=stamp)``
     (velocity and effort NaN, frame_id empty) for a ``publish(bytes)``, without building a
     message: the template's bytes with the stamp and the float64 positions written in place.
-    Made ``with_velocities``, the template also takes the velocities of each message
-    (``joint_state(names, positions, velocities, stamp=stamp)``, effort NaN).
+    Made ``with_velocities`` (``with_efforts``), the template also takes the velocities (the
+    efforts) of each message, as ``joint_state(names, positions, velocities, efforts,
+    stamp=stamp)`` has them; those it does not take stay NaN.
     """
 
     _STAMP = struct.Struct('<iI')
 
-    def __init__(self, names: Sequence[str], with_velocities: bool = False) -> None:
+    def __init__(self, names: Sequence[str], with_velocities: bool = False,
+                 with_efforts: bool = False) -> None:
         self.names = tuple(names)
         self.with_velocities = with_velocities
+        self.with_efforts = with_efforts
         count = len(self.names)
         self._values = struct.Struct(f'<{count}d')
         template = serialize_message(joint_state(self.names, [math.nan] * count))
         self._bytes = bytearray(template)
         self._positions_at = self._walk_to_positions()
         self._velocities_at = _aligned8(_aligned(self._positions_at + 8 * count) + 4)
+        self._efforts_at = _aligned8(_aligned(self._velocities_at + 8 * count) + 4)
         # the walk is checked once against a real deserialisation
-        check = [float(i) + 0.5 for i in range(count)]
-        speeds = [float(i) - 0.25 for i in range(count)] if with_velocities else None
-        data = self.serialize(Time(sec=1, nanosec=2), check, speeds)
+        given = [[float(i) + 0.5 + field for i in range(count)] for field in range(3)]
+        data = self.serialize(Time(sec=1, nanosec=2), given[0],
+                              given[1] if with_velocities else None,
+                              given[2] if with_efforts else None)
         msg = deserialize_message(data, JointState)
-        velocities = [math.nan] * count if speeds is None else speeds
-        if list(msg.position) != check or (msg.header.stamp.sec, msg.header.stamp.nanosec) != (
-                1, 2) or tuple(msg.name) != self.names or len(msg.velocity) != count or any(
-                not (a == b or (math.isnan(a) and math.isnan(b)))
-                for a, b in zip(msg.velocity, velocities, strict=True)):
+        expected = [given[0], given[1] if with_velocities else [math.nan] * count,
+                    given[2] if with_efforts else [math.nan] * count]
+        read = [list(msg.position), list(msg.velocity), list(msg.effort)]
+        if (msg.header.stamp.sec, msg.header.stamp.nanosec) != (1, 2) or tuple(
+                msg.name) != self.names or not all(
+                len(got) == count and all(a == b or (math.isnan(a) and math.isnan(b))
+                                          for a, b in zip(got, want, strict=True))
+                for got, want in zip(read, expected, strict=True)):
             raise RuntimeError('the JointState template does not serialize as CDR expects')
 
     def _walk_to_positions(self) -> int:
@@ -119,18 +127,22 @@ class SerializedJointState:
         return _aligned8(position)
 
     def serialize(self, stamp: Time, positions: Sequence[float],
-                  velocities: Sequence[float] | None = None) -> bytes:
+                  velocities: Sequence[float] | None = None,
+                  efforts: Sequence[float] | None = None) -> bytes:
         """Return the serialized message stamped ``stamp`` with ``positions`` (rad).
 
-        ``velocities`` (rad/s): required for a template made ``with_velocities``, else refused.
+        ``velocities`` and ``efforts``: given exactly when the template is made to take them.
         """
+        if (velocities is not None) != self.with_velocities or (
+                efforts is not None) != self.with_efforts:
+            raise ValueError('velocities (efforts) are given exactly when the template is '
+                             'made with_velocities (with_efforts)')
         self._STAMP.pack_into(self._bytes, _CDR_ORIGIN, stamp.sec, stamp.nanosec)
         self._values.pack_into(self._bytes, self._positions_at, *positions)
-        if (velocities is not None) != self.with_velocities:
-            raise ValueError('velocities are given exactly when the template is made '
-                             'with_velocities')
         if velocities is not None:
             self._values.pack_into(self._bytes, self._velocities_at, *velocities)
+        if efforts is not None:
+            self._values.pack_into(self._bytes, self._efforts_at, *efforts)
         return bytes(self._bytes)
 
 
@@ -140,6 +152,13 @@ class JointStateFields(NamedTuple):
     stamp: Time
     name: tuple[str, ...]
     position: tuple[float, ...]
+
+
+def positions_by_name(fields: JointStateFields) -> dict[str, float]:
+    """Return ``{name: position}``, NaN where a position is missing (as ``joint_positions``)."""
+    positions = fields.position
+    count = len(positions)
+    return {name: positions[i] if i < count else math.nan for i, name in enumerate(fields.name)}
 
 
 def joint_state_fields(data: bytes) -> JointStateFields:

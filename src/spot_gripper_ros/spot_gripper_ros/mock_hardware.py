@@ -68,8 +68,8 @@ from spot_gripper.stepping import FrameStepper, RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.messages import (
+    SerializedJointState,
     SerializedMarkerCloud,
-    joint_state,
     joint_state_fields,
     to_stamp,
 )
@@ -136,8 +136,9 @@ class MockHardware(Node):
 
     SCHEMA = MOCK_HARDWARE_SCHEMA
 
-    #: the marker clouds' serializer, made at the first frame
+    #: the marker clouds' serializer and the servo states' template, made at the first frame
     _clouds: SerializedMarkerCloud | None = None
+    _servo_states: SerializedJointState | None = None
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('mock_hardware', **kwargs)
@@ -258,10 +259,13 @@ class MockHardware(Node):
         self._markers.publish(self._clouds.serialize(ids, cond, xyz, stamp))
         if self._servo_state_gate.due(stamp_nanoseconds(stamp)):
             servo = self.robot.servo_state()
-            names = list(servo)
-            self._state.publish(joint_state(
-                names, [servo[n][0] for n in names], [servo[n][1] for n in names],
-                [servo[n][2] for n in names], stamp=stamp))
+            names = tuple(servo)
+            states = self._servo_states
+            if states is None or states.names != names:
+                states = self._servo_states = SerializedJointState(
+                    names, with_velocities=True, with_efforts=True)
+            positions, velocities, efforts = list(zip(*servo.values(), strict=True)) or [()] * 3
+            self._state.publish(states.serialize(stamp, positions, velocities, efforts))
         self.counts['frames'] += 1
 
     def _diagnostic_status(self) -> DiagnosticStatus:

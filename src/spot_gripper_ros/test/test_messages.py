@@ -14,11 +14,13 @@ from sensor_msgs.msg import JointState, PointCloud2, PointField
 from spot_gripper_ros.messages import (
     SerializedJointState,
     SerializedMarkerCloud,
+    joint_positions,
     joint_state,
     joint_state_fields,
     marker_arrays,
     marker_cloud,
     marker_frame_from_cdr,
+    positions_by_name,
     to_stamp,
 )
 
@@ -212,22 +214,27 @@ def test_a_serialized_joint_state_is_the_message_it_replaces(names):
         assert len(template.serialize(stamp, positions)) == len(serialize_message(built))
 
 
+@pytest.mark.parametrize('with_velocities, with_efforts', [(True, False), (False, True),
+                                                            (True, True)])
 @pytest.mark.parametrize('names', [('left_proximal',),
                                    ('shoulder', 'elbow', 'wrist', 'left_proximal',
                                     'left_distal', 'right_proximal', 'right_distal'),
                                    ('a', 'bc', 'def', 'ghij', 'klmno')])
-def test_a_serialized_joint_state_with_velocities_is_the_message_it_replaces(names):
-    template = SerializedJointState(names, with_velocities=True)
+def test_a_serialized_joint_state_with_more_fields_is_the_message_it_replaces(
+        names, with_velocities, with_efforts):
+    template = SerializedJointState(names, with_velocities, with_efforts)
     rng = np.random.default_rng(len(names))
     for seconds in (0.25, 1797317409.816419239):
         stamp = to_stamp(seconds)
-        positions = list(rng.normal(0.0, 1.0, len(names)))
-        velocities = list(rng.normal(0.0, 5.0, len(names)))
+        positions, velocities, efforts = (list(rng.normal(0.0, 1.0, len(names)))
+                                          for _ in range(3))
         positions[0] = velocities[-1] = float('nan')  # an untracked joint is NaN
-        sent = deserialize_message(template.serialize(stamp, positions, velocities),
-                                   JointState)
-        expected = deserialize_message(serialize_message(
-            joint_state(names, positions, velocities, stamp=stamp)), JointState)
+        sent = deserialize_message(template.serialize(
+            stamp, positions, velocities if with_velocities else None,
+            efforts if with_efforts else None), JointState)
+        expected = deserialize_message(serialize_message(joint_state(
+            names, positions, velocities if with_velocities else None,
+            efforts if with_efforts else None, stamp=stamp)), JointState)
         assert sent.header == expected.header
         assert sent.name == expected.name == list(names)
         for field in ('position', 'velocity', 'effort'):
@@ -235,7 +242,7 @@ def test_a_serialized_joint_state_with_velocities_is_the_message_it_replaces(nam
     with pytest.raises(ValueError, match='with_velocities'):
         template.serialize(stamp, positions)
     with pytest.raises(ValueError, match='with_velocities'):
-        SerializedJointState(names).serialize(stamp, positions, velocities)
+        SerializedJointState(names).serialize(stamp, positions, velocities, efforts)
 
 
 @pytest.mark.parametrize('frame_id', ['', 'p', 'phasespace', 'phasespace_table_frame'])
@@ -274,6 +281,10 @@ def test_the_fields_of_a_serialized_joint_state_are_the_messages(names, position
                                                              back.header.stamp.nanosec)
         assert fields.name == tuple(back.name) == names
         assert fields.position == tuple(back.position) == positions
+        by_name = positions_by_name(fields)
+        assert by_name.keys() == joint_positions(back).keys()
+        np.testing.assert_array_equal(list(by_name.values()),
+                                      list(joint_positions(back).values()))
 
 
 @pytest.mark.parametrize('cut', [0, 3, 10, 20, -9])
