@@ -65,7 +65,14 @@ from spot_gripper.controllers.factory import (
 from spot_gripper.controllers.loop import JointLoop
 from spot_gripper.schema import section
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
-from spot_gripper_ros.messages import SerializedJointState, joint_positions, to_seconds
+from spot_gripper_ros.log_gate import log_gate
+from spot_gripper_ros.loop_qos import LOOP_QOS
+from spot_gripper_ros.messages import (
+    SerializedJointState,
+    joint_state_fields,
+    positions_by_name,
+    to_seconds,
+)
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
@@ -116,11 +123,11 @@ class JointController(Node):
         if self._debug:
             self._create_state_publishers()
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_measurement,
-                                 qos_profile_sensor_data)
+                                 LOOP_QOS, raw=True)
         self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
-                                 qos_profile_sensor_data)
+                                 qos_profile_sensor_data, raw=True)
         self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,
-                                 qos_profile_sensor_data)
+                                 qos_profile_sensor_data, raw=True)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self._diagnostics = DiagnosticsTimer(self, values['diagnostics_period'],
                                              self._diagnostic_statuses)
@@ -175,37 +182,58 @@ class JointController(Node):
 
     # --- the loop -----------------------------------------------------------------------
 
-    def _on_reference(self, msg: JointState) -> None:
-        for joint, value in joint_positions(msg).items():
+    def _on_reference(self, data: bytes) -> None:
+        """Take the references, serialized (names and positions read from the CDR)."""
+        for joint, value in self._positions(data, REFERENCE_TOPIC).items():
             if joint not in self._loops:
                 continue
             if not math.isfinite(value):
                 self._dropped_references += 1
-                self.get_logger().warning(
-                    f'{REFERENCE_TOPIC}: non-finite reference for {joint} dropped',
-                    throttle_duration_sec=5.0)
+                gate = log_gate(self, 'reference', 5.0)
+                if gate.open():
+                    gate.record(self.get_logger().warning(
+                        f'{REFERENCE_TOPIC}: non-finite reference for {joint} dropped',
+                        throttle_duration_sec=5.0))
                 continue
             if joint not in self._references:
                 self.get_logger().info(f'{joint}: first reference {value:.4f} rad')
             self._references[joint] = value
 
-    def _on_servo_state(self, msg: JointState) -> None:
-        for joint, value in joint_positions(msg).items():
+    def _on_servo_state(self, data: bytes) -> None:
+        """Take the servo positions, serialized (names and positions read from the CDR)."""
+        for joint, value in self._positions(data, SERVO_STATE_TOPIC).items():
             if joint in self._loops and math.isfinite(value):
                 self._holding[joint] = value
 
-    def _on_measurement(self, msg: JointState) -> None:
-        stamp = to_seconds(msg.header.stamp)
+    def _positions(self, data: bytes, topic: str) -> dict[str, float]:
+        """Return ``{name: position}`` of a serialized JointState (none if unreadable)."""
+        try:
+            return positions_by_name(joint_state_fields(data))
+        except ValueError as error:
+            self.get_logger().warning(f'{topic}: {error}', throttle_duration_sec=5.0)
+            return {}
+
+    def _on_measurement(self, data: bytes) -> None:
+        """Answer one measurement, serialized (stamp, names, positions read from the CDR)."""
+        try:
+            msg = joint_state_fields(data)
+        except ValueError as error:
+            self.get_logger().warning(f'{JOINT_STATES_TOPIC}: {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        stamp = to_seconds(msg.stamp)
         dt = None if self._last_stamp is None else stamp - self._last_stamp
         if dt is not None and dt <= 0.0:
-            self.get_logger().warning(
-                f'{JOINT_STATES_TOPIC}: stamp {stamp:.6f} s does not advance; command held',
-                throttle_duration_sec=5.0)
+            gate = log_gate(self, 'stale_stamp', 5.0)
+            if gate.open():
+                gate.record(self.get_logger().warning(
+                    f'{JOINT_STATES_TOPIC}: stamp {stamp:.6f} s does not advance; command held',
+                    throttle_duration_sec=5.0))
         else:
             self._last_stamp = stamp
         self._measurements += 1
         self._window_measurements += 1
-        measured = joint_positions(msg)
+        measured = positions_by_name(msg)
         names, commands = [], []
         for joint in self._joints:
             loop = self._loops[joint]
@@ -216,9 +244,11 @@ class JointController(Node):
             started = loop.last_command is not None
             command = loop.step(reference, y, dt, self._enabled, self._holding.get(joint))
             if command is None:
-                self.get_logger().warning(
-                    f'{joint}: no position to start from (no finite measurement, no servo '
-                    f'state); no command sent', throttle_duration_sec=5.0)
+                gate = log_gate(self, 'no_start', 5.0)
+                if gate.open():
+                    gate.record(self.get_logger().warning(
+                        f'{joint}: no position to start from (no finite measurement, no servo '
+                        f'state); no command sent', throttle_duration_sec=5.0))
             else:
                 names.append(joint)
                 commands.append(command)
@@ -226,17 +256,21 @@ class JointController(Node):
                     self.get_logger().info(
                         f'{joint}: started at {command:.4f} rad (the '
                         f'{"servo" if joint in self._holding else "measured"} position)')
-            if loop.law.counters.held > held_before:
-                self.get_logger().warning(
-                    f'{joint}: no valid measurement (NaN, missing or after a gap); command '
-                    'held', throttle_duration_sec=5.0)
+            if loop.law.counters.held > held_before:  # an occluded LED: every frame
+                gate = log_gate(self, 'held', 5.0)
+                if gate.open():
+                    gate.record(self.get_logger().warning(
+                        f'{joint}: no valid measurement (NaN, missing or after a gap); command '
+                        'held', throttle_duration_sec=5.0))
             if loop.reference_clipped > clipped_before:
-                self.get_logger().warning(
-                    f'{joint}: reference {reference!r} rad outside the limits; clipped to '
-                    f'{loop.last_reference:.4f} rad', throttle_duration_sec=5.0)
+                gate = log_gate(self, 'clipped', 5.0)
+                if gate.open():
+                    gate.record(self.get_logger().warning(
+                        f'{joint}: reference {reference!r} rad outside the limits; clipped to '
+                        f'{loop.last_reference:.4f} rad', throttle_duration_sec=5.0))
             if self._debug:
                 self._publish_state(joint, loop)
-        self._publish_command(tuple(names), commands, msg.header.stamp)
+        self._publish_command(tuple(names), commands, msg.stamp)
 
     def _publish_command(self, names: tuple[str, ...], commands: list[float], stamp) -> None:
         """Publish the command as bytes: its joints' template with stamp and positions."""

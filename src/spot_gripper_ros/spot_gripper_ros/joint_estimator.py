@@ -35,7 +35,6 @@ at run time. A parameter the node does not declare (a typo in a parameter file) 
 start-up, naming the key.
 """
 
-from array import array
 import math
 import sys
 from typing import Any
@@ -43,7 +42,6 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.estimation import StampOrderError
@@ -57,7 +55,13 @@ from spot_gripper.marker_estimator import (
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
-from spot_gripper_ros.messages import joint_state, marker_frame_from_cdr, to_seconds
+from spot_gripper_ros.log_gate import log_gate
+from spot_gripper_ros.loop_qos import LOOP_QOS
+from spot_gripper_ros.messages import (
+    SerializedJointState,
+    marker_frame_from_cdr,
+    to_seconds,
+)
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
@@ -80,6 +84,10 @@ class JointEstimator(Node):
 
     SCHEMA = JOINT_ESTIMATOR_SCHEMA
 
+    #: ``joint_states`` serialized (positions and velocities written in place), made at the
+    #: first frame
+    _states: SerializedJointState | None = None
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         parameters = DeclaredParameters(self, JOINT_ESTIMATOR_SCHEMA,
@@ -89,8 +97,8 @@ class JointEstimator(Node):
         self._min_rate_hz = parameters['diagnostics.min_rate_hz']
         geometry = self._core.geometry
 
-        # one message per topic, its fixed fields set once; a frame fills in the rest
-        self._joint_state = joint_state(self._core.joints, [math.nan] * len(self._core.joints))
+        # the pose message's fixed fields set once, a frame fills in the rest (joint_states:
+        # a serialized template, made at the first frame)
         self._pose = PoseStamped()
         self._pose.header.frame_id = self._frame_id
         self._base_pose_gate = RateGate(parameters['base_pose.rate_hz'])
@@ -99,7 +107,7 @@ class JointEstimator(Node):
         self._diagnostics = DiagnosticsTimer(self, parameters['diagnostics.period_s'],
                                              self._diagnostic_status)
         self._markers = self.create_subscription(
-            PointCloud2, MARKERS_TOPIC, self._on_markers, qos_profile_sensor_data, raw=True)
+            PointCloud2, MARKERS_TOPIC, self._on_markers, LOOP_QOS, raw=True)
         self.get_logger().info(
             f'estimating {", ".join(self._core.joints)} from {MARKERS_TOPIC} '
             f'(LED ids {geometry.marker_of_point} for points, base LEDs '
@@ -152,25 +160,30 @@ class JointEstimator(Node):
             self._dropped_malformed(error)
             return
         except StampOrderError as error:
-            self.get_logger().warning(
-                f'dropped a marker frame: {error} (a restarted or second marker source?)',
-                throttle_duration_sec=5.0)
+            gate = log_gate(self, 'stamp_order', 5.0)
+            if gate.open():
+                gate.record(self.get_logger().warning(
+                    f'dropped a marker frame: {error} (a restarted or second marker source?)',
+                    throttle_duration_sec=5.0))
             return
         if estimate.new_time_base:
             self.get_logger().warning(
                 'marker stamps stepped back for good: a new time base from '
                 f'{estimate.stamp_s:.6f} s', throttle_duration_sec=5.0)
-        state = self._joint_state
-        state.header.stamp = stamp
-        state.position = array('d', estimate.positions.values())
-        state.velocity = array('d', estimate.velocities.values())
-        self._joint_states.publish(state)
+        states = self._states
+        if states is None:
+            states = self._states = SerializedJointState(self._core.joints,
+                                                         with_velocities=True)
+        self._joint_states.publish(states.serialize(
+            stamp, tuple(estimate.positions.values()), tuple(estimate.velocities.values())))
         base = estimate.base
         if base.valid and self._base_pose_gate.due(stamp_nanoseconds(stamp)):
             self._publish_base_pose(base.x, base.y, base.yaw, stamp)
         if estimate.untracked:
-            self.get_logger().warning(f'untracked LED(s) {list(estimate.untracked)}',
-                                      throttle_duration_sec=5.0)
+            gate = log_gate(self, 'untracked', 5.0)  # an occluded LED: every frame
+            if gate.open():
+                gate.record(self.get_logger().warning(
+                    f'untracked LED(s) {list(estimate.untracked)}', throttle_duration_sec=5.0))
 
     def _publish_base_pose(self, x: float, y: float, yaw: float, stamp: Any) -> None:
         """Publish p0 = (x, y) at z = 0 and the yaw as a rotation about z."""
@@ -183,8 +196,10 @@ class JointEstimator(Node):
         self._base_pose.publish(pose)
 
     def _dropped_malformed(self, error: ValueError) -> None:
-        self.get_logger().warning(f'dropped a malformed marker frame: {error}',
-                                  throttle_duration_sec=5.0)
+        gate = log_gate(self, 'malformed', 5.0)
+        if gate.open():
+            gate.record(self.get_logger().warning(f'dropped a malformed marker frame: {error}',
+                                                  throttle_duration_sec=5.0))
 
     # --- diagnostics -----------------------------------------------------------------------
 

@@ -66,7 +66,13 @@ from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import FrameStepper, RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
-from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
+from spot_gripper_ros.loop_qos import LOOP_QOS
+from spot_gripper_ros.messages import (
+    SerializedJointState,
+    SerializedMarkerCloud,
+    joint_state_fields,
+    to_stamp,
+)
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
@@ -130,6 +136,10 @@ class MockHardware(Node):
 
     SCHEMA = MOCK_HARDWARE_SCHEMA
 
+    #: the marker clouds' serializer and the servo states' template, made at the first frame
+    _clouds: SerializedMarkerCloud | None = None
+    _servo_states: SerializedJointState | None = None
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('mock_hardware', **kwargs)
         p = DeclaredParameters(self, MOCK_HARDWARE_SCHEMA, validate=_check_parameters).values
@@ -165,7 +175,7 @@ class MockHardware(Node):
                            if self.time_mode != 'real' else None)
         if self.devices is None:
             self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
-                                     qos_profile_sensor_data)
+                                     LOOP_QOS, raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.time_mode == 'lockstep':
             self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
@@ -181,9 +191,15 @@ class MockHardware(Node):
             + f', seed {p["seed"]}')
 
     # --- inputs ---------------------------------------------------------------------------
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, data: bytes) -> None:
+        """Take one command, serialized (its stamp, names and positions read from the CDR)."""
+        try:
+            msg = joint_state_fields(data)
+        except ValueError as error:
+            self.get_logger().warning(f'{COMMAND_TOPIC}: {error}', throttle_duration_sec=5.0)
+            return
         self.counts['commands'] += 1
-        stamp_ns = stamp_nanoseconds(msg.header.stamp)
+        stamp_ns = stamp_nanoseconds(msg.stamp)
         if self.time_mode == 'real':
             self._latencies_ns.append(self.get_clock().now().nanoseconds - stamp_ns)
         for name, value in zip(msg.name, msg.position, strict=False):
@@ -238,13 +254,18 @@ class MockHardware(Node):
             return
         stamp = self._stamp()
         _, ids, cond, xyz = self.robot.marker_frame()
-        self._markers.publish(marker_cloud(ids, cond, xyz, stamp=stamp, frame_id=self.frame_id))
+        if self._clouds is None:
+            self._clouds = SerializedMarkerCloud(self.frame_id)
+        self._markers.publish(self._clouds.serialize(ids, cond, xyz, stamp))
         if self._servo_state_gate.due(stamp_nanoseconds(stamp)):
             servo = self.robot.servo_state()
-            names = list(servo)
-            self._state.publish(joint_state(
-                names, [servo[n][0] for n in names], [servo[n][1] for n in names],
-                [servo[n][2] for n in names], stamp=stamp))
+            names = tuple(servo)
+            states = self._servo_states
+            if states is None or states.names != names:
+                states = self._servo_states = SerializedJointState(
+                    names, with_velocities=True, with_efforts=True)
+            positions, velocities, efforts = list(zip(*servo.values(), strict=True)) or [()] * 3
+            self._state.publish(states.serialize(stamp, positions, velocities, efforts))
         self.counts['frames'] += 1
 
     def _diagnostic_status(self) -> DiagnosticStatus:
