@@ -1,4 +1,4 @@
-"""The static type check as a test: mypy on the pure-Python core, configured by mypy.ini."""
+"""The static type check as a test: mypy on the core and the nodes, configured by mypy.ini."""
 
 import importlib.util
 from pathlib import Path

@@ -216,7 +216,8 @@ class NodeSchema:
             return self.per_joint.get(key)
         return None
 
-    def _known_spec(self, name: str) -> ParamSpec:
+    def spec(self, name: str) -> ParamSpec:
+        """Return the spec of dotted ``name``; raise :class:`ConfigError` for an unknown one."""
         spec = self.spec_of(name)
         if spec is None:
             raise ConfigError(f'unknown parameter {name!r} for {self.node}')
@@ -250,7 +251,7 @@ class NodeSchema:
             checked[name] = spec.check(given.get(name, spec.default), name)
         for name, value in given.items():
             if name not in checked:  # a section of a joint the node does not drive
-                self._known_spec(name).check(value, name)
+                self.spec(name).check(value, name)
         return checked
 
     def check_change(self, current: Mapping[str, Any],
@@ -265,7 +266,7 @@ class NodeSchema:
                 continue
             if name not in current:
                 raise ConfigError(f'unknown parameter {name!r} for {self.node}')
-            spec = self._known_spec(name)
+            spec = self.spec(name)
             if spec.read_only:
                 raise ConfigError(f'parameter {name!r} is read-only')
             updated[name] = spec.check(value, name)

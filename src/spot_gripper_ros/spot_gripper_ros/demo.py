@@ -26,10 +26,12 @@ import os
 import sys
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState, PointCloud2
 
 from spot_gripper.analysis.metrics import tracking_metrics
@@ -74,7 +76,7 @@ class Case:
         # kept as bytes (no work per message), so a listener that falls behind on a loaded
         # machine loses none. The markers only gate the start: dropped once the run is on.
         scored = QoSProfile(depth=10000, reliability=QoSReliabilityPolicy.BEST_EFFORT)
-        self._markers = self.probe.node.create_subscription(
+        self._markers: Subscription | None = self.probe.node.create_subscription(
             PointCloud2, MARKERS_TOPIC, lambda _data: None,
             QoSProfile(depth=1, reliability=QoSReliabilityPolicy.BEST_EFFORT), raw=True)
         self._states = self.probe.subscribe(JOINT_STATES_TOPIC, JointState, scored, raw=True)
@@ -169,7 +171,8 @@ def score(states: list[JointState], references: list[JointState], maneuver: str,
         t.append(_ns(msg) * 1e-9)
         r.append(reference_at[_ns(msg)])
         y.append(msg.position[list(msg.name).index(JOINT)])
-    overrides = {} if transient_cycles is None else {'transient_cycles': transient_cycles}
+    overrides: dict[str, Any] = {} if transient_cycles is None else {
+        'transient_cycles': transient_cycles}
     plan = load_maneuver(kind=maneuver, duration_s=duration_s, **overrides)
     if len(t) < 10:
         raise RuntimeError(f'only {len(t)} scored samples: the suite did not run')

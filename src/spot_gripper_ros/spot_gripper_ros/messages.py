@@ -270,6 +270,10 @@ MARKER_FIELDS: tuple[tuple[str, int, int], ...] = (
     ('id', 12, PointField.UINT32),
     ('cond', 16, PointField.FLOAT32),
 )
+#: LED ids and per-LED values of one frame: sequences or arrays.
+Ids = Sequence[int] | np.ndarray
+Values = Sequence[float] | np.ndarray
+
 MARKER_DTYPE = np.dtype({
     'names': ['x', 'y', 'z', 'id', 'cond'],
     'formats': ['<f4', '<f4', '<f4', '<u4', '<f4'],
@@ -286,7 +290,7 @@ _MARKER_POINT_FIELDS = tuple(PointField(name=n, offset=o, datatype=t, count=1)
                              for n, o, t in MARKER_FIELDS)
 
 
-def marker_cloud(ids: Sequence[int], cond: Sequence[float], xyz_m: np.ndarray,
+def marker_cloud(ids: Ids, cond: Values, xyz_m: np.ndarray,
                  stamp: Time | None = None, frame_id: str = 'phasespace') -> PointCloud2:
     """Pack one PhaseSpace frame as a ``PointCloud2``; untracked markers get NaN positions.
 
@@ -309,20 +313,20 @@ def marker_cloud(ids: Sequence[int], cond: Sequence[float], xyz_m: np.ndarray,
     return msg
 
 
-def _marker_words(ids: Sequence[int], cond: Sequence[float],
-                  xyz_m: np.ndarray) -> tuple[np.ndarray, bool]:
+def _marker_words(ids: Ids, cond: Values, xyz_m: np.ndarray) -> tuple[np.ndarray, bool]:
     """Return the (N, 5) float32 words of a marker frame and whether every marker is tracked."""
-    ids = np.asarray(ids, dtype=np.uint32)
-    cond = np.asarray(cond, dtype=np.float32)
+    id_words = np.asarray(ids, dtype=np.uint32)
+    cond_words = np.asarray(cond, dtype=np.float32)
     xyz = np.asarray(xyz_m, dtype=np.float32).reshape(-1, 3)
-    if not (len(ids) == len(cond) == len(xyz)):
-        raise ValueError(f'marker frame: {len(ids)} ids, {len(cond)} cond, {len(xyz)} points')
-    words = np.empty((len(ids), _WORDS_PER_MARKER), dtype=_FLOAT_WORD)
-    tracked = cond > 0
+    if not (len(id_words) == len(cond_words) == len(xyz)):
+        raise ValueError(f'marker frame: {len(id_words)} ids, {len(cond_words)} cond, '
+                         f'{len(xyz)} points')
+    words = np.empty((len(id_words), _WORDS_PER_MARKER), dtype=_FLOAT_WORD)
+    tracked = cond_words > 0
     np.copyto(words[:, :3], xyz)
     words[~tracked, :3] = np.nan
-    words[:, _ID_WORD].view(_UINT_WORD)[:] = ids
-    words[:, _COND_WORD] = cond
+    words[:, _ID_WORD].view(_UINT_WORD)[:] = id_words
+    words[:, _COND_WORD] = cond_words
     return words, bool(tracked.all())
 
 
@@ -341,8 +345,7 @@ class SerializedMarkerCloud:
         self.frame_id = frame_id
         self._templates: dict[int, tuple[bytearray, int, int]] = {}
 
-    def serialize(self, ids: Sequence[int], cond: Sequence[float], xyz_m: np.ndarray,
-                  stamp: Time) -> bytes:
+    def serialize(self, ids: Ids, cond: Values, xyz_m: np.ndarray, stamp: Time) -> bytes:
         """Return the serialized marker cloud of one frame (see :func:`marker_cloud`)."""
         words, dense = _marker_words(ids, cond, xyz_m)
         data, offset, size = self._template(len(words))
@@ -476,15 +479,15 @@ def marker_frame_from_cdr(data: bytes) -> tuple[Time, np.ndarray, np.ndarray, np
     :func:`marker_arrays` reads a message, so the result (or the ``ValueError``) is the same
     either way. Bytes that do not deserialise raise ``ValueError``.
     """
-    words = _marker_words_of_cdr(data)
-    if words is None:
+    found = _marker_words_of_cdr(data)
+    if found is None:
         try:
             msg = deserialize_message(data, PointCloud2)
         except Exception as error:  # noqa: BLE001 - rclpy raises several kinds here
             raise ValueError(f'not a serialized PointCloud2 ({len(data)} bytes): '
                              f'{error}') from None
         return msg.header.stamp, *marker_arrays(msg)
-    sec, nanosec, words = words
+    sec, nanosec, words = found
     return Time(sec=sec, nanosec=nanosec), *_marker_arrays_of_words(words)
 
 

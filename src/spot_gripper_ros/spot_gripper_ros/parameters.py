@@ -112,7 +112,7 @@ class DeclaredParameters:
             validate(self.values)
         for name, value in self.values.items():
             self._declare(name, value)
-        if any(not schema.spec_of(name).read_only for name in self.values):
+        if any(not schema.spec(name).read_only for name in self.values):
             node.add_pre_set_parameters_callback(self._coerce)
             node.add_on_set_parameters_callback(self._on_set)
             node.add_post_set_parameters_callback(self._after_set)
@@ -125,7 +125,7 @@ class DeclaredParameters:
         return section(self.values, prefix)
 
     def _declare(self, name: str, value: Any) -> None:
-        descriptor = descriptor_of(self.schema.spec_of(name), name)
+        descriptor = descriptor_of(self.schema.spec(name), name)
         # an empty list has no type of its own: declare the type, leave the value unset
         initial = Parameter.Type(descriptor.type) if value == [] else value
         try:

@@ -91,6 +91,8 @@ class L1Adaptive(Controller):
     _sigma_hat: float
     _x_hat: np.ndarray | None
     _previous_y: float | None
+    # the tentative step, taken in by _commit: (gamma, theta, sigma, x_tilde, x, v, y, dt)
+    _pending: tuple[Any, ...]
     SPECS = {
         'gamma': ParamSpec(float, 2.5, 'adaptation rate Gamma of Eqs. 39-41', minimum=0.0,
                            min_open=True),
@@ -313,15 +315,18 @@ class L1Adaptive(Controller):
 
     def _commit_first_order(self, command: float) -> None:
         """Do :meth:`_commit` for order 1 on floats (see :meth:`_step_first_order`)."""
+        pole, x_hat = self._pole, self._x_hat
+        if pole is None or x_hat is None:  # order 1 only, after the step that set x_hat
+            raise RuntimeError('l1: a first-order commit without a first-order step')
         (self._gamma_hat, theta, self._sigma_hat, x_tilde, y, self._velocity,
          self._previous_y, dt) = self._pending
         self._theta_hat = np.array([theta])
         self._x_tilde = np.array([x_tilde])
         self._u = command
-        ad = math.exp(self._pole * dt)
-        bd = (ad - 1.0) / self._pole * float(self._b[0])
+        ad = math.exp(pole * dt)
+        bd = (ad - 1.0) / pole * float(self._b[0])
         drive = self._gamma_hat * command + self._theta_scale * (theta * y) + self._sigma_hat
-        self._x_hat = np.array([ad * float(self._x_hat[0]) + bd * drive])
+        self._x_hat = np.array([ad * float(x_hat[0]) + bd * drive])
 
     def _law_state(self) -> dict[str, float]:
         state = {'gamma_hat': self._gamma_hat, 'sigma_hat': self._sigma_hat,
