@@ -253,6 +253,8 @@ def main(argv: list[str] | None = None) -> int:
                                                  for n in SHOWN))
     print(f'\n{len(results)} suites, {args.duration:.0f} s simulated each, in {wall_s:.0f} s '
           'wall time')
+    print('samples scored (a measurement and the reference of its stamp, both heard): '
+          + ', '.join(f'{r["controller"]} {r["samples"]}' for r in results))
     if offline:
         print_offline(offline, args.offline_trials, args.duration)
     return 0
