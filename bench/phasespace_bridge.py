@@ -29,7 +29,7 @@ from sensor_msgs.msg import PointCloud2
 
 from spot_gripper.config import config_path
 from spot_gripper.phasespace.datagram import MarkerFrame, encode
-from spot_gripper_ros.messages import marker_arrays
+from spot_gripper_ros.marker_messages import marker_arrays
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
 from spot_gripper_ros.testing import Probe, isolated_domain, wait_for
 

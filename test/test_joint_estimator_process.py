@@ -12,13 +12,8 @@ from spot_gripper.config import config_path, load_yaml
 from spot_gripper.geometry import default_geometry
 from spot_gripper.joints import ALL_JOINTS
 from spot_gripper.kinematics import marker_frame, wrap_angle
-from spot_gripper_ros.messages import (
-    joint_field,
-    joint_positions,
-    marker_cloud,
-    to_seconds,
-    to_stamp,
-)
+from spot_gripper_ros.marker_messages import marker_cloud
+from spot_gripper_ros.messages import joint_field, joint_positions, to_seconds, to_stamp
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
 from spot_gripper_ros.testing import Probe, wait_for
 

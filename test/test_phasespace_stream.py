@@ -12,7 +12,8 @@ import pytest
 from sensor_msgs.msg import PointCloud2
 
 from spot_gripper.config import config_path
-from spot_gripper_ros.messages import marker_arrays, to_seconds
+from spot_gripper_ros.marker_messages import marker_arrays
+from spot_gripper_ros.messages import to_seconds
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
 from spot_gripper_ros.testing import Probe, wait_for
 

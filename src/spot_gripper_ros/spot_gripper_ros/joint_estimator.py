@@ -21,7 +21,7 @@ this node converts the messages and publishes
   below ``diagnostics.min_rate_hz``.
 
 The markers are taken serialized and read straight from their CDR bytes
-(:func:`spot_gripper_ros.messages.marker_frame_from_cdr`; anything but the marker layout is
+(:func:`spot_gripper_ros.marker_messages.marker_frame_from_cdr`; anything but the marker layout is
 deserialised and read as a message). A malformed cloud (wrong fields, wrong size, an LED id
 twice, bytes that are no PointCloud2) and a frame whose stamp is not
 after the previous one are counted and dropped; a few out-of-order frames in a row that are in
@@ -57,11 +57,8 @@ from spot_gripper.stepping import RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.log_gate import log_gate
 from spot_gripper_ros.loop_qos import LOOP_QOS
-from spot_gripper_ros.messages import (
-    SerializedJointState,
-    marker_frame_from_cdr,
-    to_seconds,
-)
+from spot_gripper_ros.marker_messages import marker_frame_from_cdr
+from spot_gripper_ros.messages import SerializedJointState, to_seconds
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (

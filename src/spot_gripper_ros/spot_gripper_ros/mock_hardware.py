@@ -67,12 +67,8 @@ from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import FrameStepper, RateGate
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.loop_qos import LOOP_QOS
-from spot_gripper_ros.messages import (
-    SerializedJointState,
-    SerializedMarkerCloud,
-    joint_state_fields,
-    to_stamp,
-)
+from spot_gripper_ros.marker_messages import SerializedMarkerCloud
+from spot_gripper_ros.messages import SerializedJointState, joint_state_fields, to_stamp
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (

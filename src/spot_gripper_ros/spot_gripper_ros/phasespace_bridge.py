@@ -42,7 +42,8 @@ from spot_gripper.phasespace.sources import (
 from spot_gripper.phasespace.transform import AxisMap
 from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
-from spot_gripper_ros.messages import marker_cloud, to_stamp
+from spot_gripper_ros.marker_messages import marker_cloud
+from spot_gripper_ros.messages import to_stamp
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import MARKERS_TOPIC

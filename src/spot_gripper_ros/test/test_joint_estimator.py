@@ -16,13 +16,8 @@ from spot_gripper.geometry import default_geometry
 from spot_gripper.joints import ALL_JOINTS
 from spot_gripper.kinematics import marker_frame, wrap_angle
 from spot_gripper_ros.joint_estimator import JointEstimator
-from spot_gripper_ros.messages import (
-    joint_field,
-    joint_positions,
-    marker_cloud,
-    to_seconds,
-    to_stamp,
-)
+from spot_gripper_ros.marker_messages import marker_cloud
+from spot_gripper_ros.messages import joint_field, joint_positions, to_seconds, to_stamp
 from spot_gripper_ros.testing import Probe, wait_for
 
 GEOMETRY = default_geometry()

@@ -11,15 +11,17 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
-from spot_gripper_ros.messages import (
-    SerializedJointState,
+from spot_gripper_ros.marker_messages import (
     SerializedMarkerCloud,
-    joint_positions,
-    joint_state,
-    joint_state_fields,
     marker_arrays,
     marker_cloud,
     marker_frame_from_cdr,
+)
+from spot_gripper_ros.messages import (
+    SerializedJointState,
+    joint_positions,
+    joint_state,
+    joint_state_fields,
     positions_by_name,
     to_stamp,
 )

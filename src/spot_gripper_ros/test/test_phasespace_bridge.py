@@ -15,7 +15,8 @@ from sensor_msgs.msg import PointCloud2
 
 from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
 from spot_gripper.phasespace.datagram import MarkerFrame, encode
-from spot_gripper_ros.messages import marker_arrays, to_seconds
+from spot_gripper_ros.marker_messages import marker_arrays
+from spot_gripper_ros.messages import to_seconds
 from spot_gripper_ros.phasespace_bridge import PhaseSpaceBridge
 from spot_gripper_ros.testing import Probe, wait_for
 

@@ -19,7 +19,8 @@ import yaml
 from spot_gripper.bags import BagReader, read_joint_states, recover_bag
 from spot_gripper.cli import main as spot_gripper
 from spot_gripper.config import ConfigError, config_path
-from spot_gripper_ros.messages import joint_state, marker_cloud, to_stamp
+from spot_gripper_ros.marker_messages import marker_cloud
+from spot_gripper_ros.messages import joint_state, to_stamp
 from spot_gripper_ros.processes import NodeProcess, ros_arguments
 from spot_gripper_ros.recorder import Recorder
 from spot_gripper_ros.suite_description import RECORDED_TOPICS
