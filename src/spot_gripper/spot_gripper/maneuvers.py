@@ -258,7 +258,16 @@ def maneuver_from_parameters(params: Mapping[str, Any], where: str = 'maneuver'
     is optional (the defaults are the paper's); unknown keys and bad values raise
     :class:`~spot_gripper.config.ConfigError` naming the key.
     """
-    values = MANEUVER_SCHEMA.check(params, where)
+    return maneuver_from_values(MANEUVER_SCHEMA.check(params, where), where)
+
+
+def maneuver_from_values(values: Mapping[str, Any], where: str = 'maneuver'
+                         ) -> ManeuverParameters:
+    """Build :class:`ManeuverParameters` from values :data:`MANEUVER_SCHEMA` has checked.
+
+    Raises :class:`~spot_gripper.config.ConfigError` for values that do not make a maneuver
+    together (e.g. ``duration_s`` not after ``start_s``).
+    """
     fields: dict[str, Any] = {target: math.radians(values[key])
                               for key, target in _DEG_KEYS.items()}
     for key in ('kind', 'speed_meaning', 'transient_cycles', 'start_s', 'duration_s',
@@ -299,4 +308,4 @@ def load_maneuver(path: str | os.PathLike | None = None, kind: str | None = None
 
 
 __all__ = ['MANEUVER_KINDS', 'MANEUVER_SCHEMA', 'SPEED_MEANINGS', 'Maneuver', 'ManeuverParameters',
-           'load_maneuver', 'maneuver_from_parameters']
+           'load_maneuver', 'maneuver_from_parameters', 'maneuver_from_values']

@@ -42,7 +42,7 @@ from spot_gripper.topics import BASE_POSE_TOPIC, JOINT_STATES_TOPIC
 
 __all__ = ['JOINT_ESTIMATOR_SCHEMA', 'EstimationCounts', 'EstimationWindow', 'Health',
            'JointEstimate', 'MalformedFrameError', 'MarkerEstimator', 'StampOrderError',
-           'check_joints', 'estimator_from_parameters', 'window_health']
+           'check_joints', 'estimator_from_parameters', 'estimator_from_values', 'window_health']
 
 
 class MalformedFrameError(ValueError):
@@ -336,7 +336,15 @@ def estimator_from_parameters(params: Mapping[str, Any], start_s: float = 0.0,
     defaults); a bad geometry, unknown keys and bad values raise
     :class:`~spot_gripper.config.ConfigError` naming the key.
     """
-    values = JOINT_ESTIMATOR_SCHEMA.check(params, where)
+    return estimator_from_values(JOINT_ESTIMATOR_SCHEMA.check(params, where), start_s)
+
+
+def estimator_from_values(values: Mapping[str, Any], start_s: float = 0.0) -> MarkerEstimator:
+    """Build the :class:`MarkerEstimator` of values :data:`JOINT_ESTIMATOR_SCHEMA` has checked.
+
+    The geometry's own rules still apply (:func:`geometry_from_parameters`); a bad geometry
+    raises :class:`~spot_gripper.config.ConfigError` naming the key.
+    """
     geometry = geometry_from_parameters(nest(section(values, 'geometry')), 'geometry')
     return MarkerEstimator(geometry, values['joints'], values['velocity.cutoff_hz'],
                            values['velocity.max_gap_s'], values['base_pose.min_markers'],

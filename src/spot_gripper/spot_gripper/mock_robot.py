@@ -168,8 +168,12 @@ def mock_robot_from_parameters(params: Mapping[str, Any], where: str = '') -> Mo
     :data:`MOCK_ROBOT_SPECS`. A negative LED id in ``occlusion.markers`` (the default
     ``[-1]``) stands for every LED.
     """
-    p = check_params(MOCK_ROBOT_SPECS, {k: v for k, v in params.items()
-                                        if k in MOCK_ROBOT_SPECS}, where)
+    return mock_robot_from_values(check_params(
+        MOCK_ROBOT_SPECS, {k: v for k, v in params.items() if k in MOCK_ROBOT_SPECS}, where))
+
+
+def mock_robot_from_values(p: Mapping[str, Any]) -> MockRobot:
+    """Build the :class:`MockRobot` of values checked by :data:`MOCK_ROBOT_SPECS`."""
     return MockRobot(
         load_plant_parameters(p['plant_file'] or None), arm=p['arm'], seed=p['seed'],
         geometry=load_geometry(p['geometry_file'] or None),

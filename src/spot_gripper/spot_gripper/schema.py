@@ -243,12 +243,8 @@ class NodeSchema:
         if unknown:
             raise ConfigError(f'unknown parameter(s) {", ".join(unknown)} for {self.node}; '
                               f'known: {self._known_text()}')
-        joints = self.joints(given)
-        checked = {}
-        for name, spec in self.expanded(joints).items():
-            if name not in given and spec.default is None:
-                raise ConfigError(f'missing key {name!r} ({spec.description})')
-            checked[name] = spec.check(given.get(name, spec.default), name)
+        specs = self.expanded(self.joints(given))
+        checked = check_params(specs, {k: v for k, v in given.items() if k in specs})
         for name, value in given.items():
             if name not in checked:  # a section of a joint the node does not drive
                 self.spec(name).check(value, name)

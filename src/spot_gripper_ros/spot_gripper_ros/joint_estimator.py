@@ -49,7 +49,7 @@ from spot_gripper.geometry import Geometry
 from spot_gripper.marker_estimator import (
     JOINT_ESTIMATOR_SCHEMA,
     MalformedFrameError,
-    estimator_from_parameters,
+    estimator_from_values,
     window_health,
 )
 from spot_gripper.stamps import stamp_nanoseconds
@@ -89,7 +89,7 @@ class JointEstimator(Node):
         super().__init__(NODE_NAME, **kwargs)
         parameters = DeclaredParameters(self, JOINT_ESTIMATOR_SCHEMA,
                                         apply=self._apply_parameters)
-        self._core = estimator_from_parameters(parameters.values, self._now_s(), NODE_NAME)
+        self._core = estimator_from_values(parameters.values, self._now_s())
         self._frame_id = parameters['frame_id']
         self._min_rate_hz = parameters['diagnostics.min_rate_hz']
         geometry = self._core.geometry

@@ -28,7 +28,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from spot_gripper.joints import GRIPPER_JOINTS
-from spot_gripper.maneuvers import MANEUVER_SCHEMA, Maneuver, maneuver_from_parameters
+from spot_gripper.maneuvers import MANEUVER_SCHEMA, Maneuver, maneuver_from_values
 from spot_gripper_ros.messages import joint_state, to_seconds, to_stamp
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
@@ -46,7 +46,7 @@ class ManeuverNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('maneuver', **kwargs)
         parameters = DeclaredParameters(self, MANEUVER_SCHEMA)
-        self.maneuver = Maneuver(maneuver_from_parameters(parameters.values, 'maneuver'))
+        self.maneuver = Maneuver(maneuver_from_values(parameters.values, 'maneuver'))
         self._switch = parameters['switch_controller']
         service = parameters['controller_enable_service']
         self._exit_when_done = parameters['exit_when_done']

@@ -60,7 +60,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from spot_gripper.config import ConfigError, config_path, load_yaml, node_parameters
 from spot_gripper.dynamixel.bank import BankConfig
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
-from spot_gripper.mock_robot import MOCK_ROBOT_SPECS, MockRobot, mock_robot_from_parameters
+from spot_gripper.mock_robot import MOCK_ROBOT_SPECS, MockRobot, mock_robot_from_values
 from spot_gripper.phasespace import StreamEmulator
 from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import stamp_nanoseconds
@@ -143,7 +143,7 @@ class MockHardware(Node):
             raise ValueError('mock_hardware is the clock source: do not set use_sim_time on it')
         self.mode = p['mode']
         self.time_mode = p['time_mode']
-        self.robot = mock_robot_from_parameters(p, 'mock_hardware')
+        self.robot = mock_robot_from_values(p)
         self.frame_id = p['frame_id']
         self.commands: dict[str, float] = {}
         self.counts = {'frames': 0, 'commands': 0, 'nan_commands': 0}

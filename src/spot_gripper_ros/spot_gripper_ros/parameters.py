@@ -29,7 +29,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from spot_gripper.config import ConfigError, flatten, load_yaml
-from spot_gripper.schema import NodeSchema, ParamSpec, section
+from spot_gripper.schema import NodeSchema, ParamSpec
+
+
+def _plain(value: Any) -> Any:
+    """Return a parameter value with arrays as lists."""
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+        return list(value)
+    return value
 
 
 def _overrides(node: Node) -> dict[str, Parameter]:
@@ -42,14 +49,8 @@ def start_up_values(node: Node) -> dict[str, Any]:
 
     ``qos_overrides.*`` (rclpy's own) are left out; arrays come back as lists.
     """
-    values = {}
-    for name, parameter in _overrides(node).items():
-        if name.startswith('qos_overrides.'):
-            continue
-        value = parameter.value
-        values[name] = list(value) if isinstance(value, (list, tuple)) or hasattr(
-            value, 'tolist') else value
-    return values
+    return {name: _plain(parameter.value) for name, parameter in _overrides(node).items()
+            if not name.startswith('qos_overrides.')}
 
 
 _ROS_TYPES = {
@@ -83,13 +84,6 @@ def descriptor_of(spec: ParamSpec, name: str) -> ParameterDescriptor:
     return descriptor
 
 
-def _plain(value: Any) -> Any:
-    """Return a parameter value with arrays as lists."""
-    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
-        return list(value)
-    return value
-
-
 class DeclaredParameters:
     """A node's parameters declared from its schema, validated at start-up and on every set.
 
@@ -119,10 +113,6 @@ class DeclaredParameters:
 
     def __getitem__(self, name: str) -> Any:
         return self.values[name]
-
-    def section(self, prefix: str) -> dict[str, Any]:
-        """Return the values under ``prefix.`` with the prefix removed."""
-        return section(self.values, prefix)
 
     def _declare(self, name: str, value: Any) -> None:
         descriptor = descriptor_of(self.schema.spec(name), name)

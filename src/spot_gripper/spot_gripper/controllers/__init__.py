@@ -22,10 +22,8 @@ from spot_gripper.controllers.factory import (
     ControllerFile,
     JointSettings,
     controller_from_file,
-    law_specs,
     make_controller,
     parse_controller_parameters,
-    parse_joint_section,
     read_controller_file,
     read_joint_settings,
 )
@@ -38,7 +36,7 @@ from spot_gripper.schema import ParamSpec
 __all__ = [
     'CONTROLLER_TYPES', 'JOINT_SPECS', 'LAWS', 'NODE_SPECS', 'SAFETY_SPECS', 'Controller',
     'ControllerFile', 'IndirectAdaptive', 'JointSettings', 'L1Adaptive', 'ParamSpec',
-    'PassThrough', 'Pid', 'condition_for', 'controller_from_file', 'law_specs',
-    'make_controller', 'parse_controller_parameters', 'parse_joint_section',
+    'PassThrough', 'Pid', 'condition_for', 'controller_from_file',
+    'make_controller', 'parse_controller_parameters',
     'read_controller_file', 'read_joint_settings',
 ]

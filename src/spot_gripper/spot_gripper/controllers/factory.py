@@ -73,11 +73,6 @@ CONTROLLER_SCHEMA = NodeSchema(NODE_NAME, NODE_SPECS, {
 })
 
 
-def law_specs(kind: str) -> dict[str, ParamSpec]:
-    """Return the parameter specs of law ``kind`` (without the shared safety keys)."""
-    return dict(_law(kind).SPECS)
-
-
 def _law(kind: str, where: str = 'type') -> type[Controller]:
     if kind not in LAWS:
         raise ConfigError(f'key {where!r}: unknown controller type {kind!r}; expected one of '
@@ -186,11 +181,6 @@ def parse_controller_parameters(params: Mapping[str, Any], source: str = '',
         raise ConfigError(f'{prefix}{error}') from error
     node = {key: values[key] for key in NODE_SPECS if key != 'joints'}
     return ControllerFile(joints, node, settings)
-
-
-def parse_joint_section(joint_section: Mapping[str, Any], joint: str) -> JointSettings:
-    """Validate one joint's section (``type``, ``enabled``, ``limits``, per-type sections)."""
-    return parse_controller_parameters({'joints': [joint], joint: joint_section}).settings[joint]
 
 
 def read_controller_file(path: str | os.PathLike, build: bool = True) -> ControllerFile:

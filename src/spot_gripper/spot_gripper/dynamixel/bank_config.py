@@ -20,7 +20,7 @@ from spot_gripper.dynamixel.supervisor import RECOVERY_ACTIONS, RecoveryPolicy
 from spot_gripper.dynamixel.transmission import Transmission
 from spot_gripper.dynamixel.watchdog import WATCHDOG_ACTIONS
 from spot_gripper.joints import GRIPPER_JOINTS
-from spot_gripper.schema import NodeSchema, ParamSpec
+from spot_gripper.schema import NodeSchema, ParamSpec, section
 
 # Baud rates both the SDK's PortHandler and the MX-28 accept (4.5 Mbps: the SDK refuses it).
 BAUD_RATES = {
@@ -220,7 +220,7 @@ def _joints(values: Mapping[str, Any]) -> tuple[JointConfig, ...]:
     ids: dict[int, str] = {}
     joints = []
     for joint in values['joints']:
-        own = {k: values[f'{joint}.{k}'] for k in BANK_SCHEMA.per_joint}
+        own = section(values, joint)
         servo_id = own['id']
         if servo_id in ids:
             raise ConfigError(f"'{joint}.id' = {servo_id} is already used by {ids[servo_id]!r}")
