@@ -2,11 +2,11 @@
 
 ``--help`` (before ``--ros-args``) prints a one-screen summary of the node's topics and
 parameters (from :mod:`spot_gripper_ros.suite_description` and the node's parameter schema,
-its class attribute ``SCHEMA``, or else the shipped parameter files) and exits 0 without
-starting anything. A ``--params-file`` that is missing or not a YAML mapping of
-``ros__parameters`` sections, or ROS arguments rcl refuses, end the start with one
-line naming the problem and exit status 1. A node that cannot be built from its parameters (a
-:class:`ValueError`, which includes :class:`spot_gripper.config.ConfigError`), or that was
+its class attribute ``SCHEMA``) and exits 0 without starting anything. A ``--params-file``
+that is missing or not a YAML mapping of ``ros__parameters`` sections, or ROS arguments rcl
+refuses, end the start with one line naming the problem and exit status 1. A node that
+cannot be built from its parameters (a :class:`ValueError`, which includes
+:class:`spot_gripper.config.ConfigError`), or that was
 given a parameter file none of whose keys reached it (keyed for another name or namespace),
 fails at start-up with the reason and exit status 1; it never keeps spinning half-built or on
 its defaults. The node spins on the suite's executor (:mod:`spot_gripper_ros.executors`:
@@ -17,14 +17,13 @@ what it owns (and leaves hardware safe).
 
 from collections.abc import Callable, Sequence
 import sys
-import textwrap
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 
-from spot_gripper.config import ConfigError, config_dir, load_yaml, node_parameters
+from spot_gripper.config import ConfigError
 from spot_gripper.schema import NodeSchema
 from spot_gripper_ros import suite_description as suite
 from spot_gripper_ros.executors import make_executor
@@ -89,7 +88,8 @@ def wants_help(argv: Sequence[str]) -> bool:
 def node_help(executable: str, schema: NodeSchema | None = None, width: int = 99) -> str:
     """Return the one-screen summary of ``executable``: topics, services and parameters.
 
-    With the node's ``schema`` every parameter is listed with its default and range.
+    With the node's ``schema`` (every node executable has one) each parameter is listed with
+    its default.
     """
     interface = suite.NODES.get(executable)
     if interface is None:
@@ -102,28 +102,5 @@ def node_help(executable: str, schema: NodeSchema | None = None, width: int = 99
         files = ', '.join(f'config/{n}' for n in interface.parameter_files) or 'none shipped'
         lines += ['parameters and defaults (ros2 param describe: meaning, range)',
                   f'  files: {files}', *schema.help_lines(width)]
-        lines += ['', f'more: python3 -m pydoc {suite.PACKAGE}.{executable}']
-        return '\n'.join(lines)
-    for name in interface.parameter_files:
-        shown = name.replace('<controller>', 'pid')
-        lines.append(f'parameters of config/{name} (documented there):')
-        lines += textwrap.wrap(', '.join(_file_keys(shown)), width, initial_indent='  ',
-                               subsequent_indent='  ')
-    if interface.other_parameters:
-        lines.append('other parameters:')
-        lines += textwrap.wrap(', '.join(interface.other_parameters), width,
-                               initial_indent='  ', subsequent_indent='  ')
     lines += ['', f'more: python3 -m pydoc {suite.PACKAGE}.{executable}']
     return '\n'.join(lines)
-
-
-def _file_keys(name: str) -> list[str]:
-    """Return a shipped file's parameters, nested groups as ``group.{a, b}``."""
-    try:
-        params = node_parameters(load_yaml(config_dir() / name), '', name)
-    except ConfigError as error:
-        return [f'(cannot read: {error})']
-    keys = []
-    for key, value in params.items():
-        keys.append(f'{key}.{{{", ".join(value)}}}' if isinstance(value, dict) else key)
-    return keys

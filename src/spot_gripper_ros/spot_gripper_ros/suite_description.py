@@ -101,8 +101,6 @@ class NodeInterface:
     clients: tuple[tuple[str, str], ...] = ()
     parameter_files: tuple[str, ...] = ()
     lifecycle: bool = False
-    #: parameters the node takes that no shipped file sets
-    other_parameters: tuple[str, ...] = ()
 
 
 _DIAGNOSTICS = Topic(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, RELIABLE_10)
@@ -149,18 +147,13 @@ NODES: dict[str, NodeInterface] = {
                    Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, RELIABLE_10), _DIAGNOSTICS,
                    Topic(CLOCK_TOPIC, CLOCK_TYPE, RELIABLE_10, 'sim time')),
         subscribes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, LOOP_READER, 'topics mock'),
-                    Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA, 'lockstep')),
-        other_parameters=('plant_file (config/plant.yaml)', 'arm', 'time_mode',
-                          'real_time_factor', 'seed', 'frame_rate', 'mode', 'devices.*',
-                          'lockstep.*')),
+                    Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA, 'lockstep'))),
     'maneuver': NodeInterface(
         "the paper's Table 2 reference on gripper/reference; controller ON at start_s",
         publishes=(Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, RELIABLE_10),),
         subscribes=(_CLOCK_IN,),
         clients=((ENABLE_SERVICE, ENABLE_TYPE),),
-        parameter_files=('maneuver.yaml',),
-        other_parameters=('switch_controller', 'controller_enable_service',
-                          'exit_when_done')),
+        parameter_files=('maneuver.yaml',)),
     'recorder': NodeInterface(
         'the experiment topics into a rosbag2 bag where ros2 bag is not installed',
         publishes=(_DIAGNOSTICS,),
