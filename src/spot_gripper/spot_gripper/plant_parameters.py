@@ -8,7 +8,7 @@ raising :class:`~spot_gripper.config.ConfigError` naming the key. Radians and se
 """
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 import math
 import os
 from pathlib import Path
@@ -323,8 +323,3 @@ def plant_text_with_cstm(path: str | os.PathLike, arm: str, cstm: BoucWenParamet
     if getattr(check, arm).cstm != cstm:
         raise ConfigError(f'{path}: the {arm} CSTM could not be replaced in place')
     return text
-
-
-def with_seed(params: PlantParameters, seed: int) -> PlantParameters:
-    """Return ``params`` with another default seed."""
-    return replace(params, seed=int(seed))

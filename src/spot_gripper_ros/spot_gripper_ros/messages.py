@@ -10,7 +10,7 @@ where a list is checked element by element (about 20 times slower for a 7-joint 
 """
 
 from array import array
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Sequence
 import math
 import struct
 from typing import NamedTuple
@@ -255,10 +255,3 @@ def joint_field(msg: JointState, field: str) -> dict[str, float]:
     values = list(getattr(msg, field))
     return {name: values[i] if i < len(values) else math.nan
             for i, name in enumerate(msg.name)}
-
-
-def joint_state_from_mapping(values: Mapping[str, float], stamp: Time | None = None,
-                             names: Iterable[str] | None = None) -> JointState:
-    """Build a ``JointState`` of positions from ``{name: position}`` (in ``names`` order)."""
-    order = list(names) if names is not None else list(values)
-    return joint_state(order, [values.get(n, math.nan) for n in order], stamp=stamp)
