@@ -26,7 +26,7 @@ simulated plant and a sound law never produce: a non-finite command is counted a
 that trial's signals NaN.
 """
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 import math
 import os
@@ -34,7 +34,6 @@ from typing import Any
 
 import numpy as np
 
-from spot_gripper.analysis.metrics import summarize
 from spot_gripper.batch_laws import BATCH_LAWS, BatchLaw, clip
 from spot_gripper.config import config_path
 from spot_gripper.controllers import Controller, make_controller, read_joint_settings
@@ -284,8 +283,6 @@ _PLAN_ROWS = ('rising', 'falling', 'minus_nu', 'mid', 'half_span', 'half', 'rele
               'jitter_gain')
 
 
-
-
 # ---------------------------------------------------------------------------- the loop
 def file_params(kind: str, params_file: str | os.PathLike | None = None,
                 joint: str = 'left_proximal') -> tuple[dict[str, Any], dict[str, Any]]:
@@ -459,6 +456,25 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
         counters={key: value[back] for key, value in counters.items()})
 
 
+#: The most trial-samples :func:`run_batches` runs at once: about 200 MB of signals and work
+#: arrays (``bench/batch_campaign.py --memory`` prints the figure per trial-sample).
+BATCH_TRIAL_SAMPLES = 2_000_000
+
+
+def run_batches(trials: Sequence[Trial], duration: float, dt: float = 0.02,
+                record: bool = True, max_trial_samples: int = BATCH_TRIAL_SAMPLES
+                ) -> Iterator[tuple[int, BatchResult]]:
+    """Yield ``(first, batch)``: :func:`run_batch` on consecutive slices of ``trials``.
+
+    Each slice holds as many trials as fit in ``max_trial_samples`` (at least one), so a
+    caller that reduces each batch before the next holds that much whatever the trial count.
+    """
+    steps = int(round(duration / dt)) + 1
+    size = max(1, max_trial_samples // steps)
+    for first in range(0, len(trials), size):
+        yield first, run_batch(trials[first:first + size], duration, dt, record)
+
+
 def simulation_results(batch: BatchResult, settle_s: float = 10.0) -> list[SimulationResult]:
     """Return each trial of a recorded batch as a scored :class:`SimulationResult`."""
     if batch.command is None or batch.true_angle is None:
@@ -478,9 +494,3 @@ def simulation_results(batch: BatchResult, settle_s: float = 10.0) -> list[Simul
         results.append(result)
     return results
 
-
-def trials_summary(runs: Sequence[SimulationResult]) -> dict[str, Any]:
-    """Return what :func:`spot_gripper.simulation.run_trials` summarises for its runs."""
-    mean_measured = np.mean([run.measured for run in runs], axis=0)
-    return {'trials': len(runs), 'per_trial': summarize([run.metrics for run in runs]),
-            'mean_trajectory': runs[0].score(mean_measured)}

@@ -9,7 +9,13 @@ the others need (plotting, bags, ROS messages).
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
+from typing import NoReturn
+
+from spot_gripper.commands.options import CommandError, Interrupted, OptionError
+from spot_gripper.config import ConfigError
 
 # name -> (module under spot_gripper.commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -29,9 +35,22 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose every error is one line (the usage is what ``--help`` shows)."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``message`` as one line and exit with status 2."""
+        self.exit(2, f'{self.prog}: {message} (see {self.prog} --help)\n')
+
+
+def _stop(signum: int, frame: object) -> None:
+    """Raise SIGTERM where the command runs, so that it unwinds as on Ctrl-C."""
+    raise Interrupted(signum)
+
+
 def build_parser(chosen: str | None = None) -> argparse.ArgumentParser:
     """Return the argument parser; only subcommand ``chosen`` gets its arguments (imported)."""
-    parser = argparse.ArgumentParser(prog='spot-gripper', description=__doc__.splitlines()[0])
+    parser = _Parser(prog='spot-gripper', description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for name, (module_name, help_text) in COMMANDS.items():
         sub = subparsers.add_parser(name, help=help_text, description=help_text)
@@ -67,11 +86,47 @@ def _not_built(name: str):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; return the exit status."""
+    """Run the command line; return the exit status.
+
+    A bad option is one line and status 2 (argparse's, or an :class:`OptionError` the command
+    raises); a failure at run time (:class:`CommandError`, a file that cannot be read or
+    written, a bad parameter file) one line and status 1; Ctrl-C one line and 130 (SIGTERM:
+    143), the outputs left as they were before the run (see
+    :mod:`spot_gripper.commands.outputs`).
+    """
     words = sys.argv[1:] if argv is None else list(argv)
     chosen = next((word for word in words if not word.startswith('-')), None)
     args = build_parser(chosen if chosen in COMMANDS else None).parse_args(words)
-    return int(args.handler(args) or 0)
+    name = f'spot-gripper {args.command}'
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _stop) if in_main_thread else None
+    try:
+        return int(args.handler(args) or 0)
+    except OptionError as error:
+        print(f'{name}: {error} (see {name} --help)', file=sys.stderr)
+        return 2
+    except (CommandError, ConfigError) as error:
+        print(f'{name}: {error}', file=sys.stderr)
+        return 1
+    except OSError as error:
+        print(f'{name}: {os_error_text(error)}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as stop:
+        signum = getattr(stop, 'signum', signal.SIGINT)
+        what = 'interrupted' if signum == signal.SIGINT else 'terminated'
+        print(f'{name}: {what}; {getattr(stop, "note", "nothing written")}', file=sys.stderr)
+        return 128 + int(signum)
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def os_error_text(error: OSError) -> str:
+    """Return an :class:`OSError` as one line: what failed on which path."""
+    text = error.strerror or str(error)
+    if error.filename is not None:
+        text = f'{error.filename}: {text}'
+    return text
 
 
 if __name__ == '__main__':

@@ -19,7 +19,7 @@ period ``dt`` (``t_k = k dt``):
 Time is simulated (the loop never sleeps), so a 500 s run takes a fraction of a second.
 """
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 import math
 import os
@@ -128,7 +128,11 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
         plant = load_plant_parameters(plant)
     path = params_file if params_file is not None else config_path(
         f'controllers/{controller_kind}.yaml')
-    loop = JointLoop(joint, read_joint_settings(path, joint, controller_kind), law=controller)
+    settings = read_joint_settings(path, joint, controller_kind)
+    if dt > settings.limits['max_dt']:
+        raise ValueError(f'dt {dt:g} s exceeds max_dt {settings.limits["max_dt"]:g} s: every '
+                         'sample would hold')
+    loop = JointLoop(joint, settings, law=controller)
     sim = GripperPlant(plant, arm=arm, seed=seed, joints=(joint,))
 
     steps = int(round(duration / dt)) + 1
@@ -169,25 +173,72 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
     return result
 
 
-def run_trials(controller_kind: str, arm: str, maneuver: str | Maneuver, trials: int = 5,
-               seed: int = 0, **kwargs: Any) -> tuple[list[SimulationResult], dict[str, Any]]:
-    """Run ``trials`` closed loops with seeds ``seed, seed + 1, ...``.
+def trial_runs(controller_kind: str, arm: str, maneuver: str | Maneuver, trials: int = 5,
+               seed: int = 0, **kwargs: Any) -> Iterator[SimulationResult]:
+    """Yield ``trials`` closed loops with seeds ``seed, seed + 1, ...``, one at a time.
 
-    ``kwargs`` go to :func:`run_closed_loop`. Returns the runs and a summary: ``per_trial``,
-    each metric's mean and std over the trials, and ``mean_trajectory``, the metrics of the
-    trials' mean measured trajectory (the paper plots and discusses the mean of five trials).
+    ``kwargs`` go to :func:`run_closed_loop`; the plant file is read once. A caller that
+    keeps only each run's summary (:class:`TrialsSummary`) holds one run at a time, however
+    many trials it asks for.
     """
     if trials < 1:
         raise ValueError('trials must be >= 1')
     plant = kwargs.pop('plant', None)
     if not isinstance(plant, PlantParameters):
         plant = load_plant_parameters(plant)
-    runs = [run_closed_loop(controller_kind, arm, maneuver, seed=seed + i, plant=plant,
-                            **kwargs) for i in range(trials)]
-    mean_measured = np.mean([run.measured for run in runs], axis=0)
-    summary = {'trials': trials, 'per_trial': summarize([run.metrics for run in runs]),
-               'mean_trajectory': runs[0].score(mean_measured)}
-    return runs, summary
+    for i in range(trials):
+        yield run_closed_loop(controller_kind, arm, maneuver, seed=seed + i, plant=plant,
+                              **kwargs)
+
+
+class TrialsSummary:
+    """The summary of trials added one run at a time, without keeping the runs.
+
+    ``per_trial``: each metric's mean and std over the trials; ``mean_trajectory``: the
+    metrics of the trials' mean measured trajectory (the paper plots and discusses the mean of
+    five trials). Kept: each run's metrics, the running sum of the measured trajectories and
+    the first run (its time base, reference and windows score the mean).
+    """
+
+    def __init__(self) -> None:
+        self.metrics: list[Mapping[str, float]] = []
+        self._first: SimulationResult | None = None
+        self._measured_sum: np.ndarray | None = None
+
+    def add(self, run: SimulationResult) -> None:
+        """Add one run (of the same maneuver and duration as the others)."""
+        self.metrics.append(dict(run.metrics))
+        if self._first is None or self._measured_sum is None:
+            self._first = run
+            self._measured_sum = np.array(run.measured, dtype=float)
+        else:
+            self._measured_sum += run.measured
+
+    @classmethod
+    def of(cls, runs: Iterable[SimulationResult]) -> dict[str, Any]:
+        """Return the summary of ``runs``."""
+        summary = cls()
+        for run in runs:
+            summary.add(run)
+        return summary.summary()
+
+    def summary(self) -> dict[str, Any]:
+        """Return ``{'trials', 'per_trial', 'mean_trajectory'}``."""
+        if self._first is None or self._measured_sum is None:
+            raise ValueError('no trial was added')
+        count = len(self.metrics)
+        return {'trials': count, 'per_trial': summarize(self.metrics),
+                'mean_trajectory': self._first.score(self._measured_sum / count)}
+
+
+def run_trials(controller_kind: str, arm: str, maneuver: str | Maneuver, trials: int = 5,
+               seed: int = 0, **kwargs: Any) -> tuple[list[SimulationResult], dict[str, Any]]:
+    """Run ``trials`` closed loops (:func:`trial_runs`); return the runs and their summary.
+
+    The summary is :class:`TrialsSummary`'s: ``per_trial`` and ``mean_trajectory``.
+    """
+    runs = list(trial_runs(controller_kind, arm, maneuver, trials, seed, **kwargs))
+    return runs, TrialsSummary.of(runs)
 
 
 def finite_or_none(metrics: Mapping[str, float]) -> dict[str, float | None]:

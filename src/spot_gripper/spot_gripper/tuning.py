@@ -36,12 +36,13 @@ from typing import Any
 import numpy as np
 
 from spot_gripper.analysis.metrics import batch_error_metrics
-from spot_gripper.batch import Trial, run_batch, simulation_results, trials_summary
+from spot_gripper.batch import Trial, run_batches, simulation_results
 from spot_gripper.config import ConfigError
 from spot_gripper.controllers import make_controller
 from spot_gripper.maneuvers import Maneuver, load_maneuver
 from spot_gripper.plant import ARM_CONFIGURATIONS
 from spot_gripper.plant_parameters import PlantParameters
+from spot_gripper.simulation import SimulationResult, TrialsSummary
 
 #: The paper's pairing (Sec. V.B.1): static arms run the hold maneuver, the moving arm the sine.
 ARM_MANEUVER: dict[str, str] = {'straight': 'hold', 'bent': 'hold', 'moving': 'sine'}
@@ -219,29 +220,36 @@ class Tuner:
         trials = [Trial(self.kind, self.params(result.gains), case.arm, case.seed, case.plant,
                         self.maneuvers[ARM_MANEUVER[case.arm]], bypass=self.bypass_params)
                   for result in runnable for case in cases]
-        started = time.perf_counter()
-        batch = run_batch(trials, self.duration_s, record=False)
-        self.seconds += time.perf_counter() - started
-        self.column_samples += len(trials) * batch.t.size
-        start = trials[0].maneuver.start_s
-        law_samples = int(np.sum(batch.t >= start))
         metrics: dict[str, np.ndarray] = {}
-        for maneuver in self.maneuvers.values():
-            rows = [i for i, trial in enumerate(trials) if trial.maneuver is maneuver]
-            if not rows:
-                continue
-            found = batch_error_metrics(batch.t, batch.reference[rows], batch.measured[rows],
-                                        start + SETTLE_S, batch.t[-1],
-                                        maneuver.transient_window())
-            for key, values in found.items():
-                metrics.setdefault(key, np.full(len(trials), np.nan))[rows] = values
+        counters: dict[str, np.ndarray] = {}
+        law_samples = 0
+        started = time.perf_counter()
+        # in slices of bounded memory, each reduced to its metrics before the next runs
+        for first, batch in run_batches(trials, self.duration_s, record=False):
+            self.column_samples += len(batch.trials) * batch.t.size
+            start = trials[0].maneuver.start_s
+            law_samples = int(np.sum(batch.t >= start))
+            for maneuver in self.maneuvers.values():
+                rows = [i for i, trial in enumerate(batch.trials) if trial.maneuver is maneuver]
+                if not rows:
+                    continue
+                found = batch_error_metrics(batch.t, batch.reference[rows],
+                                            batch.measured[rows], start + SETTLE_S,
+                                            batch.t[-1], maneuver.transient_window())
+                for key, values in found.items():
+                    metrics.setdefault(key, np.full(len(trials), np.nan))[
+                        np.asarray(rows) + first] = values
+            for key, values in batch.counters.items():
+                counters.setdefault(key, np.zeros(len(trials), dtype=np.int64))[
+                    first:first + len(values)] = values
+        self.seconds += time.perf_counter() - started
         count = len(cases)
-        limits = batch.counters['saturated'] + batch.counters['rate_limited']
+        limits = counters['saturated'] + counters['rate_limited']
         for index, result in enumerate(runnable):
             cells = slice(index * count, (index + 1) * count)
             self._score(result, {k: v[cells] for k, v in metrics.items()}, limits[cells],
-                        batch.counters['invalid_output'][cells],
-                        batch.counters['pinned'][cells] / max(1, law_samples))
+                        counters['invalid_output'][cells],
+                        counters['pinned'][cells] / max(1, law_samples))
         return results
 
     @staticmethod
@@ -425,25 +433,48 @@ def validate(kind: str, sets: Mapping[str, Mapping[str, Any]], bypass: Mapping[s
                     bypass=dict(bypass), label=(name, arm))
               for name, params in sets.items() for arm in ARM_CONFIGURATIONS
               for seed in seeds]
-    batch = run_batch(trials, duration)
-    runs = simulation_results(batch)
-    out: dict[str, dict[str, dict[str, Any]]] = {}
-    for name in sets:
-        for arm in ARM_CONFIGURATIONS:
-            chosen = [run for run, trial in zip(runs, trials, strict=True)
-                      if trial.label == (name, arm)]
-            summary = trials_summary(chosen)
-            index = [i for i, trial in enumerate(trials) if trial.label == (name, arm)]
-            summary['limit_samples'] = int(np.max(batch.counters['saturated'][index]
-                                                  + batch.counters['rate_limited'][index]))
-            summary['worst_max_abs_error_deg'] = float(np.max(
-                [run.metrics['max_abs_error_deg'] for run in chosen]))
-            m = chosen[0]
+    groups: dict[Any, _Group] = {trial.label: _Group() for trial in trials}
+    # in slices of bounded memory: each run reduced to what its group's summary needs
+    for _, batch in run_batches(trials, duration):
+        runs = simulation_results(batch)
+        limits = batch.counters['saturated'] + batch.counters['rate_limited']
+        for maneuver in maneuvers.values():
+            rows = [i for i, trial in enumerate(batch.trials) if trial.maneuver is maneuver]
+            if not rows:
+                continue
+            m = runs[rows[0]]
             if m.transient is None:  # simulation_results gives every run its window
-                raise ValueError(f'{name}, {arm}: the run has no transient window')
-            ripple = batch_error_metrics(batch.t, batch.reference[index],
-                                         batch.measured[index], m.start_s + m.settle_s,
-                                         float(batch.t[-1]), m.transient)['ripple_deg']
-            summary['worst_ripple_deg'] = float(np.max(ripple))
-            out.setdefault(name, {})[arm] = summary
+                raise ValueError(f'{maneuver.kind}: the run has no transient window')
+            ripple = batch_error_metrics(batch.t, batch.reference[rows], batch.measured[rows],
+                                         m.start_s + m.settle_s, float(batch.t[-1]),
+                                         m.transient)['ripple_deg']
+            for row, value in zip(rows, ripple, strict=True):
+                groups[batch.trials[row].label].add(runs[row], int(limits[row]), float(value))
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for (name, arm), group in groups.items():
+        out.setdefault(name, {})[arm] = group.summary()
     return out
+
+
+class _Group:
+    """The validation runs of one parameter set in one arm, reduced as they come."""
+
+    def __init__(self) -> None:
+        self.trials = TrialsSummary()
+        self.limit_samples = 0
+        self.worst_max_abs_error_deg = -math.inf
+        self.worst_ripple_deg = -math.inf
+
+    def add(self, run: SimulationResult, limit_samples: int, ripple_deg: float) -> None:
+        """Add one run, its saturated or rate-limited samples and its ripple (NaN stays)."""
+        self.trials.add(run)
+        self.limit_samples = max(self.limit_samples, limit_samples)
+        self.worst_max_abs_error_deg = float(np.maximum(self.worst_max_abs_error_deg,
+                                                        run.metrics['max_abs_error_deg']))
+        self.worst_ripple_deg = float(np.maximum(self.worst_ripple_deg, ripple_deg))
+
+    def summary(self) -> dict[str, Any]:
+        """Return the trials' summary with the worst cases."""
+        return {**self.trials.summary(), 'limit_samples': self.limit_samples,
+                'worst_max_abs_error_deg': self.worst_max_abs_error_deg,
+                'worst_ripple_deg': self.worst_ripple_deg}

@@ -116,7 +116,7 @@ def test_identify_writes_the_fit_into_a_copy_of_the_plant_file(tmp_path, capsys)
                  '--arm', 'bent']) == 1
     assert 'shipped' in capsys.readouterr().err
     assert shipped.read_bytes() == before
-    # --plant-out needs the arm case the run was recorded in
+    # --plant-out needs the arm case the run was recorded in (a bad option: status 2)
     assert main(['identify', str(bag), '--joint', 'left_proximal',
-                 '--plant-out', str(tmp_path / 'x.yaml')]) == 1
+                 '--plant-out', str(tmp_path / 'x.yaml')]) == 2
     assert '--arm' in capsys.readouterr().err

@@ -64,8 +64,10 @@ def test_emulate_on_y_up_server_axes_round_trips_through_the_bridge_axes(listene
 
 
 def test_emulate_rejects_bad_arguments(capsys):
-    assert main(['phasespace-emulate', '--frames', '1', '--drop', '2']) == 2
-    assert 'drop_probability' in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_status:   # argparse's, for a bad option
+        main(['phasespace-emulate', '--frames', '1', '--drop', '2'])
+    assert exit_status.value.code == 2
+    assert 'argument --drop: must be >= 0 and <= 1' in capsys.readouterr().err
 
 
 def test_forward_reads_owl_and_sends_datagrams(listener, monkeypatch, capsys):

@@ -118,10 +118,10 @@ def test_simulate_reports_a_bad_parameter_file(tmp_path, capsys):
     bad.write_text('joint_controller:\n  ros__parameters:\n    left_proximal:\n'
                    '      pid: {kp: fast}\n')
     assert main(['simulate', '--controller', 'pid', '--params', str(bad),
-                 '--duration', '30']) == 1
+                 '--duration', '31']) == 1
     assert 'kp' in capsys.readouterr().err
     assert main(['simulate', '--plant', str(tmp_path / 'missing.yaml'),
-                 '--duration', '30']) == 1
+                 '--duration', '31']) == 1
     assert 'missing.yaml' in capsys.readouterr().err
 
 

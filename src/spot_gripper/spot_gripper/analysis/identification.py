@@ -33,7 +33,6 @@ import math
 from typing import TypeAlias
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from spot_gripper.cstm import BoucWenParameters, CstmModel
 
@@ -203,6 +202,7 @@ def fit_cstm(t: Samples, command_rad: Samples, angle_rad: Samples,
         upper = np.append(upper, math.pi + span)
     first = None if initial is None else np.array([initial.as_dict()[n] for n in PARAMETER_NAMES])
     best = None
+    from scipy.optimize import least_squares  # here, so that importing this module is cheap
     start_points = _starts(starts, seed, first)
     for start in start_points:
         z0 = start

@@ -11,9 +11,11 @@ was. Bags from ``ros2 bag record`` have ``ros2 bag reindex`` for the same purpos
 
 import argparse
 import json
+from pathlib import Path
 import sys
 
 from spot_gripper.bags import BagError, BagReader, recover_bag
+from spot_gripper.commands.outputs import OutputFolder, staged
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,8 +27,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit status."""
+    bag = Path(args.bag)
+    output = Path(args.output) if args.output else bag.with_name(bag.name + '_recovered')
+    # built under a temporary name and moved into place complete (commands.outputs)
+    folder = OutputFolder(output, 'bag-recover', option='--output', replace=False)
     try:
-        output, counts = recover_bag(args.bag, args.output)
+        with staged(folder):
+            assert folder.staging is not None
+            _, counts = recover_bag(bag, folder.staging)
         with BagReader(output) as recovered:
             custom_data = recovered.custom_data
     except BagError as error:

@@ -20,24 +20,35 @@ values. Degrees and seconds.
 """
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 import csv
 from dataclasses import dataclass
 import json
 import math
+import multiprocessing
 from pathlib import Path
+import signal
 import sys
 import time
 from typing import Any
 
 from spot_gripper.analysis.metrics import METRIC_NAMES
+from spot_gripper.commands.options import (
+    SEED,
+    OptionError,
+    check_run_length,
+    number,
+    whole,
+)
+from spot_gripper.commands.outputs import OutputFolder, staged
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import ConfigError
 from spot_gripper.controllers import CONTROLLER_TYPES
+from spot_gripper.maneuvers import load_maneuver
 from spot_gripper.plant import ARM_CONFIGURATIONS
 from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.simulation import (
     SimulationResult,
+    TrialsSummary,
     run_trials,
 )
 
@@ -93,27 +104,57 @@ class CaseResult:
         return PAPER_FIGURES.get((self.arm, self.controller), PaperFigure())
 
 
+#: The most trial-samples a campaign holds (cases x trials x samples per trial): it keeps
+#: every trial's signals until its figures (the 3-sigma band) and bags are written, at about
+#: 100 bytes a trial-sample (``bench/batch_campaign.py --memory``): some 600 MB. The paper's
+#: campaign (12 cases x 5 trials x 500 s) is a quarter of it.
+MAX_TRIAL_SAMPLES = 6_000_000
+DT = 0.02    # s, the paper's 50 Hz
+SETTLE_S = 10.0
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's arguments."""
-    parser.add_argument('--trials', type=int, default=5, metavar='N',
-                        help='trials per case, seeds K, K+1, ... (default 5, as the paper)')
+    parser.add_argument('--trials', type=whole(1), default=5, metavar='N',
+                        help='trials per case, seeds K, K+1, ... (default 5, as the paper; '
+                             f'cases x trials x samples at most {MAX_TRIAL_SAMPLES:,}: 20 '
+                             'trials of the 12 cases at 500 s)')
     parser.add_argument('--out', default='campaign_results', metavar='DIR',
                         help='where report.md, the CSV files and figures go '
-                             '(default campaign_results)')
-    parser.add_argument('--seed', type=int, default=0, metavar='K', help='first seed (0)')
-    parser.add_argument('--duration', type=float, default=None, metavar='S',
-                        help="simulated seconds per trial (default the maneuver's, 500)")
+                             '(default campaign_results); replaced when the campaign is done, '
+                             'if it is new, empty or an earlier campaign\'s')
+    parser.add_argument('--seed', type=SEED, default=0, metavar='K', help='first seed (0)')
+    parser.add_argument('--duration', type=number(above=0.0), default=None, metavar='S',
+                        help="simulated seconds per trial (default the maneuver's, 500; more "
+                             'than 30)')
     parser.add_argument('--arms', nargs='+', choices=ARM_CONFIGURATIONS,
                         default=list(ARM_CONFIGURATIONS), help='arm configurations (all)')
     parser.add_argument('--controllers', nargs='+', choices=CONTROLLER_TYPES,
                         default=list(CONTROLLER_TYPES), help='controllers (all)')
     parser.add_argument('--plant', metavar='FILE', default=None,
                         help='plant parameter file (default config/plant.yaml)')
-    parser.add_argument('--jobs', type=int, default=1, metavar='J',
+    parser.add_argument('--jobs', type=whole(1, len(PAPER_FIGURES)), default=1, metavar='J',
                         help='run J cases at a time in separate processes (default 1)')
     parser.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
     parser.add_argument('--bags', action='store_true',
                         help='also write each trial as a bag (<out>/bags/<case>_<seed>)')
+
+
+def check_size(cases: int, trials: int, duration: float | None) -> None:
+    """Raise :class:`OptionError` if the campaign would hold more than its bound."""
+    maneuver = load_maneuver()
+    if duration is not None:
+        check_run_length('--duration', duration, DT, start_s=maneuver.start_s,
+                         settle_s=SETTLE_S)
+    samples = int(round((duration or maneuver.duration_s) / DT)) + 1
+    if cases * trials * samples > MAX_TRIAL_SAMPLES:
+        most = MAX_TRIAL_SAMPLES // (cases * samples)
+        raise OptionError(
+            f'--trials {trials}: {cases} case(s) x {trials} trial(s) x {samples} samples is '
+            f'more than the {MAX_TRIAL_SAMPLES:,} trial-samples a campaign holds (its figures '
+            f'and bags need every trial): '
+            + (f'at most {most} trial(s) here' if most else 'a shorter --duration')
+            + ', or several campaigns with other --seed')
 
 
 def run_case(arm: str, controller: str, trials: int, seed: int = 0,
@@ -139,12 +180,18 @@ def run_campaign(arms: list[str], controllers: list[str], trials: int, seed: int
     if jobs <= 1:
         return _run_cases(pairs, trials, seed, duration, plant)
     shares = [pairs[i::jobs] for i in range(min(jobs, len(pairs)))]
-    with ProcessPoolExecutor(max_workers=len(shares)) as pool:
-        futures = [pool.submit(_run_cases, share, trials, seed, duration, plant)
+    with multiprocessing.Pool(len(shares), initializer=_worker_signals) as pool:
+        futures = [pool.apply_async(_run_cases, (share, trials, seed, duration, plant))
                    for share in shares]
         done = {(case.arm, case.controller): case
-                for future in futures for case in future.result()}
+                for future in futures for case in future.get()}
     return [done[pair] for pair in pairs]
+
+
+def _worker_signals() -> None:
+    """Leave Ctrl-C to the parent, which ends the workers (a pool's exit terminates them)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _run_cases(pairs: list[tuple[str, str]], trials: int, seed: int,
@@ -165,9 +212,7 @@ def _run_batched(pairs: list[tuple[str, str]], trials: int, seed: int,
         file_params,
         run_batch,
         simulation_results,
-        trials_summary,
     )
-    from spot_gripper.maneuvers import load_maneuver
     parameters = load_plant_parameters(plant)
     overrides: dict[str, Any] = {} if duration is None else {'duration_s': float(duration)}
     maneuvers = {kind: load_maneuver(kind=kind, **overrides) for kind in set(
@@ -185,7 +230,7 @@ def _run_batched(pairs: list[tuple[str, str]], trials: int, seed: int,
     for index, (arm, controller) in enumerate(pairs):
         case_runs = runs[index * trials:(index + 1) * trials]
         cases.append(CaseResult(arm, PAPER_MANEUVER[arm], controller, case_runs,
-                                trials_summary(case_runs)))
+                                TrialsSummary.of(case_runs)))
     return cases
 
 
@@ -281,13 +326,10 @@ def _case_progress(done: int, total: int, name: str, elapsed_s: float) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit status."""
-    if args.trials < 1 or args.jobs < 1:
-        print('spot-gripper campaign: --trials and --jobs must be >= 1', file=sys.stderr)
-        return 1
-    if args.duration is not None and not args.duration > 0.0:
-        print('spot-gripper campaign: --duration must be > 0', file=sys.stderr)
-        return 1
     count = len(args.arms) * len(args.controllers)
+    check_size(count, args.trials, args.duration)
+    load_plant_parameters(args.plant)   # a bad plant file fails now, before the simulation
+    folder = OutputFolder(args.out, 'campaign', option='--out')
     started = time.monotonic()
     print(f'campaign: {count} cases x {args.trials} trials, simulating', file=sys.stderr,
           flush=True)
@@ -298,25 +340,28 @@ def run(args: argparse.Namespace) -> int:
         print(f'spot-gripper campaign: {error}', file=sys.stderr)
         return 1
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     if args.bags:
         from spot_gripper.bags import write_joint_run
     print(f'campaign: simulated in {time.monotonic() - started:.1f} s', file=sys.stderr,
           flush=True)
     writing = time.monotonic()
-    for done, case in enumerate(cases, start=1):
-        if not args.no_figures or args.bags:
-            _case_progress(done, len(cases), case.name, time.monotonic() - writing)
-        if not args.no_figures:
-            case.figure = case_figure(case, out / f'{case.name}.png')
-        if args.bags:
-            for trial in case.runs:
-                write_joint_run(out / 'bags' / f'{case.name}_{trial.seed}', trial.joint,
-                                trial.t, trial.reference, trial.measured, trial.command,
-                                case=case.name)
-    report = markdown_report(cases, args.trials)
-    (out / 'report.md').write_text(report, encoding='utf-8')
-    _write_csv(out, cases)
+    with staged(folder):
+        assert folder.staging is not None
+        folder.staging.mkdir()
+        for done, case in enumerate(cases, start=1):
+            if not args.no_figures or args.bags:
+                _case_progress(done, len(cases), case.name, time.monotonic() - writing)
+            if not args.no_figures:
+                name = case_figure(case, folder.staging / f'{case.name}.png').name
+                case.figure = out / name
+            if args.bags:
+                for trial in case.runs:
+                    write_joint_run(folder.staging / 'bags' / f'{case.name}_{trial.seed}',
+                                    trial.joint, trial.t, trial.reference, trial.measured,
+                                    trial.command, case=case.name)
+        report = markdown_report(cases, args.trials)
+        (folder.staging / 'report.md').write_text(report, encoding='utf-8')
+        _write_csv(folder.staging, cases)
     if args.json:
         print(json.dumps({'trials': args.trials, 'seed': args.seed, 'out': str(out), 'cases': [
             {'arm': c.arm, 'maneuver': c.maneuver, 'controller': c.controller,

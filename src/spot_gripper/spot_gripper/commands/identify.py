@@ -11,29 +11,34 @@ hysteresis loops as ``<out>/identify_<joint>.png``.
 ``--plant-out FILE --arm {straight,bent}`` also writes a copy of the plant file (``--plant``,
 default ``config/plant.yaml``) with that arm case's CSTM replaced by the fit, for
 ``spot-gripper simulate --plant FILE`` and ``spot-gripper tune --plant FILE``: from one
-recorded identification run on the robot to gains tuned for that robot. The shipped plant
-file is never the target.
+recorded identification run on the robot to gains tuned for that robot. The outputs follow
+:mod:`spot_gripper.commands.outputs`: nothing is written under the shipped ``config/``, the
+file ``--plant`` is never the target, and a file that is not a plant file (or a figure)
+identify wrote is replaced only with ``--force``; both are written when the fit is done, or
+not at all.
 """
 
 import argparse
 import json
 import math
 from pathlib import Path
-import sys
+import re
 
 import numpy as np
 
-from spot_gripper.analysis.figures import identification_figure
-from spot_gripper.analysis.identification import (
-    DEFAULT_MOMENT_ARM_MM,
-    IdentificationError,
-    fit_cstm,
-    simulate_joint_angle,
-)
-from spot_gripper.bags import BagError, read_joint_run
-from spot_gripper.config import ConfigError, config_path
+from spot_gripper.analysis.identification import DEFAULT_MOMENT_ARM_MM, IdentificationResult
+from spot_gripper.commands.options import CommandError, OptionError, number, whole
+from spot_gripper.commands.outputs import FileKind, OutputFile, figure_kind, staged
+from spot_gripper.config import config_path
 from spot_gripper.joints import GRIPPER_JOINTS
-from spot_gripper.plant_parameters import load_plant_parameters, plant_text_with_cstm
+
+MAX_STARTS = 100
+MAX_SAMPLES = 1_000_000
+
+#: What --plant-out writes: a plant file whose first line names the fit.
+PLANT_FILE = FileKind('identify', 'plant file',
+                      first_line=re.compile(r'# (straight|bent) CSTM fitted by `spot-gripper '
+                                            r'identify '))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,19 +46,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', metavar='BAG', help='rosbag2 bag directory')
     parser.add_argument('--joint', choices=GRIPPER_JOINTS, required=True,
                         help='the joint whose transmission is fitted')
-    parser.add_argument('--moment-arm', type=float, default=DEFAULT_MOMENT_ARM_MM,
+    parser.add_argument('--moment-arm', type=number(above=0.0), default=DEFAULT_MOMENT_ARM_MM,
                         metavar='MM', help='tendon mm per joint-equivalent rad (default '
                                            f'{DEFAULT_MOMENT_ARM_MM:g})')
     parser.add_argument('--fit-offset', action='store_true',
                         help='also fit a constant angle offset (it trades off against delta)')
-    parser.add_argument('--start', type=float, default=-math.inf, metavar='S',
+    parser.add_argument('--start', type=number(), default=-math.inf, metavar='S',
                         help='fit samples from this time on (s from the first reference received, '
                              'else the first measurement)')
-    parser.add_argument('--end', type=float, default=math.inf, metavar='S',
+    parser.add_argument('--end', type=number(), default=math.inf, metavar='S',
                         help='fit samples up to this time (same clock as --start)')
-    parser.add_argument('--starts', type=int, default=6, metavar='N',
-                        help='starting points of the optimiser (default 6)')
-    parser.add_argument('--max-samples', type=int, default=5000, metavar='N',
+    parser.add_argument('--starts', type=whole(1, MAX_STARTS), default=6, metavar='N',
+                        help=f'starting points of the optimiser (default 6, at most {MAX_STARTS})')
+    parser.add_argument('--max-samples', type=whole(20, MAX_SAMPLES), default=5000, metavar='N',
                         help='decimate longer data to this many samples (default 5000)')
     parser.add_argument('--out', default='analysis_results', metavar='DIR',
                         help='where the plot goes (default analysis_results)')
@@ -67,30 +72,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='the arm configuration the run was recorded in (for --plant-out)')
     parser.add_argument('--plant', metavar='FILE', default=None,
                         help='the plant file --plant-out copies (default config/plant.yaml)')
+    parser.add_argument('--force', action='store_true',
+                        help='write over --plant-out (or the plot) even if it is not a file '
+                             'identify wrote')
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit status."""
-    if args.starts < 1 or args.max_samples < 20:
-        print('spot-gripper identify: --starts must be >= 1 and --max-samples >= 20',
-              file=sys.stderr)
-        return 1
-    try:
-        source = _plant_target(args)
-    except ConfigError as error:
-        print(f'spot-gripper identify: {error}', file=sys.stderr)
-        return 1
+    if args.plant_out is not None and args.arm is None:
+        raise OptionError('--plant-out needs --arm straight|bent: the arm configuration the '
+                          'run was recorded in')
+    if not args.start < args.end:
+        raise OptionError(f'--start {args.start:g} must be before --end {args.end:g}')
+    plot = OutputFile(Path(args.out) / f'identify_{args.joint}.png', figure_kind('identify'),
+                      option='--out', force=args.force)
+    source = plant_out = None
+    if args.plant_out is not None:
+        source = Path(args.plant) if args.plant is not None else config_path('plant.yaml')
+        plant_out = OutputFile(args.plant_out, PLANT_FILE, option='--plant-out',
+                               force=args.force, reads=[source])
+        _check_moment_arm(source, args.moment_arm)
+    # the fit's libraries (scipy, matplotlib, the bag reader) only once the options are good
+    from spot_gripper.analysis.figures import identification_figure
+    from spot_gripper.analysis.identification import (
+        IdentificationError,
+        fit_cstm,
+        simulate_joint_angle,
+    )
+    from spot_gripper.bags import BagError, read_joint_run
     try:
         data = read_joint_run(args.bag, args.joint, args.measured_topic,
                               command_topic=args.command_topic)
     except BagError as error:
-        print(f'spot-gripper identify: {error}', file=sys.stderr)
-        return 1
+        raise CommandError(str(error)) from None
     if not np.any(np.isfinite(data.command)):
-        print(f'spot-gripper identify: {args.bag}: no {args.joint!r} commands on '
-              f'{args.command_topic} (the fit needs the recorded command; see '
-              '--command-topic)', file=sys.stderr)
-        return 1
+        raise CommandError(f'{args.bag}: no {args.joint!r} commands on {args.command_topic} '
+                           '(the fit needs the recorded command; see --command-topic)')
     keep = (np.isfinite(data.command) & np.isfinite(data.measured)
             & (data.t >= args.start) & (data.t <= args.end))
     t, command, measured = data.t[keep], data.command[keep], data.measured[keep]
@@ -101,31 +118,23 @@ def run(args: argparse.Namespace) -> int:
                           fit_offset=args.fit_offset, starts=args.starts,
                           max_samples=args.max_samples)
     except IdentificationError as error:
-        print(f'spot-gripper identify: {args.bag}: {error}', file=sys.stderr)
-        return 1
-    plant_out = None
-    if source is not None:  # --plant-out was given (see _plant_target)
-        header = (f'# {args.arm} CSTM fitted by `spot-gripper identify {args.bag} --joint '
-                  f'{args.joint}` (RMS residual {math.degrees(result.rms_residual_rad):.3f} '
-                  f'deg); everything else is {source}\n')
-        try:
-            text = plant_text_with_cstm(source, args.arm, result.params, header)
-        except ConfigError as error:
-            print(f'spot-gripper identify: {error}', file=sys.stderr)
-            return 1
-        plant_out = Path(args.plant_out)
-        plant_out.parent.mkdir(parents=True, exist_ok=True)
-        plant_out.write_text(text, encoding='utf-8')
+        raise CommandError(f'{args.bag}: {error}') from None
     fitted = simulate_joint_angle(t, command, result.params, result.moment_arm_mm,
                                   result.offset_rad)
-    plot = identification_figure(
-        t, command, measured, fitted, Path(args.out) / f'identify_{args.joint}.png',
-        title=f'{Path(args.bag).name}: {args.joint} CSTM fit, moment arm '
-              f'{args.moment_arm:g} mm/rad')
+    with staged(plot, *([plant_out] if plant_out is not None else [])):
+        assert plot.staging is not None
+        identification_figure(
+            t, command, measured, fitted, plot.staging,
+            title=f'{Path(args.bag).name}: {args.joint} CSTM fit, moment arm '
+                  f'{args.moment_arm:g} mm/rad')
+        if plant_out is not None and source is not None:
+            assert plant_out.staging is not None
+            plant_out.staging.write_text(_plant_text(args, source, result), encoding='utf-8')
     document = {'bag': str(args.bag), 'joint': args.joint, **result.as_dict(),
                 'rms_residual_deg': math.degrees(result.rms_residual_rad),
                 'max_residual_deg': math.degrees(result.max_residual_rad),
-                'plot': str(plot), 'plant_out': None if plant_out is None else str(plant_out)}
+                'plot': plot.shown,
+                'plant_out': None if plant_out is None else plant_out.shown}
     if args.json:
         print(json.dumps(document, indent=2))
         return 0
@@ -139,28 +148,28 @@ def run(args: argparse.Namespace) -> int:
         print(f'  offset          {math.degrees(result.offset_rad): .3f} deg')
     print(f'  residual        RMS {document["rms_residual_deg"]:.3f} deg, '
           f'max {document["max_residual_deg"]:.3f} deg')
-    print(f'  plot            {plot}')
+    print(f'  plot            {plot.shown}')
     if plant_out is not None:
-        print(f'  plant file      {plant_out} ({args.arm} arm; spot-gripper tune --plant '
-              f'{plant_out})')
+        print(f'  plant file      {plant_out.shown} ({args.arm} arm; spot-gripper tune --plant '
+              f'{plant_out.shown})')
     return 0
 
 
-def _plant_target(args: argparse.Namespace) -> Path | None:
-    """Return the plant file that --plant-out copies (None without --plant-out)."""
-    if args.plant_out is None:
-        return None
-    if args.arm is None:
-        raise ConfigError('--plant-out needs --arm straight|bent: the arm configuration the '
-                          'run was recorded in')
-    source = Path(args.plant) if args.plant is not None else config_path('plant.yaml')
-    if Path(args.plant_out).resolve() in {config_path('plant.yaml').resolve(),
-                                          source.resolve()}:
-        raise ConfigError(f'--plant-out {args.plant_out} is the shipped plant file (or the '
-                          'one copied): write the fit to a new file')
+def _check_moment_arm(source: Path, moment_arm_mm: float) -> None:
+    """Raise ConfigError unless ``source``'s moment arm is the one the fit assumes."""
+    from spot_gripper.config import ConfigError
+    from spot_gripper.plant_parameters import load_plant_parameters
     plant = load_plant_parameters(source)
-    if not math.isclose(plant.moment_arm_mm, args.moment_arm):
-        raise ConfigError(f'--moment-arm {args.moment_arm:g} differs from the plant file\'s '
+    if not math.isclose(plant.moment_arm_mm, moment_arm_mm):
+        raise ConfigError(f'--moment-arm {moment_arm_mm:g} differs from the plant file\'s '
                           f'moment_arm_mm {plant.moment_arm_mm:g}: the fitted nu would not '
                           'apply')
-    return source
+
+
+def _plant_text(args: argparse.Namespace, source: Path, result: IdentificationResult) -> str:
+    """Return the plant file ``--plant-out`` gets: ``source`` with the fitted CSTM."""
+    from spot_gripper.plant_parameters import plant_text_with_cstm
+    header = (f'# {args.arm} CSTM fitted by `spot-gripper identify {args.bag} --joint '
+              f'{args.joint}` (RMS residual {math.degrees(result.rms_residual_rad):.3f} '
+              f'deg); everything else is {source}\n')
+    return plant_text_with_cstm(source, args.arm, result.params, header)

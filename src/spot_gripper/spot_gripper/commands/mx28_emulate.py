@@ -22,33 +22,42 @@ import sys
 import threading
 import time
 
+from spot_gripper.commands.options import OptionError, number, whole
 from spot_gripper.dynamixel.emulator import FAULT_KINDS, EmulatorError, Mx28BusEmulator
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
-    parser.add_argument('--ids', type=int, nargs='+', default=[1, 2, 3, 4],
-                        help='servo ids on the bus (default 1 2 3 4)')
+    parser.add_argument('--ids', type=whole(0, 252), nargs='+', default=[1, 2, 3, 4],
+                        help='servo ids on the bus, distinct, 0..252 (default 1 2 3 4)')
     parser.add_argument('--protocol', type=float, choices=(1.0, 2.0), default=2.0,
                         help='2.0: MX(2.0) firmware (default); 1.0: legacy firmware')
     parser.add_argument('--link', help='also make this symlink to the device (stable path); '
                         'nothing may exist there (a file or another link is never replaced), '
                         'and only this link is removed at exit')
-    parser.add_argument('--duration', type=float, default=0.0,
-                        help='stop after this many seconds (default: run until Ctrl-C)')
-    parser.add_argument('--monitor', type=float, default=0.0, metavar='S',
-                        help='print the servos every S seconds')
-    parser.add_argument('--fault', action='append', default=[], metavar='ID:KIND[@S]',
+    parser.add_argument('--duration', type=number(0.0), default=0.0, metavar='S',
+                        help='stop after this many seconds (default 0: run until Ctrl-C)')
+    parser.add_argument('--monitor', type=number(0.0), default=0.0, metavar='S',
+                        help='print the servos every S seconds (default 0: never)')
+    parser.add_argument('--fault', action='append', type=_parse_fault, default=[],
+                        metavar='ID:KIND[@S]',
                         help=f'inject a fault (repeatable); KIND one of {", ".join(FAULT_KINDS)}')
 
 
 def _parse_fault(text: str) -> tuple[int, str, float]:
+    """Parse ``ID:KIND[@SECONDS]`` (an argparse type)."""
+    target, _, when = text.partition('@')
+    servo_id, _, kind = target.partition(':')
     try:
-        target, _, when = text.partition('@')
-        servo_id, kind = target.split(':')
-        return int(servo_id), kind, float(when) if when else 0.0
-    except ValueError:
-        raise ValueError(f'--fault {text!r}: expected ID:KIND[@SECONDS]') from None
+        seconds = number(0.0)(when) if when else 0.0
+        parsed = whole(0, 252)(servo_id), kind, seconds
+    except argparse.ArgumentTypeError:
+        parsed = None
+    if parsed is None or kind not in FAULT_KINDS:
+        raise argparse.ArgumentTypeError(
+            f'expected ID:KIND[@SECONDS] with ID 0..252, KIND one of {", ".join(FAULT_KINDS)} '
+            f'and SECONDS >= 0, got {text!r}')
+    return parsed
 
 
 def _servo_line(bus: Mx28BusEmulator, servo_id: int) -> str:
@@ -60,11 +69,13 @@ def _servo_line(bus: Mx28BusEmulator, servo_id: int) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Serve the emulated bus until interrupted; return the exit status."""
+    if len(set(args.ids)) != len(args.ids):
+        raise OptionError(f'--ids {" ".join(map(str, args.ids))}: each id once')
+    faults = sorted(args.fault, key=lambda f: f[2])
+    unknown = sorted({servo_id for servo_id, _, _ in faults} - set(args.ids))
+    if unknown:
+        raise OptionError(f'--fault names id {unknown[0]}, which is not on the bus (--ids)')
     try:
-        faults = sorted((_parse_fault(f) for f in args.fault), key=lambda f: f[2])
-        for _, kind, _ in faults:
-            if kind not in FAULT_KINDS:
-                raise ValueError(f'unknown fault {kind!r}; expected one of {FAULT_KINDS}')
         bus = Mx28BusEmulator(ids=args.ids, protocol=args.protocol, link=args.link)
         path = bus.start()
     except (ValueError, EmulatorError, OSError) as error:

@@ -13,6 +13,14 @@ import sys
 
 import numpy as np
 
+from spot_gripper.commands.options import (
+    SEED,
+    OptionError,
+    checked,
+    number,
+    probability,
+    whole,
+)
 from spot_gripper.commands.summary import print_summary
 from spot_gripper.config import ConfigError
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS
@@ -25,42 +33,55 @@ from spot_gripper.phasespace.emulator import (
 from spot_gripper.phasespace.sender import DEFAULT_PORT, parse_destination
 from spot_gripper.phasespace.transform import AxisMap
 
+MAX_RATE_HZ = 10_000.0
+#: Bounds that keep every frame's number and capture time within the datagram's fields.
+MAX_CLOCK_OFFSET_S = 1e9
+MAX_FIRST_FRAME = 2 ** 62
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's arguments."""
-    parser.add_argument('--to', action='append', type=parse_destination, metavar='HOST:PORT',
+    parser.add_argument('--to', action='append', type=checked(parse_destination, 'destination'),
+                        metavar='HOST:PORT',
                         help=f'destination, repeatable (default 127.0.0.1:{DEFAULT_PORT})')
-    parser.add_argument('--rate', type=float, default=240.0, help='frame rate, Hz (240)')
-    parser.add_argument('--duration', type=float, default=None,
+    parser.add_argument('--rate', type=number(above=0.0, high=MAX_RATE_HZ), default=240.0,
+                        help=f'frame rate, Hz (240; at most {MAX_RATE_HZ:g})')
+    parser.add_argument('--duration', type=number(0.0), default=None,
                         help='seconds to send (default: until Ctrl-C)')
-    parser.add_argument('--frames', type=int, default=None, help='number of frames to send')
+    parser.add_argument('--frames', type=whole(0), default=None,
+                        help='number of frames to send')
     parser.add_argument('--markers', choices=('arm', 'synthetic'), default='arm',
                         help='gripper LEDs in an arm pose (default) or a ring of markers')
-    parser.add_argument('--base', type=float, nargs=3, default=(1.2, 1.0, 0.0),
+    parser.add_argument('--base', type=number(), nargs=3, default=(1.2, 1.0, 0.0),
                         metavar=('X_M', 'Y_M', 'YAW_DEG'),
                         help='base pose for --markers arm (default 1.2 1.0 0)')
-    parser.add_argument('--arm-deg', type=float, nargs=3, default=(0.0, 0.0, 0.0),
+    parser.add_argument('--arm-deg', type=number(), nargs=3, default=(0.0, 0.0, 0.0),
                         metavar=('SHOULDER', 'ELBOW', 'WRIST'), help='arm joint angles, deg')
-    parser.add_argument('--gripper-deg', type=float, default=10.0,
+    parser.add_argument('--gripper-deg', type=number(), default=10.0,
                         help='every gripper joint angle, deg (10)')
-    parser.add_argument('--swing-deg', type=float, default=0.0,
+    parser.add_argument('--swing-deg', type=number(), default=0.0,
                         help='amplitude of a sine on the gripper joints, deg (0: fixed pose)')
-    parser.add_argument('--swing-hz', type=float, default=0.2, help='frequency of the swing')
-    parser.add_argument('--height-m', type=float, default=0.1, help='LED height above table')
-    parser.add_argument('--noise-mm', type=float, default=0.0, help='position noise, 1 sigma')
-    parser.add_argument('--occlusion', type=float, default=0.0,
+    parser.add_argument('--swing-hz', type=number(0.0), default=0.2,
+                        help='frequency of the swing')
+    parser.add_argument('--height-m', type=number(), default=0.1, help='LED height above table')
+    parser.add_argument('--noise-mm', type=number(0.0), default=0.0,
+                        help='position noise, 1 sigma')
+    parser.add_argument('--occlusion', type=probability, default=0.0,
                         help='per frame and marker, the chance an occlusion starts')
-    parser.add_argument('--occlusion-frames', type=int, default=10,
+    parser.add_argument('--occlusion-frames', type=whole(1), default=10,
                         help='frames an occlusion lasts (10)')
-    parser.add_argument('--drop', type=float, default=0.0,
+    parser.add_argument('--drop', type=probability, default=0.0,
                         help='per frame, the chance a burst of dropped frames starts')
-    parser.add_argument('--drop-burst', type=int, default=1, help='frames per drop burst (1)')
-    parser.add_argument('--drop-every', type=int, default=0,
+    parser.add_argument('--drop-burst', type=whole(1), default=1,
+                        help='frames per drop burst (1)')
+    parser.add_argument('--drop-every', type=whole(0), default=0,
                         help='also drop every K-th frame (0: never)')
-    parser.add_argument('--seed', type=int, default=0, help='random seed (0)')
-    parser.add_argument('--clock-offset', type=float, default=0.0,
+    parser.add_argument('--seed', type=SEED, default=0, help='random seed (0)')
+    parser.add_argument('--clock-offset', type=number(-MAX_CLOCK_OFFSET_S, MAX_CLOCK_OFFSET_S),
+                        default=0.0,
                         help='the emulated server clock runs this many seconds ahead')
-    parser.add_argument('--first-frame', type=int, default=0, help='first frame number')
+    parser.add_argument('--first-frame', type=whole(0, MAX_FIRST_FRAME), default=0,
+                        help='first frame number')
     parser.add_argument('--server-axes', default='x,y,z',
                         help='send on the axes a server needing bridge axes AXES would use')
 
@@ -93,23 +114,26 @@ def _on_server_axes(markers: MarkerFunction, axes: AxisMap) -> MarkerFunction:
 def run(args: argparse.Namespace) -> int:
     """Send the stream; print what was sent."""
     try:
+        axes = AxisMap.parse(args.server_axes, '--server-axes')
+    except ConfigError as error:
+        raise OptionError(str(error)) from None
+    try:
         patterns = StreamPatterns(args.noise_mm, args.occlusion, args.occlusion_frames,
                                   args.drop, args.drop_burst, args.drop_every, args.seed)
-        axes = AxisMap.parse(args.server_axes, '--server-axes')
         if args.markers == 'arm':
             markers = arm_markers(tuple(args.base), tuple(args.arm_deg), args.gripper_deg,
                                   args.swing_deg, args.swing_hz, args.height_m)
             markers(0, 0.0)  # fail now, not in the loop, if the geometry cannot load
         else:
             markers = synthetic_markers(center_mm=(1200.0, 1000.0, 1e3 * args.height_m))
-        if args.frames is not None and args.frames < 0:
-            raise ValueError('--frames must be >= 0')
         destinations = args.to or [('127.0.0.1', DEFAULT_PORT)]
         emulator = StreamEmulator(destinations, _on_server_axes(markers, axes), args.rate,
                                   patterns, args.clock_offset, args.first_frame)
-    except (ValueError, ConfigError) as error:
+    except ConfigError as error:   # the geometry file
         print(f'spot-gripper phasespace-emulate: {error}', file=sys.stderr)
-        return 2
+        return 1
+    except ValueError as error:
+        raise OptionError(str(error)) from None
     interrupted = False
     with emulator:
         try:

@@ -11,6 +11,7 @@ import argparse
 import sys
 import time
 
+from spot_gripper.commands.options import OptionError, checked, number, whole
 from spot_gripper.commands.summary import print_summary
 from spot_gripper.phasespace.sender import DEFAULT_PORT, DatagramSender, parse_destination
 from spot_gripper.phasespace.sources import OwlMarkerSource, SourceError
@@ -20,20 +21,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's arguments."""
     parser.add_argument('--server', required=True,
                         help='PhaseSpace server, host or host:offset')
-    parser.add_argument('--to', action='append', type=parse_destination, required=True,
+    parser.add_argument('--to', action='append', type=checked(parse_destination, 'destination'),
+                        required=True,
                         metavar='HOST:PORT',
                         help=f'where to send (repeatable), e.g. 192.168.1.20:{DEFAULT_PORT}')
-    parser.add_argument('--frequency', type=float, default=240.0, help='frame rate, Hz (240)')
+    parser.add_argument('--frequency', type=number(above=0.0, high=960.0), default=240.0,
+                        help='frame rate, Hz (240; the server allows up to 960)')
     parser.add_argument('--streaming', type=int, choices=(1, 2, 3), default=1,
                         help='OWL streaming: 1 TCP (default), 2 UDP, 3 UDP broadcast')
     parser.add_argument('--slave', action='store_true',
                         help='join a session another client runs')
     parser.add_argument('--options', default='', help='extra OWL initialize options')
-    parser.add_argument('--timeout', type=float, default=5.0, help='connection timeout, s')
-    parser.add_argument('--frames', type=int, default=None,
+    parser.add_argument('--timeout', type=number(above=0.0), default=5.0,
+                        help='connection timeout, s')
+    parser.add_argument('--frames', type=whole(0), default=None,
                         help='stop after forwarding this many frames')
-    parser.add_argument('--duration', type=float, default=None, help='stop after this long, s')
-    parser.add_argument('--report', type=float, default=0.0,
+    parser.add_argument('--duration', type=number(0.0), default=None,
+                        help='stop after this long, s')
+    parser.add_argument('--report', type=number(0.0), default=0.0,
                         help='print a status line every this many seconds (0: only at the end)')
 
 
@@ -42,8 +47,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         source = OwlMarkerSource(args.server, args.frequency, args.streaming, args.slave,
                                  args.options, args.timeout)
+    except ValueError as error:
+        raise OptionError(str(error)) from None
+    try:
         source.open()
-    except (ValueError, SourceError) as error:
+    except SourceError as error:
         print(f'spot-gripper phasespace-forward: {error}', file=sys.stderr)
         return 1
     sender = DatagramSender(args.to)

@@ -12,8 +12,9 @@ import json
 import sys
 import time
 
+from spot_gripper.commands.options import OptionError, number, whole
 from spot_gripper.config import ConfigError
-from spot_gripper.phasespace.datagram import DEFAULT_MAX_MARKERS
+from spot_gripper.phasespace.datagram import DEFAULT_MAX_MARKERS, MAX_MARKERS_PER_DATAGRAM
 from spot_gripper.phasespace.sender import DEFAULT_PORT
 from spot_gripper.phasespace.sources import SourceBatch, SourceError, UdpMarkerSource
 from spot_gripper.phasespace.transform import AxisMap, frame_to_metres
@@ -22,17 +23,18 @@ from spot_gripper.phasespace.view import format_frame, format_markers, frame_rec
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's arguments."""
-    parser.add_argument('--port', type=int, default=DEFAULT_PORT,
-                        help=f'UDP port ({DEFAULT_PORT})')
+    parser.add_argument('--port', type=whole(0, 65535), default=DEFAULT_PORT,
+                        help=f'UDP port ({DEFAULT_PORT}; 0: any free port)')
     parser.add_argument('--bind', default='127.0.0.1', help='local address (127.0.0.1)')
     parser.add_argument('--allowed-sender', default='', help='accept only this sender')
-    parser.add_argument('--max-markers', type=int, default=DEFAULT_MAX_MARKERS,
+    parser.add_argument('--max-markers', type=whole(1, MAX_MARKERS_PER_DATAGRAM),
+                        default=DEFAULT_MAX_MARKERS,
                         help=f'largest marker count accepted ({DEFAULT_MAX_MARKERS})')
-    parser.add_argument('--frames', type=int, default=0,
+    parser.add_argument('--frames', type=whole(0), default=0,
                         help='stop after printing this many frames (0: until Ctrl-C)')
-    parser.add_argument('--interval', type=float, default=0.5,
+    parser.add_argument('--interval', type=number(0.0), default=0.5,
                         help='print at most one frame per this many seconds (0: every frame)')
-    parser.add_argument('--timeout', type=float, default=10.0,
+    parser.add_argument('--timeout', type=number(above=0.0), default=10.0,
                         help='give up (exit 1) when nothing arrives for this long, s')
     parser.add_argument('--axes', default=None,
                         help='show metres on the bridge axes AXES (e.g. "x,-z,y")')
@@ -43,10 +45,13 @@ def run(args: argparse.Namespace) -> int:
     try:
         axes = AxisMap.parse(args.axes, '--axes') if args.axes else None
         source = UdpMarkerSource(args.port, args.bind, args.allowed_sender, args.max_markers)
+    except (ValueError, ConfigError) as error:
+        raise OptionError(str(error)) from None
+    try:
         source.open()
-    except (ValueError, ConfigError, SourceError) as error:
+    except SourceError as error:
         print(f'spot-gripper phasespace-view: {error}', file=sys.stderr)
-        return 2
+        return 1
     records = []
     totals = SourceBatch()
     received = 0

@@ -20,20 +20,25 @@ import hashlib
 import json
 import math
 from pathlib import Path
+import re
 import subprocess
 import sys
 import time
 from typing import Any
 
 from spot_gripper.batch import file_params
+from spot_gripper.commands.options import SEED, check_run_length, number, whole
+from spot_gripper.commands.outputs import FileKind, OutputFile, staged
 from spot_gripper.commands.summary import json_safe
-from spot_gripper.config import ConfigError, config_dir, config_path
+from spot_gripper.config import config_path
 from spot_gripper.controllers import CONTROLLER_TYPES
+from spot_gripper.maneuvers import load_maneuver
 from spot_gripper.plant import ARM_CONFIGURATIONS
 from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.tuning import (
     LAG_WEIGHT,
     SEARCH_SPACES,
+    SETTLE_S,
     Tuner,
     gains_text,
     scenarios,
@@ -43,8 +48,21 @@ from spot_gripper.tuning import (
 from spot_gripper.yaml_text import replace_values
 
 JOINT = 'left_proximal'
+DT = 0.02   # s, the period of every search and validation run
 SEARCH_SEED_BASE = 100
 VALIDATION_SEED_BASE = 1000
+
+
+#: Seeds are bounded because the search scores its fixed part on every seed whatever the
+#: budget (the starting gains, 32 first sets and the neighbourhood checks: about 100 sets);
+#: at 100 seeds that part alone takes about 3 minutes of one core.
+MAX_SEEDS = 100
+MAX_ROUNDS = 1000
+
+#: What tune writes: a joint_controller file whose first line says it was tuned.
+TUNED_FILE = FileKind('tune', 'tuned parameter file',
+                      first_line=re.compile(r'# joint_controller parameters: the \w+ law tuned '
+                                            r'on the simulated plant by$'))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,40 +76,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='the starting joint_controller file: the gains compared against '
                              'and every key not searched (default config/controllers/<law>.yaml)')
     parser.add_argument('--out', metavar='FILE', default=None,
-                        help='the tuned parameter file to write (default tuned_<law>.yaml)')
-    parser.add_argument('--budget-s', type=float, default=360.0, metavar='S',
+                        help='the tuned parameter file to write (default tuned_<law>.yaml); '
+                             'never a shipped file, nor a file tune did not write unless '
+                             '--force')
+    parser.add_argument('--force', action='store_true',
+                        help='write over --out even if it is not a file tune wrote')
+    parser.add_argument('--budget-s', type=number(above=0.0), default=360.0, metavar='S',
                         help='wall-time budget of the whole run (default 360)')
-    parser.add_argument('--seeds', type=int, default=10, metavar='N',
-                        help=f'search seeds {SEARCH_SEED_BASE}.. (default 10), each on a '
-                             'perturbed plant, in each arm configuration')
-    parser.add_argument('--validation-seeds', type=int, default=10, metavar='N',
-                        help=f'unseen seeds {VALIDATION_SEED_BASE}.. for the validation '
-                             '(default 10)')
-    parser.add_argument('--rounds', type=int, default=None, metavar='R',
-                        help='refinement rounds (default: as many as the budget allows); '
-                             'the file records the number run, to reproduce the search')
-    parser.add_argument('--search-seed', type=int, default=0, metavar='K',
+    parser.add_argument('--seeds', type=whole(1, MAX_SEEDS), default=10, metavar='N',
+                        help=f'search seeds {SEARCH_SEED_BASE}.. (default 10, at most '
+                             f'{MAX_SEEDS}), each on a perturbed plant, in each arm '
+                             'configuration')
+    parser.add_argument('--validation-seeds', type=whole(1, MAX_SEEDS), default=10,
+                        metavar='N', help=f'unseen seeds {VALIDATION_SEED_BASE}.. for the '
+                                          f'validation (default 10, at most {MAX_SEEDS})')
+    parser.add_argument('--rounds', type=whole(0, MAX_ROUNDS), default=None, metavar='R',
+                        help='refinement rounds (default: as many as the budget allows; at '
+                             f'most {MAX_ROUNDS}); the file records the number run, to '
+                             'reproduce the search')
+    parser.add_argument('--search-seed', type=SEED, default=0, metavar='K',
                         help='seed of the search itself (default 0)')
-    parser.add_argument('--duration', type=float, default=None, metavar='S',
-                        help='simulated seconds of each search run (default 164: two cycles)')
-    parser.add_argument('--validation-duration', type=float, default=None, metavar='S',
-                        help="simulated seconds of each validation run (default the "
-                             "maneuver's, 500)")
-
-
-def _refuse_target(out: Path, read: list[Path]) -> str:
-    """Return why ``out`` may not be written ('' if it may)."""
-    resolved = out.resolve()
-    try:
-        shipped = config_dir().resolve()
-    except ConfigError:
-        shipped = None
-    if shipped is not None and resolved.is_relative_to(shipped) and resolved.exists():
-        return (f'--out {out} is a shipped parameter file: write the tuned set to a new file '
-                '(and copy it into config/ by hand)')
-    if resolved in {p.resolve() for p in read}:
-        return f'--out {out} is a file this run reads'
-    return ''
+    parser.add_argument('--duration', type=number(above=0.0), default=None, metavar='S',
+                        help='simulated seconds of each search run (default 164: two cycles; '
+                             'more than 30)')
+    parser.add_argument('--validation-duration', type=number(above=0.0), default=None,
+                        metavar='S', help="simulated seconds of each validation run (default "
+                                          "the maneuver's, 500; more than 30)")
 
 
 def _shown(path: Path) -> str:
@@ -149,25 +159,19 @@ def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit status."""
     started = time.perf_counter()
     kind = args.controller
-    if args.seeds < 1 or args.validation_seeds < 1 or not args.budget_s > 0.0 or (
-            args.rounds is not None and args.rounds < 0):
-        print('spot-gripper tune: --seeds and --validation-seeds must be >= 1, --budget-s > 0, '
-              '--rounds >= 0', file=sys.stderr)
-        return 1
-    try:
-        plant_file = Path(args.plant) if args.plant else config_path('plant.yaml')
-        params_file = (Path(args.params) if args.params
-                       else config_path(f'controllers/{kind}.yaml'))
-        plant = load_plant_parameters(plant_file)
-        law, bypass = file_params(kind, params_file, JOINT)
-    except (ConfigError, OSError) as error:
-        print(f'spot-gripper tune: {error}', file=sys.stderr)
-        return 1
-    out = Path(args.out) if args.out else Path(f'tuned_{kind}.yaml')
-    refusal = _refuse_target(out, [plant_file, params_file])
-    if refusal:
-        print(f'spot-gripper tune: {refusal}', file=sys.stderr)
-        return 1
+    for option, value in (('--duration', args.duration),
+                          ('--validation-duration', args.validation_duration)):
+        if value is not None:
+            check_run_length(option, value, DT, start_s=load_maneuver().start_s,
+                             settle_s=SETTLE_S)
+    plant_file = Path(args.plant) if args.plant else config_path('plant.yaml')
+    params_file = (Path(args.params) if args.params
+                   else config_path(f'controllers/{kind}.yaml'))
+    plant = load_plant_parameters(plant_file)
+    law, bypass = file_params(kind, params_file, JOINT)
+    out_path = Path(args.out) if args.out else Path(f'tuned_{kind}.yaml')
+    out = OutputFile(out_path, TUNED_FILE, option='--out', force=args.force,
+                     reads=[plant_file, params_file])
 
     def progress(line: str) -> None:
         if not args.json:
@@ -207,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
                + (f' --duration {args.duration:g}' if args.duration else '')
                + (f' --validation-duration {args.validation_duration:g}'
                   if args.validation_duration else '')
-               + f' --out {out}')
+               + f' --out {out_path}')
     record = {
         'controller': kind, 'command': command, 'commit': _commit(),
         'plant_file': _shown(plant_file),
@@ -235,13 +239,10 @@ def run(args: argparse.Namespace) -> int:
                               for arm, s in cases_.items()}
                        for name, cases_ in validation.items()},
     }
-    try:
-        text = _tuned_file(params_file, kind, tuned_gains, record, validation)
-    except ConfigError as error:
-        print(f'spot-gripper tune: {error}', file=sys.stderr)
-        return 1
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text, encoding='utf-8')
+    text = _tuned_file(params_file, kind, tuned_gains, record, validation)
+    with staged(out):
+        assert out.staging is not None
+        out.staging.write_text(text, encoding='utf-8')
     if args.json:
         print(json.dumps(json_safe(record), indent=2))
         return 0
@@ -256,7 +257,7 @@ def run(args: argparse.Namespace) -> int:
           ', per-trial mean ± std; "mean traj." is the paper\'s reading (the trials\' mean '
           'trajectory)')
     print('\n'.join(table(validation)))
-    print(f'\nwrote {out} ({found.evaluated} sets scored, {found.rounds} rounds, '
+    print(f'\nwrote {out_path} ({found.evaluated} sets scored, {found.rounds} rounds, '
           f'{elapsed:.0f} s); tuned gains are a starting point for the hardware, found on a '
           'model')
     return 0
