@@ -456,21 +456,21 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
         counters={key: value[back] for key, value in counters.items()})
 
 
-#: The most trial-samples :func:`run_batches` runs at once: about 200 MB of signals and work
-#: arrays (``bench/batch_campaign.py --memory`` prints the figure per trial-sample).
-BATCH_TRIAL_SAMPLES = 2_000_000
+#: The memory :func:`run_batches` gives one slice of trials. What one trial costs a batch
+#: (measured, ``bench/cli_memory.py``): about 600 kB whatever its length (the plant's schedule
+#: and noise, 2048 samples ahead), plus 30 bytes a sample (100 recording every signal).
+BATCH_BYTES = 200 * 2 ** 20
 
 
 def run_batches(trials: Sequence[Trial], duration: float, dt: float = 0.02,
-                record: bool = True, max_trial_samples: int = BATCH_TRIAL_SAMPLES
-                ) -> Iterator[tuple[int, BatchResult]]:
+                record: bool = True) -> Iterator[tuple[int, BatchResult]]:
     """Yield ``(first, batch)``: :func:`run_batch` on consecutive slices of ``trials``.
 
-    Each slice holds as many trials as fit in ``max_trial_samples`` (at least one), so a
-    caller that reduces each batch before the next holds that much whatever the trial count.
+    Each slice holds as many trials as fit in :data:`BATCH_BYTES` (at least one), so a caller
+    that reduces each batch before the next holds about that much whatever the trial count.
     """
     steps = int(round(duration / dt)) + 1
-    size = max(1, max_trial_samples // steps)
+    size = max(1, BATCH_BYTES // (600_000 + steps * (100 if record else 30)))
     for first in range(0, len(trials), size):
         yield first, run_batch(trials[first:first + size], duration, dt, record)
 

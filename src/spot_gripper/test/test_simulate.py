@@ -9,7 +9,7 @@ import pytest
 from spot_gripper.analysis.metrics import METRIC_NAMES
 from spot_gripper.cli import main
 from spot_gripper.plant_parameters import load_plant_parameters
-from spot_gripper.simulation import run_closed_loop
+from spot_gripper.simulation import finite_or_none, run_closed_loop, run_trials
 from spot_gripper.topics import CONTROLLERS
 
 #: The paper's cases (Sec. V.B.1): the static arms run the hold maneuver, the moving arm the sine.
@@ -111,6 +111,23 @@ def test_simulate_runs_trials_and_prints_a_table(capsys):
     assert [trial['seed'] for trial in document['per_trial']] == [0, 1]
     assert document['metrics_std']['rms_error_deg'] > 0.0
     assert document['metrics']['steady_state_error_deg'] is None  # sine: no steady phase
+
+
+def test_simulate_runs_its_trials_one_at_a_time_and_says_how_far_it_is(monkeypatch, capsys):
+    from spot_gripper.commands import simulate
+    monkeypatch.setattr(simulate, 'PROGRESS_EVERY_S', 0.0)   # a line after every trial
+    assert main(['simulate', '--controller', 'pid', '--duration', '40', '--trials', '3',
+                 '--seed', '7', '--json']) == 0
+    captured = capsys.readouterr()
+    progress = captured.err.splitlines()
+    assert [line.split(',')[0] for line in progress] == ['simulate: 1/3 trials',
+                                                         'simulate: 2/3 trials']
+    assert all(line.endswith(' s left') for line in progress)
+    document = json.loads(captured.out)
+    runs, summary = run_trials('pid', 'straight', 'hold', trials=3, seed=7, duration=40.0)
+    assert document['mean_trajectory'] == finite_or_none(summary['mean_trajectory'])
+    assert [trial['rms_error_deg'] for trial in document['per_trial']] == [
+        run.metrics['rms_error_deg'] for run in runs]
 
 
 def test_simulate_reports_a_bad_parameter_file(tmp_path, capsys):

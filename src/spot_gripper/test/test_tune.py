@@ -7,6 +7,7 @@ import re
 import numpy as np
 import pytest
 
+from spot_gripper import batch
 from spot_gripper.analysis.metrics import batch_error_metrics, tracking_metrics
 from spot_gripper.batch import Trial, file_params, run_batch
 from spot_gripper.cli import main
@@ -22,6 +23,7 @@ from spot_gripper.tuning import (
     Tuner,
     perturbed_plant,
     scenarios,
+    validate,
 )
 
 
@@ -118,3 +120,29 @@ def test_tune_never_writes_over_a_shipped_file(capsys):
     error = capsys.readouterr().err.strip()
     assert len(error.splitlines()) == 1 and 'shipped' in error
     assert shipped.read_bytes() == before
+
+
+def test_scoring_and_validating_in_slices_gives_what_one_batch_gives(monkeypatch):
+    # tune holds one slice of trials at a time (batch.BATCH_BYTES), whatever --seeds
+    law, bypass = file_params('pid')
+    tuner = Tuner('pid', law, bypass, duration_s=40.0)
+    cases = scenarios(load_plant_parameters(), [100, 101])
+    sets = [tuner.starting_gains(), {**tuner.starting_gains(), 'kp': 1.0}]
+    plant = load_plant_parameters()
+    whole = tuner.evaluate(sets, cases), validate('pid', {'a': law}, bypass, plant, [5, 6], 40.0)
+    monkeypatch.setattr(batch, 'BATCH_BYTES', 3 * (600_000 + 2001 * 100))  # 3 trials a slice
+    sliced = tuner.evaluate(sets, cases), validate('pid', {'a': law}, bypass, plant, [5, 6], 40.0)
+    # the same to rounding (a slice's arrays have another layout, so sums run in another order)
+    for one, other in zip(whole[0], sliced[0], strict=True):
+        assert one.reason == other.reason
+        assert one.objective == pytest.approx(other.objective, rel=1e-9)
+        assert one.worst == pytest.approx(other.worst, rel=1e-9)
+    assert flat(whole[1]) == pytest.approx(flat(sliced[1]), rel=1e-9, nan_ok=True)
+
+
+def flat(tree, prefix=''):
+    """Return a nested mapping's numbers as one ``{dotted key: float}``."""
+    if isinstance(tree, dict):
+        return {k: v for key, value in tree.items() for k, v in flat(value, f'{prefix}{key}.'
+                                                                     ).items()}
+    return {prefix: float(tree)}

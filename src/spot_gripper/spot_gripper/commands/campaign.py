@@ -106,7 +106,7 @@ class CaseResult:
 
 #: The most trial-samples a campaign holds (cases x trials x samples per trial): it keeps
 #: every trial's signals until its figures (the 3-sigma band) and bags are written, at about
-#: 100 bytes a trial-sample (``bench/batch_campaign.py --memory``): some 600 MB. The paper's
+#: 100 bytes a trial-sample (``bench/cli_memory.py``): some 600 MB. The paper's
 #: campaign (12 cases x 5 trials x 500 s) is a quarter of it.
 MAX_TRIAL_SAMPLES = 6_000_000
 DT = 0.02    # s, the paper's 50 Hz
@@ -117,7 +117,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's arguments."""
     parser.add_argument('--trials', type=whole(1), default=5, metavar='N',
                         help='trials per case, seeds K, K+1, ... (default 5, as the paper; '
-                             f'cases x trials x samples at most {MAX_TRIAL_SAMPLES:,}: 20 '
+                             f'cases x trials x samples at most {MAX_TRIAL_SAMPLES:,}: 19 '
                              'trials of the 12 cases at 500 s)')
     parser.add_argument('--out', default='campaign_results', metavar='DIR',
                         help='where report.md, the CSV files and figures go '
