@@ -4,7 +4,8 @@ Every subcommand lives in its own module under :mod:`spot_gripper.commands` and 
 ``--json`` to print one JSON object instead of a table. A subcommand whose part is not built
 yet says so and exits with status 2. Only the chosen subcommand's module is imported (the
 list of subcommands and ``--help`` import none), so a command starts without loading what
-the others need (plotting, bags, ROS messages).
+the others need (plotting, bags, ROS messages). How a command fails (one line, the exit
+status) is :func:`main`'s; how it writes, :mod:`spot_gripper.commands.outputs`'.
 """
 
 import argparse

@@ -17,6 +17,13 @@ Writes into ``--out``:
 The values reported for a case are those of the trials' mean trajectory, as the paper's
 figures show the mean of five trials; the spread is the standard deviation of the per-trial
 values. Degrees and seconds.
+
+``--out`` follows :mod:`spot_gripper.commands.outputs`: the folder is built beside its target
+and replaces it when everything is written, and only a new, empty or earlier campaign's
+folder is replaced, so an interrupted campaign leaves the earlier report as it was. Every
+trial's signals are held until then (for the figures' 3-sigma band and the bags), so a
+campaign of more than :data:`MAX_TRIAL_SAMPLES` trial-samples is refused, naming how many
+trials fit.
 """
 
 import argparse

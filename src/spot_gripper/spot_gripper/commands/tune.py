@@ -8,7 +8,11 @@ from ``--params``) on seeds it never searched; prints the table and writes ``--o
 ``joint_controller`` parameter file like ``--params`` with the tuned values and, of the
 laws' sections, only the tuned law's (the others take their defaults), its header recording
 the command, the commit, the plant file's hash, the seeds, the objective and the validation
-figures. It never writes over a shipped file or the files it read.
+figures. ``--out`` follows :mod:`spot_gripper.commands.outputs`: checked before the search,
+never a shipped file or a file the run reads, a file tune did not write only with
+``--force``, and written whole once the validation is done (Ctrl-C leaves it as it was).
+The search's trials run in slices of bounded memory (:func:`spot_gripper.batch.run_batches`);
+``--seeds`` and ``--validation-seeds`` are at most :data:`MAX_SEEDS`.
 
 The tuned gains are found on a model: they are a starting point for the hardware, to be
 checked on the robot (``experiment``, ``analyze``), not a result. ``--plant`` takes the file
