@@ -97,11 +97,13 @@ def main(argv: list[str] | None = None) -> int:
     """
     words = sys.argv[1:] if argv is None else list(argv)
     chosen = next((word for word in words if not word.startswith('-')), None)
-    args = build_parser(chosen if chosen in COMMANDS else None).parse_args(words)
-    name = f'spot-gripper {args.command}'
+    if chosen not in COMMANDS:
+        chosen = None
+    name = f'spot-gripper {chosen}' if chosen else 'spot-gripper'
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _stop) if in_main_thread else None
     try:
+        args = build_parser(chosen).parse_args(words)
         return int(args.handler(args) or 0)
     except OptionError as error:
         print(f'{name}: {error} (see {name} --help)', file=sys.stderr)

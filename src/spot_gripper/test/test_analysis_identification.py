@@ -89,6 +89,16 @@ def test_identify_on_a_bag_without_commands_names_the_topic(tmp_path, capsys):
     assert 'actuator_bank/command' in error and 'Traceback' not in error
 
 
+def test_identify_on_a_window_with_no_samples_says_where_the_run_is(tmp_path, capsys):
+    bag = write_joint_run(tmp_path / 'run', 'left_proximal', T, COMMAND, COMMAND,
+                          command=COMMAND)
+    assert main(['identify', str(bag), '--joint', 'left_proximal', '--start', '1000',
+                 '--out', str(tmp_path / 'out')]) == 1
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and '--start 1000' in error and 'spans' in error
+    assert not (tmp_path / 'out').exists()
+
+
 def test_identify_writes_the_fit_into_a_copy_of_the_plant_file(tmp_path, capsys):
     from spot_gripper.config import config_path
     from spot_gripper.plant_parameters import load_plant_parameters

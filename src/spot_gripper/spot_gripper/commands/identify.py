@@ -111,6 +111,10 @@ def run(args: argparse.Namespace) -> int:
     keep = (np.isfinite(data.command) & np.isfinite(data.measured)
             & (data.t >= args.start) & (data.t <= args.end))
     t, command, measured = data.t[keep], data.command[keep], data.measured[keep]
+    if not t.size:
+        raise CommandError(f'{args.bag}: no sample with both a command and a measurement '
+                           f'between --start {args.start:g} s and --end {args.end:g} s (the '
+                           f'run spans {data.t[0]:.1f} to {data.t[-1]:.1f} s)')
     increasing = np.concatenate([[True], np.diff(t) > 0.0])  # drop repeated frames
     t, command, measured = t[increasing], command[increasing], measured[increasing]
     try:
