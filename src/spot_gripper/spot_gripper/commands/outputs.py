@@ -132,7 +132,8 @@ class _Output:
         self._made_parents: list[Path] = []
         shipped = _shipped(self.target)
         if shipped is not None:
-            raise CommandError(f'{option} {self.shown} is in the shipped parameter files '
+            where = 'is in' if self.target.is_relative_to(shipped) else 'holds'
+            raise CommandError(f'{option} {self.shown} {where} the shipped parameter files '
                                f'({shipped}), which no command writes: write to another path '
                                '(and copy the result there by hand)')
         _check_folder_writable(self.target.parent, f'{option} {self.shown}')
