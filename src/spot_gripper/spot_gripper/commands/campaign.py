@@ -113,7 +113,7 @@ class CaseResult:
 
 #: The most trial-samples a campaign holds (cases x trials x samples per trial): it keeps
 #: every trial's signals until its figures (the 3-sigma band) and bags are written, at about
-#: 100 bytes a trial-sample (``bench/cli_memory.py``): some 600 MB. The paper's
+#: 90 bytes a trial-sample (``bench/cli_memory.py``): some 550 MB. The paper's
 #: campaign (12 cases x 5 trials x 500 s) is a quarter of it.
 MAX_TRIAL_SAMPLES = 6_000_000
 DT = 0.02    # s, the paper's 50 Hz
