@@ -72,3 +72,31 @@ def test_a_file_that_does_not_apply_to_the_node_stops_it_naming_the_file(tmp_pat
     output = process.output()
     assert status == 1, output
     assert str(path) in output and 'Traceback' not in output
+
+
+def test_a_command_line_value_a_file_would_hide_or_a_bad_file_stops_the_node(tmp_path):
+    # rcl keeps one value per type: with the file's integer port, -p udp.port:=abc would be
+    # dropped without a word; a YAML alias bomb would be expanded by a reader that takes it.
+    bomb = tmp_path / 'bomb.yaml'
+    bomb.write_text('/**:\n  ros__parameters:\n    a: &a {x: 1, y: 1}\n    b: {p: *a, q: *a}\n')
+    cases = [
+        ('phasespace_bridge', [config_dir() / 'phasespace_bridge.yaml'], ['-p', 'udp.port:=abc'],
+         "parameter 'udp.port': -p udp.port:=abc (type string) did not apply"),
+        ('actuator_bank', [config_dir() / 'actuator_bank.yaml'],
+         ['-p', 'command_timeout:=never'],
+         "parameter 'command_timeout': -p command_timeout:=never (type string) did not apply"),
+        ('phasespace_bridge', [bomb], [], f'{bomb}, line 4: YAML aliases (*a) are not read'),
+    ]
+    processes = [NodeProcess(name, ros_arguments(params_files=files) + extra,
+                             log_dir=tmp_path / str(i)).start()
+                 for i, (name, files, extra, _) in enumerate(cases)]  # started together
+    try:
+        statuses = [process.wait(TIMEOUT) for process in processes]
+    finally:
+        for process in processes:
+            process.stop()
+    for process, status, (name, _, _, message) in zip(processes, statuses, cases, strict=True):
+        output = process.output()
+        assert status == 1, output
+        assert f'[{name}] cannot start: {message}' in output, output
+        assert 'Traceback' not in output

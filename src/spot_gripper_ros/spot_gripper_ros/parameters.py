@@ -7,13 +7,16 @@ typo, which rclpy would silently ignore) or a bad value stops the node naming th
 number is accepted for a float parameter (YAML writes ``1`` for ``1.0``), and the defaults
 are the schema's. At run time it coerces, validates and applies ``ros2 param set`` the same
 way, refusing read-only keys. :func:`check_parameter_files_applied` checks that a parameter
-file given at start-up applied at all.
+file given at start-up applied at all, and that no ``-p`` value was hidden by a file's value
+of another type (:func:`check_command_line_applied`); :func:`load_parameter_files` reads the
+files first, as the project's tools read them (``spot_gripper.config.load_yaml``).
 
 rclpy keeps the parameters given at start-up only in a private attribute
 (``Node._parameter_overrides``; it has no public accessor), read here and nowhere else.
 """
 
 from collections.abc import Callable, Mapping, Sequence, Set
+from dataclasses import dataclass
 import sys
 from typing import Any
 
@@ -28,7 +31,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from spot_gripper.config import ConfigError, flatten, load_yaml
+from spot_gripper.config import ConfigError, load_yaml, parameter_sections, parse_yaml
 from spot_gripper.schema import NodeSchema, ParamSpec
 
 
@@ -160,13 +163,23 @@ class DeclaredParameters:
             self._apply(changed, updated)
 
 
-def ros_argument_sources(argv: Sequence[str]) -> tuple[list[str], set[str]]:
-    """Return the ``--params-file`` paths and the ``-p`` parameter names in ``argv``.
+@dataclass(frozen=True)
+class CommandLineParameter:
+    """One ``-p [node:]name:=value`` of the command line: the node it names, the value text."""
 
+    node: str
+    value: str
+
+
+def ros_argument_sources(argv: Sequence[str]
+                         ) -> tuple[list[str], dict[str, CommandLineParameter]]:
+    """Return the ``--params-file`` paths and the ``-p`` parameters in ``argv``.
+
+    The parameters are ``{name: CommandLineParameter}``, the last ``-p`` of a name counting.
     Only the ``--ros-args`` part counts (up to ``--`` or the next ``--ros-args``).
     """
     files: list[str] = []
-    names: set[str] = set()
+    parameters: dict[str, CommandLineParameter] = {}
     in_ros_args = False
     items = list(argv)
     for i, item in enumerate(items):
@@ -178,37 +191,76 @@ def ros_argument_sources(argv: Sequence[str]) -> tuple[list[str], set[str]]:
             if item == '--params-file':
                 files.append(items[i + 1])
             elif item in ('-p', '--param'):
-                names.add(items[i + 1].split(':=', 1)[0].rsplit(':', 1)[-1])
-    return files, names
+                rule, _, value = items[i + 1].partition(':=')
+                node, _, name = rule.rpartition(':')
+                parameters[name] = CommandLineParameter(node, value)
+    return files, parameters
 
 
 def load_parameter_files(files: Sequence[str]) -> dict[str, set[str]]:
     """Return ``{file: its parameter names}``; raise :class:`ConfigError` naming a bad file.
 
-    Checked before rclpy reads them, so a missing file or one that is not a YAML mapping of
-    ``ros__parameters`` sections is one line naming the file, not an RCLError traceback.
+    Checked before rclpy reads them, so a missing file, one that is not a YAML mapping of
+    ``ros__parameters`` sections, or one rcl would read otherwise than the project's tools
+    (``config.load_yaml``: an alias, a key twice, an oversized file) is one line naming the
+    file, not an RCLError traceback or a node on other values than the tools.
     """
-    keys = {}
-    for path in files:
-        document = load_yaml(path)
-        names: set[str] = set()
-        for key, entry in document.items():
-            if not isinstance(entry, Mapping) or not isinstance(
-                    entry.get('ros__parameters'), Mapping):
-                raise ConfigError(f'{path}: {key}: expected a "ros__parameters" mapping')
-            names |= set(flatten(entry['ros__parameters']))
-        keys[path] = names
-    return keys
+    return {path: {name for _, params in parameter_sections(load_yaml(path), path)
+                   for name in params}
+            for path in files}
+
+
+def _type_name(value: Any) -> str:
+    """Return the ROS parameter type of a value in words (``integer``, ``string array``)."""
+    if isinstance(value, list):
+        return f'{_type_name(value[0])} array' if value else 'empty array'
+    return {bool: 'boolean', int: 'integer', float: 'double', str: 'string'}.get(
+        type(value), type(value).__name__)
+
+
+def _names_node(prefix: str, node: Node) -> bool:
+    """Return whether the ``node:`` prefix of a ``-p`` names ``node`` (its name or FQN)."""
+    return prefix.lstrip('/') in (node.get_name(), node.get_fully_qualified_name().lstrip('/'))
+
+
+def check_command_line_applied(node: Node,
+                               command_line: Mapping[str, CommandLineParameter]) -> None:
+    """Raise :class:`ConfigError` naming a ``-p`` value that a parameter file's value hid.
+
+    rcl keeps one value per type for a parameter, and rclpy takes the first type it finds
+    (boolean, integer, double, string, then the arrays): ``--params-file`` with ``udp.port:
+    5000`` and ``-p udp.port:=abc`` starts the node on 5000 without a word. A ``-p`` that
+    reached the node must have reached it with its own type.
+    """
+    received = start_up_values(node)
+    for name, given in command_line.items():
+        if name not in received or (given.node and not _names_node(given.node, node)):
+            continue
+        try:
+            wanted = parse_yaml(given.value, f'-p {name}:={given.value}')
+        except ConfigError:
+            continue  # rcl refused it already, or took it as text
+        if wanted == [] or _type_name(wanted) == _type_name(received[name]):
+            continue
+        raise ConfigError(
+            f'parameter {name!r}: -p {name}:={given.value} (type {_type_name(wanted)}) did not '
+            f'apply: a parameter file gives it {received[name]!r} (type '
+            f'{_type_name(received[name])}), and rcl keeps that value when the types differ; '
+            'give both the same type')
 
 
 def check_parameter_files_applied(node: Node, file_keys: Mapping[str, set[str]],
-                                  command_line: Set[str] = frozenset()) -> None:
-    """Raise :class:`ConfigError` naming a parameter file none of whose keys reached ``node``.
+                                  command_line: Mapping[str, CommandLineParameter]
+                                  | Set[str] = frozenset()) -> None:
+    """Raise :class:`ConfigError` naming a parameter file or a ``-p`` that did not apply.
 
     A file keyed for another node name or namespace (or with a typo in the key) is ignored by
-    rcl without a word; the node would run on its defaults. ``command_line`` are the names
-    given with ``-p``, which do not count as coming from the file.
+    rcl without a word; the node would run on its defaults. ``command_line`` are the ``-p``
+    parameters (:func:`ros_argument_sources`), which do not count as coming from the file and
+    must have kept their type (:func:`check_command_line_applied`).
     """
+    if isinstance(command_line, Mapping):
+        check_command_line_applied(node, command_line)
     received = set(start_up_values(node)) - set(command_line)
     for path, names in file_keys.items():
         if names and not names & received:

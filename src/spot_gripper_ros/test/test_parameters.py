@@ -1,13 +1,19 @@
-"""Declaring a node's parameters from its schema: start-up and run-time checks on a real node."""
+"""Declaring a node's parameters from its schema: start-up and run-time checks on a real node.
+
+And a parameter file as rcl gives it to a real node, beside what the project's tools read from
+it (``spot_gripper.config``): the same values, with the same types and precedence.
+"""
+
+import math
 
 import pytest
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from spot_gripper.config import ConfigError
+from spot_gripper.config import ConfigError, flatten, load_yaml, node_parameters
 from spot_gripper.schema import NodeSchema, ParamSpec
-from spot_gripper_ros.parameters import DeclaredParameters
+from spot_gripper_ros.parameters import DeclaredParameters, start_up_values
 
 SCHEMA = NodeSchema('schema_node', {
     'joints': ParamSpec('strings', ['a'], 'joints', choices=('a', 'b'), read_only=True),
@@ -101,3 +107,57 @@ def test_an_empty_list_is_declared_with_its_type(context):
         assert node.describe_parameter('markers').type == Parameter.Type.INTEGER_ARRAY.value
     finally:
         node.destroy_node()
+
+
+# --- a parameter file as rcl reads it, and as the project's tools read it ---------------------
+
+def rcl_values(context, path, name='maneuver', namespace=None):
+    """Return what a real rcl node named ``name`` is given by the file ``path``."""
+    node = Node(name, namespace=namespace, context=context, use_global_arguments=False,
+                cli_args=['--ros-args', '--params-file', str(path)])
+    try:
+        return start_up_values(node)
+    finally:
+        node.destroy_node()
+
+
+# Plain scalars where PyYAML's typing and rcl's differ, and what rcl gives for them.
+SCALARS = [('1e-3', 0.001), ('5.', 5.0), ('08', 8.0), ('017', 15), ('0x1f', 31), ('y', True),
+           ('Off', False), ('1_000', '1_000'), ('1:30', '1:30'), ('null', 'null'),
+           ('1e999', '1e999'), ('99999999999999999999', 1e20), ("'5'", '5'), ('!!str 5', '5'),
+           ('.inf', math.inf), ('-.Inf', -math.inf), ('Infinity', math.inf), ('abc', 'abc')]
+
+# Files with several sections for one node, in every order: rcl applies them in the order their
+# names first appear, so the tools must too.
+LAYOUTS = {
+    'own name above the wildcard': 'maneuver:\n  ros__parameters: {a: 1, b: 1}\n'
+                                   '/**:\n  ros__parameters: {a: 2, c: {d: 2}}\n',
+    'wildcard above the own name': '/**:\n  ros__parameters: {a: 2, c: {d: 2}}\n'
+                                   'maneuver:\n  ros__parameters: {a: 1, b: 1}\n',
+    'with and without the slash': '/maneuver:\n  ros__parameters: {a: 3}\n'
+                                  'maneuver:\n  ros__parameters: {a: 1, b: 1}\n'
+                                  '/**:\n  ros__parameters: {b: 2}\n',
+    'nested and one-level wildcards': '/*:\n  ros__parameters: {a: 5, e: 5}\n'
+                                      '/**:\n  maneuver:\n    ros__parameters: {a: 6}\n'
+                                      'other:\n  ros__parameters: {a: 7}\n',
+}
+
+
+@pytest.mark.parametrize('layout', LAYOUTS)
+def test_the_tools_read_a_file_with_the_precedence_a_real_node_applies(context, tmp_path,
+                                                                       layout):
+    path = tmp_path / 'sections.yaml'
+    path.write_text(LAYOUTS[layout])
+    node_values = rcl_values(context, path)
+    assert flatten(node_parameters(load_yaml(path), 'maneuver')) == node_values
+
+
+def test_scalars_are_typed_as_a_real_node_types_them(context, tmp_path):
+    path = tmp_path / 'scalars.yaml'
+    path.write_text('/**:\n  ros__parameters:\n' + ''.join(
+        f'    k{i}: {text}\n' for i, (text, _) in enumerate(SCALARS)))
+    node_values = rcl_values(context, path)
+    tool_values = flatten(node_parameters(load_yaml(path), 'maneuver'))
+    for i, (text, value) in enumerate(SCALARS):
+        assert type(node_values[f'k{i}']) is type(tool_values[f'k{i}']) is type(value), text
+        assert node_values[f'k{i}'] == tool_values[f'k{i}'] == value, text
