@@ -129,11 +129,15 @@ def rcl_scalar(text: str) -> bool | int | float | str:
 
 
 class _Builder:
-    """Builds the value of one YAML text from its parser events, within bounds, as rcl reads it."""
+    """Builds the value of one YAML text from its parser events, within bounds, as rcl reads it.
 
-    def __init__(self, parser: Any, source: str) -> None:
+    With ``rcl`` false it only checks the bounds (aliases, depth, values) and builds nothing.
+    """
+
+    def __init__(self, parser: Any, source: str, rcl: bool = True) -> None:
         self.parser = parser
         self.source = source
+        self.rcl = rcl
         self.values = 0
 
     def fail(self, event: Any, reason: str) -> ConfigError:
@@ -177,7 +181,7 @@ class _Builder:
                 raise self.fail(key_event, 'a key must be a plain name, not a mapping, a '
                                 'sequence or an alias')
             key = key_event.value
-            if key in mapping:
+            if key in mapping and self.rcl:
                 raise self.fail(key_event, f'key {key!r} is given twice in one mapping (rcl '
                                 'would merge the two): give it once')
             mapping[key] = self.value(self.parser.get_event(), depth + 1)
@@ -185,6 +189,8 @@ class _Builder:
         return mapping
 
     def scalar(self, event: Any, top: bool) -> Any:
+        if not self.rcl:
+            return None
         if event.tag not in (None, '!', _STRING_TAG):
             raise self.fail(event, f'tag {event.tag} is not read (rcl ignores tags)')
         if event.tag == _STRING_TAG or event.style in ("'", '"'):
@@ -196,19 +202,23 @@ class _Builder:
         return rcl_scalar(event.value)
 
 
-def parse_yaml(text: str, source: str = 'the text', max_bytes: int = MAX_YAML_BYTES) -> Any:
+def parse_yaml(text: str, source: str = 'the text', max_bytes: int = MAX_YAML_BYTES,
+               rcl: bool = True) -> Any:
     """Return the value of a YAML text read as rcl reads a parameter file (see the module).
 
+    With ``rcl`` false (a file that is not a parameter file: a bag's ``metadata.yaml``), the
+    same bounds hold but scalars are typed as YAML types them (PyYAML's safe loader).
     Raises :class:`ConfigError` naming ``source`` (and the line) for text that is not YAML,
     is longer than ``max_bytes``, or holds what rcl does not read.
     """
     size = len(text.encode('utf-8', errors='replace'))
     if size > max_bytes:
-        raise ConfigError(f'{source}: {size} bytes, more than the {max_bytes} a parameter file '
-                          'may hold')
+        raise ConfigError(f'{source}: {size} bytes, more than the {max_bytes} read from such a '
+                          'file')
     parser = _Parser(text)
     try:
-        return _Builder(parser, source).document()
+        value = _Builder(parser, source, rcl).document()
+        return value if rcl else yaml.load(text, Loader=_Parser)  # a safe loader
     except yaml.YAMLError as error:
         raise ConfigError(f'{source} is not valid YAML: {" ".join(str(error).split())}'
                           ) from error
@@ -225,7 +235,8 @@ def read_yaml_text(path: str | os.PathLike, max_bytes: int = MAX_YAML_BYTES) -> 
     except OSError as error:
         raise ConfigError(f'cannot read {path}: {error.strerror}') from error
     if len(data) > max_bytes:
-        raise ConfigError(f'{path}: more than the {max_bytes} bytes a parameter file may hold')
+        raise ConfigError(f'{path}: more than the {max_bytes} bytes read from such a file '
+                          '(refused unread)')
     try:
         return data.decode('utf-8')
     except UnicodeDecodeError as error:

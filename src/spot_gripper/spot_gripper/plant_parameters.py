@@ -11,16 +11,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 import math
 import os
-from pathlib import Path
 from typing import Any
-
-import yaml
 
 from spot_gripper.config import (
     ConfigError,
     config_path,
     load_yaml,
     node_parameters,
+    parse_yaml,
+    read_yaml_text,
     reject_unknown,
     require,
 )
@@ -315,9 +314,8 @@ def plant_text_with_cstm(path: str | os.PathLike, arm: str, cstm: BoucWenParamet
     if arm not in ('straight', 'bent'):
         raise ConfigError(f"the CSTM is fitted for the straight or the bent arm, not {arm!r}")
     values = {key: float(value) for key, value in cstm.as_dict().items()}
-    text = header + replace_values(Path(path).read_text(encoding='utf-8'), ('plant', arm),
-                                   values, str(path))
-    document = yaml.safe_load(text)
+    text = header + replace_values(read_yaml_text(path), ('plant', arm), values, str(path))
+    document = parse_yaml(text, str(path))
     section_params = node_parameters(document, node_name, str(path))
     check = plant_parameters_from_mapping(section_params.get('plant', {}))
     if getattr(check, arm).cstm != cstm:

@@ -45,7 +45,8 @@ def test_a_file_larger_than_a_parameter_file_is_refused_unread(tmp_path):
         for i in range(MAX_YAML_BYTES // 10):
             stream.write(f'    k{i}: {i}\n')
     assert path.stat().st_size > MAX_YAML_BYTES
-    with pytest.raises(ConfigError, match=f'more than the {MAX_YAML_BYTES} bytes'):
+    with pytest.raises(ConfigError, match=f'more than the {MAX_YAML_BYTES} bytes read from such '
+                       'a file'):
         load_yaml(path)
 
 

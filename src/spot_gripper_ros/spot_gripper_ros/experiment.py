@@ -69,7 +69,7 @@ def _save_parameters(path: Path, case: str, seed: int, nodes) -> None:
     document = {'case': case, 'seed': seed, 'nodes': {
         node.executable: {
             'parameters': node.parameters,
-            'params_files': {str(f): yaml.safe_load(Path(f).read_text())
+            'params_files': {str(f): load_yaml(f)
                              for f in node.params_files}}
         for node in nodes}}
     path.write_text(yaml.safe_dump(document, sort_keys=False))
