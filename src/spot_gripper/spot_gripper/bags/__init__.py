@@ -1,11 +1,13 @@
 """Reading and writing rosbag2 bags (MCAP and sqlite3) without a ROS install.
 
-Bags are read and written with ``rosbags`` and the ROS 2 Jazzy type store, so a bag written
-here is what ``ros2 bag play`` on Jazzy reads (metadata version 9), and a bag made by
-``ros2 bag record`` (either storage) reads here the same. Four parts:
+Bags are read with ``rosbags`` and written by :mod:`~spot_gripper.bags.writer`, with the
+ROS 2 Jazzy type store, so a bag written here is what ``ros2 bag play`` on Jazzy reads
+(metadata version 9), and a bag made by ``ros2 bag record`` (either storage) reads here the
+same. Four parts:
 
-- :mod:`~spot_gripper.bags.storage`: :class:`BagWriter`, message by message, with the
-  metadata as rosbag2 Jazzy writes it, on disk from the start;
+- :mod:`~spot_gripper.bags.writer`: :class:`BagWriter`, message by message, with the
+  metadata as rosbag2 Jazzy writes it, on disk from the start, and a bag that reads back
+  even when the disk fills (the MCAP file itself: :mod:`~spot_gripper.bags.mcap_writer`);
 - :mod:`~spot_gripper.bags.reading`: :class:`BagReader` (:func:`iter_messages` yields
   :class:`BagMessage`: topic, type, receive time, decoded message);
 - :mod:`~spot_gripper.bags.runs`: the project's JointState topics as numpy arrays
@@ -43,8 +45,8 @@ from spot_gripper.bags.storage import (
     STORAGES,
     BagError,
     BagMessage,
-    BagWriter,
 )
+from spot_gripper.bags.writer import BagWriter
 
 __all__ = [
     'STORAGES', 'BagError', 'BagMessage', 'BagReader', 'BagSource', 'BagWriter', 'JointRun',

@@ -2,22 +2,31 @@
 
 An MCAP file is the magic, then records: an opcode byte, the body's length (uint64, little
 endian) and the body. In a body, integers are little endian, a string is its byte length
-(uint32) and UTF-8 bytes, and a map is its byte length (uint32) and key/value string pairs
-(https://mcap.dev/spec). A chunk's body holds further records, compressed or not.
+(uint32) and UTF-8 bytes, and a map is its byte length (uint32) and key/value pairs
+(https://mcap.dev/spec). A chunk's body holds further records, compressed or not. The
+``*_record`` functions encode the records the bag writer (:mod:`.mcap_writer`) writes; the
+``parse_*`` functions read the ones the recovery needs.
 """
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 
 MAGIC = b'\x89MCAP0\r\n'
 
 # Opcodes of the records used here.
 HEADER = 0x01
+FOOTER = 0x02
 SCHEMA = 0x03
 CHANNEL = 0x04
 MESSAGE = 0x05
 CHUNK = 0x06
+MESSAGE_INDEX = 0x07
+CHUNK_INDEX = 0x08
+STATISTICS = 0x0B
 METADATA = 0x0C
+METADATA_INDEX = 0x0D
+SUMMARY_OFFSET = 0x0E
+DATA_END = 0x0F
 
 _LENGTH = 8  # bytes of a record's body length
 
@@ -46,6 +55,98 @@ def metadata_record(name: str, pairs: Mapping[str, str]) -> bytes:
     """Return a Metadata record: a name and a map."""
     body = encode_pairs(pairs)
     return encode_record(METADATA, encode_string(name) + len(body).to_bytes(4, 'little') + body)
+
+
+def _u16(value: int) -> bytes:
+    return value.to_bytes(2, 'little')
+
+
+def _u32(value: int) -> bytes:
+    return value.to_bytes(4, 'little')
+
+
+def _u64(value: int) -> bytes:
+    return value.to_bytes(8, 'little')
+
+
+def header_record(profile: str, library: str) -> bytes:
+    """Return the Header record: the profile (``ros2`` for rosbag2) and the writing library."""
+    return encode_record(HEADER, encode_string(profile) + encode_string(library))
+
+
+def schema_record(schema_id: int, name: str, encoding: str, data: bytes) -> bytes:
+    """Return a Schema record: a message type and its definition."""
+    return encode_record(SCHEMA, _u16(schema_id) + encode_string(name) + encode_string(encoding)
+                         + _u32(len(data)) + data)
+
+
+def channel_record(channel_id: int, schema_id: int, topic: str, message_encoding: str,
+                   metadata: Mapping[str, str]) -> bytes:
+    """Return a Channel record: a topic, its schema and its metadata map."""
+    pairs = encode_pairs(metadata)
+    return encode_record(CHANNEL, _u16(channel_id) + _u16(schema_id) + encode_string(topic)
+                         + encode_string(message_encoding) + _u32(len(pairs)) + pairs)
+
+
+def message_record(channel_id: int, log_time_ns: int, publish_time_ns: int,
+                   data: bytes | memoryview) -> bytes:
+    """Return a Message record (sequence 0, as rosbag2 writes it)."""
+    return encode_record(MESSAGE, _u16(channel_id) + _u32(0) + _u64(log_time_ns)
+                         + _u64(publish_time_ns) + bytes(data))
+
+
+def chunk_record(start_ns: int, end_ns: int, records: bytes, crc: int) -> bytes:
+    """Return an uncompressed Chunk record of ``records`` (their CRC-32 ``crc``)."""
+    return encode_record(CHUNK, _u64(start_ns) + _u64(end_ns) + _u64(len(records)) + _u32(crc)
+                         + encode_string('') + _u64(len(records)) + records)
+
+
+def message_index_record(channel_id: int, entries: Iterable[tuple[int, int]]) -> bytes:
+    """Return a Message Index record: ``(log time ns, offset in the chunk)`` of one channel."""
+    body = b''.join(_u64(time_ns) + _u64(offset) for time_ns, offset in entries)
+    return encode_record(MESSAGE_INDEX, _u16(channel_id) + _u32(len(body)) + body)
+
+
+def chunk_index_record(start_ns: int, end_ns: int, chunk_offset: int, chunk_length: int,
+                       index_offsets: Mapping[int, int], index_length: int,
+                       records_size: int) -> bytes:
+    """Return the Chunk Index record of an uncompressed chunk written at ``chunk_offset``."""
+    offsets = b''.join(_u16(channel) + _u64(offset) for channel, offset in index_offsets.items())
+    return encode_record(CHUNK_INDEX, _u64(start_ns) + _u64(end_ns) + _u64(chunk_offset)
+                         + _u64(chunk_length) + _u32(len(offsets)) + offsets
+                         + _u64(index_length) + encode_string('') + _u64(records_size)
+                         + _u64(records_size))
+
+
+def metadata_index_record(offset: int, length: int, name: str) -> bytes:
+    """Return the Metadata Index record of a Metadata record at ``offset``."""
+    return encode_record(METADATA_INDEX, _u64(offset) + _u64(length) + encode_string(name))
+
+
+def statistics_record(message_count: int, schema_count: int, channel_count: int,
+                      metadata_count: int, chunk_count: int, start_ns: int, end_ns: int,
+                      channel_counts: Mapping[int, int]) -> bytes:
+    """Return the Statistics record (no attachments)."""
+    counts = b''.join(_u16(channel) + _u64(count) for channel, count in channel_counts.items())
+    return encode_record(STATISTICS, _u64(message_count) + _u16(schema_count)
+                         + _u32(channel_count) + _u32(0) + _u32(metadata_count)
+                         + _u32(chunk_count) + _u64(start_ns) + _u64(end_ns)
+                         + _u32(len(counts)) + counts)
+
+
+def summary_offset_record(opcode: int, start: int, length: int) -> bytes:
+    """Return the Summary Offset record of the group of ``opcode`` records in the summary."""
+    return encode_record(SUMMARY_OFFSET, bytes([opcode]) + _u64(start) + _u64(length))
+
+
+def data_end_record() -> bytes:
+    """Return the Data End record (no data section CRC)."""
+    return encode_record(DATA_END, _u32(0))
+
+
+def footer_body(summary_start: int, summary_offset_start: int) -> bytes:
+    """Return the Footer record up to its CRC field (the summary CRC covers these bytes)."""
+    return bytes([FOOTER]) + _u64(8 + 8 + 4) + _u64(summary_start) + _u64(summary_offset_start)
 
 
 def iter_records(view: memoryview) -> Iterator[tuple[int, memoryview]]:

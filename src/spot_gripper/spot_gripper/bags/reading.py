@@ -6,6 +6,9 @@
 CDR ends in an empty float64 array carries up to 7 trailing padding bytes that rosbags' strict
 decoder rejects; it is decoded again without them and counted in :attr:`BagReader.repaired`. A
 message that still does not decode is counted in :attr:`BagReader.dropped` and skipped.
+``metadata.yaml`` is read within bounds (``spot_gripper.config.parse_yaml``: at most
+:data:`~spot_gripper.bags.storage.MAX_METADATA_BYTES`, no aliases) before rosbags reads it, so
+a bad one fails at once.
 """
 
 from collections.abc import Iterable, Iterator
@@ -17,14 +20,15 @@ from typing import Any
 
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.serde import SerdeError
-import yaml
 
 from spot_gripper.bags.storage import (
+    MAX_METADATA_BYTES,
     TYPESTORE,
     BagError,
     BagMessage,
     one_line,
 )
+from spot_gripper.config import ConfigError, parse_yaml, read_yaml_text
 from spot_gripper.stamps import from_nanoseconds
 
 #: the most padding bytes a CDR stream can end in (to the next 8-byte boundary)
@@ -75,12 +79,14 @@ class BagReader:
             raise BagError(f'{self.path} is not a rosbag2 bag (no metadata.yaml): a bag is '
                            'complete only once its recorder has stopped (spot-gripper '
                            'bag-recover rebuilds one whose recorder was killed)')
+        metadata = self.path / 'metadata.yaml'
         try:
-            info = yaml.safe_load((self.path / 'metadata.yaml').read_text(encoding='utf-8'))
+            info = parse_yaml(read_yaml_text(metadata, MAX_METADATA_BYTES), str(metadata),
+                              MAX_METADATA_BYTES, rcl=False)
             info = info['rosbag2_bagfile_information']
             if not isinstance(info, dict):
                 raise TypeError('rosbag2_bagfile_information is not a mapping')
-        except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError) as error:
+        except (ConfigError, KeyError, TypeError) as error:
             raise BagError(f'{self.path}: unreadable metadata.yaml ({one_line(error)})'
                            ) from error
         self.storage = str(info.get('storage_identifier', ''))

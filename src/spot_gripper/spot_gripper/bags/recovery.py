@@ -18,15 +18,16 @@ from typing import Any
 from rosbags.interfaces import Qos
 from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import parse_qos
-import yaml
 
 from spot_gripper.bags import mcap
 from spot_gripper.bags.storage import (
+    MAX_METADATA_BYTES,
     MCAP_METADATA_KEY,
     MCAP_METADATA_NAME,
     BagError,
-    BagWriter,
 )
+from spot_gripper.bags.writer import BagWriter
+from spot_gripper.config import ConfigError, parse_yaml
 
 
 @dataclass
@@ -84,10 +85,10 @@ def _offered_qos(text: str) -> list[Qos]:
 
 
 def _bag_metadata(text: str) -> dict[str, Any]:
-    """Return serialised bag metadata as a mapping (empty if unreadable)."""
+    """Return serialised bag metadata as a mapping (empty if unreadable or out of bounds)."""
     try:
-        metadata = yaml.safe_load(text)
-    except yaml.YAMLError:
+        metadata = parse_yaml(text, 'the bag metadata', MAX_METADATA_BYTES, rcl=False)
+    except ConfigError:
         return {}
     return metadata if isinstance(metadata, dict) else {}
 

@@ -30,12 +30,13 @@ from spot_gripper.bags.reading import (
     opened_bag,
 )
 from spot_gripper.bags.storage import (
+    NODE_PUBLISHER_QOS,
     TYPESTORE,
     BagError,
-    BagWriter,
     seconds_to_ns,
     stamp_seconds,
 )
+from spot_gripper.bags.writer import BagWriter
 from spot_gripper.stamps import StampFields, from_nanoseconds, stamp_fields, to_seconds
 from spot_gripper.topics import (
     COMMAND_TOPIC,
@@ -316,7 +317,9 @@ def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float] | np
     ``reference_lead_s`` before the measurement is; the measurement on ``/joint_states``
     stamped with the capture time and received ``estimate_delay_s`` after it; the command
     (if given) on ``/actuator_bank/command`` stamped with the same capture time and received
-    ``command_delay_s`` after the measurement. For synthetic data, tests and simulated trials.
+    ``command_delay_s`` after the measurement. Each topic offers the QoS the project's nodes
+    do (``NODE_PUBLISHER_QOS``), as a recording of them holds it. For synthetic data, tests and
+    simulated trials (``spot-gripper campaign --bags``).
     """
     times = np.asarray(t, dtype=np.float64)
     columns = [np.asarray(reference, dtype=np.float64), np.asarray(measured, dtype=np.float64)]
@@ -328,10 +331,9 @@ def write_joint_run(path: str | os.PathLike, joint: str, t: Sequence[float] | np
     reference_topic, measured_topic, command_topic = (
         f'/{name}' for name in (REFERENCE_TOPIC, JOINT_STATES_TOPIC, COMMAND_TOPIC))
     with BagWriter(path, storage=storage, custom_data={'case': case} if case else None) as bag:
-        bag.add_topic(reference_topic, JOINT_STATE_TYPE)
-        bag.add_topic(measured_topic, JOINT_STATE_TYPE)
-        if command is not None:
-            bag.add_topic(command_topic, JOINT_STATE_TYPE)
+        for topic in (reference_topic, measured_topic) + ((command_topic,) if command is not None
+                                                          else ()):
+            bag.add_topic(topic, JOINT_STATE_TYPE, [NODE_PUBLISHER_QOS])
         for k, tk in enumerate(times.tolist()):
             capture = start_time_s + tk
             received = capture + estimate_delay_s
