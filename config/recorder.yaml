@@ -5,7 +5,9 @@
 #   install/spot_gripper_ros/lib/spot_gripper_ros/recorder --ros-args \
 #       --params-file config/recorder.yaml -p output:=bags/straight_hold_pid_1
 #
-# Every parameter is read-only: set them at start-up.
+# Every parameter is read-only: set them at start-up. The bag is made when the node starts; a
+# bag that cannot be made or written (the disk full) is ERROR on /diagnostics, the bag closed
+# with what it held (it reads back), and exit 1 with one line.
 /**:
   ros__parameters:
     # Relative names resolve in the node's namespace. An entry may carry its type
@@ -25,4 +27,5 @@
     case: ""                # label in the bag metadata; analyze groups trials by it
     flush_period: 1.0       # s between pushes of buffered messages to the file
     discovery_period: 0.5   # s between looks for the types of undiscovered topics
-    diagnostics_period: 1.0 # s between status messages on /diagnostics (0: none)
+    diagnostics_period: 1.0 # s between status messages on /diagnostics (0: none; a failure
+                            # is reported all the same)

@@ -194,7 +194,21 @@ def test_an_mcap_bag_indexes_every_metadata_record_and_keeps_the_publish_time(tm
                          for o, _ in written)
     assert at_open['custom_data'] == at_close['custom_data'] == {'case': 'bent_sine_l1'}
     assert (at_open['message_count'], at_close['message_count']) == (0, 3)
-    # messages keep their log and publish times
+    # messages keep their log and publish times, also through bag-recover
+    assert _message_times(data) == [(2_000 + i, 1_000 + i) for i in range(3)]
+    with Reader(path) as reader:
+        assert [t for _, t, _ in reader.messages()] == [2_000, 2_001, 2_002]
+    cut = tmp_path / 'cut'
+    shutil.copytree(path, cut)
+    (cut / 'metadata.yaml').unlink()
+    assert main(['bag-recover', str(cut)]) == 0
+    recovered = (tmp_path / 'cut_recovered' / 'cut_recovered.mcap').read_bytes()
+    assert _message_times(recovered) == [(2_000 + i, 1_000 + i) for i in range(3)]
+
+
+def _message_times(data):
+    """Return ``(log time, publish time)`` of every Message record in the file's chunks."""
+    summary_start = struct.unpack_from('<Q', data, len(data) - 8 - 20)[0] or len(data)
     times = []
     for opcode, _, body in _records(data, 8, summary_start):
         if opcode == 0x06:
@@ -204,9 +218,7 @@ def test_an_mcap_bag_indexes_every_metadata_record_and_keeps_the_publish_time(tm
             for inner, _, message in _records(body, at + 8, at + 8 + size):
                 if inner == 0x05:
                     times.append(struct.unpack_from('<QQ', message, 6))
-    assert times == [(2_000 + i, 1_000 + i) for i in range(3)]
-    with Reader(path) as reader:
-        assert [t for _, t, _ in reader.messages()] == [2_000, 2_001, 2_002]
+    return times
 
 
 def test_campaign_bags_name_the_qos_the_nodes_offer(tmp_path):

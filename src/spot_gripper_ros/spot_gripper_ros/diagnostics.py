@@ -14,6 +14,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 from spot_gripper_ros.suite_description import DIAGNOSTICS_TOPIC
 
@@ -59,6 +60,11 @@ class DiagnosticsTimer:
         self._report = report
         self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.timer = node.create_timer(period_s, self.publish, clock=clock)
+
+    @property
+    def publisher(self) -> Publisher:
+        """Return the ``/diagnostics`` publisher (for a report outside the period)."""
+        return self._publisher
 
     def publish(self) -> None:
         """Publish one array of the report's statuses now."""

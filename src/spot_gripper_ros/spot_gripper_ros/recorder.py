@@ -4,7 +4,9 @@ Where rosbag2 is not installed (the PyPI wheels), this node stands in for
 ``ros2 bag record``: it subscribes to the listed topics and writes every message, as it
 arrives, into a bag (metadata version 9, MCAP or sqlite3) through
 :class:`spot_gripper.bags.BagWriter`. The bytes written are the serialised message as received
-(the same CDR ``ros2 bag record`` stores), and the log time is the node clock's receive time.
+(the same CDR ``ros2 bag record`` stores); the log time is the node clock's receive time, and
+the MCAP ``publish_time`` the DDS source timestamp of the message (when the publisher sent it;
+the log time where the middleware gives none), as ``ros2 bag record`` on Jazzy writes them.
 Both kinds of bag read the same with :mod:`spot_gripper.bags`.
 
 Parameters (all read-only; see ``config/recorder.yaml``):
@@ -24,28 +26,42 @@ Parameters (all read-only; see ``config/recorder.yaml``):
 - ``flush_period``: seconds between pushes of buffered data to the file.
 - ``case``: a label stored in the bag metadata (``custom_data.case``); ``spot-gripper analyze``
   groups trials by it.
-- ``diagnostics_period``: seconds between status messages on ``/diagnostics`` (0: none).
+- ``diagnostics_period``: seconds between status messages on ``/diagnostics`` (0: none; a
+  failed recording is reported all the same).
 
 The bag names the ROS distribution of the environment (``ROS_DISTRO``, else ``jazzy``) and
 each topic's type hash (RIHS01, as the publishers announce it on the graph), as ``ros2 bag
 record`` on Jazzy writes them.
 
-Ctrl-C and SIGTERM end the spin; :meth:`Recorder.destroy_node` then closes the bag, so it
-reads back whole. A recorder that is killed outright leaves no ``metadata.yaml``, but what it
-would have held is already on disk: the ``case`` label and distribution from the start, each
-topic with its offered QoS as soon as it is subscribed. ``spot-gripper bag-recover BAG``
-rebuilds a complete bag from that and the messages flushed (every ``flush_period``).
+The bag is created when the node starts spinning (so a start the launcher refuses after
+building the node leaves nothing behind). Ctrl-C and SIGTERM, once or twice, end the spin;
+:meth:`Recorder.destroy_node` then closes the bag, so it reads back whole, and the process
+exits 0 (a second signal during the close is noted, not raised: :func:`main`).
+
+A failed recording is a failed exit: when the bag cannot be created (its folder exists, is
+not a folder or cannot be written, the disk is full) or a write fails (``No space left on
+device``, a file size limit), the recorder closes what it has (the bag then reads back with
+every message written before; :class:`~spot_gripper.bags.BagWriter`), reports ERROR on
+``/diagnostics`` (and waits, up to :data:`DELIVERY_WAIT_S` each, for a subscriber to match and
+acknowledge it), stops, and exits 1 with one line on stderr saying why and what the bag holds.
+A parameter refused at start-up is reported the same way before the node stops.
+
+A recorder that is killed outright leaves no ``metadata.yaml``, but what it would have held is
+already on disk: the ``case`` label and distribution from the start, each topic with its
+offered QoS as soon as it is subscribed. ``spot-gripper bag-recover BAG`` rebuilds a complete
+bag from that and the messages flushed (every ``flush_period``).
 """
 
-from collections.abc import Sequence
-import functools
+from collections.abc import Callable, Sequence
 import importlib
+import inspect
 import re
+import signal
 import sys
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 import rclpy.logging
@@ -61,12 +77,17 @@ from rosbags.interfaces import (
 )
 
 from spot_gripper.bags import STORAGES, BagError, BagWriter
+from spot_gripper.bags.storage import INFINITE_QOS_TIME
 from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import NANOSECONDS_PER_SECOND
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
-from spot_gripper_ros.suite_description import RECORDED_TOPICS, TOPIC_TYPES
+from spot_gripper_ros.suite_description import (
+    DIAGNOSTICS_TOPIC,
+    RECORDED_TOPICS,
+    TOPIC_TYPES,
+)
 
 #: Types of the suite's topics, by name as listed (leading '/' ignored).
 _KNOWN_TYPES = {name.lstrip('/'): msgtype for name, msgtype in TOPIC_TYPES.items()}
@@ -75,7 +96,9 @@ _TYPE_NAME = re.compile(r'^[A-Za-z_]\w*/msg/[A-Za-z_]\w*$')
 _RELIABILITY = {'best_effort': ReliabilityPolicy.BEST_EFFORT,
                 'reliable': ReliabilityPolicy.RELIABLE}
 RELIABILITY_CHOICES: tuple[str, ...] = ('auto', 'best_effort', 'reliable')
-_INFINITE_SEC, _INFINITE_NSEC = 2147483647, 4294967295  # how rosbag2 writes "infinite"
+#: The longest a failing recorder waits for a /diagnostics subscriber to match, and then for
+#: it to acknowledge the ERROR, s (each wait ends as soon as it is met).
+DELIVERY_WAIT_S = 3.0
 
 
 def _seconds(default: float, description: str, low: float) -> ParamSpec:
@@ -102,7 +125,7 @@ RECORDER_SCHEMA = NodeSchema('recorder', {
     'discovery_period': _seconds(0.5, 'seconds between looks for the type of topics not yet '
                                  'discovered', 0.01),
     'diagnostics_period': _seconds(1.0, 'seconds between status messages on /diagnostics; 0 '
-                                   'disables them', 0.0),
+                                   'disables them (a failed recording is still reported)', 0.0),
 })
 
 
@@ -118,10 +141,15 @@ def import_message(name: str) -> type:
 
 
 def _qos_time(duration: Duration) -> QosTime:
-    sec, nsec = divmod(int(duration.nanoseconds), NANOSECONDS_PER_SECOND)
-    if sec >= _INFINITE_SEC:
-        return QosTime(_INFINITE_SEC, _INFINITE_NSEC)
-    return QosTime(sec, nsec)
+    """Return a QoS duration as rosbag2 Jazzy writes it: seconds and nanoseconds of the rmw time.
+
+    Infinite (``RMW_DURATION_INFINITE``, int64 max ns, what rclpy reports for a default
+    profile) is ``9223372036 / 854775807`` (:data:`INFINITE_QOS_TIME`).
+    """
+    nanoseconds = int(duration.nanoseconds)
+    if nanoseconds >= INFINITE_QOS_TIME.sec * NANOSECONDS_PER_SECOND + INFINITE_QOS_TIME.nsec:
+        return INFINITE_QOS_TIME
+    return QosTime(*divmod(nanoseconds, NANOSECONDS_PER_SECOND))
 
 
 def offered_qos(profile: QoSProfile) -> Qos:
@@ -135,6 +163,28 @@ def offered_qos(profile: QoSProfile) -> Qos:
                avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
+class MessageWithInfo:
+    """A subscription callback that takes each message with its info (DDS timestamps).
+
+    rclpy hands a callback whose signature takes two arguments the message and a dict of its
+    info (``source_timestamp``, ``received_timestamp``, ns). Its default executor passes the two;
+    rclpy 7.1's events executor passes the ``(message, info)`` tuple as one argument. The
+    signature here asks for two, and either call is taken.
+    """
+
+    __signature__ = inspect.Signature([
+        inspect.Parameter('message', inspect.Parameter.POSITIONAL_ONLY),
+        inspect.Parameter('info', inspect.Parameter.POSITIONAL_ONLY)])
+
+    def __init__(self, receive: Callable[[Any, dict[str, Any]], None]) -> None:
+        self._receive = receive
+
+    def __call__(self, *arguments: Any) -> None:
+        """Take ``(message, info)`` as two arguments or as one tuple."""
+        message, info = arguments if len(arguments) == 2 else arguments[0]
+        self._receive(message, info)
+
+
 def parse_topic(entry: str) -> tuple[str, str | None]:
     """Split a ``topics`` entry ``name`` or ``name:pkg/msg/Type`` into (name, type or None)."""
     name, _, msgtype = entry.strip().partition(':')
@@ -144,17 +194,29 @@ def parse_topic(entry: str) -> tuple[str, str | None]:
 
 
 class Recorder(Node):
-    """Subscribe to topics and write every message into a rosbag2 bag as it arrives."""
+    """Subscribe to topics and write every message into a rosbag2 bag as it arrives.
+
+    :attr:`failure` is None while the recording runs, else why it stopped (then the node has
+    shut its context down; :func:`main` exits 1 with it).
+    """
 
     SCHEMA = RECORDER_SCHEMA
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
+        self.failure: str | None = None
+        self._diagnostics: DiagnosticsTimer | None = None
+        try:
+            self._configure()
+        except ValueError as error:  # ConfigError and BagError's start-up reasons included
+            self._report_failure(str(error), self._status('error', str(error)))
+            raise
+
+    def _configure(self) -> None:
         # a typo is refused: it would otherwise record with the default
         p = DeclaredParameters(self, RECORDER_SCHEMA).values
-        storage = p['storage']
-        reliability = p['reliability']
-        self._reliability = reliability
+        self._storage = p['storage']
+        self._reliability = p['reliability']
         self._depth = p['queue_depth']
         # topic (resolved) -> message type name, or None until discovered
         self._wanted: dict[str, str | None] = {}
@@ -167,29 +229,40 @@ class Recorder(Node):
             self._wanted[self.resolve_topic_name(name)] = msgtype
         if not self._wanted:
             raise ValueError('topics: nothing to record')
-
         output = p['output'] or time.strftime('spot_gripper_%Y_%m_%d-%H_%M_%S')
         case = p['case']
-        try:
-            self._bag = BagWriter(output, storage=storage,
-                                  custom_data={'case': case} if case else None).open()
+        try:  # refuses an output that exists; the bag itself is made when the node spins
+            self._bag = BagWriter(output, storage=self._storage,
+                                  custom_data={'case': case} if case else None)
         except BagError as error:
             raise ValueError(str(error)) from error
         self._subscriptions_by_topic: dict = {}
-        if reliability != 'auto':
+        self._periods = p
+        # the recorder's timers: start (once), then discovery (until every topic is found), flush
+        self._steps: list = [self.create_timer(0.0, self._start)]
+        period = p['diagnostics_period']
+        if period > 0.0:
+            self._diagnostics = DiagnosticsTimer(self, period, self._diagnostic_status)
+
+    def _start(self) -> None:
+        """Create the bag, subscribe, and start the flush and discovery timers (once)."""
+        self._steps.pop(0).cancel()
+        try:
+            self._bag.open()
+        except BagError as error:
+            self._fail(str(error))
+            return
+        if self._reliability != 'auto':
             for topic, msgtype in list(self._wanted.items()):
                 if msgtype is not None:
-                    self._subscribe(topic, msgtype, reliability)
-        self._discovery_timer = None
+                    self._subscribe(topic, msgtype, self._reliability)
         if self._pending():
-            self._discovery_timer = self.create_timer(p['discovery_period'], self._discover)
-        self._flush_timer = self.create_timer(p['flush_period'], self._flush)
-        period = p['diagnostics_period']
-        self._diagnostics = (DiagnosticsTimer(self, period, self._diagnostic_status)
-                             if period > 0.0 else None)
+            self._steps.append(self.create_timer(self._periods['discovery_period'],
+                                                 self._discover))
+        self._steps.append(self.create_timer(self._periods['flush_period'], self._flush))
         self.get_logger().info(
-            f'recording {len(self._wanted)} topic(s) into {self._bag.path} ({storage}, '
-            f'{reliability})')
+            f'recording {len(self._wanted)} topic(s) into {self._bag.path} ({self._storage}, '
+            f'{self._reliability})')
 
     def _pending(self) -> list[str]:
         return [topic for topic in self._wanted if topic not in self._subscriptions_by_topic]
@@ -200,6 +273,9 @@ class Recorder(Node):
             msg_class = import_message(msgtype)
             self._bag.add_topic(topic, msgtype, offered)
         except (ValueError, BagError) as error:
+            if self._bag.failure is not None:
+                self._fail(self._bag.failure)
+                return
             self.get_logger().error(f'cannot record {topic}: {error}')
             self._wanted.pop(topic)
             return
@@ -213,13 +289,20 @@ class Recorder(Node):
 
         events = SubscriptionEventCallbacks(incompatible_qos=incompatible)
         self._subscriptions_by_topic[topic] = self.create_subscription(
-            msg_class, topic, functools.partial(self._write, topic), qos, raw=True,
-            event_callbacks=events)
+            msg_class, topic, MessageWithInfo(lambda data, info: self._write(topic, data, info)),
+            qos, raw=True, event_callbacks=events)
         self.get_logger().info(f'recording {topic} ({msgtype}, {reliability})')
 
-    def _write(self, topic: str, data: bytes) -> None:
-        if self._bag.is_open:
-            self._bag.write_raw(topic, self.get_clock().now().nanoseconds, data)
+    def _write(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
+        if not self._bag.is_open or self.failure is not None:
+            return
+        log_time_ns = self.get_clock().now().nanoseconds
+        sent_ns = info.get('source_timestamp') or 0  # 0: the middleware gives none
+        try:
+            self._bag.write_raw(topic, log_time_ns, data,
+                                publish_time_ns=sent_ns if sent_ns > 0 else log_time_ns)
+        except BagError as error:
+            self._fail(str(error))
 
     def _discover(self) -> None:
         graph = dict(self.get_topic_names_and_types())
@@ -245,37 +328,117 @@ class Recorder(Node):
             best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in profiles)
             self._subscribe(topic, msgtype, 'best_effort' if best_effort else 'reliable',
                             [offered_qos(p) for p in profiles])
-        if not self._pending() and self._discovery_timer is not None:
-            self._discovery_timer.cancel()
+            if self.failure is not None:
+                return
+        if not self._pending() and len(self._steps) > 1:
+            self._steps.pop(0).cancel()  # the discovery timer
 
     def _flush(self) -> None:
-        if self._bag.is_open:
+        if not self._bag.is_open or self.failure is not None:
+            return
+        try:
             self._bag.flush()
+        except BagError as error:
+            self._fail(str(error))
+
+    def _fail(self, reason: str) -> None:
+        """Stop recording: close the bag, report ERROR on /diagnostics, shut the context down."""
+        if self.failure is not None:
+            return
+        for timer in self._steps:
+            timer.cancel()
+        for subscription in self._subscriptions_by_topic.values():
+            self.destroy_subscription(subscription)
+        self._subscriptions_by_topic = {}
+        outcome = self._close_bag()
+        self.failure = f'recording failed: {reason}; {outcome}'
+        self._report_failure(self.failure, self._diagnostic_status())
+        self.context.try_shutdown()  # ends the spin; main() exits 1 with the failure
+
+    def _close_bag(self) -> str:
+        """Close the bag after a failure; return what it holds, in words."""
+        if not self._bag.is_open:
+            return 'no bag was made'
+        try:
+            self._bag.close()
+        except BagError as error:
+            return str(error)
+        kept = sum(self._bag.kept.values())
+        return f'the bag {self._bag.path} holds the {kept} messages written before and reads back'
+
+    def _report_failure(self, message: str, status: DiagnosticStatus) -> None:
+        """Publish ERROR on /diagnostics and wait, bounded, until a subscriber has it."""
+        publisher = (self._diagnostics.publisher if self._diagnostics is not None
+                     else self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10))
+        deadline = time.monotonic() + DELIVERY_WAIT_S
+        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)  # discovery runs in the middleware's threads
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        publisher.publish(array)
+        publisher.wait_for_all_acked(Duration(seconds=DELIVERY_WAIT_S))
+
+    def _status(self, level: str, message: str) -> DiagnosticStatus:
+        bag = getattr(self, '_bag', None)
+        return diagnostic_status(f'{self.get_name()}: bag', str(bag.path) if bag else '', level,
+                                 message, bag.counts if bag else {})
 
     def _diagnostic_status(self) -> DiagnosticStatus:
+        if self.failure is not None:
+            return self._status('error', self.failure)
         pending = self._pending()
         message = f'recording {sum(self._bag.counts.values())} messages'
         if pending:
             message += f'; waiting for publishers of {", ".join(pending)}'
         # WARN only while nothing at all is recorded: an experiment need not run every node.
-        return diagnostic_status(f'{self.get_name()}: bag', str(self._bag.path),
-                                 'warn' if len(pending) == len(self._wanted) else 'ok',
-                                 message, self._bag.counts)
+        return self._status('warn' if len(pending) == len(self._wanted) else 'ok', message)
 
     def destroy_node(self) -> None:
         """Close the bag (index and metadata written) and release the node."""
-        bag = getattr(self, '_bag', None)
+        bag: BagWriter | None = getattr(self, '_bag', None)
         if bag is None or not bag.is_open:
             super().destroy_node()
             return
         bag.close()
-        name = self.get_name()
+        name = self.get_logger().name
         super().destroy_node()
-        # After a signal the context is gone: log to the console only, not to /rosout.
-        rclpy.logging.get_logger(name).info(
+        # After a signal the context is gone: a logger of its own, which rcl does not publish
+        # on /rosout (it publishes the node's logger only).
+        rclpy.logging.get_logger(f'{name}.bag').info(
             f'bag {bag.path} closed: {sum(bag.counts.values())} messages')
 
 
+class _RecorderFactory:
+    """Builds the recorder for :func:`run_node` and keeps it, for its :attr:`Recorder.failure`."""
+
+    SCHEMA = RECORDER_SCHEMA
+
+    def __init__(self) -> None:
+        self.node: Recorder | None = None
+
+    def __call__(self) -> Recorder:
+        self.node = Recorder()
+        return self.node
+
+
+def _noted(signum: int, _frame: object) -> None:
+    """Take SIGINT or SIGTERM without raising: rclpy's own handler has stopped the spin."""
+
+
 def main(args: list[str] | None = None) -> None:
-    """Run the recorder until Ctrl-C or SIGTERM; the bag is closed on the way out."""
-    sys.exit(run_node(Recorder, args, 'recorder'))
+    """Run the recorder until Ctrl-C or SIGTERM; exit 1 with one line if the recording fails.
+
+    SIGINT and SIGTERM stop the recorder through rclpy's handler (its context shuts down, the
+    spin ends, :meth:`Recorder.destroy_node` closes the bag). The Python-level handlers only
+    note them, so neither a first nor a second signal raises ``KeyboardInterrupt`` into the
+    closing of the bag.
+    """
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _noted)
+    factory = _RecorderFactory()
+    status = run_node(factory, args, 'recorder')
+    failure = factory.node.failure if factory.node is not None else None
+    if failure is not None:
+        print(f'[recorder] {failure}', file=sys.stderr, flush=True)
+        status = 1
+    sys.exit(status)

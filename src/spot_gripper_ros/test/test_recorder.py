@@ -341,6 +341,8 @@ def test_whole_numbers_are_accepted_for_the_periods_and_every_parameter_is_fixed
         assert node.get_parameter('diagnostics_period').value == 0.0
         result = node.set_parameters([Parameter('case', value='later')])[0]
         assert not result.successful
+        # the bag is made once the node spins
+        wait_for(lambda: (bag / 'in_process.mcap').exists(), TIMEOUT, 'the bag to be made')
     assert (bag / 'metadata.yaml').is_file()
 
 

@@ -234,14 +234,14 @@ def parse_channel(body: memoryview) -> ChannelRecord:
                    fields.pairs())
 
 
-def parse_message(body: memoryview) -> tuple[int, int, bytes]:
-    """Return ``(channel id, log time ns, data)`` of a Message record."""
+def parse_message(body: memoryview) -> tuple[int, int, int, bytes]:
+    """Return ``(channel id, log time ns, publish time ns, data)`` of a Message record."""
     fields = _Fields(body)
     channel_id = fields.integer(2)
     fields.take(4)  # sequence
     log_time = fields.integer(8)
-    fields.take(8)  # publish time
-    return channel_id, log_time, fields.rest()
+    publish_time = fields.integer(8)
+    return channel_id, log_time, publish_time, fields.rest()
 
 
 def parse_chunk(body: memoryview) -> tuple[str, memoryview]:

@@ -35,7 +35,8 @@ class _Salvage:
     """What a storage file holds: topics, messages, and the latest metadata written."""
 
     topics: dict[str, tuple[str, list[Qos]]] = field(default_factory=dict)
-    messages: list[tuple[str, int, bytes]] = field(default_factory=list)
+    #: (topic, log time ns, publish time ns, data)
+    messages: list[tuple[str, int, int, bytes]] = field(default_factory=list)
     metadata: dict[str, Any] = field(default_factory=dict)
 
 
@@ -70,8 +71,9 @@ def recover_bag(path: str | os.PathLike, output: str | os.PathLike | None = None
                    ros_distro=str(salvage.metadata.get('ros_distro') or '') or None) as bag:
         for topic, (msgtype, qos) in salvage.topics.items():
             bag.add_topic(topic, msgtype, qos)
-        for topic, log_time_ns, data in sorted(salvage.messages, key=lambda m: m[1]):
-            bag.write_raw(topic, log_time_ns, data)
+        for topic, log_time_ns, publish_time_ns, data in sorted(salvage.messages,
+                                                                key=lambda m: m[1]):
+            bag.write_raw(topic, log_time_ns, data, publish_time_ns)
         counts = dict(bag.counts)
     return output, counts
 
@@ -131,9 +133,10 @@ def _read_mcap_records(records, salvage: _Salvage, schemas: dict[int, str],
                 salvage.topics.setdefault(channel.topic, (msgtype, _offered_qos(
                     channel.metadata.get('offered_qos_profiles', ''))))
         elif opcode == mcap.MESSAGE:
-            channel_id, log_time_ns, payload = mcap.parse_message(body)
+            channel_id, log_time_ns, publish_time_ns, payload = mcap.parse_message(body)
             if channel_id in channels:
-                salvage.messages.append((channels[channel_id][0], log_time_ns, payload))
+                salvage.messages.append((channels[channel_id][0], log_time_ns, publish_time_ns,
+                                         payload))
         elif opcode == mcap.CHUNK:
             compression, inner = mcap.parse_chunk(body)
             if compression:
@@ -169,7 +172,7 @@ def _salvage_sqlite3(path: Path) -> _Salvage:
                 if distro is not None and 'ros_distro' in distro.keys():
                     salvage.metadata['ros_distro'] = distro['ros_distro']
             rows = connection.execute('SELECT topic_id, timestamp, data FROM messages')
-            salvage.messages = [(topics_by_id[tid], int(ts), bytes(blob))
+            salvage.messages = [(topics_by_id[tid], int(ts), int(ts), bytes(blob))
                                 for tid, ts, blob in rows if tid in topics_by_id]
         finally:
             connection.close()

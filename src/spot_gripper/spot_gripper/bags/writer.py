@@ -217,6 +217,7 @@ class BagWriter:
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self.ros_distro = ros_distro or bag_ros_distro()
         self._storage: _Storage | None = None
+        self._committed = Committed()  # the storage's, kept after close
         self._connections: dict[str, Connection] = {}
         #: messages written per topic (to the storage; :attr:`kept` is what the file holds)
         self.counts: dict[str, int] = {}
@@ -251,6 +252,7 @@ class BagWriter:
                 self._storage = _McapBag(self.path)
             else:
                 self._storage = _Sqlite3Bag(self.path, self.ros_distro)
+            self._committed = self._storage.committed
             self._keep_room(METADATA_ROOM_BYTES)
             self._storage.write_bag_metadata(metadata_text(self.metadata()))
         except _WRITE_ERRORS as error:
@@ -340,17 +342,14 @@ class BagWriter:
     @property
     def kept(self) -> dict[str, int]:
         """Return the messages per topic the storage file holds for sure (flushed whole)."""
-        committed = self._committed_counts()
-        return {c.topic: committed.get(c.id, 0) for c in self._connections.values()}
-
-    def _committed_counts(self) -> dict[int, int]:
-        return dict(self._storage.committed.counts) if self._storage is not None else {}
+        counts = self._committed.counts
+        return {c.topic: counts.get(c.id, 0) for c in self._connections.values()}
 
     def metadata(self) -> dict[str, Any]:
         """Return the bag's metadata as its file holds it, as ``metadata.yaml`` has it (v9)."""
-        committed = self._storage.committed if self._storage is not None else None
-        first = committed.start_ns if committed and committed.start_ns is not None else 0
-        last = committed.end_ns if committed and committed.end_ns is not None else first
+        committed = self._committed
+        first = committed.start_ns if committed.start_ns is not None else 0
+        last = committed.end_ns if committed.end_ns is not None else first
         kept = self.kept
         count = sum(kept.values())
 
