@@ -68,6 +68,7 @@ from rclpy.utilities import remove_ros_args
 
 from spot_gripper_ros.bringup import NodeSpec, add_arguments, bringup_nodes
 from spot_gripper_ros.executors import EXECUTOR_KINDS, executor_kind, make_executor
+from spot_gripper_ros.parameters import check_command_line_applied, ros_argument_sources
 
 EXECUTORS = (*EXECUTOR_KINDS, 'multi')
 
@@ -114,8 +115,14 @@ def build_node(spec: NodeSpec, context: Context | None = None,
     ``user_arguments`` (``--ros-args`` of :func:`user_parameter_arguments`) follow the spec's
     own, so what they set wins.
     """
-    return node_class(spec.executable)(context=context,
-                                       cli_args=[*spec.arguments(), *user_arguments])
+    arguments = [*spec.arguments(), *user_arguments]
+    node = node_class(spec.executable)(context=context, cli_args=arguments)
+    try:  # a -p value a parameter file's value of another type hid stops the start
+        check_command_line_applied(node, ros_argument_sources(arguments)[1])
+    except ValueError:
+        node.destroy_node()
+        raise
+    return node
 
 
 #: The ``--ros-args`` flags that give parameters, each followed by its value.

@@ -13,6 +13,8 @@ from rclpy.parameter import Parameter
 
 from spot_gripper.config import ConfigError, flatten, load_yaml, node_parameters
 from spot_gripper.schema import NodeSchema, ParamSpec
+from spot_gripper_ros.bringup import bringup_nodes
+from spot_gripper_ros.composed import build_node
 from spot_gripper_ros.parameters import DeclaredParameters, start_up_values
 
 SCHEMA = NodeSchema('schema_node', {
@@ -161,3 +163,16 @@ def test_scalars_are_typed_as_a_real_node_types_them(context, tmp_path):
     for i, (text, value) in enumerate(SCALARS):
         assert type(node_values[f'k{i}']) is type(tool_values[f'k{i}']) is type(value), text
         assert node_values[f'k{i}'] == tool_values[f'k{i}'] == value, text
+
+
+def test_the_composed_suite_refuses_a_command_line_value_a_nodes_file_hides(context):
+    # the maneuver's own file gives duration_s as a double; -p gives a string for every node
+    (spec,) = [s for s in bringup_nodes('pid', time_mode='lockstep') if s.executable == 'maneuver']
+    with pytest.raises(ConfigError, match=r"'duration_s': -p duration_s:=long \(type string\) "
+                       'did not apply'):
+        build_node(spec, context, ['--ros-args', '-p', 'duration_s:=long'])
+    node = build_node(spec, context, ['--ros-args', '-p', 'duration_s:=42.0'])
+    try:
+        assert node.get_parameter('duration_s').value == 42.0
+    finally:
+        node.destroy_node()
