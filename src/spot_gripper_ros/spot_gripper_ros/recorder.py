@@ -409,20 +409,21 @@ class Recorder(Node):
 
 
 class _RecorderFactory:
-    """Builds the recorder for :func:`run_node` and keeps it, for its :attr:`Recorder.failure`."""
+    """Builds the recorder for :func:`run_node` and keeps it, for its :attr:`Recorder.failure`.
+
+    :attr:`called` turns true once ``run_node`` has initialised rclpy and asks for the node.
+    """
 
     SCHEMA = RECORDER_SCHEMA
 
     def __init__(self) -> None:
+        self.called = False
         self.node: Recorder | None = None
 
     def __call__(self) -> Recorder:
+        self.called = True
         self.node = Recorder()
         return self.node
-
-
-def _noted(signum: int, _frame: object) -> None:
-    """Take SIGINT or SIGTERM without raising: rclpy's own handler has stopped the spin."""
 
 
 def main(args: list[str] | None = None) -> None:
@@ -431,11 +432,17 @@ def main(args: list[str] | None = None) -> None:
     SIGINT and SIGTERM stop the recorder through rclpy's handler (its context shuts down, the
     spin ends, :meth:`Recorder.destroy_node` closes the bag). The Python-level handlers only
     note them, so neither a first nor a second signal raises ``KeyboardInterrupt`` into the
-    closing of the bag.
+    closing of the bag; before rclpy is up (nothing to close yet) a signal ends the process
+    with status 0.
     """
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, _noted)
     factory = _RecorderFactory()
+
+    def on_signal(_signum: int, _frame: object) -> None:
+        if not factory.called:
+            raise SystemExit(0)
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, on_signal)
     status = run_node(factory, args, 'recorder')
     failure = factory.node.failure if factory.node is not None else None
     if failure is not None:
