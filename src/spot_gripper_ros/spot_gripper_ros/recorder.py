@@ -237,7 +237,7 @@ class Recorder(Node):
         except BagError as error:
             raise ValueError(str(error)) from error
         self._subscriptions_by_topic: dict = {}
-        self._periods = p
+        self._values = p
         # the recorder's timers: start (once), then discovery (until every topic is found), flush
         self._steps: list = [self.create_timer(0.0, self._start)]
         period = p['diagnostics_period']
@@ -257,9 +257,9 @@ class Recorder(Node):
                 if msgtype is not None:
                     self._subscribe(topic, msgtype, self._reliability)
         if self._pending():
-            self._steps.append(self.create_timer(self._periods['discovery_period'],
+            self._steps.append(self.create_timer(self._values['discovery_period'],
                                                  self._discover))
-        self._steps.append(self.create_timer(self._periods['flush_period'], self._flush))
+        self._steps.append(self.create_timer(self._values['flush_period'], self._flush))
         self.get_logger().info(
             f'recording {len(self._wanted)} topic(s) into {self._bag.path} ({self._storage}, '
             f'{self._reliability})')

@@ -8,6 +8,7 @@ tmpfs of 1 MiB in a user and mount namespace of the recorder's own (``unshare -r
 kernel allows it; skipped, saying why, where not), which the kernel fills (``ENOSPC``).
 """
 
+import contextlib
 import resource
 import shutil
 import signal
@@ -15,6 +16,7 @@ import subprocess
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import Reader
@@ -33,6 +35,8 @@ TIMEOUT = 60.0
 DEPTH = 100
 TMPFS = '1m'
 STORAGE_FILES = {'mcap': 'mcap', 'sqlite3': 'db3'}
+#: what a publish raises once the probe has closed under its timer
+CLOSED = rclpy_implementation.InvalidHandle
 # What the kernel says, in each storage's words.
 REASONS = {('file size limit', 'mcap'): 'File too large',
            ('file size limit', 'sqlite3'): 'disk I/O error',
@@ -113,10 +117,11 @@ def test_a_full_disk_is_an_error_a_closed_bag_and_a_failed_exit(tmp_path, condit
 
             def publish() -> None:  # about 20 kB a cloud
                 sent.append(len(sent))
-                markers.publish(marker_cloud(list(range(1000)), [float(len(sent))] * 1000,
-                                             [[0.1, 0.2, 0.3]] * 1000, stamp=to_stamp(1.0)))
+                with contextlib.suppress(CLOSED):  # the probe closing under the timer
+                    markers.publish(marker_cloud(list(range(1000)), [float(len(sent))] * 1000,
+                                                 [[0.1, 0.2, 0.3]] * 1000, stamp=to_stamp(1.0)))
 
-            probe.node.create_timer(0.01, publish)
+            clouds_timer = probe.node.create_timer(0.01, publish)
             wait_for(lambda: _recorded(diagnostics).get('/phasespace/markers', 0) > 10,
                      TIMEOUT, 'the recorder to write clouds')
             if condition == 'file size limit':  # from now on, about 200 kB more per file
@@ -127,6 +132,7 @@ def test_a_full_disk_is_an_error_a_closed_bag_and_a_failed_exit(tmp_path, condit
             wait_for(lambda: any(s.level == DiagnosticStatus.ERROR
                                  for s in _bag_status(diagnostics)), TIMEOUT, 'the ERROR')
             error = next(s for s in _bag_status(diagnostics) if s.level == DiagnosticStatus.ERROR)
+            clouds_timer.cancel()
     finally:
         recorder.stop()
     output = recorder.output()
@@ -205,15 +211,17 @@ def test_one_or_two_signals_end_the_recording_cleanly(tmp_path, storage, signals
 
             def publish() -> None:
                 sent.append(len(sent))
-                states.publish(joint_state(['left_distal'], [float(sent[-1])],
-                                           stamp=to_stamp(1.0 + 0.005 * len(sent))))
+                with contextlib.suppress(CLOSED):  # the probe closing under the timer
+                    states.publish(joint_state(['left_distal'], [float(sent[-1])],
+                                               stamp=to_stamp(1.0 + 0.005 * len(sent))))
 
-            probe.node.create_timer(0.005, publish)
+            states_timer = probe.node.create_timer(0.005, publish)
             wait_for(lambda: _recorded(diagnostics).get('/joint_states', 0) > 20, TIMEOUT,
                      'the recorder to write messages')
             for signum in signals:  # as a terminal and a launcher both send one
                 recorder.send_signal(signum)
             status = recorder.wait(TIMEOUT)
+            states_timer.cancel()
     finally:
         recorder.stop()
     output = recorder.output()
