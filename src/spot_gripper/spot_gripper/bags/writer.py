@@ -24,7 +24,6 @@ back: see :class:`BagWriter`.
 
 from collections.abc import Iterator, Mapping, Sequence
 import contextlib
-from importlib.metadata import version
 import os
 from pathlib import Path
 import sqlite3
@@ -60,7 +59,8 @@ STAGED_METADATA = 'metadata.yaml.tmp'
 #: The least room kept for ``metadata.yaml`` (more once the topics need it: twice their text).
 METADATA_ROOM_BYTES = 64 * 1024
 
-_ROSBAGS = version('rosbags')
+#: The writing library a bag's MCAP Header names.
+MCAP_LIBRARY = 'spot_gripper bags'
 
 
 def _offered_qos(connection: Connection) -> list[Qos]:
@@ -79,7 +79,7 @@ class _McapBag(McapStorage):
     """
 
     def __init__(self, path: Path) -> None:
-        super().__init__(path / f'{path.name}.mcap', f'spot_gripper (rosbags {_ROSBAGS})')
+        super().__init__(path / f'{path.name}.mcap', MCAP_LIBRARY)
         self._schema_ids: dict[str, int] = {}
 
     def add_topic(self, connection: Connection, offered_qos_profiles: str) -> None:
