@@ -223,7 +223,7 @@ def _message_times(data):
 
 def test_campaign_bags_name_the_qos_the_nodes_offer(tmp_path):
     out = tmp_path / 'campaign'
-    assert main(['campaign', '--trials', '1', '--duration', '25', '--arms', 'straight',
+    assert main(['campaign', '--trials', '1', '--duration', '31', '--arms', 'straight',
                  '--controllers', 'none', '--out', str(out), '--bags']) == 0
     (bag,) = sorted((out / 'bags').iterdir())
     with Reader(bag) as reader:
