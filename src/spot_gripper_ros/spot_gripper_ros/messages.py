@@ -82,6 +82,8 @@ class SerializedJointState:
     :meth:`serialize` returns the CDR bytes of ``joint_state(names, positions, stamp=stamp)``
     (velocity and effort NaN, frame_id empty) for a ``publish(bytes)``, without building a
     message: the template's bytes with the stamp and the float64 positions written in place.
+    A template of no names (an ``actuator_bank/command`` that moves nothing) is exactly the
+    message's CDR, without the padding rclpy adds after empty arrays.
     Made ``with_velocities`` (``with_efforts``), the template also takes the velocities (the
     efforts) of each message, as ``joint_state(names, positions, velocities, efforts,
     stamp=stamp)`` has them; those it does not take stay NaN.
@@ -99,6 +101,11 @@ class SerializedJointState:
         template = serialize_message(joint_state(self.names, [math.nan] * count))
         self._bytes = bytearray(template)
         self._positions_at = self._walk_to_positions()
+        if not count:
+            # no names (a command that moves nothing): rclpy pads a message ending in empty
+            # arrays past its end, which strict CDR readers (rosbags) refuse; it ends after
+            # the velocities' and the efforts' counts (4 bytes each)
+            del self._bytes[self._positions_at + 8:]
         self._velocities_at = aligned8(aligned(self._positions_at + 8 * count) + 4)
         self._efforts_at = aligned8(aligned(self._velocities_at + 8 * count) + 4)
         # the walk is checked once against a real deserialisation
@@ -128,7 +135,7 @@ class SerializedJointState:
             (length,) = struct.unpack_from('<I', data, position)
             position = aligned(position + 4 + length)
         position += 4  # the number of positions
-        return aligned8(position)
+        return aligned8(position) if count else position
 
     def serialize(self, stamp: Time, positions: Sequence[float],
                   velocities: Sequence[float] | None = None,

@@ -9,6 +9,7 @@ message and the same arrays back, through a real serialise/deserialise as a subs
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
 from spot_gripper_ros.marker_messages import (
@@ -213,7 +214,20 @@ def test_a_serialized_joint_state_is_the_message_it_replaces(names):
         assert sent.name == expected.name == list(names)
         for field in ('position', 'velocity', 'effort'):
             np.testing.assert_array_equal(getattr(sent, field), getattr(expected, field))
-        assert len(template.serialize(stamp, positions)) == len(serialize_message(built))
+        if names:
+            assert len(template.serialize(stamp, positions)) == len(serialize_message(built))
+
+
+@pytest.mark.parametrize('names', [(), ('left_proximal',), ('a', 'bc', 'def')])
+def test_a_serialized_joint_state_reads_back_with_an_independent_reader(names):
+    # a command naming no joint (nothing moves before a reference) is recorded in bags too;
+    # rclpy's own bytes of such a message carry padding that rosbags refuses
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    data = SerializedJointState(names).serialize(to_stamp(12.5), [0.25] * len(names))
+    msg = typestore.deserialize_cdr(data, 'sensor_msgs/msg/JointState')
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 500_000_000)
+    assert list(msg.name) == list(names) and list(msg.position) == [0.25] * len(names)
+    assert joint_state_fields(data).name == tuple(names)
 
 
 @pytest.mark.parametrize('with_velocities, with_efforts', [(True, False), (False, True),
