@@ -8,18 +8,30 @@ The plant's measurement already carries its latency and angle noise; ``marker_no
 position noise per LED on top. Time is an argument (``dt``); nothing here reads a clock.
 
 :data:`MOCK_ROBOT_SPECS` are the ``mock_hardware`` node's parameters that describe the robot
-(files, arm, seed, base pose, marker noise, occlusion); :func:`mock_robot_from_parameters`
-builds the robot from them.
+(files, arm, seed, base pose, marker noise, occlusion, and how its servos really sit:
+``truth.<joint>.*``); :func:`mock_robot_from_parameters` builds the robot from them.
+
+The truth of the servos (:class:`ServoTruth`, devices mode): the actuator bank maps ticks to
+joint-equivalent radians through its own file's transmission (zero, ratio with its sign), as
+calibrated. A real gripper never matches its file exactly, so the emulated servos can sit
+differently on the simulated plant: ``truth.<joint>.zero_offset_ticks`` (the true zero, in
+ticks from the file's), ``truth.<joint>.direction`` (the true winding direction, +1 or -1) and
+``truth.<joint>.ratio`` (the true servo rad per joint-equivalent rad, its size). Each default
+is the bank file's (offset 0, direction and ratio 0 = as the file says), so by default the
+file is the truth; with, e.g., a zero 114 ticks off, the markers and the servo disagree by 10
+degrees as they do on the robot before calibration.
 """
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from typing import Any
 
 import numpy as np
 
+from spot_gripper.dynamixel.transmission import Transmission
 from spot_gripper.geometry import Geometry, default_geometry, load_geometry
+from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.kinematics import marker_frame
 from spot_gripper.plant import GripperPlant
 from spot_gripper.plant_parameters import PlantParameters, load_plant_parameters
@@ -51,6 +63,40 @@ class Occlusion:
             raise ValueError(f'occlusion probability must be in [0, 1], got {self.probability}')
         if self.burst_frames < 1:
             raise ValueError(f'occlusion burst_frames must be >= 1, got {self.burst_frames}')
+
+
+@dataclass(frozen=True)
+class ServoTruth:
+    """How one emulated servo really sits on the simulated plant (devices mode).
+
+    Attributes
+    ----------
+    zero_offset_ticks
+        The servo's true ticks at joint-equivalent 0, relative to the bank file's ``zero``.
+    direction
+        The true winding direction: +1 or -1; 0 takes the sign of the bank file's ratio.
+    ratio
+        The true servo radians per joint-equivalent radian (> 0, its size); 0 takes the bank
+        file's.
+
+    """
+
+    zero_offset_ticks: int = 0
+    direction: int = 0
+    ratio: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.direction not in (-1, 0, 1):
+            raise ValueError(f'direction must be -1, 1 or 0 (the file\'s), got {self.direction}')
+        if not (math.isfinite(self.ratio) and self.ratio >= 0.0):
+            raise ValueError(f'ratio must be > 0, or 0 (the file\'s), got {self.ratio}')
+
+    def transmission(self, calibrated: Transmission) -> Transmission:
+        """Return the true transmission of a servo whose bank file says ``calibrated``."""
+        sign = self.direction or (1 if calibrated.ratio > 0.0 else -1)
+        size = self.ratio or abs(calibrated.ratio)
+        return replace(calibrated, ratio=sign * size,
+                       zero=calibrated.zero + self.zero_offset_ticks)
 
 
 class MockRobot:
@@ -158,6 +204,17 @@ MOCK_ROBOT_SPECS: dict[str, ParamSpec] = {
                              read_only=True),
     'base_pose.yaw_deg': ParamSpec(float, 0.0, 'platform yaw on the table (deg)',
                                    read_only=True),
+    **{f'truth.{joint}.{key}': spec for joint in GRIPPER_JOINTS for key, spec in {
+        'zero_offset_ticks': ParamSpec(int, 0, 'devices mode: the emulated servo\'s true zero, '
+                                       'ticks from the actuator bank file\'s (within a turn)',
+                                       minimum=-4095, maximum=4095, read_only=True),
+        'direction': ParamSpec(int, 0, 'devices mode: the true winding direction, +1 or -1; '
+                               '0 = the bank file\'s (its ratio\'s sign)', choices=(-1, 0, 1),
+                               read_only=True),
+        'ratio': ParamSpec(float, 0.0, 'devices mode: the true servo rad per joint-equivalent '
+                           'rad (its size); 0 = the bank file\'s', minimum=0.0, maximum=10.0,
+                           read_only=True),
+    }.items()},
 }
 
 
@@ -170,6 +227,13 @@ def mock_robot_from_parameters(params: Mapping[str, Any], where: str = '') -> Mo
     """
     return mock_robot_from_values(check_params(
         MOCK_ROBOT_SPECS, {k: v for k, v in params.items() if k in MOCK_ROBOT_SPECS}, where))
+
+
+def servo_truths(p: Mapping[str, Any]) -> dict[str, ServoTruth]:
+    """Return each gripper joint's :class:`ServoTruth` from values checked by the specs."""
+    return {joint: ServoTruth(p[f'truth.{joint}.zero_offset_ticks'],
+                              p[f'truth.{joint}.direction'], p[f'truth.{joint}.ratio'])
+            for joint in GRIPPER_JOINTS}
 
 
 def mock_robot_from_values(p: Mapping[str, Any]) -> MockRobot:

@@ -5,8 +5,20 @@ import math
 import pytest
 
 from spot_gripper.config import ConfigError
+from spot_gripper.dynamixel.control_table import RAD_PER_TICK
+from spot_gripper.dynamixel.transmission import Transmission
 from spot_gripper.geometry import default_geometry
-from spot_gripper.mock_robot import mock_robot_from_parameters
+from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.mock_robot import (
+    MOCK_ROBOT_SPECS,
+    ServoTruth,
+    mock_robot_from_parameters,
+    servo_truths,
+)
+from spot_gripper.schema import check_params
+
+#: the bank file's transmission of a joint (config/actuator_bank.yaml)
+FILE = Transmission(ratio=1.0, zero=2048, min_rad=-2.618, max_rad=2.618)
 
 
 def test_the_defaults_are_the_straight_arm_at_the_table_point_with_no_noise_or_occlusion():
@@ -43,7 +55,43 @@ def test_only_the_listed_leds_are_occluded():
     ({'seed': -1}, 'seed'),
     ({'marker_noise_mm': 11.0}, 'marker_noise_mm'),
     ({'occlusion.burst_frames': 0}, 'occlusion.burst_frames'),
+    ({'truth.left_distal.direction': 2}, 'truth.left_distal.direction'),
+    ({'truth.right_proximal.ratio': -1.1}, 'truth.right_proximal.ratio'),
+    ({'truth.left_proximal.zero_offset_ticks': 5000}, 'truth.left_proximal.zero_offset_ticks'),
 ])
 def test_bad_values_are_refused_naming_the_key(params, key):
     with pytest.raises(ConfigError, match=f"'{key}'"):
         mock_robot_from_parameters(params)
+
+
+def test_by_default_the_servos_sit_on_the_plant_as_the_bank_file_says():
+    truths = servo_truths(check_params(MOCK_ROBOT_SPECS, {}))
+    assert set(truths) == set(GRIPPER_JOINTS)
+    assert all(t.transmission(FILE) == FILE for t in truths.values())
+    reversed_file = Transmission(-1.5, 1000, -1.0, 1.0)
+    assert ServoTruth().transmission(reversed_file) == reversed_file
+
+
+@pytest.mark.parametrize(('truth', 'plant_rad', 'ticks'), [
+    # the calibrations a commissioning run must find: a zero 200 ticks off, a reversed
+    # winding, a ratio of 1.1, and all three
+    (ServoTruth(zero_offset_ticks=200), 0.5, 2048 + 200 + 0.5 / RAD_PER_TICK),
+    (ServoTruth(direction=-1), 0.5, 2048 - 0.5 / RAD_PER_TICK),
+    (ServoTruth(ratio=1.1), 0.5, 2048 + 1.1 * 0.5 / RAD_PER_TICK),
+    (ServoTruth(-114, -1, 1.1), -0.3, 2048 - 114 + 1.1 * 0.3 / RAD_PER_TICK),
+])
+def test_a_truth_off_the_bank_file_maps_the_plant_to_other_ticks(truth, plant_rad, ticks):
+    true = truth.transmission(FILE)
+    assert true.to_ticks(plant_rad) == pytest.approx(ticks)
+    assert true.to_joint(ticks) == pytest.approx(plant_rad)
+    # what the bank (the file) reads for that servo is not where the plant is
+    assert FILE.to_joint(ticks) != pytest.approx(plant_rad)
+
+
+def test_the_truth_is_read_per_joint_from_the_parameters():
+    truths = servo_truths(check_params(MOCK_ROBOT_SPECS, {
+        'truth.left_proximal.zero_offset_ticks': 114, 'truth.right_distal.direction': -1,
+        'truth.right_distal.ratio': 1.1}))
+    assert truths['left_proximal'] == ServoTruth(114, 0, 0.0)
+    assert truths['right_distal'] == ServoTruth(0, -1, 1.1)
+    assert truths['left_distal'] == ServoTruth()

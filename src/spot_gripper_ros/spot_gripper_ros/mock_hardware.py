@@ -41,7 +41,10 @@ reached at ``devices.serial_link``) and a PhaseSpace marker stream over loopback
 (:class:`spot_gripper.phasespace.StreamEmulator`, to ``devices.udp_port``). Each frame the
 plant takes the servos' goal positions (through the transmission of
 ``devices.actuator_bank_file``; a servo with torque off holds), and the servos report the
-plant's servo position back.
+plant's servo position back. The servos sit on the plant as that file says unless
+``truth.<joint>.zero_offset_ticks``, ``.direction`` or ``.ratio`` say otherwise
+(:class:`spot_gripper.mock_robot.ServoTruth`: a robot whose calibration is off, so that
+markers and servos disagree as on the real gripper; devices mode only).
 """
 
 import math
@@ -60,7 +63,13 @@ from sensor_msgs.msg import JointState, PointCloud2
 from spot_gripper.config import ConfigError, config_path, load_yaml, node_parameters
 from spot_gripper.dynamixel.bank import BankConfig
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
-from spot_gripper.mock_robot import MOCK_ROBOT_SPECS, MockRobot, mock_robot_from_values
+from spot_gripper.mock_robot import (
+    MOCK_ROBOT_SPECS,
+    MockRobot,
+    ServoTruth,
+    mock_robot_from_values,
+    servo_truths,
+)
 from spot_gripper.phasespace import StreamEmulator
 from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import stamp_nanoseconds
@@ -125,6 +134,12 @@ def _check_parameters(values: dict[str, Any]) -> None:
     if values['mode'] == 'devices' and values['time_mode'] != 'real':
         raise ConfigError('devices mode runs in real time only (time_mode: real): the real '
                           'bridge and actuator bank run on the wall clock')
+    if values['mode'] != 'devices':
+        moved = [name for name, spec in MOCK_ROBOT_SPECS.items()
+                 if name.startswith('truth.') and values[name] != spec.default]
+        if moved:
+            raise ConfigError(f'{moved[0]}: the servos\' truth applies to devices mode only '
+                              '(mode: devices), where a bank file maps them')
 
 
 class MockHardware(Node):
@@ -160,7 +175,7 @@ class MockHardware(Node):
         self.devices: _Devices | None = None
         if self.mode == 'devices':
             self.devices = _Devices(p['devices.serial_link'], p['devices.udp_port'],
-                                    p['devices.actuator_bank_file'])
+                                    p['devices.actuator_bank_file'], servo_truths(p))
             self.get_logger().info(
                 f'devices: MX-28 bus at {self.devices.bus.path}, marker datagrams to '
                 f'127.0.0.1:{p["devices.udp_port"]}')
@@ -294,15 +309,20 @@ class MockHardware(Node):
 class _Devices:
     """The emulated MX-28 bus and PhaseSpace stream of devices mode."""
 
-    def __init__(self, serial_link: str, udp_port: int, bank_file: str) -> None:
+    def __init__(self, serial_link: str, udp_port: int, bank_file: str,
+                 truths: dict[str, ServoTruth]) -> None:
         path = bank_file or config_path('actuator_bank.yaml')
         bank = BankConfig.from_parameters(
             node_parameters(load_yaml(path), 'actuator_bank', str(path)), where=str(path))
         self.joints = {j.name: j for j in bank.joints}
+        # how each servo really sits on the plant: the bank file's transmission, or the truth
+        self.truth = {j.name: truths.get(j.name, ServoTruth()).transmission(j.transmission)
+                      for j in bank.joints}
         self.bus = Mx28BusEmulator(
             ids=[j.servo_id for j in bank.joints], protocol=bank.protocol_version,
             link=serial_link,
-            initial_positions={j.servo_id: j.transmission.to_ticks(0.0) for j in bank.joints})
+            initial_positions={j.servo_id: self.truth[j.name].to_ticks(0.0)
+                               for j in bank.joints})
         for joint in bank.joints:
             # the plant moves the servos; the emulator only answers the bus
             self.bus.servo(joint.servo_id).external_motion = True
@@ -315,7 +335,7 @@ class _Devices:
         for name, joint in self.joints.items():
             servo = self.bus.servo(joint.servo_id)
             if servo.torque_enabled:
-                goals[name] = joint.transmission.to_joint(servo.goal_position)
+                goals[name] = self.truth[name].to_joint(servo.goal_position)
         return goals
 
     def publish(self, robot: MockRobot) -> None:
@@ -324,7 +344,7 @@ class _Devices:
             joint = self.joints.get(name)
             if joint is not None:
                 servo = self.bus.servo(joint.servo_id)
-                servo.set_present_position(joint.transmission.to_ticks(position))
+                servo.set_present_position(self.truth[name].to_ticks(position))
                 servo.set_external_load(load)
         number, ids, cond, xyz = robot.marker_frame()
         self.stream.send_markers(number, self.stream.server_time_us(), ids, cond, xyz * 1e3)

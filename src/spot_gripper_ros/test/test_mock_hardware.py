@@ -73,6 +73,8 @@ def test_whole_numbers_are_accepted_for_float_parameters_and_occlusion_minus_one
     ([Parameter('mode', value='devices'), Parameter('time_mode', value='sim')],
      'devices mode runs in real time only'),
     ([Parameter('frame_rat', value=50.0)], 'frame_rat'),
+    ([Parameter('truth.left_proximal.zero_offset_ticks', value=114)],
+     'truth.left_proximal.zero_offset_ticks: .* devices mode only'),
 ])
 def test_bad_parameters_fail_at_construction_naming_the_key(overrides, message):
     with Probe('mock_bad_params') as probe, pytest.raises(ConfigError, match=message):
