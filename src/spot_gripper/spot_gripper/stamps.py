@@ -36,6 +36,15 @@ class StampFields(NamedTuple):
     nanosec: int
 
 
+def is_time(stamp: Stamp) -> bool:
+    """Return whether a stamp from the network is a time: ``sec >= 0``, ``nanosec < 1e9``.
+
+    ``sec`` is an int32 on the wire, so a negative one is a broken or foreign publisher's,
+    never a capture or simulated time of the suite; nodes drop and count such stamps.
+    """
+    return stamp.sec >= 0 and 0 <= stamp.nanosec < NANOSECONDS_PER_SECOND
+
+
 def stamp_nanoseconds(stamp: Stamp) -> int:
     """Return a stamp as integer nanoseconds (exact, for matching stamps)."""
     return stamp.sec * NANOSECONDS_PER_SECOND + stamp.nanosec

@@ -19,6 +19,7 @@ from spot_gripper.config import (
     node_parameters,
 )
 from spot_gripper.controllers import LAWS, SAFETY_SPECS, read_controller_file
+from spot_gripper.controllers.base import LIMIT_SPECS
 from spot_gripper.controllers.factory import (
     CONTROLLER_SCHEMA,
     NODE_NAME,
@@ -28,7 +29,8 @@ from spot_gripper.presets import TUNED_LAWS, tuned_path
 
 JOINT = 'left_proximal'
 SHIPPED_LIMITS = {'command_min': -1.75, 'command_max': 0.5, 'command_rate_max': 5.0,
-                  'max_dt': 0.5}
+                  'max_dt': 0.5, 'follow_timeout_s': 0.25, 'follow_error_max': 0.3,
+                  'follow_time_s': 0.5}
 
 
 def law_defaults(kind: str) -> dict:
@@ -116,7 +118,8 @@ def test_the_schema_takes_every_per_joint_spec_from_the_laws_and_the_safety_laye
     for kind, law in LAWS.items():
         for key, spec in law.SPECS.items():
             assert CONTROLLER_SCHEMA.spec_of(f'right_distal.{kind}.{key}') is spec
-    for key, spec in SAFETY_SPECS.items():
+    assert set(LIMIT_SPECS) == set(SAFETY_SPECS)
+    for key, spec in LIMIT_SPECS.items():
         assert CONTROLLER_SCHEMA.spec_of(f'{JOINT}.limits.{key}') is spec
     read_only = {name for name, spec in CONTROLLER_SCHEMA.expanded([JOINT]).items()
                  if spec.read_only}

@@ -62,8 +62,12 @@ def test_update_rejects_a_non_positive_or_non_finite_dt(kind, dt):
         make_controller(kind).update(0.0, 0.0, dt)
 
 
+#: the pure law, no rate limit (a law built in code; a joint_controller always has one)
+UNLIMITED = {'command_rate_max': 0.0}
+
+
 def test_none_passes_the_reference_through():
-    controller = make_controller('none')
+    controller = make_controller('none', UNLIMITED)
     for r in (-0.3, -0.9, 0.2):
         assert controller.update(r, 0.0, DT) == r
     # its command does not depend on the measurement, so a NaN one does not hold it
@@ -81,21 +85,22 @@ def test_none_fades_bumplessly_from_the_previous_command():
 
 
 def test_pid_is_the_whole_command_with_the_papers_gains():
-    controller = make_controller('pid')
+    controller = make_controller('pid', UNLIMITED)
     assert (controller.params['kp'], controller.params['ki'], controller.params['kd']) == (
         0.5, 0.9, 0.15)
     assert controller.params['feedforward'] is False
     # first sample: no derivative yet, u = Kp e + Ki e dt
     u = controller.update(-0.5, -0.4, DT)
     assert u == pytest.approx(0.5 * -0.1 + 0.9 * -0.1 * DT)
-    feedforward = make_controller('pid', {'feedforward': True})
+    feedforward = make_controller('pid', {'feedforward': True, **UNLIMITED})
     assert feedforward.update(-0.5, -0.4, DT) == pytest.approx(-0.5 + u)
 
 
 def test_pid_derivative_is_filtered():
-    raw = make_controller('pid', {'kp': 0.0, 'ki': 0.0, 'kd': 1.0, 'derivative_tau': 0.0})
+    raw = make_controller('pid', {'kp': 0.0, 'ki': 0.0, 'kd': 1.0, 'derivative_tau': 0.0,
+                                  **UNLIMITED})
     filtered = make_controller('pid', {'kp': 0.0, 'ki': 0.0, 'kd': 1.0,
-                                       'derivative_tau': 0.2})
+                                       'derivative_tau': 0.2, **UNLIMITED})
     for c in (raw, filtered):
         c.update(0.0, 0.0, DT)
     # a 0.01 rad step of the measurement: raw difference -0.5 rad/s, the filter a fraction
@@ -201,7 +206,7 @@ def test_adaptive_estimates_never_leave_their_bounds(kind, samples, gain):
 
 
 def test_saturation_is_counted_and_the_pid_integrator_does_not_wind_up():
-    limits = {'command_min': -1.0, 'command_max': 0.2}
+    limits = {'command_min': -1.0, 'command_max': 0.2, **UNLIMITED}
     controller = make_controller('pid', limits)
     for _ in range(500):  # 10 s asking for far more than the limit allows
         assert controller.update(2.0, 0.0, DT) == 0.2
@@ -404,8 +409,8 @@ def test_joint_loop_takes_up_a_reference_step_at_the_switch_on(tmp_path, kind):
     for _ in range(50):
         assert loop.step(0.0, 0.01, DT, enabled=False) == 0.0
     step = loop.step(math.radians(-45.0), 0.01, DT, enabled=True)
-    if kind == 'none':
-        assert step == pytest.approx(math.radians(-45.0))
+    if kind == 'none':  # the reference, at the default rate limit (5 rad/s)
+        assert step == pytest.approx(-5.0 * DT)
     else:
         # the integrator takes the step up: the command moves by one integration step (the
         # indirect law's is K e T ~ 3 deg here), where taking the step raw would ask for
@@ -485,8 +490,10 @@ def test_a_fresh_loop_starts_at_the_command_the_actuator_reports_holding(tmp_pat
     loop = loop_for(tmp_path, f'type: {kind}\n{RATE_LIMITED}')
     holding = -0.35  # the servo holds the goal a killed controller left (hysteresis: != y)
     commands = [loop.step(-0.7, -0.3, None, holding=holding)]
-    commands += [loop.step(-0.7, -0.3, DT, holding=-0.2) for _ in range(50)]
+    for _ in range(50):  # the servo follows, one sample behind
+        commands.append(loop.step(-0.7, -0.3, DT, holding=commands[-1] + 0.01))
     assert commands[0] == holding  # later reports do not restart the loop
+    assert loop.restarts == 0
     assert np.abs(np.diff(commands)).max() <= RATE_STEP + 1e-12
 
 

@@ -2,9 +2,9 @@
 
 PhaseSpace bridge, joint estimator, joint controller and the actuator bank, a lifecycle node
 that is configured at start (port opened, every servo checked, torque off) and activated
-(torque on, holding the measured position) only with ``activate:=true`` or a later
+(torque on, each servo holding its present position) only with ``activate:=true`` or a later
 ``ros2 lifecycle set /actuator_bank activate``. No maneuver runs here, so with no reference the
-controller commands nothing and nothing moves: start one, recorded, with
+controller's commands name no joint and nothing moves: start one, recorded, with
 ``experiment.launch.py``. Arguments: ``ros2 launch spot_gripper_ros robot.launch.py --show-args``.
 
 Imports only ``launch``, ``launch_ros``, the message packages and the standard library (the

@@ -7,30 +7,47 @@ Topics:
   ``actuator_bank/state`` (the servo positions, joint-equivalent rad: where each actuator
   holds); all best effort, so they match reliable and best-effort publishers;
 - publishes ``actuator_bank/command`` (``sensor_msgs/JointState``): exactly one message per
-  ``joint_states`` message, positions = the commands (CSTM input as joint-equivalent rad) of
-  the ``joints`` parameter's joints in that order, ``header.stamp`` = the measurement's stamp;
-  ``dt`` comes from consecutive measurement stamps (never the wall clock), so the node
-  behaves the same under ``use_sim_time`` and in replay;
+  ``joint_states`` message (the mock's lockstep waits for it), positions = the commands
+  (CSTM input as joint-equivalent rad) of the ``joints`` parameter's joints that have one,
+  in that order, ``header.stamp`` = the measurement's stamp; ``dt`` comes from consecutive
+  measurement stamps (never the wall clock), so the node behaves the same under
+  ``use_sim_time`` and in replay;
 - ``~/<joint>/state`` (``std_msgs/Float64MultiArray``) when ``debug`` is true: the law's
   internal state after each update; ``layout.dim[0].label`` lists the field names
   (comma-separated, the order of ``data``), e.g. ``command,updates,...,chi1_hat,...``;
 - ``/diagnostics`` every ``diagnostics_period`` s: per joint the law, ON/OFF, loop rate and
-  saturation, rate-limit, hold and reference-clip counts since start (WARN when commands
-  were saturated or held, or references clipped, since the previous report, or no
-  measurement has arrived yet).
+  saturation, rate-limit, hold, reference-clip, not-followed and time counts since start
+  (WARN when, since the previous report, commands were saturated or held, references
+  clipped, commands not followed, stamps stale or not a time, the time base changed or
+  ``/clock`` messages were dropped; or while no measurement has arrived yet, or the joint's
+  commands are not followed).
 
 Each joint runs a :class:`spot_gripper.controllers.loop.JointLoop` (its rules, in order, are
-documented there). At start (and so after a restart of this node) a joint's first command is
-the position its servo reports on ``actuator_bank/state`` (where the actuator holds), else the
-measured position (a node that has not heard the servo yet, e.g. just after a restart, starts
-there: the difference is the transmission's hysteresis offset). A joint with neither position
-is left out of the command (its actuator keeps its goal) until it has one. Every command, the
-first included, respects ``limits.command_rate_max``.
-Before any reference arrives a joint holds where it is: its reference is the first finite
-measured position (logged). A reference entry that is not finite is counted and dropped; a
+documented there). Nothing moves before a reference: until a finite reference for a joint
+has arrived on ``gripper/reference`` the joint is left out of the command (names and
+positions omit it; a command naming no joint moves nothing), so a bring-up without a
+maneuver, or an actuator bank activated before one runs, commands nothing. The first
+command after the reference (and after a restart of this node) is the position the joint's
+servo reports on ``actuator_bank/state`` (where the actuator holds), else the measured
+position (a node that has not heard the servo: the difference is the transmission's
+hysteresis offset), and every command, the first included, respects
+``limits.command_rate_max``. A reference entry that is not finite is counted and dropped; a
 finite one outside the joint's ``[command_min, command_max]`` is clipped to it (counted,
 WARN on ``/diagnostics``). A joint missing from ``joint_states`` or NaN there holds its last
 command (the law frozen).
+
+Commands not followed: once the servo has reported, a report older than
+``limits.follow_timeout_s`` (the bank stopped or frozen, its port lost) or a servo more than
+``limits.follow_error_max`` from the command for ``limits.follow_time_s`` (stopped by its
+Bus Watchdog, stalled, unpowered) stops the joint's law: the joint is left out until the
+servo reports again, then starts again where it holds, rate limited (WARN on
+``/diagnostics``, counted). Time: ``dt`` comes from the measurements' stamps
+(:class:`spot_gripper.controllers.timebase.SampleTimes`); a stamp that is not a time is
+dropped and counted, one that does not advance holds the commands (counted), and stamps that
+went back for good (five in order among themselves: a restarted mock or clock) are a new
+time base: every loop restarts where its servo holds (WARN on ``/diagnostics`` naming the
+counts). A ``/clock`` that is not a time (negative) is dropped and counted
+(:class:`spot_gripper_ros.clock_guard.ClockGuard`).
 
 Parameters (declared from :data:`spot_gripper.controllers.factory.CONTROLLER_SCHEMA`, so
 descriptions, defaults and ranges are the core's; ``--help`` lists them): ``joints``
@@ -39,7 +56,10 @@ descriptions, defaults and ranges are the core's; ``--help`` lists them): ``join
 and ``<joint>.<type>.*`` for every type (a law without a section in the parameter file takes
 its defaults, the paper's gains). All but ``joints`` and ``diagnostics_period`` change at run
 time; a change is validated as a whole (ranges, relations, the L1 stability condition) and
-rejected with the reason, and a change of ``<joint>.type`` switches the law bumplessly. The
+rejected with the reason, and a change of ``<joint>.type`` switches the law bumplessly.
+Every number is bounded by its range (``ros2 param describe`` says why), checked before any
+law is built, so no set can make the node build a model it cannot hold; a joint always has a
+rate limit (``limits.command_rate_max`` > 0), in its file as at run time. The
 service ``~/enable`` (``std_srvs/SetBool``) sets ``enabled``. While a joint is OFF its
 reference is passed through.
 A parameter file with an unknown key or a bad value fails at start-up, naming the key.
@@ -62,8 +82,11 @@ from spot_gripper.controllers.factory import (
     controller_settings,
     joint_settings,
 )
-from spot_gripper.controllers.loop import JointLoop
+from spot_gripper.controllers.loop import FOLLOWED, JointLoop
+from spot_gripper.controllers.timebase import SampleTimes
 from spot_gripper.schema import section
+from spot_gripper.stamps import is_time
+from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.log_gate import log_gate
 from spot_gripper_ros.loop_qos import LOOP_QOS
@@ -106,15 +129,16 @@ class JointController(Node):
         self._debug: bool = values['debug']
 
         self._references: dict[str, float] = {}
-        self._held_reference: dict[str, float] = {}
         self._holding: dict[str, float] = {}   # servo positions on actuator_bank/state
-        self._last_stamp: float | None = None
+        self._holding_age_s: dict[str, float] = {}  # measurement time since each came
+        self._times = SampleTimes()
+        self._clock_guard = ClockGuard(self)
         self._measurements = 0
         self._window_measurements = 0
         self._window_start = self.get_clock().now()
         self._dropped_references = 0
         self._rate_hz = 0.0
-        self._diagnosed: dict[str, tuple[int, int, int]] = {}
+        self._diagnosed: dict[str, dict[str, int]] = {}
 
         self._commands = self.create_publisher(JointState, COMMAND_TOPIC, 10)
         # the commands' serialized templates, one per set of commanded joints
@@ -134,9 +158,9 @@ class JointController(Node):
         laws = ', '.join(f'{j}: {self._loops[j].kind}' for j in self._joints)
         self.get_logger().info(
             f'controlling {laws}; controllers {"ON" if self._enabled else "OFF"}; '
-            f'{JOINT_STATES_TOPIC} -> {COMMAND_TOPIC}; until a reference arrives on '
-            f'{REFERENCE_TOPIC} each joint holds its first measured position; each joint '
-            f'starts from its servo position on {SERVO_STATE_TOPIC} (else the measured one)')
+            f'{JOINT_STATES_TOPIC} -> {COMMAND_TOPIC}; a joint is commanded only once a '
+            f'reference for it arrives on {REFERENCE_TOPIC}, starting from its servo '
+            f'position on {SERVO_STATE_TOPIC} (else the measured one)')
 
     # --- parameters ---------------------------------------------------------------------
 
@@ -204,6 +228,7 @@ class JointController(Node):
         for joint, value in self._positions(data, SERVO_STATE_TOPIC).items():
             if joint in self._loops and math.isfinite(value):
                 self._holding[joint] = value
+                self._holding_age_s[joint] = 0.0
 
     def _positions(self, data: bytes, topic: str) -> dict[str, float]:
         """Return ``{name: position}`` of a serialized JointState (none if unreadable)."""
@@ -221,16 +246,7 @@ class JointController(Node):
             self.get_logger().warning(f'{JOINT_STATES_TOPIC}: {error}',
                                       throttle_duration_sec=5.0)
             return
-        stamp = to_seconds(msg.stamp)
-        dt = None if self._last_stamp is None else stamp - self._last_stamp
-        if dt is not None and dt <= 0.0:
-            gate = log_gate(self, 'stale_stamp', 5.0)
-            if gate.open():
-                gate.record(self.get_logger().warning(
-                    f'{JOINT_STATES_TOPIC}: stamp {stamp:.6f} s does not advance; command held',
-                    throttle_duration_sec=5.0))
-        else:
-            self._last_stamp = stamp
+        dt = self._interval(msg.stamp)
         self._measurements += 1
         self._window_measurements += 1
         measured = positions_by_name(msg)
@@ -238,17 +254,26 @@ class JointController(Node):
         for joint in self._joints:
             loop = self._loops[joint]
             y = measured.get(joint, math.nan)
-            reference = self._reference(joint, y)
+            reference = self._references.get(joint, math.nan)
             held_before = loop.law.counters.held
             clipped_before = loop.reference_clipped
+            not_followed_before = loop.not_followed
             started = loop.last_command is not None
-            command = loop.step(reference, y, dt, self._enabled, self._holding.get(joint))
+            command = loop.step(reference, y, dt, self._enabled, self._holding.get(joint),
+                                self._holding_age_s.get(joint, 0.0))
+            if loop.not_followed > not_followed_before:
+                self.get_logger().warning(
+                    f'{joint}: commands not followed ({loop.not_followed_reason}); the law '
+                    'stopped: it starts again where the servo reports holding',
+                    throttle_duration_sec=5.0)
             if command is None:
-                gate = log_gate(self, 'no_start', 5.0)
-                if gate.open():
-                    gate.record(self.get_logger().warning(
-                        f'{joint}: no position to start from (no finite measurement, no servo '
-                        f'state); no command sent', throttle_duration_sec=5.0))
+                if loop.has_reference:
+                    gate = log_gate(self, 'no_start', 5.0)
+                    if gate.open():
+                        gate.record(self.get_logger().warning(
+                            f'{joint}: no position to start from (no fresh servo state, no '
+                            f'finite measurement); no command sent',
+                            throttle_duration_sec=5.0))
             else:
                 names.append(joint)
                 commands.append(command)
@@ -272,21 +297,38 @@ class JointController(Node):
                 self._publish_state(joint, loop)
         self._publish_command(tuple(names), commands, msg.stamp)
 
+    def _interval(self, stamp) -> float | None:
+        """Return the interval a measurement stamp gives the loops (None: no interval).
+
+        A new time base restarts every loop; the servo reports age by the interval.
+        """
+        interval = self._times.advance(to_seconds(stamp) if is_time(stamp) else math.nan)
+        if interval.new_base and self._times.last_change is not None:
+            before, after = self._times.last_change
+            for loop in self._loops.values():
+                loop.restart()
+            self.get_logger().warning(
+                f'{JOINT_STATES_TOPIC}: stamps went back for good, from {before:.6f} s to '
+                f'{after:.6f} s: a new time base; every joint starts again where its servo '
+                'holds')
+        elif interval.stale or interval.bad:
+            gate = log_gate(self, 'stale_stamp', 5.0)
+            if gate.open():
+                what = 'is not a time' if interval.bad else 'does not advance'
+                gate.record(self.get_logger().warning(
+                    f'{JOINT_STATES_TOPIC}: stamp {stamp.sec} s {stamp.nanosec} ns {what}; '
+                    'commands held', throttle_duration_sec=5.0))
+        if interval.dt is not None:
+            for joint in self._holding_age_s:
+                self._holding_age_s[joint] += interval.dt
+        return interval.dt
+
     def _publish_command(self, names: tuple[str, ...], commands: list[float], stamp) -> None:
         """Publish the command as bytes: its joints' template with stamp and positions."""
         template = self._command_templates.get(names)
         if template is None:
             template = self._command_templates[names] = SerializedJointState(names)
         self._commands.publish(template.serialize(stamp, commands))
-
-    def _reference(self, joint: str, measurement: float) -> float:
-        if joint in self._references:
-            return self._references[joint]
-        if joint not in self._held_reference and math.isfinite(measurement):
-            self._held_reference[joint] = measurement
-            self.get_logger().info(f'{joint}: no reference yet; holding the measured position '
-                                   f'{measurement:.4f} rad')
-        return self._held_reference.get(joint, math.nan)
 
     def _publish_state(self, joint: str, loop: JointLoop) -> None:
         state = loop.law.state()
@@ -304,31 +346,57 @@ class JointController(Node):
         self._window_start = now
         self._window_measurements = 0
         statuses = []
+        times = self._times
         for joint in self._joints:
             loop = self._loops[joint]
             counters = loop.law.counters
             on = self._enabled and loop.enabled_here
-            level = 'ok'
-            message = f'{loop.kind} {"ON" if on else "OFF (pass-through)"}'
-            window = (counters.saturated, counters.held, loop.reference_clipped)
-            previous = self._diagnosed.get(joint, (0, 0, 0))
-            self._diagnosed[joint] = window
+            counts = {'saturated': counters.saturated, 'held': counters.held,
+                      'clipped_references': loop.reference_clipped,
+                      'not_followed': loop.not_followed, 'stale_stamps': times.stale,
+                      'bad_stamps': times.bad, 'time_base_changes': times.time_base_changes,
+                      'dropped_clock': self._clock_guard.dropped}
+            previous = self._diagnosed.get(joint, dict.fromkeys(counts, 0))
+            self._diagnosed[joint] = counts
+            new = {key: counts[key] - previous[key] for key in counts}
+            level, message = 'ok', f'{loop.kind} {"ON" if on else "OFF (pass-through)"}'
+            warnings = []
             if self._measurements == 0:
-                level, message = 'warn', message + f'; no {JOINT_STATES_TOPIC}'
-            elif window[2] > previous[2]:
+                warnings.append(f'no {JOINT_STATES_TOPIC}')
+            elif not loop.has_reference:
+                message += f'; no reference yet on {REFERENCE_TOPIC}: not commanded'
+            if new['time_base_changes'] and times.last_change is not None:
+                before, after = times.last_change
+                warnings.append(f'measurement stamps went back from {before:.3f} s to '
+                                f'{after:.3f} s: new time base ({times.time_base_changes} '
+                                'so far), restarted from the servo')
+            if new['stale_stamps'] or new['bad_stamps']:
+                warnings.append(f'{new["stale_stamps"]} stamps not after the last and '
+                                f'{new["bad_stamps"]} not a time since the last report: '
+                                'commands held')
+            if new['dropped_clock']:
+                warnings.append(f'{new["dropped_clock"]} /clock messages not a time dropped')
+            if loop.follow_state != FOLLOWED or new['not_followed']:
+                why = (loop.follow_state if loop.follow_state != FOLLOWED
+                       else loop.not_followed_reason)
+                warnings.append(f'commands not followed ({why}; {loop.not_followed} times so '
+                                'far): law stopped, restarting where the servo holds')
+            if new['clipped_references']:
+                warnings.append('references outside the limits clipped since the last report')
+            if new['saturated'] or new['held']:
+                warnings.append('commands saturated or held since the last report (see counts)')
+            if warnings:
                 level = 'warn'
-                message += '; references outside the limits clipped since the last report'
-            elif window[0] > previous[0] or window[1] > previous[1]:
-                level = 'warn'
-                message += '; commands saturated or held since the last report (see counts)'
+                message += '; ' + '; '.join(warnings)
             values = {
                 'type': loop.kind, 'enabled': str(on), 'loop_rate_hz': f'{self._rate_hz:.2f}',
                 'measurements': str(self._measurements), 'updates': str(counters.updates),
-                'saturated': str(counters.saturated), 'rate_limited': str(counters.rate_limited),
-                'held': str(counters.held), 'stale_stamps': str(loop.stale_samples),
+                'rate_limited': str(counters.rate_limited),
+                **{key: str(value) for key, value in counts.items()},
+                'following': loop.follow_state, 'restarts': str(loop.restarts),
                 'law_switches': str(loop.switches),
                 'dropped_references': str(self._dropped_references),
-                'clipped_references': str(loop.reference_clipped),
+                'has_reference': str(loop.has_reference),
                 'last_command_rad': f'{loop.last_command}',
             }
             statuses.append(diagnostic_status(f'{self.get_name()}: {joint}', joint, level,

@@ -12,7 +12,7 @@ Three bring-ups, one per launch file:
 - **robot** (``robot.launch.py``): PhaseSpace bridge, joint estimator, joint controller and the
   actuator bank as a lifecycle node, configured at start (port opened, servos checked, torque
   off) and activated (torque on) only when asked. No maneuver runs: with no reference the
-  controller commands nothing, so nothing moves until an experiment is started.
+  controller's commands name no joint, so nothing moves until an experiment is started.
 - **experiment** (``experiment.launch.py``): the maneuver and the recording of its topics;
   the recording ends when the maneuver does.
 - **mock** (``mock.launch.py``): the whole suite on the simulated robot.

@@ -2,6 +2,7 @@
 
 import math
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
@@ -60,6 +61,12 @@ class Rig:
 
     def measure(self, value: float, dt: float = DT) -> float:
         """Publish one measurement (stamp advanced by ``dt``); return the command answering it."""
+        msg = self.answer(value, dt)
+        assert list(msg.name) == [JOINT]
+        return joint_positions(msg)[JOINT]
+
+    def answer(self, value: float, dt: float = DT) -> JointState:
+        """Publish one measurement (stamp advanced by ``dt``); return the command message."""
         self.t += dt
         stamp = self.t
         self.measurements.publish(joint_state([JOINT], [value], stamp=to_stamp(stamp)))
@@ -69,9 +76,27 @@ class Rig:
                 if abs(to_seconds(msg.header.stamp) - stamp) < 1e-9:
                     return msg
             return None
-        msg = wait_for(answer, TIMEOUT, f'the command stamped {stamp}')
-        assert list(msg.name) == [JOINT]
-        return joint_positions(msg)[JOINT]
+        return wait_for(answer, TIMEOUT, f'the command stamped {stamp}')
+
+    def servo(self, value: float) -> None:
+        """Publish the servo's position on actuator_bank/state and wait until the node has it."""
+        if not hasattr(self, '_servo'):
+            self._servo = self.probe.publisher('actuator_bank/state', JointState,
+                                               qos_profile_sensor_data, wait_subscribers=1)
+        self.node._holding.pop(JOINT, None)
+        self._servo.publish(joint_state([JOINT], [value]))
+        wait_for(lambda: self.node._holding.get(JOINT) == value, TIMEOUT, 'the servo state')
+
+    def status(self, predicate, what: str) -> DiagnosticStatus:
+        """Wait for a diagnostic status of the joint that ``predicate(status, values)`` takes."""
+        def found():
+            for array in reversed(list(self.diagnostics)):
+                for status in array.status:
+                    values = {kv.key: kv.value for kv in status.values}
+                    if status.hardware_id == JOINT and predicate(status, values):
+                        return status
+            return None
+        return wait_for(found, TIMEOUT, what)
 
     def set(self, **values):
         """Set parameters through the parameter service, as ``ros2 param set`` does."""
@@ -104,11 +129,24 @@ def test_one_command_per_measurement_with_the_measurements_stamp(rig):
     assert all(math.isfinite(p) for m in rig.commands for p in m.position)
 
 
-def test_before_any_reference_the_joint_holds_its_measured_position(rig):
-    assert rig.measure(-0.31) == pytest.approx(-0.31)
+def test_no_joint_is_commanded_before_a_reference_arrives(rig):
+    # the robot bring-up: markers and servo disagree (play, zero offset); no maneuver runs
     for _ in range(10):
-        u = rig.measure(-0.31)
-    assert u == pytest.approx(-0.31, abs=1e-9)  # PID on zero error keeps the command
+        rig.servo(-0.35)  # the servo holds still, reporting at the frame rate
+        msg = rig.answer(-0.17)  # still one command per measurement, naming no joint
+        assert list(msg.name) == [] and list(msg.position) == []
+    status = rig.status(lambda s, v: v['has_reference'] == 'False', 'a report without reference')
+    assert status.level == DiagnosticStatus.OK and 'no reference yet' in status.message
+    rig.references.publish(joint_state([JOINT], [math.nan]))  # not a reference: dropped
+    wait_for(lambda: rig.node._dropped_references == 1, TIMEOUT, 'the NaN reference')
+    assert list(rig.answer(-0.17).name) == []
+    rig.reference(-0.8)
+    commands = []
+    for _ in range(20):
+        rig.servo(commands[-1] if commands else -0.35)  # the servo follows
+        commands.append(rig.measure(-0.17))
+    assert commands[0] == pytest.approx(-0.35)  # where the servo holds, not the markers
+    assert max(np.abs(np.diff(commands))) <= RATE_STEP + 1e-9
 
 
 def test_the_papers_pid_runs_on_measurement_stamps(rig):
@@ -312,3 +350,65 @@ def test_a_reference_outside_the_limits_is_clipped_and_reported(rig):
     status = wait_for(clipped_warning, TIMEOUT, 'diagnostics counting 5 clipped references')
     assert status.level == DiagnosticStatus.WARN
     assert 'clipped' in status.message
+
+
+def test_commands_not_followed_stop_the_law_and_it_restarts_where_the_servo_holds(rig):
+    rig.reference(-0.8)
+    commands = []
+    for _ in range(10):
+        rig.servo(commands[-1] if commands else -0.3)
+        commands.append(rig.measure(-0.3))
+    # the bank freezes: no actuator_bank/state any more, the markers go on
+    quiet = [rig.answer(-0.3) for _ in range(20)]
+    named = [list(m.name) for m in quiet]
+    assert named[0] == [JOINT] and named[-1] == []  # left out once the state is stale
+    assert [n for n in named if n] == named[:len([n for n in named if n])]
+    status = rig.status(lambda s, v: v['not_followed'] == '1', 'the not-followed report')
+    assert status.level == DiagnosticStatus.WARN and 'not followed' in status.message
+    last = joint_positions(quiet[len([n for n in named if n]) - 1])[JOINT]
+    # the bank resumes; its servo stopped short of the last goal
+    rig.servo(last + 0.05)
+    after = [rig.measure(-0.3)]
+    for _ in range(10):
+        rig.servo(after[-1])
+        after.append(rig.measure(-0.3))
+    assert after[0] == pytest.approx(last + 0.05)
+    assert max(np.abs(np.diff(after))) <= RATE_STEP + 1e-9
+
+
+def test_stamps_that_go_back_for_good_are_a_new_time_base_reported_and_recovered(rig):
+    rig.reference(-0.8)
+    rig.servo(-0.3)
+    for _ in range(20):
+        rig.servo(rig.measure(-0.3))
+    held = rig.node._loops[JOINT].last_command
+    rig.t = 0.0  # the mock restarted under the running suite: its time starts again
+    back = []
+    for _ in range(4):
+        back.append(rig.measure(-0.3))
+    assert back == [held] * 4  # stale stamps: held, never integrated
+    rig.servo(-0.25)  # where the servo holds now
+    restarted = [rig.measure(-0.3)]
+    for _ in range(10):
+        rig.servo(restarted[-1])
+        restarted.append(rig.measure(-0.3))
+    assert restarted[0] == pytest.approx(-0.25)  # the 5th in order: a new time base
+    assert restarted[-1] < restarted[0]  # and the loop runs again
+    assert max(np.abs(np.diff(restarted))) <= RATE_STEP + 1e-9
+    status = rig.status(lambda s, v: v['time_base_changes'] == '1', 'the time base report')
+    assert status.level == DiagnosticStatus.WARN and 'went back' in status.message
+    assert int({kv.key: kv.value for kv in status.values}['stale_stamps']) >= 4
+
+
+def test_a_stamp_that_is_not_a_time_is_held_and_counted(rig):
+    rig.reference(-0.8)
+    rig.servo(-0.3)
+    last = rig.measure(-0.3)
+    rig.measurements.publish(joint_state([JOINT], [-0.3], stamp=Time(sec=-5, nanosec=0)))
+    answer = wait_for(lambda: next((m for m in list(rig.commands)
+                                    if m.header.stamp.sec == -5), None), TIMEOUT,
+                      'the answer to the stamp that is not a time')
+    assert joint_positions(answer)[JOINT] == last
+    status = rig.status(lambda s, v: v['bad_stamps'] == '1', 'the bad stamp report')
+    assert status.level == DiagnosticStatus.WARN
+    assert abs(rig.measure(-0.3) - last) <= RATE_STEP + 1e-9  # and the loop goes on

@@ -24,23 +24,64 @@ angle, the measurement the joint angle.
 
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 from typing import Any
 
 from spot_gripper.config import ConfigError
 from spot_gripper.schema import ParamSpec, check_params
 
-#: The safety keys every law accepts (in a parameter file: ``<joint>.limits``).
+#: A joint-equivalent angle beyond one turn either way is no command for a gripper joint
+#: (an MX-28 turns once over its 4096 ticks): the bound of the command limits.
+COMMAND_BOUND = 2.0 * math.pi
+#: The fastest command slew a limit may allow (rad/s): above the MX-28's own no-load speed
+#: (about 6 rad/s), so a larger limit would limit nothing.
+RATE_BOUND = 10.0
+
+#: The safety keys every law accepts (in a parameter file: ``<joint>.limits``). The
+#: ``follow_*`` keys are the loop's (rule 2d of :mod:`spot_gripper.controllers.loop`); the law
+#: carries them with its limits. ``command_rate_max: 0`` (no rate limit) is for a law built
+#: in code (analysis); a ``joint_controller`` refuses it (:data:`LIMIT_SPECS`).
 SAFETY_SPECS: dict[str, ParamSpec] = {
     'command_min': ParamSpec(float, -math.pi, 'lowest command sent to the actuator (rad, '
-                             'joint-equivalent CSTM input)'),
-    'command_max': ParamSpec(float, math.pi, 'highest command sent to the actuator (rad)'),
-    'command_rate_max': ParamSpec(float, 0.0, 'largest command slew rate (rad/s); 0 disables '
-                                  'the rate limit', minimum=0.0),
+                             'joint-equivalent CSTM input); within one turn either way',
+                             minimum=-COMMAND_BOUND, maximum=COMMAND_BOUND),
+    'command_max': ParamSpec(float, math.pi, 'highest command sent to the actuator (rad); '
+                             'within one turn either way', minimum=-COMMAND_BOUND,
+                             maximum=COMMAND_BOUND),
+    'command_rate_max': ParamSpec(float, 5.0, 'largest command slew rate (rad/s); at most '
+                                  'the bound, above the servo\'s own speed; 0 (no rate limit) '
+                                  'only for a law built in code', minimum=0.0,
+                                  maximum=RATE_BOUND),
     'max_dt': ParamSpec(float, 0.5, 'a measurement arriving more than this after the previous '
-                        'one is stale: the last command is held and the law frozen (s)',
-                        minimum=0.0, min_open=True),
+                        'one is stale: the last command is held and the law frozen (s); at '
+                        'most 5 s, so a law never integrates across a long gap',
+                        minimum=0.0, min_open=True, maximum=5.0),
+    'follow_timeout_s': ParamSpec(float, 0.25, 'the actuator\'s reported state older than '
+                                  'this (s of measurement time) means the commands are not '
+                                  'followed: the loop stops and restarts where the actuator '
+                                  'reports holding once it reports again; longer than the '
+                                  'state\'s period (actuator_bank state_rate), at most 5 s',
+                                  minimum=0.0, min_open=True, maximum=5.0),
+    'follow_error_max': ParamSpec(float, 0.3, 'the actuator farther than this (rad) from the '
+                                  'command for follow_time_s means the commands are not '
+                                  'followed (a servo stopped, stalled or unpowered); above '
+                                  'the lag of a servo slewing at command_rate_max; at most '
+                                  'one turn', minimum=0.0, min_open=True,
+                                  maximum=COMMAND_BOUND),
+    'follow_time_s': ParamSpec(float, 0.5, 'how long (s) the actuator may stay farther than '
+                               'follow_error_max from the command; at most 5 s: the law '
+                               'integrates against a stopped servo at most this long',
+                               minimum=0.0, min_open=True, maximum=5.0),
+}
+#: The limits of a ``joint_controller``'s joints: :data:`SAFETY_SPECS`, but a rate limit
+#: always (``command_rate_max`` > 0): a running robot never runs without one.
+LIMIT_SPECS: dict[str, ParamSpec] = {
+    **SAFETY_SPECS,
+    'command_rate_max': replace(SAFETY_SPECS['command_rate_max'], min_open=True,
+                                description='largest command slew rate (rad/s); every command, '
+                                'the first included, moves at most this fast; at most the '
+                                'bound, above the servo\'s own speed'),
 }
 
 

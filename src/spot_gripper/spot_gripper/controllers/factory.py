@@ -10,11 +10,12 @@ A ``joint_controller`` parameter file (``config/controllers/*.yaml``)::
         left_proximal:
           type: pid                      # none | pid | indirect | l1
           enabled: true                  # this joint's ON/OFF
-          limits: {command_min: -1.75, command_max: 0.5, command_rate_max: 5.0, max_dt: 0.5}
+          limits: {command_min: -1.75, command_max: 0.5, command_rate_max: 5.0, max_dt: 0.5,
+                   follow_timeout_s: 0.25, follow_error_max: 0.3, follow_time_s: 0.5}
           pid: {kp: 0.5, ki: 0.9, kd: 0.15}
 
 Every key is described once, in :data:`CONTROLLER_SCHEMA` (the node's keys and, per joint,
-``type``, ``enabled``, ``limits.<key>`` of :data:`SAFETY_SPECS` and ``<law>.<key>`` of every
+``type``, ``enabled``, ``limits.<key>`` of :data:`LIMIT_SPECS` and ``<law>.<key>`` of every
 law's ``SPECS``, which hold the laws' defaults and ranges). A file need carry only its own
 law's section: every other law takes its defaults (the paper's gains), so a switch at run time
 to another type runs the paper's law. Every key present is validated, missing keys take their
@@ -30,7 +31,7 @@ import os
 from typing import Any
 
 from spot_gripper.config import ConfigError, flatten, load_yaml, node_parameters
-from spot_gripper.controllers.base import SAFETY_SPECS, Controller
+from spot_gripper.controllers.base import LIMIT_SPECS, Controller
 from spot_gripper.controllers.indirect import IndirectAdaptive
 from spot_gripper.controllers.l1 import L1Adaptive
 from spot_gripper.controllers.passthrough import PassThrough
@@ -67,7 +68,7 @@ JOINT_SPECS: dict[str, ParamSpec] = {
 #: ``limits.<key>`` and ``<law>.<key>`` for every law (all of them change at run time).
 CONTROLLER_SCHEMA = NodeSchema(NODE_NAME, NODE_SPECS, {
     **JOINT_SPECS,
-    **{f'limits.{key}': spec for key, spec in SAFETY_SPECS.items()},
+    **{f'limits.{key}': spec for key, spec in LIMIT_SPECS.items()},
     **{f'{kind}.{key}': spec for kind in CONTROLLER_TYPES
        for key, spec in LAWS[kind].SPECS.items()},
 })

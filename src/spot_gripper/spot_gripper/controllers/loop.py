@@ -4,8 +4,8 @@ A :class:`JointLoop` owns the joint's law and a pass-through used while the join
 off, and turns one sample into at most one command. The ``joint_controller`` node and the
 offline closed loop (:func:`spot_gripper.simulation.run_closed_loop`) both drive it the same
 way: one :meth:`JointLoop.step` per measurement, with ``dt`` from consecutive measurement
-times (``None`` for the first), the global ON/OFF switch and, when known, the command the
-actuator reports holding.
+times (``None`` for the first, and for the first of a new time base), the global ON/OFF switch
+and, when known, the position the actuator reports holding and how old that report is.
 
 The rules of one sample, in order (a tool that reproduces the loop must apply them so):
 
@@ -13,14 +13,32 @@ The rules of one sample, in order (a tool that reproduces the loop must apply th
    command_max]`` (the active law's ``limits``) is clipped to them and counted
    (:attr:`JointLoop.reference_clipped`). A non-finite reference is left as it is: rule 2
    or the law's hold (rule 4) handles it.
-2. **Start and stale-stamp hold.** Before the loop has a command in force (a fresh loop: the
-   node's start or restart) the command is the *start command*: the position the actuator
-   reports holding (``holding``, e.g. the servo position of ``actuator_bank/state``) if it is
-   finite, else the measured position if it is finite, limited to ``[command_min,
-   command_max]``; with neither there is no command (``None``: the actuator keeps its goal)
-   and the loop stays fresh. With a command in force, a sample without an interval (``dt``
-   ``None`` or <= 0: a stamp that does not advance) holds it (counted,
-   :attr:`JointLoop.stale_samples`).
+2. **Start, holds and restarts.**
+
+   a. *No command before a reference.* Until a finite reference has arrived there is no
+      command (``None``: the joint is left out, its actuator keeps its goal), whatever the
+      measurement says (:attr:`JointLoop.has_reference`).
+   b. *Start.* Before the loop has a command in force (a fresh loop: the node's start or
+      restart, or a restart of rule 2d or :meth:`JointLoop.restart`) the command is the *start
+      command*: the position the actuator reports holding (``holding``, e.g. the servo
+      position of ``actuator_bank/state``) if it is finite, else the measured position if it
+      is finite, limited to ``[command_min, command_max]``; a holding report older than
+      ``limits.follow_timeout_s`` is not where the actuator holds, so it starts nothing; with
+      no start command there is no command (``None``) and the loop stays fresh.
+   c. *Stale-stamp hold.* With a command in force, a sample without an interval (``dt``
+      ``None`` or <= 0: a stamp that does not advance) holds it (counted,
+      :attr:`JointLoop.stale_samples`).
+   d. *Not followed.* With a holding report (``holding`` not ``None``), the commands are not
+      being followed when the report is older than ``limits.follow_timeout_s`` (the actuator
+      has gone quiet: a stopped driver, a lost port), or when the actuator has been more than
+      ``limits.follow_error_max`` from the command in force for longer than
+      ``limits.follow_time_s`` (a servo stopped by its Bus Watchdog, stalled or unpowered).
+      The law is then not stepped any further (no integrating against a servo that does not
+      move): the loop restarts (counted, :attr:`JointLoop.not_followed`, with
+      :attr:`JointLoop.follow_state` saying why) and, by rule 2b, starts again from the
+      actuator's reported position once that report is fresh, the joint left out of the
+      command until then. Without a holding report (the offline run after its first sample)
+      the rule does not apply.
 3. **Switch-on.** The path that runs this sample (the law when ``enabled`` and the joint's
    own switch are both on, else the pass-through) is initialised, the first time it runs
    after a start, a switch (ON/OFF, a new law, new gains of a law with an integrator), from
@@ -33,10 +51,9 @@ The rules of one sample, in order (a tool that reproduces the loop must apply th
    sample (``dt > max_dt``) or a non-finite result holds the last command with the law
    frozen (see :mod:`.base`).
 5. **Limits.** The law's raw command is clipped to ``[command_min, command_max]``.
-6. **Rate limit.** With ``command_rate_max > 0`` the command moves at most
-   ``command_rate_max * dt`` from the command in force; since every path starts from the
-   command in force, this holds for every command, the first after a start or a switch
-   included.
+6. **Rate limit.** The command moves at most ``command_rate_max * dt`` from the command in
+   force; since every path starts from the command in force, this holds for every command,
+   the first after a start, a restart or a switch included.
 
 :meth:`JointLoop.apply` takes new settings: a change of type builds the new law; other changes
 reconfigure the law in place, keeping its estimates.
@@ -46,6 +63,9 @@ import math
 
 from spot_gripper.controllers.base import Controller
 from spot_gripper.controllers.factory import JointSettings
+
+#: :attr:`JointLoop.follow_state` values: followed, and the two ways of not being followed.
+FOLLOWED, QUIET, FAR = 'followed', 'actuator state stale', 'actuator far from the command'
 
 
 class JointLoop:
@@ -73,9 +93,15 @@ class JointLoop:
         self.last_command: float | None = None
         self.last_reference = math.nan
         self.last_measurement = math.nan
+        self.has_reference = False
         self.switches = 0
         self.stale_samples = 0
         self.reference_clipped = 0
+        self.restarts = 0
+        self.not_followed = 0            # how often rule 2d restarted the loop
+        self.not_followed_reason = ''    # why it last did (a follow_state)
+        self.follow_state = FOLLOWED     # as of the last sample with a command in force
+        self._far_s = 0.0          # how long the actuator has been far from the command (s)
         self._on = False
         self._law_fresh = True     # initialise the law from the command in force when it runs
         self._bypass_fresh = True
@@ -86,22 +112,38 @@ class JointLoop:
         return self.law.kind
 
     def step(self, reference: float, measurement: float, dt: float | None,
-             enabled: bool = True, holding: float | None = None) -> float | None:
-        """Return the command for one sample (rad), or None before the loop can start.
+             enabled: bool = True, holding: float | None = None,
+             holding_age_s: float = 0.0) -> float | None:
+        """Return the command for one sample (rad), or None when the joint is left out.
 
-        ``enabled`` is the global ON/OFF switch; ``holding`` the command the actuator reports
-        holding (joint-equivalent rad), used only to start a fresh loop. The rules are those
-        of the module's docstring, in its order.
+        ``enabled`` is the global ON/OFF switch; ``holding`` the position the actuator reports
+        holding (joint-equivalent rad; None when no report is known) and ``holding_age_s``
+        how long ago, in measurement time, that report came. The rules are those of the
+        module's docstring, in its order.
         """
         reference = self._clip_reference(float(reference))
+        if not self.has_reference:
+            if not math.isfinite(reference):
+                return None  # rule 2a: nothing moves before a reference
+            self.has_reference = True
         on = enabled and self.enabled_here
+        fresh = holding is not None and holding_age_s <= self.law.params['follow_timeout_s']
         if self.last_command is None:
-            command = self._start(measurement, holding)
+            command = self._start(measurement, holding if fresh else None,
+                                  holding is not None)
             if command is None:
                 return None
         elif dt is None or not dt > 0.0:
             self.stale_samples += 1
             command = self.last_command
+        elif holding is not None and not self._followed(holding, fresh, dt):
+            # rule 2d: the actuator does not follow; the law is not stepped against it
+            self.restart()
+            self.not_followed += 1
+            self.not_followed_reason = self.follow_state
+            command = self._start(measurement, holding if fresh else None, True)
+            if command is None:
+                return None
         elif on and self._law_fresh and not self._startable(reference, measurement):
             # the law cannot start from a NaN sample: hold until a valid one arrives
             self.law.counters.held += 1
@@ -132,6 +174,31 @@ class JointLoop:
         self.last_measurement = measurement
         return command
 
+    def restart(self) -> None:
+        """Make the loop fresh: the next command is a start command (rule 2b).
+
+        For a new time base (the node's stamps went back for good) and rule 2d. The
+        reference, the counts and the law's estimates are kept; the law and the
+        pass-through are initialised again from the start command when they next run.
+        """
+        self.last_command = None
+        self._law_fresh = self._bypass_fresh = True
+        self._far_s = 0.0
+        self.restarts += 1
+
+    def _followed(self, holding: float, fresh: bool, dt: float) -> bool:
+        """Return whether the actuator follows the command in force (rule 2d)."""
+        if not fresh:
+            self.follow_state = QUIET
+            return False
+        error = abs(holding - self.last_command) if self.last_command is not None else 0.0
+        self._far_s = self._far_s + dt if error > self.law.params['follow_error_max'] else 0.0
+        if self._far_s > self.law.params['follow_time_s']:
+            self.follow_state = FAR
+            return False
+        self.follow_state = FOLLOWED
+        return True
+
     def _clip_reference(self, reference: float) -> float:
         low, high = self.law.params['command_min'], self.law.params['command_max']
         if math.isfinite(reference) and not low <= reference <= high:
@@ -139,11 +206,18 @@ class JointLoop:
             return low if reference < low else high
         return reference
 
-    def _start(self, measurement: float, holding: float | None) -> float | None:
-        """Return the start command: where the actuator holds, else where the joint is."""
-        start = next((float(v) for v in (holding, measurement)
-                      if v is not None and math.isfinite(v)), None)
-        if start is None:
+    def _start(self, measurement: float, holding: float | None,
+               reported: bool) -> float | None:
+        """Return the start command: where the actuator holds, else where the joint is.
+
+        ``reported``: the actuator has reported before; a report too old to start from
+        (``holding`` None then) starts nothing, rather than falling back on the measurement.
+        """
+        if holding is not None and math.isfinite(holding):
+            start = float(holding)
+        elif not reported and math.isfinite(measurement):
+            start = float(measurement)
+        else:
             return None
         self._law_fresh = self._bypass_fresh = True
         return min(max(start, self.law.params['command_min']), self.law.params['command_max'])
