@@ -23,11 +23,13 @@ this node converts the messages and publishes
 The markers are taken serialized and read straight from their CDR bytes
 (:func:`spot_gripper_ros.marker_messages.marker_frame_from_cdr`; anything but the marker layout is
 deserialised and read as a message). A malformed cloud (wrong fields, wrong size, an LED id
-twice, bytes that are no PointCloud2) and a frame whose stamp is not
-after the previous one are counted and dropped; a few out-of-order frames in a row that are in
-order among themselves are a new time base (a restarted clock, or one stamp before them far in
-the future): taken, with the velocity filters restarted, and counted, so the node never stops
-on a stamp. The geometry comes from the ``geometry.*`` parameters (read-only; defaults from
+twice, bytes that are no PointCloud2, a stamp that is not a time: negative seconds) and a
+frame whose stamp is not after the previous one are counted and dropped; a few out-of-order
+frames in a row that are in order among themselves are a new time base (a restarted clock,
+or one stamp before them far in the future): taken, with the velocity filters restarted, and
+counted, so the node never stops on a stamp. A ``/clock`` that is not a time is dropped and
+counted (:class:`spot_gripper_ros.clock_guard.ClockGuard`, WARN on ``/diagnostics``). The
+geometry comes from the ``geometry.*`` parameters (read-only; defaults from
 ``config/geometry.yaml``, which is also a valid ``--params-file`` for this node); the other
 parameters are documented, with their defaults, in ``config/joint_estimator.yaml``.
 ``velocity.cutoff_hz``, ``velocity.max_gap_s`` and ``diagnostics.min_rate_hz`` may be changed
@@ -52,8 +54,9 @@ from spot_gripper.marker_estimator import (
     estimator_from_values,
     window_health,
 )
-from spot_gripper.stamps import stamp_nanoseconds
+from spot_gripper.stamps import is_time, stamp_nanoseconds
 from spot_gripper.stepping import RateGate
+from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.log_gate import log_gate
 from spot_gripper_ros.loop_qos import LOOP_QOS
@@ -87,6 +90,8 @@ class JointEstimator(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        self._clock_guard = ClockGuard(self)
+        self._reported_clock_drops = 0
         parameters = DeclaredParameters(self, JOINT_ESTIMATOR_SCHEMA,
                                         apply=self._apply_parameters)
         self._core = estimator_from_values(parameters.values, self._now_s())
@@ -151,6 +156,11 @@ class JointEstimator(Node):
             self._core.reject_malformed()
             self._dropped_malformed(error)
             return
+        if not is_time(stamp):
+            self._core.reject_malformed()
+            self._dropped_malformed(ValueError(
+                f'its stamp {stamp.sec} s {stamp.nanosec} ns is not a time'))
+            return
         try:
             estimate = self._core.estimate(to_seconds(stamp), ids, cond, xyz)
         except MalformedFrameError as error:
@@ -203,8 +213,15 @@ class JointEstimator(Node):
     def _diagnostic_status(self) -> DiagnosticStatus:
         window = self._core.take_window(self._now_s())
         health = window_health(self._core, window, self._min_rate_hz, MARKERS_TOPIC)
+        level, message = health.level, health.message
+        dropped = self._clock_guard.dropped
+        if dropped > self._reported_clock_drops:
+            level = 'warn' if level == 'ok' else level
+            message += (f'; {dropped - self._reported_clock_drops} /clock messages not a '
+                        'time dropped')
+            self._reported_clock_drops = dropped
         return diagnostic_status(f'{self.get_name()}: joint estimation', 'phasespace',
-                                 health.level, health.message, health.values)
+                                 level, message, {**health.values, 'dropped_clock': dropped})
 
 
 def main(args: list[str] | None = None) -> None:

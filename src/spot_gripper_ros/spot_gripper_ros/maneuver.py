@@ -14,6 +14,14 @@ and one reference is published per clock tick (what the mock hardware's lockstep
 for); in real time a timer publishes at ``publish_rate_hz``. Each ``JointState`` carries
 all four gripper joints: the maneuver's joints follow ``r(t)``, the others hold the initial
 angle; the stamp is the time the reference is for.
+
+A time is never published twice or out of order: a ``/clock`` that is not a time (negative
+seconds) is dropped and counted (also in front of rclpy's own time source,
+:class:`spot_gripper_ros.clock_guard.ClockGuard`), and so is a lone time earlier than the
+last one. A clock that goes back for good (five earlier times in order among themselves: the
+simulation restarted under the running maneuver) breaks the trial: the maneuver logs an
+error naming both times and exits with status 1, so an experiment stops instead of
+recording two runs in one bag.
 """
 
 import math
@@ -28,7 +36,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from spot_gripper.joints import GRIPPER_JOINTS
+from spot_gripper.jumps import JumpCandidate
 from spot_gripper.maneuvers import MANEUVER_SCHEMA, Maneuver, maneuver_from_values
+from spot_gripper.stamps import is_time
+from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.messages import joint_state, to_seconds, to_stamp
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
@@ -36,6 +47,8 @@ from spot_gripper_ros.suite_description import CLOCK_TOPIC, REFERENCE_TOPIC
 
 #: simulated time: how long a step's reference waits for the controller's switch service, s
 SWITCH_WAIT_S = 5.0
+#: earlier times in order among themselves that mean the clock went back for good
+CLOCK_RESTART_TICKS = 5
 
 
 class ManeuverNode(Node):
@@ -45,6 +58,7 @@ class ManeuverNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('maneuver', **kwargs)
+        self._clock_guard = ClockGuard(self)
         parameters = DeclaredParameters(self, MANEUVER_SCHEMA)
         self.maneuver = Maneuver(maneuver_from_values(parameters.values, 'maneuver'))
         self._switch = parameters['switch_controller']
@@ -58,6 +72,10 @@ class ManeuverNode(Node):
         self._deferred: JointState | None = None  # sim time: a reference held for a switch
         self._hold_for_switch = bool(self.get_parameter('use_sim_time').value)
         self._t0: float | None = None
+        self._last_s: float | None = None
+        self._earlier: JumpCandidate[float] = JumpCandidate(CLOCK_RESTART_TICKS)
+        self.dropped_times = 0  # /clock not a time, or a lone time before the last one
+        self.failure: str | None = None  # why the maneuver stopped before its end
         self.done = False
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         if self._sim_time:
@@ -73,13 +91,19 @@ class ManeuverNode(Node):
             f'{math.degrees(p.lower_rad):.0f} deg; ends at {p.duration_s:.0f} s')
 
     def _on_clock(self, msg: Clock) -> None:
+        if not is_time(msg.clock):
+            self.dropped_times += 1
+            self.get_logger().warning(
+                f'{CLOCK_TOPIC} {msg.clock.sec} s {msg.clock.nanosec} ns is not a time: '
+                f'dropped ({self.dropped_times} so far)', throttle_duration_sec=5.0)
+            return
         self._publish(to_seconds(msg.clock))
 
     def _on_timer(self) -> None:
         self._publish(self.get_clock().now().nanoseconds * 1e-9)
 
     def _publish(self, now_s: float) -> None:
-        if self.done:
+        if self.done or not self._advances(now_s):
             return
         if self._t0 is None:
             # Simulated time starts with the experiment; real time starts with this node.
@@ -104,6 +128,29 @@ class ManeuverNode(Node):
         self._publisher.publish(msg)
         if self._switch:
             self._switch_controller(on)
+
+    def _advances(self, now_s: float) -> bool:
+        """Return whether ``now_s`` is after the last time published; stop if it went back."""
+        last = self._last_s
+        if last is None or now_s > last:
+            self._earlier.clear()
+            self._last_s = now_s
+            return True
+        if now_s == last:
+            return False  # the same tick again: its reference is out already
+        if self._earlier.offer(now_s, 0.0, lambda previous, t: t > previous):
+            self.failure = (f'the clock went back from {last:.3f} s to {now_s:.3f} s and '
+                            'stays there (a restarted simulation or clock source): the trial '
+                            'is broken; the maneuver stops')
+            self.get_logger().error(self.failure)
+            self.done = True
+            self.context.try_shutdown()
+            return False
+        self.dropped_times += 1
+        self.get_logger().warning(f'time {now_s:.3f} s is before the last one ({last:.3f} s): '
+                                  f'dropped ({self.dropped_times} so far)',
+                                  throttle_duration_sec=5.0)
+        return False
 
     def _switch_controller(self, on: bool, wait_s: float = 0.0) -> None:
         if self._controller_on == on or self._pending is not None:
@@ -137,5 +184,15 @@ class ManeuverNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Run the maneuver node."""
-    sys.exit(run_node(ManeuverNode, args, 'maneuver'))
+    """Run the maneuver node; exit 1 when it stopped before its end (its clock went back)."""
+    built: list[ManeuverNode] = []
+
+    def factory() -> ManeuverNode:
+        built.append(ManeuverNode())
+        return built[-1]
+    factory.SCHEMA = ManeuverNode.SCHEMA  # type: ignore[attr-defined]  # for --help
+    status = run_node(factory, args, 'maneuver')
+    if status == 0 and built and built[0].failure is not None:
+        print(f'[maneuver] {built[0].failure}', file=sys.stderr, flush=True)
+        status = 1
+    sys.exit(status)

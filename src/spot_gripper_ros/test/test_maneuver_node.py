@@ -76,3 +76,33 @@ def test_a_step_reference_is_held_until_the_controller_switch_is_answered(rig):
     controller.release.set()
     wait_for(lambda: len(references) == 2, 15.0, 'the reference of t = 1 s')
     assert references[1].header.stamp.sec == 1 and controller.answered == [False, True]
+
+
+def test_a_clock_that_is_not_a_time_or_goes_back_never_publishes_an_earlier_reference():
+    with Probe('maneuver_clock') as probe:
+        references = probe.subscribe(REFERENCE_TOPIC, JointState)
+        clock = probe.publisher(CLOCK_TOPIC, Clock, QoSProfile(
+            depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT))
+        node = probe.host(ManeuverNode, parameter_overrides=[
+            Parameter('use_sim_time', value=True), Parameter('switch_controller', value=False),
+            Parameter('duration_s', value=100.0), Parameter('exit_when_done', value=False)])
+        wait_for(lambda: clock.get_subscription_count() >= 1, 15.0, 'the maneuver on /clock')
+        probe.wait_publishers(REFERENCE_TOPIC)
+
+        def tick(sec: int, nanosec: int = 0) -> None:
+            clock.publish(Clock(clock=Time(sec=sec, nanosec=nanosec)))
+
+        wait_for(lambda: tick(10) or references, 15.0, 'the reference of t = 10 s', 0.05)
+        for sec in (-5, -5, -5, 3):  # not a time, then a lone time from the past
+            tick(sec)
+        wait_for(lambda: tick(11) or references[-1].header.stamp.sec == 11, 15.0,
+                 'the reference of t = 11 s', 0.05)
+        assert node.dropped_times >= 4 and node.failure is None
+        assert [m.header.stamp.sec for m in list(references)] == [10] * (
+            len(references) - 1) + [11]  # never a stamp before one already published
+        # the clock source restarted: its time goes back for good
+        for sec in range(5):
+            tick(sec)
+        wait_for(lambda: node.failure is not None, 15.0, 'the maneuver to stop')
+        assert 'went back from 11.000 s' in node.failure and node.done
+        assert all(m.header.stamp.sec >= 10 for m in list(references))
