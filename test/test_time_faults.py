@@ -73,14 +73,14 @@ def test_a_negative_clock_is_dropped_and_counted_by_every_node_that_reads_the_cl
             # a broken clock source, until each node has said it dropped it
             negative = Clock(clock=Time(sec=-5, nanosec=0))
             for node in ('joint_estimator', 'joint_controller', 'maneuver'):
-                wait_for(lambda: clock.publish(negative) or any(
+                wait_for(lambda node=node: clock.publish(negative) or any(
                     m.name == node and 'not a time' in m.msg for m in list(logs)),
                     TIMEOUT, f'{node} dropping the negative clock', interval=0.05)
             for k in range(41, 81):
                 tick(k * 0.05)
             assert [p.name for p in processes if p.returncode is not None] == []
             for node in ('joint_controller', 'joint_estimator'):
-                dropped = wait_for(lambda: [(s, v) for s, v in values_of(
+                dropped = wait_for(lambda node=node: [(s, v) for s, v in values_of(
                     diagnostics, node, 'dropped_clock') if v != '0'], TIMEOUT,
                     f'{node} counting the dropped clocks')
                 assert any(s.level == DiagnosticStatus.WARN and '/clock' in s.message
