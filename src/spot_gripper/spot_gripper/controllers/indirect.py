@@ -52,37 +52,42 @@ class IndirectAdaptive(Controller):
     _chi2: float
     _dist: float
     _n: float
+    # bounded by what a loop of joint angles in radians can use (the paper's gains are
+    # around 1; the adaptation rates around 0.005)
     SPECS = {
-        'k1': ParamSpec(float, 2.0, 'gain of the first virtual controller, Eq. 20',
-                        minimum=0.0, min_open=True),
-        'k2': ParamSpec(float, 1.0, 'gain of the second virtual controller, Eq. 21',
-                        minimum=0.0, min_open=True),
+        'k1': ParamSpec(float, 2.0, 'gain of the first virtual controller, Eq. 20; at most 1000',
+                        minimum=0.0, min_open=True, maximum=1000.0),
+        'k2': ParamSpec(float, 1.0, 'gain of the second virtual controller, Eq. 21; at most '
+                        '1000', minimum=0.0, min_open=True, maximum=1000.0),
         'delta': ParamSpec('float3', [0.005, 0.005, 0.005], 'adaptation rates delta1..3 of '
-                           'Eqs. 23-25 (for radians)', minimum=0.0),
-        'sigma': ParamSpec('float3', [0.01, 0.01, 0.01], 'leakage sigma1..3 of Eqs. 23-25 (1/s)',
-                           minimum=0.0),
-        'epsilon': ParamSpec(float, 0.05, 'width of the tanh(w / epsilon) switch, Eq. 16 (rad)',
-                             minimum=0.0, min_open=True),
+                           'Eqs. 23-25 (for radians); at most 100', minimum=0.0, maximum=100.0),
+        'sigma': ParamSpec('float3', [0.01, 0.01, 0.01], 'leakage sigma1..3 of Eqs. 23-25 '
+                           '(1/s); at most 100', minimum=0.0, maximum=100.0),
+        'epsilon': ParamSpec(float, 0.05, 'width of the tanh(w / epsilon) switch, Eq. 16 (rad); '
+                             'at most 10', minimum=0.0, min_open=True, maximum=10.0),
         'alpha': ParamSpec(float, 1.0, 'weight of the error integral in w = e + alpha n, Eq. 8 '
-                           '(1/s)', minimum=0.0, min_open=True),
+                           '(1/s); at most 1000', minimum=0.0, min_open=True, maximum=1000.0),
         'edot_term': ParamSpec(str, 'none', "the -de/dt/alpha term of Eq. 20: 'none' drops it "
                                "(default; a raw difference destabilises the sampled loop), "
                                "'filtered' low-passes it, 'raw' uses it as is",
                                choices=('none', 'filtered', 'raw')),
         'edot_tau': ParamSpec(float, 2.0, "time constant of the de/dt filter for "
-                              "edot_term 'filtered' (s)", minimum=0.0, min_open=True),
+                              "edot_term 'filtered' (s); at most 100 s", minimum=0.0,
+                              min_open=True, maximum=100.0),
         'eq24_leakage': ParamSpec(str, 'chi2', "leakage term of Eq. 24: 'chi2' (corrected, "
                                   "default) or 'chi1' (as printed in the paper)",
                                   choices=('chi2', 'chi1')),
-        'initial_estimates': ParamSpec('float3', [1.0, 1.0, 0.0], 'initial chi1_hat, chi2_hat and '
-                                 'D_hat (the last in rad)'),
-        'chi_min': ParamSpec(float, 0.05, 'lower bound of chi1_hat and chi2_hat', minimum=0.0,
-                             min_open=True),
-        'chi_max': ParamSpec(float, 20.0, 'upper bound of chi1_hat and chi2_hat', minimum=0.0,
-                             min_open=True),
-        'disturbance_max': ParamSpec(float, 1.0, 'upper bound of D_hat (rad)', minimum=0.0),
-        'integral_limit': ParamSpec(float, 10.0, 'bound on |n|, the error integral (rad s)',
-                                    minimum=0.0, min_open=True),
+        'initial_estimates': ParamSpec('float3', [1.0, 1.0, 0.0], 'initial chi1_hat, '
+                                       'chi2_hat and D_hat (the last in rad), within their '
+                                       'bounds', minimum=0.0, maximum=1000.0),
+        'chi_min': ParamSpec(float, 0.05, 'lower bound of chi1_hat and chi2_hat; at most 1000',
+                             minimum=0.0, min_open=True, maximum=1000.0),
+        'chi_max': ParamSpec(float, 20.0, 'upper bound of chi1_hat and chi2_hat; at most 1000',
+                             minimum=0.0, min_open=True, maximum=1000.0),
+        'disturbance_max': ParamSpec(float, 1.0, 'upper bound of D_hat (rad); at most 100',
+                                     minimum=0.0, maximum=100.0),
+        'integral_limit': ParamSpec(float, 10.0, 'bound on |n|, the error integral (rad s); at '
+                                    'most 1000', minimum=0.0, min_open=True, maximum=1000.0),
     }
 
     def _validate(self, params: dict, where: str) -> None:

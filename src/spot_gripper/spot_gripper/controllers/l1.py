@@ -93,37 +93,49 @@ class L1Adaptive(Controller):
     _previous_y: float | None
     # the tentative step, taken in by _commit: (gamma, theta, sigma, x_tilde, x, v, y, dt)
     _pending: tuple[Any, ...]
+    # Every number a model is built from is bounded by what a sampled loop of a servo-driven
+    # joint can use; the reason is in each description (ros2 param describe shows it).
     SPECS = {
-        'gamma': ParamSpec(float, 2.5, 'adaptation rate Gamma of Eqs. 39-41', minimum=0.0,
-                           min_open=True),
-        'k': ParamSpec(float, 1.0, 'filter gain k of Eq. 46 (1/s with D(s) = 1/s)',
-                       minimum=0.0, min_open=True),
+        'gamma': ParamSpec(float, 2.5, 'adaptation rate Gamma of Eqs. 39-41; at most 1e6: the '
+                           'Euler-stepped estimates of a sampled loop are unstable long '
+                           'before', minimum=0.0, min_open=True, maximum=1e6),
+        'k': ParamSpec(float, 1.0, 'filter gain k of Eq. 46 (1/s with D(s) = 1/s); at most 1e4: '
+                       'the sampled filter needs k input_gain_max T < 2', minimum=0.0,
+                       min_open=True, maximum=1e4),
         'order': ParamSpec(int, 1, 'order of the reference model: 1 (the angle) or 2 (angle '
                            'and angular velocity)', minimum=1, maximum=2),
         'settling_time': ParamSpec(float, 2.0, 'settling time t_s of the reference model (s); '
-                                   'dominant pole -4/t_s', minimum=0.0, min_open=True),
+                                   'dominant pole -4/t_s; 0.01 s to 1000 s: faster is no model '
+                                   'of a servo-driven joint, slower never settles in a trial',
+                                   minimum=0.01, maximum=1000.0),
         'psi': ParamSpec(float, 1.0 / 9.0, 'pole ratio psi: second pole -4/(t_s psi) (order 2 '
-                         'only)', minimum=0.0, maximum=1.0, min_open=True),
-        'input_gain_min': ParamSpec(float, 0.5, 'lower bound gamma_l of the input gain, Eq. 31',
-                                    minimum=0.0, min_open=True),
-        'input_gain_max': ParamSpec(float, 5.0, 'upper bound gamma_u of the input gain, Eq. 31',
-                                    minimum=0.0, min_open=True),
-        'input_gain_initial': ParamSpec(float, 1.0, 'initial gamma_hat', minimum=0.0,
-                                        min_open=True),
+                         'only); at least 0.001: the second pole at most 1000 times the first',
+                         minimum=0.001, maximum=1.0),
+        'input_gain_min': ParamSpec(float, 0.5, 'lower bound gamma_l of the input gain, Eq. 31; '
+                                    '0.001 to 1000: within a factor 1000 of a unit-gain plant',
+                                    minimum=0.001, maximum=1000.0),
+        'input_gain_max': ParamSpec(float, 5.0, 'upper bound gamma_u of the input gain, Eq. 31; '
+                                    '0.001 to 1000: within a factor 1000 of a unit-gain plant',
+                                    minimum=0.001, maximum=1000.0),
+        'input_gain_initial': ParamSpec(float, 1.0, 'initial gamma_hat, within [input_gain_min, '
+                                        'input_gain_max]', minimum=0.001, maximum=1000.0),
         'theta_max': ParamSpec(float, 1.0, 'bound on each |theta_hat_i| (1/s^order); '
-                               'L = order * theta_max', minimum=0.0, min_open=True),
-        'sigma_max': ParamSpec(float, 2.0, 'bound Delta_o on |sigma_hat|, Eq. 32',
-                               minimum=0.0, min_open=True),
-        'projection_epsilon': ParamSpec(float, 0.1, 'tolerance eps of the projection operator',
-                                        minimum=0.0, min_open=True),
-        'q': ParamSpec(float, 1.0, 'Q = q I in the Lyapunov equation Am\'P + P Am = -Q',
-                       minimum=0.0, min_open=True),
+                               'L = order * theta_max; at most 1000', minimum=0.0,
+                               min_open=True, maximum=1000.0),
+        'sigma_max': ParamSpec(float, 2.0, 'bound Delta_o on |sigma_hat|, Eq. 32; at most 1000',
+                               minimum=0.0, min_open=True, maximum=1000.0),
+        'projection_epsilon': ParamSpec(float, 0.1, 'tolerance eps of the projection operator; '
+                                        'at most 10 (a margin, not a second bound)',
+                                        minimum=0.0, min_open=True, maximum=10.0),
+        'q': ParamSpec(float, 1.0, 'Q = q I in the Lyapunov equation Am\'P + P Am = -Q; 1e-6 to '
+                       '1e6: P scales with q, and so do the adaptation steps',
+                       minimum=1e-6, maximum=1e6),
         'velocity_tau': ParamSpec(float, 0.05, 'time constant of the velocity estimate for '
-                                  'order 2 (s)', minimum=0.0),
+                                  'order 2 (s); at most 10 s', minimum=0.0, maximum=10.0),
         'control_period': ParamSpec(float, 0.02, 'the nominal sample period T (s) at which '
                                     'the sampling conditions (k input_gain_max T < 2, the '
-                                    'estimator loop) are checked', minimum=0.0,
-                                    min_open=True),
+                                    'estimator loop) are checked; 0.1 ms to 1 s',
+                                    minimum=1e-4, maximum=1.0),
         'allow_unstable': ParamSpec(bool, False, 'build the controller even when the L1 '
                                     'condition ||G||_L1 L < 1 or a sampling condition fails'),
     }

@@ -19,7 +19,8 @@ class PassThrough(Controller):
     SPECS = {
         'transfer_time': ParamSpec(float, 0.5, 'time constant (s) over which a switch to '
                                    'pass-through fades from the previous command to the '
-                                   'reference; 0 switches at once', minimum=0.0),
+                                   'reference; 0 switches at once; at most 100 s',
+                                   minimum=0.0, maximum=100.0),
     }
 
     def _reset_law(self) -> None:

@@ -29,17 +29,24 @@ class Pid(Controller):
 
     kind = 'pid'
     retune_bumpless = True
+    # bounded by what a loop of joint angles in radians can use: a gain that turns a
+    # milliradian of error into more than the command range is no gain but a switch
     SPECS = {
-        'kp': ParamSpec(float, 0.5, 'proportional gain (rad/rad)', minimum=0.0),
-        'ki': ParamSpec(float, 0.9, 'integral gain (1/s)', minimum=0.0),
-        'kd': ParamSpec(float, 0.15, 'derivative gain (s)', minimum=0.0),
+        'kp': ParamSpec(float, 0.5, 'proportional gain (rad/rad); at most 100', minimum=0.0,
+                        maximum=100.0),
+        'ki': ParamSpec(float, 0.9, 'integral gain (1/s); at most 1000', minimum=0.0,
+                        maximum=1000.0),
+        'kd': ParamSpec(float, 0.15, 'derivative gain (s); at most 100', minimum=0.0,
+                        maximum=100.0),
         'derivative_tau': ParamSpec(float, 0.3, 'time constant of the derivative low-pass '
-                                    'filter (s); 0 uses the raw difference', minimum=0.0),
+                                    'filter (s); 0 uses the raw difference; at most 10 s',
+                                    minimum=0.0, maximum=10.0),
         'derivative_on': ParamSpec(str, 'error', 'differentiate the error or the measurement '
                                    '(no kick on reference steps)',
                                    choices=('error', 'measurement')),
-        'integral_limit': ParamSpec(float, 1.5, 'bound on the integral term |Ki int e| (rad)',
-                                    minimum=0.0),
+        'integral_limit': ParamSpec(float, 1.5, 'bound on the integral term |Ki int e| (rad); '
+                                    'at most 4 pi, twice the widest command range',
+                                    minimum=0.0, maximum=4.0 * math.pi),
         'feedforward': ParamSpec(bool, False, 'command = reference + PID instead of PID alone '
                                  '(not the paper\'s configuration)'),
     }

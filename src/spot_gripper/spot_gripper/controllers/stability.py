@@ -8,8 +8,13 @@
 ``||G||_L1`` is the induced L-infinity gain: the largest, over the rows of ``G``, of the
 integral of the absolute impulse response. It is computed numerically from the impulse
 response of a state-space realisation of ``G`` (with ``D = 1/s``, ``1 - C(s) = s / (s + k
-gamma)``), sampled exactly by matrix exponentials and integrated by the trapezoidal rule on a
-step fine against the fastest pole, over forty time constants of the slowest one.
+gamma)``), sampled exactly by matrix exponentials and integrated by the trapezoidal rule over
+forty time constants of the slowest pole. The step is fine against the fastest pole only as
+long as that pole's mode lives (it is below e^-40 after forty of its time constants); the
+integral then goes on in segments, each on a step fine against the fastest mode still alive.
+So the work is bounded by the number of poles, never by how far apart they are: a stiff
+model (``k = 1e4``, ``t_s = 0.01 s``) costs what the paper's does, where one step for the
+whole response needed billions of samples.
 
 The condition must hold for every ``gamma`` in ``[gamma_l, gamma_u]`` (Eq. 47); the check
 takes the worst case over a logarithmic grid of the interval and its end points. For a first
@@ -31,6 +36,12 @@ import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
 _BLOCK = 256
+#: A mode of decay rate r is below e^-40 of its start after this many time constants 1/r.
+_LIFETIMES = 40.0
+#: The step is at most this fraction of the time constant of the fastest mode still alive.
+_STEP_FRACTION = 0.02
+#: The most samples one evaluation may take (a bound on memory and time whatever the model).
+_MAX_SAMPLES = 1_000_000
 
 
 def companion_matrix(poles: np.ndarray | list[float]) -> np.ndarray:
@@ -60,7 +71,13 @@ def reference_model(order: int, settling_time: float, psi: float) -> tuple[np.nd
 
 
 def g_l1_norm(am: np.ndarray, b: np.ndarray, k_gamma: float, samples: int = 40_000) -> float:
-    """Return ``||G||_L1`` for ``G = (sI - Am)^-1 B (1 - C)``, ``C = k gamma / (s + k gamma)``."""
+    """Return ``||G||_L1`` for ``G = (sI - Am)^-1 B (1 - C)``, ``C = k gamma / (s + k gamma)``.
+
+    ``samples`` is the resolution over the whole response (each segment's step at most its
+    share of it); the fast poles' segments add at most ``_LIFETIMES / _STEP_FRACTION`` samples
+    each. Raises ``ValueError`` for a model that is not finite, or whose poles oscillate so
+    much faster than they decay that it would take more than ``_MAX_SAMPLES``.
+    """
     am = np.atleast_2d(np.asarray(am, dtype=float))
     b = np.asarray(b, dtype=float).reshape(-1, 1)
     n = am.shape[0]
@@ -69,28 +86,48 @@ def g_l1_norm(am: np.ndarray, b: np.ndarray, k_gamma: float, samples: int = 40_0
     a[:n, :n] = am
     a[:n, n] = -k_gamma * b[:, 0]
     a[n, n] = -k_gamma
-    b_v = np.concatenate([b[:, 0], [1.0]])
-    rates = np.abs(np.real(np.linalg.eigvals(a)))
-    if not np.all(rates > 0.0):
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f'the L1 condition needs a finite model, got k gamma = {k_gamma!r}')
+    poles = np.linalg.eigvals(a)
+    decay = -np.real(poles)
+    if not np.all(decay > 0.0):
         return float('inf')
-    t_end = 40.0 / rates.min()
-    step = min(t_end / samples, 0.02 / rates.max())
-    count = int(np.ceil(t_end / step)) + 1
+    speed = np.abs(poles)  # a step fine against a pole's oscillation as well as its decay
+    t_end = _LIFETIMES / decay.min()
+    # the impulse response of x is e^{At} b_v restricted to the first n components
+    state = np.concatenate([b[:, 0], [1.0]])
+    integral = np.zeros(n)
+    start, total = 0.0, 0
+    for end in np.unique(_LIFETIMES / decay):
+        alive = speed[decay * start < _LIFETIMES].max()
+        length = end - start
+        count = int(np.ceil(max(length * alive / _STEP_FRACTION, samples * length / t_end)))
+        total += count
+        if total > _MAX_SAMPLES:
+            raise ValueError(f'the L1 condition cannot be evaluated for poles {poles}: they '
+                             'oscillate too fast for how slowly they decay')
+        step = length / count
+        response, state = _response(a, state, step, count)
+        integral += np.trapezoid(np.abs(response[:, :n]), dx=step, axis=0)
+        start = end
+    return float(integral.max())
+
+
+def _response(a: np.ndarray, state: np.ndarray, step: float,
+              count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``e^{a k step} state`` for k = 0..count (rows) and the last of them."""
     phi = expm(a * step)
-    powers = np.empty((_BLOCK, n + 1, n + 1))
-    powers[0] = np.eye(n + 1)
+    powers = np.empty((_BLOCK, len(a), len(a)))
+    powers[0] = np.eye(len(a))
     for i in range(1, _BLOCK):
         powers[i] = powers[i - 1] @ phi
     jump = powers[-1] @ phi
-    # the impulse response of x is e^{At} b_v restricted to the first n components
     blocks = []
-    state = b_v
-    for _ in range(int(np.ceil(count / _BLOCK))):
+    for _ in range(int(np.ceil((count + 1) / _BLOCK))):
         blocks.append(powers @ state)
         state = jump @ state
-    response = np.concatenate(blocks)[:count, :n]
-    integral = np.trapezoid(np.abs(response), dx=step, axis=0)
-    return float(integral.max())
+    response = np.concatenate(blocks)[:count + 1]
+    return response, response[-1]
 
 
 @dataclass(frozen=True)
