@@ -11,7 +11,8 @@ that hold for every law, implemented here once:
   The first good sample after a hold re-primes the law's differences (no derivative or
   prediction-error kick across the gap).
 - The law's raw command is limited to ``[command_min, command_max]`` and, when
-  ``command_rate_max > 0``, to that slew rate (rad/s) from the last command; the first command
+  ``command_rate_max > 0`` (always on a ``joint_controller``: :data:`LIMIT_SPECS`), to that
+  slew rate (rad/s) from the last command; the first command
   of a law never started (:meth:`Controller.initialize`) slews from the measured position,
   where the actuator is assumed to sit. The law is told the limited value (``_commit``) so it
   can stop its integrators (anti-windup).

@@ -52,8 +52,10 @@ The rules of one sample, in order (a tool that reproduces the loop must apply th
    frozen (see :mod:`.base`).
 5. **Limits.** The law's raw command is clipped to ``[command_min, command_max]``.
 6. **Rate limit.** The command moves at most ``command_rate_max * dt`` from the command in
-   force; since every path starts from the command in force, this holds for every command,
-   the first after a start, a restart or a switch included.
+   force (a ``joint_controller``'s joints always have a rate limit; 0, none, is for a law
+   built in code); since every path starts from the command in force, this holds for every
+   command, the first after a start, a restart or a switch included. A start command (rule
+   2b) is where the actuator holds, so it moves nothing, whatever the command before it.
 
 :meth:`JointLoop.apply` takes new settings: a change of type builds the new law; other changes
 reconfigure the law in place, keeping its estimates.
