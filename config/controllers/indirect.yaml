@@ -21,9 +21,9 @@
         command_max: 0.5          # rad
         command_rate_max: 5.0     # rad/s (> 0, at most 10): every command, the first included
         max_dt: 0.5               # s; a longer gap between measurements holds the command
-        follow_timeout_s: 0.25    # s; no actuator_bank/state this long: commands not followed
-        follow_error_max: 0.3     # rad; the servo this far from the command ...
-        follow_time_s: 0.5        # s; ... this long: commands not followed (the law stops and
+        state_timeout_s: 0.25     # s; no actuator_bank/state this long: commands not followed
+        lag_max: 0.3              # rad; the servo this far from the command ...
+        lag_time_s: 0.5           # s; ... this long: commands not followed (the law stops and
                                   # starts again where the servo holds)
       indirect:                   # paper Sec. V.B.4, Eqs. 7-25
         k1: 2.0

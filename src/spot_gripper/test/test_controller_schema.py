@@ -29,8 +29,8 @@ from spot_gripper.presets import TUNED_LAWS, tuned_path
 
 JOINT = 'left_proximal'
 SHIPPED_LIMITS = {'command_min': -1.75, 'command_max': 0.5, 'command_rate_max': 5.0,
-                  'max_dt': 0.5, 'follow_timeout_s': 0.25, 'follow_error_max': 0.3,
-                  'follow_time_s': 0.5}
+                  'max_dt': 0.5, 'state_timeout_s': 0.25, 'lag_max': 0.3,
+                  'lag_time_s': 0.5}
 
 
 def law_defaults(kind: str) -> dict:

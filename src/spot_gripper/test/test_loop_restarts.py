@@ -17,7 +17,7 @@ from spot_gripper.controllers.timebase import REBASE_SAMPLES, SampleTimes
 DT = 0.02
 RATE_STEP = 5.0 * DT  # the limits below: command_rate_max 5 rad/s at 50 Hz
 LIMITS = ('limits: {command_min: -1.75, command_max: 0.5, command_rate_max: 5.0, '
-          'follow_timeout_s: 0.25, follow_error_max: 0.3, follow_time_s: 0.5}')
+          'state_timeout_s: 0.25, lag_max: 0.3, lag_time_s: 0.5}')
 
 
 def loop_of(tmp_path, kind: str = 'pid') -> JointLoop:
@@ -75,7 +75,7 @@ def test_a_servo_that_stays_far_from_the_command_restarts_the_loop_from_it(tmp_p
     for _ in range(200):
         commands.append(loop.step(reference, measured, DT, holding=stuck))
     assert loop.not_followed >= 1 and loop.not_followed_reason == FAR
-    # the law ran at most follow_time_s past follow_error_max from the servo each time:
+    # the law ran at most lag_time_s past lag_max from the servo each time:
     # no wind-up to the limit (-1.75 rad) as the PID does against a servo that never moves
     assert min(commands) > -1.0
     restarted = [i for i in range(1, len(commands)) if commands[i] == stuck]

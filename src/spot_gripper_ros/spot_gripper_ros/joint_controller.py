@@ -37,8 +37,8 @@ WARN on ``/diagnostics``). A joint missing from ``joint_states`` or NaN there ho
 command (the law frozen).
 
 Commands not followed: once the servo has reported, a report older than
-``limits.follow_timeout_s`` (the bank stopped or frozen, its port lost) or a servo more than
-``limits.follow_error_max`` from the command for ``limits.follow_time_s`` (stopped by its
+``limits.state_timeout_s`` (the bank stopped or frozen, its port lost) or a servo more than
+``limits.lag_max`` from the command for ``limits.lag_time_s`` (stopped by its
 Bus Watchdog, stalled, unpowered) stops the joint's law: the joint is left out until the
 servo reports again, then starts again where it holds, rate limited (WARN on
 ``/diagnostics``, counted). Time: ``dt`` comes from the measurements' stamps

@@ -363,8 +363,9 @@ def test_commands_not_followed_stop_the_law_and_it_restarts_where_the_servo_hold
     named = [list(m.name) for m in quiet]
     assert named[0] == [JOINT] and named[-1] == []  # left out once the state is stale
     assert [n for n in named if n] == named[:len([n for n in named if n])]
-    status = rig.status(lambda s, v: v['not_followed'] == '1', 'the not-followed report')
-    assert status.level == DiagnosticStatus.WARN and 'not followed' in status.message
+    status = rig.status(lambda s, v: v['not_followed'] == '1' and s.level == DiagnosticStatus.WARN,
+                        'the not-followed report')
+    assert 'not followed' in status.message
     last = joint_positions(quiet[len([n for n in named if n]) - 1])[JOINT]
     # the bank resumes; its servo stopped short of the last goal
     rig.servo(last + 0.05)
@@ -395,8 +396,9 @@ def test_stamps_that_go_back_for_good_are_a_new_time_base_reported_and_recovered
     assert restarted[0] == pytest.approx(-0.25)  # the 5th in order: a new time base
     assert restarted[-1] < restarted[0]  # and the loop runs again
     assert max(np.abs(np.diff(restarted))) <= RATE_STEP + 1e-9
-    status = rig.status(lambda s, v: v['time_base_changes'] == '1', 'the time base report')
-    assert status.level == DiagnosticStatus.WARN and 'went back' in status.message
+    status = rig.status(lambda s, v: v['time_base_changes'] == '1'
+                        and s.level == DiagnosticStatus.WARN, 'the time base report')
+    assert 'went back' in status.message
     assert int({kv.key: kv.value for kv in status.values}['stale_stamps']) >= 4
 
 
@@ -409,6 +411,6 @@ def test_a_stamp_that_is_not_a_time_is_held_and_counted(rig):
                                     if m.header.stamp.sec == -5), None), TIMEOUT,
                       'the answer to the stamp that is not a time')
     assert joint_positions(answer)[JOINT] == last
-    status = rig.status(lambda s, v: v['bad_stamps'] == '1', 'the bad stamp report')
-    assert status.level == DiagnosticStatus.WARN
+    rig.status(lambda s, v: v['bad_stamps'] == '1' and s.level == DiagnosticStatus.WARN,
+               'the bad stamp reported as a warning')
     assert abs(rig.measure(-0.3) - last) <= RATE_STEP + 1e-9  # and the loop goes on

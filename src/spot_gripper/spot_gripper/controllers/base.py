@@ -40,9 +40,10 @@ COMMAND_BOUND = 2.0 * math.pi
 RATE_BOUND = 10.0
 
 #: The safety keys every law accepts (in a parameter file: ``<joint>.limits``). The
-#: ``follow_*`` keys are the loop's (rule 2d of :mod:`spot_gripper.controllers.loop`); the law
-#: carries them with its limits. ``command_rate_max: 0`` (no rate limit) is for a law built
-#: in code (analysis); a ``joint_controller`` refuses it (:data:`LIMIT_SPECS`).
+#: ``state_timeout_s`` and ``lag_*`` keys are the loop's (rule 2d of
+#: :mod:`spot_gripper.controllers.loop`); the law carries them with its limits.
+#: ``command_rate_max: 0`` (no rate limit) is for a law built in code (analysis); a
+#: ``joint_controller`` refuses it (:data:`LIMIT_SPECS`).
 SAFETY_SPECS: dict[str, ParamSpec] = {
     'command_min': ParamSpec(float, -math.pi, 'lowest command sent to the actuator (rad, '
                              'joint-equivalent CSTM input); within one turn either way',
@@ -58,22 +59,21 @@ SAFETY_SPECS: dict[str, ParamSpec] = {
                         'one is stale: the last command is held and the law frozen (s); at '
                         'most 5 s, so a law never integrates across a long gap',
                         minimum=0.0, min_open=True, maximum=5.0),
-    'follow_timeout_s': ParamSpec(float, 0.25, 'the actuator\'s reported state older than '
-                                  'this (s of measurement time) means the commands are not '
-                                  'followed: the loop stops and restarts where the actuator '
-                                  'reports holding once it reports again; longer than the '
-                                  'state\'s period (actuator_bank state_rate), at most 5 s',
-                                  minimum=0.0, min_open=True, maximum=5.0),
-    'follow_error_max': ParamSpec(float, 0.3, 'the actuator farther than this (rad) from the '
-                                  'command for follow_time_s means the commands are not '
-                                  'followed (a servo stopped, stalled or unpowered); above '
-                                  'the lag of a servo slewing at command_rate_max; at most '
-                                  'one turn', minimum=0.0, min_open=True,
-                                  maximum=COMMAND_BOUND),
-    'follow_time_s': ParamSpec(float, 0.5, 'how long (s) the actuator may stay farther than '
-                               'follow_error_max from the command; at most 5 s: the law '
-                               'integrates against a stopped servo at most this long',
-                               minimum=0.0, min_open=True, maximum=5.0),
+    'state_timeout_s': ParamSpec(float, 0.25, 'the actuator\'s reported state older than this '
+                                 '(s of measurement time) means the commands are not followed: '
+                                 'the loop stops and restarts where the actuator reports '
+                                 'holding once it reports again; longer than the state\'s '
+                                 'period (actuator_bank state_rate), at most 5 s',
+                                 minimum=0.0, min_open=True, maximum=5.0),
+    'lag_max': ParamSpec(float, 0.3, 'the actuator farther than this (rad) from the command '
+                         'for lag_time_s means the commands are not followed (a servo '
+                         'stopped, stalled or unpowered); above the lag of a servo slewing '
+                         'at command_rate_max; at most one turn', minimum=0.0, min_open=True,
+                         maximum=COMMAND_BOUND),
+    'lag_time_s': ParamSpec(float, 0.5, 'how long (s) the actuator may stay farther than '
+                            'lag_max from the command; at most 5 s: the law integrates '
+                            'against a stopped servo at most this long', minimum=0.0,
+                            min_open=True, maximum=5.0),
 }
 #: The limits of a ``joint_controller``'s joints: :data:`SAFETY_SPECS`, but a rate limit
 #: always (``command_rate_max`` > 0): a running robot never runs without one.

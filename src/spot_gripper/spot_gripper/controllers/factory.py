@@ -11,7 +11,7 @@ A ``joint_controller`` parameter file (``config/controllers/*.yaml``)::
           type: pid                      # none | pid | indirect | l1
           enabled: true                  # this joint's ON/OFF
           limits: {command_min: -1.75, command_max: 0.5, command_rate_max: 5.0, max_dt: 0.5,
-                   follow_timeout_s: 0.25, follow_error_max: 0.3, follow_time_s: 0.5}
+                   state_timeout_s: 0.25, lag_max: 0.3, lag_time_s: 0.5}
           pid: {kp: 0.5, ki: 0.9, kd: 0.15}
 
 Every key is described once, in :data:`CONTROLLER_SCHEMA` (the node's keys and, per joint,

@@ -23,16 +23,16 @@ The rules of one sample, in order (a tool that reproduces the loop must apply th
       command*: the position the actuator reports holding (``holding``, e.g. the servo
       position of ``actuator_bank/state``) if it is finite, else the measured position if it
       is finite, limited to ``[command_min, command_max]``; a holding report older than
-      ``limits.follow_timeout_s`` is not where the actuator holds, so it starts nothing; with
+      ``limits.state_timeout_s`` is not where the actuator holds, so it starts nothing; with
       no start command there is no command (``None``) and the loop stays fresh.
    c. *Stale-stamp hold.* With a command in force, a sample without an interval (``dt``
       ``None`` or <= 0: a stamp that does not advance) holds it (counted,
       :attr:`JointLoop.stale_samples`).
    d. *Not followed.* With a holding report (``holding`` not ``None``), the commands are not
-      being followed when the report is older than ``limits.follow_timeout_s`` (the actuator
+      being followed when the report is older than ``limits.state_timeout_s`` (the actuator
       has gone quiet: a stopped driver, a lost port), or when the actuator has been more than
-      ``limits.follow_error_max`` from the command in force for longer than
-      ``limits.follow_time_s`` (a servo stopped by its Bus Watchdog, stalled or unpowered).
+      ``limits.lag_max`` from the command in force for longer than
+      ``limits.lag_time_s`` (a servo stopped by its Bus Watchdog, stalled or unpowered).
       The law is then not stepped any further (no integrating against a servo that does not
       move): the loop restarts (counted, :attr:`JointLoop.not_followed`, with
       :attr:`JointLoop.follow_state` saying why) and, by rule 2b, starts again from the
@@ -129,12 +129,14 @@ class JointLoop:
                 return None  # rule 2a: nothing moves before a reference
             self.has_reference = True
         on = enabled and self.enabled_here
-        fresh = holding is not None and holding_age_s <= self.law.params['follow_timeout_s']
+        fresh = holding is not None and holding_age_s <= self.law.params['state_timeout_s']
         if self.last_command is None:
             command = self._start(measurement, holding if fresh else None,
                                   holding is not None)
             if command is None:
                 return None
+            if fresh:
+                self.follow_state = FOLLOWED  # the actuator reports again
         elif dt is None or not dt > 0.0:
             self.stale_samples += 1
             command = self.last_command
@@ -194,8 +196,8 @@ class JointLoop:
             self.follow_state = QUIET
             return False
         error = abs(holding - self.last_command) if self.last_command is not None else 0.0
-        self._far_s = self._far_s + dt if error > self.law.params['follow_error_max'] else 0.0
-        if self._far_s > self.law.params['follow_time_s']:
+        self._far_s = self._far_s + dt if error > self.law.params['lag_max'] else 0.0
+        if self._far_s > self.law.params['lag_time_s']:
             self.follow_state = FAR
             return False
         self.follow_state = FOLLOWED
