@@ -25,7 +25,12 @@ from spot_gripper.controllers.projection import (
     project_interval,
     projection_function,
 )
-from spot_gripper.controllers.stability import g_l1_norm, l1_condition, reference_model
+from spot_gripper.controllers.stability import (
+    g_l1_norm,
+    integrated_g_l1_norm,
+    l1_condition,
+    reference_model,
+)
 
 DT = 0.02
 FEEDBACK = ('pid', 'indirect', 'l1')
@@ -266,11 +271,14 @@ def test_an_interval_estimate_integrated_with_projection_never_leaves_its_bounds
 
 # --- the L1 stability condition ---------------------------------------------------------------
 
-@pytest.mark.parametrize('am, k_gamma', [(2.0, 1.0), (2.0, 0.5), (1.0, 3.0), (4.0, 0.7)])
+@pytest.mark.parametrize('am, k_gamma', [(2.0, 1.0), (2.0, 0.5), (1.0, 3.0), (4.0, 0.7),
+                                         (2.0, 2.0)])
 def test_g_l1_norm_matches_the_first_order_closed_form(am, k_gamma):
     r = am / k_gamma
-    closed = (2.0 / k_gamma) * r ** (-r / (r - 1.0))
-    assert g_l1_norm(np.array([[-am]]), np.array([1.0]), k_gamma) == pytest.approx(closed,
+    closed = (2.0 / k_gamma) * (math.exp(-1.0) if r == 1.0 else r ** (-r / (r - 1.0)))
+    integrated = integrated_g_l1_norm(np.array([[-am]]), np.array([1.0]), k_gamma)
+    assert integrated == pytest.approx(closed, rel=1e-4)
+    assert g_l1_norm(np.array([[-am]]), np.array([1.0]), k_gamma) == pytest.approx(integrated,
                                                                                   rel=1e-4)
 
 

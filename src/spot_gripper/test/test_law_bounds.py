@@ -14,7 +14,7 @@ import pytest
 from spot_gripper.config import ConfigError
 from spot_gripper.controllers import CONTROLLER_TYPES, LAWS, make_controller
 from spot_gripper.controllers.base import LIMIT_SPECS
-from spot_gripper.controllers.stability import g_l1_norm
+from spot_gripper.controllers.stability import g_l1_norm, integrated_g_l1_norm
 
 
 @pytest.mark.parametrize('am, k_gamma', [(2.0, 1e4), (2000.0, 0.5), (4e4, 1e-3)])
@@ -23,13 +23,27 @@ def test_g_l1_norm_of_a_stiff_model_is_computed_on_bounded_samples(am, k_gamma):
     # node grew to gigabytes); segment by segment it takes a few thousand more than usual
     r = am / k_gamma
     closed = (2.0 / k_gamma) * r ** (-r / (r - 1.0))
-    assert g_l1_norm(np.array([[-am]]), np.array([1.0]), k_gamma) == pytest.approx(closed,
-                                                                                  rel=1e-4)
+    assert integrated_g_l1_norm(np.array([[-am]]), np.array([1.0]), k_gamma) == \
+        pytest.approx(closed, rel=1e-4)
 
 
 def test_g_l1_norm_refuses_a_model_that_is_not_finite():
     with pytest.raises(ValueError, match='finite'):
         g_l1_norm(np.array([[-2.0]]), np.array([1.0]), math.inf)
+    with pytest.raises(ValueError, match='finite'):
+        integrated_g_l1_norm(np.array([[-2.0]]), np.array([1.0]), math.inf)
+
+
+@pytest.mark.parametrize('am, b', [
+    ([[-2.0, 0.0], [0.0, -2e4]], [1.0, 0.0]),   # the fast mode never excited: exact
+    ([[-2.0, 1.0], [0.0, -2e4]], [1.0, 1.0]),   # excited, decayed within 2 ms
+])
+def test_a_stiff_second_order_model_is_integrated_segment_by_segment(am, b):
+    # poles -2, -2e4 and -k gamma: the fast mode's segment ends where its life does, and the
+    # slow rest is integrated on the slow pole's step; the angle row is the first-order law's
+    stiff = integrated_g_l1_norm(np.array(am), np.array(b), 0.5)
+    closed = g_l1_norm(np.array([[-2.0]]), np.array([1.0]), 0.5)
+    assert stiff == pytest.approx(closed, rel=1e-3)
 
 
 @pytest.mark.parametrize('kind', CONTROLLER_TYPES)

@@ -77,6 +77,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 
+from spot_gripper.config import ConfigError
 from spot_gripper.controllers.factory import (
     CONTROLLER_SCHEMA,
     controller_settings,
@@ -165,10 +166,21 @@ class JointController(Node):
     # --- parameters ---------------------------------------------------------------------
 
     def _validate(self, values: dict[str, Any]) -> None:
-        """Build the laws of every joint whose keys changed (relations, the L1 condition)."""
+        """Build the laws of every joint whose keys changed (relations, the L1 condition).
+
+        A law that cannot be built from in-range values (a numerical failure the ranges did
+        not foresee) refuses the set with the reason, as a bad value does: it never stops
+        the node.
+        """
         current = self._declared.values if self._declared is not None else {}
-        controller_settings(values, [j for j in values['joints']
-                                     if section(values, j) != section(current, j)])
+        changed = [j for j in values['joints'] if section(values, j) != section(current, j)]
+        try:
+            controller_settings(values, changed)
+        except ConfigError:
+            raise
+        except (ValueError, ArithmeticError) as error:
+            raise ConfigError(f'{", ".join(changed)}: no law can be built from these '
+                              f'values: {error}') from error
 
     def _apply(self, changed: set[str], values: dict[str, Any]) -> None:
         """Apply an accepted change: ON/OFF, debug topics, switch laws, new gains."""

@@ -149,20 +149,28 @@ class L1Adaptive(Controller):
             raise ConfigError(f'key {where + ".input_gain_initial"!r} = '
                               f'{params["input_gain_initial"]} is outside [input_gain_min, '
                               f'input_gain_max]')
-        condition = condition_for(params)
+        # the sampling conditions first: cheap, they refuse most bad sets before the L1
+        # condition's integration (a second-order one takes a while) is run at all
+        try:
+            failed = [c for c in sampling_for(params) if not c.satisfied]
+            if failed and not params['allow_unstable']:
+                text = '; '.join(f'{c.name}: {c.meaning} = {c.value:.4g} >= {c.limit:g}'
+                                 for c in failed)
+                raise ConfigError(
+                    f'{where}: a sampling condition fails at T = {params["control_period"]} '
+                    f's: {text}; lower k, gamma or input_gain_max, or set '
+                    f'{where}.allow_unstable: true')
+            condition = condition_for(params)
+        except ConfigError:
+            raise
+        except (ValueError, ArithmeticError) as error:  # numpy's LinAlgError included
+            raise ConfigError(f'{where}: the L1 conditions cannot be evaluated for these '
+                              f'parameters: {error}') from error
         if not condition.satisfied and not params['allow_unstable']:
             raise ConfigError(
                 f'{where}: the L1 stability condition fails: ||G||_L1 L = '
                 f'{condition.product:.4f} >= 1 (at gamma = {condition.worst_gamma:.3g}); '
                 f'lower theta_max or raise k, or set {where}.allow_unstable: true')
-        failed = [c for c in sampling_for(params) if not c.satisfied]
-        if failed and not params['allow_unstable']:
-            text = '; '.join(f'{c.name}: {c.meaning} = {c.value:.4g} >= {c.limit:g}'
-                             for c in failed)
-            raise ConfigError(
-                f'{where}: a sampling condition fails at T = {params["control_period"]} s: '
-                f'{text}; lower k, gamma or input_gain_max, or set {where}.allow_unstable: '
-                'true')
         self._condition = condition
 
     def _configure(self, params: dict, keep_state: bool) -> None:

@@ -18,9 +18,8 @@ whole response needed billions of samples.
 
 The condition must hold for every ``gamma`` in ``[gamma_l, gamma_u]`` (Eq. 47); the check
 takes the worst case over a logarithmic grid of the interval and its end points. For a first
-order ``Am = -am, B = 1`` it agrees with the closed form
-``||G||_L1 = (2 / (k gamma)) r^(-r / (r - 1))``, ``r = am / (k gamma)`` (0.5 for am = 2,
-k gamma = 1).
+order ``Am = -am, B = 1`` the closed form ``||G||_L1 = (2 / (k gamma)) r^(-r / (r - 1))``,
+``r = am / (k gamma)`` (0.5 for am = 2, k gamma = 1) is used; the integration agrees with it.
 
 The paper's ``||G||_L1 L = 0.9091`` (t_s = 2, psi = 1/9) is reproduced by one reading only: a
 second-order companion ``Am`` with poles ``-4/t_s = -2`` and ``-4/(t_s psi) = -18``, ``k = 1``,
@@ -35,7 +34,7 @@ import math
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
-_BLOCK = 256
+_BLOCK = 256  # a power of two (the block's powers are built by doubling)
 #: A mode of decay rate r is below e^-40 of its start after this many time constants 1/r.
 _LIFETIMES = 40.0
 #: The step is at most this fraction of the time constant of the fastest mode still alive.
@@ -70,8 +69,38 @@ def reference_model(order: int, settling_time: float, psi: float) -> tuple[np.nd
     return am, b
 
 
-def g_l1_norm(am: np.ndarray, b: np.ndarray, k_gamma: float, samples: int = 40_000) -> float:
+def g_l1_norm(am: np.ndarray, b: np.ndarray, k_gamma: float, samples: int = 10_000) -> float:
     """Return ``||G||_L1`` for ``G = (sI - Am)^-1 B (1 - C)``, ``C = k gamma / (s + k gamma)``.
+
+    A first-order model has it in closed form (:func:`first_order_g_l1_norm`, exact and
+    instant: a run-time set of a first-order law's gains does not hold its loop up); any
+    other is integrated (:func:`integrated_g_l1_norm`).
+    """
+    am = np.atleast_2d(np.asarray(am, dtype=float))
+    b = np.asarray(b, dtype=float).reshape(-1)
+    if am.shape == (1, 1) and b.shape == (1,) and am[0, 0] < 0.0:
+        return first_order_g_l1_norm(-float(am[0, 0]), float(b[0]), k_gamma)
+    return integrated_g_l1_norm(am, b, k_gamma, samples)
+
+
+def first_order_g_l1_norm(am: float, b: float, k_gamma: float) -> float:
+    """Return ``||G||_L1`` of ``G = b / (s + am) * s / (s + k gamma)`` (``am``, ``k gamma`` > 0).
+
+    ``|b| (2 / (k gamma)) r^(-r / (r - 1))`` with ``r = am / (k gamma)``; ``r = 1`` is its
+    limit, ``|b| (2 / (k gamma)) / e``. Raises ``ValueError`` for a model that is not finite.
+    """
+    if not (math.isfinite(am) and math.isfinite(b) and math.isfinite(k_gamma)
+            and am > 0.0 and k_gamma > 0.0):
+        raise ValueError(f'the L1 condition needs a finite, stable model, got am = {am!r}, '
+                         f'k gamma = {k_gamma!r}')
+    r = am / k_gamma
+    factor = math.exp(-1.0) if r == 1.0 else r ** (-r / (r - 1.0))
+    return float(abs(b) * 2.0 / k_gamma * factor)
+
+
+def integrated_g_l1_norm(am: np.ndarray, b: np.ndarray, k_gamma: float,
+                         samples: int = 10_000) -> float:
+    """Return ``||G||_L1`` of :func:`g_l1_norm` from the sampled impulse response.
 
     ``samples`` is the resolution over the whole response (each segment's step at most its
     share of it); the fast poles' segments add at most ``_LIFETIMES / _STEP_FRACTION`` samples
@@ -93,35 +122,46 @@ def g_l1_norm(am: np.ndarray, b: np.ndarray, k_gamma: float, samples: int = 40_0
     if not np.all(decay > 0.0):
         return float('inf')
     speed = np.abs(poles)  # a step fine against a pole's oscillation as well as its decay
-    t_end = _LIFETIMES / decay.min()
-    # the impulse response of x is e^{At} b_v restricted to the first n components
+    lives = _LIFETIMES / decay  # when each mode is below e^-40: the segments' ends
+    t_end = lives.max()
+    # the impulse response of x is e^{At} b_v restricted to the first n components; one
+    # matrix exponential, for the finest step: each later segment's step doubles it as
+    # often as the modes still alive allow (phi squared)
     state = np.concatenate([b[:, 0], [1.0]])
     integral = np.zeros(n)
-    start, total = 0.0, 0
-    for end in np.unique(_LIFETIMES / decay):
-        alive = speed[decay * start < _LIFETIMES].max()
-        length = end - start
-        count = int(np.ceil(max(length * alive / _STEP_FRACTION, samples * length / t_end)))
+    t, total, step = 0.0, 0, 0.0
+    phi = np.eye(n + 1)
+    for end in np.unique(lives):
+        if t >= end:
+            continue
+        alive = speed[lives > t].max()
+        wanted = min(_STEP_FRACTION / alive, t_end / samples)
+        if not step:
+            step, phi = wanted, expm(a * wanted)
+        while 2.0 * step <= wanted:
+            step, phi = 2.0 * step, phi @ phi
+        count = int(np.ceil((end - t) / step))
         total += count
         if total > _MAX_SAMPLES:
             raise ValueError(f'the L1 condition cannot be evaluated for poles {poles}: they '
                              'oscillate too fast for how slowly they decay')
-        step = length / count
-        response, state = _response(a, state, step, count)
+        response, state = _response(phi, state, count)
         integral += np.trapezoid(np.abs(response[:, :n]), dx=step, axis=0)
-        start = end
+        t += count * step
     return float(integral.max())
 
 
-def _response(a: np.ndarray, state: np.ndarray, step: float,
+def _response(phi: np.ndarray, state: np.ndarray,
               count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Return ``e^{a k step} state`` for k = 0..count (rows) and the last of them."""
-    phi = expm(a * step)
-    powers = np.empty((_BLOCK, len(a), len(a)))
-    powers[0] = np.eye(len(a))
-    for i in range(1, _BLOCK):
-        powers[i] = powers[i - 1] @ phi
-    jump = powers[-1] @ phi
+    """Return ``phi^k state`` for k = 0..count (rows) and the last of them."""
+    # phi^0 .. phi^(_BLOCK - 1) by doubling: the first half times phi^half gives the second
+    powers = np.empty((_BLOCK, len(phi), len(phi)))
+    powers[0] = np.eye(len(phi))
+    square, filled = phi, 1
+    while filled < _BLOCK:
+        powers[filled:2 * filled] = powers[:filled] @ square
+        square, filled = square @ square, 2 * filled
+    jump = square  # phi^_BLOCK (_BLOCK a power of two)
     blocks = []
     for _ in range(int(np.ceil((count + 1) / _BLOCK))):
         blocks.append(powers @ state)
