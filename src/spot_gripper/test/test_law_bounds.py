@@ -75,3 +75,11 @@ def test_the_stiffest_l1_law_the_ranges_allow_is_built():
                                  'input_gain_min': 0.001, 'input_gain_max': 1000.0,
                                  'allow_unstable': True})
     assert math.isfinite(law.condition.g_norm)
+
+
+def test_a_condition_that_cannot_be_evaluated_refuses_the_law_with_the_reason(monkeypatch):
+    def fails(params):
+        raise np.linalg.LinAlgError('singular matrix')
+    monkeypatch.setattr('spot_gripper.controllers.l1.condition_for', fails)
+    with pytest.raises(ConfigError, match='cannot be evaluated.*singular matrix'):
+        make_controller('l1', {'k': 2.5})

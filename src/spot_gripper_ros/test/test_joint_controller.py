@@ -414,3 +414,14 @@ def test_a_stamp_that_is_not_a_time_is_held_and_counted(rig):
     rig.status(lambda s, v: v['bad_stamps'] == '1' and s.level == DiagnosticStatus.WARN,
                'the bad stamp reported as a warning')
     assert abs(rig.measure(-0.3) - last) <= RATE_STEP + 1e-9  # and the loop goes on
+
+
+def test_a_law_that_cannot_be_built_refuses_the_set_and_the_node_runs_on(rig, monkeypatch):
+    def fails(values, joints=None):
+        raise ArithmeticError('overflow in the model')
+    monkeypatch.setattr('spot_gripper_ros.joint_controller.controller_settings', fails)
+    rig.reference(-0.8)
+    before = rig.measure(-0.7)
+    (result,) = rig.set(left_proximal__pid__kp=0.7)
+    assert not result.successful and 'overflow in the model' in result.reason
+    assert abs(rig.measure(-0.7) - before) <= RATE_STEP + 1e-9  # the loop goes on
