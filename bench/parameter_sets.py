@@ -60,7 +60,7 @@ def main() -> int:
 
         def frame() -> None:
             clock['t'] += 0.02
-            servo.publish(joint_state([JOINT], [-0.5]))
+            servo.publish(joint_state([JOINT], [-0.5], stamp=to_stamp(clock['t'])))
             reference.publish(joint_state([JOINT], [-0.6]))
             measurements.publish(joint_state([JOINT], [-0.5], stamp=to_stamp(clock['t'])))
         probe.node.create_timer(0.02, frame)

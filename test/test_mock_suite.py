@@ -107,8 +107,9 @@ def test_switching_the_law_at_run_time_is_accepted_and_bumpless(tmp_path):
             assert bad.result().results[0].reason
         finally:
             bringup.stop()
-    t = np.array([stamp_s(m) for m in commands])
-    u = np.array([position(m) for m in commands])
+    commanded = [m for m in commands if JOINT in m.name]  # none before a reference
+    t = np.array([stamp_s(m) for m in commanded])
+    u = np.array([position(m) for m in commanded])
     steps = np.abs(np.diff(u))
     around = (t[1:] > switched_at - 0.5) & (t[1:] < switched_at + 1.0)
     typical = np.percentile(steps[(t[1:] > 25.0) & (t[1:] < switched_at - 0.5)], 99)
@@ -160,7 +161,7 @@ def test_a_killed_controller_leaves_the_robot_holding_and_a_restarted_one_takes_
                 restarted.stop()
         finally:
             bringup.stop()
-    assert all(math.isfinite(position(m)) for m in commands)
+    assert all(math.isfinite(position(m)) for m in commands if JOINT in m.name)
 
 
 def test_occlusion_bursts_never_make_the_controller_command_nan(tmp_path):
@@ -223,6 +224,7 @@ def test_a_restarted_controller_starts_where_the_servo_holds_within_the_rate_lim
         finally:
             process(bringup, 'joint_estimator').send_signal(signal.SIGCONT)
             bringup.stop()
+    commands = [m for m in commands if JOINT in m.name]  # none before a reference
     order = np.argsort([stamp_s(m) for m in commands], kind='stable')
     t = np.array([stamp_s(commands[i]) for i in order])
     u = np.array([position(commands[i]) for i in order])

@@ -56,7 +56,7 @@ def test_sets_it_cannot_live_with_are_refused_and_the_loop_keeps_running(tmp_pat
 
         def frame() -> None:  # the markers' 50 Hz, the servo holding, the maneuver's reference
             clock['t'] += 0.02
-            servo.publish(joint_state([JOINT], [-0.5]))
+            servo.publish(joint_state([JOINT], [-0.5], stamp=to_stamp(clock['t'])))
             reference.publish(joint_state([JOINT], [-0.6]))
             measurements.publish(joint_state([JOINT], [-0.5], stamp=to_stamp(clock['t'])))
         probe.node.create_timer(0.02, frame)

@@ -36,8 +36,9 @@ finite one outside the joint's ``[command_min, command_max]`` is clipped to it (
 WARN on ``/diagnostics``). A joint missing from ``joint_states`` or NaN there holds its last
 command (the law frozen).
 
-Commands not followed: once the servo has reported, a report older than
-``limits.state_timeout_s`` (the bank stopped or frozen, its port lost) or a servo more than
+Commands not followed: once the servo has reported, a report stamped more than
+``limits.state_timeout_s`` before the measurement (the bank stopped or frozen, its port lost;
+both stamps are on the ROS clock) or a servo more than
 ``limits.lag_max`` from the command for ``limits.lag_time_s`` (stopped by its
 Bus Watchdog, stalled, unpowered) stops the joint's law: the joint is left out until the
 servo reports again, then starts again where it holds, rate limited (WARN on
@@ -131,7 +132,7 @@ class JointController(Node):
 
         self._references: dict[str, float] = {}
         self._holding: dict[str, float] = {}   # servo positions on actuator_bank/state
-        self._holding_age_s: dict[str, float] = {}  # measurement time since each came
+        self._holding_stamp_s: dict[str, float] = {}  # and their stamps (s)
         self._times = SampleTimes()
         self._clock_guard = ClockGuard(self)
         self._measurements = 0
@@ -236,11 +237,22 @@ class JointController(Node):
             self._references[joint] = value
 
     def _on_servo_state(self, data: bytes) -> None:
-        """Take the servo positions, serialized (names and positions read from the CDR)."""
-        for joint, value in self._positions(data, SERVO_STATE_TOPIC).items():
+        """Take the servo positions and their stamp, serialized (read from the CDR).
+
+        A state whose stamp is not a time is no report of where the servo is: ignored.
+        """
+        try:
+            msg = joint_state_fields(data)
+        except ValueError as error:
+            self.get_logger().warning(f'{SERVO_STATE_TOPIC}: {error}', throttle_duration_sec=5.0)
+            return
+        if not is_time(msg.stamp):
+            return
+        stamp_s = to_seconds(msg.stamp)
+        for joint, value in positions_by_name(msg).items():
             if joint in self._loops and math.isfinite(value):
                 self._holding[joint] = value
-                self._holding_age_s[joint] = 0.0
+                self._holding_stamp_s[joint] = stamp_s
 
     def _positions(self, data: bytes, topic: str) -> dict[str, float]:
         """Return ``{name: position}`` of a serialized JointState (none if unreadable)."""
@@ -259,6 +271,7 @@ class JointController(Node):
                                       throttle_duration_sec=5.0)
             return
         dt = self._interval(msg.stamp)
+        stamp_s = to_seconds(msg.stamp)
         self._measurements += 1
         self._window_measurements += 1
         measured = positions_by_name(msg)
@@ -271,8 +284,12 @@ class JointController(Node):
             clipped_before = loop.reference_clipped
             not_followed_before = loop.not_followed
             started = loop.last_command is not None
+            # how old the servo's report is at this measurement: both stamped on the ROS clock
+            # (the bank at its read, the mock with the frame), so a backlog of callbacks
+            # cannot make a stale report look fresh
+            age_s = max(0.0, stamp_s - self._holding_stamp_s.get(joint, stamp_s))
             command = loop.step(reference, y, dt, self._enabled, self._holding.get(joint),
-                                self._holding_age_s.get(joint, 0.0))
+                                age_s)
             if loop.not_followed > not_followed_before:
                 self.get_logger().warning(
                     f'{joint}: commands not followed ({loop.not_followed_reason}); the law '
@@ -312,7 +329,7 @@ class JointController(Node):
     def _interval(self, stamp) -> float | None:
         """Return the interval a measurement stamp gives the loops (None: no interval).
 
-        A new time base restarts every loop; the servo reports age by the interval.
+        A new time base restarts every loop.
         """
         interval = self._times.advance(to_seconds(stamp) if is_time(stamp) else math.nan)
         if interval.new_base and self._times.last_change is not None:
@@ -330,9 +347,6 @@ class JointController(Node):
                 gate.record(self.get_logger().warning(
                     f'{JOINT_STATES_TOPIC}: stamp {stamp.sec} s {stamp.nanosec} ns {what}; '
                     'commands held', throttle_duration_sec=5.0))
-        if interval.dt is not None:
-            for joint in self._holding_age_s:
-                self._holding_age_s[joint] += interval.dt
         return interval.dt
 
     def _publish_command(self, names: tuple[str, ...], commands: list[float], stamp) -> None:

@@ -79,12 +79,15 @@ class Rig:
         return wait_for(answer, TIMEOUT, f'the command stamped {stamp}')
 
     def servo(self, value: float) -> None:
-        """Publish the servo's position on actuator_bank/state and wait until the node has it."""
+        """Publish the servo's position on actuator_bank/state; wait until the node has it.
+
+        Stamped with the last measurement's time, as the bank stamps its read.
+        """
         if not hasattr(self, '_servo'):
             self._servo = self.probe.publisher('actuator_bank/state', JointState,
                                                qos_profile_sensor_data, wait_subscribers=1)
         self.node._holding.pop(JOINT, None)
-        self._servo.publish(joint_state([JOINT], [value]))
+        self._servo.publish(joint_state([JOINT], [value], stamp=to_stamp(self.t)))
         wait_for(lambda: self.node._holding.get(JOINT) == value, TIMEOUT, 'the servo state')
 
     def status(self, predicate, what: str) -> DiagnosticStatus:
@@ -319,10 +322,7 @@ def test_the_first_command_is_the_measured_position_not_the_reference(rig):
 
 
 def test_the_first_command_is_where_the_servo_holds(rig):
-    servo = rig.probe.publisher('actuator_bank/state', JointState, qos_profile_sensor_data,
-                                wait_subscribers=1)
-    servo.publish(joint_state([JOINT], [-0.35]))
-    wait_for(lambda: rig.node._holding.get(JOINT) == -0.35, TIMEOUT, 'the servo state')
+    rig.servo(-0.35)
     rig.reference(-0.8)
     first = rig.measure(-0.3)
     assert first == pytest.approx(-0.35)  # the goal the servo holds, not the joint angle
@@ -425,3 +425,13 @@ def test_a_law_that_cannot_be_built_refuses_the_set_and_the_node_runs_on(rig, mo
     (result,) = rig.set(left_proximal__pid__kp=0.7)
     assert not result.successful and 'overflow in the model' in result.reason
     assert abs(rig.measure(-0.7) - before) <= RATE_STEP + 1e-9  # the loop goes on
+
+
+def test_a_servo_state_stamped_long_before_the_measurement_starts_nothing(rig):
+    # a state processed late (a backlog of callbacks) is judged by its stamp, not its arrival
+    rig.servo(-0.35)
+    rig.t += 1.0  # the measurements a second later: that state is no report of now
+    rig.reference(-0.8)
+    assert list(rig.answer(-0.3).name) == []
+    rig.servo(-0.36)
+    assert rig.measure(-0.3) == pytest.approx(-0.36)

@@ -59,11 +59,11 @@ SAFETY_SPECS: dict[str, ParamSpec] = {
                         'one is stale: the last command is held and the law frozen (s); at '
                         'most 5 s, so a law never integrates across a long gap',
                         minimum=0.0, min_open=True, maximum=5.0),
-    'state_timeout_s': ParamSpec(float, 0.25, 'the actuator\'s reported state older than this '
-                                 '(s of measurement time) means the commands are not followed: '
-                                 'the loop stops and restarts where the actuator reports '
-                                 'holding once it reports again; longer than the state\'s '
-                                 'period (actuator_bank state_rate), at most 5 s',
+    'state_timeout_s': ParamSpec(float, 0.25, 'the actuator\'s reported state stamped more '
+                                 'than this (s) before the measurement means the commands are '
+                                 'not followed: the loop stops and restarts where the actuator '
+                                 'reports holding once it reports again; longer than the '
+                                 'state\'s period (actuator_bank state_rate), at most 5 s',
                                  minimum=0.0, min_open=True, maximum=5.0),
     'lag_max': ParamSpec(float, 0.3, 'the actuator farther than this (rad) from the command '
                          'for lag_time_s means the commands are not followed (a servo '

@@ -5,7 +5,8 @@ off, and turns one sample into at most one command. The ``joint_controller`` nod
 offline closed loop (:func:`spot_gripper.simulation.run_closed_loop`) both drive it the same
 way: one :meth:`JointLoop.step` per measurement, with ``dt`` from consecutive measurement
 times (``None`` for the first, and for the first of a new time base), the global ON/OFF switch
-and, when known, the position the actuator reports holding and how old that report is.
+and, when known, the position the actuator reports holding and how old that report is at
+the measurement (the node: the measurement's stamp less the report's).
 
 The rules of one sample, in order (a tool that reproduces the loop must apply them so):
 
@@ -120,7 +121,7 @@ class JointLoop:
 
         ``enabled`` is the global ON/OFF switch; ``holding`` the position the actuator reports
         holding (joint-equivalent rad; None when no report is known) and ``holding_age_s``
-        how long ago, in measurement time, that report came. The rules are those of the
+        how old that report is at this measurement (s). The rules are those of the
         module's docstring, in its order.
         """
         reference = self._clip_reference(float(reference))
