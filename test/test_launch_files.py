@@ -300,15 +300,61 @@ def test_robot_launch_brings_up_the_robot_with_the_bank_configured_not_activated
     assert summary['handlers'] == []
 
 
+# The transition events a lifecycle node publishes (lifecycle_msgs/TransitionEvent: the
+# transition's label, the start and goal states' labels), as launch_ros hands them to an
+# OnStateTransition, for: configure, activate, deactivate, cleanup, configure, deactivate.
+LIFECYCLE_EVENTS = [
+    ('configure', 'unconfigured', 'configuring'), ('transition_success', 'configuring', 'inactive'),
+    ('activate', 'inactive', 'activating'), ('transition_success', 'activating', 'active'),
+    ('deactivate', 'active', 'deactivating'), ('transition_success', 'deactivating', 'inactive'),
+    ('cleanup', 'inactive', 'cleaningup'), ('transition_success', 'cleaningup', 'unconfigured'),
+    ('configure', 'unconfigured', 'configuring'), ('transition_success', 'configuring', 'inactive'),
+    ('activate', 'inactive', 'activating'), ('transition_success', 'activating', 'active'),
+    ('deactivate', 'active', 'deactivating'), ('transition_success', 'deactivating', 'inactive'),
+]
+
+
+def handled_events(handler: dict, events=LIFECYCLE_EVENTS) -> list[int]:
+    """Return the indices of ``events`` that ``handler`` (an OnStateTransition) acts on.
+
+    launch_ros's matching: each of ``transition``, ``start_state`` and ``goal_state`` that the
+    handler gives must equal the event's; ``handle_once`` unregisters it after the first.
+    """
+    fired = []
+    for index, (transition, start, goal) in enumerate(events):
+        given = {'transition': transition, 'start_state': start, 'goal_state': goal}
+        if all(handler.get(key) in (None, value) for key, value in given.items()):
+            fired.append(index)
+            if handler.get('handle_once'):
+                break
+    return fired
+
+
 def test_robot_launch_activates_only_when_asked_and_only_with_true(standins):
     summary = load(standins, LAUNCH_DIR / 'robot.launch.py', activate='true')
     (handler,) = summary['handlers']
-    assert handler['type'] == 'OnStateTransition' and handler['goal_state'] == 'inactive'
+    assert handler['type'] == 'OnStateTransition'
+    assert handler['target_lifecycle_node'] == '<node actuator_bank>'
     assert handler['entities'][0]['event']['transition_id'] == 3  # TRANSITION_ACTIVATE
+    # the activation follows the launch's own configure, once: a deactivate (deactivating ->
+    # inactive), or a cleanup and a configure by hand, is never undone
+    assert handled_events(handler) == [1]
     for word in ('1', 'yes', 'on', 'True'):
         result = run_loader(standins, LAUNCH_DIR / 'robot.launch.py', {'activate': word})
         assert result.returncode != 0, f'activate:={word} was accepted'
         assert 'activate' in result.stderr + result.stdout
+
+
+def test_robot_launch_points_the_bank_and_the_bridge_at_the_ports_given(standins):
+    summary = load(standins, LAUNCH_DIR / 'robot.launch.py', servo_port='/dev/ttyDXL',
+                   phasespace_port='31540')
+    files, bank = parameters_of(summary, 'actuator_bank')
+    assert files == [str(installed_config() / 'actuator_bank.yaml')]  # the rest from the file
+    assert bank == {'autostart': False, 'port': '/dev/ttyDXL'}
+    assert parameters_of(summary, 'phasespace_bridge')[1] == {'udp.port': 31540}
+    for bad in ('0', '70000', 'abc', '-1'):
+        result = run_loader(standins, LAUNCH_DIR / 'robot.launch.py', {'phasespace_port': bad})
+        assert result.returncode != 0 and 'phasespace_port' in result.stderr, bad
 
 
 def test_mock_launch_runs_the_suite_on_the_mock(standins):

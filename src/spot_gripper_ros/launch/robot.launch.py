@@ -33,7 +33,8 @@ def _actions(context):
     config_dir = value['config_dir'] or os.path.join(
         FindPackageShare('spot_gripper').perform(context), 'config')
     actions = []
-    for spec in suite.robot_nodes(config_dir, value['controller']):
+    for spec in suite.robot_nodes(config_dir, value['controller'], value['servo_port'],
+                                  value['phasespace_port']):
         if not spec.lifecycle:
             actions.append(Node(package=suite.PACKAGE, executable=spec.executable,
                                 output='screen', parameters=spec.launch_parameters(),
@@ -45,8 +46,12 @@ def _actions(context):
                              ros_arguments=['--enclave', spec.enclave])
         actions.append(bank)
         if suite.parse_bool('activate', value['activate']):
+            # Only the end of the configure this launch asks for (configuring -> inactive),
+            # once: a deactivate (deactivating -> inactive) or a later cleanup and configure
+            # must stay what the operator asked for.
             actions.append(RegisterEventHandler(OnStateTransition(
-                target_lifecycle_node=bank, goal_state='inactive',
+                target_lifecycle_node=bank, start_state='configuring', goal_state='inactive',
+                handle_once=True,
                 entities=[EmitEvent(event=ChangeState(
                     lifecycle_node_matcher=matches_action(bank),
                     transition_id=Transition.TRANSITION_ACTIVATE))])))

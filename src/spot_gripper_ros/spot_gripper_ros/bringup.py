@@ -155,7 +155,8 @@ def _add_launch_arguments(parser: argparse.ArgumentParser,
 
 def _robot(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:
     directory = Path(args.config_dir) if args.config_dir else config_dir()
-    return _specs(suite.robot_nodes(directory, args.controller)), []
+    return _specs(suite.robot_nodes(directory, args.controller, args.servo_port,
+                                    args.phasespace_port)), []
 
 
 def _experiment(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:

@@ -179,7 +179,8 @@ class Argument:
 _CONTROLLER = Argument('controller', 'pid', 'joint control law: config/controllers/<law>.yaml',
                        CONTROLLERS)
 _CONFIG_DIR = Argument('config_dir', '', 'directory of the parameter files (empty: the '
-                       "installed share/spot_gripper/config, or the checkout's config/)")
+                       'shipped ones: share/spot_gripper/config under ros2 launch; bringup '
+                       "and the tools take $SPOT_GRIPPER_CONFIG, else the checkout's config/)")
 _MANEUVER = Argument('maneuver', 'hold', "the paper's Table 2 reference", MANEUVERS)
 _DURATION = Argument('duration', '', "maneuver length in s (empty: maneuver.yaml's, 500)")
 
@@ -188,6 +189,10 @@ ROBOT_ARGUMENTS = (
     Argument('activate', 'false', 'activate the actuator bank (torque on) once configured; '
              'false leaves it inactive, torque off, until `ros2 lifecycle set /actuator_bank '
              'activate`', BOOLEANS),
+    Argument('servo_port', '', "serial port of the servos' adapter, e.g. /dev/ttyDXL (empty: "
+             "actuator_bank.yaml's port)"),
+    Argument('phasespace_port', '', 'UDP port of the PhaseSpace marker datagrams (empty: '
+             "phasespace_bridge.yaml's udp.port)"),
     _CONFIG_DIR,
 )
 EXPERIMENT_ARGUMENTS = (
@@ -236,6 +241,13 @@ def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
         raise ValueError(f'{name} must be one of {", ".join(choices)}; got {value!r}')
 
 
+def parse_port(name: str, text: str) -> int:
+    """Return ``text`` as a UDP port in 1..65535; raise ValueError naming ``name`` otherwise."""
+    if not text.isdigit() or not 1 <= int(text) <= 65535:
+        raise ValueError(f'{name} must be a port number in 1..65535, got {text!r}')
+    return int(text)
+
+
 def parse_float(name: str, text: str) -> float:
     """Return ``text`` as a float; raise ValueError naming ``name`` otherwise."""
     try:
@@ -270,17 +282,27 @@ class NodeSpec:
         return NODES[self.executable].lifecycle if self.executable in NODES else False
 
 
-def robot_nodes(config_dir: Path, controller: str = 'pid') -> list[NodeSpec]:
+def robot_nodes(config_dir: Path, controller: str = 'pid', servo_port: str = '',
+                phasespace_port: str = '') -> list[NodeSpec]:
     """Return the robot bring-up: bridge, actuator bank (not self-starting), estimator, controller.
 
     The bank's ``autostart`` is false here whatever its file says: the bring-up configures it
     and activates it only when told (``activate:=true`` or ``ros2 lifecycle set``).
+    ``servo_port`` and ``phasespace_port`` (text, as launch arguments are; empty: the files'
+    values) override the bank's ``port`` and the bridge's ``udp.port``. Raises ValueError
+    naming a bad choice or port.
     """
     check_choice('controller', controller, CONTROLLERS)
     config_dir = Path(config_dir)
+    bridge: dict[str, Any] = {}
+    if phasespace_port:
+        bridge['udp.port'] = parse_port('phasespace_port', phasespace_port)
+    bank: dict[str, Any] = {'autostart': False}
+    if servo_port:
+        bank['port'] = servo_port
     return [
-        NodeSpec('phasespace_bridge', [config_dir / 'phasespace_bridge.yaml']),
-        NodeSpec('actuator_bank', [config_dir / 'actuator_bank.yaml'], {'autostart': False}),
+        NodeSpec('phasespace_bridge', [config_dir / 'phasespace_bridge.yaml'], bridge),
+        NodeSpec('actuator_bank', [config_dir / 'actuator_bank.yaml'], bank),
         *_loop_nodes(config_dir, controller, {}),
     ]
 
