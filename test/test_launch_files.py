@@ -183,6 +183,31 @@ context = LaunchContext()
 summary = {'arguments': [], 'nodes': [], 'processes': [], 'events': [], 'handlers': []}
 
 
+class ExitedEvent:
+    """What launch's ProcessExited gives an OnProcessExit handler (the fields read)."""
+
+    def __init__(self, returncode):
+        self.returncode, self.process_name = returncode, 'process-1'
+
+
+class Context:
+    def __init__(self, is_shutdown):
+        self.is_shutdown = is_shutdown
+
+
+def exercise(function):
+    """Return what an OnProcessExit callable does on each kind of exit."""
+    outcomes = {}
+    for label, returncode, shutting_down in (('exit 0', 0, False), ('exit 1', 1, False),
+                                             ('at shutdown', -2, True)):
+        try:
+            outcomes[label] = describe(function(ExitedEvent(returncode),
+                                                Context(shutting_down)))
+        except Exception as error:
+            outcomes[label] = f'raised {type(error).__name__}: {error}'
+    return outcomes
+
+
 def describe(value):
     if isinstance(value, (str, int, float, bool)) or value is None:
         return value
@@ -218,7 +243,10 @@ def run(entities):
         elif type(entity).__name__ == 'EmitEvent':
             summary['events'].append(describe(entity.kwargs['event']))
         elif type(entity).__name__ == 'RegisterEventHandler':
-            summary['handlers'].append(describe(entity.args[0]))
+            handler = describe(entity.args[0])
+            if callable(entity.args[0].kwargs.get('on_exit')):
+                handler['on_exit'] = exercise(entity.args[0].kwargs['on_exit'])
+            summary['handlers'].append(handler)
         else:
             raise SystemExit(f'unexpected launch entity {entity!r}')
 
@@ -303,15 +331,16 @@ def test_robot_launch_brings_up_the_robot_with_the_bank_configured_not_activated
 # The transition events a lifecycle node publishes (lifecycle_msgs/TransitionEvent: the
 # transition's label, the start and goal states' labels), as launch_ros hands them to an
 # OnStateTransition, for: configure, activate, deactivate, cleanup, configure, deactivate.
-LIFECYCLE_EVENTS = [
-    ('configure', 'unconfigured', 'configuring'), ('transition_success', 'configuring', 'inactive'),
-    ('activate', 'inactive', 'activating'), ('transition_success', 'activating', 'active'),
-    ('deactivate', 'active', 'deactivating'), ('transition_success', 'deactivating', 'inactive'),
-    ('cleanup', 'inactive', 'cleaningup'), ('transition_success', 'cleaningup', 'unconfigured'),
-    ('configure', 'unconfigured', 'configuring'), ('transition_success', 'configuring', 'inactive'),
-    ('activate', 'inactive', 'activating'), ('transition_success', 'activating', 'active'),
-    ('deactivate', 'active', 'deactivating'), ('transition_success', 'deactivating', 'inactive'),
-]
+_CONFIGURE = [('configure', 'unconfigured', 'configuring'),
+              ('transition_success', 'configuring', 'inactive')]
+_ACTIVATE = [('activate', 'inactive', 'activating'),
+             ('transition_success', 'activating', 'active')]
+_DEACTIVATE = [('deactivate', 'active', 'deactivating'),
+               ('transition_success', 'deactivating', 'inactive')]
+_CLEANUP = [('cleanup', 'inactive', 'cleaningup'),
+            ('transition_success', 'cleaningup', 'unconfigured')]
+LIFECYCLE_EVENTS = [*_CONFIGURE, *_ACTIVATE, *_DEACTIVATE, *_CLEANUP, *_CONFIGURE, *_ACTIVATE,
+                    *_DEACTIVATE]
 
 
 def handled_events(handler: dict, events=LIFECYCLE_EVENTS) -> list[int]:
@@ -367,11 +396,47 @@ def test_mock_launch_runs_the_suite_on_the_mock(standins):
     assert mock['arm'] == 'bent' and mock['time_mode'] == 'lockstep' and mock['seed'] == 3
     for executable in ('joint_estimator', 'joint_controller', 'maneuver', 'recorder'):
         assert parameters_of(summary, executable)[1]['use_sim_time'] is True, executable
-    (handler,) = summary['handlers']
-    assert handler['target_action'] == '<node maneuver>'
-    assert handler['on_exit'][0]['event']['type'] == 'Shutdown'
+    assert_ends_with_the_maneuver_unless_the_recording_fails(summary)
     devices = load(standins, LAUNCH_DIR / 'mock.launch.py', mock_mode='devices')
     assert executables(devices)[:3] == ['mock_hardware', 'phasespace_bridge', 'actuator_bank']
+
+
+def assert_ends_with_the_maneuver_unless_the_recording_fails(summary: dict) -> None:
+    """Assert the maneuver's exit shuts the launch down and the recording's own exit fails it.
+
+    ``ros2 launch`` exits 1 when an event handler raises, after logging its message and
+    shutting every process down (the maneuver included): so a recording that dies, or a
+    maneuver that fails, ends the launch with the reason and a non-zero exit.
+    """
+    (maneuver,) = [h['on_exit'] for h in summary['handlers']
+                   if h['target_action'] == '<node maneuver>']
+    (done,) = maneuver['exit 0']
+    assert done['event'] == {'type': 'Shutdown', 'reason': 'the maneuver is complete'}
+    assert maneuver['exit 1'].startswith('raised LaunchFailedError: the maneuver')
+    (recording,) = [h['on_exit'] for h in summary['handlers']
+                    if h['target_action'] != '<node maneuver>']
+    for exit in ('exit 0', 'exit 1'):  # the recording ended on its own: not recorded
+        assert recording[exit].startswith('raised LaunchFailedError: the recording'), recording
+        assert 'not recorded' in recording[exit] and 'stopping the maneuver' in recording[exit]
+    assert recording['at shutdown'] is None  # stopped by the launch: it closed its bag
+
+
+def test_mock_launch_without_a_maneuver_runs_until_stopped_on_the_plant_given(standins,
+                                                                              tmp_path):
+    plant = tmp_path / 'identified.yaml'
+    plant.write_text((config_dir() / 'plant.yaml').read_text())
+    summary = load(standins, LAUNCH_DIR / 'mock.launch.py', maneuver='none', plant=str(plant))
+    assert executables(summary) == ['mock_hardware', 'joint_estimator', 'joint_controller']
+    assert summary['handlers'] == []  # nothing ends it but Ctrl-C
+    assert parameters_of(summary, 'mock_hardware')[1]['plant_file'] == str(plant)
+    recorded = load(standins, LAUNCH_DIR / 'mock.launch.py', maneuver='none',
+                    record=str(tmp_path / 'bag'))
+    (handler,) = recorded['handlers']
+    assert handler['target_action'] == '<node recorder>'
+    assert handler['on_exit']['exit 1'].startswith('raised LaunchFailedError: the recording')
+    result = run_loader(standins, LAUNCH_DIR / 'mock.launch.py',
+                        {'plant': str(tmp_path / 'missing.yaml')})
+    assert result.returncode != 0 and 'missing.yaml' in result.stderr
 
 
 def test_experiment_launch_records_the_maneuver_and_ends_with_it(standins, tmp_path):
@@ -383,12 +448,11 @@ def test_experiment_launch_records_the_maneuver_and_ends_with_it(standins, tmp_p
     assert files == [str(installed_config() / 'recorder.yaml')]
     assert recorder == {'output': str(bag), 'case': 'pid_straight'}
     assert parameters_of(project, 'maneuver')[1] == {'kind': 'sine'}
-    (handler,) = project['handlers']
-    assert handler['target_action'] == '<node maneuver>'
-    assert handler['on_exit'][0]['event']['type'] == 'Shutdown'
+    assert_ends_with_the_maneuver_unless_the_recording_fails(project)
     rosbag2 = load(standins, LAUNCH_DIR / 'experiment.launch.py', output=str(bag),
                    recorder='rosbag2', case='pid_straight')
     assert executables(rosbag2) == ['maneuver']
+    assert_ends_with_the_maneuver_unless_the_recording_fails(rosbag2)
     (process,) = rosbag2['processes']
     command = process['cmd']
     assert command[:3] == ['ros2', 'bag', 'record']

@@ -3,8 +3,12 @@
 The maneuver (``config/maneuver.yaml``) and the recording of the experiment topics
 (``config/recorder.yaml``): ``ros2 bag record`` where rosbag2 is installed, the project's
 ``recorder`` elsewhere (``recorder:=`` chooses). When the maneuver ends the launch shuts down:
-the recording is stopped with SIGINT and closes its bag. Run it beside ``robot.launch.py``
-(activated) or ``mock.launch.py``. Arguments: ``--show-args``.
+the recording is stopped with SIGINT and closes its bag. When the recording ends first (it
+cannot open or keep writing its bag, ``ros2 bag`` is missing) the launch stops the maneuver
+(the controller holds its last reference) and exits 1 saying why; so does a maneuver that
+exits non-zero (it refuses to run while another node publishes the reference). Run it beside
+``robot.launch.py`` (activated) or ``mock.launch.py maneuver:=none``. Arguments:
+``--show-args``.
 
 Imports only ``launch``, ``launch_ros`` and the standard library (the Pi's system Python runs
 this file); the nodes come from :mod:`spot_gripper_ros.suite_description`.
@@ -56,9 +60,15 @@ def _actions(context):
         recording = Node(package=suite.PACKAGE, executable=spec.executable, output='screen',
                          parameters=spec.launch_parameters(),
                          ros_arguments=['--enclave', spec.enclave])
-    return [recording, maneuver, RegisterEventHandler(OnProcessExit(
-        target_action=maneuver,
-        on_exit=[EmitEvent(event=Shutdown(reason='the maneuver is complete'))]))]
+    return [recording, maneuver,
+            RegisterEventHandler(OnProcessExit(target_action=maneuver, on_exit=_maneuver_ended)),
+            RegisterEventHandler(OnProcessExit(target_action=recording,
+                                               on_exit=suite.recording_ended))]
+
+
+def _maneuver_ended(event, context):
+    """Shut the launch down when the maneuver exits (a failed maneuver fails the launch)."""
+    return [EmitEvent(event=Shutdown(reason=suite.maneuver_ended(event, context)))]
 
 
 def generate_launch_description():

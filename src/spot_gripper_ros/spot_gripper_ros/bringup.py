@@ -52,20 +52,22 @@ def bringup_nodes(controller: str = 'pid', arm: str = 'straight', maneuver: str 
                   use_mock_hardware: bool = True, time_mode: str = 'real',
                   real_time_factor: float = 1.0, seed: int = 0,
                   duration_s: float | None = None, record: str = '',
-                  mock_mode: str = 'topics', devices_link: str = '/tmp/spot_gripper_mx28',
-                  devices_udp_port: int = 31535, activate: bool = False) -> list[NodeSpec]:
+                  mock_mode: str = 'topics', devices_link: str = '',
+                  devices_udp_port: int = 0, activate: bool = False,
+                  plant: str = '') -> list[NodeSpec]:
     """Return the nodes of the suite for one experiment case, maneuver included.
 
     :func:`spot_gripper_ros.suite_description.suite_nodes` with the workspace's parameter
-    files: on the mock (``use_mock_hardware``) the simulated robot, the loop and the maneuver
-    (recorded when ``record`` names a bag); on the robot the robot bring-up plus the maneuver,
+    files: on the mock (``use_mock_hardware``) the simulated robot (its plant file ``plant``,
+    else ``config/plant.yaml``), the loop and the maneuver (none with ``maneuver='none'``;
+    recorded when ``record`` names a bag); on the robot the robot bring-up plus the maneuver,
     which runs only recorded (a ValueError without ``record``), with the actuator bank
     starting itself only when ``activate`` is true.
     """
     return _specs(suite.suite_nodes(
         config_dir(), controller, arm, maneuver, use_mock_hardware, time_mode,
         real_time_factor, seed, duration_s, record, mock_mode, devices_link, devices_udp_port,
-        activate))
+        activate, plant=plant))
 
 
 class Bringup:
@@ -129,7 +131,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--controller', choices=suite.CONTROLLERS, default='pid',
                         help=help_text['controller'])
     parser.add_argument('--arm', choices=suite.ARMS, default='straight', help=help_text['arm'])
-    parser.add_argument('--maneuver', choices=suite.MANEUVERS, default='hold',
+    parser.add_argument('--maneuver', choices=suite.MOCK_MANEUVERS, default='hold',
                         help=help_text['maneuver'])
     parser.add_argument('--use-mock-hardware', choices=suite.BOOLEANS, default='true',
                         help='true: the simulated robot; false: the robot (bridge and '
@@ -143,6 +145,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--record', default='', help=help_text['record'])
     parser.add_argument('--mock-mode', choices=suite.MOCK_MODES, default='topics',
                         help=help_text['mock_mode'])
+    parser.add_argument('--plant', default='', metavar='FILE', help=help_text['plant'])
 
 
 def _add_launch_arguments(parser: argparse.ArgumentParser,
@@ -181,7 +184,7 @@ def _mock(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:
     nodes = bringup_nodes(args.controller, args.arm, args.maneuver,
                           args.use_mock_hardware == 'true', args.time_mode,
                           args.real_time_factor, args.seed, args.duration, args.record,
-                          args.mock_mode)
+                          args.mock_mode, plant=args.plant)
     return nodes, []
 
 

@@ -39,7 +39,8 @@ Messages between the nodes still go through the RMW (DDS, on the loopback): rclp
 intra-process communication (rclcpp's ``use_intra_process_comms`` has no rclpy counterpart in
 Jazzy), so composing saves processes and context switches, not serialization.
 
-Shutdown: Ctrl-C or SIGTERM ends the spin; every node is then destroyed (its
+Shutdown: Ctrl-C or SIGTERM (once or twice) ends the spin between two callbacks, as in a node
+process (:class:`~spot_gripper_ros.executors.StopSignals`); every node is then destroyed (its
 ``destroy_node()`` releases what it owns), the hardware owners last, and the process exits 0.
 A ``maneuver`` node with ``exit_when_done`` shuts the shared context down when the experiment
 ends (``context.try_shutdown()``); in one process that ends the spin of every node, so the
@@ -64,10 +65,17 @@ from rclpy.executors import (
 )
 from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from spot_gripper_ros.bringup import NodeSpec, add_arguments, bringup_nodes
-from spot_gripper_ros.executors import EXECUTOR_KINDS, executor_kind, make_executor
+from spot_gripper_ros.executors import (
+    EXECUTOR_KINDS,
+    StopSignals,
+    executor_kind,
+    make_executor,
+    spin_until_stopped,
+)
 
 EXECUTORS = (*EXECUTOR_KINDS, 'multi')
 
@@ -224,10 +232,17 @@ class ComposedSuite:
         return any(getattr(node, 'done', False) for node in self.nodes
                    if node.get_name() == 'maneuver')
 
-    def spin(self) -> None:
-        """Spin every node until the context shuts down (Ctrl-C, SIGTERM, maneuver done)."""
+    def spin(self, stop: StopSignals | None = None) -> None:
+        """Spin every node until a stop request or the context's shutdown (maneuver done).
+
+        ``stop``: the process's :class:`StopSignals` (Ctrl-C, SIGTERM); without it, only the
+        context's shutdown ends the spin.
+        """
         try:
-            self.executor.spin()
+            if stop is None:
+                self.executor.spin()
+            else:
+                spin_until_stopped(self.executor, stop)
         except ExternalShutdownException:
             pass
         except RuntimeError:
@@ -274,37 +289,31 @@ def run_composed(specs: Sequence[NodeSpec], executor: str | None = None,
     (:func:`user_parameter_arguments`). 0 after Ctrl-C, SIGTERM or the maneuver's end; 1 when
     a node cannot be built.
     """
-    rclpy.init(args=args)
+    stop = StopSignals().install()  # as a node process: see spot_gripper_ros.executors
     try:
-        suite = ComposedSuite(specs, executor=executor, threads=threads,
-                              user_arguments=user_parameter_arguments(args or []))
-    except ValueError as error:
-        print(f'composed: cannot start: {error}', file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 1
-    except (KeyboardInterrupt, RuntimeError):
-        # Ctrl-C or SIGTERM while the nodes are being built shuts the context down under
-        # them (rclpy's signal handler); the nodes built so far are destroyed already.
-        if rclpy.ok():
-            raise
-        print('composed: shutdown requested during start-up', flush=True)
-        rclpy.try_shutdown()
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            suite = ComposedSuite(specs, executor=executor, threads=threads,
+                                  user_arguments=user_parameter_arguments(args or []))
+        except ValueError as error:
+            print(f'composed: cannot start: {error}', file=sys.stderr, flush=True)
+            rclpy.try_shutdown()
+            return 1
+        try:
+            names = ', '.join(node.get_name() for node in suite.nodes)
+            print(f'composed: {len(suite.nodes)} nodes on one {suite.executor_kind} executor: '
+                  f'{names}; Ctrl-C stops', flush=True)
+            suite.spin(stop)
+        finally:
+            done = suite.maneuver_done
+            count = len(suite.nodes)
+            suite.destroy()
+            reason = 'the maneuver is complete' if done else 'shutdown requested'
+            print(f'composed: {reason}; {count} nodes destroyed', flush=True)
+            rclpy.try_shutdown()
         return 0
-    try:
-        names = ', '.join(node.get_name() for node in suite.nodes)
-        print(f'composed: {len(suite.nodes)} nodes on one {suite.executor_kind} executor: '
-              f'{names}; Ctrl-C stops', flush=True)
-        suite.spin()
-    except KeyboardInterrupt:
-        pass
     finally:
-        done = suite.maneuver_done
-        count = len(suite.nodes)
-        suite.destroy()
-        reason = 'the maneuver is complete' if done else 'shutdown requested'
-        print(f'composed: {reason}; {count} nodes destroyed', flush=True)
-        rclpy.try_shutdown()
-    return 0
+        StopSignals.ignore()
 
 
 def composed_parser() -> argparse.ArgumentParser:
@@ -335,7 +344,8 @@ def main(args: list[str] | None = None) -> None:
         specs = bringup_nodes(options.controller, options.arm, options.maneuver,
                               options.use_mock_hardware == 'true', options.time_mode,
                               options.real_time_factor, options.seed, options.duration,
-                              options.record, mock_mode=options.mock_mode)
+                              options.record, mock_mode=options.mock_mode,
+                              plant=options.plant)
     except ValueError as error:
         parser.error(str(error))
     sys.exit(run_composed(specs, options.executor, options.threads, argv))

@@ -30,16 +30,28 @@ Limits of the events executor, none met by the suite: no guard conditions
 not supported`` from the spin), timer callbacks get no ``TimerInfo`` argument, and one thread
 runs every callback (as with ``single``).
 
-Shutdown: Ctrl-C and SIGTERM (rclpy's signal handler shuts the context down) and
-``context.try_shutdown()`` (the maneuver's end) wake the events executor through the context's
-shutdown callback; :func:`spin_until_shutdown` then returns.
+Shutdown: ``context.try_shutdown()`` (the maneuver's end, or rclpy's signal handler where it
+is installed) wakes the events executor through the context's shutdown callback;
+:func:`spin_until_shutdown` then returns. The node processes and the composed suite stop on
+SIGINT and SIGTERM another way (:class:`StopSignals`, :func:`spin_until_stopped`): the signal
+is taken between callbacks, in the main thread, and the context is shut down only after the
+nodes are destroyed. rclpy's own handler shuts the context down from its signal thread,
+under a callback that may be publishing (``[FATAL] Exception in 'subscriptions' callback:
+Failed to publish: publisher's context is invalid``), and Python's SIGINT handler raises
+``KeyboardInterrupt`` wherever the main thread is: in a timer callback, in ``destroy_node()``
+halfway through closing a bag or turning torque off, or in the executor's C++ destructor
+(``terminate called after throwing an instance of 'pybind11::error_already_set'``, exit -6).
+A terminal's Ctrl-C reaches every process of its group and ``ros2 launch`` sends its own
+SIGINT on top, so each node gets two, the second while it shuts down.
 """
 
 import os
+import signal
+from types import FrameType
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.task import Future
@@ -167,4 +179,54 @@ def spin_until_shutdown(executor: Executor | EventsExecutor) -> None:
             if executor.context.ok():
                 raise
     except KeyboardInterrupt:  # raised in the spin, or in the handler just above
+        pass
+
+
+#: how often :func:`spin_until_stopped` looks for a stop signal, s
+STOP_CHECK_S = 0.1
+
+
+class StopSignals:
+    """SIGINT and SIGTERM noted as a request to stop, never raised (see the module docstring).
+
+    :meth:`install` makes :meth:`note` the Python handler of both (initialise rclpy without
+    its own, ``signal_handler_options=SignalHandlerOptions.NO``); :func:`spin_until_stopped`
+    ends at the first, between callbacks. A second one while the nodes shut down is only
+    counted; :meth:`ignore` at the very end keeps one that comes while the interpreter exits
+    (which puts the default handlers back) from killing the process.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received = 0
+
+    def install(self) -> 'StopSignals':
+        """Make :meth:`note` the handler of SIGINT and SIGTERM; return self."""
+        for signum in self.SIGNALS:
+            signal.signal(signum, self.note)
+        return self
+
+    def note(self, signum: int = signal.SIGINT, frame: FrameType | None = None) -> None:
+        """Count one stop request (the signal handler; also callable directly)."""
+        self.received += 1
+
+    @classmethod
+    def ignore(cls) -> None:
+        """Ignore SIGINT and SIGTERM from now on (the process is done)."""
+        for signum in cls.SIGNALS:
+            signal.signal(signum, signal.SIG_IGN)
+
+
+def spin_until_stopped(executor: Executor | EventsExecutor, stop: StopSignals,
+                       check_s: float = STOP_CHECK_S) -> None:
+    """Spin ``executor`` until ``stop`` has a request or the context shuts down.
+
+    The spin runs in slices of ``check_s`` (callbacks run as in ``spin()``), so a signal is
+    taken within ``check_s`` even on a node with nothing to do, and always between callbacks.
+    """
+    try:
+        while not stop.received and executor.context.ok():
+            executor.spin_until_future_complete(Future(), check_s)
+    except ExternalShutdownException:
         pass

@@ -14,13 +14,25 @@ and one reference is published per clock tick (what the mock hardware's lockstep
 for); in real time a timer publishes at ``publish_rate_hz``. Each ``JointState`` carries
 all four gripper joints: the maneuver's joints follow ``r(t)``, the others hold the initial
 angle; the stamp is the time the reference is for.
+
+One source of the reference: a maneuver looks for another publisher of ``gripper/reference``
+for :data:`SOURCE_CHECK_S` (wall time) before it publishes anything (a second maneuver, a
+``ros2 topic pub``, a mock bring-up that runs its own), and refuses to run if there is one:
+one ERROR line, exit status 1, nothing published. A maneuver already running keeps going
+while a newcomer looks and refuses; it stops the same way only if another publisher stays
+longer than a newcomer would (:data:`SECOND_SOURCE_LIMIT_S`). Two interleaved references in
+one bag are two experiments mixed, and a controller following both jumps between them.
 """
 
 import math
 import sys
+import time
 from typing import Any
 
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
@@ -36,6 +48,14 @@ from spot_gripper_ros.suite_description import CLOCK_TOPIC, REFERENCE_TOPIC
 
 #: simulated time: how long a step's reference waits for the controller's switch service, s
 SWITCH_WAIT_S = 5.0
+#: how long a new maneuver looks for another publisher of the reference before it publishes,
+#: wall s (discovery on one host takes well under a second)
+SOURCE_CHECK_S = 1.0
+#: how often it looks, wall s
+SOURCE_POLL_S = 0.25
+#: how long a running maneuver bears another publisher before it stops too, wall s: longer
+#: than a newcomer takes to look, refuse and leave
+SECOND_SOURCE_LIMIT_S = 3.0 * SOURCE_CHECK_S
 
 
 class ManeuverNode(Node):
@@ -51,7 +71,13 @@ class ManeuverNode(Node):
         service = parameters['controller_enable_service']
         self._exit_when_done = parameters['exit_when_done']
 
-        self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
+        # made once no other publisher of the reference has been seen (_check_sources)
+        self._publisher: Publisher | None = None
+        self._looked_since = time.monotonic()
+        self._second_source_since: float | None = None
+        self.exit_status = 0  # node_main.run_node exits with it
+        self.create_timer(SOURCE_POLL_S, self._check_sources,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._enable = self.create_client(SetBool, service)
         self._controller_on: bool | None = None
         self._pending: Future | None = None
@@ -78,8 +104,39 @@ class ManeuverNode(Node):
     def _on_timer(self) -> None:
         self._publish(self.get_clock().now().nanoseconds * 1e-9)
 
-    def _publish(self, now_s: float) -> None:
+    def _check_sources(self) -> None:
+        """Publish the reference only as its one source (see the module docstring)."""
         if self.done:
+            return
+        now = time.monotonic()
+        others = self.count_publishers(REFERENCE_TOPIC) - (self._publisher is not None)
+        if self._publisher is None:
+            if others > 0:
+                self._refuse(f'another node publishes {REFERENCE_TOPIC} ({others} publisher(s):'
+                             ' a maneuver already running, or a mock bring-up with its own); '
+                             'one maneuver at a time: stop it, or start the mock with '
+                             'maneuver:=none')
+            elif now - self._looked_since >= SOURCE_CHECK_S:
+                self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
+            return
+        if others == 0:
+            self._second_source_since = None
+        elif self._second_source_since is None:
+            self._second_source_since = now
+        elif now - self._second_source_since > SECOND_SOURCE_LIMIT_S:
+            self._refuse(f'another node has published {REFERENCE_TOPIC} beside this maneuver '
+                         f'for {SECOND_SOURCE_LIMIT_S:g} s ({others} other publisher(s)); '
+                         'stopping: one source of the reference')
+
+    def _refuse(self, reason: str) -> None:
+        """End the node with exit status 1 and one ERROR line."""
+        self.get_logger().error(f'refusing to run: {reason}')
+        self.done = True
+        self.exit_status = 1
+        self.context.try_shutdown()
+
+    def _publish(self, now_s: float) -> None:
+        if self.done or self._publisher is None:
             return
         if self._t0 is None:
             # Simulated time starts with the experiment; real time starts with this node.
@@ -120,7 +177,7 @@ class ManeuverNode(Node):
 
     def _release_deferred(self) -> None:
         msg, self._deferred = self._deferred, None
-        if msg is not None:
+        if msg is not None and self._publisher is not None:
             self._publisher.publish(msg)
 
     def _switched(self, on: bool, future) -> None:

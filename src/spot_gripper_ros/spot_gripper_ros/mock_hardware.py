@@ -79,6 +79,7 @@ from spot_gripper_ros.suite_description import (
     REFERENCE_TOPIC,
     SERVO_STATE_TOPIC,
     TIME_MODES,
+    devices_endpoints,
 )
 
 #: The node's parameters (all read-only): the robot's (:data:`MOCK_ROBOT_SPECS`), then how
@@ -110,15 +111,22 @@ MOCK_HARDWARE_SCHEMA = NodeSchema('mock_hardware', {
                                             maximum=600.0, read_only=True),
     'mode': ParamSpec(str, 'topics', 'topics, or devices (emulated MX-28 bus and PhaseSpace '
                       'stream)', choices=MOCK_MODES, read_only=True),
-    'devices.serial_link': ParamSpec(str, '/tmp/spot_gripper_mx28', 'devices mode: path of the '
-                                     'link to the emulated MX-28 bus (actuator_bank.port)',
-                                     read_only=True),
+    'devices.serial_link': ParamSpec(str, '', 'devices mode: path of the link to the emulated '
+                                     'MX-28 bus (actuator_bank.port); empty: a path of this '
+                                     'run in the temporary directory (logged)', read_only=True),
     'devices.udp_port': ParamSpec(int, 31535, 'devices mode: UDP port of the phasespace_bridge',
                                   minimum=1, maximum=65535, read_only=True),
     'devices.actuator_bank_file': ParamSpec(str, '', 'devices mode: actuator bank file (servo '
                                             'ids, transmission); empty = '
                                             'config/actuator_bank.yaml', read_only=True),
 })
+
+
+#: devices mode, at shutdown: longest wait for the bank to let go of the emulated bus, s (below
+#: the 5 s after which ros2 launch follows its SIGINT with SIGTERM)
+RELEASE_TIMEOUT_S = 3.0
+#: silence on the bus that says the bank has closed its port, s (its cycle is 10 ms)
+RELEASE_QUIET_S = 0.2
 
 
 def _check_parameters(values: dict[str, Any]) -> None:
@@ -159,8 +167,8 @@ class MockHardware(Node):
 
         self.devices: _Devices | None = None
         if self.mode == 'devices':
-            self.devices = _Devices(p['devices.serial_link'], p['devices.udp_port'],
-                                    p['devices.actuator_bank_file'])
+            link, _ = devices_endpoints(p['devices.serial_link'], p['devices.udp_port'])
+            self.devices = _Devices(link, p['devices.udp_port'], p['devices.actuator_bank_file'])
             self.get_logger().info(
                 f'devices: MX-28 bus at {self.devices.bus.path}, marker datagrams to '
                 f'127.0.0.1:{p["devices.udp_port"]}')
@@ -284,8 +292,12 @@ class MockHardware(Node):
                                  values)
 
     def destroy_node(self) -> None:
-        """Stop the emulated devices, then the node."""
+        """Stop the emulated devices once the bank has let go of them, then the node."""
         if self.devices is not None:
+            if not self.devices.wait_released():
+                self.get_logger().warning(
+                    f'the actuator bank still holds the emulated bus after '
+                    f'{RELEASE_TIMEOUT_S:g} s (torque on, or still talking): closing it anyway')
             self.devices.close()
             self.devices = None
         super().destroy_node()
@@ -328,6 +340,26 @@ class _Devices:
                 servo.set_external_load(load)
         number, ids, cond, xyz = robot.marker_frame()
         self.stream.send_markers(number, self.stream.server_time_us(), ids, cond, xyz * 1e3)
+
+    def wait_released(self, timeout_s: float = RELEASE_TIMEOUT_S) -> bool:
+        """Wait until the bank has let go of the bus; return False at ``timeout_s``.
+
+        Let go: every servo's torque off and no packet on the bus for
+        :data:`RELEASE_QUIET_S` (the bank turned torque off and closed its port, or was never
+        there). A Ctrl-C reaches the mock and the bank together: closing the bus at once would
+        take the port from under the bank's torque-off.
+        """
+        deadline = time.monotonic() + timeout_s
+        packets, quiet_since = self.bus.received_packets, time.monotonic()
+        while time.monotonic() < deadline:
+            if self.bus.received_packets != packets:
+                packets, quiet_since = self.bus.received_packets, time.monotonic()
+            torque = any(self.bus.servo(j.servo_id).torque_enabled
+                         for j in self.joints.values())
+            if not torque and time.monotonic() - quiet_since >= RELEASE_QUIET_S:
+                return True
+            time.sleep(0.02)
+        return False
 
     def close(self) -> None:
         """Stop the bus and close the socket."""

@@ -10,9 +10,13 @@ cannot be built from its parameters (a :class:`ValueError`, which includes
 given a parameter file none of whose keys reached it (keyed for another name or namespace),
 fails at start-up with the reason and exit status 1; it never keeps spinning half-built or on
 its defaults. The node spins on the suite's executor (:mod:`spot_gripper_ros.executors`:
-the events executor unless ``$SPOT_GRIPPER_EXECUTOR`` says ``single``). Ctrl-C and SIGTERM
-end the spin; the node's ``destroy_node()`` then releases
-what it owns (and leaves hardware safe).
+the events executor unless ``$SPOT_GRIPPER_EXECUTOR`` says ``single``). Ctrl-C and SIGTERM,
+once or twice (a terminal's and then the launcher's), end the spin between two callbacks
+(:class:`~spot_gripper_ros.executors.StopSignals`, not rclpy's handler); the node's
+``destroy_node()`` then releases what it owns (and leaves hardware safe) while its context is
+still up, the context is shut down, and the process exits 0 with no traceback. A node that
+ends itself on a failure (the maneuver refusing a second source of its topic) sets
+``exit_status`` before it shuts its context down; the process exits with it.
 """
 
 from collections.abc import Callable, Sequence
@@ -22,11 +26,12 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from spot_gripper.config import ConfigError
 from spot_gripper.schema import NodeSchema
 from spot_gripper_ros import suite_description as suite
-from spot_gripper_ros.executors import make_executor
+from spot_gripper_ros.executors import StopSignals, make_executor, spin_until_stopped
 from spot_gripper_ros.parameters import (
     check_parameter_files_applied,
     load_parameter_files,
@@ -41,6 +46,15 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     if wants_help(argv):
         print(node_help(name, getattr(factory, 'SCHEMA', None)))
         return 0
+    stop = StopSignals().install()
+    try:
+        return _run(factory, argv, args, name, stop)
+    finally:
+        StopSignals.ignore()  # done: a late signal must not kill the exiting interpreter
+
+
+def _run(factory: Callable[[], Node], argv: list[str], args: list[str] | None, name: str,
+         stop: StopSignals) -> int:
     files, command_line = ros_argument_sources(argv)
     try:
         file_keys = load_parameter_files(files)
@@ -49,12 +63,13 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
               flush=True)
         return 1
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except rclpy_implementation.RCLError as error:  # arguments rcl refuses, e.g. a bad remap
         reason = str(error).splitlines()[0].split(', at ')[0]
         print(f'[{name}] cannot start: {reason}', file=sys.stderr, flush=True)
         return 1
     node = None
+    status = 0
     try:
         try:
             node = factory()
@@ -64,19 +79,20 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
             print(f'[{name}] cannot start: {error}', file=sys.stderr, flush=True)
             return 1
         executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin_until_stopped(executor, stop)  # a signal, or the node's own try_shutdown()
+        status = getattr(node, 'exit_status', 0)
+    except ExternalShutdownException:
         pass
     except Exception:
         if rclpy.ok():
             raise
-        # Ctrl-C or SIGTERM shut the context down while a callback was running (rclpy then
-        # raises RCLError from whatever call the callback was making): a clean shutdown.
+        # the node shut its context down (the maneuver's end) while a callback was running
+        # (rclpy then raises RCLError from whatever call the callback was making): a clean end
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return status
 
 
 def wants_help(argv: Sequence[str]) -> bool:

@@ -191,20 +191,32 @@ class PhaseSpaceBridge(Node):
         # Runs on the reader thread: converting and publishing here, not through an executor
         # callback, keeps the added latency at the cost of the work itself (rclpy publishers
         # are thread-safe); the lock orders it with parameter changes and diagnostics.
+        # Ctrl-C shuts the context down from the signal handler while this thread may be
+        # between frames, before destroy_node() stops it: from then on nothing is published.
         with self._lock:
-            for message in batch.errors:
-                self._source_error = message
-                self.get_logger().warning(message, throttle_duration_sec=5.0)
-            outputs = self._core.process(batch)
-            if outputs:
-                self._source_error = ''
-            for output in outputs:
-                self._publisher.publish(marker_cloud(output.ids, output.cond, output.xyz_m,
-                                                     to_stamp(output.stamp_s), self._frame_id))
-                latency = self._now_s() - output.arrival_s
-                self._latency[0] += 1
-                self._latency[1] += latency
-                self._latency[2] = max(self._latency[2], latency)
+            if not self.context.ok():
+                return
+            try:
+                self._publish_batch(batch)
+            except RuntimeError:  # rclpy's RCLError: "publisher's context is invalid"
+                if self.context.ok():
+                    raise
+
+    def _publish_batch(self, batch: SourceBatch) -> None:
+        """Convert and publish one batch (the lock held, the context up)."""
+        for message in batch.errors:
+            self._source_error = message
+            self.get_logger().warning(message, throttle_duration_sec=5.0)
+        outputs = self._core.process(batch)
+        if outputs:
+            self._source_error = ''
+        for output in outputs:
+            self._publisher.publish(marker_cloud(output.ids, output.cond, output.xyz_m,
+                                                 to_stamp(output.stamp_s), self._frame_id))
+            latency = self._now_s() - output.arrival_s
+            self._latency[0] += 1
+            self._latency[1] += latency
+            self._latency[2] = max(self._latency[2], latency)
 
     def _on_source_error(self, error: SourceError) -> None:
         with self._lock:

@@ -27,8 +27,11 @@ import these names instead of spelling them again.
 
 from dataclasses import dataclass, field
 import importlib.util
+import os
 from pathlib import Path
 import shutil
+import socket
+import tempfile
 import textwrap
 from typing import Any
 
@@ -63,6 +66,10 @@ from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
 # --- the bring-ups' own choices and names ---------------------------------------------------
 
 MOCK_MODES = ('topics', 'devices')
+#: the mock bring-up's maneuver choice for "no maneuver": the suite runs until Ctrl-C, and a
+#: maneuver is started beside it, recorded (``experiment.launch.py``, ``bringup experiment``)
+NO_MANEUVER = 'none'
+MOCK_MANEUVERS = (*MANEUVERS, NO_MANEUVER)
 BOOLEANS = ('true', 'false')
 RECORDERS = ('auto', 'rosbag2', 'project')
 PACKAGE = 'spot_gripper_ros'
@@ -210,7 +217,9 @@ EXPERIMENT_ARGUMENTS = (
 MOCK_ARGUMENTS = (
     _CONTROLLER,
     Argument('arm', 'straight', 'arm configuration of the simulated robot', ARMS),
-    _MANEUVER,
+    Argument('maneuver', 'hold', "the paper's Table 2 reference; none: no maneuver, the suite "
+             'runs until Ctrl-C (start one, recorded, beside it: experiment.launch.py)',
+             MOCK_MANEUVERS),
     Argument('time_mode', 'real', 'real; sim: /clock at real_time_factor; lockstep: as fast '
              'as the nodes answer, deterministic under seed', TIME_MODES),
     Argument('real_time_factor', '1.0', 'speed-up of simulated time in sim mode'),
@@ -220,6 +229,8 @@ MOCK_ARGUMENTS = (
     Argument('mock_mode', 'topics', 'topics: the mock stands in for the bridge and the bank; '
              'devices: the real bridge and bank on emulated devices (real time only)',
              MOCK_MODES),
+    Argument('plant', '', 'plant file of the simulated robot, e.g. one `spot-gripper identify '
+             "--plant-out` wrote (empty: config_dir's plant.yaml)"),
     _CONFIG_DIR,
 )
 
@@ -307,16 +318,35 @@ def robot_nodes(config_dir: Path, controller: str = 'pid', servo_port: str = '',
     ]
 
 
+def devices_endpoints(link: str = '', udp_port: int = 0) -> tuple[str, int]:
+    """Return the emulated bus's link path and the marker stream's UDP port of a devices run.
+
+    Empty and 0 pick this run's own, so that two runs on one host never share them: a path in
+    the temporary directory named by this process and a random suffix (the emulator refuses a
+    path that exists), and a UDP port that is free on the loopback now.
+    """
+    if not link:
+        link = os.path.join(tempfile.gettempdir(),
+                            f'spot_gripper_mx28_{os.getpid()}_{os.urandom(3).hex()}')
+    if not udp_port:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(('127.0.0.1', 0))
+            udp_port = probe.getsockname()[1]
+    return str(link), int(udp_port)
+
+
 def mock_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight',
                time_mode: str = 'real', real_time_factor: float = 1.0, seed: int = 0,
-               mock_mode: str = 'topics', devices_link: str = '/tmp/spot_gripper_mx28',
-               devices_udp_port: int = 31535) -> list[NodeSpec]:
+               mock_mode: str = 'topics', devices_link: str = '', devices_udp_port: int = 0,
+               plant: str = '') -> list[NodeSpec]:
     """Return the simulated robot and the loop on it (no maneuver: see :func:`suite_nodes`).
 
     ``topics``: the mock stands in for the bridge and the actuator bank. ``devices``: the
     mock drives an emulated MX-28 bus (at ``devices_link``) and PhaseSpace stream (to
-    ``devices_udp_port``), and the real ``phasespace_bridge`` and ``actuator_bank`` run against
-    them (real time only; the bank starts itself there: the servos are emulated).
+    ``devices_udp_port``; both this run's own when not given, :func:`devices_endpoints`), and
+    the real ``phasespace_bridge`` and ``actuator_bank`` run against them (real time only; the
+    bank starts itself there: the servos are emulated). ``plant``: the simulated robot's plant
+    file (empty: ``config_dir/plant.yaml``), e.g. an identified one, to rehearse on.
     """
     check_choice('controller', controller, CONTROLLERS)
     check_choice('arm', arm, ARMS)
@@ -326,10 +356,14 @@ def mock_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight',
     devices = mock_mode == 'devices'
     if devices and time_mode != 'real':
         raise ValueError('the devices mock runs in real time only (time_mode real)')
-    mock = {'plant_file': str(config_dir / 'plant.yaml'), 'arm': arm, 'time_mode': time_mode,
+    plant_file = os.path.abspath(plant) if plant else str(config_dir / 'plant.yaml')
+    if not os.path.isfile(plant_file):
+        raise ValueError(f'plant: no plant file {plant_file}')
+    mock = {'plant_file': plant_file, 'arm': arm, 'time_mode': time_mode,
             'real_time_factor': float(real_time_factor), 'seed': int(seed)}
     nodes = []
     if devices:
+        devices_link, devices_udp_port = devices_endpoints(devices_link, devices_udp_port)
         mock.update({'mode': 'devices', 'devices.serial_link': str(devices_link),
                      'devices.udp_port': int(devices_udp_port)})
         nodes.append(NodeSpec('mock_hardware', [], mock))
@@ -381,18 +415,19 @@ def suite_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight'
                 maneuver: str = 'hold', use_mock_hardware: bool = True,
                 time_mode: str = 'real', real_time_factor: float = 1.0, seed: int = 0,
                 duration_s: float | None = None, record: str = '', mock_mode: str = 'topics',
-                devices_link: str = '/tmp/spot_gripper_mx28', devices_udp_port: int = 31535,
-                activate: bool = False, case: str = '') -> list[NodeSpec]:
+                devices_link: str = '', devices_udp_port: int = 0,
+                activate: bool = False, case: str = '', plant: str = '') -> list[NodeSpec]:
     """Return a whole suite: the robot (or the mock), the loop and the maneuver.
 
     On the robot the maneuver runs only recorded (``record`` is required) and the actuator
-    bank starts itself only with ``activate``; ``time_mode`` and the mock arguments apply to
-    the mock alone. Raises ValueError naming a bad choice.
+    bank starts itself only with ``activate``; ``time_mode``, ``plant`` and the other mock
+    arguments apply to the mock alone, where ``maneuver`` may be :data:`NO_MANEUVER` (the
+    suite without one). Raises ValueError naming a bad choice.
     """
-    check_choice('maneuver', maneuver, MANEUVERS)
+    check_choice('maneuver', maneuver, MOCK_MANEUVERS if use_mock_hardware else MANEUVERS)
     if use_mock_hardware:
         nodes = mock_nodes(config_dir, controller, arm, time_mode, real_time_factor, seed,
-                           mock_mode, devices_link, devices_udp_port)
+                           mock_mode, devices_link, devices_udp_port, plant)
         sim_time = time_mode != 'real'
     else:
         if not record:
@@ -403,10 +438,52 @@ def suite_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight'
             next(n for n in nodes if n.executable == 'actuator_bank').parameters[
                 'autostart'] = True
         sim_time = False
-    nodes.append(maneuver_node(config_dir, maneuver, duration_s, sim_time))
+    if maneuver != NO_MANEUVER:
+        nodes.append(maneuver_node(config_dir, maneuver, duration_s, sim_time))
     if record:
         nodes.append(recorder_node(config_dir, record, case, sim_time))
     return nodes
+
+
+# --- how a launch ends ------------------------------------------------------------------------
+
+class LaunchFailedError(RuntimeError):
+    """A launch's process ended in a way that fails the launch (raised in its event handler).
+
+    ``ros2 launch`` logs an exception of an event handler as one error line, shuts every
+    process down and exits 1.
+    """
+
+
+def recording_ended(event: Any, context: Any) -> None:
+    """Fail the launch when its recording ends on its own (the launch files' OnProcessExit).
+
+    At the launch's shutdown (the maneuver done, Ctrl-C: ``context.is_shutdown``) the recording
+    was stopped and closed its bag: nothing to do. Before it the recording died (it could not
+    open or keep writing its bag, ``ros2 bag`` is missing): raises :class:`LaunchFailedError`
+    saying so, and the launch stops the maneuver (the controller holds its last reference) and
+    exits 1, since a trial that is not recorded is a trial lost.
+    """
+    if context.is_shutdown:
+        return
+    raise LaunchFailedError(f'the recording ({event.process_name}) exited with '
+                            f'{event.returncode} before the maneuver was done: the trial is '
+                            'not recorded; stopping the maneuver')
+
+
+def maneuver_ended(event: Any, context: Any) -> str:
+    """Return why a launch shuts down when its maneuver exits (the launch files' OnProcessExit).
+
+    A maneuver that exits 0 is complete; one that exits otherwise (it refused to run beside
+    another source of the reference, or failed) raises :class:`LaunchFailedError`, so the
+    launch exits 1. At the launch's own shutdown (Ctrl-C) the reason is that.
+    """
+    if context.is_shutdown:
+        return 'shutdown requested'
+    if event.returncode != 0:
+        raise LaunchFailedError(f'the maneuver ({event.process_name}) exited with '
+                                f'{event.returncode} (its error is above): stopping')
+    return 'the maneuver is complete'
 
 
 # --- recording with rosbag2 --------------------------------------------------------------------
