@@ -3,8 +3,10 @@ from glob import glob
 from setuptools import find_packages, setup
 
 package_name = 'spot_gripper_ros'
-# Every executable is `ros2 run spot_gripper_ros NAME`; each module has a main().
-executables = [
+# Every executable is `ros2 run spot_gripper_ros NAME`; each module has a main(). The nodes
+# and composed start through spot_gripper_ros.entry, which takes SIGINT and SIGTERM before
+# anything heavy is imported; the launchers install their own handlers.
+nodes = [
     'phasespace_bridge',
     'joint_estimator',
     'joint_controller',
@@ -12,8 +14,10 @@ executables = [
     'mock_hardware',
     'maneuver',
     'recorder',
-    'bringup',
     'composed',
+]
+launchers = [
+    'bringup',
     'experiment',
 ]
 
@@ -34,6 +38,7 @@ setup(
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={
-        'console_scripts': [f'{name} = {package_name}.{name}:main' for name in executables],
+        'console_scripts': [f'{name} = {package_name}.entry:{name}' for name in nodes]
+        + [f'{name} = {package_name}.{name}:main' for name in launchers],
     },
 )

@@ -34,6 +34,15 @@ from spot_gripper_ros.processes import NodeProcess, ros_arguments
 
 __all__ = ['Bringup', 'NodeSpec', 'add_arguments', 'bringup_nodes', 'main']
 
+#: the processes that record a bring-up (the project's recorder, ``ros2 bag record``)
+RECORDINGS = ('recorder', 'ros2_bag_record')
+
+
+def _last_line(output: str) -> str:
+    """Return the last line a process printed (its error, when it failed), or 'no output'."""
+    lines = [line.strip() for line in output.splitlines() if line.strip()]
+    return lines[-1] if lines else 'no output'
+
 
 @dataclass
 class NodeSpec(suite.NodeSpec):
@@ -84,9 +93,18 @@ class Bringup:
                            for name, command in commands]
 
     def start(self) -> 'Bringup':
-        """Start every node; return self."""
+        """Start every node; return self.
+
+        Raises ``RuntimeError`` naming a program that cannot be started (``ros2`` not
+        installed), after stopping those already started.
+        """
         for process in self.processes:
-            process.start()
+            try:
+                process.start()
+            except OSError as error:
+                self.stop()
+                raise RuntimeError(f'cannot start {process.name} ({process.command[0]}): '
+                                   f'{error.strerror}') from None
         return self
 
     def exited(self) -> list[NodeProcess]:
@@ -96,15 +114,23 @@ class Bringup:
     def maneuver_done(self) -> bool:
         """Return True once the maneuver has completed (exited with 0).
 
-        Raises ``RuntimeError`` naming any other exit (a node died), with its last output.
+        Raises ``RuntimeError`` naming any other exit in one line: a recording that ended
+        first (the trial is not recorded), a maneuver that failed (it refused a second source
+        of the reference), a node that died; with the last line the process printed and its
+        log.
         """
         done = False
         for process in self.exited():
             if process.name == 'maneuver' and process.returncode == 0:
                 done = True
+                continue
+            if process.name in RECORDINGS:
+                what = (f'the recording ({process.name}) exited with {process.returncode} '
+                        'before the maneuver was done: the trial is not recorded')
             else:
-                raise RuntimeError(f'{process.name} exited with {process.returncode}; log '
-                                   f'{process.log_path}:\n{process.output()[-2000:]}')
+                what = f'{process.name} exited with {process.returncode}'
+            raise RuntimeError(f'{what} ({_last_line(process.output())}; log '
+                               f'{process.log_path})')
         return done
 
     def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
@@ -221,7 +247,11 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    bringup = Bringup(nodes, commands=commands).start()
+    try:
+        bringup = Bringup(nodes, commands=commands).start()
+    except RuntimeError as error:
+        print(f'bringup: {error}', file=sys.stderr, flush=True)
+        return 1
     print(f'bringup: {len(bringup.processes)} processes running, logs in {bringup.log_dir}; '
           'Ctrl-C stops', flush=True)
     status = 0
@@ -233,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
                 print('bringup: the maneuver is complete; stopping the others', flush=True)
                 break
         except RuntimeError as error:
-            print(f'bringup: {error}\nbringup: stopping the others', file=sys.stderr)
+            print(f'bringup: {error}; stopping the others', file=sys.stderr, flush=True)
             status = 1
             break
     for name, code in bringup.stop().items():

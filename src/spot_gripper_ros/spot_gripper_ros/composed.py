@@ -40,12 +40,14 @@ intra-process communication (rclcpp's ``use_intra_process_comms`` has no rclpy c
 Jazzy), so composing saves processes and context switches, not serialization.
 
 Shutdown: Ctrl-C or SIGTERM (once or twice) ends the spin between two callbacks, as in a node
-process (:class:`~spot_gripper_ros.executors.StopSignals`); every node is then destroyed (its
+process (:class:`~spot_gripper_ros.stop_signals.StopSignals`); every node is then destroyed (its
 ``destroy_node()`` releases what it owns), the hardware owners last, and the process exits 0.
 A ``maneuver`` node with ``exit_when_done`` shuts the shared context down when the experiment
 ends (``context.try_shutdown()``); in one process that ends the spin of every node, so the
 composed suite stops with the maneuver, destroys every node and exits 0, as the bring-up
-launcher stops the whole suite when its maneuver completes. A node that cannot be built
+launcher stops the whole suite when its maneuver completes; a maneuver that refuses to run
+(another publisher of the reference) ends it the same way with exit status 1. With
+``--maneuver none`` the suite runs until Ctrl-C. A node that cannot be built
 (a ``ValueError``, e.g. a bad parameter file) fails the start-up with its reason and exit
 status 1, after the nodes already built are destroyed.
 """
@@ -71,11 +73,11 @@ from rclpy.utilities import remove_ros_args
 from spot_gripper_ros.bringup import NodeSpec, add_arguments, bringup_nodes
 from spot_gripper_ros.executors import (
     EXECUTOR_KINDS,
-    StopSignals,
     executor_kind,
     make_executor,
     spin_until_stopped,
 )
+from spot_gripper_ros.stop_signals import PROCESS_STOP, StopSignals
 
 EXECUTORS = (*EXECUTOR_KINDS, 'multi')
 
@@ -289,7 +291,7 @@ def run_composed(specs: Sequence[NodeSpec], executor: str | None = None,
     (:func:`user_parameter_arguments`). 0 after Ctrl-C, SIGTERM or the maneuver's end; 1 when
     a node cannot be built.
     """
-    stop = StopSignals().install()  # as a node process: see spot_gripper_ros.executors
+    stop = PROCESS_STOP.install()  # as a node process: see spot_gripper_ros.executors
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         try:
@@ -307,11 +309,14 @@ def run_composed(specs: Sequence[NodeSpec], executor: str | None = None,
         finally:
             done = suite.maneuver_done
             count = len(suite.nodes)
+            # a node that ended itself on a failure (the maneuver refusing a second source)
+            status = max((getattr(node, 'exit_status', 0) for node in suite.nodes), default=0)
             suite.destroy()
-            reason = 'the maneuver is complete' if done else 'shutdown requested'
+            reason = ('a node failed' if status else 'the maneuver is complete' if done
+                      else 'shutdown requested')
             print(f'composed: {reason}; {count} nodes destroyed', flush=True)
             rclpy.try_shutdown()
-        return 0
+        return status
     finally:
         StopSignals.ignore()
 

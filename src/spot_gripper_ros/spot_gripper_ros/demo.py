@@ -16,7 +16,9 @@ A second table compares the paper's gains with the tuned presets
 five trials each, in the offline batch simulation (:mod:`spot_gripper.presets`; seconds, no
 ROS). Tuned gains are a starting point for the hardware, found on a model.
 
-    python -m spot_gripper_ros.demo [--controllers none pid indirect l1] [--paper] [--json]
+``--plant FILE`` runs the ROS suites on that plant file (an identified one: a rehearsal).
+
+    python -m spot_gripper_ros.demo [--controllers none pid indirect l1] [--paper] [--plant F]
 """
 
 import argparse
@@ -57,7 +59,8 @@ class Case:
     """One controller's run of the suite: its processes, its listener and its samples."""
 
     def __init__(self, controller: str, arm: str, maneuver: str, duration_s: float, seed: int,
-                 domain_id: int, log_dir: str, transient_cycles: int | None = None) -> None:
+                 domain_id: int, log_dir: str, transient_cycles: int | None = None,
+                 plant: str = '') -> None:
         self.controller = controller
         self.maneuver = maneuver
         self.duration_s = duration_s
@@ -65,7 +68,8 @@ class Case:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
         env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         nodes = bringup_nodes(controller, arm, maneuver, use_mock_hardware=True,
-                              time_mode='lockstep', seed=seed, duration_s=duration_s)
+                              time_mode='lockstep', seed=seed, duration_s=duration_s,
+                              plant=plant)
         if transient_cycles is not None:
             next(n for n in nodes if n.executable == 'maneuver').parameters[
                 'transient_cycles'] = int(transient_cycles)
@@ -127,14 +131,17 @@ class Case:
 
 def run_cases(controllers: list[str], arm: str, maneuver: str, duration_s: float, seed: int,
               log_dir: str, progress: bool = True,
-              transient_cycles: int | None = None) -> list[dict]:
-    """Run the suite for every controller at once, each on its own DDS domain."""
+              transient_cycles: int | None = None, plant: str = '') -> list[dict]:
+    """Run the suite for every controller at once, each on its own DDS domain.
+
+    ``plant``: the simulated robot's plant file (default ``config/plant.yaml``).
+    """
     base = int(os.environ.get('ROS_DOMAIN_ID', '42'))
     cases = []
     try:
         for index, controller in enumerate(controllers):
             cases.append(Case(controller, arm, maneuver, duration_s, seed,
-                              (base + 1 + index) % 233, log_dir, transient_cycles))
+                              (base + 1 + index) % 233, log_dir, transient_cycles, plant))
         deadline = time.monotonic() + 120.0 + 4.0 * duration_s * len(cases)
         # a terminal gets one line redrawn in place, a log a line every 20 s
         interactive = sys.stdout.isatty()
@@ -204,6 +211,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--paper', action='store_true',
                         help="the paper's full maneuver: 500 s, 4 cycles (takes longer)")
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--plant', default='', metavar='FILE',
+                        help='plant file of the simulated robot in the ROS run, e.g. one '
+                             '`spot-gripper identify --plant-out` wrote (default '
+                             'config/plant.yaml; the offline table stays on config/plant.yaml)')
     parser.add_argument('--logs', default=None, help='directory for the node logs')
     parser.add_argument('--offline-trials', type=int, default=5, metavar='N',
                         help="trials per case of the offline table, paper's gains vs the "
@@ -225,8 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         results = run_cases(args.controllers, args.arm, args.maneuver, args.duration,
                             args.seed, log_dir, progress=not args.json,
-                            transient_cycles=args.transient_cycles)
-    except RuntimeError as error:
+                            transient_cycles=args.transient_cycles, plant=args.plant)
+    except (RuntimeError, ValueError) as error:
         print(f'demo: {error}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -11,6 +11,7 @@ core's names (``ok``, ``warn``, ``error``, ``stale``: a
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock
 from rclpy.node import Node
@@ -49,14 +50,18 @@ class DiagnosticsTimer:
         Returns the status, or the statuses, of one array.
     clock
         The timer's clock; default the node's (simulated time under ``use_sim_time``).
+    stamp
+        Returns each array's stamp; default the node's clock now (the mock hardware, the
+        source of simulated time, stamps with the simulated time it publishes).
 
     """
 
     def __init__(self, node: Node, period_s: float,
                  report: Callable[[], DiagnosticStatus | Sequence[DiagnosticStatus]],
-                 clock: Clock | None = None) -> None:
+                 clock: Clock | None = None, stamp: Callable[[], Time] | None = None) -> None:
         self._node = node
         self._report = report
+        self._stamp = stamp or (lambda: node.get_clock().now().to_msg())
         self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.timer = node.create_timer(period_s, self.publish, clock=clock)
 
@@ -66,5 +71,5 @@ class DiagnosticsTimer:
         if isinstance(statuses, DiagnosticStatus):
             statuses = [statuses]
         array = DiagnosticArray(status=list(statuses))
-        array.header.stamp = self._node.get_clock().now().to_msg()
+        array.header.stamp = self._stamp()
         self._publisher.publish(array)

@@ -33,7 +33,8 @@ runs every callback (as with ``single``).
 Shutdown: ``context.try_shutdown()`` (the maneuver's end, or rclpy's signal handler where it
 is installed) wakes the events executor through the context's shutdown callback;
 :func:`spin_until_shutdown` then returns. The node processes and the composed suite stop on
-SIGINT and SIGTERM another way (:class:`StopSignals`, :func:`spin_until_stopped`): the signal
+SIGINT and SIGTERM another way (:class:`~spot_gripper_ros.stop_signals.StopSignals`,
+:func:`spin_until_stopped`): the signal
 is taken between callbacks, in the main thread, and the context is shut down only after the
 nodes are destroyed. rclpy's own handler shuts the context down from its signal thread,
 under a callback that may be publishing (``[FATAL] Exception in 'subscriptions' callback:
@@ -46,8 +47,6 @@ SIGINT on top, so each node gets two, the second while it shuts down.
 """
 
 import os
-import signal
-from types import FrameType
 
 import rclpy
 from rclpy.context import Context
@@ -55,6 +54,8 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.task import Future
+
+from spot_gripper_ros.stop_signals import StopSignals
 
 #: the executor kinds :func:`make_executor` makes
 EXECUTOR_KINDS = ('events', 'single')
@@ -184,38 +185,6 @@ def spin_until_shutdown(executor: Executor | EventsExecutor) -> None:
 
 #: how often :func:`spin_until_stopped` looks for a stop signal, s
 STOP_CHECK_S = 0.1
-
-
-class StopSignals:
-    """SIGINT and SIGTERM noted as a request to stop, never raised (see the module docstring).
-
-    :meth:`install` makes :meth:`note` the Python handler of both (initialise rclpy without
-    its own, ``signal_handler_options=SignalHandlerOptions.NO``); :func:`spin_until_stopped`
-    ends at the first, between callbacks. A second one while the nodes shut down is only
-    counted; :meth:`ignore` at the very end keeps one that comes while the interpreter exits
-    (which puts the default handlers back) from killing the process.
-    """
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self) -> None:
-        self.received = 0
-
-    def install(self) -> 'StopSignals':
-        """Make :meth:`note` the handler of SIGINT and SIGTERM; return self."""
-        for signum in self.SIGNALS:
-            signal.signal(signum, self.note)
-        return self
-
-    def note(self, signum: int = signal.SIGINT, frame: FrameType | None = None) -> None:
-        """Count one stop request (the signal handler; also callable directly)."""
-        self.received += 1
-
-    @classmethod
-    def ignore(cls) -> None:
-        """Ignore SIGINT and SIGTERM from now on (the process is done)."""
-        for signum in cls.SIGNALS:
-            signal.signal(signum, signal.SIG_IGN)
 
 
 def spin_until_stopped(executor: Executor | EventsExecutor, stop: StopSignals,

@@ -9,15 +9,22 @@ seed and every parameter file the nodes were started with, copied as they were).
 activates for the trial and leaves with torque off after it. A progress line shows the
 simulated time done (mock) or the real time done of the maneuver's total, and the wall time.
 When the trials are done, ``spot-gripper analyze`` scores them and draws the paper's figure for
-the case.
+the case (without latency figures on the mock: in lockstep a message's receipt and its stamp
+are the same simulated instant). ``--plant FILE`` runs the simulated robot on that plant file
+(an identified one: a rehearsal of the robot's trials). When a trial's recording ends before
+its maneuver (the recorder cannot open or keep writing its bag), the trial is stopped there,
+every node with it, and ``experiment`` exits 1 naming the recording: a trial that is not
+recorded is not run to its end. Ctrl-C stops the trial's nodes cleanly (exit 130).
 
     ros2 run spot_gripper_ros experiment --controller l1 --arm bent --trials 5 --out bags/
 """
 
 import argparse
 from pathlib import Path
+import signal
 import sys
 import tempfile
+import threading
 import time
 
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
@@ -32,12 +39,22 @@ from spot_gripper_ros.suite_description import ARMS, CLOCK_TOPIC, CONTROLLERS, M
 from spot_gripper_ros.testing import Probe
 
 
+class TrialInterruptedError(Exception):
+    """Ctrl-C or SIGTERM stopped the trial (every node was stopped, the bag closed)."""
+
+
 def run_trial(controller: str, arm: str, maneuver: str, bag: Path, seed: int, robot: bool,
-              duration_s: float | None, timeout_s: float) -> float:
-    """Run one trial into ``bag``; return its wall time. Raise RuntimeError on failure."""
+              duration_s: float | None, timeout_s: float, plant: str = '',
+              stop: threading.Event | None = None) -> float:
+    """Run one trial into ``bag``; return its wall time.
+
+    Raises RuntimeError on a failure (a node died; the recording ended before the maneuver,
+    which is then stopped with the rest: a trial that is not recorded does not go on) and
+    :class:`TrialInterruptedError` once ``stop`` is set; every process is stopped either way.
+    """
     nodes = bringup_nodes(controller, arm, maneuver, use_mock_hardware=not robot,
                           time_mode='real' if robot else 'lockstep', seed=seed,
-                          duration_s=duration_s, record=str(bag), activate=robot)
+                          duration_s=duration_s, record=str(bag), activate=robot, plant=plant)
     total_s = duration_s if duration_s is not None else maneuver_duration_s()
     case = bag.name.rsplit('_trial', 1)[0]
     for node in nodes:
@@ -55,7 +72,10 @@ def run_trial(controller: str, arm: str, maneuver: str, bag: Path, seed: int, ro
                     raise RuntimeError(f'the trial did not finish within {timeout_s:.0f} s')
                 print('\r  ' + progress_line(bag.name, clock.seconds if clock else None,
                                               wall_s, total_s), end='', flush=True)
-                time.sleep(0.5)
+                if stop is not None and stop.wait(0.5):
+                    raise TrialInterruptedError()
+                if stop is None:
+                    time.sleep(0.5)
         finally:
             statuses = bringup.stop()
             if clock is not None:
@@ -124,6 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--robot', action='store_true',
                         help='run on the robot (bridge + actuator bank) in real time; the '
                         'bank is activated (torque on) for each trial')
+    parser.add_argument('--plant', default='', metavar='FILE',
+                        help='plant file of the simulated robot, e.g. one `spot-gripper '
+                        'identify --plant-out` wrote (mock only; default config/plant.yaml)')
     parser.add_argument('--out', default='bags', help='directory for the bags (bags/)')
     parser.add_argument('--timeout', type=float, default=3600.0,
                         help='wall seconds a trial may take (3600)')
@@ -139,6 +162,11 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     case = f'{args.controller}_{args.arm}_{args.maneuver}'
+    if args.plant and args.robot:
+        parser.error('--plant is the simulated robot\'s: not with --robot')
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):  # Ctrl-C: stop the trial's nodes cleanly
+        signal.signal(signum, lambda *_: stop.set())
     bags = []
     for k in range(args.trials):
         bag = out / f'{case}_trial{k + 1}'
@@ -148,17 +176,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f'trial {k + 1} of {args.trials}: {case}', flush=True)
         try:
             wall_s = run_trial(args.controller, args.arm, args.maneuver, bag, args.seed + k,
-                               args.robot, args.duration, args.timeout)
-        except RuntimeError as error:
-            print(f'\nexperiment: trial {k + 1} failed: {error}', file=sys.stderr)
+                               args.robot, args.duration, args.timeout, args.plant, stop)
+        except (RuntimeError, ValueError) as error:
+            print(f'\nexperiment: trial {k + 1} failed: {error}; every node was stopped',
+                  file=sys.stderr)
             return 1
-        except KeyboardInterrupt:
+        except TrialInterruptedError:
             print('\nexperiment: interrupted; every node was stopped and the bag closed',
                   file=sys.stderr)
             return 130
         print(f'\r  {bag.name}: recorded in {wall_s:.0f} s{" " * 10}', flush=True)
         bags.append(str(bag))
-    return cli.main(['analyze', *bags, '--out', str(out / f'{case}_report')])
+    # lockstep bags: a message's receipt and its stamp are the same simulated instant, so
+    # the latency figures would mean nothing
+    latency = [] if args.robot else ['--no-latency']
+    return cli.main(['analyze', *bags, '--out', str(out / f'{case}_report'), *latency])
 
 
 if __name__ == '__main__':

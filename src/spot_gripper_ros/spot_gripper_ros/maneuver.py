@@ -18,10 +18,12 @@ angle; the stamp is the time the reference is for.
 One source of the reference: a maneuver looks for another publisher of ``gripper/reference``
 for :data:`SOURCE_CHECK_S` (wall time) before it publishes anything (a second maneuver, a
 ``ros2 topic pub``, a mock bring-up that runs its own), and refuses to run if there is one:
-one ERROR line, exit status 1, nothing published. A maneuver already running keeps going
-while a newcomer looks and refuses; it stops the same way only if another publisher stays
-longer than a newcomer would (:data:`SECOND_SOURCE_LIMIT_S`). Two interleaved references in
-one bag are two experiments mixed, and a controller following both jumps between them.
+one ERROR line, exit status 1, nothing published. Discovery on a loaded host can take longer
+than that look: a maneuver that has published for less than :data:`ESTABLISHED_S` refuses as
+soon as it sees another publisher; one established longer keeps going while the newcomer
+refuses, and stops the same way only if the other stays longer than a newcomer would
+(:data:`SECOND_SOURCE_LIMIT_S`). Two interleaved references in one bag are two experiments
+mixed, and a controller following both jumps between them.
 """
 
 import math
@@ -49,13 +51,16 @@ from spot_gripper_ros.suite_description import CLOCK_TOPIC, REFERENCE_TOPIC
 #: simulated time: how long a step's reference waits for the controller's switch service, s
 SWITCH_WAIT_S = 5.0
 #: how long a new maneuver looks for another publisher of the reference before it publishes,
-#: wall s (discovery on one host takes well under a second)
-SOURCE_CHECK_S = 1.0
+#: wall s (discovery on one host usually takes well under a second, a few on a loaded one)
+SOURCE_CHECK_S = 2.0
 #: how often it looks, wall s
 SOURCE_POLL_S = 0.25
-#: how long a running maneuver bears another publisher before it stops too, wall s: longer
-#: than a newcomer takes to look, refuse and leave
-SECOND_SOURCE_LIMIT_S = 3.0 * SOURCE_CHECK_S
+#: a maneuver that has published this long is the established source: it does not give way
+#: at once to one that appears, wall s
+ESTABLISHED_S = 5.0
+#: how long an established maneuver bears another publisher before it stops too, wall s:
+#: longer than a newcomer takes to see it, refuse and leave
+SECOND_SOURCE_LIMIT_S = 3.0
 
 
 class ManeuverNode(Node):
@@ -74,6 +79,7 @@ class ManeuverNode(Node):
         # made once no other publisher of the reference has been seen (_check_sources)
         self._publisher: Publisher | None = None
         self._looked_since = time.monotonic()
+        self._publishing_since = math.inf
         self._second_source_since: float | None = None
         self.exit_status = 0  # node_main.run_node exits with it
         self.create_timer(SOURCE_POLL_S, self._check_sources,
@@ -118,9 +124,14 @@ class ManeuverNode(Node):
                              'maneuver:=none')
             elif now - self._looked_since >= SOURCE_CHECK_S:
                 self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
+                self._publishing_since = now
             return
         if others == 0:
             self._second_source_since = None
+        elif now - self._publishing_since < ESTABLISHED_S:
+            self._refuse(f'another node publishes {REFERENCE_TOPIC} ({others} other '
+                         'publisher(s)), seen as this maneuver started: one maneuver at a '
+                         'time; stopping')
         elif self._second_source_since is None:
             self._second_source_since = now
         elif now - self._second_source_since > SECOND_SOURCE_LIMIT_S:

@@ -11,7 +11,8 @@ by ``actuator_bank/command`` and publishes what the real devices would:
   ``servo_state.rate_hz`` per second of the frames' time (default 50 Hz, the paper's frame
   rate: every frame at 50 Hz or below; 0 = every frame);
 - ``/clock`` in ``sim`` and ``lockstep`` time (run the other nodes with ``use_sim_time``);
-- ``/diagnostics`` once a second (wall time); in real time it includes
+- ``/diagnostics`` once a second of wall time, stamped like the frames (the simulated time in
+  ``sim`` and ``lockstep``); in real time it includes
   ``command_latency_ms``, "p50 / p99 / max" over that second of (command received - capture
   stamp of the frame it answers): the loop's end-to-end latency up to the servo write.
 
@@ -188,7 +189,10 @@ class MockHardware(Node):
         else:
             rate = p['frame_rate'] * (p['real_time_factor'] if self.time_mode == 'sim' else 1.0)
             self.create_timer(1.0 / rate, self.stepper.tick, clock=steady)
-        self._diagnostics = DiagnosticsTimer(self, 1.0, self._diagnostic_status, clock=steady)
+        # stamped like everything the mock publishes: in sim and lockstep time the simulated
+        # time, so that a bag's /diagnostics lie on the same time line as its other topics
+        self._diagnostics = DiagnosticsTimer(self, 1.0, self._diagnostic_status, clock=steady,
+                                             stamp=self._stamp)
         self.get_logger().info(
             f'mock robot: {p["arm"]} arm, {p["frame_rate"]:g} Hz, {self.time_mode} time'
             + (f' x{p["real_time_factor"]:g}' if self.time_mode == 'sim' else '')

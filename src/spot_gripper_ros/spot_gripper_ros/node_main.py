@@ -12,7 +12,7 @@ fails at start-up with the reason and exit status 1; it never keeps spinning hal
 its defaults. The node spins on the suite's executor (:mod:`spot_gripper_ros.executors`:
 the events executor unless ``$SPOT_GRIPPER_EXECUTOR`` says ``single``). Ctrl-C and SIGTERM,
 once or twice (a terminal's and then the launcher's), end the spin between two callbacks
-(:class:`~spot_gripper_ros.executors.StopSignals`, not rclpy's handler); the node's
+(:class:`~spot_gripper_ros.stop_signals.StopSignals`, not rclpy's handler); the node's
 ``destroy_node()`` then releases what it owns (and leaves hardware safe) while its context is
 still up, the context is shut down, and the process exits 0 with no traceback. A node that
 ends itself on a failure (the maneuver refusing a second source of its topic) sets
@@ -31,12 +31,13 @@ from rclpy.signals import SignalHandlerOptions
 from spot_gripper.config import ConfigError
 from spot_gripper.schema import NodeSchema
 from spot_gripper_ros import suite_description as suite
-from spot_gripper_ros.executors import StopSignals, make_executor, spin_until_stopped
+from spot_gripper_ros.executors import make_executor, spin_until_stopped
 from spot_gripper_ros.parameters import (
     check_parameter_files_applied,
     load_parameter_files,
     ros_argument_sources,
 )
+from spot_gripper_ros.stop_signals import PROCESS_STOP, StopSignals
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None,
@@ -46,7 +47,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     if wants_help(argv):
         print(node_help(name, getattr(factory, 'SCHEMA', None)))
         return 0
-    stop = StopSignals().install()
+    stop = PROCESS_STOP.install()  # already, when started through spot_gripper_ros.entry
     try:
         return _run(factory, argv, args, name, stop)
     finally:

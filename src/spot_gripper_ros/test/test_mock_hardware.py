@@ -1,5 +1,6 @@
 """The mock_hardware node in-process: its servo state at its own rate beside every frame."""
 
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -50,6 +51,21 @@ def test_at_rate_zero_the_servo_state_comes_with_every_frame():
     frames, servo = _run_at_240_hz([Parameter('servo_state.rate_hz', value=0.0)])
     assert len(servo) == pytest.approx(480, abs=10)
     assert len(frames) >= 470
+
+
+def test_the_diagnostics_of_a_sim_time_run_are_stamped_in_simulated_time():
+    # a bag of a sim or lockstep run puts /diagnostics on the same time line as the frames
+    with Probe('mock_test_probe') as probe:
+        markers = probe.subscribe('phasespace/markers', PointCloud2, QOS)
+        diagnostics = probe.subscribe('/diagnostics', DiagnosticArray, RELIABLE)
+        probe.host(MockHardware, parameter_overrides=[
+            Parameter('time_mode', value='sim'), Parameter('real_time_factor', value=2.0)])
+        wait_for(lambda: len(diagnostics) >= 2 and markers, TIMEOUT, 'two diagnostics arrays')
+        last_frame_ns = stamp_nanoseconds(markers[-1].header.stamp)
+        stamps = [stamp_nanoseconds(d.header.stamp) for d in list(diagnostics)]
+    # simulated seconds since the start, not the wall clock's 1.7e9 s; no later than the frames
+    assert all(0 <= t <= last_frame_ns + 10**9 for t in stamps), (stamps, last_frame_ns)
+    assert stamps == sorted(stamps)
 
 
 def test_whole_numbers_are_accepted_for_float_parameters_and_occlusion_minus_one_is_every_led():

@@ -1,5 +1,13 @@
 """``spot-gripper analyze BAG... [--out DIR]``: metrics, latency and figures from recorded bags.
 
+Each BAG is a bag directory or a folder of bags (its sub-directories that are bags, in name
+order); anything else given (a file, a folder with no bag, the report folder itself, a bag
+whose recorder was killed) is skipped with one line saying what it is. The report goes to
+``--out``, by default ``analysis/`` in the folder of the first bag (so a report lies next to
+the bags it scores, never in the folder analyze happens to be run from). ``--no-latency``
+leaves out the latency figures (meaningless for bags recorded in simulated time: a message's
+receipt and its stamp are the same simulated instant; ``experiment`` on the mock passes it).
+
 Each bag is one trial. Bags are grouped into cases by the ``case`` label the recorder stores
 in the bag metadata (``-p case:=straight_hold_pid``); bags without one (e.g. from
 ``ros2 bag record``) form one case named after ``--case`` (default ``bags``). For each case:
@@ -40,6 +48,52 @@ from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.topics import COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC
 
 _CHANGE_RAD = 1e-6
+#: the report folder's name when --out is not given: beside the bags
+DEFAULT_REPORT_FOLDER = 'analysis'
+
+
+def is_bag(path: Path) -> bool:
+    """Return whether ``path`` is a closed rosbag2 bag (a directory with its metadata.yaml)."""
+    return path.is_dir() and (path / 'metadata.yaml').is_file()
+
+
+def _storage_files(path: Path) -> list[Path]:
+    return sorted([*path.glob('*.mcap'), *path.glob('*.db3')]) if path.is_dir() else []
+
+
+def find_bags(paths: list[str], out: Path | None = None) -> tuple[list[Path], list[str]]:
+    """Return the bags among ``paths`` (each a bag or a folder of bags) and what was skipped.
+
+    Skipped, each with the reason: ``out`` itself (the report folder), files, a bag without
+    its metadata.yaml (its recorder was killed: ``bag-recover``), folders with no bag in them.
+    A bag named twice is taken once.
+    """
+    bags: list[Path] = []
+    skipped: list[str] = []
+    report = out.resolve() if out is not None else None
+    for text in paths:
+        path = Path(text)
+        if report is not None and path.resolve() == report:
+            skipped.append(f'{path}: the report folder (--out)')
+        elif is_bag(path):
+            bags.append(path)
+        elif not path.exists():
+            skipped.append(f'{path}: does not exist')
+        elif not path.is_dir():
+            skipped.append(f'{path}: not a directory (a file, not a bag)')
+        elif _storage_files(path):
+            skipped.append(f'{path}: a bag without its metadata.yaml (its recorder was '
+                           f'killed): `spot-gripper bag-recover {path}` rebuilds it')
+        else:
+            inside = sorted(child for child in path.iterdir() if is_bag(child))
+            if inside:
+                bags.extend(inside)
+            else:
+                skipped.append(f'{path}: a folder with no bag in it')
+    unique: dict[Path, Path] = {}
+    for bag in bags:
+        unique.setdefault(bag.resolve(), bag)
+    return list(unique.values()), skipped
 
 
 @dataclass(frozen=True)
@@ -93,10 +147,14 @@ def maneuver_windows(t: np.ndarray, reference: np.ndarray,
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's arguments."""
-    parser.add_argument('bags', nargs='+', metavar='BAG', help='rosbag2 bag directories')
-    parser.add_argument('--out', default='analysis_results', metavar='DIR',
-                        help='where figures, metrics.csv and summary.json go '
-                             '(default analysis_results)')
+    parser.add_argument('bags', nargs='+', metavar='BAG',
+                        help='rosbag2 bag directories, or folders of them (what is not a bag '
+                             'is skipped, saying so)')
+    parser.add_argument('--out', default=None, metavar='DIR',
+                        help='where figures, metrics.csv and summary.json go (default '
+                             f'{DEFAULT_REPORT_FOLDER}/ in the folder of the first bag)')
+    parser.add_argument('--no-latency', action='store_true',
+                        help='leave out the latency figures (bags recorded in simulated time)')
     parser.add_argument('--joint', choices=GRIPPER_JOINTS, default='left_proximal',
                         help='the joint to analyse (default left_proximal, the paper\'s LP)')
     parser.add_argument('--case', default='bags',
@@ -126,7 +184,8 @@ def load_trial(path: str | Path, args: argparse.Namespace) -> Trial:
     with BagReader(path) as reader:
         run = read_joint_run(reader, args.joint, args.measured_topic, args.reference_topic,
                              args.command_topic)
-        latency = bag_latency(reader, args.measured_topic, args.command_topic)
+        latency = ({} if args.no_latency
+                   else bag_latency(reader, args.measured_topic, args.command_topic))
         case = reader.custom_data.get('case') or args.case
         for topic, count in reader.dropped.items():
             print(f'spot-gripper analyze: {path}: {count} undecodable message(s) on {topic} '
@@ -182,13 +241,21 @@ def _format(value: float) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit status."""
-    out = Path(args.out)
+    given_out = Path(args.out) if args.out is not None else None
+    bags, skipped = find_bags(args.bags, given_out)
+    if not bags:
+        print(f'spot-gripper analyze: no bag to analyze: {"; ".join(skipped)}',
+              file=sys.stderr)
+        return 1
+    for reason in skipped:
+        print(f'spot-gripper analyze: skipped {reason}', file=sys.stderr)
+    out = given_out if given_out is not None else bags[0].parent / DEFAULT_REPORT_FOLDER
     problem = _output_problem(out)
     if problem:
         print(f'spot-gripper analyze: --out {out}: {problem}', file=sys.stderr)
         return 1
     trials: list[Trial] = []
-    for path in args.bags:
+    for path in bags:
         try:
             trials.append(load_trial(path, args))
         except (BagError, ValueError) as error:

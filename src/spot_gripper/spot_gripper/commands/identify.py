@@ -6,7 +6,8 @@ joint angle (``joint_states``, rad), with :func:`spot_gripper.analysis.identific
 The command becomes tendon displacement through the moment arm ``--moment-arm`` (mm of tendon
 per rad, default 10; not fitted, see the module's notes), so ``nu`` is per mm of tendon at that
 moment arm. Prints the parameters and the fit's residual and saves the measured and fitted
-hysteresis loops as ``<out>/identify_<joint>.png``.
+hysteresis loops as ``<out>/identify_<joint>.png`` (``--out``, default ``analysis/`` in the
+folder of the bag, where ``analyze`` puts its report: never the folder it is run from).
 
 ``--plant-out FILE --arm {straight,bent}`` also writes a copy of the plant file (``--plant``,
 default ``config/plant.yaml``) with that arm case's CSTM replaced by the fit, for
@@ -55,8 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='starting points of the optimiser (default 6)')
     parser.add_argument('--max-samples', type=int, default=5000, metavar='N',
                         help='decimate longer data to this many samples (default 5000)')
-    parser.add_argument('--out', default='analysis_results', metavar='DIR',
-                        help='where the plot goes (default analysis_results)')
+    parser.add_argument('--out', default=None, metavar='DIR',
+                        help='where the plot goes (default analysis/ in the folder of the bag, '
+                             'as spot-gripper analyze)')
     parser.add_argument('--measured-topic', default='joint_states',
                         help='JointState topic of the measured angle (default joint_states)')
     parser.add_argument('--command-topic', default='actuator_bank/command',
@@ -118,8 +120,9 @@ def run(args: argparse.Namespace) -> int:
         plant_out.write_text(text, encoding='utf-8')
     fitted = simulate_joint_angle(t, command, result.params, result.moment_arm_mm,
                                   result.offset_rad)
+    out = Path(args.out) if args.out is not None else Path(args.bag).parent / 'analysis'
     plot = identification_figure(
-        t, command, measured, fitted, Path(args.out) / f'identify_{args.joint}.png',
+        t, command, measured, fitted, out / f'identify_{args.joint}.png',
         title=f'{Path(args.bag).name}: {args.joint} CSTM fit, moment arm '
               f'{args.moment_arm:g} mm/rad')
     document = {'bag': str(args.bag), 'joint': args.joint, **result.as_dict(),
