@@ -19,8 +19,9 @@ One source of the reference: a maneuver looks for another publisher of ``gripper
 for :data:`SOURCE_CHECK_S` (wall time) before it publishes anything (a second maneuver, a
 ``ros2 topic pub``, a mock bring-up that runs its own), and refuses to run if there is one:
 one ERROR line, exit status 1, nothing published. Discovery on a loaded host can take longer
-than that look: a maneuver that has published for less than :data:`ESTABLISHED_S` refuses as
-soon as it sees another publisher; one established longer keeps going while the newcomer
+than that look (a newcomer may then publish a few references before it sees the other): a
+maneuver that has published for less than :data:`ESTABLISHED_S` refuses as soon as it sees
+another publisher; one established longer keeps going while the newcomer
 refuses, and stops the same way only if the other stays longer than a newcomer would
 (:data:`SECOND_SOURCE_LIMIT_S`). Two interleaved references in one bag are two experiments
 mixed, and a controller following both jumps between them.
