@@ -513,3 +513,18 @@ def recorder_file() -> dict:
 
 def recorder_file_topics() -> list[str]:
     return list(recorder_file()['topics'])
+
+
+def test_two_devices_runs_on_one_host_get_their_own_link_and_port():
+    runs = [suite.suite_nodes(config_dir(), mock_mode='devices') for _ in range(2)]
+    endpoints = []
+    for nodes in runs:
+        by_name = {n.executable: n.parameters for n in nodes}
+        link = by_name['mock_hardware']['devices.serial_link']
+        port = by_name['mock_hardware']['devices.udp_port']
+        # the bank opens the mock's link, the bridge listens where the mock sends
+        assert by_name['actuator_bank']['port'] == link
+        assert by_name['phasespace_bridge']['udp.port'] == port
+        assert not os.path.exists(link)  # the emulator refuses a path that exists
+        endpoints.append((link, port))
+    assert endpoints[0][0] != endpoints[1][0] and endpoints[0][1] != endpoints[1][1], endpoints

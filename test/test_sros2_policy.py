@@ -11,6 +11,7 @@ import xml.etree.ElementTree as ElementTree
 
 from spot_gripper.config import load_yaml, node_parameters
 from spot_gripper_ros import suite_description as suite
+from spot_gripper_ros.sros2_policy import sros2_policy
 
 WORKSPACE = Path(__file__).resolve().parents[1]
 POLICY = WORKSPACE / 'docs' / 'sros2' / 'spot_gripper.policy.xml'
@@ -23,8 +24,8 @@ def granted(profile: ElementTree.Element, tag: str, permission: str) -> set[str]
 
 
 def test_the_policy_file_is_the_one_the_description_gives():
-    assert POLICY.read_text() == suite.sros2_policy(), (
-        'regenerate: python -m spot_gripper_ros.suite_description > ' + str(POLICY))
+    assert POLICY.read_text() == sros2_policy(), (
+        'regenerate: python -m spot_gripper_ros.sros2_policy > ' + str(POLICY))
 
 
 def test_every_node_has_an_enclave_granting_its_own_topics_and_no_other():

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Generated from spot_gripper_ros/suite_description.py (sros2_policy); the
+<!-- Generated from spot_gripper_ros/sros2_policy.py (sros2_policy); the
      tests keep it equal. One enclave per node; each may publish and subscribe
      to its own topics only. -->
 <policy version="0.2.0">

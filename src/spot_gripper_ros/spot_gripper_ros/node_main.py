@@ -21,6 +21,7 @@ ends itself on a failure (the maneuver refusing a second source of its topic) se
 
 from collections.abc import Callable, Sequence
 import sys
+import textwrap
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -114,10 +115,30 @@ def node_help(executable: str, schema: NodeSchema | None = None, width: int = 99
     lines = [f'{executable}: {interface.summary}', '',
              f'usage: ros2 run {suite.PACKAGE} {executable} [--ros-args [--params-file FILE]',
              '           [-p NAME:=VALUE] [-r __ns:=/NS] [-r __node:=NAME]]', '']
-    lines += ['interfaces:', *suite.topics_summary(executable), '']
+    lines += ['interfaces:', *topics_summary(executable), '']
     if schema is not None:
         files = ', '.join(f'config/{n}' for n in interface.parameter_files) or 'none shipped'
         lines += ['parameters and defaults (ros2 param describe: meaning, range)',
                   f'  files: {files}', *schema.help_lines(width)]
     lines += ['', f'more: python3 -m pydoc {suite.PACKAGE}.{executable}']
     return '\n'.join(lines)
+
+
+def topics_summary(executable: str) -> list[str]:
+    """Return lines naming the topics and services of ``executable`` (for ``--help``)."""
+    interface = suite.NODES[executable]
+    lines = []
+    for label, topics in (('publishes', interface.publishes),
+                          ('subscribes', interface.subscribes)):
+        for topic in topics:
+            when = '' if topic.when == 'always' else f' [{topic.when}]'
+            lines += textwrap.wrap(f'{label:<11}{topic.name}  {topic.type}  ({topic.qos}){when}',
+                                   99, initial_indent='  ', subsequent_indent=' ' * 13,
+                                   break_on_hyphens=False)
+    for label, services in (('serves', interface.services), ('calls', interface.clients)):
+        for name, kind in services:
+            lines.append(f'  {label:<11}{name}  {kind}')
+    if interface.lifecycle:
+        lines.append('  lifecycle  ~/change_state, ~/get_state ... (ros2 lifecycle set NODE '
+                     'configure|activate|deactivate)')
+    return lines

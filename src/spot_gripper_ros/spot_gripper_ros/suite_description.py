@@ -4,25 +4,23 @@ The standard library, :mod:`spot_gripper.topics` and :mod:`spot_gripper.joints` 
 library only themselves): the launch files under ``launch/`` import this module in the Python that
 ``ros2 launch`` runs (the Pi's system Python: no numpy, scipy or yaml), and the project's own
 launcher (:mod:`spot_gripper_ros.bringup`), the node ``--help`` summaries, the README's topic table
-and the SROS2 policy (``docs/sros2/spot_gripper.policy.xml``) all read the same description, so
-they cannot drift apart.
+and the SROS2 policy (:mod:`spot_gripper_ros.sros2_policy`) all read the same description.
 
 Three bring-ups, one per launch file:
 
 - **robot** (``robot.launch.py``): PhaseSpace bridge, joint estimator, joint controller and the
   actuator bank as a lifecycle node, configured at start (port opened, servos checked, torque
-  off) and activated (torque on) only when asked. No maneuver runs: with no reference the
-  controller commands nothing, so nothing moves until an experiment is started.
+  off) and activated (torque on) only when asked, once. No maneuver runs: with no reference
+  the controller commands nothing, so nothing moves until an experiment is started.
 - **experiment** (``experiment.launch.py``): the maneuver and the recording of its topics;
-  the recording ends when the maneuver does.
-- **mock** (``mock.launch.py``): the whole suite on the simulated robot.
+  the recording ends when the maneuver does, and a recording that ends first fails the
+  experiment (:func:`recording_ended`).
+- **mock** (``mock.launch.py``): the whole suite on the simulated robot (its plant file
+  ``plant``), with its maneuver or none (:data:`NO_MANEUVER`).
 
-It also re-exports the vocabulary of the topic graph, :mod:`spot_gripper.topics` (standard
-library only, the one definition): the topic and service names (``*_TOPIC``,
-``ENABLE_SERVICE``), their message types (``*_TYPE``), ``RECORDED_TOPICS`` and the
-enumerations (``CONTROLLERS``, ``ARMS``, ``MANEUVERS``, ``TIME_MODES``); ``MOCK_MODES`` and the
-launch arguments' own choices are defined here. Nodes, launchers and command-line defaults
-import these names instead of spelling them again.
+It re-exports the topic graph's vocabulary, :mod:`spot_gripper.topics` (names ``*_TOPIC``,
+types ``*_TYPE``, ``RECORDED_TOPICS``, the enumerations), and defines the launch arguments'
+own choices (``MOCK_MODES``...): nodes, launchers and defaults import these names.
 """
 
 from dataclasses import dataclass, field
@@ -32,7 +30,6 @@ from pathlib import Path
 import shutil
 import socket
 import tempfile
-import textwrap
 from typing import Any
 
 from spot_gripper.joints import GRIPPER_JOINTS
@@ -254,9 +251,9 @@ def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
 
 def parse_port(name: str, text: str) -> int:
     """Return ``text`` as a UDP port in 1..65535; raise ValueError naming ``name`` otherwise."""
-    if not text.isdigit() or not 1 <= int(text) <= 65535:
-        raise ValueError(f'{name} must be a port number in 1..65535, got {text!r}')
-    return int(text)
+    if text.isdigit() and 1 <= int(text) <= 65535:
+        return int(text)
+    raise ValueError(f'{name} must be a port number in 1..65535, got {text!r}')
 
 
 def parse_float(name: str, text: str) -> float:
@@ -464,11 +461,10 @@ def recording_ended(event: Any, context: Any) -> None:
     saying so, and the launch stops the maneuver (the controller holds its last reference) and
     exits 1, since a trial that is not recorded is a trial lost.
     """
-    if context.is_shutdown:
-        return
-    raise LaunchFailedError(f'the recording ({event.process_name}) exited with '
-                            f'{event.returncode} before the maneuver was done: the trial is '
-                            'not recorded; stopping the maneuver')
+    if not context.is_shutdown:
+        raise LaunchFailedError(f'the recording ({event.process_name}) exited with '
+                                f'{event.returncode} before the maneuver was done: the trial '
+                                'is not recorded; stopping the maneuver')
 
 
 def maneuver_ended(event: Any, context: Any) -> str:
@@ -501,91 +497,3 @@ def ros2_bag_record(output: str, case: str = '', use_sim_time: bool = False) -> 
     if case:
         command += ['--custom-data', f'case={case}']
     return command + ['--topics', *RECORDED_TOPICS]
-
-
-# --- summaries -----------------------------------------------------------------------------
-
-def topics_summary(executable: str) -> list[str]:
-    """Return lines naming the topics and services of ``executable`` (for ``--help``)."""
-    interface = NODES[executable]
-    lines = []
-    for label, topics in (('publishes', interface.publishes),
-                          ('subscribes', interface.subscribes)):
-        for topic in topics:
-            when = '' if topic.when == 'always' else f' [{topic.when}]'
-            lines += textwrap.wrap(f'{label:<11}{topic.name}  {topic.type}  ({topic.qos}){when}',
-                                   99, initial_indent='  ', subsequent_indent=' ' * 13,
-                                   break_on_hyphens=False)
-    for label, services in (('serves', interface.services), ('calls', interface.clients)):
-        for name, kind in services:
-            lines.append(f'  {label:<11}{name}  {kind}')
-    if interface.lifecycle:
-        lines.append('  lifecycle  ~/change_state, ~/get_state ... (ros2 lifecycle set NODE '
-                     'configure|activate|deactivate)')
-    return lines
-
-
-# --- SROS2 -------------------------------------------------------------------------------------
-
-#: Every node's own topics and services (rosout, parameters), granted in each profile.
-_NODE_BASICS_PUBLISH = ('rosout', 'parameter_events')
-_NODE_BASICS_SUBSCRIBE = ('parameter_events',)
-_NODE_BASICS_REPLY = ('~describe_parameters', '~get_parameter_types', '~get_parameters',
-                      '~get_type_description', '~list_parameters', '~set_parameters',
-                      '~set_parameters_atomically')
-_LIFECYCLE_REPLY = ('~change_state', '~get_available_states', '~get_available_transitions',
-                    '~get_state', '~get_transition_graph')
-
-
-def enclave_topics(executable: str) -> tuple[list[str], list[str]]:
-    """Return the topics ``executable`` may publish and subscribe to (its own, no debug)."""
-    if executable == 'ros2_bag_record':
-        return [], sorted(RECORDED_TOPICS)
-    interface = NODES[executable]
-    publish = sorted({t.name for t in interface.publishes if t.when != 'debug'})
-    subscribe = sorted({t.name for t in interface.subscribes if t.when != 'debug'})
-    if executable == 'recorder':
-        subscribe = sorted(RECORDED_TOPICS)
-    return publish, subscribe
-
-
-def sros2_policy() -> str:
-    """Return the SROS2 policy of the suite: one enclave per node, its topics only."""
-    def block(tag: str, kind: str, permission: str, names) -> list[str]:
-        if not names:
-            return []
-        # sros2 writes a node's private names as ~name
-        inner = [f'            <{kind}>{name.replace("~/", "~")}</{kind}>' for name in names]
-        return [f'          <{tag} {permission}="ALLOW">', *inner, f'          </{tag}>']
-
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             '<!-- Generated from spot_gripper_ros/suite_description.py (sros2_policy); the',
-             '     tests keep it equal. One enclave per node; each may publish and subscribe',
-             '     to its own topics only. -->',
-             '<policy version="0.2.0">', '  <enclaves>']
-    for executable in [*NODES, 'ros2_bag_record']:
-        publish, subscribe = enclave_topics(executable)
-        interface = NODES.get(executable)
-        reply = list(_NODE_BASICS_REPLY)
-        request: list[str] = []
-        if interface is not None:
-            reply += [name for name, _ in interface.services]
-            request += [name for name, _ in interface.clients]
-            if interface.lifecycle:
-                reply += list(_LIFECYCLE_REPLY)
-                publish = sorted({*publish, '~transition_event'})
-        lines += [f'    <enclave path="{ENCLAVE_ROOT}/{executable}">', '      <profiles>',
-                  f'        <profile ns="/" node="{executable}">',
-                  *block('topics', 'topic', 'publish', sorted({*publish,
-                                                               *_NODE_BASICS_PUBLISH})),
-                  *block('topics', 'topic', 'subscribe', sorted({*subscribe,
-                                                                 *_NODE_BASICS_SUBSCRIBE})),
-                  *block('services', 'service', 'reply', reply),
-                  *block('services', 'service', 'request', request),
-                  '        </profile>', '      </profiles>', '    </enclave>']
-    lines += ['  </enclaves>', '</policy>', '']
-    return '\n'.join(lines)
-
-
-if __name__ == '__main__':
-    print(sros2_policy(), end='')

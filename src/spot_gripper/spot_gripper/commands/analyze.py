@@ -61,6 +61,11 @@ def _storage_files(path: Path) -> list[Path]:
     return sorted([*path.glob('*.mcap'), *path.glob('*.db3')]) if path.is_dir() else []
 
 
+def _unclosed(path: Path) -> str:
+    return (f'{path}: a bag without its metadata.yaml (its recorder was killed): '
+            f'`spot-gripper bag-recover {path}` rebuilds it')
+
+
 def find_bags(paths: list[str], out: Path | None = None) -> tuple[list[Path], list[str]]:
     """Return the bags among ``paths`` (each a bag or a folder of bags) and what was skipped.
 
@@ -82,10 +87,14 @@ def find_bags(paths: list[str], out: Path | None = None) -> tuple[list[Path], li
         elif not path.is_dir():
             skipped.append(f'{path}: not a directory (a file, not a bag)')
         elif _storage_files(path):
-            skipped.append(f'{path}: a bag without its metadata.yaml (its recorder was '
-                           f'killed): `spot-gripper bag-recover {path}` rebuilds it')
+            skipped.append(_unclosed(path))
         else:
-            inside = sorted(child for child in path.iterdir() if is_bag(child))
+            # a folder of bags: its bags, and a word on its unclosed ones (the parameter files
+            # and report folders beside them are what an experiment folder holds)
+            children = sorted(path.iterdir())
+            inside = [child for child in children if is_bag(child)]
+            skipped += [_unclosed(child) for child in children
+                        if not is_bag(child) and _storage_files(child)]
             if inside:
                 bags.extend(inside)
             else:
