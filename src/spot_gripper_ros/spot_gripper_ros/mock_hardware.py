@@ -123,9 +123,11 @@ MOCK_HARDWARE_SCHEMA = NodeSchema('mock_hardware', {
 })
 
 
-#: devices mode, at shutdown: longest wait for the bank to let go of the emulated bus, s (below
-#: the 5 s after which ros2 launch follows its SIGINT with SIGTERM)
-RELEASE_TIMEOUT_S = 3.0
+#: devices mode, at shutdown: longest wait for the bank to let go of the emulated bus, s: a
+#: loaded host can take seconds to run the bank's torque-off; below the 10 s after which
+#: ros2 launch kills a process that its SIGINT and SIGTERM did not end (a SIGTERM meanwhile
+#: does not cut the wait short)
+RELEASE_TIMEOUT_S = 8.0
 #: silence on the bus that says the bank has closed its port, s (its cycle is 10 ms)
 RELEASE_QUIET_S = 0.2
 

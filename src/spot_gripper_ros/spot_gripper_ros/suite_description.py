@@ -184,15 +184,15 @@ _CONTROLLER = Argument('controller', 'pid', 'joint control law: config/controlle
                        CONTROLLERS)
 _CONFIG_DIR = Argument('config_dir', '', 'directory of the parameter files (empty: the '
                        'shipped ones: share/spot_gripper/config under ros2 launch; bringup '
-                       "and the tools take $SPOT_GRIPPER_CONFIG, else the checkout's config/)")
+                       "takes $SPOT_GRIPPER_CONFIG, else the checkout's config/, else those)")
 _MANEUVER = Argument('maneuver', 'hold', "the paper's Table 2 reference", MANEUVERS)
 _DURATION = Argument('duration', '', "maneuver length in s (empty: maneuver.yaml's, 500)")
 
 ROBOT_ARGUMENTS = (
     _CONTROLLER,
-    Argument('activate', 'false', 'activate the actuator bank (torque on) once configured; '
-             'false leaves it inactive, torque off, until `ros2 lifecycle set /actuator_bank '
-             'activate`', BOOLEANS),
+    Argument('activate', 'false', 'activate the actuator bank (torque on) once configured, '
+             'once (a later deactivate stays); false leaves it inactive, torque off, until '
+             '`ros2 lifecycle set /actuator_bank activate`', BOOLEANS),
     Argument('servo_port', '', "serial port of the servos' adapter, e.g. /dev/ttyDXL (empty: "
              "actuator_bank.yaml's port)"),
     Argument('phasespace_port', '', 'UDP port of the PhaseSpace marker datagrams (empty: '
