@@ -34,6 +34,15 @@ from spot_gripper_ros.processes import NodeProcess, ros_arguments
 
 __all__ = ['Bringup', 'NodeSpec', 'add_arguments', 'bringup_nodes', 'main']
 
+#: the processes that record a bring-up (the project's recorder, ``ros2 bag record``)
+RECORDINGS = ('recorder', 'ros2_bag_record')
+
+
+def _last_line(output: str) -> str:
+    """Return the last line a process printed (its error, when it failed), or 'no output'."""
+    lines = [line.strip() for line in output.splitlines() if line.strip()]
+    return lines[-1] if lines else 'no output'
+
 
 @dataclass
 class NodeSpec(suite.NodeSpec):
@@ -52,20 +61,22 @@ def bringup_nodes(controller: str = 'pid', arm: str = 'straight', maneuver: str 
                   use_mock_hardware: bool = True, time_mode: str = 'real',
                   real_time_factor: float = 1.0, seed: int = 0,
                   duration_s: float | None = None, record: str = '',
-                  mock_mode: str = 'topics', devices_link: str = '/tmp/spot_gripper_mx28',
-                  devices_udp_port: int = 31535, activate: bool = False) -> list[NodeSpec]:
+                  mock_mode: str = 'topics', devices_link: str = '',
+                  devices_udp_port: int = 0, activate: bool = False,
+                  plant: str = '') -> list[NodeSpec]:
     """Return the nodes of the suite for one experiment case, maneuver included.
 
     :func:`spot_gripper_ros.suite_description.suite_nodes` with the workspace's parameter
-    files: on the mock (``use_mock_hardware``) the simulated robot, the loop and the maneuver
-    (recorded when ``record`` names a bag); on the robot the robot bring-up plus the maneuver,
+    files: on the mock (``use_mock_hardware``) the simulated robot (its plant file ``plant``,
+    else ``config/plant.yaml``), the loop and the maneuver (none with ``maneuver='none'``;
+    recorded when ``record`` names a bag); on the robot the robot bring-up plus the maneuver,
     which runs only recorded (a ValueError without ``record``), with the actuator bank
     starting itself only when ``activate`` is true.
     """
     return _specs(suite.suite_nodes(
         config_dir(), controller, arm, maneuver, use_mock_hardware, time_mode,
         real_time_factor, seed, duration_s, record, mock_mode, devices_link, devices_udp_port,
-        activate))
+        activate, plant=plant))
 
 
 class Bringup:
@@ -82,9 +93,18 @@ class Bringup:
                            for name, command in commands]
 
     def start(self) -> 'Bringup':
-        """Start every node; return self."""
+        """Start every node; return self.
+
+        Raises ``RuntimeError`` naming a program that cannot be started (``ros2`` not
+        installed), after stopping those already started.
+        """
         for process in self.processes:
-            process.start()
+            try:
+                process.start()
+            except OSError as error:
+                self.stop()
+                raise RuntimeError(f'cannot start {process.name} ({process.command[0]}): '
+                                   f'{error.strerror}') from None
         return self
 
     def exited(self) -> list[NodeProcess]:
@@ -94,15 +114,23 @@ class Bringup:
     def maneuver_done(self) -> bool:
         """Return True once the maneuver has completed (exited with 0).
 
-        Raises ``RuntimeError`` naming any other exit (a node died), with its last output.
+        Raises ``RuntimeError`` naming any other exit in one line: a recording that ended
+        first (the trial is not recorded), a maneuver that failed (it refused a second source
+        of the reference), a node that died; with the last line the process printed and its
+        log.
         """
         done = False
         for process in self.exited():
             if process.name == 'maneuver' and process.returncode == 0:
                 done = True
+                continue
+            if process.name in RECORDINGS:
+                what = (f'the recording ({process.name}) exited with {process.returncode} '
+                        'before the maneuver was done: the trial is not recorded')
             else:
-                raise RuntimeError(f'{process.name} exited with {process.returncode}; log '
-                                   f'{process.log_path}:\n{process.output()[-2000:]}')
+                what = f'{process.name} exited with {process.returncode}'
+            raise RuntimeError(f'{what} ({_last_line(process.output())}; log '
+                               f'{process.log_path})')
         return done
 
     def stop(self, timeout: float = 10.0) -> dict[str, int | None]:
@@ -129,7 +157,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--controller', choices=suite.CONTROLLERS, default='pid',
                         help=help_text['controller'])
     parser.add_argument('--arm', choices=suite.ARMS, default='straight', help=help_text['arm'])
-    parser.add_argument('--maneuver', choices=suite.MANEUVERS, default='hold',
+    parser.add_argument('--maneuver', choices=suite.MOCK_MANEUVERS, default='hold',
                         help=help_text['maneuver'])
     parser.add_argument('--use-mock-hardware', choices=suite.BOOLEANS, default='true',
                         help='true: the simulated robot; false: the robot (bridge and '
@@ -143,6 +171,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--record', default='', help=help_text['record'])
     parser.add_argument('--mock-mode', choices=suite.MOCK_MODES, default='topics',
                         help=help_text['mock_mode'])
+    parser.add_argument('--plant', default='', metavar='FILE', help=help_text['plant'])
 
 
 def _add_launch_arguments(parser: argparse.ArgumentParser,
@@ -155,7 +184,8 @@ def _add_launch_arguments(parser: argparse.ArgumentParser,
 
 def _robot(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:
     directory = Path(args.config_dir) if args.config_dir else config_dir()
-    return _specs(suite.robot_nodes(directory, args.controller)), []
+    return _specs(suite.robot_nodes(directory, args.controller, args.servo_port,
+                                    args.phasespace_port)), []
 
 
 def _experiment(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:
@@ -180,7 +210,7 @@ def _mock(args: argparse.Namespace) -> tuple[list[NodeSpec], list]:
     nodes = bringup_nodes(args.controller, args.arm, args.maneuver,
                           args.use_mock_hardware == 'true', args.time_mode,
                           args.real_time_factor, args.seed, args.duration, args.record,
-                          args.mock_mode)
+                          args.mock_mode, plant=args.plant)
     return nodes, []
 
 
@@ -217,7 +247,11 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    bringup = Bringup(nodes, commands=commands).start()
+    try:
+        bringup = Bringup(nodes, commands=commands).start()
+    except RuntimeError as error:
+        print(f'bringup: {error}', file=sys.stderr, flush=True)
+        return 1
     print(f'bringup: {len(bringup.processes)} processes running, logs in {bringup.log_dir}; '
           'Ctrl-C stops', flush=True)
     status = 0
@@ -229,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
                 print('bringup: the maneuver is complete; stopping the others', flush=True)
                 break
         except RuntimeError as error:
-            print(f'bringup: {error}\nbringup: stopping the others', file=sys.stderr)
+            print(f'bringup: {error}; stopping the others', file=sys.stderr, flush=True)
             status = 1
             break
     for name, code in bringup.stop().items():

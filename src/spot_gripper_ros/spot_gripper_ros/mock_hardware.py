@@ -11,7 +11,8 @@ by ``actuator_bank/command`` and publishes what the real devices would:
   ``servo_state.rate_hz`` per second of the frames' time (default 50 Hz, the paper's frame
   rate: every frame at 50 Hz or below; 0 = every frame);
 - ``/clock`` in ``sim`` and ``lockstep`` time (run the other nodes with ``use_sim_time``);
-- ``/diagnostics`` once a second (wall time); in real time it includes
+- ``/diagnostics`` once a second of wall time, stamped like the frames (the simulated time in
+  ``sim`` and ``lockstep``); in real time it includes
   ``command_latency_ms``, "p50 / p99 / max" over that second of (command received - capture
   stamp of the frame it answers): the loop's end-to-end latency up to the servo write.
 
@@ -88,6 +89,7 @@ from spot_gripper_ros.suite_description import (
     REFERENCE_TOPIC,
     SERVO_STATE_TOPIC,
     TIME_MODES,
+    devices_endpoints,
 )
 
 #: The node's parameters (all read-only): the robot's (:data:`MOCK_ROBOT_SPECS`), then how
@@ -119,15 +121,24 @@ MOCK_HARDWARE_SCHEMA = NodeSchema('mock_hardware', {
                                             maximum=600.0, read_only=True),
     'mode': ParamSpec(str, 'topics', 'topics, or devices (emulated MX-28 bus and PhaseSpace '
                       'stream)', choices=MOCK_MODES, read_only=True),
-    'devices.serial_link': ParamSpec(str, '/tmp/spot_gripper_mx28', 'devices mode: path of the '
-                                     'link to the emulated MX-28 bus (actuator_bank.port)',
-                                     read_only=True),
+    'devices.serial_link': ParamSpec(str, '', 'devices mode: path of the link to the emulated '
+                                     'MX-28 bus (actuator_bank.port); empty: a path of this '
+                                     'run in the temporary directory (logged)', read_only=True),
     'devices.udp_port': ParamSpec(int, 31535, 'devices mode: UDP port of the phasespace_bridge',
                                   minimum=1, maximum=65535, read_only=True),
     'devices.actuator_bank_file': ParamSpec(str, '', 'devices mode: actuator bank file (servo '
                                             'ids, transmission); empty = '
                                             'config/actuator_bank.yaml', read_only=True),
 })
+
+
+#: devices mode, at shutdown: longest wait for the bank to let go of the emulated bus, s: a
+#: loaded host can take seconds to run the bank's torque-off; below the 10 s after which
+#: ros2 launch kills a process that its SIGINT and SIGTERM did not end (a SIGTERM meanwhile
+#: does not cut the wait short)
+RELEASE_TIMEOUT_S = 8.0
+#: silence on the bus that says the bank has closed its port, s (its cycle is 10 ms)
+RELEASE_QUIET_S = 0.2
 
 
 def _check_parameters(values: dict[str, Any]) -> None:
@@ -174,8 +185,9 @@ class MockHardware(Node):
 
         self.devices: _Devices | None = None
         if self.mode == 'devices':
-            self.devices = _Devices(p['devices.serial_link'], p['devices.udp_port'],
-                                    p['devices.actuator_bank_file'], servo_truths(p))
+            link, _ = devices_endpoints(p['devices.serial_link'], p['devices.udp_port'])
+            self.devices = _Devices(link, p['devices.udp_port'], p['devices.actuator_bank_file'],
+                                    servo_truths(p))
             self.get_logger().info(
                 f'devices: MX-28 bus at {self.devices.bus.path}, marker datagrams to '
                 f'127.0.0.1:{p["devices.udp_port"]}')
@@ -195,7 +207,10 @@ class MockHardware(Node):
         else:
             rate = p['frame_rate'] * (p['real_time_factor'] if self.time_mode == 'sim' else 1.0)
             self.create_timer(1.0 / rate, self.stepper.tick, clock=steady)
-        self._diagnostics = DiagnosticsTimer(self, 1.0, self._diagnostic_status, clock=steady)
+        # stamped like everything the mock publishes: in sim and lockstep time the simulated
+        # time, so that a bag's /diagnostics lie on the same time line as its other topics
+        self._diagnostics = DiagnosticsTimer(self, 1.0, self._diagnostic_status, clock=steady,
+                                             stamp=self._stamp)
         self.get_logger().info(
             f'mock robot: {p["arm"]} arm, {p["frame_rate"]:g} Hz, {self.time_mode} time'
             + (f' x{p["real_time_factor"]:g}' if self.time_mode == 'sim' else '')
@@ -299,8 +314,12 @@ class MockHardware(Node):
                                  values)
 
     def destroy_node(self) -> None:
-        """Stop the emulated devices, then the node."""
+        """Stop the emulated devices once the bank has let go of them, then the node."""
         if self.devices is not None:
+            if not self.devices.wait_released():
+                self.get_logger().warning(
+                    f'the actuator bank still holds the emulated bus after '
+                    f'{RELEASE_TIMEOUT_S:g} s (torque on, or still talking): closing it anyway')
             self.devices.close()
             self.devices = None
         super().destroy_node()
@@ -348,6 +367,26 @@ class _Devices:
                 servo.set_external_load(load)
         number, ids, cond, xyz = robot.marker_frame()
         self.stream.send_markers(number, self.stream.server_time_us(), ids, cond, xyz * 1e3)
+
+    def wait_released(self, timeout_s: float = RELEASE_TIMEOUT_S) -> bool:
+        """Wait until the bank has let go of the bus; return False at ``timeout_s``.
+
+        Let go: every servo's torque off and no packet on the bus for
+        :data:`RELEASE_QUIET_S` (the bank turned torque off and closed its port, or was never
+        there). A Ctrl-C reaches the mock and the bank together: closing the bus at once would
+        take the port from under the bank's torque-off.
+        """
+        deadline = time.monotonic() + timeout_s
+        packets, quiet_since = self.bus.received_packets, time.monotonic()
+        while time.monotonic() < deadline:
+            if self.bus.received_packets != packets:
+                packets, quiet_since = self.bus.received_packets, time.monotonic()
+            torque = any(self.bus.servo(j.servo_id).torque_enabled
+                         for j in self.joints.values())
+            if not torque and time.monotonic() - quiet_since >= RELEASE_QUIET_S:
+                return True
+            time.sleep(0.02)
+        return False
 
     def close(self) -> None:
         """Stop the bus and close the socket."""

@@ -4,32 +4,32 @@ The standard library, :mod:`spot_gripper.topics` and :mod:`spot_gripper.joints` 
 library only themselves): the launch files under ``launch/`` import this module in the Python that
 ``ros2 launch`` runs (the Pi's system Python: no numpy, scipy or yaml), and the project's own
 launcher (:mod:`spot_gripper_ros.bringup`), the node ``--help`` summaries, the README's topic table
-and the SROS2 policy (``docs/sros2/spot_gripper.policy.xml``) all read the same description, so
-they cannot drift apart.
+and the SROS2 policy (:mod:`spot_gripper_ros.sros2_policy`) all read the same description.
 
 Three bring-ups, one per launch file:
 
 - **robot** (``robot.launch.py``): PhaseSpace bridge, joint estimator, joint controller and the
   actuator bank as a lifecycle node, configured at start (port opened, servos checked, torque
-  off) and activated (torque on) only when asked. No maneuver runs: with no reference the
-  controller's commands name no joint, so nothing moves until an experiment is started.
+  off) and activated (torque on) only when asked, once. No maneuver runs: with no reference
+  the controller's commands name no joint, so nothing moves until an experiment is started.
 - **experiment** (``experiment.launch.py``): the maneuver and the recording of its topics;
-  the recording ends when the maneuver does.
-- **mock** (``mock.launch.py``): the whole suite on the simulated robot.
+  the recording ends when the maneuver does, and a recording that ends first fails the
+  experiment (:func:`recording_ended`).
+- **mock** (``mock.launch.py``): the whole suite on the simulated robot (its plant file
+  ``plant``), with its maneuver or none (:data:`NO_MANEUVER`).
 
-It also re-exports the vocabulary of the topic graph, :mod:`spot_gripper.topics` (standard
-library only, the one definition): the topic and service names (``*_TOPIC``,
-``ENABLE_SERVICE``), their message types (``*_TYPE``), ``RECORDED_TOPICS`` and the
-enumerations (``CONTROLLERS``, ``ARMS``, ``MANEUVERS``, ``TIME_MODES``); ``MOCK_MODES`` and the
-launch arguments' own choices are defined here. Nodes, launchers and command-line defaults
-import these names instead of spelling them again.
+It re-exports the topic graph's vocabulary, :mod:`spot_gripper.topics` (names ``*_TOPIC``,
+types ``*_TYPE``, ``RECORDED_TOPICS``, the enumerations), and defines the launch arguments'
+own choices (``MOCK_MODES``...): nodes, launchers and defaults import these names.
 """
 
 from dataclasses import dataclass, field
 import importlib.util
+import os
 from pathlib import Path
 import shutil
-import textwrap
+import socket
+import tempfile
 from typing import Any
 
 from spot_gripper.joints import GRIPPER_JOINTS
@@ -63,6 +63,10 @@ from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
 # --- the bring-ups' own choices and names ---------------------------------------------------
 
 MOCK_MODES = ('topics', 'devices')
+#: the mock bring-up's maneuver choice for "no maneuver": the suite runs until Ctrl-C, and a
+#: maneuver is started beside it, recorded (``experiment.launch.py``, ``bringup experiment``)
+NO_MANEUVER = 'none'
+MOCK_MANEUVERS = (*MANEUVERS, NO_MANEUVER)
 BOOLEANS = ('true', 'false')
 RECORDERS = ('auto', 'rosbag2', 'project')
 PACKAGE = 'spot_gripper_ros'
@@ -179,15 +183,20 @@ class Argument:
 _CONTROLLER = Argument('controller', 'pid', 'joint control law: config/controllers/<law>.yaml',
                        CONTROLLERS)
 _CONFIG_DIR = Argument('config_dir', '', 'directory of the parameter files (empty: the '
-                       "installed share/spot_gripper/config, or the checkout's config/)")
+                       'shipped ones: share/spot_gripper/config under ros2 launch; bringup '
+                       "takes $SPOT_GRIPPER_CONFIG, else the checkout's config/, else those)")
 _MANEUVER = Argument('maneuver', 'hold', "the paper's Table 2 reference", MANEUVERS)
 _DURATION = Argument('duration', '', "maneuver length in s (empty: maneuver.yaml's, 500)")
 
 ROBOT_ARGUMENTS = (
     _CONTROLLER,
-    Argument('activate', 'false', 'activate the actuator bank (torque on) once configured; '
-             'false leaves it inactive, torque off, until `ros2 lifecycle set /actuator_bank '
-             'activate`', BOOLEANS),
+    Argument('activate', 'false', 'activate the actuator bank (torque on) once configured, '
+             'once (a later deactivate stays); false leaves it inactive, torque off, until '
+             '`ros2 lifecycle set /actuator_bank activate`', BOOLEANS),
+    Argument('servo_port', '', "serial port of the servos' adapter, e.g. /dev/ttyDXL (empty: "
+             "actuator_bank.yaml's port)"),
+    Argument('phasespace_port', '', 'UDP port of the PhaseSpace marker datagrams (empty: '
+             "phasespace_bridge.yaml's udp.port)"),
     _CONFIG_DIR,
 )
 EXPERIMENT_ARGUMENTS = (
@@ -205,7 +214,9 @@ EXPERIMENT_ARGUMENTS = (
 MOCK_ARGUMENTS = (
     _CONTROLLER,
     Argument('arm', 'straight', 'arm configuration of the simulated robot', ARMS),
-    _MANEUVER,
+    Argument('maneuver', 'hold', "the paper's Table 2 reference; none: no maneuver, the suite "
+             'runs until Ctrl-C (start one, recorded, beside it: experiment.launch.py)',
+             MOCK_MANEUVERS),
     Argument('time_mode', 'real', 'real; sim: /clock at real_time_factor; lockstep: as fast '
              'as the nodes answer, deterministic under seed', TIME_MODES),
     Argument('real_time_factor', '1.0', 'speed-up of simulated time in sim mode'),
@@ -215,6 +226,8 @@ MOCK_ARGUMENTS = (
     Argument('mock_mode', 'topics', 'topics: the mock stands in for the bridge and the bank; '
              'devices: the real bridge and bank on emulated devices (real time only)',
              MOCK_MODES),
+    Argument('plant', '', 'plant file of the simulated robot, e.g. one `spot-gripper identify '
+             "--plant-out` wrote (empty: config_dir's plant.yaml)"),
     _CONFIG_DIR,
 )
 
@@ -234,6 +247,13 @@ def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
     """Raise ValueError naming ``name`` when ``value`` is not one of ``choices``."""
     if value not in choices:
         raise ValueError(f'{name} must be one of {", ".join(choices)}; got {value!r}')
+
+
+def parse_port(name: str, text: str) -> int:
+    """Return ``text`` as a UDP port in 1..65535; raise ValueError naming ``name`` otherwise."""
+    if text.isdigit() and 1 <= int(text) <= 65535:
+        return int(text)
+    raise ValueError(f'{name} must be a port number in 1..65535, got {text!r}')
 
 
 def parse_float(name: str, text: str) -> float:
@@ -270,31 +290,60 @@ class NodeSpec:
         return NODES[self.executable].lifecycle if self.executable in NODES else False
 
 
-def robot_nodes(config_dir: Path, controller: str = 'pid') -> list[NodeSpec]:
+def robot_nodes(config_dir: Path, controller: str = 'pid', servo_port: str = '',
+                phasespace_port: str = '') -> list[NodeSpec]:
     """Return the robot bring-up: bridge, actuator bank (not self-starting), estimator, controller.
 
     The bank's ``autostart`` is false here whatever its file says: the bring-up configures it
     and activates it only when told (``activate:=true`` or ``ros2 lifecycle set``).
+    ``servo_port`` and ``phasespace_port`` (text, as launch arguments are; empty: the files'
+    values) override the bank's ``port`` and the bridge's ``udp.port``. Raises ValueError
+    naming a bad choice or port.
     """
     check_choice('controller', controller, CONTROLLERS)
     config_dir = Path(config_dir)
+    bridge: dict[str, Any] = {}
+    if phasespace_port:
+        bridge['udp.port'] = parse_port('phasespace_port', phasespace_port)
+    bank: dict[str, Any] = {'autostart': False}
+    if servo_port:
+        bank['port'] = servo_port
     return [
-        NodeSpec('phasespace_bridge', [config_dir / 'phasespace_bridge.yaml']),
-        NodeSpec('actuator_bank', [config_dir / 'actuator_bank.yaml'], {'autostart': False}),
+        NodeSpec('phasespace_bridge', [config_dir / 'phasespace_bridge.yaml'], bridge),
+        NodeSpec('actuator_bank', [config_dir / 'actuator_bank.yaml'], bank),
         *_loop_nodes(config_dir, controller, {}),
     ]
 
 
+def devices_endpoints(link: str = '', udp_port: int = 0) -> tuple[str, int]:
+    """Return the emulated bus's link path and the marker stream's UDP port of a devices run.
+
+    Empty and 0 pick this run's own, so that two runs on one host never share them: a path in
+    the temporary directory named by this process and a random suffix (the emulator refuses a
+    path that exists), and a UDP port that is free on the loopback now.
+    """
+    if not link:
+        link = os.path.join(tempfile.gettempdir(),
+                            f'spot_gripper_mx28_{os.getpid()}_{os.urandom(3).hex()}')
+    if not udp_port:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(('127.0.0.1', 0))
+            udp_port = probe.getsockname()[1]
+    return str(link), int(udp_port)
+
+
 def mock_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight',
                time_mode: str = 'real', real_time_factor: float = 1.0, seed: int = 0,
-               mock_mode: str = 'topics', devices_link: str = '/tmp/spot_gripper_mx28',
-               devices_udp_port: int = 31535) -> list[NodeSpec]:
+               mock_mode: str = 'topics', devices_link: str = '', devices_udp_port: int = 0,
+               plant: str = '') -> list[NodeSpec]:
     """Return the simulated robot and the loop on it (no maneuver: see :func:`suite_nodes`).
 
     ``topics``: the mock stands in for the bridge and the actuator bank. ``devices``: the
     mock drives an emulated MX-28 bus (at ``devices_link``) and PhaseSpace stream (to
-    ``devices_udp_port``), and the real ``phasespace_bridge`` and ``actuator_bank`` run against
-    them (real time only; the bank starts itself there: the servos are emulated).
+    ``devices_udp_port``; both this run's own when not given, :func:`devices_endpoints`), and
+    the real ``phasespace_bridge`` and ``actuator_bank`` run against them (real time only; the
+    bank starts itself there: the servos are emulated). ``plant``: the simulated robot's plant
+    file (empty: ``config_dir/plant.yaml``), e.g. an identified one, to rehearse on.
     """
     check_choice('controller', controller, CONTROLLERS)
     check_choice('arm', arm, ARMS)
@@ -304,10 +353,14 @@ def mock_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight',
     devices = mock_mode == 'devices'
     if devices and time_mode != 'real':
         raise ValueError('the devices mock runs in real time only (time_mode real)')
-    mock = {'plant_file': str(config_dir / 'plant.yaml'), 'arm': arm, 'time_mode': time_mode,
+    plant_file = os.path.abspath(plant) if plant else str(config_dir / 'plant.yaml')
+    if not os.path.isfile(plant_file):
+        raise ValueError(f'plant: no plant file {plant_file}')
+    mock = {'plant_file': plant_file, 'arm': arm, 'time_mode': time_mode,
             'real_time_factor': float(real_time_factor), 'seed': int(seed)}
     nodes = []
     if devices:
+        devices_link, devices_udp_port = devices_endpoints(devices_link, devices_udp_port)
         mock.update({'mode': 'devices', 'devices.serial_link': str(devices_link),
                      'devices.udp_port': int(devices_udp_port)})
         nodes.append(NodeSpec('mock_hardware', [], mock))
@@ -359,18 +412,19 @@ def suite_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight'
                 maneuver: str = 'hold', use_mock_hardware: bool = True,
                 time_mode: str = 'real', real_time_factor: float = 1.0, seed: int = 0,
                 duration_s: float | None = None, record: str = '', mock_mode: str = 'topics',
-                devices_link: str = '/tmp/spot_gripper_mx28', devices_udp_port: int = 31535,
-                activate: bool = False, case: str = '') -> list[NodeSpec]:
+                devices_link: str = '', devices_udp_port: int = 0,
+                activate: bool = False, case: str = '', plant: str = '') -> list[NodeSpec]:
     """Return a whole suite: the robot (or the mock), the loop and the maneuver.
 
     On the robot the maneuver runs only recorded (``record`` is required) and the actuator
-    bank starts itself only with ``activate``; ``time_mode`` and the mock arguments apply to
-    the mock alone. Raises ValueError naming a bad choice.
+    bank starts itself only with ``activate``; ``time_mode``, ``plant`` and the other mock
+    arguments apply to the mock alone, where ``maneuver`` may be :data:`NO_MANEUVER` (the
+    suite without one). Raises ValueError naming a bad choice.
     """
-    check_choice('maneuver', maneuver, MANEUVERS)
+    check_choice('maneuver', maneuver, MOCK_MANEUVERS if use_mock_hardware else MANEUVERS)
     if use_mock_hardware:
         nodes = mock_nodes(config_dir, controller, arm, time_mode, real_time_factor, seed,
-                           mock_mode, devices_link, devices_udp_port)
+                           mock_mode, devices_link, devices_udp_port, plant)
         sim_time = time_mode != 'real'
     else:
         if not record:
@@ -381,10 +435,51 @@ def suite_nodes(config_dir: Path, controller: str = 'pid', arm: str = 'straight'
             next(n for n in nodes if n.executable == 'actuator_bank').parameters[
                 'autostart'] = True
         sim_time = False
-    nodes.append(maneuver_node(config_dir, maneuver, duration_s, sim_time))
+    if maneuver != NO_MANEUVER:
+        nodes.append(maneuver_node(config_dir, maneuver, duration_s, sim_time))
     if record:
         nodes.append(recorder_node(config_dir, record, case, sim_time))
     return nodes
+
+
+# --- how a launch ends ------------------------------------------------------------------------
+
+class LaunchFailedError(RuntimeError):
+    """A launch's process ended in a way that fails the launch (raised in its event handler).
+
+    ``ros2 launch`` logs an exception of an event handler as one error line, shuts every
+    process down and exits 1.
+    """
+
+
+def recording_ended(event: Any, context: Any) -> None:
+    """Fail the launch when its recording ends on its own (the launch files' OnProcessExit).
+
+    At the launch's shutdown (the maneuver done, Ctrl-C: ``context.is_shutdown``) the recording
+    was stopped and closed its bag: nothing to do. Before it the recording died (it could not
+    open or keep writing its bag, ``ros2 bag`` is missing): raises :class:`LaunchFailedError`
+    saying so, and the launch stops the maneuver (the controller holds its last reference) and
+    exits 1, since a trial that is not recorded is a trial lost.
+    """
+    if not context.is_shutdown:
+        raise LaunchFailedError(f'the recording ({event.process_name}) exited with '
+                                f'{event.returncode} before the maneuver was done: the trial '
+                                'is not recorded; stopping the maneuver')
+
+
+def maneuver_ended(event: Any, context: Any) -> str:
+    """Return why a launch shuts down when its maneuver exits (the launch files' OnProcessExit).
+
+    A maneuver that exits 0 is complete; one that exits otherwise (it refused to run beside
+    another source of the reference, or failed) raises :class:`LaunchFailedError`, so the
+    launch exits 1. At the launch's own shutdown (Ctrl-C) the reason is that.
+    """
+    if context.is_shutdown:
+        return 'shutdown requested'
+    if event.returncode != 0:
+        raise LaunchFailedError(f'the maneuver ({event.process_name}) exited with '
+                                f'{event.returncode} (its error is above): stopping')
+    return 'the maneuver is complete'
 
 
 # --- recording with rosbag2 --------------------------------------------------------------------
@@ -402,91 +497,3 @@ def ros2_bag_record(output: str, case: str = '', use_sim_time: bool = False) -> 
     if case:
         command += ['--custom-data', f'case={case}']
     return command + ['--topics', *RECORDED_TOPICS]
-
-
-# --- summaries -----------------------------------------------------------------------------
-
-def topics_summary(executable: str) -> list[str]:
-    """Return lines naming the topics and services of ``executable`` (for ``--help``)."""
-    interface = NODES[executable]
-    lines = []
-    for label, topics in (('publishes', interface.publishes),
-                          ('subscribes', interface.subscribes)):
-        for topic in topics:
-            when = '' if topic.when == 'always' else f' [{topic.when}]'
-            lines += textwrap.wrap(f'{label:<11}{topic.name}  {topic.type}  ({topic.qos}){when}',
-                                   99, initial_indent='  ', subsequent_indent=' ' * 13,
-                                   break_on_hyphens=False)
-    for label, services in (('serves', interface.services), ('calls', interface.clients)):
-        for name, kind in services:
-            lines.append(f'  {label:<11}{name}  {kind}')
-    if interface.lifecycle:
-        lines.append('  lifecycle  ~/change_state, ~/get_state ... (ros2 lifecycle set NODE '
-                     'configure|activate|deactivate)')
-    return lines
-
-
-# --- SROS2 -------------------------------------------------------------------------------------
-
-#: Every node's own topics and services (rosout, parameters), granted in each profile.
-_NODE_BASICS_PUBLISH = ('rosout', 'parameter_events')
-_NODE_BASICS_SUBSCRIBE = ('parameter_events',)
-_NODE_BASICS_REPLY = ('~describe_parameters', '~get_parameter_types', '~get_parameters',
-                      '~get_type_description', '~list_parameters', '~set_parameters',
-                      '~set_parameters_atomically')
-_LIFECYCLE_REPLY = ('~change_state', '~get_available_states', '~get_available_transitions',
-                    '~get_state', '~get_transition_graph')
-
-
-def enclave_topics(executable: str) -> tuple[list[str], list[str]]:
-    """Return the topics ``executable`` may publish and subscribe to (its own, no debug)."""
-    if executable == 'ros2_bag_record':
-        return [], sorted(RECORDED_TOPICS)
-    interface = NODES[executable]
-    publish = sorted({t.name for t in interface.publishes if t.when != 'debug'})
-    subscribe = sorted({t.name for t in interface.subscribes if t.when != 'debug'})
-    if executable == 'recorder':
-        subscribe = sorted(RECORDED_TOPICS)
-    return publish, subscribe
-
-
-def sros2_policy() -> str:
-    """Return the SROS2 policy of the suite: one enclave per node, its topics only."""
-    def block(tag: str, kind: str, permission: str, names) -> list[str]:
-        if not names:
-            return []
-        # sros2 writes a node's private names as ~name
-        inner = [f'            <{kind}>{name.replace("~/", "~")}</{kind}>' for name in names]
-        return [f'          <{tag} {permission}="ALLOW">', *inner, f'          </{tag}>']
-
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             '<!-- Generated from spot_gripper_ros/suite_description.py (sros2_policy); the',
-             '     tests keep it equal. One enclave per node; each may publish and subscribe',
-             '     to its own topics only. -->',
-             '<policy version="0.2.0">', '  <enclaves>']
-    for executable in [*NODES, 'ros2_bag_record']:
-        publish, subscribe = enclave_topics(executable)
-        interface = NODES.get(executable)
-        reply = list(_NODE_BASICS_REPLY)
-        request: list[str] = []
-        if interface is not None:
-            reply += [name for name, _ in interface.services]
-            request += [name for name, _ in interface.clients]
-            if interface.lifecycle:
-                reply += list(_LIFECYCLE_REPLY)
-                publish = sorted({*publish, '~transition_event'})
-        lines += [f'    <enclave path="{ENCLAVE_ROOT}/{executable}">', '      <profiles>',
-                  f'        <profile ns="/" node="{executable}">',
-                  *block('topics', 'topic', 'publish', sorted({*publish,
-                                                               *_NODE_BASICS_PUBLISH})),
-                  *block('topics', 'topic', 'subscribe', sorted({*subscribe,
-                                                                 *_NODE_BASICS_SUBSCRIBE})),
-                  *block('services', 'service', 'reply', reply),
-                  *block('services', 'service', 'request', request),
-                  '        </profile>', '      </profiles>', '    </enclave>']
-    lines += ['  </enclaves>', '</policy>', '']
-    return '\n'.join(lines)
-
-
-if __name__ == '__main__':
-    print(sros2_policy(), end='')
