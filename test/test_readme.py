@@ -59,7 +59,7 @@ INSTALLED = 'install/spot_gripper_ros/lib/spot_gripper_ros/'
 SHORTER = {'experiment': {'--trials': '1', '--duration': '35'},
            'bringup': {'--duration': '25', '--time-mode': 'lockstep'},
            'simulate': {'--trials': '1', '--duration': '60'},
-           'campaign': {'--trials': '1', '--duration': '30', '--no-figures': None}}
+           'campaign': {'--trials': '1', '--duration': '31', '--no-figures': None}}
 #: the order the runs need (what one makes, the next reads); README order otherwise
 NEEDS_FIRST = ('experiment', 'identify', 'analyze')
 

@@ -108,16 +108,19 @@ def test_a_mock_restarted_under_the_suite_is_a_new_time_base_reported_and_recove
         for p in processes + [first_mock]:
             p.start()
         try:
+            # long enough that the restarted mock's time stays below it for seconds after a
+            # slow discovery of its publishers on a loaded host (it runs at twice real time)
             wait_for(lambda: [m for m in list(commands) if JOINT in m.name
-                              and seconds(m.header.stamp) > 4.0], TIMEOUT,
-                     'four seconds of the loop')
+                              and seconds(m.header.stamp) > 10.0], TIMEOUT,
+                     'ten seconds of the loop')
             assert first_mock.stop() == 0
             restarted_at = len(commands)
+            last_s = max(seconds(m.header.stamp) for m in list(commands))
             second_mock.start()
             # the controller takes the new time base and controls again
             def new_base() -> list[JointState]:
                 return [m for m in list(commands)[restarted_at:]
-                        if JOINT in m.name and seconds(m.header.stamp) < 4.0]
+                        if JOINT in m.name and seconds(m.header.stamp) < last_s]
             wait_for(lambda: len(new_base()) > 50, TIMEOUT, 'commands on the new time base')
             positions = [m.position[list(m.name).index(JOINT)] for m in new_base()]
             assert max(positions) - min(positions) > 1e-4, positions  # not held forever

@@ -9,9 +9,10 @@ Parameters are those of ``config/maneuver.yaml`` (``kind`` hold|sine, ``joints``
   switch; ``controller_enable_service`` names it).
 - ``exit_when_done`` (bool, default true): exit (status 0) once ``duration_s`` is reached.
 
-Time is the node clock from its start: with ``use_sim_time`` the reference follows ``/clock``
-and one reference is published per clock tick (what the mock hardware's lockstep mode waits
-for); in real time a timer publishes at ``publish_rate_hz``. Each ``JointState`` carries
+Time is the node clock, t = 0 at the first reference the node publishes: with
+``use_sim_time`` the reference follows ``/clock`` and one reference is published per clock tick
+(what the mock hardware's lockstep mode waits for; its first step waits for this publisher, so
+t = 0 is simulated time 0 there); in real time a timer publishes at ``publish_rate_hz``. Each ``JointState`` carries
 all four gripper joints: the maneuver's joints follow ``r(t)``, the others hold the initial
 angle; the stamp is the time the reference is for.
 
@@ -175,8 +176,10 @@ class ManeuverNode(Node):
         if self.done or self._publisher is None or not self._advances(now_s):
             return
         if self._t0 is None:
-            # Simulated time starts with the experiment; real time starts with this node.
-            self._t0 = 0.0 if self._sim_time else now_s
+            # t = 0 is the first time this maneuver publishes for: in lockstep the mock waits at
+            # its first step for this publisher, so that is simulated time 0 on every run;
+            # beside a mock already running (sim time) or in real time, the maneuver's own start
+            self._t0 = now_s
         t = now_s - self._t0
         if t >= self.maneuver.duration_s:
             self.done = True
