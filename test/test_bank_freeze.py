@@ -54,8 +54,8 @@ def test_a_frozen_bank_stops_the_law_and_the_loop_restarts_where_the_servo_holds
         bringup = Bringup(nodes, log_dir=tmp_path).start()
         bank = bringup.processes[names.index('actuator_bank')]
         try:
-            wait_for(lambda: [m for m in list(commands) if JOINT in m.name], 60,
-                     'the loop through the devices')
+            wait_for(lambda: references and [m for m in list(commands) if JOINT in m.name],
+                     60, 'the loop through the devices')
             # the maneuver's clock: its references are stamped with the time they are for
             first = stamp(references[0])
 

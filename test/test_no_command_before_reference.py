@@ -98,10 +98,12 @@ def test_activating_the_bank_moves_no_servo_before_a_reference_arrives(tmp_path)
             # the first reference: the command starts where the servo holds, rate limited
             reference = probe.publisher('gripper/reference', JointState, 10,
                                         wait_subscribers=1)
-            for _ in range(3):  # best effort to the controller: said more than once
-                reference.publish(joint_state([JOINT], [held - 0.3]))
-            wait_for(lambda: sum(JOINT in m.name for m in list(commands)) > 30, 60,
-                     'commands after the reference')
+            target = joint_state([JOINT], [held - 0.3])
+
+            def followed() -> bool:  # said until heard: the controller's side of the match
+                reference.publish(target)  # may come later than the probe's
+                return sum(JOINT in m.name for m in list(commands)) > 30
+            wait_for(followed, 60, 'commands after the reference', interval=0.05)
             sent = [(stamp(m), position(m)) for m in list(commands) if JOINT in m.name]
             assert abs(sent[0][1] - held) <= 1.5 * TICK_RAD, (sent[0], held)
             for (t0, a), (t1, b) in zip(sent, sent[1:], strict=False):

@@ -12,9 +12,9 @@ Parameters are those of ``config/maneuver.yaml`` (``kind`` hold|sine, ``joints``
 Time is the node clock, t = 0 at the first reference the node publishes: with
 ``use_sim_time`` the reference follows ``/clock`` and one reference is published per clock tick
 (what the mock hardware's lockstep mode waits for; its first step waits for this publisher, so
-t = 0 is simulated time 0 there); in real time a timer publishes at ``publish_rate_hz``. Each ``JointState`` carries
-all four gripper joints: the maneuver's joints follow ``r(t)``, the others hold the initial
-angle; the stamp is the time the reference is for.
+t = 0 is simulated time 0 there); in real time a timer publishes at ``publish_rate_hz``. Each
+``JointState`` carries all four gripper joints: the maneuver's joints follow ``r(t)``, the
+others hold the initial angle; the stamp is the time the reference is for.
 
 A time is never published twice or out of order: a ``/clock`` that is not a time (negative
 seconds) is dropped and counted (also in front of rclpy's own time source,
