@@ -18,10 +18,13 @@ of its firmware, :mod:`.emulated_firmware`) and a believable (not identified) mo
   range error until 0 is written to the Bus Watchdog (a non-zero write leaves it tripped);
 - REBOOT resets the RAM area; FACTORY_RESET every register.
 
-Injectable faults (:meth:`EmulatedServo.inject`): ``overload``, ``overheating`` (the
-temperature jumps above its limit and cools slowly, so it persists through a reboot),
+Injectable faults (:meth:`EmulatedServo.inject`): ``overload``, ``overheating`` (10 degC over
+the limit, cooling with a 60 s time constant: the error returns after every reboot for about
+11 s, as the e-Manual describes; :meth:`EmulatedServo.clear` cools it),
 ``motor_encoder``, ``electrical_shock``, ``input_voltage`` (the supply drops below the limit),
 ``no_reply``, ``corrupt_reply`` (a wrong CRC/checksum), ``bus_watchdog`` (a trip now).
+
+:meth:`EmulatedServo.trace_motion` records position and goal at every model step.
 
 Time comes from ``clock`` (seconds); the bus lock guards every public method.
 """
@@ -60,6 +63,7 @@ FAULT_KINDS = ('overload', 'overheating', 'motor_encoder', 'electrical_shock',
 _FAULT_BITS = {'overload': OVERLOAD_BIT, 'overheating': OVERHEATING_BIT, 'motor_encoder': 3,
                'electrical_shock': 4}
 _TICKS_PER_S_PER_RPM = TICKS_PER_REV / 60.0
+
 
 
 class EmulatedServo:
@@ -110,6 +114,7 @@ class EmulatedServo:
         self.watchdog_tripped_at = math.nan  # clock time of the last trip
         self.overload_for = 0.0
         self._booting_until = -math.inf
+        self.trace: list[tuple[float, float, int]] | None = None  # see trace_motion
         now = clock()
         self._last_update = now
         self._last_instruction = now
@@ -190,6 +195,12 @@ class EmulatedServo:
             self.position = float(ticks)
             self._refresh_measurements(self._clock())
 
+    def trace_motion(self) -> list[tuple[float, float, int]]:
+        """Record ``(time s, position ticks, goal ticks)`` per model step, in the list returned."""
+        with self._lock:
+            self.trace = []
+            return self.trace
+
     def set_external_load(self, fraction: float) -> None:
         """Set the load the mechanism puts on the shaft, fraction of the maximum (-1 ... 1)."""
         with self._lock:
@@ -237,6 +248,8 @@ class EmulatedServo:
         if not self.voltage_ok() and self._shutdown_mask() & (1 << INPUT_VOLTAGE_BIT):
             self._raise_error(INPUT_VOLTAGE_BIT)
         self._refresh_measurements(now)
+        if self.trace is not None:
+            self.trace.append((now, self.position, self.get('goal_position')))
 
     def _move(self, dt: float, torque: bool) -> None:
         mode = self.firmware.mode()

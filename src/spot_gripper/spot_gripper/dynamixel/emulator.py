@@ -11,6 +11,10 @@ This module is the transport (the terminal, the link, the bus thread); the servo
 :mod:`.emulated_servo` (control table, motion, faults, Bus Watchdog) with the rules of their
 firmware (:mod:`.emulated_firmware`), and :mod:`.emulator_dispatch` answers the instructions.
 
+How fast a servo was driven: :meth:`EmulatedServo.trace_motion` records its position and goal
+at every step of the model (the bus thread steps it at least every 10 ms), and
+:func:`peak_speed` reads the fastest speed from such a trace.
+
 Faults are injected with :meth:`Mx28BusEmulator.inject_fault` (:data:`FAULT_KINDS`);
 :meth:`Mx28BusEmulator.disconnect` makes the port vanish (as an unplugged USB adapter would)
 and :meth:`Mx28BusEmulator.reconnect` brings it back at the same ``link`` path. A ``link`` is
@@ -21,6 +25,7 @@ thread, isolated here.
 """
 
 from collections.abc import Callable, Iterable, Mapping
+import math
 import os
 from pathlib import Path
 import select
@@ -33,7 +38,8 @@ from spot_gripper.dynamixel.control_table import check_protocol
 from spot_gripper.dynamixel.emulated_servo import FAULT_KINDS, EmulatedServo, EmulatorError
 from spot_gripper.dynamixel.emulator_dispatch import BusDispatch
 
-__all__ = ['FAULT_KINDS', 'EmulatedServo', 'EmulatorError', 'LinkRefused', 'Mx28BusEmulator']
+__all__ = ['FAULT_KINDS', 'EmulatedServo', 'EmulatorError', 'LinkRefused', 'Mx28BusEmulator',
+           'peak_speed']
 
 
 class LinkRefused(EmulatorError, ValueError):  # noqa: N818 - names the refusal, like the OS
@@ -288,6 +294,17 @@ class Mx28BusEmulator:
             except OSError:
                 return
             view = view[written:]
+
+
+def peak_speed(trace: list[tuple[float, float, int]], since: float = -math.inf) -> float:
+    """Return the fastest shaft speed (ticks/s) between consecutive steps of a trace.
+
+    ``trace`` is from :meth:`EmulatedServo.trace_motion`; only steps after ``since`` (clock
+    time, s) count. 0 for fewer than two steps.
+    """
+    steps = [(t, p) for t, p, _ in list(trace) if t >= since]
+    return max((abs(p1 - p0) / (t1 - t0) for (t0, p0), (t1, p1)
+                in zip(steps, steps[1:], strict=False) if t1 > t0), default=0.0)
 
 
 def _describe(path: Path) -> str:
