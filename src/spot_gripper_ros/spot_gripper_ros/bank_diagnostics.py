@@ -1,14 +1,15 @@
-"""What the ``actuator_bank`` node reports on ``/diagnostics``: the bus, and each servo.
+"""What the ``actuator_bank`` node reports: ``/diagnostics`` for the bus and each servo, logs.
 
 :func:`bank_status` is the bank's status (``actuator_bank: bus``): port, connection,
 lifecycle state, the command watchdog, the command counters and the Bus Watchdog setting.
 :func:`servo_status` is one servo's (``actuator_bank: <joint>``): its fault state,
 temperature, voltage, hardware-error bits, torque and bus error counts. Both are built from
-what the node and the driver (:mod:`spot_gripper.dynamixel.bank`) know; nothing here touches
-the bus.
+what the node and the driver (:mod:`spot_gripper.dynamixel.bank`) know; :func:`log_events`
+writes the driver's events to the node's log. Nothing here touches the bus.
 """
 
-from collections.abc import Mapping
+from collections.abc import Iterable
+from dataclasses import dataclass
 import math
 from typing import Any
 
@@ -16,7 +17,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from spot_gripper.dynamixel import control_table as ct
 from spot_gripper.dynamixel.bank import GIVEN_UP, RECOVERING, ActuatorBank, BankConfig
-from spot_gripper.dynamixel.status import ServoStatus
+from spot_gripper.dynamixel.status import Event, ServoStatus
 from spot_gripper.dynamixel.watchdog import CommandWatchdog
 from spot_gripper_ros.diagnostics import diagnostic_status
 from spot_gripper_ros.suite_description import COMMAND_TOPIC
@@ -29,16 +30,29 @@ VOLTAGE_OK_V = (9.5, 16.0)
 NOT_ANSWERING_READS = 5
 
 
+@dataclass
+class BankCounters:
+    """What the node counts; each only grows."""
+
+    commands: int = 0
+    commands_while_inactive: int = 0
+    unknown_names: int = 0
+    invalid_positions: int = 0
+    bus_errors: int = 0
+    commands_refused: int = 0  # while more than one publisher is matched
+    cycle_stalls: int = 0  # cycles that came far too late (the process stopped)
+
+
 def bank_status(name: str, config: BankConfig, bank: ActuatorBank | None, *, lifecycle: str,
                 autostart: bool, configure_error: str, publishers: int,
                 watchdog: CommandWatchdog, watchdog_action: str,
-                counters: Mapping[str, int]) -> DiagnosticStatus:
+                counters: BankCounters) -> DiagnosticStatus:
     """Return the bank's status.
 
     ``name`` is the node's name, ``lifecycle`` its state (``active``, ``inactive``,
     ``unconfigured``), ``bank`` the configured driver (None while unconfigured),
     ``configure_error`` the last failed configure, ``publishers`` the commanders matched;
-    ``counters`` are the node's command counters, reported in their order.
+    ``counters`` are the node's counters.
     """
     if bank is None:
         level = DiagnosticStatus.WARN if autostart else DiagnosticStatus.OK
@@ -60,14 +74,15 @@ def bank_status(name: str, config: BankConfig, bank: ActuatorBank | None, *, lif
         'lifecycle': lifecycle,
         'protocol': f'{config.protocol_version}',
         'baud_rate': str(config.baud_rate),
-        'commands': str(counters['commands']),
-        'commands_while_inactive': str(counters['commands_while_inactive']),
-        'unknown_names': str(counters['unknown_names']),
-        'invalid_positions': str(counters['invalid_positions']),
+        'commands': str(counters.commands),
+        'commands_while_inactive': str(counters.commands_while_inactive),
+        'unknown_names': str(counters.unknown_names),
+        'invalid_positions': str(counters.invalid_positions),
         'watchdog_expiries': str(watchdog.expiries),
-        'bus_errors': str(counters['bus_errors']),
+        'bus_errors': str(counters.bus_errors),
         'command_publishers': str(publishers),
-        'commands_refused_second_commander': str(counters['commands_refused']),
+        'commands_refused_second_commander': str(counters.commands_refused),
+        'cycle_stalls': str(counters.cycle_stalls),
         'bus_watchdog': bus_watchdog_text(config),
     }
     if bank is not None:
@@ -122,6 +137,7 @@ def servo_status(name: str, config: BankConfig, servo: ServoStatus,
         'hardware_error_names': ','.join(errors),
         'position_ticks': _number(servo.position_ticks),
         'goal_ticks': '' if servo.goal_ticks is None else str(servo.goal_ticks),
+        'catching_up': str(servo.catching_up).lower(),
         'timeouts': str(servo.timeouts),
         'crc_errors': str(servo.crc_errors),
         'status_errors': str(servo.status_errors),
@@ -136,6 +152,17 @@ def servo_status(name: str, config: BankConfig, servo: ServoStatus,
     return diagnostic_status(f'{name}: {servo.joint}',
                              f'MX-28 id {servo.servo_id} on {config.port}', level, message,
                              values)
+
+
+def log_events(logger: Any, events: Iterable[Event]) -> None:
+    """Write the driver's events to ``logger`` at their levels."""
+    for event in events:  # rclpy ties a severity to each call site: one call per level
+        if event.level == 'error':
+            logger.error(event.message)
+        elif event.level == 'warn':
+            logger.warning(event.message)
+        else:
+            logger.info(event.message)
 
 
 def bus_watchdog_text(config: BankConfig) -> str:

@@ -1,9 +1,15 @@
-"""Lifecycle transitions of another node, as ``ros2 lifecycle set NODE TRANSITION`` makes them.
+"""Lifecycle transitions: asking another node for one, and a node refusing an invalid one.
 
-The project's launcher uses it where ROS 2's command line is not installed: it configures the
-actuator bank of the robot bring-up, and activates it only when told.
+:func:`change_state` asks another node for a transition, as ``ros2 lifecycle set NODE
+TRANSITION`` does: the project's launcher uses it where ROS 2's command line is not
+installed (it configures the actuator bank of the robot bring-up, and activates it only when
+told). :func:`refuse_invalid_transitions` makes a lifecycle node answer a request for a
+transition its state does not have with failure instead of dying of it, and
+:func:`logged_transition` logs what a transition callback raises.
 """
 
+from collections.abc import Callable
+import functools
 import threading
 import time
 
@@ -12,6 +18,7 @@ from lifecycle_msgs.srv import ChangeState
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 
 from spot_gripper_ros.suite_description import DIAGNOSTICS_TOPIC
 
@@ -76,3 +83,51 @@ def _wait(condition, executor: SingleThreadedExecutor, timeout_s: float,
             return False
         executor.spin_once(timeout_sec=0.1)
     return True
+
+
+def refuse_invalid_transitions(node: LifecycleNode) -> None:
+    """Make ``node``'s ``~/change_state`` answer failure for a transition id its state lacks.
+
+    rclpy 7.1's ``LifecycleNode`` looks a request's label up among the transitions of the
+    current state (an unknown one is answered ``success: false``), but hands a bare id to
+    the state machine's ``trigger_transition_by_id``, which raises ``RCLError`` ("Transition
+    is not registered") for an id the current state has no transition for, e.g. activate
+    (3) while unconfigured. The error leaves the service callback, then the executor's spin,
+    and the node exits with the request never answered. Here the service's callback is
+    wrapped: a request without a label whose id is not among the current state's transitions
+    is answered ``success: false`` (and logged, with the transitions that are valid), the
+    node staying as it was; every other request goes to rclpy's own callback.
+    """
+    service = node._service_change_state  # rclpy keeps no public handle
+    answer = service.callback
+
+    def checked(request: ChangeState.Request,
+                response: ChangeState.Response) -> ChangeState.Response:
+        if not request.transition.label:
+            machine = node._state_machine  # what rclpy's own services read
+            valid = {transition[0]: transition[1] for transition in
+                     machine.available_transitions}
+            if request.transition.id not in valid:
+                listed = ', '.join(f'{label} ({number})' for number, label in valid.items())
+                node.get_logger().warning(
+                    f'transition {request.transition.id} refused: not one of the state '
+                    f'{machine.current_state[1]!r} ({listed or "none"})')
+                response.success = False
+                return response
+        return answer(request, response)
+
+    service.callback = checked
+
+
+def logged_transition(name: str) -> Callable:
+    """Decorate a transition callback to log what it raises (rclpy only maps it to ERROR)."""
+    def wrap(method: Callable) -> Callable:
+        @functools.wraps(method)
+        def run(node: LifecycleNode, state: LifecycleState) -> TransitionCallbackReturn:
+            try:
+                return method(node, state)
+            except Exception as error:
+                node.get_logger().error(f'{name} failed unexpectedly: {error!r}')
+                raise
+        return run
+    return wrap
