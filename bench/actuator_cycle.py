@@ -96,7 +96,7 @@ def measure(bank: ActuatorBank, cycles: int) -> dict[str, float]:
     for k in range(cycles):
         angle = 0.5 * math.sin(k * 0.01)
         start = time.perf_counter()
-        bank.command({joint: angle for joint in JOINTS})
+        bank.command({joint: angle for joint in JOINTS}, time.monotonic())
         state = bank.read_state(time.monotonic())
         samples.append((time.perf_counter() - start) * 1e3)
         missed += sum(1 for p in state.positions if not math.isfinite(p))

@@ -25,8 +25,17 @@
                                 # firmware (1.0) has no Bus Watchdog; set 0 there (a dead node
                                 # then leaves the servos holding their last goal)
     shutdown_on_overload: true  # false lets a sustained grasp keep torque (servo unprotected)
-    command_timeout: 0.5        # s without actuator_bank/command -> watchdog_action
+    command_timeout: 0.5        # s without actuator_bank/command -> watchdog_action (0.1..10,
+                                # always on; changes at run time)
     watchdog_action: hold       # hold | torque_off
+    catch_up_rate: 1.0          # joint-equivalent rad/s (0.05..5; changes at run time): after
+                                # a stop (activation, a watchdog hold or trip, a stall of the
+                                # node, a reconnect, a recovery, a reset) each servo's goal
+                                # starts at its present position and moves towards the commands
+                                # at most this fast until it meets them; then commands pass as
+                                # they are. Undisturbed closed loops on the devices mock move
+                                # the servo at up to 0.7 rad/s with the shipped PID (see
+                                # bench/bank_slew.py)
     update_rate: 100.0          # Hz: state read + watchdog
     state_rate: 50.0            # Hz: most actuator_bank/state messages per second (the state
                                 # is read every cycle; 0 = publish every cycle)

@@ -6,11 +6,13 @@ import time
 import pytest
 
 from spot_gripper.dynamixel.bank import (
+    CATCH_UP_STEP_S,
     GIVEN_UP,
     OK,
     ActuatorBank,
     BankConfig,
     BusError,
+    CommandResult,
     PortLost,
     ServoError,
 )
@@ -37,6 +39,23 @@ def parameters(port: str, protocol: float = 2.0, **overrides) -> dict:
 def flush(bank: ActuatorBank) -> None:
     """One round trip: the emulator has handled everything sent before it."""
     bank.read_state(time.monotonic())
+
+
+def command(bank: ActuatorBank, positions: dict, steps: int = 1000) -> CommandResult:
+    """Command ``positions`` as a 50 Hz stream, on injected time, until every goal meets them.
+
+    After a stop the goals catch up at the bank's catch-up rate; the time is an argument, so
+    the stream takes no real time. Servos not driven (given up, recovering) and non-finite
+    positions take no goal, so they are not waited for.
+    """
+    now = time.monotonic()
+    for _ in range(steps):
+        result = bank.command(positions, now)
+        if not any(s.catching_up for s in bank.servos if s.state == OK
+                   and math.isfinite(positions.get(s.joint, math.nan))):
+            return result
+        now += CATCH_UP_STEP_S
+    raise AssertionError(f'the goals did not catch up with {positions} in {steps} commands')
 
 
 def until(bank: ActuatorBank, predicate, timeout: float = 5.0, what: str = 'condition'):
@@ -143,9 +162,12 @@ def test_torque_on_seeds_the_goal_at_the_present_position(protocol):
 
 def test_a_command_is_one_sync_write_with_clamped_goals(rig):
     bus, bank = rig
+    positions = {'left_proximal': 0.25, 'left_distal': 3.0, 'right_proximal': math.nan,
+                 'elbow': 0.1}
+    command(bank, positions)  # caught up with since the activation
+    flush(bank)
     before = bus.received_packets
-    result = bank.command({'left_proximal': 0.25, 'left_distal': 3.0, 'right_proximal': math.nan,
-                           'elbow': 0.1})
+    result = bank.command(positions, time.monotonic())
     assert result.written == 4
     assert result.saturated == ('left_distal',)
     assert result.invalid == ('right_proximal',)
@@ -157,7 +179,7 @@ def test_a_command_is_one_sync_write_with_clamped_goals(rig):
     assert goals[1] == 2048 + round(2 * 0.25 / RAD_PER_TICK)
     assert goals[2] == 2048 + round(2 * 1.0 / RAD_PER_TICK)  # clamped to max
     assert goals[3] == 2048  # NaN never becomes a goal
-    assert bank.servos[1].saturated_commands == 1
+    assert bank.servos[1].saturated_commands >= 1
 
 
 def test_state_in_joint_units(rig):
@@ -198,7 +220,7 @@ def test_corrupted_replies_are_counted(rig):
 
 def test_an_overload_is_recovered(rig):
     bus, bank = rig
-    bank.command({'left_distal': 0.3})
+    command(bank, {'left_distal': 0.3})
     bus.inject_fault(2, 'overload')
     servo = bank.servos[1]
     until(bank, lambda: servo.recoveries == 1, what='recovery')
@@ -208,7 +230,7 @@ def test_an_overload_is_recovered(rig):
     assert bus.servo(2).reboots == (1 if bus.protocol == 2.0 else 0)
     # re-seeded where it stopped, and commands reach it again
     assert abs(bus.servo(2).goal_position - bus.servo(2).present_position) < 2
-    bank.command({'left_distal': 0.0})
+    command(bank, {'left_distal': 0.0})
     flush(bank)
     assert bus.goal_positions()[2] == 2048
 
@@ -225,7 +247,7 @@ def test_a_persistent_fault_uses_up_the_attempts_and_leaves_torque_off(rig):
     assert any('left with torque off' in e.message for e in bank.drain_events())
     assert all(bus.servo(i).torque_enabled for i in (1, 2, 3))
     before = bus.servo(4).goal_position
-    bank.command({'right_distal': 0.5})  # a failed servo gets no goals
+    command(bank, {'right_distal': 0.5})  # a failed servo gets no goals
     flush(bank)
     assert bus.goal_positions()[4] == before
 
@@ -251,9 +273,13 @@ def test_a_tripped_bus_watchdog_is_cleared():
         bank.enable_torque(True, time.monotonic())
         assert bus.servo(1).register('bus_watchdog') == 5
         bus.inject_fault(1, 'bus_watchdog')
-        until(bank, lambda: bank.servos[0].recoveries == 1, what='recovery')
-        assert bus.servo(1).register('bus_watchdog') == 5
-        bank.command({'left_proximal': 0.2})
+        until(bank, lambda: bank.servos[0].bus_watchdog_trips == 1
+              and bus.servo(1).register('bus_watchdog') == 5, what='the trip cleared')
+        assert bank.servos[0].recoveries == 0  # a trip is not a recovery
+        events = [e.message for e in bank.drain_events()]
+        assert any('bus watchdog cleared (trip 1)' in e for e in events), events
+        assert not any('recovered' in e for e in events), events
+        command(bank, {'left_proximal': 0.2})
         flush(bank)
         assert bus.goal_positions()[1] == 2048 + round(2 * 0.2 / RAD_PER_TICK)
         bank.close()
@@ -279,9 +305,9 @@ def test_a_vanished_port_raises_port_lost_and_reconnects(tmp_path):
                 bank.read_state(time.monotonic())
         assert not bank.connected
         with pytest.raises(BusError):
-            bank.reconnect()
+            bank.reconnect(active=True)
         bus.reconnect()
-        bank.reconnect()
+        bank.reconnect(active=True)
         assert bank.connected and bank.reconnects == 1
         assert all(bus.servo(i).torque_enabled for i in bus.ids)
         assert all(math.isfinite(p) for p in bank.read_state(time.monotonic()).positions)
@@ -297,8 +323,9 @@ def test_goals_never_carry_an_unstuffed_header():
         bank = make_bank(bus, operating_mode='extended_position', **{
             'left_proximal': {'ratio': 1.0, 'zero': 0, 'min': -250.0, 'max': 250.0}})
         bank.configure()
+        bus.servo(1).set_present_position(-131073 + 20)  # the goal catches up from here
         bank.enable_torque(True, time.monotonic())
-        bank.command({'left_proximal': angle})
+        command(bank, {'left_proximal': angle})
         flush(bank)
         assert bus.goal_positions()[1] == -131072
         assert bus.bad_packets == 0
@@ -319,7 +346,7 @@ def test_indirect_map_survives_reconfigure_and_is_restored_after_reboot():
 
 def test_hold_sets_the_goals_to_the_measured_positions(rig):
     bus, bank = rig
-    bank.command({'left_proximal': 0.9})
+    command(bank, {'left_proximal': 0.9})
     flush(bank)
     bus.servo(1).set_present_position(2300)  # on its way when the commands stop
     bus.servo(1).external_motion = True
@@ -335,7 +362,7 @@ def test_a_reversed_winding_flips_position_velocity_and_effort():
         bank = make_bank(bus, right_distal={'ratio': -2.0})
         bank.configure()
         bank.enable_torque(True, time.monotonic())
-        bank.command({'right_distal': 0.5})
+        command(bank, {'right_distal': 0.5})
         flush(bank)
         assert bus.goal_positions()[4] == 2048 - round(2 * 0.5 / RAD_PER_TICK)
         bus.servo(4).set_external_load(0.3)
@@ -383,7 +410,7 @@ def test_a_given_up_servo_stays_torque_off_when_the_port_returns(tmp_path):
             for _ in range(3):
                 bank.read_state(time.monotonic())
         bus.reconnect()
-        bank.reconnect()
+        bank.reconnect(active=True)
         for _ in range(20):  # supervision keeps running after the port is back
             bank.read_state(time.monotonic())
         assert not bus.servo(1).torque_enabled
@@ -444,11 +471,11 @@ def test_bus_watchdog_trips_from_a_silent_driver_never_give_a_servo_up():
         servo = bank.servos[0]
         for trip in range(1, 6):  # more trips than the recovery budget
             bus.inject_fault(1, 'bus_watchdog')
-            until(bank, lambda t=trip: servo.recoveries == t, what=f'trip {trip} cleared')
-            assert bus.servo(1).register('bus_watchdog') == 5
-        assert servo.state == OK and servo.attempts == 0 and servo.bus_watchdog_trips == 5
+            until(bank, lambda t=trip: servo.bus_watchdog_trips == t
+                  and bus.servo(1).register('bus_watchdog') == 5, what=f'trip {trip} cleared')
+        assert servo.state == OK and servo.attempts == 0 and servo.recoveries == 0
         assert bus.servo(1).torque_enabled and bus.servo(1).reboots == 0
-        bank.command({'left_proximal': 0.2})
+        command(bank, {'left_proximal': 0.2})
         flush(bank)
         assert bus.goal_positions()[1] == 2048 + round(2 * 0.2 / RAD_PER_TICK)
         bank.close()
@@ -479,3 +506,183 @@ def test_a_refused_read_is_a_servo_error_naming_the_register(protocol, register)
             bank.configure()
             bank.enable_torque(True, time.monotonic())
         bank.close()
+
+
+# --- what is wanted follows the lifecycle -----------------------------------------------------
+
+@pytest.mark.parametrize('case', ['deactivated', 'activation failed'])
+def test_a_bank_that_is_not_active_turns_torque_off_when_the_port_returns(tmp_path, case):
+    """The port goes before a deactivate (or an activation) reaches the servos."""
+    bus = Mx28BusEmulator(link=tmp_path / 'ttyMX28')
+    bus.start()
+    try:
+        bank = make_bank(bus)
+        bank.configure()
+        if case == 'deactivated':
+            bank.enable_torque(True, time.monotonic())
+        else:  # the servos were left energised by someone else
+            for servo_id in bus.ids:
+                bus.servo(servo_id).set_register('torque_enable', 1)
+        bus.disconnect()
+        with pytest.raises(PortLost):
+            for _ in range(3):
+                bank.read_state(time.monotonic())
+        with pytest.raises(PortLost):  # the deactivate or the activation cannot reach them
+            bank.enable_torque(case != 'deactivated', time.monotonic())
+        assert not bank.torque_wanted
+        assert all(bus.servo(i).torque_enabled for i in bus.ids)  # still on, out of reach
+        bus.reconnect()
+        bank.reconnect(active=False)
+        assert not any(bus.servo(i).torque_enabled for i in bus.ids)
+        events = [e.message for e in bank.drain_events()]
+        assert any('torque found on with none wanted; torque off' in e for e in events)
+        bank.command({'left_proximal': 0.3}, time.monotonic())  # commands move nothing
+        for _ in range(10):
+            bank.read_state(time.monotonic())
+        assert not any(bus.servo(i).torque_enabled for i in bus.ids)
+        bank.close()
+    finally:
+        bus.stop()
+
+
+def test_configure_leaves_every_servo_with_torque_off(protocol):
+    with Mx28BusEmulator(protocol=protocol) as bus:
+        bus.servo(3).set_register('torque_enable', 1)  # e.g. left on by a killed driver
+        bank = make_bank(bus)
+        bank.configure()
+        assert not any(bus.servo(i).torque_enabled for i in bus.ids)
+        bank.close()
+
+
+# --- the bank never jumps ---------------------------------------------------------------------
+
+def goal_rad(bus, servo_id: int = 1) -> float:
+    """Return servo ``servo_id``'s goal as a joint-equivalent angle (the tests' ratio 2)."""
+    return (bus.goal_positions()[servo_id] - 2048) * RAD_PER_TICK / 2.0
+
+
+def test_after_activation_a_far_command_is_caught_up_with_at_the_catch_up_rate(rig):
+    bus, bank = rig
+    rate = bank.config.catch_up_rate_rad_s
+    now = time.monotonic()
+    goals = []
+    for _ in range(30):  # 0.6 s of commands at 50 Hz, all of them 0.9 rad away
+        bank.command({'left_proximal': 0.9}, now)
+        flush(bank)
+        goals.append(goal_rad(bus))
+        now += CATCH_UP_STEP_S
+    steps = [b - a for a, b in zip([0.0] + goals, goals, strict=False)]
+    assert max(steps) <= rate * CATCH_UP_STEP_S + RAD_PER_TICK
+    assert goals[-1] == pytest.approx(30 * rate * CATCH_UP_STEP_S, abs=2 * RAD_PER_TICK)
+    assert bank.servos[0].catching_up
+    command(bank, {'left_proximal': 0.9})  # caught up: then commands pass as they are
+    assert not bank.servos[0].catching_up
+    bank.command({'left_proximal': 0.5}, time.monotonic())
+    flush(bank)
+    assert goal_rad(bus) == pytest.approx(0.5, abs=RAD_PER_TICK)
+
+
+def test_a_pause_in_the_commands_is_a_stop_caught_up_from_the_goal_in_force(rig):
+    bus, bank = rig
+    command(bank, {'left_proximal': 0.2})
+    now = time.monotonic() + 10.0  # commands come back after a pause (a stalled process)
+    bank.command({'left_proximal': 0.8}, now)
+    flush(bank)
+    assert goal_rad(bus) == pytest.approx(0.2 + bank.config.catch_up_rate_rad_s
+                                          * CATCH_UP_STEP_S, abs=RAD_PER_TICK)
+
+
+def test_after_a_hold_the_goal_catches_up_from_the_present_position(rig):
+    bus, bank = rig
+    command(bank, {'left_proximal': 0.0})
+    bus.servo(1).external_motion = True
+    bus.servo(1).set_present_position(2048 + 200)  # pushed away while the commands stopped
+    bank.read_state(time.monotonic())
+    bank.hold()
+    bank.command({'left_proximal': -0.4}, time.monotonic())
+    flush(bank)
+    step = bank.config.catch_up_rate_rad_s * CATCH_UP_STEP_S
+    assert goal_rad(bus) == pytest.approx(200 * RAD_PER_TICK / 2.0 - step, abs=RAD_PER_TICK)
+
+
+# --- a reset refuses while the fault lasts ----------------------------------------------------
+
+def overheat_until_given_up(bus, bank) -> None:
+    """Overheat servo 1 (it stays hot) until the bank gives up on it."""
+    bus.inject_fault(1, 'overheating')
+    until(bank, lambda: bank.servos[0].state == GIVEN_UP, what='given up')
+    assert not bus.servo(1).torque_enabled
+
+
+@pytest.mark.parametrize('torque_wanted', [True, False], ids=['active', 'inactive'])
+def test_a_reset_of_a_servo_still_too_hot_is_refused_saying_what_to_wait_for(rig,
+                                                                           torque_wanted):
+    bus, bank = rig
+    overheat_until_given_up(bus, bank)
+    if not torque_wanted:
+        bank.enable_torque(False)
+    reboots = bus.servo(1).reboots
+    with pytest.raises(ServoError, match=r'still faulted: temperature 9\d degC at or over its '
+                                         r'limit of 80 degC: wait until it has cooled below '
+                                         r'80 degC; not reset'):
+        bank.reset_servo('left_proximal', time.monotonic())
+    for _ in range(10):
+        bank.read_state(time.monotonic())
+    assert bank.servos[0].state == GIVEN_UP and not bus.servo(1).torque_enabled
+    assert bus.servo(1).reboots == reboots  # nothing rebooted it
+    assert 'cooled below 80 degC' in bank.servos[0].last_fault  # what the diagnostics say
+    bus.clear_fault(1, 'overheating')  # cooled down
+    bank.reset_servo('left_proximal', time.monotonic())
+    if torque_wanted:
+        until(bank, lambda: bank.servos[0].state == OK and bus.servo(1).torque_enabled,
+              what='re-armed')
+    else:
+        assert bank.servos[0].state == OK and not bus.servo(1).torque_enabled
+
+
+def test_a_reset_on_a_bad_supply_is_refused(rig):
+    bus, bank = rig
+    overheat_until_given_up(bus, bank)
+    bus.clear_fault(1, 'overheating')
+    bus.inject_fault(1, 'input_voltage')
+    with pytest.raises(ServoError, match=r'input voltage \d+\.\d V outside its limits .* wait '
+                                         r'until the supply is back within them'):
+        bank.reset_servo('left_proximal', time.monotonic())
+    assert bank.servos[0].state == GIVEN_UP and not bus.servo(1).torque_enabled
+
+
+def test_a_reset_as_the_port_goes_re_arms_nothing(tmp_path, protocol):
+    bus = Mx28BusEmulator(protocol=protocol, link=tmp_path / 'ttyMX28')
+    bus.start()
+    try:
+        bank = make_bank(bus)
+        bank.configure()
+        bank.enable_torque(True, time.monotonic())
+        overheat_until_given_up(bus, bank)
+        bus.clear_fault(1, 'overheating')  # a reset would succeed now, but the port goes
+        bus.disconnect()
+        with pytest.raises(PortLost):
+            bank.reset_servo('left_proximal', time.monotonic())
+        assert bank.servos[0].state == GIVEN_UP
+        bus.reconnect()
+        bank.reconnect(active=True)
+        for _ in range(20):
+            bank.read_state(time.monotonic())
+        assert bank.servos[0].state == GIVEN_UP and not bus.servo(1).torque_enabled
+        assert all(bus.servo(i).torque_enabled for i in (2, 3, 4))
+        bank.close()
+    finally:
+        bus.stop()
+
+
+def test_an_activation_leaves_a_servo_still_too_hot_given_up(rig):
+    bus, bank = rig
+    overheat_until_given_up(bus, bank)
+    bank.enable_torque(False)
+    reboots = bus.servo(1).reboots
+    assert bank.enable_torque(True, time.monotonic()) == ['left_proximal (id 1)']
+    for _ in range(10):
+        bank.read_state(time.monotonic())
+    assert bank.servos[0].state == GIVEN_UP and not bus.servo(1).torque_enabled
+    assert bus.servo(1).reboots == reboots
+    assert all(bus.servo(i).torque_enabled for i in (2, 3, 4))

@@ -197,6 +197,19 @@ def test_whole_numbers_are_accepted_for_float_keys():
     ({'recovery': {'reset_after': 0.0}}, 'recovery.reset_after'),
     ({'left_proximal': {'id': 253}}, 'left_proximal.id'),
     ({'left_proximal': {'min': 1.0, 'max': 1.0}}, 'left_proximal.min'),
+    # numbers the bank cannot live with, refused before anything uses them
+    ({'command_timeout': 1e308}, 'command_timeout'),
+    ({'command_timeout': 0.0}, 'command_timeout'),  # the command watchdog is always on
+    ({'catch_up_rate': 0.0}, 'catch_up_rate'),  # the catch-up after a stop too
+    ({'catch_up_rate': 1e308}, 'catch_up_rate'),
+    ({'profile_velocity': 1e308}, 'profile_velocity'),
+    ({'profile_acceleration': 1e308}, 'profile_acceleration'),
+    ({'latency_timer_ms': 1e308}, 'latency_timer_ms'),
+    ({'recovery': {'boot_timeout': 1e308}}, 'recovery.boot_timeout'),
+    ({'recovery': {'reset_after': 1e308}}, 'recovery.reset_after'),
+    ({'recovery': {'max_attempts': 10**9}}, 'recovery.max_attempts'),
+    ({'left_proximal': {'ratio': 1e-308}}, 'left_proximal.ratio'),
+    ({'left_proximal': {'ratio': -50.0}}, 'left_proximal.ratio'),
 ])
 def test_rules_between_keys_and_ranges_name_the_key(change, key):
     params = robot_file()

@@ -4,10 +4,18 @@ A lifecycle node (``rclpy.lifecycle.LifecycleNode``; drive it with the ``lifecyc
 services ``~/change_state`` and ``~/get_state``, or ``ros2 lifecycle set``):
 
 - configure: open ``port``, ping every servo, check the model number and firmware, apply the
-  settings (return delay, operating mode, limits, profile; EEPROM only with torque off);
+  settings (return delay, operating mode, limits, profile; EEPROM only with torque off), and
+  leave every servo with torque off;
 - activate: seed every goal at the present position, torque on, accept commands;
 - deactivate: torque off;
 - cleanup / shutdown / Ctrl-C / SIGTERM: torque off and close the port (``destroy_node``).
+
+Only an active bank ever turns torque on. A deactivate that cannot reach the bus (the port
+is gone) is still a deactivate: nothing is wanted any more, and the torque the servos kept is
+turned off when the port returns; an activation that fails (a servo refused, the port gone)
+leaves nothing wanted either. A ``ChangeState`` request for a transition the current state
+does not have (by id or by label) is answered ``success: false`` and changes nothing
+(:func:`spot_gripper_ros.lifecycle.refuse_invalid_transitions`).
 
 ``autostart`` (default false: the servos stay limp until something activates the node, the
 lifecycle convention for hardware) configures and activates at start, and keeps retrying
@@ -31,33 +39,41 @@ Topics:
   voltage, hardware-error bits, torque, timeouts, CRC errors, faults and recoveries; for the
   bank the port, connection, lifecycle state and the command watchdog.
 
-Safety: the command watchdog fires after ``command_timeout`` s without a command (armed by
-the first command after activation) and then holds the present position (``watchdog_action``
-``hold``) or turns torque off (``torque_off``; the next command turns it back on). A servo
-hardware error is recovered per ``recovery.*`` (see :mod:`spot_gripper.dynamixel.supervisor`);
-once the recoveries are used the servo is given up: torque off, ERROR on ``/diagnostics``,
-and it stays so (through reconnects and command-watchdog resumptions) until an operator
-re-arms it, with a fresh recovery budget: a deactivate/activate cycle (every servo), or the
-servo's reset service (below). A port that vanishes is reopened every ``reconnect_period`` s
-without restarting the node.
+Safety: the command watchdog (always on) fires after ``command_timeout`` s without a command
+(armed by the first command after activation) and then holds the present position
+(``watchdog_action`` ``hold``) or turns torque off (``torque_off``; the next command turns it
+back on). The bank never jumps: after every stop (activation, the watchdog's hold, a Bus
+Watchdog trip, a stall, a reconnect, a recovery, a reset) each goal starts at the servo's
+present position and moves towards the commands at most ``catch_up_rate`` until it has met
+them (:mod:`spot_gripper.dynamixel.bank`). A stall is a cycle more than :data:`STALL_CYCLES`
+periods after the last on the steady clock (the process stopped, the host starved): counted
+(``cycle_stalls``), logged, every goal set to the present position. A servo hardware error is
+recovered per ``recovery.*`` (:mod:`spot_gripper.dynamixel.supervisor`); once the recoveries
+are used the servo is given up: torque off, ERROR on ``/diagnostics``, until an operator
+re-arms it with a fresh budget (a deactivate/activate cycle, or its reset service below),
+through reconnects and command-watchdog resumptions. A port that vanishes is reopened every
+``reconnect_period`` s without restarting the node.
 
 Services: ``~/<joint>/reset`` (``std_srvs/srv/Trigger``, one per joint, e.g.
 ``/actuator_bank/left_proximal/reset``): operator reset of a servo given up (rebooted first if
 it has a latched hardware error; torque on if the bank is active). It answers
-``success: false`` with the reason for a servo that is not given up. A Trigger per servo,
-because the installed interface packages have no service that takes a servo's name.
+``success: false`` with the reason, changing nothing, for a servo that is not given up, one
+still faulted (read from the servo: temperature at or over its limit, the supply outside its
+voltage limits, an error that comes back with torque on; the answer says what to wait for),
+one that does not answer, and while the port is gone. A Trigger per servo, because the
+installed interface packages have no service that takes a servo's name.
 The cycle runs on a steady clock (hardware time, also under ``use_sim_time``); the bus is
 used from the executor's thread only.
 
 Parameters (``config/actuator_bank.yaml`` is the robot's file): every key, its default, range
 and meaning is in :data:`spot_gripper.dynamixel.bank_config.BANK_SCHEMA` (``--help`` lists
-them, ``ros2 param describe`` explains one); ``command_timeout`` and ``watchdog_action`` change
-at run time, the rest are read-only. An unknown key or a bad value fails at start-up naming it;
-a refused run-time set answers with the reason. Whether the bank is active is read from its
-lifecycle state, not kept in a flag of its own.
+them, ``ros2 param describe`` explains one); ``command_timeout``, ``watchdog_action`` and
+``catch_up_rate`` change at run time within their ranges, the rest are read-only. An unknown
+key or a bad value fails at start-up naming it; a refused run-time set answers with the
+reason. Whether the bank is active is read from its lifecycle state, not kept in a flag.
 """
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 import contextlib
 import functools
 import math
@@ -77,28 +93,18 @@ from spot_gripper.dynamixel.bank import ActuatorBank, BankConfig, BankError, Por
 from spot_gripper.dynamixel.bank_config import BANK_SCHEMA, validate_bank
 from spot_gripper.dynamixel.watchdog import CommandWatchdog
 from spot_gripper.stepping import RateGate
-from spot_gripper_ros.bank_diagnostics import bank_status, servo_status
+from spot_gripper_ros.bank_diagnostics import BankCounters, bank_status, log_events, servo_status
 from spot_gripper_ros.diagnostics import DiagnosticsTimer
+from spot_gripper_ros.lifecycle import logged_transition, refuse_invalid_transitions
 from spot_gripper_ros.messages import joint_positions, joint_state
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import COMMAND_TOPIC, SERVO_STATE_TOPIC
 
 NODE_NAME = 'actuator_bank'
-
-
-def _logged(name: str) -> Callable:
-    """Log an unexpected exception of a lifecycle callback (rclpy only maps it to ERROR)."""
-    def wrap(method: Callable) -> Callable:
-        @functools.wraps(method)
-        def run(self: 'ActuatorBankNode', state: LifecycleState) -> TransitionCallbackReturn:
-            try:
-                return method(self, state)
-            except Exception as error:
-                self.get_logger().error(f'{name} failed unexpectedly: {error!r}')
-                raise
-        return run
-    return wrap
+# A cycle this many periods after the last one is a stall (the process stopped, the host
+# starved): the goals are set to the present positions.
+STALL_CYCLES = 10
 
 
 class ActuatorBankNode(LifecycleNode):
@@ -112,6 +118,7 @@ class ActuatorBankNode(LifecycleNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        refuse_invalid_transitions(self)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         parameters = DeclaredParameters(self, BANK_SCHEMA, validate=validate_bank,
                                         apply=self._apply_parameters)
@@ -119,13 +126,9 @@ class ActuatorBankNode(LifecycleNode):
         self.bank: ActuatorBank | None = None
         self.watchdog = CommandWatchdog(self.config.command_timeout_s)
         self._watchdog_action = self.config.watchdog_action
+        self._catch_up_rate = self.config.catch_up_rate_rad_s
         self._watchdog_torque_off = False
-        self.commands = 0
-        self.dropped_inactive = 0
-        self.unknown_names = 0
-        self.invalid_positions = 0
-        self.bus_errors = 0
-        self.commands_refused = 0  # while more than one publisher is matched
+        self.counters = BankCounters()
         self._second_commander = False
         self._last_attempt = -math.inf
         self._last_configure_error = ''
@@ -139,6 +142,8 @@ class ActuatorBankNode(LifecycleNode):
         for joint in self.config.joints:
             self.create_service(Trigger, f'~/{joint.name}/reset',
                                 functools.partial(self._on_reset, joint.name))
+        self._stall_after_s = STALL_CYCLES / parameters['update_rate']
+        self._last_cycle = math.nan
         self.create_timer(1.0 / parameters['update_rate'], self._cycle, clock=self._steady)
         self._diagnostics = DiagnosticsTimer(self, parameters['diagnostics_period'],
                                              self._diagnostic_statuses, clock=self._steady)
@@ -155,32 +160,35 @@ class ActuatorBankNode(LifecycleNode):
         return self.get_parameter(name).value
 
     def _apply_parameters(self, changed: set[str], values: dict[str, Any]) -> None:
-        """Apply an accepted run-time set of ``command_timeout`` / ``watchdog_action``."""
+        """Apply an accepted run-time set of the keys that are not read-only."""
         if 'command_timeout' in changed:
             self.watchdog.timeout_s = values['command_timeout']
         if 'watchdog_action' in changed:
             self._watchdog_action = values['watchdog_action']
+        if 'catch_up_rate' in changed:
+            self._catch_up_rate = values['catch_up_rate']
+            if self.bank is not None:
+                self.bank.catch_up_rate_rad_s = self._catch_up_rate
 
     # --- lifecycle ----------------------------------------------------------------------
 
     @property
     def active(self) -> bool:
-        """True in the lifecycle state ``active``, read from the node's state machine.
+        """True in the state ``active`` (False in every transition), from the state machine.
 
-        False during every transition (activating, deactivating, cleaning up, shutting
-        down, error processing): commands are accepted only once activation has succeeded
-        and are refused from the start of a deactivation. rclpy's ``LifecycleNode`` has no
-        public accessor of its state; ``_state_machine`` is what its own services read.
+        rclpy's ``LifecycleNode`` has no public accessor; ``_state_machine`` is what its own
+        services read.
         """
         return self._state_machine.current_state[0] == State.PRIMARY_STATE_ACTIVE
 
     def _now(self) -> float:
         return self._steady.now().nanoseconds * 1e-9
 
-    @_logged('configure')
+    @logged_transition('configure')
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Open the port, check every servo and apply the settings."""
         bank = ActuatorBank(self.config)
+        bank.catch_up_rate_rad_s = self._catch_up_rate
         try:
             bank.open()
             lines = bank.configure()
@@ -199,42 +207,47 @@ class ActuatorBankNode(LifecycleNode):
         self._last_configure_error = ''
         return super().on_configure(state)
 
-    @_logged('activate')
+    @logged_transition('activate')
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Seed the goals at the present positions, torque on, accept commands."""
         if self.bank is None:  # activation only follows a successful configure
             self.get_logger().error('cannot activate: the bank is not configured')
             return TransitionCallbackReturn.FAILURE
         try:
-            self.bank.enable_torque(True, self._now())
-        except BankError as error:
+            left_off = self.bank.enable_torque(True, self._now())
+        except BankError as error:  # nothing is wanted now: torque off where it went on
             self.get_logger().error(f'cannot activate: {error}; torque off')
             self._torque_off_quietly()
             self._log_events(self.bank)
             return TransitionCallbackReturn.FAILURE
         self._log_events(self.bank)
+        if left_off:
+            self.get_logger().error(f'still faulted, left with torque off: '
+                                    f'{", ".join(left_off)}')
         self.watchdog.reset()
         self._watchdog_torque_off = False
         self._autostart_pending = False
         self.get_logger().info('active: torque on, accepting commands on ' + COMMAND_TOPIC)
         return super().on_activate(state)
 
-    @_logged('deactivate')
+    @logged_transition('deactivate')
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Stop accepting commands (the state is no longer active) and turn torque off."""
         self.watchdog.reset()
-        self._torque_off_quietly()
-        self.get_logger().info('inactive: torque off')
+        if self._torque_off_quietly():
+            self.get_logger().info('inactive: torque off')
+        else:
+            self.get_logger().warning('inactive: torque off once the port is back')
         return super().on_deactivate(state)
 
-    @_logged('cleanup')
+    @logged_transition('cleanup')
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Torque off and close the port."""
         self._autostart_pending = False
         self._release()
         return super().on_cleanup(state)
 
-    @_logged('shutdown')
+    @logged_transition('shutdown')
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Torque off and close the port."""
         self._autostart_pending = False
@@ -247,17 +260,24 @@ class ActuatorBankNode(LifecycleNode):
         self._release()
         return TransitionCallbackReturn.SUCCESS
 
-    def _torque_off_quietly(self) -> None:
-        if self.bank is None or not self.bank.connected:
-            return
+    def _torque_off_quietly(self) -> bool:
+        """Want no torque from here on, and turn it off; return False if the port is gone."""
+        if self.bank is None:
+            return True
+        reached = True
         try:
             unconfirmed = self.bank.enable_torque(False)
+        except PortLost:
+            reached = False
+            self.get_logger().error(f'torque off: the port {self.config.port} is lost; '
+                                    f'torque goes off when it returns')
         except BankError as error:
             self.get_logger().error(f'torque off failed: {error}')
         else:
             if unconfirmed:
                 self.get_logger().error(f'torque off not confirmed by {unconfirmed}')
         self._log_events(self.bank)
+        return reached
 
     def _release(self) -> None:
         if self.bank is not None:
@@ -283,6 +303,8 @@ class ActuatorBankNode(LifecycleNode):
 
     def _cycle(self) -> None:
         now = self._now()
+        stalled_s = now - self._last_cycle  # NaN at the first cycle
+        self._last_cycle = now
         retry_due = now - self._last_attempt >= self._value('reconnect_period')
         if self._autostart_pending and retry_due and not self.active:
             self._last_attempt = now
@@ -295,7 +317,7 @@ class ActuatorBankNode(LifecycleNode):
             if now - self._last_attempt >= self._value('reconnect_period'):
                 self._last_attempt = now
                 try:
-                    bank.reconnect()
+                    bank.reconnect(active=self.active)
                 except BankError as error:
                     self.get_logger().warning(f'bus still missing: {error}',
                                               throttle_duration_sec=10.0)
@@ -303,6 +325,8 @@ class ActuatorBankNode(LifecycleNode):
             return
         try:
             reading = bank.read_state(now)
+            if stalled_s > self._stall_after_s:
+                self._on_stall(stalled_s)
             if self.active:
                 if self._state_gate.due(round(now * 1e9)):
                     self._publish(self._state, joint_state(
@@ -314,9 +338,17 @@ class ActuatorBankNode(LifecycleNode):
         except PortLost:
             self._last_attempt = now
         except BankError as error:
-            self.bus_errors += 1
+            self.counters.bus_errors += 1
             self.get_logger().warning(f'bus cycle failed: {error}', throttle_duration_sec=5.0)
         self._log_events(bank)
+
+    def _on_stall(self, stalled_s: float) -> None:
+        """Count a late cycle (the process stopped, the host starved); hold where servos are."""
+        self.counters.cycle_stalls += 1
+        if self.active and self.bank is not None:
+            self.bank.hold()
+            self.get_logger().warning(f'the cycle stalled for {stalled_s:.2f} s: goals set to '
+                                      f'the present positions')
 
     def _autostart_once(self) -> None:
         if self.bank is None and self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -330,10 +362,9 @@ class ActuatorBankNode(LifecycleNode):
     def _second_commander_seen(self) -> bool:
         """Return whether more than one commander is matched; hold when one appears.
 
-        The bank drives the servos only while exactly one publisher is matched: two
-        controllers (or a mock suite on the lab network) would fight over the servos. On the
-        first sight of a second one every goal is set to the measured position, and commands
-        are refused until only one remains.
+        Two controllers (or a mock suite on the lab network) would fight over the servos: on
+        the first sight of a second one every goal is set to the measured position (a stop),
+        and commands are refused until only one remains.
         """
         count = self.command_publishers()
         if count > 1 and not self._second_commander:
@@ -362,14 +393,14 @@ class ActuatorBankNode(LifecycleNode):
 
     def _on_command(self, msg: JointState) -> None:
         if not self.active or self.bank is None:
-            self.dropped_inactive += 1
+            self.counters.commands_while_inactive += 1
             self.get_logger().warning('command ignored: the bank is not active',
                                       throttle_duration_sec=5.0)
             return
         now = self._now()
         try:
             if self._second_commander_seen():
-                self.commands_refused += 1
+                self.counters.commands_refused += 1
                 self.get_logger().error(
                     f'command refused: {self.command_publishers()} publishers on '
                     f'{COMMAND_TOPIC}; holding position until only one remains',
@@ -382,28 +413,28 @@ class ActuatorBankNode(LifecycleNode):
                     f' (left off: {", ".join(left_off)})' if left_off else ''))
             if self.watchdog.feed(now):
                 self.get_logger().info('commands again: watchdog cleared')
-            result = self.bank.command(joint_positions(msg))
+            result = self.bank.command(joint_positions(msg), now)
         except PortLost:
             return
         except BankError as error:
-            self.bus_errors += 1
+            self.counters.bus_errors += 1
             self.get_logger().warning(f'command failed: {error}', throttle_duration_sec=5.0)
             return
         finally:
             self._log_events(self.bank)
-        self.commands += 1
+        self.counters.commands += 1
         if result.unknown:
-            self.unknown_names += len(result.unknown)
+            self.counters.unknown_names += len(result.unknown)
             self.get_logger().warning(f'command names not in this bank ignored: '
                                       f'{list(result.unknown)}', throttle_duration_sec=5.0)
         if result.invalid:
-            self.invalid_positions += len(result.invalid)
+            self.counters.invalid_positions += len(result.invalid)
             self.get_logger().warning(f'non-finite command ignored for {list(result.invalid)}',
                                       throttle_duration_sec=5.0)
 
     def _on_reset(self, joint: str, request: Trigger.Request,
                   response: Trigger.Response) -> Trigger.Response:
-        """Operator reset of a servo given up: a fresh recovery budget, torque on if active."""
+        """Operator reset of a servo given up: a fresh budget, torque on if active; or why not."""
         if self.bank is None or not self.bank.connected:
             response.success = False
             response.message = f'{joint}: the bank is not configured or its port is lost'
@@ -437,31 +468,19 @@ class ActuatorBankNode(LifecycleNode):
                 publisher.publish(msg)
 
     def _log_events(self, bank: ActuatorBank | None) -> None:
-        if bank is None:
-            return
-        logger = self._safe_logger()
-        # rclpy ties a severity to each call site: one call per level
-        for event in bank.drain_events():
-            if event.level == 'error':
-                logger.error(event.message)
-            elif event.level == 'warn':
-                logger.warning(event.message)
-            else:
-                logger.info(event.message)
+        if bank is not None:
+            log_events(self._safe_logger(), bank.drain_events())
 
     # --- diagnostics --------------------------------------------------------------------
 
     def _diagnostic_statuses(self) -> list[DiagnosticStatus]:
         bank = self.bank
         lifecycle = 'active' if self.active else ('inactive' if bank else 'unconfigured')
-        counters = {'commands': self.commands, 'commands_while_inactive': self.dropped_inactive,
-                    'unknown_names': self.unknown_names,
-                    'invalid_positions': self.invalid_positions, 'bus_errors': self.bus_errors,
-                    'commands_refused': self.commands_refused}
         statuses = [bank_status(
             NODE_NAME, self.config, bank, lifecycle=lifecycle, autostart=self._autostart,
             configure_error=self._last_configure_error, publishers=self.command_publishers(),
-            watchdog=self.watchdog, watchdog_action=self._watchdog_action, counters=counters)]
+            watchdog=self.watchdog, watchdog_action=self._watchdog_action,
+            counters=self.counters)]
         if bank is not None:
             node = self.get_fully_qualified_name()
             statuses.extend(servo_status(NODE_NAME, self.config, servo,

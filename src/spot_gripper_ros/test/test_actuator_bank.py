@@ -40,6 +40,7 @@ TEST_SETTINGS = {
     'reconnect_period': 0.1,
     'bus_watchdog': 0.0,
     'update_rate': 100.0,
+    'catch_up_rate': 5.0,       # fast catch-ups after activation, where they are not tested
 }
 
 
@@ -342,7 +343,9 @@ def test_parameters_are_described_with_their_range(bus):
         assert (rate.floating_point_range[0].from_value,
                 rate.floating_point_range[0].to_value) == (0.0, 1000.0)
         assert port.read_only and 'serial device' in port.description
-        assert not timeout.read_only and timeout.floating_point_range[0].from_value == 0.0
+        assert not timeout.read_only
+        assert (timeout.floating_point_range[0].from_value,
+                timeout.floating_point_range[0].to_value) == (0.1, 10.0)
         assert (servo_id.integer_range[0].from_value,
                 servo_id.integer_range[0].to_value) == (0, 252)
     finally:
@@ -628,5 +631,89 @@ def test_a_second_commander_makes_the_bank_hold_until_it_is_gone(bus, probe, tmp
         second = 2048 + round(0.6 / RAD_PER_TICK)
         send_until(commander, joint_state(['left_proximal'], [0.6]),
                    lambda: bus.servo(1).goal_position == second, 5.0, 'commands resume')
+    finally:
+        node.close()
+
+
+@pytest.mark.parametrize('case', ['deactivated', 'activation failed'])
+def test_a_bank_that_is_not_active_never_turns_torque_on_when_its_port_returns(tmp_path, probe,
+                                                                              case):
+    """The port goes; a deactivate is answered, an activation refused; the port comes back."""
+    emulator = Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=2.0, link=tmp_path / 'ttyMX28')
+    emulator.start()
+    node = start(emulator)
+    try:
+        assert change(probe, Transition.TRANSITION_CONFIGURE)
+        if case == 'deactivated':
+            assert change(probe, Transition.TRANSITION_ACTIVATE)
+            assert all(torques(emulator))
+        emulator.disconnect()
+        wait_for(lambda: node.node.bank.port_losses == 1, 5.0, 'the port loss noticed')
+        if case == 'deactivated':
+            assert change(probe, Transition.TRANSITION_DEACTIVATE)  # a deactivate stays one
+        else:
+            assert not change(probe, Transition.TRANSITION_ACTIVATE)
+        assert lifecycle_state(probe) == State.PRIMARY_STATE_INACTIVE
+        emulator.reconnect()
+        wait_for(lambda: node.node.bank.reconnects == 1 and node.node.bank.connected, 10.0,
+                 'the port back')
+        reads = node.node.bank.state_reads
+        seen_on = []
+        wait_for(lambda: seen_on.append(any(torques(emulator))) or
+                 node.node.bank.state_reads > reads + 50, 10.0, '50 cycles after the return')
+        assert not any(seen_on), f'torque on in {sum(seen_on)} of {len(seen_on)} samples'
+        assert lifecycle_state(probe) == State.PRIMARY_STATE_INACTIVE
+    finally:
+        node.close()
+        emulator.stop()
+
+
+def reset(probe, joint: str) -> Trigger.Response:
+    client = probe.node.create_client(Trigger, f'/actuator_bank/{joint}/reset')
+    return probe.call(client, Trigger.Request())
+
+
+@pytest.mark.parametrize('protocol', [2.0, 1.0], ids=['protocol2', 'protocol1'])
+def test_a_reset_of_a_servo_still_too_hot_is_refused_until_it_has_cooled(probe, protocol):
+    with Mx28BusEmulator(protocol=protocol) as bus:
+        node = start(bus, protocol_version=protocol, autostart=True,
+                     **{'recovery.action': 'torque_off'})
+        try:
+            wait_for(lambda: all(torques(bus)), 5.0, 'autostart: torque on')
+            bus.inject_fault(1, 'overheating')  # it stays over its limit for about 11 s
+            servo = node.node.bank.servos[0]
+            wait_for(lambda: servo.state == 'given_up', 5.0, 'left_proximal given up')
+            reboots = bus.servo(1).reboots
+            for _ in range(3):
+                answer = reset(probe, 'left_proximal')
+                assert not answer.success, answer.message
+                assert 'still faulted: temperature' in answer.message, answer.message
+                assert 'wait until it has cooled below 80 degC' in answer.message
+            reads = node.node.bank.state_reads
+            wait_for(lambda: node.node.bank.state_reads > reads + 20, 5.0, '20 cycles')
+            assert servo.state == 'given_up' and not bus.servo(1).torque_enabled
+            assert bus.servo(1).reboots == reboots  # refused: nothing rebooted it
+            bus.clear_fault(1, 'overheating')  # cooled down
+            answer = reset(probe, 'left_proximal')
+            assert answer.success, answer.message
+            wait_for(lambda: all(torques(bus)) and servo.state == 'ok', 5.0, 're-armed')
+        finally:
+            node.close()
+
+
+def test_run_time_sets_are_bounded_to_what_the_bank_can_live_with(bus, probe):
+    node = start(bus)
+    try:
+        for name, value, bound in [('command_timeout', 1e308, '10'),
+                                   ('command_timeout', 0.0, '0.1'),
+                                   ('catch_up_rate', 0.0, '0.05'),
+                                   ('catch_up_rate', 1e308, '5')]:
+            result = node.node.set_parameters([Parameter(name, value=value)])[0]
+            assert not result.successful, (name, value)  # the range, in rclpy's words
+            assert name in result.reason and bound in result.reason, result.reason
+        assert node.node.watchdog.timeout_s == 0.5
+        assert node.node.set_parameters([Parameter('catch_up_rate', value=2.5)])[0].successful
+        assert change(probe, Transition.TRANSITION_CONFIGURE)  # a bank built after the set
+        assert node.node.bank.catch_up_rate_rad_s == 2.5
     finally:
         node.close()

@@ -17,12 +17,29 @@ over the layers that do the work:
 The bank's own work: :meth:`~ActuatorBank.open` / :meth:`~ActuatorBank.configure` (ping
 every id, check the model number, 30 for the MX(2.0) firmware and 29 for the legacy one,
 report the firmware, and write the settings; EEPROM only where it differs, and only with
-torque off); :meth:`~ActuatorBank.enable_torque` (goals seeded at the present position,
-then torque on; off is a broadcast write followed by a confirmed write per servo);
+torque off; a servo found with torque on while none is wanted is turned off);
+:meth:`~ActuatorBank.enable_torque` (goals seeded at the present position, then torque on;
+off is a broadcast write followed by a confirmed write per servo);
 :meth:`~ActuatorBank.command` (joint-equivalent radians -> clamped goal ticks -> one sync
 write); :meth:`~ActuatorBank.read_state` (one state read per cycle, NaN for a servo that
 does not answer, then supervision); :meth:`~ActuatorBank.reconnect` after a
-:class:`PortLost` (torque back on every servo that was driven, never on one given up).
+:class:`PortLost` (torque back on every servo that was driven, only for an active bank, never
+on one given up).
+
+What the software wants follows the node's lifecycle: :attr:`~ActuatorBank.torque_wanted`
+is set by an activation that succeeds and cleared by a deactivation, a failed activation, a
+command-watchdog torque off and a close, whether or not the bus could be reached; only a
+bank that wants torque ever turns it on.
+
+The bank never jumps. After every stop, each servo's goal is seeded at its present position
+(:meth:`~spot_gripper.dynamixel.status.ServoStatus.seed_goal`: activation, a reconnect, a
+recovery, a Bus Watchdog cleared, an operator's reset, the command watchdog's or a second
+commander's hold, a stall of the node's cycle) and then moves towards the commands at most
+``catch_up_rate`` (joint-equivalent rad/s), in steps of at most :data:`CATCH_UP_STEP_S` of
+that rate per command, until it meets them; then commands pass as they are (the controller
+limits their rate). A servo whose goal has not been commanded for more than
+:data:`STOP_GAP_S` (the commands or the bank stalled) catches up again from the goal in force,
+so no command queued behind a stall becomes a jump.
 
 Time is an argument (``now``, seconds on a monotonic clock); the driver never sleeps. The
 node calls the bank from its executor thread only.
@@ -42,6 +59,7 @@ from spot_gripper.dynamixel.bank_config import (
     JointConfig,
 )
 from spot_gripper.dynamixel.codec import STATE_LAYOUT2, codec_for
+from spot_gripper.dynamixel.control_table import RAD_PER_TICK
 from spot_gripper.dynamixel.port import BusPort
 from spot_gripper.dynamixel.recovery import UNTIL_RESET, ServoRecovery
 from spot_gripper.dynamixel.status import BankState, CommandResult, Event, ServoStatus
@@ -65,12 +83,18 @@ from spot_gripper.dynamixel.transaction import (
 )
 
 __all__ = [
-    'BAUD_RATES', 'BUS_SILENCE', 'GIVEN_UP', 'OK', 'OPERATING_MODE_NAMES', 'PING_ATTEMPTS',
-    'RECOVERING', 'STATE_LAYOUT2', 'TRANSACTION_ATTEMPTS', 'UNTIL_RESET', 'ActuatorBank',
-    'BankConfig', 'BankError', 'BankState', 'BusError', 'CommandResult', 'Event',
-    'JointConfig', 'PortLost', 'RecoveryPolicy', 'ServoError', 'ServoStatus', 'ServoSupervisor',
-    'wire_safe_goal',
+    'BAUD_RATES', 'BUS_SILENCE', 'CATCH_UP_STEP_S', 'GIVEN_UP', 'OK', 'OPERATING_MODE_NAMES',
+    'PING_ATTEMPTS', 'RECOVERING', 'STATE_LAYOUT2', 'STOP_GAP_S', 'TRANSACTION_ATTEMPTS',
+    'UNTIL_RESET', 'ActuatorBank', 'BankConfig', 'BankError', 'BankState', 'BusError',
+    'CommandResult', 'Event', 'JointConfig', 'PortLost', 'RecoveryPolicy', 'ServoError',
+    'ServoStatus', 'ServoSupervisor', 'wire_safe_goal',
 ]
+
+# A catching-up goal moves at most catch_up_rate x this per command (a command at 50 Hz, about
+# the servos' own 30 ms response): a command after a longer gap moves no further.
+CATCH_UP_STEP_S = 0.02
+# A servo goal not commanded for longer than this has stopped: it catches up again.
+STOP_GAP_S = 0.1
 
 
 class ActuatorBank:
@@ -100,6 +124,7 @@ class ActuatorBank:
                                    transmission=j.transmission) for j in config.joints]
         self._by_joint = {s.joint: s for s in self.servos}
         self.torque_wanted = False
+        self.catch_up_rate_rad_s = config.catch_up_rate_rad_s  # a run-time set changes it
         self.events: list[Event] = []
         self.sync_writes = 0
         self.state_reads = 0
@@ -156,7 +181,18 @@ class ActuatorBank:
                 self._setup(servo)
                 lines.append(f'{servo.label}: MX-28 model {servo.model_number}, '
                              f'firmware {servo.firmware}, Protocol {self.protocol}')
+            if not self.torque_wanted:
+                self._torque_off_where_on()
             return lines
+
+    def _torque_off_where_on(self) -> None:
+        """Turn off every servo found with torque on (none is wanted: a bank left inactive)."""
+        for servo in self.servos:
+            if self.bus.read(servo, 'torque_enable'):
+                self._event('warn', f'{servo.label}: torque found on with none wanted; '
+                                    f'torque off')
+                self.bus.write(servo, 'torque_enable', 0)
+            servo.torque_enabled = False
 
     def _identify(self, servo: ServoStatus) -> None:
         model = self.bus.model_number(servo)
@@ -199,19 +235,30 @@ class ActuatorBank:
 
         On: every servo gets a fresh recovery budget and is re-armed (goal seeded at the
         present position, then torque on), a servo given up included; one with a latched
-        hardware error is rebooted first (2.0) and re-armed once it answers. Raises
-        :class:`ServoError` if a servo refuses. To turn torque back on without re-arming what
-        was given up (after a command-watchdog torque off), use :meth:`resume_torque`.
-        Off: a broadcast write, then a confirmed write per servo; returns the servos that did
-        not confirm (never raises for a servo; :class:`PortLost` if the port is gone).
+        hardware error is rebooted first (2.0) and re-armed once it answers; one whose fault
+        lasts (still too hot, a bad supply) is left given up with torque off and the reason.
+        Returns the servos so left. Raises :class:`ServoError` if a servo refuses, and
+        :class:`PortLost` if the port is gone; either way nothing is wanted afterwards (the
+        caller turns torque off). To turn torque back on without re-arming what was given up
+        (after a command-watchdog torque off), use :meth:`resume_torque`.
+        Off: nothing is wanted from here on, then a broadcast write and a confirmed write per
+        servo; returns the servos that did not confirm (never raises for a servo). With the
+        port gone it raises :class:`PortLost`: torque goes off when the port returns
+        (:meth:`configure` turns off what it finds on while none is wanted).
         """
         with self._lock:
             if on:
                 self.torque_wanted = True
-                for servo in self.servos:
-                    self.recovery.operator_rearm(servo, -math.inf if now is None else now,
-                                                 'at activation')
-                return []
+                left_off = []
+                try:
+                    for servo in self.servos:
+                        if self.recovery.operator_rearm(
+                                servo, -math.inf if now is None else now, 'at activation'):
+                            left_off.append(servo.label)
+                except BankError:
+                    self.torque_wanted = False
+                    raise
+                return left_off
             self.torque_wanted = False
             self.bus.broadcast_write('torque_enable', 0)
             unconfirmed = []
@@ -231,7 +278,8 @@ class ActuatorBank:
         Not an operator action: a servo given up stays torque-off, a recovery under way
         continues, and no recovery budget changes. A driven servo found with a latched
         hardware error is left for supervision (the next :meth:`read_state` counts the fault
-        against its budget). Used after a command-watchdog torque off and after a reconnect.
+        against its budget). Used, for an active bank only, after a command-watchdog torque
+        off and after a reconnect.
         """
         with self._lock:
             self.torque_wanted = True
@@ -246,10 +294,14 @@ class ActuatorBank:
     def reset_servo(self, joint: str, now: float) -> str:
         """Operator reset of a servo given up: a fresh budget, and re-armed if torque is wanted.
 
-        A latched hardware error (2.0) is rebooted first; supervision re-arms the servo once
-        it answers, and a fault that persists is handled by the policy with the new budget.
-        Returns what was done. Raises :class:`ServoError` for an unknown joint or a servo
-        that is not given up, :class:`PortLost` if the port is gone.
+        The servo's fault conditions are read from it first: while one lasts (temperature at
+        or over its limit, the supply outside the voltage limits, an error that comes back
+        with torque on) the reset is refused, saying which and what to wait for, and the
+        servo stays given up with torque off. A latched hardware error (2.0) is rebooted
+        first; supervision re-arms the servo once it answers. Returns what was done. Raises
+        :class:`ServoError` for an unknown joint, a servo that is not given up, one still
+        faulted or one that does not answer, :class:`PortLost` if the port is gone; a reset
+        that raises changes nothing.
         """
         with self._lock:
             servo = self._by_joint.get(joint)
@@ -260,11 +312,19 @@ class ActuatorBank:
                 raise ServoError(f'{servo.label} is not given up (state {servo.state}): '
                                  f'nothing to reset')
             if not self.torque_wanted:
+                lasting = self.recovery.lasting_fault(servo)
+                if lasting:
+                    servo.health.still_faulted(lasting)
+                    raise ServoError(f'{servo.label} is still faulted: {lasting}; not reset, '
+                                     f'torque stays off')
                 servo.health.operator_reset(now)
                 self._event('info', f'{servo.label}: reset by the operator; torque on '
                                     f'at the next activation')
                 return 'reset; the bank is inactive: torque on at activation'
-            self.recovery.operator_rearm(servo, now, 'at its reset')
+            lasting = self.recovery.operator_rearm(servo, now, 'at its reset')
+            if lasting:
+                raise ServoError(f'{servo.label} is still faulted: {lasting}; not reset, '
+                                 f'torque stays off')
             self._event('info', f'{servo.label}: reset by the operator')
             if servo.state == RECOVERING:
                 return 'reset; rebooting it, torque on once it answers'
@@ -272,13 +332,16 @@ class ActuatorBank:
 
     # --- commands ----------------------------------------------------------------------
 
-    def command(self, positions: Mapping[str, float]) -> CommandResult:
+    def command(self, positions: Mapping[str, float], now: float) -> CommandResult:
         """Set goals from joint-equivalent angles (rad) and send one sync write for all.
 
-        Joints not in ``positions`` keep their goal; unknown names and non-finite values are
-        ignored (and reported in the result). Servos being recovered or left failed get no
-        goal. Nothing is sent while torque is off.
+        ``now`` is the steady time (s). Each goal is clamped to the joint's range; a servo
+        catching up after a stop moves at most ``catch_up_rate`` towards it (see the module
+        docstring). Joints not in ``positions`` keep their goal; unknown names and non-finite
+        values are ignored (and reported in the result). Servos being recovered or left
+        failed get no goal; nothing changes and nothing is sent while torque is not wanted.
         """
+        driving = self.torque_wanted and self.bus.connected
         saturated, unknown, invalid = [], [], []
         for name, angle in positions.items():
             servo = self._by_joint.get(name)
@@ -292,15 +355,38 @@ class ActuatorBank:
             if clipped:
                 servo.saturated_commands += 1
                 saturated.append(name)
-            servo.goal_ticks = ticks
-        written = self._send_goals()
+            if driving and servo.state == OK and servo.goal_ticks is not None:
+                servo.goal_ticks = self._towards(servo, ticks, now)
+        written = self._send_goals() if driving else 0
         return CommandResult(written, tuple(saturated), tuple(unknown), tuple(invalid))
 
+    def _towards(self, servo: ServoStatus, target: int, now: float) -> int:
+        """Return the next goal of ``servo`` for a commanded ``target`` (ticks) at ``now``."""
+        last, servo.goal_set_s = servo.goal_set_s, now
+        if last is not None and now - last > STOP_GAP_S:
+            servo.catching_up = True  # no goal for a while: start again from the one in force
+        if not servo.catching_up:
+            servo.goal_exact = float(target)
+            return target
+        step_s = CATCH_UP_STEP_S if last is None else min(max(now - last, 0.0), CATCH_UP_STEP_S)
+        ticks_per_rad = abs(servo.require_transmission().ratio) / RAD_PER_TICK
+        step = self.catch_up_rate_rad_s * ticks_per_rad * step_s
+        gap = target - servo.goal_exact
+        if abs(gap) <= step:
+            servo.catching_up = False
+            servo.goal_exact = float(target)
+            return target
+        servo.goal_exact += math.copysign(step, gap)
+        return int(round(servo.goal_exact))
+
     def hold(self) -> int:
-        """Set every goal to the last measured position and send it (the watchdog's hold)."""
+        """Seed every goal at the last measured position and send it (a stop: watchdog, stall).
+
+        From there the goals catch up with the commands at ``catch_up_rate``.
+        """
         for servo in self.servos:
             if math.isfinite(servo.position_ticks):
-                servo.goal_ticks = servo.require_transmission().clamp_ticks(servo.position_ticks)
+                servo.seed_goal(servo.require_transmission().clamp_ticks(servo.position_ticks))
         return self._send_goals()
 
     def _send_goals(self) -> int:
@@ -364,14 +450,18 @@ class ActuatorBank:
 
     # --- reconnecting ------------------------------------------------------------------
 
-    def reconnect(self) -> list[str]:
-        """Reopen the port and check the servos again; torque back on if it was wanted.
+    def reconnect(self, active: bool) -> list[str]:
+        """Reopen the port and check the servos again; torque back on if it is wanted.
 
-        Not an operator action (see :meth:`resume_torque`): a servo given up stays torque-off
-        and no recovery budget is restored. Raises :class:`BusError` / :class:`ServoError`
-        while the bus is not back.
+        ``active``: whether the node is in its active state; only an active bank that still
+        wants torque turns it back on (a bank that is not active wants none from here on, and
+        :meth:`configure` turns off whatever it finds on). Not an operator action (see
+        :meth:`resume_torque`): a servo given up stays torque-off and no recovery budget is
+        restored. Raises :class:`BusError` / :class:`ServoError` while the bus is not back.
         """
         with self._lock:
+            if not active:
+                self.torque_wanted = False
             wanted = self.torque_wanted
             self.open()
             try:

@@ -4,9 +4,16 @@
 the defaults live), range or choices, meaning and whether it may change at run time;
 :func:`validate_bank` holds the rules that are not a range (an even return delay, what
 Protocol 1.0 cannot do, the baud rates of each protocol, a Bus Watchdog long enough for
-``update_rate``, the joints' ids and limits). :meth:`BankConfig.from_parameters` checks a
-parameter set with both and builds the joints; every error is a
+``update_rate``, the joints' ids, ratios and limits). :meth:`BankConfig.from_parameters`
+checks a parameter set with both and builds the joints; every error is a
 :class:`~spot_gripper.config.ConfigError` that names the key.
+
+Every number has a range the bank can live with, the read-only ones included (a servo speed
+no faster than the MX-28's velocity limit, a latency timer the adapters have, a reboot that
+times out within seconds, a transmission ratio between 0.1 and 10): a value out of range is
+refused with the reason at start-up, and a run-time set (``command_timeout``,
+``watchdog_action``, ``catch_up_rate``) is refused the same way. The command watchdog and the
+catch-up after a stop cannot be switched off.
 """
 
 from collections.abc import Mapping, Sequence
@@ -31,6 +38,13 @@ OPERATING_MODE_NAMES = ('position', 'extended_position')
 _LONGEST_BUS_WATCHDOG_S = ct.BUS_WATCHDOG_MAX_UNITS * ct.BUS_WATCHDOG_UNIT_S
 # The Bus Watchdog must span this many cycles of update_rate, or it trips between them.
 BUS_WATCHDOG_MIN_CYCLES = 3
+# The MX-28(2.0)'s factory Velocity Limit (230 x 0.229 rpm, about 5.5 rad/s): a Profile
+# Velocity above it is refused by the servo (and is no limit on the legacy firmware).
+VELOCITY_LIMIT_RAD_S = ct.velocity_to_rad_s(230, ct.PROTOCOL_2)
+# Profile Acceleration's largest value (32767 x 214.577 rev/min^2, about 12 000 rad/s^2).
+ACCELERATION_LIMIT_RAD_S2 = 32767 * ct.ACCELERATION_RPM2_PER_UNIT * 2.0 * math.pi / 3600.0
+# |ratio| outside this is a typo, not a winch: ticks would be coarse or rad/s absurd.
+RATIO_RANGE = (0.1, 10.0)
 
 
 def _fixed(kind: Any, default: Any, description: str, **limits: Any) -> ParamSpec:
@@ -38,9 +52,10 @@ def _fixed(kind: Any, default: Any, description: str, **limits: Any) -> ParamSpe
     return ParamSpec(kind, default, description, read_only=True, **limits)
 
 
-#: The ``actuator_bank`` node's parameters. ``command_timeout`` and ``watchdog_action`` may
-#: change at run time; the rest are read-only. Per joint named in ``joints``: ``<joint>.id``
-#: (required), ``.ratio``, ``.zero``, ``.min``, ``.max``.
+#: The ``actuator_bank`` node's parameters. ``command_timeout``, ``watchdog_action`` and
+#: ``catch_up_rate`` may change at run time (within their ranges); the rest are read-only.
+#: Per joint named in ``joints``: ``<joint>.id`` (required), ``.ratio``, ``.zero``, ``.min``,
+#: ``.max``.
 BANK_SCHEMA = NodeSchema('actuator_bank', {
     'port': _fixed(str, None, 'serial device of the servo bus (e.g. /dev/ttyUSB0 or a udev '
                    'symlink)'),
@@ -54,32 +69,43 @@ BANK_SCHEMA = NodeSchema('actuator_bank', {
                              '(2.0 only, multi-turn)', choices=OPERATING_MODE_NAMES),
     'return_delay_us': _fixed(int, 0, 'servo Return Delay Time, us (even)', minimum=0,
                               maximum=508),
-    'profile_velocity': _fixed(float, 0.0, 'servo speed limit, servo rad/s (0 = none)',
-                               minimum=0.0),
+    'profile_velocity': _fixed(float, 0.0, 'servo speed limit, servo rad/s (0 = none; at most '
+                               'the factory Velocity Limit)', minimum=0.0,
+                               maximum=round(VELOCITY_LIMIT_RAD_S, 2)),
     'profile_acceleration': _fixed(float, 0.0, 'servo acceleration limit, servo rad/s^2 '
-                                   '(0 = none; 2.0 only)', minimum=0.0),
+                                   '(0 = none; 2.0 only)', minimum=0.0,
+                                   maximum=round(ACCELERATION_LIMIT_RAD_S2)),
     'bus_watchdog': _fixed(float, 0.0, 'servo Bus Watchdog, s (20 ms steps, at least '
                            f'{BUS_WATCHDOG_MIN_CYCLES} cycles of update_rate; 0 = off; '
                            'Protocol 2.0 only, 1.0 has none): armed with torque, a silent bus '
                            '(the node killed, the adapter unplugged) stops the motors',
                            minimum=0.0, maximum=_LONGEST_BUS_WATCHDOG_S),
     'latency_timer_ms': _fixed(float, 16.0, 'USB adapter latency timer, ms (sizes reply '
-                               'timeouts; 1 with the udev rule)', minimum=0.0),
+                               'timeouts; 1 with the udev rule; an FTDI adapter takes 1..255)',
+                               minimum=0.0, maximum=255.0),
     'shutdown_on_overload': _fixed(bool, True, 'keep overload in the servos\' Shutdown '
                                    'conditions (false lets a sustained grasp keep torque)'),
     'command_timeout': ParamSpec(float, 0.5, 'command watchdog: allowed silence on '
-                                 'actuator_bank/command, s (0 = off)', minimum=0.0),
+                                 'actuator_bank/command, s (always on)', minimum=0.1,
+                                 maximum=10.0),
     'watchdog_action': ParamSpec(str, 'hold', 'what the command watchdog does',
                                  choices=WATCHDOG_ACTIONS),
+    'catch_up_rate': ParamSpec(float, 1.0, 'after a stop (activation, a watchdog hold or '
+                               'trip, a stall, a reconnect, a recovery, a reset) a servo\'s '
+                               'goal starts at its present position and moves towards the '
+                               'commands at most this fast until it has caught up with them, '
+                               'joint-equivalent rad/s', minimum=0.05, maximum=5.0),
     'recovery.action': _fixed(str, RecoveryPolicy.action, 'after a servo hardware error: '
                               'reboot (recover) or torque_off', choices=RECOVERY_ACTIONS),
     'recovery.max_attempts': _fixed(int, RecoveryPolicy.max_attempts, 'recoveries allowed per '
-                                    'servo within recovery.reset_after', minimum=0),
+                                    'servo within recovery.reset_after', minimum=0,
+                                    maximum=100),
     'recovery.reset_after': _fixed(float, RecoveryPolicy.reset_after_s, 'healthy time after '
                                    'which the recovery count restarts, s', minimum=0.0,
-                                   min_open=True),
+                                   min_open=True, maximum=3600.0),
     'recovery.boot_timeout': _fixed(float, RecoveryPolicy.boot_timeout_s, 'how long a rebooted '
-                                    'servo may stay silent, s', minimum=0.0, min_open=True),
+                                    'servo may stay silent, s', minimum=0.0, min_open=True,
+                                    maximum=10.0),
     # the node's own
     'update_rate': _fixed(float, 100.0, 'state read / watchdog cycle rate, Hz', minimum=1.0,
                           maximum=1000.0),
@@ -94,14 +120,15 @@ BANK_SCHEMA = NodeSchema('actuator_bank', {
 }, per_joint={
     'id': _fixed(int, None, 'servo id on the bus', minimum=0, maximum=ct.MAX_ID),
     'ratio': _fixed(float, 1.0, 'servo rad per joint-equivalent rad (sign = winding '
-                    'direction)'),
+                    f'direction; {RATIO_RANGE[0]:g} <= |ratio| <= {RATIO_RANGE[1]:g})'),
     'zero': _fixed(int, 2048, 'servo ticks at command 0'),
     'min': _fixed(float, -math.pi / 2, 'lowest command, joint-equivalent rad'),
     'max': _fixed(float, math.pi / 2, 'highest command, joint-equivalent rad'),
 })
 
 # parameter key -> BankConfig field, where the two differ
-_FIELDS = {'bus_watchdog': 'bus_watchdog_s', 'command_timeout': 'command_timeout_s'}
+_FIELDS = {'bus_watchdog': 'bus_watchdog_s', 'command_timeout': 'command_timeout_s',
+           'catch_up_rate': 'catch_up_rate_rad_s'}
 # keys of the schema that are not BankConfig fields
 _NOT_FIELDS = ('joints', 'update_rate', 'state_rate', 'diagnostics_period', 'autostart',
                'reconnect_period')
@@ -133,6 +160,7 @@ class BankConfig:
     shutdown_on_overload: bool
     command_timeout_s: float
     watchdog_action: str
+    catch_up_rate_rad_s: float
     recovery: RecoveryPolicy
 
     @classmethod
@@ -225,6 +253,9 @@ def _joints(values: Mapping[str, Any]) -> tuple[JointConfig, ...]:
         if servo_id in ids:
             raise ConfigError(f"'{joint}.id' = {servo_id} is already used by {ids[servo_id]!r}")
         ids[servo_id] = joint
+        if not RATIO_RANGE[0] <= abs(own['ratio']) <= RATIO_RANGE[1]:
+            raise ConfigError(f"'{joint}.ratio' = {own['ratio']!r}: its size must be within "
+                              f'{RATIO_RANGE} (servo rad per joint-equivalent rad)')
         if not own['min'] < own['max']:
             raise ConfigError(f"'{joint}.min' ({own['min']!r}) must be below '{joint}.max' "
                               f"({own['max']!r})")

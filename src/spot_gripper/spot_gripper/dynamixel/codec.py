@@ -57,6 +57,7 @@ class Codec:
     protocol: float
     recovers_by_reboot: bool
     block_address: int
+    voltage_register: str  # the present input voltage, 0.1 V units
 
     def __init__(self, config: BankConfig) -> None:
         self.config = config
@@ -84,6 +85,30 @@ class Codec:
     def hardware_fault(self, servo: ServoStatus) -> str:
         """Return the hardware fault of an answering servo in words ('' if none)."""
         raise NotImplementedError
+
+    def fault_conditions(self, bus: ServoBus, servo: ServoStatus) -> list[str]:
+        """Read the conditions that keep a servo faulted now; each says what to wait for.
+
+        An MX-28 that shut down stays faulted while its cause lasts (the e-Manual: an
+        overheated servo until it has cooled below its Temperature Limit; a supply outside
+        the voltage limits until it is back within them), whatever a reboot or a restored
+        Torque Limit clears. Read from the servo itself, not the last state read. Raises
+        :class:`~.transaction.ServoError` if the servo does not answer (and
+        :class:`~.transaction.PortLost` if the port is gone).
+        """
+        problems = []
+        temperature = bus.read(servo, 'present_temperature')
+        limit = bus.read(servo, 'temperature_limit')
+        if temperature >= limit:
+            problems.append(f'temperature {temperature} degC at or over its limit of {limit} '
+                            f'degC: wait until it has cooled below {limit} degC')
+        volts = bus.read(servo, self.voltage_register) * ct.VOLT_PER_UNIT
+        low = bus.read(servo, 'min_voltage_limit') * ct.VOLT_PER_UNIT
+        high = bus.read(servo, 'max_voltage_limit') * ct.VOLT_PER_UNIT
+        if not low <= volts <= high:
+            problems.append(f'input voltage {volts:.1f} V outside its limits {low:.1f}..'
+                            f'{high:.1f} V: wait until the supply is back within them')
+        return problems
 
     # --- set-up ------------------------------------------------------------------------
 
@@ -151,6 +176,7 @@ class Protocol2Codec(Codec):
     protocol = ct.PROTOCOL_2
     recovers_by_reboot = True
     block_address = ct.INDIRECT_DATA_START
+    voltage_register = 'present_input_voltage'
 
     def __init__(self, config: BankConfig) -> None:
         super().__init__(config)
@@ -227,6 +253,7 @@ class Protocol1Codec(Codec):
     protocol = ct.PROTOCOL_1
     recovers_by_reboot = False
     block_address = ct.PROTOCOL1_TABLE[STATE_REGISTERS1[0]].address
+    voltage_register = 'present_voltage'
 
     def refused(self, error: int) -> bool:  # noqa: D102 - see Codec
         return bool(error & ~ct.PROTOCOL1_HARDWARE_MASK & 0x7F)

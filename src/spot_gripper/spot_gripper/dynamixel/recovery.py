@@ -10,10 +10,14 @@ which holds the rules:
   with torque off until an operator resets it;
 - a servo given up and found with torque on is turned off again;
 - a tripped Bus Watchdog is reported and cleared with the goal at the present position; it
-  spends no recovery budget.
+  spends no recovery budget and is not a recovery (reported as a trip cleared).
 
-Arming (:meth:`~ServoRecovery.arm`: Bus Watchdog, goal at the present position, torque on) and
-the operator's re-arm live here too, as recoveries end in them.
+Arming (:meth:`~ServoRecovery.arm`: Bus Watchdog, goal seeded at the present position so the
+commands are caught up with at the bank's catch-up rate, torque on) and the operator's re-arm
+live here too, as recoveries end in them. An operator's re-arm first reads the servo's own
+fault conditions (:meth:`~spot_gripper.dynamixel.codec.Codec.fault_conditions`): a servo that
+is still faulted is left given up with torque off and the reason, and nothing changes if the
+bus fails on the way.
 """
 
 from collections.abc import Callable
@@ -52,20 +56,45 @@ class ServoRecovery:
         goal = wire_safe_goal(servo.require_transmission().clamp_ticks(present),
                               self.codec.table['goal_position'].size)
         self.bus.write(servo, 'goal_position', goal)
-        servo.goal_ticks = goal
+        servo.seed_goal(goal)
         self.codec.restore_torque_limit(self.bus, servo)
         self.bus.write(servo, 'torque_enable', 1)
         servo.torque_enabled = True
 
-    def operator_rearm(self, servo: ServoStatus, now: float, when: str) -> None:
-        """Give a fresh budget, then torque on (a latched error cleared by REBOOT: reboot)."""
+    def lasting_fault(self, servo: ServoStatus) -> str:
+        """Return the servo's fault conditions that last, in words ('' if none)."""
+        return '; '.join(self.codec.fault_conditions(self.bus, servo))
+
+    def operator_rearm(self, servo: ServoStatus, now: float, when: str) -> str:
+        """Re-arm a servo for an operator: a fresh budget, torque on; return '' or the refusal.
+
+        A servo whose fault lasts (too hot, a bad supply, an error that a restored Torque
+        Limit does not clear) is left given up with torque off, and why is returned. A latched
+        error that REBOOT clears (2.0) is rebooted; supervision re-arms the servo once it
+        answers. The budget is renewed only once the bus work has succeeded: a bus error
+        (:class:`ServoError`, :class:`~.transaction.PortLost`) leaves the servo as it was.
+        """
+        lasting = self.lasting_fault(servo)
+        if lasting:
+            return self._still_faulted(servo, lasting, when)
         if self.codec.recovers_by_reboot and self.codec.shut_down(self.bus, servo):
-            self._report('warn', f'{servo.label}: hardware error {when}; rebooting it')
-            servo.health.operator_reset(now, reboot=True)
             self.bus.reboot(servo)  # supervision re-arms it once it answers
-            return
-        servo.health.operator_reset(now)
+            servo.health.operator_reset(now, reboot=True)
+            self._report('warn', f'{servo.label}: hardware error {when}; rebooting it')
+            return ''
         self.arm(servo)
+        if self.codec.shut_down(self.bus, servo):  # the error came back at once
+            fault = self.codec.hardware_fault(servo) or 'a hardware error'
+            return self._still_faulted(servo, f'{fault} still set with torque on: wait for '
+                                              f'its cause to clear', when)
+        servo.health.operator_reset(now)
+        return ''
+
+    def _still_faulted(self, servo: ServoStatus, lasting: str, when: str) -> str:
+        servo.health.still_faulted(lasting)
+        self._leave_safe(servo, f'{servo.label}: still faulted {when} ({lasting}); left with '
+                                f'torque off ({UNTIL_RESET})')
+        return lasting
 
     # --- supervision -------------------------------------------------------------------
 
@@ -87,11 +116,13 @@ class ServoRecovery:
             return
         if fault == BUS_SILENCE:
             health.bus_silence(now)
-            self._report('warn', f'{servo.label}: bus watchdog tripped (no packet for '
-                                 f'{self.codec.config.bus_watchdog_s:g} s: the driver stalled '
+            self._report('warn', f'{servo.label}: bus watchdog tripped (trip '
+                                 f'{health.bus_watchdog_trips}: no packet for '
+                                 f'{self.codec.config.bus_watchdog_s:g} s, the driver stalled '
                                  f'or the bus dropped out); clearing it, goal at the present '
                                  f'position')
-            self._restore_or_report(servo, torque_wanted, 'clearing the bus watchdog failed')
+            self._restore_or_report(servo, torque_wanted, 'clearing the bus watchdog failed',
+                                    trip=True)
             return
         if not health.fault(fault, now):
             self._leave_safe(servo, f'{servo.label}: {fault}; left with torque off '
@@ -125,14 +156,22 @@ class ServoRecovery:
         if not self._restore_or_report(servo, torque_wanted, 'restore after reboot failed'):
             servo.health.recovery_failed()
 
-    def _restore(self, servo: ServoStatus, torque_wanted: bool) -> None:
-        """Put the settings back, re-seed the goal at the present position, torque on."""
+    def _restore(self, servo: ServoStatus, torque_wanted: bool, trip: bool = False) -> None:
+        """Put the settings back, re-seed the goal at the present position, torque on.
+
+        ``trip``: clearing a tripped Bus Watchdog, which is not a recovery (none is counted).
+        """
         self.codec.setup_ram(self.bus, servo, remap=self.codec.needs_remap(self.bus, servo))
         servo.bus_watchdog_tripped = False
         if torque_wanted:
             self.arm(servo)
+        held = 'holding at the present position' if torque_wanted else 'torque off'
+        if trip:
+            self._report('info', f'{servo.label}: bus watchdog cleared (trip '
+                                 f'{servo.bus_watchdog_trips}); {held}')
+            return
         servo.health.recovered()
-        self._report('info', f'{servo.label}: recovered (recovery {servo.recoveries})')
+        self._report('info', f'{servo.label}: recovered (recovery {servo.recoveries}); {held}')
 
     def _leave_safe(self, servo: ServoStatus, message: str) -> None:
         """Torque off a servo the supervisor has given up, and report it."""
@@ -140,10 +179,11 @@ class ServoRecovery:
         servo.torque_enabled = False
         self._report('error', message)
 
-    def _restore_or_report(self, servo: ServoStatus, torque_wanted: bool, failed: str) -> bool:
+    def _restore_or_report(self, servo: ServoStatus, torque_wanted: bool, failed: str,
+                           trip: bool = False) -> bool:
         """Restore; a servo refusing it is reported as ``failed`` (the next cycle sees it)."""
         try:
-            self._restore(servo, torque_wanted)
+            self._restore(servo, torque_wanted, trip)
         except ServoError as error:
             self._report('warn', f'{servo.label}: {failed}: {error}')
             return False

@@ -48,7 +48,10 @@ class ServoStatus:
     temperature_c: float = math.nan
     hardware_error: int = 0
     torque_enabled: bool = False
-    goal_ticks: int | None = None
+    goal_ticks: int | None = None  # the goal in force (sent while torque is wanted)
+    goal_exact: float = math.nan  # the same, unrounded: where a catch-up has got to
+    catching_up: bool = False  # after a stop, until the goal has met the commands
+    goal_set_s: float | None = None  # steady time of the last commanded goal; None: seeded
     answered: bool = False
     timeouts: int = 0
     crc_errors: int = 0
@@ -98,6 +101,16 @@ class ServoStatus:
     def last_fault(self) -> str:
         """The last fault, in words."""
         return self.health.last_fault
+
+    def seed_goal(self, ticks: int) -> None:
+        """Set the goal in force after a stop (``ticks``: the present position).
+
+        The goal then catches up with the commands at the bank's catch-up rate.
+        """
+        self.goal_ticks = ticks
+        self.goal_exact = float(ticks)
+        self.catching_up = True
+        self.goal_set_s = None
 
     def error_names(self, protocol: float) -> list[str]:
         """Return the names of the hardware-error bits last read."""

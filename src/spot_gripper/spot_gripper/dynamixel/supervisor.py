@@ -18,7 +18,8 @@ recovery is allowed. The rules live here and nowhere else:
   command stream does (a port that drops and returns, commands after a command-watchdog
   torque off, healthy reads) leaves this state or restores the budget: only
   :meth:`ServoSupervisor.operator_reset` does (the node's per-servo reset service, or a
-  lifecycle activation).
+  lifecycle activation), and only once the servo's own fault conditions have gone (a servo
+  still too hot or on a bad supply stays ``GIVEN_UP``: :meth:`ServoSupervisor.still_faulted`).
 
 Time is an argument (seconds on a monotonic clock); nothing here touches the bus.
 """
@@ -128,10 +129,21 @@ class ServoSupervisor:
         return True
 
     def bus_silence(self, now: float) -> None:
-        """Record a tripped Bus Watchdog: counted and reported, no budget spent."""
+        """Record a tripped Bus Watchdog: counted and reported, no budget spent, no recovery."""
         self.faults += 1
         self.bus_watchdog_trips += 1
         self.last_fault = BUS_SILENCE
+
+    def still_faulted(self, description: str) -> None:
+        """Record that an operator's re-arm found the fault lasting: ``GIVEN_UP``, no budget.
+
+        ``description`` (the condition and what to wait for) becomes the last fault, which
+        the diagnostics show; a servo already given up is not counted again.
+        """
+        if self.state != GIVEN_UP:
+            self.faults += 1
+        self.last_fault = description
+        self._give_up('its fault lasts')
 
     def begin_recovery(self, now: float) -> None:
         """Record that a recovery that takes time (a reboot) has started."""
