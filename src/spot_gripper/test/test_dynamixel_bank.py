@@ -565,6 +565,10 @@ def test_after_activation_a_far_command_is_caught_up_with_at_the_catch_up_rate(r
     bus, bank = rig
     rate = bank.config.catch_up_rate_rad_s
     now = time.monotonic()
+    held = bus.goal_positions()
+    bank.command({}, now)  # a command with no names moves nothing
+    flush(bank)
+    assert bus.goal_positions() == held
     goals = []
     for _ in range(30):  # 0.6 s of commands at 50 Hz, all of them 0.9 rad away
         bank.command({'left_proximal': 0.9}, now)

@@ -12,8 +12,8 @@ services ``~/change_state`` and ``~/get_state``, or ``ros2 lifecycle set``):
 
 Only an active bank ever turns torque on. A deactivate that cannot reach the bus (the port
 is gone) is still a deactivate: nothing is wanted any more, and the torque the servos kept is
-turned off when the port returns; an activation that fails (a servo refused, the port gone)
-leaves nothing wanted either. A ``ChangeState`` request for a transition the current state
+turned off when the port returns (a cleanup is refused until then, so the bank stays to do
+it); an activation that fails (a servo refused, the port gone) leaves nothing wanted either. A ``ChangeState`` request for a transition the current state
 does not have (by id or by label) is answered ``success: false`` and changes nothing
 (:func:`spot_gripper_ros.lifecycle.refuse_invalid_transitions`).
 
@@ -60,10 +60,9 @@ it has a latched hardware error; torque on if the bank is active). It answers
 ``success: false`` with the reason, changing nothing, for a servo that is not given up, one
 still faulted (read from the servo: temperature at or over its limit, the supply outside its
 voltage limits, an error that comes back with torque on; the answer says what to wait for),
-one that does not answer, and while the port is gone. A Trigger per servo, because the
-installed interface packages have no service that takes a servo's name.
-The cycle runs on a steady clock (hardware time, also under ``use_sim_time``); the bus is
-used from the executor's thread only.
+one that does not answer, and while the port is gone (a Trigger per servo: no installed
+interface takes a servo's name). The cycle runs on a steady clock (hardware time, also under
+``use_sim_time``); the bus is used from the executor's thread only.
 
 Parameters (``config/actuator_bank.yaml`` is the robot's file): every key, its default, range
 and meaning is in :data:`spot_gripper.dynamixel.bank_config.BANK_SCHEMA` (``--help`` lists
@@ -142,6 +141,7 @@ class ActuatorBankNode(LifecycleNode):
         for joint in self.config.joints:
             self.create_service(Trigger, f'~/{joint.name}/reset',
                                 functools.partial(self._on_reset, joint.name))
+        self._reconnect_period = parameters['reconnect_period']
         self._stall_after_s = STALL_CYCLES / parameters['update_rate']
         self._last_cycle = math.nan
         self.create_timer(1.0 / parameters['update_rate'], self._cycle, clock=self._steady)
@@ -155,9 +155,6 @@ class ActuatorBankNode(LifecycleNode):
                else 'unconfigured: configure and activate through the lifecycle services'))
 
     # --- parameters ---------------------------------------------------------------------
-
-    def _value(self, name: str) -> Any:
-        return self.get_parameter(name).value
 
     def _apply_parameters(self, changed: set[str], values: dict[str, Any]) -> None:
         """Apply an accepted run-time set of the keys that are not read-only."""
@@ -174,11 +171,7 @@ class ActuatorBankNode(LifecycleNode):
 
     @property
     def active(self) -> bool:
-        """True in the state ``active`` (False in every transition), from the state machine.
-
-        rclpy's ``LifecycleNode`` has no public accessor; ``_state_machine`` is what its own
-        services read.
-        """
+        """True in the state ``active`` (not in transitions), as rclpy's own services read it."""
         return self._state_machine.current_state[0] == State.PRIMARY_STATE_ACTIVE
 
     def _now(self) -> float:
@@ -222,8 +215,7 @@ class ActuatorBankNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self._log_events(self.bank)
         if left_off:
-            self.get_logger().error(f'still faulted, left with torque off: '
-                                    f'{", ".join(left_off)}')
+            self.get_logger().error(f'still faulted, torque left off: {", ".join(left_off)}')
         self.watchdog.reset()
         self._watchdog_torque_off = False
         self._autostart_pending = False
@@ -242,7 +234,11 @@ class ActuatorBankNode(LifecycleNode):
 
     @logged_transition('cleanup')
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Torque off and close the port."""
+        """Torque off and close the port; refused while a torque off waits for the port."""
+        if self.bank is not None and self.bank.torque_off_pending and not self.bank.connected:
+            self.get_logger().error('cleanup refused: the port went before torque off reached '
+                                    'the servos; inactive, it goes off when the port returns')
+            return TransitionCallbackReturn.FAILURE
         self._autostart_pending = False
         self._release()
         return super().on_cleanup(state)
@@ -305,16 +301,17 @@ class ActuatorBankNode(LifecycleNode):
         now = self._now()
         stalled_s = now - self._last_cycle  # NaN at the first cycle
         self._last_cycle = now
-        retry_due = now - self._last_attempt >= self._value('reconnect_period')
+        retry_due = now - self._last_attempt >= self._reconnect_period
         if self._autostart_pending and retry_due and not self.active:
             self._last_attempt = now
             with self._unless_shutting_down():
                 self._autostart_once()
+            self._last_cycle = self._now()  # a configure takes its time: not a stall
         if self.bank is None:
             return
         bank = self.bank
         if not bank.connected:
-            if now - self._last_attempt >= self._value('reconnect_period'):
+            if now - self._last_attempt >= self._reconnect_period:
                 self._last_attempt = now
                 try:
                     bank.reconnect(active=self.active)
@@ -322,6 +319,7 @@ class ActuatorBankNode(LifecycleNode):
                     self.get_logger().warning(f'bus still missing: {error}',
                                               throttle_duration_sec=10.0)
                 self._log_events(bank)
+                self._last_cycle = self._now()
             return
         try:
             reading = bank.read_state(now)

@@ -651,6 +651,8 @@ def test_a_bank_that_is_not_active_never_turns_torque_on_when_its_port_returns(t
         wait_for(lambda: node.node.bank.port_losses == 1, 5.0, 'the port loss noticed')
         if case == 'deactivated':
             assert change(probe, Transition.TRANSITION_DEACTIVATE)  # a deactivate stays one
+            # the servos it could not reach keep their torque: the bank stays to see to them
+            assert not change(probe, Transition.TRANSITION_CLEANUP)
         else:
             assert not change(probe, Transition.TRANSITION_ACTIVATE)
         assert lifecycle_state(probe) == State.PRIMARY_STATE_INACTIVE
@@ -663,6 +665,7 @@ def test_a_bank_that_is_not_active_never_turns_torque_on_when_its_port_returns(t
                  node.node.bank.state_reads > reads + 50, 10.0, '50 cycles after the return')
         assert not any(seen_on), f'torque on in {sum(seen_on)} of {len(seen_on)} samples'
         assert lifecycle_state(probe) == State.PRIMARY_STATE_INACTIVE
+        assert change(probe, Transition.TRANSITION_CLEANUP)
     finally:
         node.close()
         emulator.stop()

@@ -124,6 +124,7 @@ class ActuatorBank:
                                    transmission=j.transmission) for j in config.joints]
         self._by_joint = {s.joint: s for s in self.servos}
         self.torque_wanted = False
+        self.torque_off_pending = False  # a torque off has not reached every servo yet
         self.catch_up_rate_rad_s = config.catch_up_rate_rad_s  # a run-time set changes it
         self.events: list[Event] = []
         self.sync_writes = 0
@@ -193,6 +194,7 @@ class ActuatorBank:
                                     f'torque off')
                 self.bus.write(servo, 'torque_enable', 0)
             servo.torque_enabled = False
+        self.torque_off_pending = False
 
     def _identify(self, servo: ServoStatus) -> None:
         model = self.bus.model_number(servo)
@@ -243,8 +245,8 @@ class ActuatorBank:
         (after a command-watchdog torque off), use :meth:`resume_torque`.
         Off: nothing is wanted from here on, then a broadcast write and a confirmed write per
         servo; returns the servos that did not confirm (never raises for a servo). With the
-        port gone it raises :class:`PortLost`: torque goes off when the port returns
-        (:meth:`configure` turns off what it finds on while none is wanted).
+        port gone it raises :class:`PortLost`: :attr:`torque_off_pending` stays True until the
+        port returns and :meth:`configure` turns off what it finds on (none is wanted).
         """
         with self._lock:
             if on:
@@ -258,8 +260,10 @@ class ActuatorBank:
                 except BankError:
                     self.torque_wanted = False
                     raise
+                self.torque_off_pending = False
                 return left_off
             self.torque_wanted = False
+            self.torque_off_pending = True
             self.bus.broadcast_write('torque_enable', 0)
             unconfirmed = []
             for servo in self.servos:
@@ -270,6 +274,7 @@ class ActuatorBank:
                     servo.torque_enabled = False
             if unconfirmed:
                 self._event('error', f'torque off not confirmed by {", ".join(unconfirmed)}')
+            self.torque_off_pending = bool(unconfirmed)
             return unconfirmed
 
     def resume_torque(self) -> list[str]:
