@@ -5,9 +5,10 @@ Three measurements, each against the real ``actuator_bank`` process and dynamixe
 1. ``closed-loop``: the devices mock (``mock_mode: devices``: the mock's plant behind an
    emulated MX-28 bus and PhaseSpace stream, the real bridge and bank) with the shipped PID
    and the tuned presets, hold maneuver with the controller switched on at ``--start`` s;
-   prints each law's peak servo speed (joint-equivalent rad/s, from the bank's own
-   ``actuator_bank/state`` positions and stamps) over the run: what the bank's
-   ``goal_rate_max`` must leave alone.
+   prints each law's peak command and servo speeds (joint-equivalent rad/s: the commands by
+   their capture stamps, the servo from the bank's own ``actuator_bank/state`` over 60 ms),
+   the joint's lowest angle and RMS error after the switch-on, and how often the bank saw its
+   own cycle stall (each a stop it caught up from at ``catch_up_rate``).
 2. ``freeze``: the bank alone on an emulated bus (the robot's file, Bus Watchdog 0.1 s), a
    commander ramping ``left_proximal`` at 0.6 rad/s from where the servo holds; the bank is
    frozen with SIGSTOP for 3 s, then SIGCONT. Prints how far the first goal after SIGCONT is
@@ -116,7 +117,7 @@ def closed_loop(start_s: float) -> None:
     print('command: actuator_bank/command between consecutive commands (capture stamps); '
           'servo: actuator_bank/state over 60 ms; joint: joint_states after the switch-on')
     print(f'{"law":18} {"command peak":>12} {"p99":>6} {"servo peak":>10} {"p99":>6} '
-          f'{"joint lowest":>12} {"RMS error":>9}')
+          f'{"joint lowest":>12} {"RMS error":>9} {"bank stalls":>11}')
     for name, path in PRESETS.items():
         with tempfile.TemporaryDirectory() as folder, Probe() as probe:
             states = probe.subscribe('actuator_bank/state', JointState, QOS)
@@ -128,6 +129,8 @@ def closed_loop(start_s: float) -> None:
                 wait_for(suite.maneuver_done, start_s + 120.0, 'the maneuver to end')
             finally:
                 suite.stop()
+            bank = next(p for p in suite.processes if p.name == 'actuator_bank')
+            stalls = bank.output().count('the cycle stalled')
         command = peak_and_p99([v for _, v in speeds(joint_series(commands))])
         servo = peak_and_p99([v for _, v in speeds(joint_series(states), 0.06)])
         reference = joint_series(references)
@@ -138,7 +141,7 @@ def closed_loop(start_s: float) -> None:
         rms = math.degrees(math.sqrt(sum(e * e for e in errors) / len(errors))) \
             if errors else math.nan
         print(f'{name:18} {command[0]:8.3f} r/s {command[1]:6.3f} {servo[0]:6.3f} r/s '
-              f'{servo[1]:6.3f} {lowest:8.1f} deg {rms:5.2f} deg')
+              f'{servo[1]:6.3f} {lowest:8.1f} deg {rms:5.2f} deg {stalls:11d}')
     print(f'load average after {load()}')
 
 

@@ -13,8 +13,8 @@
     latency_timer_ms: 1.0       # with the udev rule; 16.0 without it
     return_delay_us: 0          # servo Return Delay Time (factory 500 us)
     operating_mode: position
-    profile_velocity: 0.0       # servo rad/s, 0 = no profile (fastest response)
-    profile_acceleration: 0.0
+    profile_velocity: 0.0       # servo rad/s, 0 = no profile (fastest response); at most 5.52
+    profile_acceleration: 0.0   # servo rad/s^2, 0 = none (2.0 only)
     bus_watchdog: 0.1           # s, the servos' own Bus Watchdog (register 98, 20 ms steps,
                                 # 0.02..2.54; 0 = off): armed when torque goes on, it stops
                                 # every servo by itself once no packet has reached it this long
@@ -33,9 +33,9 @@
                                 # node, a reconnect, a recovery, a reset) each servo's goal
                                 # starts at its present position and moves towards the commands
                                 # at most this fast until it meets them; then commands pass as
-                                # they are. Undisturbed closed loops on the devices mock move
-                                # the servo at up to 0.7 rad/s with the shipped PID (see
-                                # bench/bank_slew.py)
+                                # they are (undisturbed closed loops on the devices mock drive
+                                # the servo at up to about 0.8 rad/s with the shipped PID and
+                                # 4 rad/s with the tuned presets: bench/bank_slew.py)
     update_rate: 100.0          # Hz: state read + watchdog
     state_rate: 50.0            # Hz: most actuator_bank/state messages per second (the state
                                 # is read every cycle; 0 = publish every cycle)
