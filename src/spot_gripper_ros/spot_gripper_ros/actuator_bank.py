@@ -13,8 +13,9 @@ services ``~/change_state`` and ``~/get_state``, or ``ros2 lifecycle set``):
 Only an active bank ever turns torque on. A deactivate that cannot reach the bus (the port
 is gone) is still a deactivate: nothing is wanted any more, and the torque the servos kept is
 turned off when the port returns (a cleanup is refused until then, so the bank stays to do
-it); an activation that fails (a servo refused, the port gone) leaves nothing wanted either. A ``ChangeState`` request for a transition the current state
-does not have (by id or by label) is answered ``success: false`` and changes nothing
+it); an activation that fails (a servo refused, the port gone) leaves nothing wanted either.
+A ``ChangeState`` request for a transition the current state does not have (by id or by
+label) is answered ``success: false`` and changes nothing
 (:func:`spot_gripper_ros.lifecycle.refuse_invalid_transitions`).
 
 ``autostart`` (default false: the servos stay limp until something activates the node, the
