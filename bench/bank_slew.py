@@ -20,6 +20,7 @@ Three measurements, each against the real ``actuator_bank`` process and dynamixe
    is the controller's part).
 
     python bench/bank_slew.py [--part closed-loop freeze closed-loop-freeze] [--start S]
+                              [--catch-up-rate RATE ...]
 
 The load average is printed with each part: a loaded machine delays frames and commands.
 """
@@ -96,9 +97,12 @@ def peak_and_p99(values: list[float]) -> tuple[float, float]:
     return ordered[-1], ordered[int(0.99 * (len(ordered) - 1))]
 
 
-def devices_suite(controller_file: str, start_s: float, duration_s: float,
-                  log_dir: Path) -> Bringup:
-    """Return the devices mock with ``controller_file`` and a hold maneuver, not started."""
+def devices_suite(controller_file: str, start_s: float, duration_s: float, log_dir: Path,
+                  catch_up_rate: float | None = None) -> Bringup:
+    """Return the devices mock with ``controller_file`` and a hold maneuver, not started.
+
+    ``catch_up_rate`` overrides the bank's (None: the robot's file).
+    """
     nodes = bringup_nodes('pid', 'straight', 'hold', use_mock_hardware=True, time_mode='real',
                           mock_mode='devices', devices_link=str(log_dir / 'mx28'),
                           devices_udp_port=free_udp_port())
@@ -107,24 +111,30 @@ def devices_suite(controller_file: str, start_s: float, duration_s: float,
             node.params_files = [config_path(controller_file)]
         if node.executable == 'maneuver':
             node.parameters.update({'start_s': start_s, 'duration_s': duration_s})
+        if node.executable == 'actuator_bank' and catch_up_rate is not None:
+            node.parameters['catch_up_rate'] = catch_up_rate
     return Bringup(nodes, log_dir=log_dir)
 
 
-def closed_loop(start_s: float) -> None:
-    """Part 1: the speeds of undisturbed closed loops, and how the joint follows."""
+def closed_loop(start_s: float, rates: list[float | None]) -> None:
+    """Part 1: the speeds of undisturbed closed loops, and how the joint follows.
+
+    Each law runs once per bank ``catch_up_rate`` of ``rates`` (None: the robot's file), one
+    after the other, so that the machine's load moves them alike.
+    """
     print(f'closed loop on the devices mock, hold maneuver, controller on at {start_s:g} s '
           f'(load average before {load()})')
     print('command: actuator_bank/command between consecutive commands (capture stamps); '
           'servo: actuator_bank/state over 60 ms; joint: joint_states after the switch-on')
-    print(f'{"law":18} {"command peak":>12} {"p99":>6} {"servo peak":>10} {"p99":>6} '
-          f'{"joint lowest":>12} {"RMS error":>9} {"bank stalls":>11}')
-    for name, path in PRESETS.items():
+    print(f'{"law":18} {"catch-up":>8} {"command peak":>12} {"p99":>6} {"servo peak":>10} '
+          f'{"p99":>6} {"joint lowest":>12} {"RMS error":>9} {"bank stalls":>11}')
+    for (name, path), rate in ((preset, rate) for preset in PRESETS.items() for rate in rates):
         with tempfile.TemporaryDirectory() as folder, Probe() as probe:
             states = probe.subscribe('actuator_bank/state', JointState, QOS)
             commands = probe.subscribe('actuator_bank/command', JointState, QOS)
             joints = probe.subscribe('joint_states', JointState, QOS)
             references = probe.subscribe('gripper/reference', JointState, QOS)
-            suite = devices_suite(path, start_s, start_s + 12.0, Path(folder)).start()
+            suite = devices_suite(path, start_s, start_s + 12.0, Path(folder), rate).start()
             try:
                 wait_for(suite.maneuver_done, start_s + 120.0, 'the maneuver to end')
             finally:
@@ -140,8 +150,9 @@ def closed_loop(start_s: float) -> None:
         lowest = math.degrees(min((p for _, p in after), default=math.nan))
         rms = math.degrees(math.sqrt(sum(e * e for e in errors) / len(errors))) \
             if errors else math.nan
-        print(f'{name:18} {command[0]:8.3f} r/s {command[1]:6.3f} {servo[0]:6.3f} r/s '
-              f'{servo[1]:6.3f} {lowest:8.1f} deg {rms:5.2f} deg {stalls:11d}')
+        shown = 'file' if rate is None else f'{rate:g}'
+        print(f'{name:18} {shown:>8} {command[0]:8.3f} r/s {command[1]:6.3f} {servo[0]:6.3f} '
+              f'r/s {servo[1]:6.3f} {lowest:8.1f} deg {rms:5.2f} deg {stalls:11d}')
     print(f'load average after {load()}')
 
 
@@ -242,9 +253,12 @@ def main() -> None:
                         choices=['closed-loop', 'freeze', 'closed-loop-freeze'])
     parser.add_argument('--start', type=float, default=6.0,
                         help='when the maneuver switches the controller on, s')
+    parser.add_argument('--catch-up-rate', type=float, nargs='+', default=[None],
+                        help='closed-loop: the bank catch_up_rate values to run each law with '
+                             '(default: the robot file\'s)')
     args = parser.parse_args()
     if 'closed-loop' in args.part:
-        closed_loop(args.start)
+        closed_loop(args.start, args.catch_up_rate)
     if 'freeze' in args.part:
         freeze()
     if 'closed-loop-freeze' in args.part:
