@@ -20,7 +20,8 @@ label) is answered ``success: false`` and changes nothing
 
 ``autostart`` (default false: the servos stay limp until something activates the node, the
 lifecycle convention for hardware) configures and activates at start, and keeps retrying
-every ``reconnect_period`` s while the port or the servos are missing; launchers set it true.
+every ``reconnect_period`` s while the port or the servos are missing (a port lost on the way
+is reopened before the next activation); launchers set it true.
 
 Topics:
 
@@ -303,7 +304,8 @@ class ActuatorBankNode(LifecycleNode):
         stalled_s = now - self._last_cycle  # NaN at the first cycle
         self._last_cycle = now
         retry_due = now - self._last_attempt >= self._reconnect_period
-        if self._autostart_pending and retry_due and not self.active:
+        port_back = self.bank is None or self.bank.connected  # else: reconnect first, below
+        if self._autostart_pending and retry_due and port_back and not self.active:
             self._last_attempt = now
             with self._unless_shutting_down():
                 self._autostart_once()
@@ -347,7 +349,7 @@ class ActuatorBankNode(LifecycleNode):
         if self.active and self.bank is not None:
             self.bank.hold()
             self.get_logger().warning(f'the cycle stalled for {stalled_s:.2f} s: goals set to '
-                                      f'the present positions')
+                                      f'the present positions', throttle_duration_sec=1.0)
 
     def _autostart_once(self) -> None:
         if self.bank is None and self.trigger_configure() != TransitionCallbackReturn.SUCCESS:

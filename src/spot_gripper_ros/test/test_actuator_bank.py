@@ -18,11 +18,13 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
+from spot_gripper.dynamixel.bank import PortLost
 from spot_gripper.dynamixel.control_table import RAD_PER_TICK
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
 from spot_gripper.dynamixel.port import BusPort
@@ -720,3 +722,34 @@ def test_run_time_sets_are_bounded_to_what_the_bank_can_live_with(bus, probe):
         assert node.node.bank.catch_up_rate_rad_s == 2.5
     finally:
         node.close()
+
+
+def test_an_autostart_whose_activation_lost_the_port_reconnects_then_activates(tmp_path):
+    """The port goes between the autostart's configure and its activation (a USB glitch).
+
+    The node is not spun: the test runs its cycle, so the order of events is the test's.
+    """
+    emulator = Mx28BusEmulator(ids=[1, 2, 3, 4], protocol=2.0, link=tmp_path / 'ttyMX28')
+    emulator.start()
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = ActuatorBankNode(context=context, parameter_overrides=[
+            Parameter(name, value=value) for name, value in
+            robot_parameters(port=emulator.path, autostart=True).items()])
+        assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        emulator.disconnect()
+        with pytest.raises(PortLost):  # the cycle's read finds the port gone
+            node.bank.read_state(time.monotonic())
+        emulator.reconnect()
+
+        def cycled_until_active():
+            node._cycle()
+            return node.active
+        wait_for(cycled_until_active, 10.0, 'reconnected, then activated by the autostart')
+        assert node.bank.reconnects == 1 and all(torques(emulator))
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        emulator.stop()
+    assert not any(torques(emulator))

@@ -9,6 +9,7 @@ the bank's state does not have.
 import signal
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 import pytest
@@ -79,6 +80,7 @@ def test_after_a_freeze_the_goal_starts_where_the_servo_is_and_catches_up_at_the
         servo = bus.servo(1)
         try:
             with Probe() as probe:
+                diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
                 wait_for(lambda: all(torques(bus)) or not bank.running, 20.0, 'torque on')
                 assert bank.running, bank.output()
                 ramp = Ramp(probe.publisher('actuator_bank/command', JointState,
@@ -88,6 +90,7 @@ def test_after_a_freeze_the_goal_starts_where_the_servo_is_and_catches_up_at_the
                          abs((servo.goal_position - 2048) * to_rad - ramp.value) < 0.02,
                          10.0, 'the goal following the ramp')
                 trace = servo.trace_motion()
+                stalls = int(bus_values(diagnostics).get('cycle_stalls', 0))
                 bank.send_signal(signal.SIGSTOP)
                 wait_for(lambda: ramp.step() - (servo.present_position - 2048) * to_rad > 0.5
                          and (protocol == 1.0 or servo.watchdog_tripped), 10.0,
@@ -99,6 +102,8 @@ def test_after_a_freeze_the_goal_starts_where_the_servo_is_and_catches_up_at_the
                 target = 2048 + ramp.value / to_rad
                 wait_for(lambda: ramp.step() and abs(servo.goal_position - target) <= 1.0,
                          10.0, 'the goal caught up with the commands')
+                wait_for(lambda: int(bus_values(diagnostics).get('cycle_stalls', 0)) > stalls,
+                         5.0, 'the stall counted on /diagnostics')
         finally:
             bank.send_signal(signal.SIGCONT)
             assert bank.stop() == 0, bank.output()
@@ -113,9 +118,17 @@ def test_after_a_freeze_the_goal_starts_where_the_servo_is_and_catches_up_at_the
           f'(catch_up_rate {rate} rad/s), the goal caught up after '
           f'{goals[-1][0] - resumed:.2f} s')
     output = bank.output()
-    assert 'the cycle stalled for' in output, output
     if protocol == 2.0:  # a trip is counted as a trip, not a recovery
         assert 'bus watchdog cleared (trip 1)' in output and 'recovered' not in output, output
+
+
+def bus_values(diagnostics: list) -> dict[str, str]:
+    """Return the values of the latest bank status on /diagnostics ({} before the first)."""
+    for array in reversed(list(diagnostics)):
+        for status in array.status:
+            if status.name == 'actuator_bank: bus':
+                return {kv.key: kv.value for kv in status.values}
+    return {}
 
 
 def change(probe: Probe, transition_id: int = 0, label: str = '') -> bool:

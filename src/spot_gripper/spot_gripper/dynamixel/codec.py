@@ -92,19 +92,27 @@ class Codec:
         An MX-28 that shut down stays faulted while its cause lasts (the e-Manual: an
         overheated servo until it has cooled below its Temperature Limit; a supply outside
         the voltage limits until it is back within them), whatever a reboot or a restored
-        Torque Limit clears. Read from the servo itself, not the last state read. Raises
+        Torque Limit clears. Read from the servo itself, not the last state read, in one READ
+        from Temperature Limit to Present Temperature: a length no other transaction uses, so
+        a late reply to an earlier one cannot pass for it. Raises
         :class:`~.transaction.ServoError` if the servo does not answer (and
         :class:`~.transaction.PortLost` if the port is gone).
         """
+        names = ('temperature_limit', 'min_voltage_limit', 'max_voltage_limit',
+                 self.voltage_register, 'present_temperature')
+        registers = {name: self.table[name] for name in names}
+        start = min(r.address for r in registers.values())
+        block = bus.read_block(servo, start, max(r.address + r.size
+                                                 for r in registers.values()) - start)
+        value = {name: int.from_bytes(block[r.address - start:r.address - start + r.size],
+                                      'little') for name, r in registers.items()}
         problems = []
-        temperature = bus.read(servo, 'present_temperature')
-        limit = bus.read(servo, 'temperature_limit')
+        temperature, limit = value['present_temperature'], value['temperature_limit']
         if temperature >= limit:
             problems.append(f'temperature {temperature} degC at or over its limit of {limit} '
                             f'degC: wait until it has cooled below {limit} degC')
-        volts = bus.read(servo, self.voltage_register) * ct.VOLT_PER_UNIT
-        low = bus.read(servo, 'min_voltage_limit') * ct.VOLT_PER_UNIT
-        high = bus.read(servo, 'max_voltage_limit') * ct.VOLT_PER_UNIT
+        volts, low, high = (value[name] * ct.VOLT_PER_UNIT for name in (
+            self.voltage_register, 'min_voltage_limit', 'max_voltage_limit'))
         if not low <= volts <= high:
             problems.append(f'input voltage {volts:.1f} V outside its limits {low:.1f}..'
                             f'{high:.1f} V: wait until the supply is back within them')
