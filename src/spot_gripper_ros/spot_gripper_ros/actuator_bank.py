@@ -309,7 +309,7 @@ class ActuatorBankNode(LifecycleNode):
             self._last_attempt = now
             with self._unless_shutting_down():
                 self._autostart_once()
-            self._last_cycle = self._now()  # a configure takes its time: not a stall
+            now = self._last_cycle = self._now()  # a configure takes its time: not a stall
         if self.bank is None:
             return
         bank = self.bank
