@@ -174,7 +174,7 @@ def test_a_command_is_one_sync_write_with_clamped_goals(rig):
     assert result.unknown == ('elbow',)
     flush(bank)
     reads = 1 if bus.protocol == 2.0 else 4  # 1.0 has no sync read
-    assert bus.received_packets - before == 1 + reads
+    assert bus.received_packets - before == 1 + reads, [e.message for e in bank.drain_events()]
     goals = bus.goal_positions()
     assert goals[1] == 2048 + round(2 * 0.25 / RAD_PER_TICK)
     assert goals[2] == 2048 + round(2 * 1.0 / RAD_PER_TICK)  # clamped to max
