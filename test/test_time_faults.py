@@ -6,6 +6,8 @@ that read the clock; a mock restarted under the running suite (its time starts a
 must not leave the controller holding forever while its diagnostics say OK.
 """
 
+import socket
+
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import Log
@@ -135,3 +137,42 @@ def test_a_mock_restarted_under_the_suite_is_a_new_time_base_reported_and_recove
             statuses = {p.name: p.stop() for p in processes[:-1] + [second_mock]}
             processes[-1].stop()
     assert statuses == dict.fromkeys(statuses, 0), statuses
+
+
+def test_a_negative_clock_leaves_the_recorder_the_bank_and_the_bridge_running(tmp_path):
+    # each on simulated time, as a user may run any node: the bank unconfigured (no port),
+    # the bridge listening on a port of its own, the recorder writing its bag
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        udp_port = s.getsockname()[1]
+    nodes = [
+        suite.recorder_node(config_dir(), str(tmp_path / 'bag'), use_sim_time=True),
+        suite.NodeSpec('actuator_bank', [config_dir() / 'actuator_bank.yaml'],
+                       {'use_sim_time': True, 'autostart': False}),
+        suite.NodeSpec('phasespace_bridge', [config_dir() / 'phasespace_bridge.yaml'],
+                       {'use_sim_time': True, 'source': 'udp', 'udp.port': udp_port,
+                        'udp.bind_address': '127.0.0.1'}),
+    ]
+    processes = [process(spec, tmp_path) for spec in nodes]
+    with Probe('clock_source') as probe:
+        logs = probe.subscribe('/rosout', Log, 1000)
+        clock = probe.publisher('/clock', Clock, 10)
+        for p in processes:
+            p.start()
+        try:
+            wait_for(lambda: clock.get_subscription_count() >= 3, TIMEOUT, 'the clock readers')
+            negative = Clock(clock=Time(sec=-5, nanosec=0))
+            for node in ('recorder', 'actuator_bank', 'phasespace_bridge'):
+                wait_for(lambda node=node: clock.publish(negative) or any(
+                    m.name == node and 'not a time' in m.msg for m in list(logs)),
+                    TIMEOUT, f'{node} dropping the negative clock', interval=0.05)
+            good = Clock(clock=Time(sec=3, nanosec=0))
+            for _ in range(5):
+                clock.publish(good)
+            assert [p.name for p in processes if p.returncode is not None] == []
+        finally:
+            statuses = {p.name: p.stop() for p in processes}
+    assert statuses == dict.fromkeys(statuses, 0), {p.name: p.output()[-1500:]
+                                                    for p in processes}
+    for p in processes:
+        assert 'Traceback' not in p.output(), p.output()[-3000:]

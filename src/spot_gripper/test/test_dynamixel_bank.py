@@ -586,6 +586,24 @@ def test_after_activation_a_far_command_is_caught_up_with_at_the_catch_up_rate(r
     assert goal_rad(bus) == pytest.approx(0.5, abs=RAD_PER_TICK)
 
 
+def test_commands_at_a_lower_rate_catch_up_at_the_catch_up_rate_still(rig):
+    # a commander at 20 Hz (a slower marker rate, a loaded host): each command moves the goal
+    # the rate times the time since the one before, so the catch-up keeps its speed
+    bus, bank = rig
+    rate = bank.config.catch_up_rate_rad_s
+    now = time.monotonic()
+    goals = []
+    for _ in range(10):
+        bank.command({'left_proximal': 0.9}, now)
+        flush(bank)
+        goals.append(goal_rad(bus))
+        now += 0.05
+    steps = [b - a for a, b in zip(goals, goals[1:], strict=False)]
+    assert goals[0] == pytest.approx(rate * CATCH_UP_STEP_S, abs=RAD_PER_TICK)
+    assert max(steps) <= rate * 0.05 + RAD_PER_TICK
+    assert goals[-1] == pytest.approx(rate * (CATCH_UP_STEP_S + 9 * 0.05), abs=2 * RAD_PER_TICK)
+
+
 def test_a_pause_in_the_commands_is_a_stop_caught_up_from_the_goal_in_force(rig):
     bus, bank = rig
     command(bank, {'left_proximal': 0.2})

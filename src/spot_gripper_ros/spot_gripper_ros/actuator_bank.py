@@ -95,6 +95,7 @@ from spot_gripper.dynamixel.bank_config import BANK_SCHEMA, validate_bank
 from spot_gripper.dynamixel.watchdog import CommandWatchdog
 from spot_gripper.stepping import RateGate
 from spot_gripper_ros.bank_diagnostics import BankCounters, bank_status, log_events, servo_status
+from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer
 from spot_gripper_ros.lifecycle import logged_transition, refuse_invalid_transitions
 from spot_gripper_ros.messages import joint_positions, joint_state
@@ -119,6 +120,7 @@ class ActuatorBankNode(LifecycleNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        self._clock_guard = ClockGuard(self)
         refuse_invalid_transitions(self)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         parameters = DeclaredParameters(self, BANK_SCHEMA, validate=validate_bank,

@@ -41,6 +41,7 @@ from spot_gripper.phasespace.sources import (
 )
 from spot_gripper.phasespace.transform import AxisMap
 from spot_gripper.schema import NodeSchema, ParamSpec
+from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.marker_messages import marker_cloud
 from spot_gripper_ros.messages import to_stamp
@@ -121,6 +122,7 @@ class PhaseSpaceBridge(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__(NODE_NAME, **node_options)
+        self._clock_guard = ClockGuard(self)
         params = DeclaredParameters(self, BRIDGE_SCHEMA, validate=_check_parameters,
                                     apply=self._apply_parameters).values
         source_kind = params['source']

@@ -80,6 +80,7 @@ from spot_gripper.bags import STORAGES, BagError, BagWriter
 from spot_gripper.bags.storage import INFINITE_QOS_TIME
 from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import NANOSECONDS_PER_SECOND
+from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
@@ -204,6 +205,7 @@ class Recorder(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
+        self._clock_guard = ClockGuard(self)
         self.failure: str | None = None
         self._diagnostics: DiagnosticsTimer | None = None
         try:

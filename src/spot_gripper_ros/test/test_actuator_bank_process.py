@@ -86,8 +86,9 @@ def test_after_a_freeze_the_goal_starts_where_the_servo_is_and_catches_up_at_the
                 ramp = Ramp(probe.publisher('actuator_bank/command', JointState,
                                             wait_subscribers=1), 0.6)
                 to_rad = RAD_PER_TICK  # ticks -> joint-equivalent rad, ratio 1
+                # following: behind the ramp by at most 0.1 rad (the command's way, 0.17 s)
                 wait_for(lambda: ramp.step() > 0.2 and
-                         abs((servo.goal_position - 2048) * to_rad - ramp.value) < 0.02,
+                         abs((servo.goal_position - 2048) * to_rad - ramp.value) < 0.1,
                          10.0, 'the goal following the ramp')
                 trace = servo.trace_motion()
                 stalls = int(bus_values(diagnostics).get('cycle_stalls', 0))

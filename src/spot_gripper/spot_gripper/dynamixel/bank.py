@@ -35,11 +35,11 @@ The bank never jumps. After every stop, each servo's goal is seeded at its prese
 (:meth:`~spot_gripper.dynamixel.status.ServoStatus.seed_goal`: activation, a reconnect, a
 recovery, a Bus Watchdog cleared, an operator's reset, the command watchdog's or a second
 commander's hold, a stall of the node's cycle) and then moves towards the commands at most
-``catch_up_rate`` (joint-equivalent rad/s), in steps of at most :data:`CATCH_UP_STEP_S` of
-that rate per command, until it meets them; then commands pass as they are (the controller
-limits their rate). A servo whose goal has not been commanded for more than
-:data:`STOP_GAP_S` (the commands or the bank stalled) catches up again from the goal in force,
-so no command queued behind a stall becomes a jump.
+``catch_up_rate`` (joint-equivalent rad/s: each command moves it the rate times the time
+since the one before, the first :data:`CATCH_UP_STEP_S` of it), until it meets them; then
+commands pass as they are (the controller limits their rate). A servo whose goal has not
+been commanded for more than :data:`STOP_GAP_S` (the commands or the bank stalled) catches up
+again from the goal in force, so no command queued behind a stall becomes a jump.
 
 Time is an argument (``now``, seconds on a monotonic clock); the driver never sleeps. The
 node calls the bank from its executor thread only.
@@ -90,8 +90,9 @@ __all__ = [
     'ServoStatus', 'ServoSupervisor', 'wire_safe_goal',
 ]
 
-# A catching-up goal moves at most catch_up_rate x this per command (a command at 50 Hz, about
-# the servos' own 30 ms response): a command after a longer gap moves no further.
+# A catching-up goal moves at most catch_up_rate x the time since its goal before, and the
+# first goal after a stop this much of it (a command at 50 Hz, about the servos' own 30 ms
+# response); commands at a lower rate move further each, never faster than the rate.
 CATCH_UP_STEP_S = 0.02
 # A servo goal not commanded for longer than this has stopped: it catches up again.
 STOP_GAP_S = 0.1
@@ -370,10 +371,11 @@ class ActuatorBank:
         last, servo.goal_set_s = servo.goal_set_s, now
         if last is not None and now - last > STOP_GAP_S:
             servo.catching_up = True  # no goal for a while: start again from the one in force
+            last = None
         if not servo.catching_up:
             servo.goal_exact = float(target)
             return target
-        step_s = CATCH_UP_STEP_S if last is None else min(max(now - last, 0.0), CATCH_UP_STEP_S)
+        step_s = CATCH_UP_STEP_S if last is None else max(now - last, 0.0)
         ticks_per_rad = abs(servo.require_transmission().ratio) / RAD_PER_TICK
         step = self.catch_up_rate_rad_s * ticks_per_rad * step_s
         gap = target - servo.goal_exact
