@@ -51,6 +51,21 @@
                                 # returns or a command after a watchdog torque off does not
       reset_after: 60.0         # s without a fault after which the count starts again
       boot_timeout: 0.5         # s a rebooted servo may stay silent
+    preflight:                  # checked at every activation (lifecycle activate, activate:=true,
+                                # experiment --robot, autostart) and by the ~/preflight service
+                                # (std_srvs/Trigger): every servo answers with no hardware
+                                # error, temperature and voltage inside its limits, its position
+                                # inside min..max, the audit passes, one commander; a failed
+                                # check refuses the activation, named on the log and /diagnostics
+      markers: true             # the markers are part of the setup (the robot, the devices mock):
+                                # joint_states fresh, each measured angle within tolerance_deg of
+                                # its servo's, exactly one commander; false on a bench without
+                                # markers (then at most one commander)
+      min_joint_state_rate: 40.0  # Hz (1..1000): slowest joint_states accepted
+      tolerance_deg: 5.0        # deg (0.5..45): a zero 57 ticks off, a reversed direction away
+                                # from 0, a wrong ratio show as more
+      override: false           # bench work only: activate despite failed checks (each logged
+                                # as overridden); give it with -p preflight.override:=true
     joints: [left_proximal, left_distal, right_proximal, right_distal]
     left_proximal: {id: 1, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}
     left_distal: {id: 2, ratio: 1.0, zero: 2048, min: -2.618, max: 2.618}

@@ -6,7 +6,9 @@ services ``~/change_state`` and ``~/get_state``, or ``ros2 lifecycle set``):
 - configure: open ``port``, ping every servo, check the model number and firmware, apply the
   settings (return delay, operating mode, limits, profile; EEPROM only with torque off), and
   leave every servo with torque off;
-- activate: seed every goal at the present position, torque on, accept commands;
+- activate: the preflight (:mod:`spot_gripper_ros.bank_preflight`; a failed check refuses
+  the activation, named on the log and ``/diagnostics``, unless ``preflight.override``), then
+  seed every goal at the present position, torque on, accept commands;
 - deactivate: torque off;
 - cleanup / shutdown / Ctrl-C / SIGTERM: torque off and close the port (``destroy_node``).
 
@@ -18,60 +20,51 @@ A ``ChangeState`` request for a transition the current state does not have (by i
 label) is answered ``success: false`` and changes nothing
 (:func:`spot_gripper_ros.lifecycle.refuse_invalid_transitions`).
 
-``autostart`` (default false: the servos stay limp until something activates the node, the
-lifecycle convention for hardware) configures and activates at start, and keeps retrying
-every ``reconnect_period`` s while the port or the servos are missing (a port lost on the way
-is reopened before the next activation); launchers set it true.
+``autostart`` (default false: the servos stay limp until something activates the node)
+configures and activates at start, retrying every ``reconnect_period`` s while the port or
+the servos are missing or the preflight refuses (a port lost on the way is reopened first).
 
 Topics:
 
-- subscribes ``actuator_bank/command`` (``sensor_msgs/JointState``; positions are the CSTM
-  inputs as joint-equivalent rad, by name; best effort, so it matches any publisher); each
-  message becomes one sync write of all goals; a name that is not a configured joint or a
-  non-finite position is counted and ignored. Commands drive the servos only while exactly
-  one publisher is matched on the topic: a second commander (another controller, a mock
-  suite on the lab network) is an ERROR on ``/diagnostics``, every goal is set to the
-  measured position, and commands (from either) are refused until only one remains;
+- subscribes ``actuator_bank/command`` (``sensor_msgs/JointState``: the CSTM inputs as
+  joint-equivalent rad, by name; best effort): one sync write of all goals per message; an
+  unknown name or a non-finite position is counted and ignored. Commands drive the servos
+  only while one publisher is matched: a second commander is an ERROR on ``/diagnostics``,
+  the goals are set to the measured positions and commands refused until one remains;
 - publishes ``actuator_bank/state`` (``sensor_msgs/JointState``) while active, from the
-  cycle's read, at most ``state_rate`` per second (default 50 Hz, the paper's frame rate;
-  0 = every cycle; the state is read every cycle whatever the rate): servo position in
-  joint-equivalent rad, velocity in joint-equivalent rad/s, effort = load as a fraction of the
-  maximum; NaN for a servo that did not answer that cycle;
+  cycle's read, at most ``state_rate`` per second (0 = every cycle): position (rad) and
+  velocity (rad/s) joint-equivalent, effort = load fraction; NaN for a servo that did not
+  answer;
+- with ``preflight.markers`` subscribes ``joint_states`` (the preflight's measured angles);
 - publishes ``/diagnostics`` every ``diagnostics_period`` s: per servo the temperature,
   voltage, hardware-error bits, torque, timeouts, CRC errors, faults and recoveries; for the
   bank the port, connection, lifecycle state and the command watchdog.
 
 Safety: the command watchdog (always on) fires after ``command_timeout`` s without a command
-(armed by the first command after activation) and then holds the present position
-(``watchdog_action`` ``hold``) or turns torque off (``torque_off``; the next command turns it
-back on). The bank never jumps: after every stop (activation, the watchdog's hold, a Bus
-Watchdog trip, a stall, a reconnect, a recovery, a reset) each goal starts at the servo's
-present position and moves towards the commands at most ``catch_up_rate`` until it has met
-them (:mod:`spot_gripper.dynamixel.bank`). A stall is a cycle more than :data:`STALL_CYCLES`
-periods after the last on the steady clock (the process stopped, the host starved): counted
-(``cycle_stalls``), logged, every goal set to the present position. A servo hardware error is
-recovered per ``recovery.*`` (:mod:`spot_gripper.dynamixel.supervisor`); once the recoveries
-are used the servo is given up: torque off, ERROR on ``/diagnostics``, until an operator
-re-arms it with a fresh budget (a deactivate/activate cycle, or its reset service below),
-through reconnects and command-watchdog resumptions. A port that vanishes is reopened every
-``reconnect_period`` s without restarting the node.
+(armed by the first command after activation): ``watchdog_action`` ``hold`` holds the present
+position, ``torque_off`` turns torque off until the next command. The bank never jumps: after
+every stop each goal starts at the present position and moves at most ``catch_up_rate``
+towards the commands (:mod:`spot_gripper.dynamixel.bank`). A stall is a cycle more than
+:data:`STALL_CYCLES` periods late on the steady clock: counted (``cycle_stalls``), logged, the
+goals set to the present positions. A servo hardware error is recovered per ``recovery.*``
+(:mod:`spot_gripper.dynamixel.supervisor`), then given up: torque off, ERROR on
+``/diagnostics``, until an operator re-arms it (deactivate/activate, or its reset service),
+through reconnects and watchdog resumptions. A lost port is reopened every
+``reconnect_period`` s.
 
-Services: ``~/<joint>/reset`` (``std_srvs/srv/Trigger``, one per joint, e.g.
-``/actuator_bank/left_proximal/reset``): operator reset of a servo given up (rebooted first if
-it has a latched hardware error; torque on if the bank is active). It answers
-``success: false`` with the reason, changing nothing, for a servo that is not given up, one
-still faulted (read from the servo: temperature at or over its limit, the supply outside its
-voltage limits, an error that comes back with torque on; the answer says what to wait for),
-one that does not answer, and while the port is gone (a Trigger per servo: no installed
-interface takes a servo's name). The cycle runs on a steady clock (hardware time, also under
-``use_sim_time``); the bus is used from the executor's thread only.
+Services: ``~/<joint>/reset`` (``std_srvs/srv/Trigger``, one per joint): operator reset of
+a servo given up (rebooted first if it has a latched hardware error; torque on if active);
+``success: false`` with the reason, changing nothing, for a servo not given up, one still
+faulted (temperature, supply, an error that comes back with torque on: the answer says what
+to wait for), one silent, a lost port. ``~/preflight`` (``std_srvs/srv/Trigger``): the
+preflight's checklist with its figures, without activating. The cycle runs on a steady clock
+(also under ``use_sim_time``); the bus is used from the executor's thread only.
 
-Parameters (``config/actuator_bank.yaml`` is the robot's file): every key, its default, range
-and meaning is in :data:`spot_gripper.dynamixel.bank_config.BANK_SCHEMA` (``--help`` lists
-them, ``ros2 param describe`` explains one); ``command_timeout``, ``watchdog_action`` and
-``catch_up_rate`` change at run time within their ranges, the rest are read-only. An unknown
-key or a bad value fails at start-up naming it; a refused run-time set answers with the
-reason. Whether the bank is active is read from its lifecycle state, not kept in a flag.
+Parameters (``config/actuator_bank.yaml``): every key, default, range and meaning is in
+:data:`spot_gripper.dynamixel.bank_config.BANK_SCHEMA` (``--help``, ``ros2 param describe``);
+``command_timeout``, ``watchdog_action`` and ``catch_up_rate`` change at run time, the rest are
+read-only. A bad key or value fails at start-up naming it; a refused set gives the reason.
+Whether the bank is active is read from its lifecycle state, not kept in a flag.
 """
 
 from collections.abc import Iterator
@@ -90,11 +83,13 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from spot_gripper.commissioning.preflight import PreflightSettings
 from spot_gripper.dynamixel.bank import ActuatorBank, BankConfig, BankError, PortLost
 from spot_gripper.dynamixel.bank_config import BANK_SCHEMA, validate_bank
 from spot_gripper.dynamixel.watchdog import CommandWatchdog
 from spot_gripper.stepping import RateGate
 from spot_gripper_ros.bank_diagnostics import BankCounters, bank_status, log_events, servo_status
+from spot_gripper_ros.bank_preflight import BankPreflight
 from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer
 from spot_gripper_ros.lifecycle import logged_transition, refuse_invalid_transitions
@@ -145,6 +140,8 @@ class ActuatorBankNode(LifecycleNode):
         for joint in self.config.joints:
             self.create_service(Trigger, f'~/{joint.name}/reset',
                                 functools.partial(self._on_reset, joint.name))
+        self.preflight = BankPreflight(self, PreflightSettings.from_values(parameters.values),
+                                       self._now, lambda: self.bank, self.command_publishers)
         self._reconnect_period = parameters['reconnect_period']
         self._stall_after_s = STALL_CYCLES / parameters['update_rate']
         self._last_cycle = math.nan
@@ -210,6 +207,8 @@ class ActuatorBankNode(LifecycleNode):
         if self.bank is None:  # activation only follows a successful configure
             self.get_logger().error('cannot activate: the bank is not configured')
             return TransitionCallbackReturn.FAILURE
+        if not self.preflight.allows_activation():
+            return TransitionCallbackReturn.FAILURE  # nothing written, torque stays off
         try:
             left_off = self.bank.enable_torque(True, self._now())
         except BankError as error:  # nothing is wanted now: torque off where it went on
@@ -489,7 +488,7 @@ class ActuatorBankNode(LifecycleNode):
             statuses.extend(servo_status(NODE_NAME, self.config, servo,
                                          f'{node}/{servo.joint}/reset')
                             for servo in bank.servos)
-        return statuses
+        return statuses + [self.preflight.status(NODE_NAME)]
 
 
 def main(args: list[str] | None = None) -> None:

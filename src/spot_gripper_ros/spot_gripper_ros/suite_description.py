@@ -53,6 +53,8 @@ from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
     POSE_TYPE,
     RECORDED_TOPICS,
     REFERENCE_TOPIC,
+    PREFLIGHT_SERVICE,
+    PREFLIGHT_TYPE,
     SERVO_RESET_SERVICE,
     SERVO_RESET_TYPE,
     SERVO_STATE_TOPIC,
@@ -85,7 +87,8 @@ class Topic:
     """One topic a node publishes or subscribes: name as the node gives it, type, QoS.
 
     ``when`` says when the node has it: ``always``, ``sim time`` (the node runs on
-    ``/clock``), ``lockstep`` / ``topics mock`` (mock hardware modes) or ``debug``.
+    ``/clock``), ``lockstep`` / ``topics mock`` (mock hardware modes), ``debug``, or
+    ``preflight.markers`` (the actuator bank with the markers in its setup).
     """
 
     name: str
@@ -141,9 +144,12 @@ NODES: dict[str, NodeInterface] = {
     'actuator_bank': NodeInterface(
         'lifecycle node: commands -> MX-28 goal positions; servo state and diagnostics',
         publishes=(Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, RELIABLE_10), _DIAGNOSTICS),
-        subscribes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),),
+        subscribes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),
+                    # the preflight's measured angles, where the markers are in the setup
+                    Topic(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA,
+                          'preflight.markers')),
         services=tuple((SERVO_RESET_SERVICE.format(joint=joint), SERVO_RESET_TYPE)
-                       for joint in GRIPPER_JOINTS),
+                       for joint in GRIPPER_JOINTS) + ((PREFLIGHT_SERVICE, PREFLIGHT_TYPE),),
         parameter_files=('actuator_bank.yaml',), lifecycle=True),
     'mock_hardware': NodeInterface(
         'the simulated robot in place of the bridge and the actuator bank',

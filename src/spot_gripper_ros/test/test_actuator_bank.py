@@ -43,6 +43,7 @@ TEST_SETTINGS = {
     'bus_watchdog': 0.0,
     'update_rate': 100.0,
     'catch_up_rate': 5.0,       # fast catch-ups after activation, where they are not tested
+    'preflight.markers': False,  # the bank alone on a bench: no markers, no controller
 }
 
 

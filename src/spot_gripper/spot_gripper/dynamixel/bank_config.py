@@ -117,6 +117,19 @@ BANK_SCHEMA = NodeSchema('actuator_bank', {
                         'is missing); false keeps the servos limp until activated'),
     'reconnect_period': _fixed(float, 1.0, 'retry period for a missing port or servos, s',
                                minimum=0.05, maximum=60.0),
+    # the preflight before torque (spot_gripper.commissioning.preflight)
+    'preflight.markers': _fixed(bool, False, 'the markers are part of the setup: activation '
+                                'needs joint_states fresh, each joint\'s measured angle '
+                                'within preflight.tolerance_deg of its servo, and exactly one '
+                                'commander (false: a bench, at most one)'),
+    'preflight.min_joint_state_rate': _fixed(float, 40.0, 'slowest joint_states rate the '
+                                             'preflight accepts, Hz', minimum=1.0,
+                                             maximum=1000.0),
+    'preflight.tolerance_deg': _fixed(float, 5.0, 'largest disagreement between a measured '
+                                      'joint angle and its servo\'s, deg', minimum=0.5,
+                                      maximum=45.0),
+    'preflight.override': _fixed(bool, False, 'bench work only: activate even when preflight '
+                                 'checks fail (each failure logged as overridden)'),
 }, per_joint={
     'id': _fixed(int, None, 'servo id on the bus', minimum=0, maximum=ct.MAX_ID),
     'ratio': _fixed(float, 1.0, 'servo rad per joint-equivalent rad (sign = winding '
@@ -131,7 +144,8 @@ _FIELDS = {'bus_watchdog': 'bus_watchdog_s', 'command_timeout': 'command_timeout
            'catch_up_rate': 'catch_up_rate_rad_s'}
 # keys of the schema that are not BankConfig fields
 _NOT_FIELDS = ('joints', 'update_rate', 'state_rate', 'diagnostics_period', 'autostart',
-               'reconnect_period')
+               'reconnect_period', 'preflight.markers', 'preflight.min_joint_state_rate',
+               'preflight.tolerance_deg', 'preflight.override')
 
 
 @dataclass(frozen=True)
