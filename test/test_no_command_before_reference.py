@@ -67,6 +67,9 @@ def test_activating_the_bank_moves_no_servo_before_a_reference_arrives(tmp_path)
     nodes[names.index('mock_hardware')].parameters[
         f'truth.{JOINT}.zero_offset_ticks'] = TEN_DEGREES_TICKS
     nodes[names.index('actuator_bank')].parameters['autostart'] = False  # as on the robot
+    # the preflight refuses a gripper 10 deg off its calibration: activated here on the
+    # bench override, to see that even then the activation moves nothing
+    nodes[names.index('actuator_bank')].parameters['preflight.override'] = True
     with Probe('activation_probe') as probe:
         measured = probe.subscribe('joint_states', JointState, QOS)
         servo = probe.subscribe('actuator_bank/state', JointState, QOS)

@@ -32,7 +32,7 @@ from spot_gripper.commissioning.preflight import (
     marker_checks,
     servo_checks,
 )
-from spot_gripper.dynamixel.bank import OK, ActuatorBank, BankError
+from spot_gripper.dynamixel.bank import GIVEN_UP, OK, ActuatorBank, BankError
 from spot_gripper_ros.bank_diagnostics import log_events
 from spot_gripper_ros.diagnostics import diagnostic_status
 from spot_gripper_ros.messages import joint_positions
@@ -152,8 +152,11 @@ def read_servos(bank: ActuatorBank, now: float) -> list[ServoReading]:
     """Read every servo (a state read, then its fault conditions); never writes.
 
     A servo the supervision is recovering or has given up is not in the state read: its
-    fault conditions are read all the same, and its fault state is a hardware error here.
-    A servo that answers neither reads silent.
+    fault conditions are read all the same. A servo given up whose cause has gone (no fault
+    condition) is ``latched``, not an error: the activation reboots and re-arms it, the
+    operator's act (:meth:`ActuatorBank.enable_torque`); a hardware error read, a servo
+    being recovered and one whose cause lasts fail. A servo that answers neither reads
+    silent.
     """
     try:
         bank.read_state(now)
@@ -168,10 +171,16 @@ def read_servos(bank: ActuatorBank, now: float) -> list[ServoReading]:
             readings.append(ServoReading(servo.joint, servo.servo_id, answered=False))
             continue
         errors = servo.error_names(bank.protocol) if servo.answered else []
-        if servo.state != OK:
+        latched = ''
+        if servo.state == GIVEN_UP and not faults:
+            # the activation is the operator's re-arm: it reboots the latched error with a
+            # fresh budget (a servo whose cause lasts fails on its faults instead)
+            latched, errors = f'given up: {servo.last_fault}', []
+        elif servo.state != OK:
             errors.append(f'{servo.state.replace("_", " ")}: {servo.last_fault}')
         readings.append(ServoReading(
             servo.joint, servo.servo_id, answered=True, errors=tuple(errors), faults=faults,
+            latched=latched,
             temperature_c=servo.temperature_c, voltage_v=servo.voltage_v,
             position_rad=transmission.to_joint(servo.position_ticks),
             ratio=transmission.ratio, min_rad=transmission.min_rad,

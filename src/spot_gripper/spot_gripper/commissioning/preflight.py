@@ -65,8 +65,10 @@ class ServoReading:
     """One servo as the bank read it for the preflight (joint-equivalent rad through the file).
 
     ``faults``: the conditions read from the servo that keep it faulted (temperature at or
-    over its limit, supply outside its limits), each a sentence; ``errors``: the names of its
-    hardware-error bits; ``answered`` False when it did not reply.
+    over its limit, supply outside its limits), each a sentence; ``errors``: the hardware
+    errors that refuse the activation; ``latched``: an error (or a servo given up) whose
+    cause has gone, which the activation's reboot clears (the operator's re-arm);
+    ``answered`` False when it did not reply.
     """
 
     joint: str
@@ -74,6 +76,7 @@ class ServoReading:
     answered: bool
     errors: tuple[str, ...] = ()
     faults: tuple[str, ...] = ()
+    latched: str = ''
     temperature_c: float = math.nan
     voltage_v: float = math.nan
     position_rad: float = math.nan
@@ -102,9 +105,14 @@ def servo_checks(servo: ServoReading) -> list[Check]:
     if not servo.answered:
         return [Check(f'{name}: answers', False, 'no reply to the state read',
                       'check its cable, power and id: spot-gripper servo-scan')]
+    if servo.errors:
+        error = ', '.join(servo.errors)
+    elif servo.latched:
+        error = f'none lasting ({servo.latched}; its cause has gone: the activation reboots it)'
+    else:
+        error = 'none'
     checks = [Check(f'{name}: answers', True, 'replied'),
-              Check(f'{name}: hardware error', not servo.errors,
-                    ', '.join(servo.errors) or 'none',
+              Check(f'{name}: hardware error', not servo.errors, error,
                     'find the cause, then reboot it (power cycle or the reset service)')]
     checks.append(Check(f'{name}: temperature and voltage', not servo.faults,
                         '; '.join(servo.faults) or
