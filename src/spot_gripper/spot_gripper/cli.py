@@ -33,6 +33,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
                            'send simulated marker datagrams (for tests and demos)'),
     'phasespace-view': ('phasespace_view', 'print the marker datagrams arriving on a UDP port'),
     'mx28-emulate': ('mx28_emulate', 'run an emulated MX-28 bus on a pseudo-terminal'),
+    'led-check': ('led_check', 'which PhaseSpace LEDs arrive, on which body; missing, swapped'),
+    'calibrate': ('calibrate', "fit each servo's zero, direction and ratio from the markers"),
+    'preflight': ('preflight', "the actuator bank's checklist before torque, without it"),
 }
 
 

@@ -31,7 +31,8 @@ from spot_gripper.config import ConfigError
 from spot_gripper.dynamixel.control_table import RAD_PER_TICK
 
 #: The first line of a calibrated copy of the bank file (what ``calibrate --out`` replaces).
-CALIBRATED_HEADER = '# actuator_bank parameters: calibrated from the markers by spot-gripper calibrate'
+CALIBRATED_HEADER = ('# actuator_bank parameters: calibrated from the markers by '
+                     'spot-gripper calibrate')
 #: Fewest settled steps a fit takes (both branches, three apart at least).
 MIN_SAMPLES = 6
 
@@ -141,13 +142,28 @@ def fit_transmission(joint: str, samples: Sequence[CalibrationSample],
                            float(np.sqrt(np.mean(residual ** 2))), len(kept))
 
 
+def reachable_range(fit: TransmissionFit, min_rad: float, max_rad: float,
+                    tick_limits: tuple[int, int]) -> tuple[float, float]:
+    """Return ``[min, max]`` narrowed to what the servo's ticks reach with the fitted transmission.
+
+    A new zero or ratio can put a command limit past the servo's own range (a zero 200 ticks
+    off with a ratio of 1.1 maps +-150 deg beyond 0..4095): the limit comes in to the last
+    whole tick inside, never out.
+    """
+    ends = sorted(((tick - fit.zero) * RAD_PER_TICK / fit.ratio)
+                  for tick in (tick_limits[0] + 1, tick_limits[1] - 1))
+    return max(min_rad, math.floor(ends[0] * 1000.0) / 1000.0 + 0.001), \
+        min(max_rad, math.ceil(ends[1] * 1000.0) / 1000.0 - 0.001)
+
+
 def calibrated_bank_text(text: str, fits: Mapping[str, TransmissionFit], source: str,
-                         commit: str = '') -> str:
+                         limits: Mapping[str, tuple[float, float]] | None = None) -> str:
     """Return the bank file ``text`` with each fitted joint's ``ratio`` and ``zero`` replaced.
 
     Each joint must be given on one line as a flow mapping (``left_proximal: {id: 1, ratio:
     1.0, zero: 2048, min: -2.618, max: 2.618}``, the shipped file's form); the line gets a
-    comment with the fit. The copy starts with :data:`CALIBRATED_HEADER` and names
+    comment with the fit. ``limits``: a joint's ``(min, max)`` to write as well (narrowed by
+    :func:`reachable_range`). The copy starts with :data:`CALIBRATED_HEADER` and names
     ``source``. Raises :class:`ConfigError` naming a joint whose line is not found.
     """
     lines = text.splitlines()
@@ -163,11 +179,13 @@ def calibrated_bank_text(text: str, fits: Mapping[str, TransmissionFit], source:
         fields = _flow_fields(match.group(2), joint, source)
         fields['ratio'] = f'{fit.ratio:.4f}'
         fields['zero'] = str(fit.zero)
+        if limits and joint in limits:
+            fields['min'], fields['max'] = (f'{value:.3f}' for value in limits[joint])
         body = ', '.join(f'{key}: {value}' for key, value in fields.items())
         lines[found[0]] = (f'{match.group(1)}{joint}: {{{body}}}  # calibrated: play '
                            f'{math.degrees(fit.play_rad):.2f} deg, residual '
                            f'{math.degrees(fit.residual_rad):.3f} deg')
-    made = f'# from {source}' + (f' at commit {commit}' if commit else '')
+    made = f'# from {source}'
     return '\n'.join([CALIBRATED_HEADER, made, *lines]) + '\n'
 
 
