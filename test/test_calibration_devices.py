@@ -1,4 +1,4 @@
-"""The calibration from the markers on the devices mock: a gripper whose truth differs from its file.
+"""Calibration from the markers on the devices mock: a gripper whose truth is not its file.
 
 The mock's emulated left proximal servo sits 200 ticks off the bank file's zero, winds the
 other way and turns 1.1 servo rad per joint-equivalent rad, where the file says zero 2048,

@@ -4,7 +4,8 @@ The default marker set is the gripper's LEDs (``config/geometry.yaml``) in a fix
 (:func:`spot_gripper.kinematics.marker_frame`), optionally with the gripper joints swinging;
 ``--markers synthetic`` sends a ring of markers instead. Noise, occlusions and dropped frames
 are added as asked; ``--server-axes`` sends on the axes a differently aligned server would use
-(give the bridge the same string as its ``axes`` parameter).
+(give the bridge the same string as its ``axes`` parameter). ``--swap A B`` and ``--missing ID``
+wire the arm's LEDs wrong (two exchanged, one never sent), for ``spot-gripper led-check``.
 """
 
 import argparse
@@ -82,6 +83,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='the emulated server clock runs this many seconds ahead')
     parser.add_argument('--first-frame', type=whole(0, MAX_FIRST_FRAME), default=0,
                         help='first frame number')
+    parser.add_argument('--swap', type=whole(0), nargs=2, action='append', default=[],
+                        metavar=('A', 'B'),
+                        help='send LED A at B\'s position and B at A\'s (repeat; arm markers)')
+    parser.add_argument('--missing', type=whole(0), action='append', default=[],
+                        metavar='ID', help='never send LED ID (repeat; arm markers)')
     parser.add_argument('--server-axes', default='x,y,z',
                         help='send on the axes a server needing bridge axes AXES would use')
 
@@ -104,6 +110,30 @@ def arm_markers(base: tuple[float, float, float], arm_deg: tuple[float, float, f
     return markers
 
 
+def wired_wrong(markers: MarkerFunction, swaps: list[list[int]],
+                missing: list[int]) -> MarkerFunction:
+    """Return ``markers`` with LED ids exchanged in pairs and some LEDs never sent.
+
+    What a gripper wired wrong looks like to the server: two LEDs plugged into each other's
+    place, one unplugged. Raises ``ValueError`` naming an id the marker set does not have.
+    """
+    ids, _, _ = markers(0, 0.0)
+    known = {int(i) for i in ids}
+    for marker in [m for pair in swaps for m in pair] + list(missing):
+        if marker not in known:
+            raise ValueError(f'LED {marker} is not in the marker set {sorted(known)}')
+    exchange: dict[int, int] = {}
+    for a, b in swaps:
+        exchange[a], exchange[b] = b, a
+
+    def wrong(frame_number: int, time_s: float):
+        ids, cond, xyz = markers(frame_number, time_s)
+        relabelled = np.array([exchange.get(int(i), int(i)) for i in ids])
+        kept = np.array([int(i) not in missing for i in relabelled], dtype=bool)
+        return relabelled[kept], np.asarray(cond)[kept], np.asarray(xyz)[kept]
+    return wrong
+
+
 def _on_server_axes(markers: MarkerFunction, axes: AxisMap) -> MarkerFunction:
     def on_server(frame_number: int, time_s: float):
         ids, cond, xyz = markers(frame_number, time_s)
@@ -120,10 +150,14 @@ def run(args: argparse.Namespace) -> int:
     try:
         patterns = StreamPatterns(args.noise_mm, args.occlusion, args.occlusion_frames,
                                   args.drop, args.drop_burst, args.drop_every, args.seed)
+        if (args.swap or args.missing) and args.markers != 'arm':
+            raise OptionError('--swap and --missing apply to the arm markers (--markers arm)')
         if args.markers == 'arm':
             markers = arm_markers(tuple(args.base), tuple(args.arm_deg), args.gripper_deg,
                                   args.swing_deg, args.swing_hz, args.height_m)
             markers(0, 0.0)  # fail now, not in the loop, if the geometry cannot load
+            if args.swap or args.missing:
+                markers = wired_wrong(markers, args.swap, args.missing)
         else:
             markers = synthetic_markers(center_mm=(1200.0, 1000.0, 1e3 * args.height_m))
         destinations = args.to or [('127.0.0.1', DEFAULT_PORT)]
