@@ -87,13 +87,13 @@ class BankSession:
         now = time.monotonic()
         dt, self._last_step = now - self._last_step, now
         with self._lock:
+            step = self._rate_rad_s * dt
             for joint, goal in self._goal.items():
-                held = self._held[joint]
-                step = self._rate_rad_s * dt
-                self._held[joint] = held + max(-step, min(step, goal - held))
-            held = dict(self._held)
-        if held:
-            self._command.publish(joint_state(list(held), list(held.values())))
+                now_at = self._held[joint]
+                self._held[joint] = now_at + max(-step, min(step, goal - now_at))
+            sent = dict(self._held)
+        if sent:
+            self._command.publish(joint_state(list(sent), list(sent.values())))
 
     # --- what the session hears -------------------------------------------------------
 
