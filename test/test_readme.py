@@ -15,9 +15,12 @@ README needs a rule here. What is run and what is only checked, and why:
 - **robot-only commands** (``experiment --robot``): the one whose bag a later command reads
   (the identification run) is run the same way without ``--robot``, as its rehearsal on the
   mock; the others are parsed, with ``--help`` (the first ``experiment`` runs that case).
-- **parsed, with ``--help``**: ``tune`` (about 6 minutes) and the demo (minutes; it is the
-  README's first command, and CI runs it as ``tools/demo.sh`` elsewhere): their own parser
-  takes the README's arguments and ``--help`` exits 0. ``tools/test.sh`` is this suite.
+- **parsed, with ``--help``**: ``tune`` (about 6 minutes), the demo (minutes; it is the
+  README's first command, and CI runs it as ``tools/demo.sh`` elsewhere) and the
+  commissioning tools of the Pi's checklist (``servo-scan``, ``servo-audit``, ``led-check``,
+  ``calibrate``, ``preflight``: they need the servos and the markers; their own tests run them
+  on the emulators): their own parser takes the README's arguments and ``--help`` exits 0.
+  ``tools/test.sh`` is this suite.
 - **checked against the description** (ROS 2's command line is not installed here):
   ``ros2 launch`` (the launch file exists; every ``name:=value`` is one of its declared
   arguments, within its choices; ``test_launch_files.py`` loads the files),
@@ -62,6 +65,12 @@ SHORTER = {'experiment': {'--trials': '1', '--duration': '35'},
            'campaign': {'--trials': '1', '--duration': '31', '--no-figures': None}}
 #: the order the runs need (what one makes, the next reads); README order otherwise
 NEEDS_FIRST = ('experiment', 'identify', 'analyze')
+#: what a node started from the README logs once it is up
+UP_LINES = {'joint_controller': 'controlling', 'recorder': 'recording',
+            'phasespace_bridge': 'publishing', 'joint_estimator': 'estimating',
+            'actuator_bank': 'MX-28 bank on'}
+#: the commissioning tools, which need the servos and the markers: parsed, with --help
+COMMISSIONING = ('servo-scan', 'servo-audit', 'led-check', 'calibrate', 'preflight')
 
 
 def readme_commands() -> list[str]:
@@ -236,7 +245,8 @@ def rule_of(command: str) -> tuple[str, Callable[[list[str]], None] | None]:
         return 'service', check_service_call
     if words[:3] == ['ros2', 'lifecycle', 'set']:
         return 'lifecycle', check_lifecycle
-    if name in ('tools/demo.sh', 'spot-gripper tune'):
+    if name in ('tools/demo.sh', 'spot-gripper tune') or \
+            name in {f'spot-gripper {tool}' for tool in COMMISSIONING}:
         return 'parse', check_parses
     if name == 'experiment' and '--robot' in arguments and not bag_is_read(arguments):
         return 'parse', check_parses
@@ -274,6 +284,5 @@ def test_every_readme_command_runs_on_the_mock_or_is_checked(tmp_path):
     recorder_dir.mkdir()
     for name, arguments in nodes:
         where = recorder_dir if name == 'recorder' else tmp_path
-        run_node_until_up(name, arguments, where, 'recording' if name == 'recorder'
-                          else 'controlling')
+        run_node_until_up(name, arguments, where, UP_LINES[name])
     assert (recorder_dir / 'bags' / 'l1_bent_1' / 'metadata.yaml').is_file()

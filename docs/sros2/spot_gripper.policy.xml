@@ -96,6 +96,7 @@
           </topics>
           <topics subscribe="ALLOW">
             <topic>actuator_bank/command</topic>
+            <topic>joint_states</topic>
             <topic>parameter_events</topic>
           </topics>
           <services reply="ALLOW">
@@ -110,6 +111,7 @@
             <service>~left_distal/reset</service>
             <service>~right_proximal/reset</service>
             <service>~right_distal/reset</service>
+            <service>~preflight</service>
             <service>~change_state</service>
             <service>~get_available_states</service>
             <service>~get_available_transitions</service>
