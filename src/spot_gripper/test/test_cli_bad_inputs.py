@@ -168,6 +168,26 @@ BAD_INPUTS: list[tuple[tuple[str, ...], int, str]] = [
      '--report'),
     (('phasespace-forward', '--server', 'x', '--to', 'nowhere'), 2, 'HOST:PORT'),
     (('phasespace-forward', '--server', 'x', '--to', '1:2'), 1, 'owl'),
+    # led-check
+    (('led-check', '--duration', '0'), 2, '--duration'),
+    (('led-check', '--port', '0'), 2, '--port'),
+    (('led-check', '--tolerance-mm', 'nan'), 2, '--tolerance-mm'),
+    (('led-check', '--min-visibility', '2'), 2, '--min-visibility'),
+    (('led-check', '--geometry', '{missing}'), 1, 'No such file'),
+    (('led-check', '--geometry', '{folder}'), 1, 'Is a directory'),
+    # calibrate
+    (('calibrate', '--span-deg', '-20', 'x'), 2, '--span-deg'),
+    (('calibrate',), 2, '--span-deg'),
+    (('calibrate', '--span-deg', '-20', '20', '--steps', '1'), 2, '--steps'),
+    (('calibrate', '--span-deg', '-20', '20', '--settle', 'inf'), 2, '--settle'),
+    (('calibrate', '--span-deg', '-20', '20', '--params', '{missing}'), 1, 'No such file'),
+    (('calibrate', '--span-deg', '-20', '20', '--plant', '{folder}'), 1, 'Is a directory'),
+    (('calibrate', '--span-deg', '-20', '20', '--out', '{folder}'), 1, 'is a folder'),
+    (('calibrate', '--span-deg', '-20', '20', '--out', '{file}', '--yes'), 1,
+     'not a calibrated bank file'),
+    # preflight
+    (('preflight', '--timeout', '0'), 2, '--timeout'),
+    (('preflight', '--timeout', '1'), 1, 'did not appear within 1 s'),
     # the command itself
     (('fly',), 2, 'invalid choice'),
     ((), 2, 'required'),
@@ -194,6 +214,9 @@ EXECUTABLE_CASES = {
                            ('phasespace-emulate', '--clock-offset', 'nan'),
                            ('phasespace-emulate', '--server-axes', 'q')],
     'phasespace-view': [('phasespace-view', '--timeout', 'nan')],
+    'led-check': [('led-check', '--duration', '0'), ('led-check', '--geometry', '{missing}')],
+    'calibrate': [('calibrate',), ('calibrate', '--span-deg', '-20', '20', '--out', '{folder}')],
+    'preflight': [('preflight', '--timeout', '1')],
     'phasespace-forward': [('phasespace-forward', '--server', 'x', '--to', '1:2',
                             '--frequency', '0')],
 }

@@ -35,7 +35,7 @@ Topics:
   cycle's read, at most ``state_rate`` per second (0 = every cycle): position (rad) and
   velocity (rad/s) joint-equivalent, effort = load fraction; NaN for a servo that did not
   answer;
-- with ``preflight.markers`` subscribes ``joint_states`` (the preflight's measured angles);
+- subscribes ``joint_states`` (the preflight's measured angles, with ``preflight.markers``);
 - publishes ``/diagnostics`` every ``diagnostics_period`` s: per servo the temperature,
   voltage, hardware-error bits, torque, timeouts, CRC errors, faults and recoveries; for the
   bank the port, connection, lifecycle state and the command watchdog.

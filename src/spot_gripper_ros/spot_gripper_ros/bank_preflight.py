@@ -59,9 +59,8 @@ class BankPreflight:
         self.last_overridden = False
         self.refusals = 0
         self.refused_with = ''  # the last refusal logged, so that a retry does not repeat it
-        if settings.markers:
-            node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
-                                     qos_profile_sensor_data)
+        node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
+                                 qos_profile_sensor_data)
         node.create_service(Trigger, PREFLIGHT_SERVICE, self._on_service)
 
     def _on_joint_states(self, msg: JointState) -> None:

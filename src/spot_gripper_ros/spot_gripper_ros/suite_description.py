@@ -87,8 +87,7 @@ class Topic:
     """One topic a node publishes or subscribes: name as the node gives it, type, QoS.
 
     ``when`` says when the node has it: ``always``, ``sim time`` (the node runs on
-    ``/clock``), ``lockstep`` / ``topics mock`` (mock hardware modes), ``debug``, or
-    ``preflight.markers`` (the actuator bank with the markers in its setup).
+    ``/clock``), ``lockstep`` / ``topics mock`` (mock hardware modes) or ``debug``.
     """
 
     name: str
@@ -145,9 +144,8 @@ NODES: dict[str, NodeInterface] = {
         'lifecycle node: commands -> MX-28 goal positions; servo state and diagnostics',
         publishes=(Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, RELIABLE_10), _DIAGNOSTICS),
         subscribes=(Topic(COMMAND_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),
-                    # the preflight's measured angles, where the markers are in the setup
-                    Topic(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA,
-                          'preflight.markers')),
+                    # the preflight's measured angles (checked with preflight.markers)
+                    Topic(JOINT_STATES_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA)),
         services=tuple((SERVO_RESET_SERVICE.format(joint=joint), SERVO_RESET_TYPE)
                        for joint in GRIPPER_JOINTS) + ((PREFLIGHT_SERVICE, PREFLIGHT_TYPE),),
         parameter_files=('actuator_bank.yaml',), lifecycle=True),

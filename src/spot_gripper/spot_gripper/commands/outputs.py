@@ -1,8 +1,8 @@
 """Where a ``spot-gripper`` subcommand may write, and how, so that nothing half-done looks done.
 
 Every subcommand that writes (``tune --out``, ``identify --plant-out`` and its plot,
-``calibrate --out``, ``campaign --out``, ``bag-recover --output``) names its targets through :class:`OutputFile`
-or :class:`OutputFolder` and writes them inside :func:`staged`:
+``calibrate --out``, ``campaign --out``, ``bag-recover --output``) names its targets through
+:class:`OutputFile` or :class:`OutputFolder` and writes them inside :func:`staged`:
 
 1. Nothing is written under the package's parameter files (:func:`shipped_config_dirs`: the
    checkout's ``config/``, every installed ``share/spot_gripper/config``, and
