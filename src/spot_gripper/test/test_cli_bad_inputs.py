@@ -104,6 +104,12 @@ BAD_INPUTS: list[tuple[tuple[str, ...], int, str]] = [
     (('l1-check', '{missing}'), 2, 'No such file'),
     (('l1-check', '{folder}'), 2, 'Is a directory'),
     (('l1-check', '{file}'), 2, 'expected a mapping'),
+    # analyze (the options are checked before a bag is read)
+    (('analyze', '{folder}', '--settle', 'nan'), 2, '--settle'),
+    (('analyze', '{folder}', '--settle', '-1'), 2, '--settle'),
+    (('analyze', '{folder}', '--min-steady', '0'), 2, '--min-steady'),
+    (('analyze', '{folder}', '--switch-on', 'inf'), 2, '--switch-on'),
+    (('analyze', '{missing}'), 1, 'does not exist'),
     # bag-recover
     (('bag-recover', '{missing}'), 1, 'does not exist'),
     (('bag-recover', '{folder}'), 1, 'expected one .mcap or .db3 file'),
@@ -189,6 +195,7 @@ EXECUTABLE_CASES = {
                   '--arm', 'bent')],
     'l1-check': [('l1-check', '{folder}')],
     'bag-recover': [('bag-recover', '{folder}', '--output', '{file}')],
+    'analyze': [('analyze', '{folder}', '--settle', 'nan')],
     'mx28-emulate': [('mx28-emulate', '--duration', '-1'), ('mx28-emulate', '--ids', '1', '1')],
     'phasespace-emulate': [('phasespace-emulate', '--duration', '-1'),
                            ('phasespace-emulate', '--clock-offset', 'nan'),
@@ -241,7 +248,7 @@ def filled(argv: tuple[str, ...], places: dict[str, str]) -> list[str]:
 
 def test_the_table_covers_every_subcommand():
     named = {argv[0] for argv, _, _ in BAD_INPUTS if argv}
-    assert set(COMMANDS) - {'analyze'} <= named
+    assert set(COMMANDS) <= named
     assert set(EXECUTABLE_CASES) == named - {'fly'}
     table = {argv for argv, _, _ in BAD_INPUTS}
     assert all(case in table for cases in EXECUTABLE_CASES.values() for case in cases)

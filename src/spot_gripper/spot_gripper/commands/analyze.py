@@ -43,6 +43,7 @@ from spot_gripper.analysis.figures import CaseTraces, align_trials, tracking_fig
 from spot_gripper.analysis.latency import LatencyStats, bag_latency
 from spot_gripper.analysis.metrics import METRIC_NAMES, summarize, tracking_metrics
 from spot_gripper.bags import BagError, BagReader, JointRun, read_joint_run
+from spot_gripper.commands.options import number
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.topics import COMMAND_TOPIC, JOINT_STATES_TOPIC, REFERENCE_TOPIC
@@ -168,13 +169,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='the joint to analyse (default left_proximal, the paper\'s LP)')
     parser.add_argument('--case', default='bags',
                         help='case name of bags without a case label (default bags)')
-    parser.add_argument('--settle', type=float, default=10.0, metavar='S',
+    parser.add_argument('--settle', type=number(0.0, 3600.0), default=10.0, metavar='S',
                         help='seconds after switch-on and after the steady start not scored '
                              '(default 10)')
-    parser.add_argument('--min-steady', type=float, default=20.0, metavar='S',
+    parser.add_argument('--min-steady', type=number(above=0.0, high=86400.0),
+                        default=20.0, metavar='S',
                         help='shortest final constant reference taken as a steady phase '
                              '(default 20)')
-    parser.add_argument('--switch-on', type=float, default=20.0, metavar='S',
+    parser.add_argument('--switch-on', type=number(-86400.0, 86400.0), default=20.0, metavar='S',
                         help='shift each trial\'s time so the reference leaves its initial '
                              'value at S (the maneuver\'s start_s; default 20); a negative '
                              'value keeps the time from the first reference received')
