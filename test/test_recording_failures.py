@@ -77,3 +77,7 @@ def test_an_experiment_whose_recorder_dies_mid_trial_stops_the_trial_and_says_wh
     assert 'Traceback' not in stderr
     assert not (out / 'pid_straight_hold_trial2').exists()  # no trial after it
     assert not (out / 'pid_straight_hold_report').exists()  # nothing that looks like a result
+    # what it recorded is kept, under a name no analysis of the folder takes for a trial
+    assert not bag.exists() and (out / 'pid_straight_hold_trial1.failed').is_dir()
+    assert (out / 'pid_straight_hold_trial1.failed.yaml').is_file()
+    assert 'kept as' in line and 'trial1.failed' in line

@@ -72,6 +72,20 @@ def test_a_glob_over_an_experiment_folder_and_the_folder_itself_are_analysed(tmp
     assert os.listdir(elsewhere) == []  # nothing written where it was run
 
 
+def test_a_failed_trial_is_never_taken_for_a_trial(tmp_path):
+    bags = experiment_folder(tmp_path / 'bags')
+    # what experiment leaves of a trial that failed: its bag renamed .failed
+    bags[1].rename(bags[1].with_name(bags[1].name + '.failed'))
+    for arguments in ([str(tmp_path / 'bags')], [str(p) for p in (tmp_path / 'bags').glob('*')]):
+        result = spot_gripper('analyze', *arguments, '--out', str(tmp_path / 'report'),
+                              '--no-figures', cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+        assert any('trial2.failed' in line and 'failed or was interrupted' in line
+                   for line in result.stderr.splitlines()), result.stderr
+        summary = json.loads((tmp_path / 'report' / 'summary.json').read_text())
+        assert summary['cases']['l1_bent_hold']['trials'] == 1
+
+
 def test_nothing_but_non_bags_is_one_line_and_exit_1(tmp_path):
     (tmp_path / 'notes.yaml').write_text('case: x\n')
     (tmp_path / 'empty').mkdir()

@@ -14,7 +14,10 @@ are the same simulated instant). ``--plant FILE`` runs the simulated robot on th
 (an identified one: a rehearsal of the robot's trials). When a trial's recording ends before
 its maneuver (the recorder cannot open or keep writing its bag), the trial is stopped there,
 every node with it, and ``experiment`` exits 1 naming the recording: a trial that is not
-recorded is not run to its end. Ctrl-C stops the trial's nodes cleanly (exit 130).
+recorded is not run to its end. Ctrl-C stops the trial's nodes cleanly (exit 130). A trial
+that failed or was interrupted keeps what it recorded, renamed so it cannot pass for a trial:
+``<case>_trial<k>.failed/`` and ``<case>_trial<k>.failed.yaml`` (``analyze`` skips it in a
+folder of bags, saying so).
 
     ros2 run spot_gripper_ros experiment --controller l1 --arm bent --trials 5 --out bags/
 """
@@ -83,6 +86,28 @@ def run_trial(controller: str, arm: str, maneuver: str, bag: Path, seed: int, ro
     if statuses.get('recorder') not in (0, None):
         raise RuntimeError(f'the recorder exited with {statuses["recorder"]}')
     return time.monotonic() - started
+
+
+def mark_failed(bag: Path) -> Path | None:
+    """Rename a failed trial's bag and parameter file to ``<bag>.failed``; return the bag's.
+
+    Nothing is deleted: a name already taken by an earlier failure gets a number
+    (``.failed-2``, ...). Returns None when the trial left no bag.
+    """
+    parameters = bag.with_suffix('.yaml')
+    for k in range(1, 1000):
+        name = bag.name + ('.failed' if k == 1 else f'.failed-{k}')
+        target = bag.with_name(name)
+        if not target.exists() and not target.with_name(name + '.yaml').exists():
+            break
+    else:
+        return None
+    if parameters.exists():
+        parameters.rename(target.with_name(target.name + '.yaml'))
+    if not bag.exists():
+        return None
+    bag.rename(target)
+    return target
 
 
 def _save_parameters(path: Path, case: str, seed: int, nodes) -> None:
@@ -178,12 +203,14 @@ def main(argv: list[str] | None = None) -> int:
             wall_s = run_trial(args.controller, args.arm, args.maneuver, bag, args.seed + k,
                                args.robot, args.duration, args.timeout, args.plant, stop)
         except (RuntimeError, ValueError) as error:
-            print(f'\nexperiment: trial {k + 1} failed: {error}; every node was stopped',
-                  file=sys.stderr)
+            kept = mark_failed(bag)
+            print(f'\nexperiment: trial {k + 1} failed: {error}; every node was stopped'
+                  + (f'; what it recorded is kept as {kept}' if kept else ''), file=sys.stderr)
             return 1
         except TrialInterruptedError:
-            print('\nexperiment: interrupted; every node was stopped and the bag closed',
-                  file=sys.stderr)
+            kept = mark_failed(bag)
+            print('\nexperiment: interrupted; every node was stopped and the bag closed'
+                  + (f', kept as {kept}' if kept else ''), file=sys.stderr)
             return 130
         print(f'\r  {bag.name}: recorded in {wall_s:.0f} s{" " * 10}', flush=True)
         bags.append(str(bag))

@@ -2,7 +2,8 @@
 
 Each BAG is a bag directory or a folder of bags (its sub-directories that are bags, in name
 order); anything else given (a file, a folder with no bag, the report folder itself, a bag
-whose recorder was killed) is skipped with one line saying what it is. The report goes to
+whose recorder was killed, a bag ``experiment`` marked ``.failed``) is skipped with one line
+saying what it is. The report goes to
 ``--out``, by default ``analysis/`` in the folder of the first bag (so a report lies next to
 the bags it scores, never in the folder analyze happens to be run from). ``--no-latency``
 leaves out the latency figures (meaningless for bags recorded in simulated time: a message's
@@ -67,11 +68,21 @@ def _unclosed(path: Path) -> str:
             f'`spot-gripper bag-recover {path}` rebuilds it')
 
 
+def _failed(path: Path) -> bool:
+    return '.failed' in path.name
+
+
+def _failed_text(path: Path) -> str:
+    return (f'{path}: a trial that failed or was interrupted (experiment marked it .failed; '
+            f'rename it to analyse what it recorded)')
+
+
 def find_bags(paths: list[str], out: Path | None = None) -> tuple[list[Path], list[str]]:
     """Return the bags among ``paths`` (each a bag or a folder of bags) and what was skipped.
 
     Skipped, each with the reason: ``out`` itself (the report folder), files, a bag without
-    its metadata.yaml (its recorder was killed: ``bag-recover``), folders with no bag in them.
+    its metadata.yaml (its recorder was killed: ``bag-recover``), folders with no bag in them,
+    the bags of failed trials (``<case>_trial<k>.failed``).
     A bag named twice is taken once.
     """
     bags: list[Path] = []
@@ -81,6 +92,8 @@ def find_bags(paths: list[str], out: Path | None = None) -> tuple[list[Path], li
         path = Path(text)
         if report is not None and path.resolve() == report:
             skipped.append(f'{path}: the report folder (--out)')
+        elif is_bag(path) and _failed(path):
+            skipped.append(_failed_text(path))
         elif is_bag(path):
             bags.append(path)
         elif not path.exists():
@@ -93,7 +106,9 @@ def find_bags(paths: list[str], out: Path | None = None) -> tuple[list[Path], li
             # a folder of bags: its bags, and a word on its unclosed ones (the parameter files
             # and report folders beside them are what an experiment folder holds)
             children = sorted(path.iterdir())
-            inside = [child for child in children if is_bag(child)]
+            failed = [child for child in children if is_bag(child) and _failed(child)]
+            skipped += [_failed_text(child) for child in failed]
+            inside = [child for child in children if is_bag(child) and not _failed(child)]
             skipped += [_unclosed(child) for child in children
                         if not is_bag(child) and _storage_files(child)]
             if inside:
