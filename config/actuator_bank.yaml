@@ -61,7 +61,8 @@
                                 # joint_states fresh, each measured angle within tolerance_deg of
                                 # its servo's, exactly one commander; false on a bench without
                                 # markers (then at most one commander)
-      min_joint_state_rate: 40.0  # Hz (1..1000): slowest joint_states accepted
+      min_joint_state_rate: 20.0  # Hz (1..1000): slowest joint_states accepted over the last
+                                  # second (the markers flowing; 50 Hz is the frame rate)
       tolerance_deg: 5.0        # deg (0.5..45): a zero 57 ticks off, a reversed direction away
                                 # from 0, a wrong ratio show as more
       override: false           # bench work only: activate despite failed checks (each logged

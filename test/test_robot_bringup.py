@@ -34,13 +34,18 @@ def free_udp_port() -> int:
 
 
 def pty_config(tmp_path: Path) -> Path:
-    """Return a copy of config/ whose bank waits as long as a pty needs (as the devices mock)."""
+    """Return a copy of config/ whose bank waits as long as a pty needs (as the devices mock).
+
+    No PhaseSpace stream comes here: the bank's preflight runs without its marker checks, as
+    on a bench (``preflight.markers: false``).
+    """
     directory = tmp_path / 'config'
     shutil.copytree(config_dir(), directory)
     bank = directory / 'actuator_bank.yaml'
     text = bank.read_text()
-    assert 'latency_timer_ms: 1.0 ' in text
-    bank.write_text(text.replace('latency_timer_ms: 1.0 ', 'latency_timer_ms: 16.0'))
+    assert 'latency_timer_ms: 1.0 ' in text and '      markers: true ' in text
+    bank.write_text(text.replace('latency_timer_ms: 1.0 ', 'latency_timer_ms: 16.0')
+                    .replace('      markers: true ', '      markers: false'))
     return directory
 
 

@@ -105,8 +105,8 @@ class BankPreflight:
         """Run the preflight for an activation; return whether it may go on, logging why not.
 
         Every failed check is one ERROR line (a WARN line naming the override when
-        ``preflight.override`` is set, and the activation goes on); a refusal that repeats the
-        last one word for word (an autostart retrying) is logged once.
+        ``preflight.override`` is set, and the activation goes on); a refusal for the same
+        checks as the last (an autostart retrying) is logged once.
         """
         logger = self._node.get_logger()
         failed = failures(self.run())
@@ -120,7 +120,7 @@ class BankPreflight:
                                f'{check.line()}')
             return True
         self.refusals += 1
-        text = '; '.join(check.line() for check in failed)
+        text = '; '.join(check.name for check in failed)  # the figures change every retry
         if text != self.refused_with:
             for check in failed:
                 logger.error(f'activation refused by the preflight: {check.line()}')

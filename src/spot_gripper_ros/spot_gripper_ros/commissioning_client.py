@@ -119,14 +119,19 @@ class BankSession:
                     return angles[joint]
         return math.nan
 
-    def mean_since(self, joint: str, since: float) -> tuple[float, float]:
-        """Return the mean servo and measured angle of ``joint`` heard since ``since``."""
+    def mean_since(self, joint: str, since: float,
+                   fewest: int = 5) -> tuple[float, float]:
+        """Return the mean servo and measured angle of ``joint`` heard since ``since``.
+
+        NaN for both until at least ``fewest`` finite values of each have arrived (and the
+        markers tracked the joint in at least half of their messages).
+        """
         with self._lock:
             servo = [a[joint] for t, a in self.servos if t >= since and joint in a]
             measured = [a[joint] for t, a in self.measured if t >= since and joint in a]
         finite_servo = [v for v in servo if math.isfinite(v)]
         finite_measured = [v for v in measured if math.isfinite(v)]
-        if not finite_servo or len(finite_measured) < len(measured) / 2 or not measured:
+        if len(finite_servo) < fewest or len(finite_measured) < max(fewest, len(measured) / 2):
             return math.nan, math.nan
         return (sum(finite_servo) / len(finite_servo),
                 sum(finite_measured) / len(finite_measured))
@@ -198,6 +203,11 @@ class BankSession:
 def bank_is_active(state_id: int) -> bool:
     """Return whether a lifecycle state id is ``active``."""
     return state_id == State.PRIMARY_STATE_ACTIVE
+
+
+def bank_is_unconfigured(state_id: int) -> bool:
+    """Return whether a lifecycle state id is ``unconfigured`` (no port open)."""
+    return state_id == State.PRIMARY_STATE_UNCONFIGURED
 
 
 def preflight_checklist(timeout_s: float) -> tuple[bool, str]:

@@ -27,6 +27,7 @@ SETTINGS = {
     'latency_timer_ms': 16.0,  # the SDK's own timeouts: replies from a pty thread jitter
     'diagnostics_period': 0.2,
     'reconnect_period': 0.1,
+    'preflight.markers': False,  # the bank alone on a bench: no markers, no controller
 }
 
 

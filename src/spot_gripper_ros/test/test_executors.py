@@ -291,7 +291,8 @@ def bank_parameters(port: str, autostart: bool) -> list[Parameter]:
     document = load_yaml(config_path('actuator_bank.yaml'))
     params = flatten(node_parameters(document, 'actuator_bank'))
     params.update({'port': port, 'latency_timer_ms': 16.0, 'autostart': autostart,
-                   'diagnostics_period': 0.1, 'bus_watchdog': 0.0, 'update_rate': 100.0})
+                   'diagnostics_period': 0.1, 'bus_watchdog': 0.0, 'update_rate': 100.0,
+                   'preflight.markers': False})  # a bench: no markers, no controller
     return [Parameter(name, value=value) for name, value in params.items()]
 
 

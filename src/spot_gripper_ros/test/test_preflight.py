@@ -77,7 +77,7 @@ class Rig:
     def configure(self) -> None:
         assert self.transition(Transition.TRANSITION_CONFIGURE)
         # joint_states heard for a second: the rate the preflight measures
-        wait_for(lambda: self.node.preflight.markers(self.node._now()).rate_hz > 50, TIMEOUT,
+        wait_for(lambda: self.node.preflight.markers(self.node._now()).rate_hz > 30, TIMEOUT,
                  'a second of joint_states at the bank')
 
     def preflight_status(self) -> str | None:

@@ -176,9 +176,17 @@ def _calibrate(args: argparse.Namespace, client: Any, session: Any,
     timeout = args.timeout
     session.wait(lambda: any(math.isfinite(session.latest(j.name, 'measured'))
                              for j in joints), timeout, 'joint_states from the estimator')
-    activated = not client.bank_is_active(session.bank_state(timeout))
+    state = session.bank_state(timeout)
+    if client.bank_is_unconfigured(state):
+        raise CommandError('the bank is not configured: ros2 lifecycle set /actuator_bank '
+                           'configure (nothing moved)')
+    session.wait(lambda: session.commanders() >= 1, timeout, 'this command matched')
+    if session.commanders() > 1:
+        raise CommandError(f'{session.commanders() - 1} other publisher(s) of '
+                           'actuator_bank/command (the controller?): stop them first, the '
+                           'bank holds while two command (nothing moved)')
+    activated = not client.bank_is_active(state)
     if activated:
-        session.wait(lambda: session.commanders() >= 1, timeout, 'this command matched')
         session.activate(timeout)
     try:
         return {joint.name: _one_joint(args, session, joint, low, high, cstm)
@@ -202,7 +210,10 @@ def _one_joint(args: argparse.Namespace, session: Any, joint: JointConfig, low: 
         _dwell(session, joint, args.settle)
         since = time.monotonic()
         _dwell(session, joint, AVERAGE_S)
-        servo, measured = session.mean_since(name, since)
+        # a loaded host delivers late: wait (holding) until the window has enough of both
+        servo, measured = session.wait(
+            lambda at=since: _both_finite(session.mean_since(name, at)), args.timeout,
+            f'markers and servo state of {name} at its step (are its LEDs tracked?)')
         if rising is not None:
             samples.append(CalibrationSample(t.to_ticks(servo), measured, rising))
     try:
@@ -229,6 +240,10 @@ def _dwell(session: Any, joint: JointConfig, duration_s: float) -> None:
     """Stay ``duration_s`` at the step, watching the joint's range."""
     until = time.monotonic() + duration_s
     _watch(session, joint, duration_s + 1.0, lambda: time.monotonic() >= until)
+
+
+def _both_finite(pair: tuple[float, float]) -> tuple[float, float] | None:
+    return pair if all(math.isfinite(v) for v in pair) else None
 
 
 def _finite(value: float) -> tuple[float] | None:

@@ -47,7 +47,7 @@ class PreflightSettings:
     """The bank's ``preflight.*`` parameters."""
 
     markers: bool = False
-    min_joint_state_rate_hz: float = 40.0
+    min_joint_state_rate_hz: float = 20.0
     tolerance_deg: float = 5.0
     override: bool = False
 

@@ -122,7 +122,7 @@ BANK_SCHEMA = NodeSchema('actuator_bank', {
                                 'needs joint_states fresh, each joint\'s measured angle '
                                 'within preflight.tolerance_deg of its servo, and exactly one '
                                 'commander (false: a bench, at most one)'),
-    'preflight.min_joint_state_rate': _fixed(float, 40.0, 'slowest joint_states rate the '
+    'preflight.min_joint_state_rate': _fixed(float, 20.0, 'slowest joint_states rate the '
                                              'preflight accepts, Hz', minimum=1.0,
                                              maximum=1000.0),
     'preflight.tolerance_deg': _fixed(float, 5.0, 'largest disagreement between a measured '
