@@ -8,6 +8,7 @@ activating.
 """
 
 import os
+import re
 import subprocess
 import sys
 
@@ -60,7 +61,9 @@ def test_a_zero_200_ticks_off_refuses_the_activation_and_preflight_names_it(tmp_
     failed = [line for line in done.stdout.splitlines() if line.startswith('[FAIL]')]
     assert len(failed) == 1, done.stdout
     assert failed[0].startswith(f'[FAIL] {JOINT}: markers agree with the servo: markers')
-    assert 'zero about +200 ticks off' in failed[0], failed[0]
+    found = re.search(r'the zero about \+(\d+) ticks off', failed[0])
+    # 200 ticks, within the plant's own zero at start-up (0.3 deg std: 3 to 4 ticks)
+    assert found and abs(int(found.group(1)) - 200) <= 6, failed[0]
     assert done.stdout.splitlines()[-1].startswith('preflight: 1 of ')
     log = bringup.processes[names.index('actuator_bank')].output()
     assert f'activation refused by the preflight: [FAIL] {JOINT}: markers agree' in log
