@@ -42,7 +42,7 @@
         jitter_bandwidth_hz: 2.0
       measurement:                 # PhaseSpace-like joint angles
         noise_deg: 0.1
-        latency_samples: 1
+        latency_s: 0.02            # s, capture to measurement (one sample at 50 Hz)
       variation:                   # what differs between trials
         play_fraction: 0.1         # relative std of the play
         zeta0_mm: 0.1              # initial hysteresis state, uniform in +-this

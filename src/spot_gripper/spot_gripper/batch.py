@@ -122,7 +122,7 @@ class _BatchPlant:
         self.play_reduction = column(lambda p: p.moving.play_reduction)
         self.jitter_rad = column(lambda p: p.moving.jitter_rad)
         self.noise_rad = column(lambda p: p.measurement.noise_rad)
-        self.latency = np.array([t.plant.measurement.latency_samples for t in trials])
+        self.latency = np.array([t.plant.measurement.latency_samples(dt) for t in trials])
         self.spring_rest = column(lambda p: p.spring.rest_rad)
         self.spring_span = column(lambda p: p.spring.nominal_rad - p.spring.rest_rad)
         self.exponent = column(lambda p: p.spring.play_exponent)

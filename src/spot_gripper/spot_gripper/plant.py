@@ -22,7 +22,8 @@ constant over the sample (zero-order hold):
    responsive as the reference approaches -70 deg"). The link follows ``p`` as a
    second-order system (``link.natural_frequency_rad_s``, ``link.damping_ratio``), integrated
    exactly.
-5. **Measurement**: PhaseSpace-like: the angle ``measurement.latency_samples`` samples old, plus
+5. **Measurement**: PhaseSpace-like: the angle ``measurement.latency_s`` seconds old (the
+   state of the sample nearest that age, so the delay is the same at any sample period), plus
    white Gaussian noise of standard deviation ``measurement.noise``.
 
 Arm configurations (shoulder, elbow, wrist):
@@ -58,6 +59,8 @@ from spot_gripper.plant_parameters import PlantParameters
 from spot_gripper.topics import ARMS as ARM_CONFIGURATIONS
 
 _NOISE_BLOCK = 2048
+#: Sample times closer than this are the same time (they accumulate rounding, ``t += dt``).
+_TIME_TOLERANCE_S = 1e-9
 
 
 class _JointChain:
@@ -102,7 +105,8 @@ class GripperPlant:
     Notes
     -----
     One cycle is ``y = plant.measure(); u = controller(...); plant.step({joint: u}, dt)``:
-    the measurement describes the state ``latency_samples`` samples ago.
+    the measurement describes the state ``measurement.latency_s`` seconds ago (the sample
+    nearest that age; before the start, the state at reset).
 
     """
 
@@ -137,8 +141,9 @@ class GripperPlant:
         self._noise: list[list[float]] = []
         self._noise_row = _NOISE_BLOCK
         n = len(ALL_MEASURED)
-        self._history = [self._true_vector()] * (self.params.measurement.latency_samples + 1)
-        self._measured = _add(self._history[0], self._draw_noise(n))
+        # (time, true angles) of the samples the measurement may still show, oldest first
+        self._history: list[tuple[float, list[float]]] = [(0.0, self._true_vector())]
+        self._measured = _add(self._history[0][1], self._draw_noise(n))
 
     def _draw_noise(self, n: int) -> list[float]:
         if self._noise_row >= _NOISE_BLOCK:
@@ -316,9 +321,22 @@ class GripperPlant:
             chain.rate = f10 * error + f11 * velocity
         self.time_s = t_next
         self._steps += 1
-        self._history.append(self._true_vector())
-        del self._history[0]
-        self._measured = _add(self._history[0], noise)
+        self._measured = _add(self._delayed(t_next), noise)
+
+    def _delayed(self, now: float) -> list[float]:
+        """Return the true angles of the sample nearest ``latency_s`` before ``now``.
+
+        Halfway between two samples, the older one; before the start, the state at reset.
+        """
+        history = self._history
+        history.append((now, self._true_vector()))
+        target = now - self.params.measurement.latency_s
+        while len(history) > 1 and history[1][0] <= target + _TIME_TOLERANCE_S:
+            del history[0]  # targets only grow: an older sample is never the nearest again
+        if len(history) > 1 and (history[1][0] - target
+                                 < target - history[0][0] - _TIME_TOLERANCE_S):
+            return history[1][1]
+        return history[0][1]
 
 
 def sample_constants(params: PlantParameters, dt: float) -> tuple[float, ...]:

@@ -89,16 +89,30 @@ class MovingArmParameters:
 
 @dataclass(frozen=True)
 class MeasurementParameters:
-    """PhaseSpace-like measurement of the joint angles."""
+    """PhaseSpace-like measurement of the joint angles.
+
+    ``latency_s`` is a time, so the physical delay is the same at any sample period: a plant
+    sampled at ``dt`` measures the state :meth:`latency_samples` samples old (the nearest
+    whole number; one sample at the paper's 50 Hz by default).
+    """
 
     noise_rad: float = math.radians(0.1)
-    latency_samples: int = 1
+    latency_s: float = 0.02
 
     def __post_init__(self) -> None:
         if not self.noise_rad >= 0.0:
             raise ValueError('measurement noise must be >= 0')
-        if self.latency_samples < 0:
-            raise ValueError('measurement latency_samples must be >= 0')
+        if not (math.isfinite(self.latency_s) and 0.0 <= self.latency_s <= MAX_LATENCY_S):
+            raise ValueError(f'measurement latency_s must be within [0, {MAX_LATENCY_S:g}] s, '
+                             f'got {self.latency_s!r}')
+
+    def latency_samples(self, dt: float) -> int:
+        """Return the latency in samples of ``dt`` s: the nearest whole number (halves up)."""
+        return int(math.floor(self.latency_s / dt + 0.5 + 1e-9))
+
+
+#: The longest measurement latency a plant file may state (s).
+MAX_LATENCY_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -249,12 +263,15 @@ def plant_parameters_from_mapping(params: Mapping[str, Any], where: str = 'plant
                                        dm.jitter_bandwidth_hz))
         meas_p = _section(params, 'measurement', where)
         w = f'{where}.measurement'
-        reject_unknown(meas_p, {'noise_deg', 'latency_samples'}, w)
+        if 'latency_samples' in meas_p:
+            raise ConfigError(f"key {w}.'latency_samples' is now {w}.latency_s, in seconds (one "
+                              'sample at 50 Hz is 0.02), so the delay does not change with the '
+                              'sample period')
+        reject_unknown(meas_p, {'noise_deg', 'latency_s'}, w)
         dme = MeasurementParameters()
         measurement = MeasurementParameters(
             noise_rad=_deg(meas_p, 'noise_deg', w, dme.noise_rad),
-            latency_samples=(require(meas_p, 'latency_samples', int, w)
-                             if 'latency_samples' in meas_p else dme.latency_samples))
+            latency_s=_float(meas_p, 'latency_s', w, dme.latency_s))
         var_p = _section(params, 'variation', where)
         w = f'{where}.variation'
         reject_unknown(var_p, {'play_fraction', 'zeta0_mm', 'zero_offset_deg'}, w)

@@ -91,6 +91,7 @@ CLIFF_GROUP = 3             # sets whose neighbourhoods are checked in one batch
 CLIFF_PASSES = 3            # at most this many such batches
 DISTINCT = 0.08             # sets checked in turn differ by this share of the box (a key)
 SEARCH_DURATION_S = 164.0   # 20 s off, then two cycles of the 72-s reference
+SEARCH_DT_S = 0.02          # the period of every search and validation run (the paper's 50 Hz)
 SETTLE_S = 10.0
 
 
@@ -135,7 +136,7 @@ def perturbed_plant(plant: PlantParameters, seed: int) -> PlantParameters:
         bent=replace(plant.bent, play_rad=plant.bent.play_rad * play),
         link=replace(plant.link, natural_frequency_rad_s=plant.link.natural_frequency_rad_s
                      * speed),
-        measurement=replace(m, latency_samples=m.latency_samples + extra,
+        measurement=replace(m, latency_s=m.latency_s + extra * SEARCH_DT_S,
                             noise_rad=2.0 * m.noise_rad),
         moving=replace(plant.moving, jitter_rad=2.0 * plant.moving.jitter_rad))
 

@@ -36,10 +36,24 @@ def test_every_case_of_a_batch_equals_its_single_trial_run():
         np.testing.assert_allclose(batch.true_angle[i], single.true_angle, rtol=0, atol=1e-9)
 
 
+def test_a_batch_at_another_period_keeps_the_latency_in_seconds_as_the_single_run():
+    plant = load_plant_parameters()
+    plant = replace(plant, measurement=replace(plant.measurement, latency_s=0.04))
+    hold = load_maneuver(kind='hold', duration_s=40.0)
+    trials = [Trial('pid', paper_params('pid'), 'straight', 2, plant, hold)]
+    batch = run_batch(trials, 40.0, dt=0.01)
+    single = run_closed_loop('pid', 'straight', 'hold', duration=40.0, seed=2, plant=plant,
+                             dt=0.01)
+    np.testing.assert_allclose(batch.measured[0], single.measured, rtol=0, atol=1e-9)
+    # four samples of 10 ms late: the measurement at t shows the angle at t - 0.04 s
+    np.testing.assert_allclose(single.measured[4:] - single.true_angle[:-4], 0.0,
+                               atol=6 * plant.measurement.noise_rad)
+
+
 def test_perturbed_plants_and_other_gains_in_one_batch_equal_their_single_runs():
     plant = load_plant_parameters()
     slow = replace(plant, link=replace(plant.link, natural_frequency_rad_s=7.0),
-                   measurement=replace(plant.measurement, latency_samples=3,
+                   measurement=replace(plant.measurement, latency_s=0.06,
                                        noise_rad=2.0 * plant.measurement.noise_rad))
     hold = load_maneuver(kind='hold', duration_s=60.0)
     pid = {**paper_params('pid'), 'kp': 1.1, 'ki': 2.0}

@@ -35,7 +35,7 @@ def params():
 
 def quiet(params, **changes):
     """Return the configured plant without noise or trial variation (and ``changes``)."""
-    return replace(params, measurement=MeasurementParameters(noise_rad=0.0, latency_samples=1),
+    return replace(params, measurement=MeasurementParameters(noise_rad=0.0, latency_s=0.02),
                    variation=TrialVariation(), **changes)
 
 
@@ -159,6 +159,27 @@ def test_the_measurement_is_one_sample_late(params):
         # now, at t_k, the measurement shows the angle at t_(k-1)
         assert plant.measure_joint('left_proximal') == truth[-2]
     assert truth[-1] != truth[-2]
+
+
+@pytest.mark.parametrize('dt', [0.02, 0.01, 0.005])
+def test_the_measurement_delay_is_a_time_whatever_the_sample_period(params, dt):
+    # simulate --dt 0.005 keeps the robot's 20 ms, not one sample of 5 ms
+    plant = GripperPlant(quiet(params), 'straight', joints=('left_proximal',))
+    assert params.measurement.latency_s == pytest.approx(0.02)
+    late = round(0.02 / dt)
+    truth = [plant.angles()['left_proximal']]
+    for k in range(int(1.0 / dt)):
+        plant.step({'left_proximal': -0.5 * k * dt}, dt)
+        truth.append(plant.angles()['left_proximal'])
+        assert plant.measure_joint('left_proximal') == truth[max(0, len(truth) - 1 - late)]
+    assert truth[-1] != truth[-2]
+
+
+def test_a_plant_file_with_the_latency_in_samples_is_refused_naming_the_new_key():
+    section = plant_section()
+    section['measurement'] = {'noise_deg': 0.1, 'latency_samples': 1}
+    with pytest.raises(ConfigError, match='latency_s, in seconds'):
+        plant_parameters_from_mapping(section)
 
 
 def test_measurement_noise_has_the_configured_size(params):

@@ -55,7 +55,7 @@ def test_the_perturbed_plants_differ_by_seed_within_their_ranges():
     drawn = [perturbed_plant(plant, seed) for seed in range(30)]
     plays = {p.straight.play_rad / plant.straight.play_rad for p in drawn}
     speeds = [p.link.natural_frequency_rad_s / plant.link.natural_frequency_rad_s for p in drawn]
-    extra = {p.measurement.latency_samples - plant.measurement.latency_samples for p in drawn}
+    extra = {round((p.measurement.latency_s - plant.measurement.latency_s) / 0.02) for p in drawn}
     assert len(plays) == 30 and min(plays) >= 0.7 and max(plays) <= 1.3
     assert min(speeds) >= 0.7 and max(speeds) <= 1.3
     assert extra == {0, 1, 2}
