@@ -1,24 +1,25 @@
 """How fast experiment bags are written and read, and how long an identification takes.
 
 Run: ``python bench/bags.py [--duration S] [--storage mcap|sqlite3]``. Writes a synthetic
-experiment bag (reference, joint_states and command at 50 Hz for ``--duration`` s), then times
+experiment bag (an uncontrolled hold run of the bent arm on the simulated plant: reference,
+joint_states and command at 50 Hz for ``--duration`` s), then times
 :func:`spot_gripper.bags.read_joint_run`, :func:`spot_gripper.analysis.latency.bag_latency`
-and :func:`spot_gripper.analysis.identification.fit_cstm` on it.
+and :func:`spot_gripper.analysis.identification.fit_plant` (3 starts, as ``identify``) on it,
+and prints the load average.
 """
 
 import argparse
 import math
+import os
 from pathlib import Path
 import tempfile
 import time
 
-import numpy as np
-
-from spot_gripper.analysis.identification import fit_cstm, simulate_joint_angle
+from spot_gripper.analysis.identification import fit_plant, recorded_run
 from spot_gripper.analysis.latency import bag_latency
 from spot_gripper.bags import read_joint_run, write_joint_run
-from spot_gripper.cstm import DO_ET_AL
-from spot_gripper.maneuvers import load_maneuver
+from spot_gripper.plant_parameters import load_plant_parameters
+from spot_gripper.simulation import run_closed_loop
 
 
 def main() -> None:
@@ -27,11 +28,9 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=500.0)
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     args = parser.parse_args()
-    t = np.arange(0.0, args.duration, 0.02)
-    reference = load_maneuver(kind='sine', duration_s=max(args.duration, 21.0)).references(t)
-    command = reference + math.radians(1.0) * np.sin(0.3 * t)
-    measured = np.full(len(t), np.nan)  # sample k shows the command answering sample k - 1
-    measured[1:] = simulate_joint_angle(t[1:], command[:-1], DO_ET_AL)
+    recorded = run_closed_loop('none', 'bent', 'hold', duration=max(args.duration, 31.0))
+    t, reference, measured, command = (recorded.t, recorded.reference, recorded.measured,
+                                       recorded.command)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'run'
         start = time.perf_counter()
@@ -51,12 +50,14 @@ def main() -> None:
         bag_latency(bag)
         latency = time.perf_counter() - start
         print(f'  bag_latency    {latency:7.2f} s  {2 * len(t) / latency:9.0f} msg/s')
-        keep = np.isfinite(run.command)
         start = time.perf_counter()
-        result = fit_cstm(run.t[keep], run.command[keep], run.measured[keep], starts=6)
+        result = fit_plant([recorded_run('run', 'bent', run.t, run.command, run.measured)],
+                           load_plant_parameters(), starts=3)
         fit = time.perf_counter() - start
-        print(f'  fit_cstm       {fit:7.2f} s  ({result.samples} samples, {result.starts} starts, '
-              f'RMS residual {math.degrees(result.rms_residual_rad):.2g} deg)')
+        print(f'  fit_plant      {fit:7.2f} s  ({int(result.runs[0].scored.sum())} samples, '
+              f'{result.starts} starts, RMS residual '
+              f'{math.degrees(result.rms_residual_rad):.2g} deg)')
+    print(f'load average {" ".join(f"{v:.2f}" for v in os.getloadavg())}')
 
 
 if __name__ == '__main__':

@@ -55,7 +55,7 @@ import numpy as np
 
 from spot_gripper.cstm import BoucWenParameters, transition, zeta_update
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS, check_gripper_joint
-from spot_gripper.plant_parameters import PlantParameters
+from spot_gripper.plant_parameters import LinkParameters, PlantParameters
 from spot_gripper.topics import ARMS as ARM_CONFIGURATIONS
 
 _NOISE_BLOCK = 2048
@@ -345,13 +345,20 @@ def sample_constants(params: PlantParameters, dt: float) -> tuple[float, ...]:
     ``(f00, f01, f10, f11, servo_decay, jitter_decay)``: the link's exact transition matrix
     over ``dt``, the servo's first-order decay and the sheath jitter filter's decay.
     """
-    link = params.link
-    w, z = link.natural_frequency_rad_s, link.damping_ratio
-    system = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
-    transition = _expm2(system * dt)
     servo_decay = math.exp(-dt / params.servo.time_constant_s)
     jitter_decay = math.exp(-2.0 * math.pi * params.moving.jitter_bandwidth_hz * dt)
-    return (*transition.ravel().tolist(), servo_decay, jitter_decay)
+    return (*link_transition(params.link, dt), servo_decay, jitter_decay)
+
+
+def link_transition(link: LinkParameters, dt: float) -> tuple[float, float, float, float]:
+    """Return ``(f00, f01, f10, f11)``: the link's exact transition matrix over ``dt``.
+
+    The state is (angle - rest angle, rate) of the second-order link with the rest angle held.
+    """
+    w, z = link.natural_frequency_rad_s, link.damping_ratio
+    system = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+    f00, f01, f10, f11 = _expm2(system * dt).ravel().tolist()
+    return f00, f01, f10, f11
 
 
 ALL_MEASURED: tuple[str, ...] = ARM_JOINTS + GRIPPER_JOINTS

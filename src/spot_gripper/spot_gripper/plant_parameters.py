@@ -320,23 +320,36 @@ def load_plant_parameters(path: str | os.PathLike | None = None,
     return plant_parameters_from_mapping(plant)
 
 
-def plant_text_with_cstm(path: str | os.PathLike, arm: str, cstm: BoucWenParameters,
-                         header: str = '', node_name: str = 'mock_hardware') -> str:
-    """Return the text of the plant file ``path`` with the CSTM of ``arm`` replaced.
+def plant_text_with(path: str | os.PathLike, values: Mapping[str, float], header: str = '',
+                    node_name: str = 'mock_hardware') -> str:
+    """Return the text of the plant file ``path`` with some of its values replaced.
 
-    ``arm`` is ``'straight'`` or ``'bent'`` (the moving arm interpolates between them). The
-    five Bouc-Wen values are replaced on their own lines, so every other key, the comments and
-    the file's node key stay as they are; ``header`` (comment lines) goes first. The result is
-    checked by loading it: :class:`ConfigError` if the file's layout does not allow the edit.
+    ``values`` maps ``'<section>.<key>'`` under ``plant`` to the value in the file's unit
+    (``'straight.nu'``, ``'bent.play_deg'``, ``'link.damping_ratio'``,
+    ``'measurement.latency_s'``). Each value is replaced on its own line, so every other key,
+    the comments and the file's node key stay as they are; ``header`` (comment lines) takes
+    the place of the file's own leading comments (they describe the file copied, not the
+    copy). The result is checked by loading it: :class:`ConfigError` if the file's layout
+    does not allow the edit.
     """
-    if arm not in ('straight', 'bent'):
-        raise ConfigError(f"the CSTM is fitted for the straight or the bent arm, not {arm!r}")
-    values = {key: float(value) for key, value in cstm.as_dict().items()}
-    text = header + replace_values(Path(path).read_text(encoding='utf-8'), ('plant', arm),
-                                   values, str(path))
-    document = yaml.safe_load(text)
+    sections: dict[str, dict[str, float]] = {}
+    for name, value in values.items():
+        section, _, key = name.partition('.')
+        if not key:
+            raise ConfigError(f'{name!r}: a plant value is named <section>.<key>')
+        sections.setdefault(section, {})[key] = float(value)
+    lines = Path(path).read_text(encoding='utf-8').splitlines(keepends=True)
+    while lines and lines[0].startswith('#'):
+        lines.pop(0)
+    text = ''.join(lines)
+    for section, keys in sections.items():
+        text = replace_values(text, ('plant', section), keys, str(path))
+    document = yaml.safe_load(header + text)
     section_params = node_parameters(document, node_name, str(path))
-    check = plant_parameters_from_mapping(section_params.get('plant', {}))
-    if getattr(check, arm).cstm != cstm:
-        raise ConfigError(f'{path}: the {arm} CSTM could not be replaced in place')
-    return text
+    plant = section_params.get('plant', {})
+    plant_parameters_from_mapping(plant)
+    for section, keys in sections.items():
+        for key, value in keys.items():
+            if plant.get(section, {}).get(key) != value:
+                raise ConfigError(f'{path}: {section}.{key} could not be replaced in place')
+    return header + text

@@ -16,20 +16,15 @@ import signal
 import subprocess
 import threading
 
-import numpy as np
 import pytest
 
-from spot_gripper.analysis.identification import simulate_joint_angle
 from spot_gripper.bags import write_joint_run
 from spot_gripper.cli import main
 from spot_gripper.commands.outputs import RECORD, OutputFile, shipped_config_dirs
 from spot_gripper.commands.tune import TUNED_FILE
 from spot_gripper.config import config_path
-from spot_gripper.cstm import DO_ET_AL
 from spot_gripper.plant_parameters import load_plant_parameters
-
-T = np.arange(0.0, 60.0, 0.02)
-COMMAND = -1.0 + 0.22 * np.sin(0.5 * T) + 0.08 * np.sin(1.7 * T + 0.3)
+from spot_gripper.simulation import run_closed_loop
 
 
 def executable() -> str:
@@ -67,12 +62,16 @@ def leftovers(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.rglob('*') if '.partial-' in p.name)
 
 
+@pytest.fixture(scope='module')
+def recorded():
+    """Return an uncontrolled run of the bent arm, as campaign --bags records it."""
+    return run_closed_loop('none', 'bent', 'hold', duration=60.0, seed=1)
+
+
 @pytest.fixture
-def bag(tmp_path):
-    angle = np.full(len(T), np.nan)
-    angle[1:] = simulate_joint_angle(T[1:], COMMAND[:-1], DO_ET_AL)
-    return str(write_joint_run(tmp_path / 'run', 'left_proximal', T, COMMAND, angle,
-                               command=COMMAND))
+def bag(tmp_path, recorded):
+    return str(write_joint_run(tmp_path / 'run', recorded.joint, recorded.t,
+                               recorded.reference, recorded.measured, recorded.command))
 
 
 # ------------------------------------------------------------------ shipped files and kinds
@@ -122,16 +121,15 @@ def test_identify_replaces_only_a_plant_file_it_wrote_unless_forced(bag, tmp_pat
     assert not (tmp_path / 'plots').exists()
     # forced, it is written; then it is a plant file identify wrote, replaced without --force
     assert main([*fit, '--plant-out', str(notes), '--force']) == 0
-    fitted = load_plant_parameters(notes)
-    assert fitted.bent.cstm.nu == pytest.approx(DO_ET_AL.nu, rel=1e-3)
+    nominal = load_plant_parameters()
+    assert load_plant_parameters(notes).bent.cstm.nu != nominal.bent.cstm.nu
     assert main([*fit, '--plant-out', str(notes), '--arm', 'straight']) == 0
-    assert load_plant_parameters(notes).straight.cstm.nu == pytest.approx(DO_ET_AL.nu,
-                                                                           rel=1e-3)
+    assert load_plant_parameters(notes).straight.cstm.nu != nominal.straight.cstm.nu
     # the file the fit copies is never its target, forced or not
     assert main([*fit, '--plant', str(notes), '--plant-out', str(notes), '--force']) == 1
     assert 'reads' in capsys.readouterr().err
     # the plot: a file of another kind where it goes is left alone
-    plot = tmp_path / 'plots' / 'identify_left_proximal.png'
+    plot = tmp_path / 'plots' / 'identify_left_proximal_run.png'
     plot.write_text('not a figure\n', encoding='utf-8')
     assert main(fit) == 1
     assert 'not a PNG figure' in capsys.readouterr().err
