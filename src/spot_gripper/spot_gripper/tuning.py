@@ -9,19 +9,23 @@ and sheath jitter doubled). All candidates x scenarios of a round run as one num
 
 - **Objective** (lower is better): the worst case over the scenarios of max |error| (deg)
   plus ``LAG_WEIGHT`` x phase lag (s) plus RMS error (deg), each term its own worst case.
-- **Constraints** (a candidate that fails one is infeasible): the law builds (the L1
-  condition and the sampling conditions, checked by the law itself); on every scenario at
-  most ``MAX_LIMIT_SAMPLES`` samples saturated or rate-limited after the switch-on; no
-  non-finite command; estimates (or the PID integrator) at a bound on at most
-  ``MAX_PINNED_FRACTION`` of the samples; a ripple (the error's RMS about its 1-s moving
-  average) of at most ``MAX_RIPPLE_DEG``: a loop that oscillates fails it.
+- **Constraints** (:data:`CONSTRAINTS`, in order; a candidate that fails one is infeasible,
+  :attr:`Evaluation.feasible`): the law builds (the L1 condition and the sampling
+  conditions, checked by the law itself); no non-finite command; on every scenario at most
+  ``MAX_LIMIT_SAMPLES`` samples saturated or rate-limited after the switch-on; estimates (or
+  the PID integrator) at a bound on at most ``MAX_PINNED_FRACTION`` of the samples; a ripple
+  (the error's RMS about its 1-s moving average) of at most ``MAX_RIPPLE_DEG``: a loop that
+  oscillates fails it.
 - **Search**: a scrambled Sobol sample of the box :data:`SEARCH_SPACES` (log scale) with the
-  starting gains, then rounds of Gaussian steps (log scale, shrinking) around the best
-  feasible sets.
+  starting gains, then ``rounds`` rounds (:data:`DEFAULT_ROUNDS`) of Gaussian steps (log
+  scale, shrinking) around the best feasible sets: the same sets on any machine. A wall-time
+  budget is only a cap: the rounds it cuts short are reported (:attr:`SearchResult.capped`).
 - **Neighbourhood check**: the best sets in turn (a few at a time, each distinct from those
   checked before, so one cliff does not reject a whole cluster after another), each key x0.8
-  and x1.2 alone; a set whose neighbour is infeasible or scores worse than ``CLIFF_FACTOR``
-  x its own objective sits on a cliff and is rejected.
+  and x1.2 alone, within the searched box (a set at a bound is checked on its inner side);
+  a set whose neighbour is infeasible or scores worse than ``CLIFF_FACTOR`` x its own
+  objective sits on a cliff and is rejected. When no set passes, there is no result
+  (:attr:`SearchResult.best` is None, :func:`failure_summary` says why).
 - **Validation** on seeds never searched: the full maneuvers on the nominal plant (the
   paper's comparison) and the objective on perturbed plants, for the starting and the tuned
   gains.
@@ -106,17 +110,56 @@ class Scenario:
 
 @dataclass
 class Evaluation:
-    """A candidate's scores over the scenarios (worst cases), and why it is infeasible."""
+    """A candidate's scores over the scenarios (worst cases), and why it is infeasible.
+
+    ``constraint``: the name of the first constraint it fails (:data:`CONSTRAINTS`, or
+    ``'law refused'``), empty when it meets them all; ``reason``: the same with its figures.
+    """
 
     gains: dict[str, Any]
     objective: float = math.inf
     worst: dict[str, float] = field(default_factory=dict)
     reason: str = ''
+    constraint: str = ''
 
     @property
     def feasible(self) -> bool:
-        """Return True if the candidate met every constraint."""
-        return not self.reason
+        """Return True if the candidate met every constraint: the one place that decides."""
+        return not self.constraint
+
+    def fail(self, constraint: str, reason: str) -> None:
+        """Mark the candidate infeasible: ``constraint`` failed, for ``reason``."""
+        self.constraint, self.reason, self.objective = constraint, reason, math.inf
+
+
+def _finite(worst: Mapping[str, float]) -> str:
+    return '' if worst['finite'] else 'non-finite command or metric'
+
+
+def _limited(worst: Mapping[str, float]) -> str:
+    return (f'{worst["limit_samples"]:.0f} samples saturated or rate-limited (at most '
+            f'{MAX_LIMIT_SAMPLES})' if worst['limit_samples'] > MAX_LIMIT_SAMPLES else '')
+
+
+def _pinned(worst: Mapping[str, float]) -> str:
+    return (f'an estimate at its bound on {worst["pinned_fraction"]:.0%} of the samples'
+            if worst['pinned_fraction'] > MAX_PINNED_FRACTION else '')
+
+
+def _ripple(worst: Mapping[str, float]) -> str:
+    return (f'oscillates (ripple {worst["ripple_deg"]:.2f} deg, at most {MAX_RIPPLE_DEG:g})'
+            if worst['ripple_deg'] > MAX_RIPPLE_DEG else '')
+
+
+#: The constraints on a candidate's worst cases over the scenarios, in the order they are
+#: checked: ``(name, check)``, the check giving why the set fails it ('' when it passes).
+#: Before them, the law must build (``'law refused'``). A new condition is one more entry.
+CONSTRAINTS: tuple[tuple[str, Callable[[Mapping[str, float]], str]], ...] = (
+    ('non-finite', _finite),
+    ('limited samples', _limited),
+    ('pinned estimates', _pinned),
+    ('ripple', _ripple),
+)
 
 
 def perturbed_plant(plant: PlantParameters, seed: int) -> PlantParameters:
@@ -202,7 +245,7 @@ class Tuner:
 
     def seconds_per_candidate(self, count: int) -> float:
         """Return the expected wall time of scoring one candidate on ``count`` scenarios."""
-        return self.seconds_per_sample() * count * (self.duration_s / 0.02 + 1)
+        return self.seconds_per_sample() * count * (self.duration_s / SEARCH_DT_S + 1)
 
     def evaluate(self, candidates: Sequence[Mapping[str, Any]],
                  cases: Sequence[Scenario]) -> list[Evaluation]:
@@ -213,7 +256,7 @@ class Tuner:
             try:
                 make_controller(self.kind, self.params(result.gains), f'tune.{self.kind}')
             except (ConfigError, ValueError) as error:
-                result.reason = f'law refused: {error}'
+                result.fail('law refused', f'law refused: {error}')
                 continue
             runnable.append(result)
         if not runnable:
@@ -265,33 +308,34 @@ class Tuner:
             'limit_samples': int(np.max(limits)),
             'pinned_fraction': float(np.max(pinned)),
         }
-        result.worst = worst
         values = [metrics[k] for k in ('max_abs_error_deg', 'phase_lag_s', 'rms_error_deg',
                                        'ripple_deg')]
-        if np.any(invalid > 0) or not all(np.all(np.isfinite(v)) for v in values):
-            result.reason = 'non-finite command or metric'
-        elif worst['limit_samples'] > MAX_LIMIT_SAMPLES:
-            result.reason = (f'{worst["limit_samples"]} samples saturated or rate-limited '
-                             f'(at most {MAX_LIMIT_SAMPLES})')
-        elif worst['pinned_fraction'] > MAX_PINNED_FRACTION:
-            result.reason = (f'an estimate at its bound on {worst["pinned_fraction"]:.0%} of '
-                             'the samples')
-        elif worst['ripple_deg'] > MAX_RIPPLE_DEG:
-            result.reason = f'oscillates (ripple {worst["ripple_deg"]:.2f} deg)'
-        if not result.reason:
-            result.objective = (worst['max_abs_error_deg'] + LAG_WEIGHT * worst['phase_lag_s']
-                                + worst['rms_error_deg'])
+        worst['finite'] = float(not np.any(invalid > 0)
+                                and all(np.all(np.isfinite(v)) for v in values))
+        result.worst = worst
+        for name, check in CONSTRAINTS:
+            why = check(worst)
+            if why:
+                result.fail(name, why)
+                return
+        result.objective = (worst['max_abs_error_deg'] + LAG_WEIGHT * worst['phase_lag_s']
+                            + worst['rms_error_deg'])
 
     # ------------------------------------------------------------------ search
     def neighbours(self, gains: Mapping[str, Any]) -> list[dict[str, Any]]:
-        """Return the sets with one key x0.8 or x1.2 (the neighbourhood check)."""
+        """Return the sets with one key x0.8 or x1.2 (the neighbourhood check).
+
+        Each stays within the key's searched range: a set at a bound is checked on its inner
+        side only (a neighbour outside the box may not build, e.g. an L1 ``input_gain_max``
+        below ``input_gain_initial``, and says nothing of the set).
+        """
         out = []
         for key in self.keys:
+            value = gains[key.name]
             for factor in (0.8, 1.2):
-                value = gains[key.name]
-                scaled = ([v * factor for v in value] if isinstance(value, list)
-                          else value * factor)
-                out.append({**gains, key.name: scaled})
+                scaled = key.value(key.log_of(value) + math.log(factor))
+                if scaled != value:
+                    out.append({**gains, key.name: scaled})
         return out
 
     def on_a_cliff(self, evaluation: Evaluation, neighbours: Sequence[Evaluation]) -> str:
@@ -309,26 +353,38 @@ class Tuner:
 
 @dataclass
 class SearchResult:
-    """What a search found: the chosen set, the evaluations, and the rounds run."""
+    """What a search found: the chosen set (None: no set passed), the evaluations, the rounds.
 
-    best: Evaluation
+    ``capped``: the wall-time cap stopped the rounds before ``rounds_asked``.
+    """
+
+    best: Evaluation | None
     start: Evaluation
     rounds: int
     evaluated: int
     rejected_on_cliff: list[tuple[Evaluation, str]]
+    rounds_asked: int = 0
+    capped: bool = False
+    evaluations: list[Evaluation] = field(default_factory=list)
 
 
-def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
-           rounds: int | None = None, search_seed: int = 0, per_batch: int = 16,
+#: Refinement rounds of a search unless told otherwise (16 sets a round).
+DEFAULT_ROUNDS = 40
+
+
+def search(tuner: Tuner, cases: Sequence[Scenario], rounds: int = DEFAULT_ROUNDS, *,
+           budget_s: float | None = None, search_seed: int = 0, per_batch: int = 16,
            reserve_samples: float = 0.0,
            progress: Callable[[str], None] = lambda line: None) -> SearchResult:
     """Search the law's gains; return the best feasible set that is not on a cliff.
 
-    ``rounds`` fixes the number of refinement rounds (reproducible); otherwise rounds run
-    while the budget allows another, keeping time for the neighbourhood checks and for
-    ``reserve_samples`` trial-samples more (the validation). The neighbourhood check takes
-    the best sets ``CLIFF_GROUP`` at a time, each at least ``DISTINCT`` (a share of the box,
-    per key) from every set checked before, for at most ``CLIFF_PASSES`` passes.
+    ``rounds`` refinement rounds run, whatever the machine's speed, so that the same
+    arguments give the same sets. ``budget_s``, if given, is a cap on the wall time: no
+    round starts that would leave too little of it for the neighbourhood checks and for
+    ``reserve_samples`` trial-samples more (the validation), and the result says so. The
+    neighbourhood check takes the best sets ``CLIFF_GROUP`` at a time, each at least
+    ``DISTINCT`` (a share of the box, per key) from every set checked before, for at most
+    ``CLIFF_PASSES`` passes. ``best`` is None when no set passes.
     """
     from scipy.stats import qmc
 
@@ -341,6 +397,8 @@ def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
     def left() -> float:
         # kept back: the neighbourhood checks, and the validation (smaller batches cost more
         # per sample than the search's)
+        if budget_s is None:
+            return math.inf
         neighbourhood = (CLIFF_PASSES * CLIFF_GROUP * 2 * dims
                          * tuner.seconds_per_candidate(len(cases)))
         validation = 2.0 * tuner.seconds_per_sample() * reserve_samples
@@ -353,19 +411,23 @@ def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
     for chunk in range(0, len(first), per_batch):
         evaluated += tuner.evaluate(first[chunk:chunk + per_batch], cases)
     done_rounds = 0
+    capped = False
     spread = 0.35 * (high - low)
     while True:
         ranked = sorted((e for e in evaluated if e.feasible), key=lambda e: e.objective)
         best = ranked[0] if ranked else start
-        progress(f'round {done_rounds}: {len(evaluated)} sets scored, '
+        remaining = left()
+        progress(f'round {done_rounds} of {rounds}: {len(evaluated)} sets scored, '
                  f'{sum(e.feasible for e in evaluated)} feasible, best objective '
-                 f'{best.objective:.3f} ({gains_text(best.gains)}); {max(0.0, left()):.0f} s '
-                 'left')
-        next_cost = tuner.seconds_per_candidate(len(cases)) * per_batch * 1.3
-        if rounds is not None:
-            if done_rounds >= rounds:
-                break
-        elif not (left() > next_cost):
+                 f'{best.objective:.3f} ({gains_text(best.gains)})'
+                 + (f'; {max(0.0, remaining):.0f} s of --budget-s left'
+                    if budget_s is not None else ''))
+        if done_rounds >= rounds:
+            break
+        if not remaining > tuner.seconds_per_candidate(len(cases)) * per_batch * 1.3:
+            capped = True
+            progress(f'stopped by --budget-s {budget_s:g} after {done_rounds} of {rounds} '
+                     'rounds')
             break
         parents = ranked[:4] or [start]
         batch = []
@@ -392,11 +454,11 @@ def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
                 break
         if not group:
             break
-        neighbours = tuner.evaluate([n for c in group for n in tuner.neighbours(c.gains)],
-                                    cases)
-        per = len(neighbours) // len(group)
+        neighbours = [tuner.neighbours(c.gains) for c in group]
+        scored = tuner.evaluate([n for each in neighbours for n in each], cases)
+        first_of = np.cumsum([0] + [len(each) for each in neighbours])
         for index, candidate in enumerate(group):  # in the objective's order
-            cliff = tuner.on_a_cliff(candidate, neighbours[index * per:(index + 1) * per])
+            cliff = tuner.on_a_cliff(candidate, scored[first_of[index]:first_of[index + 1]])
             if not cliff:
                 chosen = candidate
                 break
@@ -404,10 +466,27 @@ def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
             progress(f'rejected on a cliff: {gains_text(candidate.gains)}: {cliff}')
         if chosen is not None:
             break
-    if chosen is None:
-        chosen = start
     return SearchResult(best=chosen, start=start, rounds=done_rounds,
-                        evaluated=len(evaluated), rejected_on_cliff=rejected)
+                        evaluated=len(evaluated), rejected_on_cliff=rejected,
+                        rounds_asked=rounds, capped=capped, evaluations=evaluated)
+
+
+def failure_summary(found: SearchResult) -> str:
+    """Return why no set passed: how many failed each constraint, and the cliffs."""
+    counts: dict[str, int] = {}
+    for evaluation in found.evaluations:
+        if not evaluation.feasible:
+            counts[evaluation.constraint] = counts.get(evaluation.constraint, 0) + 1
+    failed = sum(counts.values())
+    text = (f'{failed} of {found.evaluated} sets failed a constraint ('
+            + ', '.join(f'{name} {count}' for name, count in
+                        sorted(counts.items(), key=lambda item: -item[1])) + ')'
+            if failed else f'every one of the {found.evaluated} sets met the constraints')
+    if found.rejected_on_cliff:
+        reasons = {why.split(': ', 1)[-1] for _, why in found.rejected_on_cliff}
+        text += (f'; the {len(found.rejected_on_cliff)} best feasible sets checked sat on a '
+                 'cliff (' + '; '.join(sorted(reasons)[:3]) + ')')
+    return text
 
 
 def gains_text(gains: Mapping[str, Any]) -> str:

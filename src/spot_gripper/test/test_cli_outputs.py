@@ -259,7 +259,7 @@ def test_an_interrupted_tune_leaves_the_earlier_tuned_file_as_it_was(tmp_path):
                       '--rounds', '100', '--duration', '60', '--validation-duration', '60',
                       '--out', str(out))
     try:
-        running.wait_for_line('round 1:')
+        running.wait_for_line('round 1 of')
         status, lines = running.stop(signal.SIGINT)
     finally:
         running.kill()

@@ -12,10 +12,10 @@ from spot_gripper.analysis.metrics import batch_error_metrics, tracking_metrics
 from spot_gripper.batch import Trial, file_params, run_batch
 from spot_gripper.cli import main
 from spot_gripper.config import config_path
-from spot_gripper.controllers import read_controller_file
+from spot_gripper.controllers import make_controller, read_controller_file
 from spot_gripper.cstm import DO_ET_AL
 from spot_gripper.maneuvers import load_maneuver
-from spot_gripper.plant_parameters import load_plant_parameters, plant_text_with_cstm
+from spot_gripper.plant_parameters import load_plant_parameters, plant_text_with
 from spot_gripper.tuning import (
     MAX_RIPPLE_DEG,
     SEARCH_SPACES,
@@ -75,7 +75,8 @@ def test_sets_that_break_a_constraint_are_infeasible():
     assert not wild.feasible and wild.objective == math.inf
     assert paper.feasible and math.isfinite(paper.objective)
     # a neighbour that fails, or scores far worse, puts a set on a cliff
-    assert tuner.on_a_cliff(paper, [Evaluation({**paper.gains, 'k': 1.2}, reason='oscillates')])
+    assert tuner.on_a_cliff(paper, [Evaluation({**paper.gains, 'k': 1.2}, reason='oscillates',
+                                               constraint='ripple')])
     worse = Evaluation({**paper.gains, 'gamma': 3.0}, objective=2.0 * paper.objective)
     assert 'gamma' in tuner.on_a_cliff(paper, [worse])
     fine = Evaluation({**paper.gains, 'gamma': 3.0}, objective=paper.objective)
@@ -85,7 +86,9 @@ def test_sets_that_break_a_constraint_are_infeasible():
 def test_tune_writes_a_file_that_loads_and_records_how_it_was_found(tmp_path, capsys):
     # a plant file as identify --plant-out writes it
     plant_file = tmp_path / 'robot_plant.yaml'
-    plant_file.write_text(plant_text_with_cstm(config_path('plant.yaml'), 'bent', DO_ET_AL))
+    plant_file.write_text(plant_text_with(config_path('plant.yaml'),
+                                          {f'bent.{k}': v for k, v in DO_ET_AL.as_dict().items()},
+                                          '# plant identified by `spot-gripper identify`\n'))
     out = tmp_path / 'tuned' / 'pid.yaml'
     assert main(['tune', '--controller', 'pid', '--plant', str(plant_file), '--seeds', '1',
                  '--validation-seeds', '1', '--rounds', '1', '--duration', '60',
@@ -93,8 +96,11 @@ def test_tune_writes_a_file_that_loads_and_records_how_it_was_found(tmp_path, ca
     captured = capsys.readouterr()
     for key in SEARCH_SPACES['pid']:
         assert f'{key.name} [{key.low:g}, {key.high:g}]' in captured.out
-    assert 'round 1' in captured.err and 's left' in captured.err
+    assert 'round 1 of 1' in captured.err
     assert '| straight | paper |' in captured.out and '| moving | tuned |' in captured.out
+    # the table names the plant it tuned and validated on (it said "nominal plant")
+    assert any(line.startswith('validation') and str(plant_file) in line
+               for line in captured.out.splitlines())
     text = out.read_text()
     settings = read_controller_file(out).settings['left_proximal']
     assert settings.type == 'pid'
@@ -146,3 +152,72 @@ def flat(tree, prefix=''):
         return {k: v for key, value in tree.items() for k, v in flat(value, f'{prefix}{key}.'
                                                                      ).items()}
     return {prefix: float(tree)}
+
+
+# ------------------------------------------------------------------ honest, reproducible
+def noisy_plant_file(folder):
+    """Return a plant file whose 3-degree marker noise makes every set 'oscillate'."""
+    path = folder / 'noisy_plant.yaml'
+    path.write_text(plant_text_with(config_path('plant.yaml'), {'measurement.noise_deg': 3.0}))
+    return path
+
+
+def test_tune_with_no_set_passing_writes_nothing_and_says_which_constraint_failed(
+        tmp_path, capsys):
+    # it wrote the starting (paper's) gains under the "tuned" header and exited 0
+    out = tmp_path / 'l1.yaml'
+    status = main(['tune', '--controller', 'l1', '--plant', str(noisy_plant_file(tmp_path)),
+                   '--seeds', '1', '--rounds', '0', '--duration', '40',
+                   '--validation-duration', '40', '--out', str(out)])
+    error = capsys.readouterr().err
+    assert status == 1
+    assert not out.exists() and not list(tmp_path.glob('.l1.yaml.partial-*'))
+    last = error.strip().splitlines()[-1]
+    assert 'no set passed' in last and 'ripple' in last, last
+    assert '33 of 33' in last   # the starting set and the 32 first ones, every one
+
+
+def test_the_neighbourhood_check_stays_in_the_searched_box():
+    # input_gain_max x0.8 went below input_gain_initial 1.0: the law refused, a false cliff
+    law, bypass = file_params('l1')
+    tuner = Tuner('l1', law, bypass, duration_s=40.0)
+    gains = {'gamma': 8.0, 'k': 10.0, 'settling_time': 1.3, 'input_gain_max': 1.1}
+    neighbours = tuner.neighbours(gains)
+    box = {key.name: (key.low, key.high) for key in SEARCH_SPACES['l1']}
+    for neighbour in neighbours:
+        for name, value in neighbour.items():
+            assert box[name][0] <= value <= box[name][1], (name, value)
+        make_controller('l1', tuner.params(neighbour))   # every one builds
+    assert {n['input_gain_max'] for n in neighbours} == {1.1, 1.0, 1.32}
+
+
+def fast_clock(monkeypatch):
+    """Make every reading of tune's clock 100 s later than the last (a slow machine)."""
+    import time as real_time
+
+    from spot_gripper import tuning
+    ticks = iter(range(0, 10 ** 9, 100))
+    monkeypatch.setattr(tuning.time, 'perf_counter', lambda: float(next(ticks)))
+    return real_time
+
+
+def test_the_default_budget_is_rounds_whatever_the_machines_speed(tmp_path, monkeypatch,
+                                                                 capsys):
+    # without --rounds it ran as many rounds as 360 s allowed: 15 or 44 by the machine's load
+    from spot_gripper import tuning
+    monkeypatch.setattr(tuning, 'DEFAULT_ROUNDS', 2, raising=False)
+    fast_clock(monkeypatch)
+    out = tmp_path / 'pid.yaml'
+    assert main(['tune', '--controller', 'pid', '--seeds', '1', '--validation-seeds', '1',
+                 '--duration', '40', '--validation-duration', '40', '--out', str(out)]) == 0
+    text = out.read_text()
+    assert '--rounds 2 ' in text and 'cap' not in capsys.readouterr().err
+    # a wall-time cap is only a cap, and says so where it stopped the search
+    capped = tmp_path / 'capped.yaml'
+    assert main(['tune', '--controller', 'pid', '--seeds', '1', '--validation-seeds', '1',
+                 '--duration', '40', '--validation-duration', '40', '--budget-s', '150',
+                 '--out', str(capped)]) == 0
+    printed = capsys.readouterr()
+    assert 'stopped by --budget-s 150' in printed.err + printed.out
+    text = capped.read_text()
+    assert 'stopped by --budget-s 150' in text and '--rounds 0 ' in text

@@ -3,8 +3,12 @@
 Searches the law's gains (the keys and ranges of :data:`spot_gripper.tuning.SEARCH_SPACES`,
 printed first) against the worst case over ``--seeds`` seeds x the three arm configurations,
 each seed on a perturbed plant, under the constraints and with the neighbourhood check of
-:mod:`spot_gripper.tuning`; validates the chosen set against the starting gains (the paper's,
-from ``--params``) on seeds it never searched; prints the table and writes ``--out``: a
+:mod:`spot_gripper.tuning`, for ``--rounds`` rounds (the same sets on any machine;
+``--budget-s`` only caps the wall time, and a run it cuts short says so and records the
+rounds it ran). When no set passes, nothing is written: one line says how many sets failed
+each constraint, and the status is 1. Otherwise it validates the chosen set against the
+starting gains (the paper's, from ``--params``) on seeds it never searched, on the plant
+tuned on (named in the table); prints the table and writes ``--out``: a
 ``joint_controller`` parameter file like ``--params`` with the tuned values and, of the
 laws' sections, only the tuned law's (the others take their defaults), its header recording
 the command, the commit, the plant file's hash, the seeds, the objective and the validation
@@ -30,8 +34,9 @@ import sys
 import time
 from typing import Any
 
+from spot_gripper import tuning
 from spot_gripper.batch import file_params
-from spot_gripper.commands.options import SEED, check_run_length, number, whole
+from spot_gripper.commands.options import SEED, CommandError, check_run_length, number, whole
 from spot_gripper.commands.outputs import FileKind, OutputFile, staged
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import config_path
@@ -41,9 +46,11 @@ from spot_gripper.plant import ARM_CONFIGURATIONS
 from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.tuning import (
     LAG_WEIGHT,
+    SEARCH_DT_S,
     SEARCH_SPACES,
     SETTLE_S,
     Tuner,
+    failure_summary,
     gains_text,
     scenarios,
     search,
@@ -52,7 +59,6 @@ from spot_gripper.tuning import (
 from spot_gripper.yaml_text import replace_values
 
 JOINT = 'left_proximal'
-DT = 0.02   # s, the period of every search and validation run
 SEARCH_SEED_BASE = 100
 VALIDATION_SEED_BASE = 1000
 
@@ -85,8 +91,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              '--force')
     parser.add_argument('--force', action='store_true',
                         help='write over --out even if it is not a file tune wrote')
-    parser.add_argument('--budget-s', type=number(above=0.0), default=360.0, metavar='S',
-                        help='wall-time budget of the whole run (default 360)')
+    parser.add_argument('--budget-s', type=number(above=0.0), default=None, metavar='S',
+                        help='a cap on the wall time of the whole run (default none): rounds '
+                             'it cuts short are reported, and the file records the rounds '
+                             'run')
     parser.add_argument('--seeds', type=whole(1, MAX_SEEDS), default=10, metavar='N',
                         help=f'search seeds {SEARCH_SEED_BASE}.. (default 10, at most '
                              f'{MAX_SEEDS}), each on a perturbed plant, in each arm '
@@ -94,10 +102,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--validation-seeds', type=whole(1, MAX_SEEDS), default=10,
                         metavar='N', help=f'unseen seeds {VALIDATION_SEED_BASE}.. for the '
                                           f'validation (default 10, at most {MAX_SEEDS})')
-    parser.add_argument('--rounds', type=whole(0, MAX_ROUNDS), default=None, metavar='R',
-                        help='refinement rounds (default: as many as the budget allows; at '
-                             f'most {MAX_ROUNDS}); the file records the number run, to '
-                             'reproduce the search')
+    parser.add_argument('--rounds', type=whole(0, MAX_ROUNDS), default=tuning.DEFAULT_ROUNDS,
+                        metavar='R', help='refinement rounds of 16 sets (default '
+                                          f'{tuning.DEFAULT_ROUNDS}, at most {MAX_ROUNDS}): the '
+                                          'same sets on any machine')
     parser.add_argument('--search-seed', type=SEED, default=0, metavar='K',
                         help='seed of the search itself (default 0)')
     parser.add_argument('--duration', type=number(above=0.0), default=None, metavar='S',
@@ -166,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
     for option, value in (('--duration', args.duration),
                           ('--validation-duration', args.validation_duration)):
         if value is not None:
-            check_run_length(option, value, DT, start_s=load_maneuver().start_s,
+            check_run_length(option, value, SEARCH_DT_S, start_s=load_maneuver().start_s,
                              settle_s=SETTLE_S)
     plant_file = Path(args.plant) if args.plant else config_path('plant.yaml')
     params_file = (Path(args.params) if args.params
@@ -187,19 +195,25 @@ def run(args: argparse.Namespace) -> int:
                      + (f' (all {k.size} elements)' if k.size > 1 else '') for k in tuner.keys)
     if not args.json:
         print(f'tune {kind}: searching {keys} (log scale) on {args.seeds} seeds x '
-              f'{len(ARM_CONFIGURATIONS)} arms, perturbed plants; budget {args.budget_s:g} s')
+              f'{len(ARM_CONFIGURATIONS)} arms, perturbed plants of {_shown(plant_file)}; '
+              f'{args.rounds} rounds'
+              + (f', at most {args.budget_s:g} s' if args.budget_s is not None else ''))
     search_seeds = list(range(SEARCH_SEED_BASE, SEARCH_SEED_BASE + args.seeds))
     validation_seeds = list(range(VALIDATION_SEED_BASE,
                                   VALIDATION_SEED_BASE + args.validation_seeds))
     cases = scenarios(plant, search_seeds)
     validation_samples = (2 * len(ARM_CONFIGURATIONS) * len(validation_seeds)
-                          * ((args.validation_duration or 500.0) / 0.02 + 1))
-    found = search(tuner, cases, args.budget_s, rounds=args.rounds,
+                          * ((args.validation_duration or 500.0) / SEARCH_DT_S + 1))
+    found = search(tuner, cases, args.rounds, budget_s=args.budget_s,
                    search_seed=args.search_seed, reserve_samples=validation_samples,
                    progress=progress)
+    if found.best is None:
+        raise CommandError(f'{kind}: no set passed: {failure_summary(found)}; nothing written '
+                           f'to {out.shown}')
     if found.best is found.start:
-        progress('no searched set passed the constraints and the neighbourhood check: '
-                 'the starting gains are kept')
+        progress('the starting gains were the best set that passed')
+    capped = (f'stopped by --budget-s {args.budget_s:g} after {found.rounds} of '
+              f'{found.rounds_asked} rounds' if found.capped else '')
     tuned_gains = found.best.gains
     progress(f'chosen: {gains_text(tuned_gains)}; validating on unseen seeds')
     unseen = tuner.evaluate([found.start.gains, tuned_gains], scenarios(plant, validation_seeds))
@@ -223,7 +237,8 @@ def run(args: argparse.Namespace) -> int:
         'params_file': _shown(params_file),
         'search_seeds': search_seeds, 'validation_seeds': validation_seeds,
         'searched': {k.name: [k.low, k.high] for k in tuner.keys},
-        'rounds': found.rounds, 'sets_scored': found.evaluated, 'seconds': round(elapsed, 1),
+        'rounds': found.rounds, 'rounds_asked': found.rounds_asked, 'capped': capped,
+        'sets_scored': found.evaluated, 'seconds': round(elapsed, 1),
         'paper_gains': found.start.gains, 'tuned_gains': tuned_gains,
         'objective': {'search': {'paper': found.start.objective,
                                  'tuned': found.best.objective},
@@ -232,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
         'infeasible': {name: e.reason for name, e in (('paper (search)', found.start),
                                                        ('paper (unseen)', unseen[0]),
                                                        ('tuned (unseen)', unseen[1]))
-                       if e.reason},
+                       if not e.feasible},
         'rejected_on_a_cliff': [{'gains': e.gains, 'why': why}
                                 for e, why in found.rejected_on_cliff],
         'validation': {name: {arm: {'per_trial': s['per_trial'],
@@ -257,10 +272,12 @@ def run(args: argparse.Namespace) -> int:
           f'{unseen[1].objective:.3f}')
     for name, reason in record['infeasible'].items():
         print(f'  {name} infeasible: {reason}')
-    print(f'validation: nominal plant, unseen seeds {validation_seeds[0]}-{validation_seeds[-1]}'
-          ', per-trial mean ± std; "mean traj." is the paper\'s reading (the trials\' mean '
-          'trajectory)')
+    print(f'validation: plant {_shown(plant_file)} (not perturbed), unseen seeds '
+          f'{validation_seeds[0]}-{validation_seeds[-1]}, per-trial mean ± std; "mean traj." '
+          'is the paper\'s reading (the trials\' mean trajectory)')
     print('\n'.join(table(validation)))
+    if capped:
+        print(f'\n{capped}: the recorded command reproduces the rounds run')
     print(f'\nwrote {out_path} ({found.evaluated} sets scored, {found.rounds} rounds, '
           f'{elapsed:.0f} s); tuned gains are a starting point for the hardware, found on a '
           'model')
@@ -293,13 +310,15 @@ def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dic
         'searched: ' + ', '.join(f'{k} [{lo:g}, {hi:g}]'
                                  for k, (lo, hi) in record['searched'].items()),
         f'search seeds {record["search_seeds"][0]}-{record["search_seeds"][-1]} (perturbed '
-        f'plants), x straight, bent, moving; {record["sets_scored"]} sets scored',
+        f'plants), x straight, bent, moving; {record["sets_scored"]} sets scored'
+        + (f'; {record["capped"]}' if record['capped'] else ''),
         f'objective (worst of max|e| deg + {LAG_WEIGHT:g} lag s + RMS deg): search paper '
         f'{objective["search"]["paper"]:.3f} tuned {objective["search"]["tuned"]:.3f}; unseen '
         f'seeds paper {objective["unseen"]["paper"]:.3f} tuned '
         f'{objective["unseen"]["tuned"]:.3f}',
-        f'validation, nominal plant, seeds {record["validation_seeds"][0]}-'
-        f'{record["validation_seeds"][-1]} (per-trial mean; mean trajectory in brackets):',
+        f'validation on {record["plant_file"]} (not perturbed), seeds '
+        f'{record["validation_seeds"][0]}-{record["validation_seeds"][-1]} (per-trial mean; '
+        'mean trajectory in brackets):',
     ]
     for arm in ARM_CONFIGURATIONS:
         parts = []
