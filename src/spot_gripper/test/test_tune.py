@@ -221,3 +221,22 @@ def test_the_default_budget_is_rounds_whatever_the_machines_speed(tmp_path, monk
     assert 'stopped by --budget-s 150' in printed.err + printed.out
     text = capped.read_text()
     assert 'stopped by --budget-s 150' in text and '--rounds 0 ' in text
+
+
+def test_a_key_the_search_leaves_alone_is_set_for_both_sets_and_recorded(tmp_path, capsys):
+    out = tmp_path / 'pid_ff.yaml'
+    assert main(['tune', '--controller', 'pid', '--set', 'feedforward=true', '--seeds', '1',
+                 '--validation-seeds', '1', '--rounds', '0', '--duration', '40',
+                 '--validation-duration', '40', '--out', str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert '| straight | start |' in printed   # the paper's gains with feedforward
+    settings = read_controller_file(out).settings['left_proximal']
+    assert settings.laws['pid']['feedforward'] is True
+    assert '--set feedforward=true' in out.read_text()
+    for bad, named in (('kp=1', 'searched'), ('colour=red', 'no key'),
+                       ('feedforward=maybe', 'feedforward'), ('command_max=2', 'no key')):
+        assert main(['tune', '--controller', 'pid', '--set', bad, '--out',
+                     str(tmp_path / 'x.yaml')]) == 2
+        error = capsys.readouterr().err
+        assert named in error and len(error.strip().splitlines()) == 1
+    assert not (tmp_path / 'x.yaml').exists()

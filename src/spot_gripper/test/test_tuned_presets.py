@@ -5,8 +5,10 @@ figures on unseen seeds, and none oscillates on any of 20 seeds.
 """
 
 import math
+import re
 
 import pytest
+import yaml
 
 from spot_gripper.batch import file_params
 from spot_gripper.commands.campaign import PAPER_FIGURES
@@ -17,7 +19,11 @@ from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.presets import TUNED_LAWS, tuned_path
 from spot_gripper.tuning import MAX_LIMIT_SAMPLES, MAX_RIPPLE_DEG, SEARCH_SPACES, validate
 
-UNSEEN = range(2000, 2020)  # neither the tuner's search (100..) nor its validation (1000..)
+UNSEEN = range(2000, 2020)
+
+
+def load_yaml_value(text):
+    return yaml.safe_load(text)  # neither the tuner's search (100..) nor its validation (1000..)
 
 
 @pytest.mark.parametrize('kind', TUNED_LAWS)
@@ -30,10 +36,14 @@ def test_a_tuned_preset_loads_like_the_paper_file_and_records_its_command(kind):
     assert tuned.type == kind and tuned.limits == paper.limits
     searched = {key.name for key in SEARCH_SPACES[kind]}
     assert any(tuned.laws[kind][k] != paper.laws[kind][k] for k in searched)
-    assert all(tuned.laws[kind][k] == v for k, v in paper.laws[kind].items()
-               if k not in searched)
     text = tuned_file.read_text()
-    assert f'spot-gripper tune --controller {kind}' in text and 'sha256' in text
+    command = re.search(rf'spot-gripper tune --controller {kind} .*', text)
+    assert command and 'sha256' in text
+    # every key but the searched ones is the paper file's, or what the command --set
+    settings = dict(re.findall(r'--set (\w+)=(\S+)', command.group(0)))
+    assert all(tuned.laws[kind][k] == v for k, v in paper.laws[kind].items()
+               if k not in searched and k not in settings)
+    assert all(load_yaml_value(v) == tuned.laws[kind][k] for k, v in settings.items())
     assert 'starting point for the hardware, found on a model' in text
 
 

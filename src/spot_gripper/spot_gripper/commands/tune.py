@@ -36,7 +36,15 @@ from typing import Any
 
 from spot_gripper import tuning
 from spot_gripper.batch import file_params
-from spot_gripper.commands.options import SEED, CommandError, check_run_length, number, whole
+from spot_gripper.commands.options import (
+    SEED,
+    CommandError,
+    OptionError,
+    check_run_length,
+    checked,
+    number,
+    whole,
+)
 from spot_gripper.commands.outputs import FileKind, OutputFile, staged
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import config_path
@@ -106,6 +114,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar='R', help='refinement rounds of 16 sets (default '
                                           f'{tuning.DEFAULT_ROUNDS}, at most {MAX_ROUNDS}): the '
                                           'same sets on any machine')
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                        dest='settings', type=checked(_setting, 'KEY=VALUE'),
+                        help="a key of the law's section that is not searched, for the "
+                             'starting set and the tuned one (repeatable), e.g. '
+                             '--set feedforward=true for pid')
     parser.add_argument('--search-seed', type=SEED, default=0, metavar='K',
                         help='seed of the search itself (default 0)')
     parser.add_argument('--duration', type=number(above=0.0), default=None, metavar='S',
@@ -114,6 +127,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--validation-duration', type=number(above=0.0), default=None,
                         metavar='S', help="simulated seconds of each validation run (default "
                                           "the maneuver's, 500; more than 30)")
+
+
+def _setting(text: str) -> tuple[str, Any]:
+    """Return ``(key, value)`` of a ``KEY=VALUE`` option (the value read as YAML)."""
+    import yaml
+    key, sep, value = text.partition('=')
+    if not sep or not key.strip():
+        raise ValueError(f'expected KEY=VALUE, got {text!r}')
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise ValueError(f'{key.strip()}: {value!r} is not a value') from None
+
+
+def _apply_settings(kind: str, law: dict[str, Any], settings: list[tuple[str, Any]]
+                    ) -> dict[str, Any]:
+    """Return the law's parameters with ``--set``'s keys; OptionError for a key it refuses."""
+    from spot_gripper.controllers.base import SAFETY_SPECS
+    searched = {key.name for key in SEARCH_SPACES[kind]}
+    changed = dict(law)
+    for key, value in settings:
+        if key in searched:
+            raise OptionError(f'--set {key}: {key} is searched (--set takes a key the '
+                              'search leaves alone)')
+        if key not in law or key in SAFETY_SPECS:
+            raise OptionError(f'--set {key}: the {kind} law has no key {key!r}')
+        changed[key] = value
+    return changed
 
 
 def _shown(path: Path) -> str:
@@ -181,6 +222,15 @@ def run(args: argparse.Namespace) -> int:
                    else config_path(f'controllers/{kind}.yaml'))
     plant = load_plant_parameters(plant_file)
     law, bypass = file_params(kind, params_file, JOINT)
+    law = _apply_settings(kind, law, args.settings)
+    if args.settings:
+        from spot_gripper.config import ConfigError
+        from spot_gripper.controllers import make_controller
+        try:   # a value the law refuses is the option's fault
+            make_controller(kind, law, f'--set {kind}')
+        except (ConfigError, ValueError) as error:
+            raise OptionError(f'--set: {error}') from None
+    start = 'paper' if not (args.params or args.settings) else 'start'
     out_path = Path(args.out) if args.out else Path(f'tuned_{kind}.yaml')
     out = OutputFile(out_path, TUNED_FILE, option='--out', force=args.force,
                      reads=[plant_file, params_file])
@@ -217,13 +267,14 @@ def run(args: argparse.Namespace) -> int:
     tuned_gains = found.best.gains
     progress(f'chosen: {gains_text(tuned_gains)}; validating on unseen seeds')
     unseen = tuner.evaluate([found.start.gains, tuned_gains], scenarios(plant, validation_seeds))
-    validation = validate(kind, {'paper': tuner.params(found.start.gains),
+    validation = validate(kind, {start: tuner.params(found.start.gains),
                                  'tuned': tuner.params(tuned_gains)},
                           bypass, plant, validation_seeds, args.validation_duration)
     elapsed = time.perf_counter() - started
     command = (f'spot-gripper tune --controller {kind}'
                + (f' --plant {args.plant}' if args.plant else '')
                + (f' --params {args.params}' if args.params else '')
+               + ''.join(f' --set {key}={_yaml_value(value)}' for key, value in args.settings)
                + f' --seeds {args.seeds} --validation-seeds {args.validation_seeds}'
                + f' --rounds {found.rounds} --search-seed {args.search_seed}'
                + (f' --duration {args.duration:g}' if args.duration else '')
@@ -234,18 +285,19 @@ def run(args: argparse.Namespace) -> int:
         'controller': kind, 'command': command, 'commit': _commit(),
         'plant_file': _shown(plant_file),
         'plant_sha256': hashlib.sha256(plant_file.read_bytes()).hexdigest(),
-        'params_file': _shown(params_file),
+        'params_file': _shown(params_file), 'start': start,
+        'settings': {key: value for key, value in args.settings},
         'search_seeds': search_seeds, 'validation_seeds': validation_seeds,
         'searched': {k.name: [k.low, k.high] for k in tuner.keys},
         'rounds': found.rounds, 'rounds_asked': found.rounds_asked, 'capped': capped,
         'sets_scored': found.evaluated, 'seconds': round(elapsed, 1),
-        'paper_gains': found.start.gains, 'tuned_gains': tuned_gains,
-        'objective': {'search': {'paper': found.start.objective,
+        'start_gains': found.start.gains, 'tuned_gains': tuned_gains,
+        'objective': {'search': {start: found.start.objective,
                                  'tuned': found.best.objective},
-                      'unseen': {'paper': unseen[0].objective, 'tuned': unseen[1].objective}},
-        'unseen_worst': {'paper': unseen[0].worst, 'tuned': unseen[1].worst},
-        'infeasible': {name: e.reason for name, e in (('paper (search)', found.start),
-                                                       ('paper (unseen)', unseen[0]),
+                      'unseen': {start: unseen[0].objective, 'tuned': unseen[1].objective}},
+        'unseen_worst': {start: unseen[0].worst, 'tuned': unseen[1].worst},
+        'infeasible': {name: e.reason for name, e in ((f'{start} (search)', found.start),
+                                                       (f'{start} (unseen)', unseen[0]),
                                                        ('tuned (unseen)', unseen[1]))
                        if not e.feasible},
         'rejected_on_a_cliff': [{'gains': e.gains, 'why': why}
@@ -265,11 +317,12 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(json_safe(record), indent=2))
         return 0
-    print(f'\ntuned {kind}: {gains_text(tuned_gains)}  (paper: {gains_text(found.start.gains)})')
+    print(f'\ntuned {kind}: {gains_text(tuned_gains)}  ({start}: '
+          f'{gains_text(found.start.gains)})')
     print(f'objective (worst case over seeds and arms, perturbed plants: max |e| deg + '
-          f'{LAG_WEIGHT:g} x lag s + RMS deg): search paper {found.start.objective:.3f}, tuned '
-          f'{found.best.objective:.3f}; unseen seeds paper {unseen[0].objective:.3f}, tuned '
-          f'{unseen[1].objective:.3f}')
+          f'{LAG_WEIGHT:g} x lag s + RMS deg): search {start} {found.start.objective:.3f}, '
+          f'tuned {found.best.objective:.3f}; unseen seeds {start} {unseen[0].objective:.3f}, '
+          f'tuned {unseen[1].objective:.3f}')
     for name, reason in record['infeasible'].items():
         print(f'  {name} infeasible: {reason}')
     print(f'validation: plant {_shown(plant_file)} (not perturbed), unseen seeds '
@@ -295,9 +348,9 @@ def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dic
     body = params_file.read_text(encoding='utf-8').splitlines(keepends=True)
     while body and body[0].startswith('#'):  # the starting file's own header
         body.pop(0)
-    text = replace_values(_only_law_section(''.join(body), kind), (JOINT, kind), gains,
-                          str(params_file))
-    objective = record['objective']
+    text = replace_values(_only_law_section(''.join(body), kind), (JOINT, kind),
+                          {**record['settings'], **gains}, str(params_file))
+    objective, start = record['objective'], record['start']
     lines = [
         f'joint_controller parameters: the {kind} law tuned on the simulated plant by',
         f'  {record["command"]}',
@@ -312,9 +365,12 @@ def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dic
         f'search seeds {record["search_seeds"][0]}-{record["search_seeds"][-1]} (perturbed '
         f'plants), x straight, bent, moving; {record["sets_scored"]} sets scored'
         + (f'; {record["capped"]}' if record['capped'] else ''),
-        f'objective (worst of max|e| deg + {LAG_WEIGHT:g} lag s + RMS deg): search paper '
-        f'{objective["search"]["paper"]:.3f} tuned {objective["search"]["tuned"]:.3f}; unseen '
-        f'seeds paper {objective["unseen"]["paper"]:.3f} tuned '
+        *([f'set (the {start} set too): '
+           + ', '.join(f'{k}={_yaml_value(v)}' for k, v in record['settings'].items())]
+          if record['settings'] else []),
+        f'objective (worst of max|e| deg + {LAG_WEIGHT:g} lag s + RMS deg): search {start} '
+        f'{objective["search"][start]:.3f} tuned {objective["search"]["tuned"]:.3f}; unseen '
+        f'seeds {start} {objective["unseen"][start]:.3f} tuned '
         f'{objective["unseen"]["tuned"]:.3f}',
         f'validation on {record["plant_file"]} (not perturbed), seeds '
         f'{record["validation_seeds"][0]}-{record["validation_seeds"][-1]} (per-trial mean; '
@@ -322,7 +378,7 @@ def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dic
     ]
     for arm in ARM_CONFIGURATIONS:
         parts = []
-        for name in ('paper', 'tuned'):
+        for name in (start, 'tuned'):
             s = validation[name][arm]
             parts.append(f'{name} max {s["per_trial"]["max_abs_error_deg"]["mean"]:.2f} '
                          f'({s["mean_trajectory"]["max_abs_error_deg"]:.2f}) deg, lag '
@@ -331,6 +387,13 @@ def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dic
         lines.append(f'  {arm}: ' + '; '.join(parts))
     header = ''.join(f'# {line}'.rstrip() + '\n' for line in lines)
     return header + text
+
+
+def _yaml_value(value: Any) -> str:
+    """Return a ``--set`` value as the command line and the file spell it."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    return str(value)
 
 
 def _only_law_section(text: str, kind: str) -> str:
