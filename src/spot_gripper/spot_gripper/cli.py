@@ -23,7 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'simulate': ('simulate', 'run a controller on the simulated plant (no ROS); print metrics'),
     'analyze': ('analyze', 'metrics and figures from recorded bags'),
     'campaign': ('campaign', "the paper's 12 cases x N trials, and a report"),
-    'identify': ('identify', 'fit the Bouc-Wen CSTM parameters from a bag'),
+    'identify': ('identify', "fit the plant's model (Bouc-Wen, play, link, latency) to bags"),
     'tune': ('tune', "robust gains for a law on the simulated plant, beside the paper's"),
     'bag-recover': ('bag_recover', 'rebuild a bag whose recorder was killed before closing it'),
     'l1-check': ('l1_check', 'the L1 stability and sampling conditions for a parameter file'),
