@@ -5,7 +5,8 @@ Each robot is ``config/plant.yaml`` perturbed (output play, link natural frequen
 directions). For each robot, the pipeline a user runs on the first day:
 
 1. ``spot-gripper campaign --controllers none --arms straight bent --trials 1 --bags
-   --plant ROBOT``: one uncontrolled run per static arm, as bags;
+   --plant ROBOT``: one uncontrolled run per static arm, as bags (``--day-trials``,
+   ``--day-seed``: more runs, other draws of each run's play and zero offset);
 2. ``spot-gripper identify BAGS --plant-out IDENTIFIED``;
 3. ``spot-gripper tune --controller LAW --plant IDENTIFIED`` (the re-tuned gains), and, for
    comparison, the same on the robot's own plant file (the true-plant gains); both with the
@@ -25,7 +26,8 @@ and one law with small searches (about 10 minutes of one core); ``--full`` is ev
 and law, ``--seeds 10 --rounds 40`` the shipped presets' search (hours):
 
     python bench/identified_tuning.py [--robots A B C] [--laws pid indirect l1] [--full]
-        [--seeds 5] [--rounds 15] [--validation-seeds 20] [--keep DIR]
+        [--seeds 5] [--rounds 15] [--validation-seeds 20] [--day-trials 1] [--day-seed 0]
+        [--keep DIR]
 """
 
 import argparse
@@ -124,6 +126,11 @@ def main() -> None:
     parser.add_argument('--seeds', type=int, default=5, help='tune --seeds (5)')
     parser.add_argument('--rounds', type=int, default=15, help='tune --rounds (15)')
     parser.add_argument('--validation-seeds', type=int, default=20)
+    parser.add_argument('--day-trials', type=int, default=1,
+                        help='uncontrolled runs per static arm on the first day (1)')
+    parser.add_argument('--day-seed', type=int, default=0,
+                        help="the first day's first seed (0): each run draws its own play, "
+                             'zero offset and hysteresis state, as the robot does')
     parser.add_argument('--keep', metavar='DIR', default=None,
                         help='keep the bags, plant files and tuned files here')
     args = parser.parse_args()
@@ -144,7 +151,8 @@ def main() -> None:
             robot.write_text(plant_text_with(config_path('plant.yaml'),
                                              robot_values(ROBOTS[name]),
                                              f'# robot {name}: {ROBOTS[name]}\n'))
-            quietly(['campaign', '--controllers', 'none', '--arms', *STATIC, '--trials', '1',
+            quietly(['campaign', '--controllers', 'none', '--arms', *STATIC,
+                     '--trials', str(args.day_trials), '--seed', str(args.day_seed),
                      '--plant', str(robot), '--bags', '--no-figures',
                      '--out', str(folder / 'day1')])
             bags = sorted(str(p) for p in (folder / 'day1' / 'bags').iterdir())
@@ -182,7 +190,8 @@ def print_predictions(rows) -> None:
         for arm in ARM_CONFIGURATIONS:
             (e_r, l_r), (e_m, l_m) = truth[arm], model[arm]
             note = '' if arm in STATIC else ' (not a target)'
-            print(f'| {name} | {arm}{note} | {e_r:.2f} / {e_m:.2f} ({100 * (e_m / e_r - 1):+.1f} %) '
+            print(f'| {name} | {arm}{note} | {e_r:.2f} / {e_m:.2f} '
+                  f'({100 * (e_m / e_r - 1):+.1f} %) '
                   f'| {l_r:.2f} / {l_m:.2f} ({100 * (l_m / l_r - 1):+.1f} %) '
                   f'| {report["rms_residual_deg"]:.3f} | {pairs or "-"} |')
 

@@ -215,3 +215,14 @@ def test_the_per_arm_form_fits_one_arm_and_keeps_the_others_values(robot_file, t
                  '--out', str(tmp_path / 'plots')]) == 1
     error = capsys.readouterr().err
     assert 'bent arm' in error and '--arm straight' in error
+
+
+@pytest.mark.parametrize('label, arm', [
+    ('straight_hold_none', 'straight'),   # campaign --bags
+    ('none_bent_hold', 'bent'),           # experiment
+    ('pid_moving_sine', 'moving'),
+    ('bags', None), ('straight_to_bent', None), ('', None),
+])
+def test_a_bags_arm_is_read_from_its_case_label(label, arm):
+    from spot_gripper.commands.identify import bag_arm
+    assert bag_arm(label) == arm

@@ -177,7 +177,7 @@ def tracking_figure(case: CaseTraces, path: str | os.PathLike,
 
 def identification_figure(t: np.ndarray, command_rad: np.ndarray, measured_rad: np.ndarray,
                           fitted_rad: np.ndarray, path: str | os.PathLike,
-                          title: str = 'CSTM identification', dpi: int = 110) -> Path:
+                          title: str = 'plant identification', dpi: int = 110) -> Path:
     """Plot measured and fitted hysteresis loops (angle vs command) and the time series."""
     t = np.asarray(t, dtype=np.float64)
     command = np.degrees(np.asarray(command_rad, dtype=np.float64))
@@ -192,7 +192,7 @@ def identification_figure(t: np.ndarray, command_rad: np.ndarray, measured_rad: 
     residual = figure.add_subplot(grid[1, 1], sharex=series)
 
     loop.plot(command, measured, '.', markersize=1.5, color='tab:gray', label='measured')
-    loop.plot(command, fitted, color='tab:orange', linewidth=1.0, label='fitted CSTM')
+    loop.plot(command, fitted, color='tab:orange', linewidth=1.0, label='fitted plant model')
     loop.set_xlabel('command u (deg, joint-equivalent)')
     loop.set_ylabel('joint angle (deg)')
     loop.legend(loc='best', fontsize='small')
