@@ -92,7 +92,7 @@ MAX_PINNED_FRACTION = 0.05  # share of the law's samples an estimate may sit at 
 MAX_RIPPLE_DEG = 0.6        # RMS of the error about its 1-s moving average
 CLIFF_FACTOR = 1.5          # a neighbour scoring worse than this x the set: a cliff
 CLIFF_GROUP = 3             # sets whose neighbourhoods are checked in one batch
-CLIFF_PASSES = 3            # at most this many such batches
+CLIFF_PASSES = 8            # at most this many such batches (24 sets)
 DISTINCT = 0.08             # sets checked in turn differ by this share of the box (a key)
 SEARCH_DURATION_S = 164.0   # 20 s off, then two cycles of the 72-s reference
 SEARCH_DT_S = 0.02          # the period of every search and validation run (the paper's 50 Hz)
@@ -395,11 +395,11 @@ def search(tuner: Tuner, cases: Sequence[Scenario], rounds: int = DEFAULT_ROUNDS
     high = np.array([math.log(k.high) for k in tuner.keys])
 
     def left() -> float:
-        # kept back: the neighbourhood checks, and the validation (smaller batches cost more
-        # per sample than the search's)
+        # kept back: the neighbourhood checks (as many as the first needs usually), and the
+        # validation (smaller batches cost more per sample than the search's)
         if budget_s is None:
             return math.inf
-        neighbourhood = (CLIFF_PASSES * CLIFF_GROUP * 2 * dims
+        neighbourhood = (3 * CLIFF_GROUP * 2 * dims
                          * tuner.seconds_per_candidate(len(cases)))
         validation = 2.0 * tuner.seconds_per_sample() * reserve_samples
         return budget_s - neighbourhood - validation - (time.perf_counter() - started)
