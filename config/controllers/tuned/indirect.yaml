@@ -1,16 +1,16 @@
 # joint_controller parameters: the indirect law tuned on the simulated plant by
-#   spot-gripper tune --controller indirect --seeds 10 --validation-seeds 10 --rounds 91 --search-seed 0 --out config/controllers/tuned/indirect.yaml
+#   spot-gripper tune --controller indirect --seeds 10 --validation-seeds 10 --rounds 40 --search-seed 0 --out tuned_indirect.yaml
 # Tuned gains are a starting point for the hardware, found on a model: check them on
 # the robot (experiment, analyze) before relying on them.
 # Use: joint_controller --ros-args --params-file <this file>; keys as in indirect.yaml.
-# commit d9a04fe05367; plant config/plant.yaml sha256 c86c6faa4c9000f0
+# commit 2fb9a9575cc0; plant config/plant.yaml sha256 398c1a3ef1a5f152
 # searched: k1 [0.3, 20], k2 [0.05, 10], alpha [0.1, 10], delta [0.0001, 0.3]
-# search seeds 100-109 (perturbed plants), x straight, bent, moving; 1489 sets scored
-# objective (worst of max|e| deg + 3 lag s + RMS deg): search paper inf tuned 3.554; unseen seeds paper inf tuned 3.615
-# validation, nominal plant, seeds 1000-1009 (per-trial mean; mean trajectory in brackets):
-#   straight: paper max 1.14 (0.92) deg, lag 0.379 (0.379) s; tuned max 1.03 (0.83) deg, lag 0.154 (0.154) s
-#   bent: paper max 1.57 (1.26) deg, lag 0.400 (0.400) s; tuned max 1.35 (1.02) deg, lag 0.162 (0.162) s
-#   moving: paper max 2.66 (2.28) deg, lag 0.498 (0.498) s; tuned max 1.74 (1.35) deg, lag 0.205 (0.205) s
+# search seeds 100-109 (perturbed plants), x straight, bent, moving; 673 sets scored
+# objective (worst of max|e| deg + 3 lag s + RMS deg): search paper inf tuned 3.475; unseen seeds paper inf tuned 3.446
+# validation on config/plant.yaml (not perturbed), seeds 1000-1009 (per-trial mean; mean trajectory in brackets):
+#   straight: paper max 1.14 (0.92) deg, lag 0.379 (0.379) s; tuned max 0.98 (0.76) deg, lag 0.104 (0.104) s
+#   bent: paper max 1.57 (1.26) deg, lag 0.400 (0.400) s; tuned max 1.32 (0.95) deg, lag 0.106 (0.106) s
+#   moving: paper max 2.66 (2.28) deg, lag 0.498 (0.498) s; tuned max 1.54 (1.17) deg, lag 0.144 (0.144) s
 /**:
   ros__parameters:
     joints: [left_proximal]
@@ -26,12 +26,12 @@
         command_rate_max: 5.0     # rad/s, 0 = no rate limit
         max_dt: 0.5               # s; a longer gap between measurements holds the command
       indirect:                   # paper Sec. V.B.4, Eqs. 7-25
-        k1: 0.4619
-        k2: 0.3391
-        delta: [0.001722, 0.001722, 0.001722]
+        k1: 0.516
+        k2: 0.2111
+        delta: [0.003462, 0.003462, 0.003462]
         sigma: [0.01, 0.01, 0.01]
         epsilon: 0.05
-        alpha: 7.985
+        alpha: 7.55
         edot_term: none           # none | filtered | raw: the -de/dt/alpha term of Eq. 20
         edot_tau: 2.0             # s, for edot_term: filtered (must be slow: 0.5 s rings)
         eq24_leakage: chi2        # chi2 (corrected) | chi1 (Eq. 24 as printed)

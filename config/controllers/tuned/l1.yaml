@@ -1,13 +1,13 @@
 # joint_controller parameters: the l1 law tuned on the simulated plant by
-#   spot-gripper tune --controller l1 --seeds 10 --validation-seeds 10 --rounds 54 --search-seed 0 --out config/controllers/tuned/l1.yaml
+#   spot-gripper tune --controller l1 --seeds 10 --validation-seeds 10 --rounds 54 --search-seed 0 --out tuned_l1_r54.yaml
 # Tuned gains are a starting point for the hardware, found on a model: check them on
 # the robot (experiment, analyze) before relying on them.
 # Use: joint_controller --ros-args --params-file <this file>; keys as in l1.yaml.
-# commit d9a04fe05367; plant config/plant.yaml sha256 c86c6faa4c9000f0
+# commit ef7ee576d0ba; plant config/plant.yaml sha256 398c1a3ef1a5f152
 # searched: gamma [1, 400], k [0.5, 40], settling_time [0.2, 4], input_gain_max [1, 8]
 # search seeds 100-109 (perturbed plants), x straight, bent, moving; 897 sets scored
 # objective (worst of max|e| deg + 3 lag s + RMS deg): search paper 7.999 tuned 3.661; unseen seeds paper 7.493 tuned 3.132
-# validation, nominal plant, seeds 1000-1009 (per-trial mean; mean trajectory in brackets):
+# validation on config/plant.yaml (not perturbed), seeds 1000-1009 (per-trial mean; mean trajectory in brackets):
 #   straight: paper max 2.18 (1.96) deg, lag 0.625 (0.625) s; tuned max 0.92 (0.72) deg, lag -0.047 (-0.047) s
 #   bent: paper max 2.93 (2.71) deg, lag 0.773 (0.772) s; tuned max 1.18 (0.95) deg, lag -0.011 (-0.011) s
 #   moving: paper max 3.77 (3.53) deg, lag 0.646 (0.646) s; tuned max 1.51 (1.23) deg, lag -0.046 (-0.046) s

@@ -1,16 +1,17 @@
 # joint_controller parameters: the pid law tuned on the simulated plant by
-#   spot-gripper tune --controller pid --seeds 10 --validation-seeds 10 --rounds 64 --search-seed 0 --out config/controllers/tuned/pid.yaml
+#   spot-gripper tune --controller pid --set feedforward=true --seeds 10 --validation-seeds 10 --rounds 40 --search-seed 0 --out tuned_pid.yaml
 # Tuned gains are a starting point for the hardware, found on a model: check them on
 # the robot (experiment, analyze) before relying on them.
 # Use: joint_controller --ros-args --params-file <this file>; keys as in pid.yaml.
-# commit d9a04fe05367; plant config/plant.yaml sha256 c86c6faa4c9000f0
+# commit 2fb9a9575cc0; plant config/plant.yaml sha256 398c1a3ef1a5f152
 # searched: kp [0.1, 5], ki [0.05, 10], kd [0.002, 1], derivative_tau [0.02, 0.6]
-# search seeds 100-109 (perturbed plants), x straight, bent, moving; 1057 sets scored
-# objective (worst of max|e| deg + 3 lag s + RMS deg): search paper 10.101 tuned 3.029; unseen seeds paper 9.986 tuned 2.983
-# validation, nominal plant, seeds 1000-1009 (per-trial mean; mean trajectory in brackets):
-#   straight: paper max 1.65 (1.38) deg, lag 1.175 (1.175) s; tuned max 0.62 (0.29) deg, lag 0.145 (0.145) s
-#   bent: paper max 2.16 (1.82) deg, lag 1.270 (1.270) s; tuned max 0.71 (0.30) deg, lag 0.154 (0.153) s
-#   moving: paper max 3.32 (2.91) deg, lag 1.217 (1.217) s; tuned max 1.16 (0.56) deg, lag 0.151 (0.151) s
+# search seeds 100-109 (perturbed plants), x straight, bent, moving; 673 sets scored
+# set (the start set too): feedforward=true
+# objective (worst of max|e| deg + 3 lag s + RMS deg): search start 5.199 tuned 2.427; unseen seeds start 5.112 tuned 2.493
+# validation on config/plant.yaml (not perturbed), seeds 1000-1009 (per-trial mean; mean trajectory in brackets):
+#   straight: start max 1.12 (0.88) deg, lag 0.075 (0.075) s; tuned max 0.51 (0.26) deg, lag 0.008 (0.008) s
+#   bent: start max 1.70 (1.41) deg, lag 0.170 (0.170) s; tuned max 0.69 (0.42) deg, lag 0.020 (0.020) s
+#   moving: start max 2.36 (1.91) deg, lag 0.118 (0.118) s; tuned max 1.07 (0.50) deg, lag 0.016 (0.015) s
 /**:
   ros__parameters:
     joints: [left_proximal]
@@ -26,10 +27,10 @@
         command_rate_max: 5.0     # rad/s, 0 = no rate limit
         max_dt: 0.5               # s; a longer gap between measurements holds the command
       pid:                        # paper Sec. V.B.3; the PID output is the whole command
-        kp: 0.2867
-        ki: 7.159
-        kd: 0.1669
-        derivative_tau: 0.03224   # s, low-pass on the derivative (not given in the paper)
+        kp: 0.2301
+        ki: 5.353
+        kd: 0.1764
+        derivative_tau: 0.04339   # s, low-pass on the derivative (not given in the paper)
         derivative_on: error      # error | measurement
         integral_limit: 1.5       # rad
-        feedforward: false        # true: command = reference + PID (not the paper's law)
+        feedforward: true         # true: command = reference + PID (not the paper's law)

@@ -1,7 +1,8 @@
 """The shipped tuned presets: loaded like the paper's, checked on seeds the tuner never saw.
 
 Each loads like the paper's file and records how it was found; each meets the paper's
-figures on unseen seeds, and none oscillates on any of 20 seeds.
+figures on unseen seeds, none oscillates on any of 20 seeds, and the PID preset (the
+reference as feedforward) lags the static arms by at most 50 ms.
 """
 
 import math
@@ -64,3 +65,6 @@ def test_no_tuned_preset_oscillates_and_each_meets_the_papers_figures_on_unseen_
             if figure.phase_lag_s is not None:
                 assert math.isfinite(mean['phase_lag_s'])
                 assert abs(mean['phase_lag_s']) <= figure.phase_lag_s, where
+            # a law with the reference as feedforward keeps the static arms' lag within 50 ms
+            if law.get('feedforward') and arm != 'moving':
+                assert abs(mean['phase_lag_s']) <= 0.05, where
