@@ -204,8 +204,8 @@ def fast_clock(monkeypatch):
 def test_the_default_budget_is_rounds_whatever_the_machines_speed(tmp_path, monkeypatch,
                                                                  capsys):
     # without --rounds it ran as many rounds as 360 s allowed: 15 or 44 by the machine's load
-    from spot_gripper import tuning
-    monkeypatch.setattr(tuning, 'DEFAULT_ROUNDS', 2, raising=False)
+    from spot_gripper import gain_search
+    monkeypatch.setattr(gain_search, 'DEFAULT_ROUNDS', 2, raising=False)
     fast_clock(monkeypatch)
     out = tmp_path / 'pid.yaml'
     assert main(['tune', '--controller', 'pid', '--seeds', '1', '--validation-seeds', '1',

@@ -6,16 +6,16 @@ servo, Eqs. 1-3, output play, link, measurement latency), and a fit finds the va
 reproduce every run at once, by bounded nonlinear least squares on the measured angle
 (:func:`scipy.optimize.least_squares`, from several starting points):
 
-=========================  ==================================  =========================
-fitted                     what                                shared by
-=========================  ==================================  =========================
-``alpha1, alpha2, A, nu``  Bouc-Wen shape (Eqs. 1-3)           the runs of one arm
-``play``               the output dead band's total width  the runs of one arm
-``natural_frequency,``     the link's second-order response    every run
-``damping_ratio``
-``latency_s``              capture to measurement              every run
-zero offset                the joint's zero in that run        one run
-=========================  ==================================  =========================
+===========================  ==================================  ====================
+fitted                       what                                shared by
+===========================  ==================================  ====================
+``alpha1, alpha2, A, nu``    Bouc-Wen shape (Eqs. 1-3)           the runs of one arm
+``play`` (``play_deg``)      the output dead band's total width  the runs of one arm
+``natural_frequency_rad_s``  the link's second-order response    every run
+``damping_ratio``            (the same)                          every run
+``latency_s``                capture to measurement              every run
+zero offset                  the joint's zero in that run        one run
+===========================  ==================================  ====================
 
 The play is fitted with the Bouc-Wen terms, so the dead band is not counted twice: a fit of
 Eqs. 1-3 alone folds the play into ``nu`` and ``delta`` (loop width ``2 |A| / nu`` equal to the
@@ -32,8 +32,12 @@ Not fitted, and why:
 
 Each value comes with its standard deviation, ``sqrt(diag(s^2 (J^T J)^-1))`` at the optimum
 (``s`` the residual's RMS; a lower bound when the residual is not white), and a pair of
-values whose estimates are correlated beyond :data:`SEPARATION_LIMIT` is named: the data
-cannot separate them.
+values whose estimates are correlated beyond :data:`SEPARATION_LIMIT`, one of them known to
+worse than :data:`SEPARATION_SPREAD` of its size, is named (:func:`not_separated`): the data
+cannot separate them. On the hold maneuver of one 500 s run per static arm (the first day's
+recording), simulated robots perturbed by 20-50 % give the Bouc-Wen values, the play and
+the link back within about 3 % and the latency within 2 ms (``bench/identified_tuning.py``);
+a short run (half a cycle) does not, and says so.
 """
 
 from collections.abc import Sequence

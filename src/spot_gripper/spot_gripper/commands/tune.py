@@ -34,7 +34,7 @@ import sys
 import time
 from typing import Any
 
-from spot_gripper import tuning
+from spot_gripper import gain_search
 from spot_gripper.batch import file_params
 from spot_gripper.commands.options import (
     SEED,
@@ -49,6 +49,7 @@ from spot_gripper.commands.outputs import FileKind, OutputFile, staged
 from spot_gripper.commands.summary import json_safe
 from spot_gripper.config import config_path
 from spot_gripper.controllers import CONTROLLER_TYPES
+from spot_gripper.gain_search import failure_summary, search
 from spot_gripper.maneuvers import load_maneuver
 from spot_gripper.plant import ARM_CONFIGURATIONS
 from spot_gripper.plant_parameters import load_plant_parameters
@@ -58,10 +59,8 @@ from spot_gripper.tuning import (
     SEARCH_SPACES,
     SETTLE_S,
     Tuner,
-    failure_summary,
     gains_text,
     scenarios,
-    search,
     validate,
 )
 from spot_gripper.yaml_text import replace_values
@@ -110,10 +109,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--validation-seeds', type=whole(1, MAX_SEEDS), default=10,
                         metavar='N', help=f'unseen seeds {VALIDATION_SEED_BASE}.. for the '
                                           f'validation (default 10, at most {MAX_SEEDS})')
-    parser.add_argument('--rounds', type=whole(0, MAX_ROUNDS), default=tuning.DEFAULT_ROUNDS,
-                        metavar='R', help='refinement rounds of 16 sets (default '
-                                          f'{tuning.DEFAULT_ROUNDS}, at most {MAX_ROUNDS}): the '
-                                          'same sets on any machine')
+    rounds = gain_search.DEFAULT_ROUNDS
+    parser.add_argument('--rounds', type=whole(0, MAX_ROUNDS), default=rounds, metavar='R',
+                        help=f'refinement rounds of 16 sets (default {rounds}, at most '
+                             f'{MAX_ROUNDS}): the same sets on any machine')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         dest='settings', type=checked(_setting, 'KEY=VALUE'),
                         help="a key of the law's section that is not searched, for the "
