@@ -1,9 +1,11 @@
 """The search of ``spot-gripper tune``: candidate gains in rounds, then the neighbourhood check.
 
 The candidates are scored by :class:`spot_gripper.tuning.Tuner` (the objective, the
-constraints and the scenarios are :mod:`spot_gripper.tuning`'s). The number of rounds fixes
-the sets scored, so the same arguments give the same gains on any machine; a wall-time budget
-only caps it, and a search it cuts short says so (:attr:`SearchResult.capped`).
+constraints and the scenarios are :mod:`spot_gripper.tuning`'s): the starting gains and a
+Sobol sample of the box, ``rounds`` rounds of random steps around the best sets, then a
+polish (:func:`polish`, one key at a time) and the neighbourhood check. The number of rounds
+fixes the sets scored, so the same arguments give the same gains on any machine; a wall-time
+budget only caps it, and a search it cuts short says so (:attr:`SearchResult.capped`).
 """
 
 from collections.abc import Callable, Sequence
@@ -111,6 +113,14 @@ def search(tuner: Tuner, cases: Sequence[Scenario], rounds: int = DEFAULT_ROUNDS
         evaluated += tuner.evaluate(batch, cases)
         spread = np.maximum(spread * 0.75, 0.03 * (high - low))
         done_rounds += 1
+    if not capped:
+        def fits(count: int) -> bool:
+            return left() > tuner.seconds_per_candidate(len(cases)) * count * 1.3
+        polished = polish(tuner, cases, evaluated, progress, fits)
+        evaluated += polished.scored
+        if polished.stopped:
+            capped = True
+            progress(f'polish stopped by --budget-s {budget_s:g}')
     ranked = sorted((e for e in evaluated if e.feasible), key=lambda e: e.objective)
     rejected = []
     chosen = None
@@ -142,6 +152,63 @@ def search(tuner: Tuner, cases: Sequence[Scenario], rounds: int = DEFAULT_ROUNDS
     return SearchResult(best=chosen, start=start, rounds=done_rounds,
                         evaluated=len(evaluated), rejected_on_cliff=rejected,
                         rounds_asked=rounds, capped=capped, evaluations=evaluated)
+
+
+#: The polish after the rounds: each key of the best set x(1 +- step), the steps in turn,
+#: at most POLISH_BATCHES batches of those 2 x keys sets.
+POLISH_STEPS = (0.1, 0.03)
+POLISH_BATCHES = 6
+
+
+@dataclass
+class Polished:
+    """What :func:`polish` scored, and whether the wall-time cap stopped it."""
+
+    scored: list[Evaluation]
+    stopped: bool = False
+
+
+def polish(tuner: Tuner, cases: Sequence[Scenario], evaluated: Sequence[Evaluation],
+           progress: Callable[[str], None] = lambda line: None,
+           fits: Callable[[int], bool] = lambda count: True) -> Polished:
+    """Return the sets a local search from the best feasible set scored (a coordinate search).
+
+    The random rounds leave the best set where the last round's steps happened to land;
+    moving one key at a time while the objective falls takes it to the bottom of its valley,
+    so that two searches on nearly the same plant end near the same set. ``fits(n)``: whether
+    the wall-time cap leaves room for a batch of ``n`` sets (if not, the polish stops there).
+    """
+    ranked = sorted((e for e in evaluated if e.feasible), key=lambda e: e.objective)
+    if not ranked:
+        return Polished([])
+    best = ranked[0]
+    seen = {tuple(map(str, e.gains.values())) for e in evaluated}
+    scored: list[Evaluation] = []
+    for step in POLISH_STEPS:
+        while len(scored) < POLISH_BATCHES * 2 * len(tuner.keys):
+            candidates = []
+            for key in tuner.keys:
+                for factor in (1.0 + step, 1.0 - step):
+                    moved = {**best.gains,
+                             key.name: key.value(key.log_of(best.gains[key.name])
+                                                 + math.log(factor))}
+                    if tuple(map(str, moved.values())) not in seen:
+                        seen.add(tuple(map(str, moved.values())))
+                        candidates.append(moved)
+            if not candidates:
+                break
+            if not fits(len(candidates)):
+                return Polished(scored, stopped=True)
+            found = tuner.evaluate(candidates, cases)
+            scored += found
+            better = min((e for e in found if e.feasible), key=lambda e: e.objective,
+                         default=None)
+            if better is None or not better.objective < best.objective:
+                break
+            best = better
+            progress(f'polish x(1 +- {step:g}): best objective {best.objective:.3f} '
+                     f'({gains_text(best.gains)})')
+    return Polished(scored)
 
 
 def failure_summary(found: SearchResult) -> str:

@@ -7,8 +7,10 @@ play +-30 %, link natural frequency +-30 %, 0-2 extra samples of measurement lat
 and sheath jitter doubled). All candidates x scenarios of a round run as one numpy batch
 (:mod:`spot_gripper.batch`).
 
-- **Objective** (lower is better): the worst case over the scenarios of max |error| (deg)
-  plus ``LAG_WEIGHT`` x phase lag (s) plus RMS error (deg), each term its own worst case.
+- **Objective** (lower is better): each arm's worst case over its scenarios of max |error|
+  (deg), averaged over the three arms (so that every arm counts, not only the moving arm's,
+  whose sheath jitter makes it the largest), plus ``LAG_WEIGHT`` x the worst phase lag (s),
+  plus the worst RMS error (deg).
 - **Constraints** (:data:`CONSTRAINTS`, in order; a candidate that fails one is infeasible,
   :attr:`Evaluation.feasible`): the law builds (the L1 condition and the sampling
   conditions, checked by the law itself); no non-finite command; on every scenario at most
@@ -293,15 +295,20 @@ class Tuner:
             cells = slice(index * count, (index + 1) * count)
             self._score(result, {k: v[cells] for k, v in metrics.items()}, limits[cells],
                         counters['invalid_output'][cells],
-                        counters['pinned'][cells] / max(1, law_samples))
+                        counters['pinned'][cells] / max(1, law_samples),
+                        [case.arm for case in cases])
         return results
 
     @staticmethod
     def _score(result: Evaluation, metrics: Mapping[str, np.ndarray], limits: np.ndarray,
-               invalid: np.ndarray, pinned: np.ndarray) -> None:
+               invalid: np.ndarray, pinned: np.ndarray, arms: Sequence[str]) -> None:
         lag = np.abs(metrics['phase_lag_s'])
+        error = metrics['max_abs_error_deg']
+        each_arm = [float(np.max(error[[a == arm for a in arms]]))
+                    for arm in dict.fromkeys(arms)]
         worst = {
-            'max_abs_error_deg': float(np.max(metrics['max_abs_error_deg'])),
+            'max_abs_error_deg': float(np.max(error)),
+            'arm_max_abs_error_deg': float(np.mean(each_arm)),
             'phase_lag_s': float(np.max(lag)),
             'rms_error_deg': float(np.max(metrics['rms_error_deg'])),
             'ripple_deg': float(np.max(metrics['ripple_deg'])),
@@ -318,7 +325,7 @@ class Tuner:
             if why:
                 result.fail(name, why)
                 return
-        result.objective = (worst['max_abs_error_deg'] + LAG_WEIGHT * worst['phase_lag_s']
+        result.objective = (worst['arm_max_abs_error_deg'] + LAG_WEIGHT * worst['phase_lag_s']
                             + worst['rms_error_deg'])
 
     # ------------------------------------------------------------------ search

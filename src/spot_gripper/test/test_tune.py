@@ -240,3 +240,48 @@ def test_a_key_the_search_leaves_alone_is_set_for_both_sets_and_recorded(tmp_pat
         error = capsys.readouterr().err
         assert named in error and len(error.strip().splitlines()) == 1
     assert not (tmp_path / 'x.yaml').exists()
+
+
+def test_every_arm_counts_in_the_objective_not_only_the_worst_one():
+    # the moving arm's sheath jitter made its max |error| the whole error term: a set worse on
+    # both static arms scored the same as one better on them
+    def scored(static_errors):
+        result = Evaluation({})
+        metrics = {'max_abs_error_deg': np.array([*static_errors, 2.0]),
+                   'phase_lag_s': np.array([0.02, -0.03, 0.01]),
+                   'rms_error_deg': np.array([0.2, 0.3, 0.5]),
+                   'ripple_deg': np.array([0.1, 0.1, 0.2])}
+        Tuner._score(result, metrics, np.zeros(3), np.zeros(3), np.zeros(3),
+                     ['straight', 'bent', 'moving'])
+        return result.objective
+    good, worse = scored([0.5, 0.8]), scored([1.0, 1.2])
+    assert good == pytest.approx((0.5 + 0.8 + 2.0) / 3 + 3.0 * 0.03 + 0.5)
+    assert worse > good
+
+
+def test_the_polish_walks_the_best_set_down_its_valley_one_key_at_a_time():
+    from spot_gripper.gain_search import POLISH_BATCHES, polish
+
+    class Bowl:
+        """A law's search keys whose objective is a bowl with its bottom at known gains."""
+
+        keys = SEARCH_SPACES['pid']
+        bottom = {'kp': 0.3, 'ki': 5.0, 'kd': 0.2, 'derivative_tau': 0.05}
+
+        def evaluate(self, candidates, cases):
+            out = []
+            for gains in candidates:
+                e = Evaluation(dict(gains))
+                e.objective = sum(math.log(gains[k] / v) ** 2 for k, v in self.bottom.items())
+                out.append(e)
+            return out
+
+    bowl = Bowl()
+    start = bowl.evaluate([{'kp': 0.36, 'ki': 4.5, 'kd': 0.2, 'derivative_tau': 0.05}], [])
+    found = polish(bowl, [], start).scored
+    best = min(found, key=lambda e: e.objective)
+    assert best.objective < 0.1 * start[0].objective
+    assert len(found) <= POLISH_BATCHES * 2 * len(bowl.keys)
+    # a wall-time cap with no room left stops it before it scores anything, and says so
+    capped = polish(bowl, [], start, fits=lambda count: False)
+    assert capped.stopped and capped.scored == []

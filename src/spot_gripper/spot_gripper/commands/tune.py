@@ -261,8 +261,11 @@ def run(args: argparse.Namespace) -> int:
                            f'to {out.shown}')
     if found.best is found.start:
         progress('the starting gains were the best set that passed')
-    capped = (f'stopped by --budget-s {args.budget_s:g} after {found.rounds} of '
-              f'{found.rounds_asked} rounds' if found.capped else '')
+    capped = ('' if not found.capped else
+              f'stopped by --budget-s {args.budget_s:g} after {found.rounds} of '
+              f'{found.rounds_asked} rounds' if found.rounds < found.rounds_asked else
+              f'stopped by --budget-s {args.budget_s:g} in the polish after all '
+              f'{found.rounds} rounds')
     tuned_gains = found.best.gains
     progress(f'chosen: {gains_text(tuned_gains)}; validating on unseen seeds')
     unseen = tuner.evaluate([found.start.gains, tuned_gains], scenarios(plant, validation_seeds))
@@ -318,8 +321,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f'\ntuned {kind}: {gains_text(tuned_gains)}  ({start}: '
           f'{gains_text(found.start.gains)})')
-    print(f'objective (worst case over seeds and arms, perturbed plants: max |e| deg + '
-          f'{LAG_WEIGHT:g} x lag s + RMS deg): search {start} {found.start.objective:.3f}, '
+    print(f'objective (perturbed plants: each arm\'s worst max |e| deg, their mean, + '
+          f'{LAG_WEIGHT:g} x worst lag s + worst RMS deg): search {start} '
+          f'{found.start.objective:.3f}, '
           f'tuned {found.best.objective:.3f}; unseen seeds {start} {unseen[0].objective:.3f}, '
           f'tuned {unseen[1].objective:.3f}')
     for name, reason in record['infeasible'].items():
@@ -329,7 +333,8 @@ def run(args: argparse.Namespace) -> int:
           'is the paper\'s reading (the trials\' mean trajectory)')
     print('\n'.join(table(validation)))
     if capped:
-        print(f'\n{capped}: the recorded command reproduces the rounds run')
+        print(f'\n{capped}: the recorded command reproduces the rounds run'
+              + ('' if found.rounds < found.rounds_asked else ', not the polish'))
     print(f'\nwrote {out_path} ({found.evaluated} sets scored, {found.rounds} rounds, '
           f'{elapsed:.0f} s); tuned gains are a starting point for the hardware, found on a '
           'model')
@@ -367,7 +372,8 @@ def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dic
         *([f'set (the {start} set too): '
            + ', '.join(f'{k}={_yaml_value(v)}' for k, v in record['settings'].items())]
           if record['settings'] else []),
-        f'objective (worst of max|e| deg + {LAG_WEIGHT:g} lag s + RMS deg): search {start} '
+        f'objective (mean of each arm\'s worst max|e| deg + {LAG_WEIGHT:g} worst lag s + worst '
+        f'RMS deg): search {start} '
         f'{objective["search"][start]:.3f} tuned {objective["search"]["tuned"]:.3f}; unseen '
         f'seeds {start} {objective["unseen"][start]:.3f} tuned '
         f'{objective["unseen"]["tuned"]:.3f}',
