@@ -11,16 +11,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 import math
 import os
-from pathlib import Path
 from typing import Any
-
-import yaml
 
 from spot_gripper.config import (
     ConfigError,
     config_path,
     load_yaml,
     node_parameters,
+    parse_yaml,
+    read_yaml_text,
     reject_unknown,
     require,
 )
@@ -338,13 +337,13 @@ def plant_text_with(path: str | os.PathLike, values: Mapping[str, float], header
         if not key:
             raise ConfigError(f'{name!r}: a plant value is named <section>.<key>')
         sections.setdefault(section, {})[key] = float(value)
-    lines = Path(path).read_text(encoding='utf-8').splitlines(keepends=True)
+    lines = read_yaml_text(path).splitlines(keepends=True)
     while lines and lines[0].startswith('#'):
         lines.pop(0)
     text = ''.join(lines)
     for section, keys in sections.items():
         text = replace_values(text, ('plant', section), keys, str(path))
-    document = yaml.safe_load(header + text)
+    document = parse_yaml(header + text, str(path))
     section_params = node_parameters(document, node_name, str(path))
     plant = section_params.get('plant', {})
     plant_parameters_from_mapping(plant)

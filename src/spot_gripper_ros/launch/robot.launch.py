@@ -2,9 +2,9 @@
 
 PhaseSpace bridge, joint estimator, joint controller and the actuator bank, a lifecycle node
 that is configured at start (port opened, every servo checked, torque off) and activated
-(torque on, holding the measured position) only with ``activate:=true`` or a later
+(torque on, each servo holding its present position) only with ``activate:=true`` or a later
 ``ros2 lifecycle set /actuator_bank activate``. No maneuver runs here, so with no reference the
-controller commands nothing and nothing moves: start one, recorded, with
+controller's commands name no joint and nothing moves: start one, recorded, with
 ``experiment.launch.py``. Arguments: ``ros2 launch spot_gripper_ros robot.launch.py --show-args``.
 
 Imports only ``launch``, ``launch_ros``, the message packages and the standard library (the
@@ -33,7 +33,8 @@ def _actions(context):
     config_dir = value['config_dir'] or os.path.join(
         FindPackageShare('spot_gripper').perform(context), 'config')
     actions = []
-    for spec in suite.robot_nodes(config_dir, value['controller']):
+    for spec in suite.robot_nodes(config_dir, value['controller'], value['servo_port'],
+                                  value['phasespace_port']):
         if not spec.lifecycle:
             actions.append(Node(package=suite.PACKAGE, executable=spec.executable,
                                 output='screen', parameters=spec.launch_parameters(),
@@ -45,8 +46,12 @@ def _actions(context):
                              ros_arguments=['--enclave', spec.enclave])
         actions.append(bank)
         if suite.parse_bool('activate', value['activate']):
+            # Only the end of the configure this launch asks for (configuring -> inactive),
+            # once: a deactivate (deactivating -> inactive) or a later cleanup and configure
+            # must stay what the operator asked for.
             actions.append(RegisterEventHandler(OnStateTransition(
-                target_lifecycle_node=bank, goal_state='inactive',
+                target_lifecycle_node=bank, start_state='configuring', goal_state='inactive',
+                handle_once=True,
                 entities=[EmitEvent(event=ChangeState(
                     lifecycle_node_matcher=matches_action(bank),
                     transition_id=Transition.TRANSITION_ACTIVATE))])))

@@ -11,9 +11,11 @@ core's names (``ok``, ``warn``, ``error``, ``stale``: a
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 from spot_gripper_ros.suite_description import DIAGNOSTICS_TOPIC
 
@@ -49,16 +51,25 @@ class DiagnosticsTimer:
         Returns the status, or the statuses, of one array.
     clock
         The timer's clock; default the node's (simulated time under ``use_sim_time``).
+    stamp
+        Returns each array's stamp; default the node's clock now (the mock hardware, the
+        source of simulated time, stamps with the simulated time it publishes).
 
     """
 
     def __init__(self, node: Node, period_s: float,
                  report: Callable[[], DiagnosticStatus | Sequence[DiagnosticStatus]],
-                 clock: Clock | None = None) -> None:
+                 clock: Clock | None = None, stamp: Callable[[], Time] | None = None) -> None:
         self._node = node
         self._report = report
+        self._stamp = stamp or (lambda: node.get_clock().now().to_msg())
         self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.timer = node.create_timer(period_s, self.publish, clock=clock)
+
+    @property
+    def publisher(self) -> Publisher:
+        """Return the ``/diagnostics`` publisher (for a report outside the period)."""
+        return self._publisher
 
     def publish(self) -> None:
         """Publish one array of the report's statuses now."""
@@ -66,5 +77,5 @@ class DiagnosticsTimer:
         if isinstance(statuses, DiagnosticStatus):
             statuses = [statuses]
         array = DiagnosticArray(status=list(statuses))
-        array.header.stamp = self._node.get_clock().now().to_msg()
+        array.header.stamp = self._stamp()
         self._publisher.publish(array)

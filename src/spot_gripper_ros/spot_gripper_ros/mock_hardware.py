@@ -11,7 +11,8 @@ by ``actuator_bank/command`` and publishes what the real devices would:
   ``servo_state.rate_hz`` per second of the frames' time (default 50 Hz, the paper's frame
   rate: every frame at 50 Hz or below; 0 = every frame);
 - ``/clock`` in ``sim`` and ``lockstep`` time (run the other nodes with ``use_sim_time``);
-- ``/diagnostics`` once a second (wall time); in real time it includes
+- ``/diagnostics`` once a second of wall time, stamped like the frames (the simulated time in
+  ``sim`` and ``lockstep``); in real time it includes
   ``command_latency_ms``, "p50 / p99 / max" over that second of (command received - capture
   stamp of the frame it answers): the loop's end-to-end latency up to the servo write.
 
@@ -41,7 +42,10 @@ reached at ``devices.serial_link``) and a PhaseSpace marker stream over loopback
 (:class:`spot_gripper.phasespace.StreamEmulator`, to ``devices.udp_port``). Each frame the
 plant takes the servos' goal positions (through the transmission of
 ``devices.actuator_bank_file``; a servo with torque off holds), and the servos report the
-plant's servo position back.
+plant's servo position back. The servos sit on the plant as that file says unless
+``truth.<joint>.zero_offset_ticks``, ``.direction`` or ``.ratio`` say otherwise
+(:class:`spot_gripper.mock_robot.ServoTruth`: a robot whose calibration is off, so that
+markers and servos disagree as on the real gripper; devices mode only).
 """
 
 import math
@@ -60,7 +64,13 @@ from sensor_msgs.msg import JointState, PointCloud2
 from spot_gripper.config import ConfigError, config_path, load_yaml, node_parameters
 from spot_gripper.dynamixel.bank import BankConfig
 from spot_gripper.dynamixel.emulator import Mx28BusEmulator
-from spot_gripper.mock_robot import MOCK_ROBOT_SPECS, MockRobot, mock_robot_from_values
+from spot_gripper.mock_robot import (
+    MOCK_ROBOT_SPECS,
+    MockRobot,
+    ServoTruth,
+    mock_robot_from_values,
+    servo_truths,
+)
 from spot_gripper.phasespace import StreamEmulator
 from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import stamp_nanoseconds
@@ -79,6 +89,7 @@ from spot_gripper_ros.suite_description import (
     REFERENCE_TOPIC,
     SERVO_STATE_TOPIC,
     TIME_MODES,
+    devices_endpoints,
 )
 
 #: The node's parameters (all read-only): the robot's (:data:`MOCK_ROBOT_SPECS`), then how
@@ -110,9 +121,9 @@ MOCK_HARDWARE_SCHEMA = NodeSchema('mock_hardware', {
                                             maximum=600.0, read_only=True),
     'mode': ParamSpec(str, 'topics', 'topics, or devices (emulated MX-28 bus and PhaseSpace '
                       'stream)', choices=MOCK_MODES, read_only=True),
-    'devices.serial_link': ParamSpec(str, '/tmp/spot_gripper_mx28', 'devices mode: path of the '
-                                     'link to the emulated MX-28 bus (actuator_bank.port)',
-                                     read_only=True),
+    'devices.serial_link': ParamSpec(str, '', 'devices mode: path of the link to the emulated '
+                                     'MX-28 bus (actuator_bank.port); empty: a path of this '
+                                     'run in the temporary directory (logged)', read_only=True),
     'devices.udp_port': ParamSpec(int, 31535, 'devices mode: UDP port of the phasespace_bridge',
                                   minimum=1, maximum=65535, read_only=True),
     'devices.actuator_bank_file': ParamSpec(str, '', 'devices mode: actuator bank file (servo '
@@ -121,10 +132,25 @@ MOCK_HARDWARE_SCHEMA = NodeSchema('mock_hardware', {
 })
 
 
+#: devices mode, at shutdown: longest wait for the bank to let go of the emulated bus, s: a
+#: loaded host can take seconds to run the bank's torque-off; below the 10 s after which
+#: ros2 launch kills a process that its SIGINT and SIGTERM did not end (a SIGTERM meanwhile
+#: does not cut the wait short)
+RELEASE_TIMEOUT_S = 8.0
+#: silence on the bus that says the bank has closed its port, s (its cycle is 10 ms)
+RELEASE_QUIET_S = 0.2
+
+
 def _check_parameters(values: dict[str, Any]) -> None:
     if values['mode'] == 'devices' and values['time_mode'] != 'real':
         raise ConfigError('devices mode runs in real time only (time_mode: real): the real '
                           'bridge and actuator bank run on the wall clock')
+    if values['mode'] != 'devices':
+        moved = [name for name, spec in MOCK_ROBOT_SPECS.items()
+                 if name.startswith('truth.') and values[name] != spec.default]
+        if moved:
+            raise ConfigError(f'{moved[0]}: the servos\' truth applies to devices mode only '
+                              '(mode: devices), where a bank file maps them')
 
 
 class MockHardware(Node):
@@ -159,8 +185,9 @@ class MockHardware(Node):
 
         self.devices: _Devices | None = None
         if self.mode == 'devices':
-            self.devices = _Devices(p['devices.serial_link'], p['devices.udp_port'],
-                                    p['devices.actuator_bank_file'])
+            link, _ = devices_endpoints(p['devices.serial_link'], p['devices.udp_port'])
+            self.devices = _Devices(link, p['devices.udp_port'], p['devices.actuator_bank_file'],
+                                    servo_truths(p))
             self.get_logger().info(
                 f'devices: MX-28 bus at {self.devices.bus.path}, marker datagrams to '
                 f'127.0.0.1:{p["devices.udp_port"]}')
@@ -180,7 +207,10 @@ class MockHardware(Node):
         else:
             rate = p['frame_rate'] * (p['real_time_factor'] if self.time_mode == 'sim' else 1.0)
             self.create_timer(1.0 / rate, self.stepper.tick, clock=steady)
-        self._diagnostics = DiagnosticsTimer(self, 1.0, self._diagnostic_status, clock=steady)
+        # stamped like everything the mock publishes: in sim and lockstep time the simulated
+        # time, so that a bag's /diagnostics lie on the same time line as its other topics
+        self._diagnostics = DiagnosticsTimer(self, 1.0, self._diagnostic_status, clock=steady,
+                                             stamp=self._stamp)
         self.get_logger().info(
             f'mock robot: {p["arm"]} arm, {p["frame_rate"]:g} Hz, {self.time_mode} time'
             + (f' x{p["real_time_factor"]:g}' if self.time_mode == 'sim' else '')
@@ -284,8 +314,12 @@ class MockHardware(Node):
                                  values)
 
     def destroy_node(self) -> None:
-        """Stop the emulated devices, then the node."""
+        """Stop the emulated devices once the bank has let go of them, then the node."""
         if self.devices is not None:
+            if not self.devices.wait_released():
+                self.get_logger().warning(
+                    f'the actuator bank still holds the emulated bus after '
+                    f'{RELEASE_TIMEOUT_S:g} s (torque on, or still talking): closing it anyway')
             self.devices.close()
             self.devices = None
         super().destroy_node()
@@ -294,15 +328,20 @@ class MockHardware(Node):
 class _Devices:
     """The emulated MX-28 bus and PhaseSpace stream of devices mode."""
 
-    def __init__(self, serial_link: str, udp_port: int, bank_file: str) -> None:
+    def __init__(self, serial_link: str, udp_port: int, bank_file: str,
+                 truths: dict[str, ServoTruth]) -> None:
         path = bank_file or config_path('actuator_bank.yaml')
         bank = BankConfig.from_parameters(
             node_parameters(load_yaml(path), 'actuator_bank', str(path)), where=str(path))
         self.joints = {j.name: j for j in bank.joints}
+        # how each servo really sits on the plant: the bank file's transmission, or the truth
+        self.truth = {j.name: truths.get(j.name, ServoTruth()).transmission(j.transmission)
+                      for j in bank.joints}
         self.bus = Mx28BusEmulator(
             ids=[j.servo_id for j in bank.joints], protocol=bank.protocol_version,
             link=serial_link,
-            initial_positions={j.servo_id: j.transmission.to_ticks(0.0) for j in bank.joints})
+            initial_positions={j.servo_id: self.truth[j.name].to_ticks(0.0)
+                               for j in bank.joints})
         for joint in bank.joints:
             # the plant moves the servos; the emulator only answers the bus
             self.bus.servo(joint.servo_id).external_motion = True
@@ -315,7 +354,7 @@ class _Devices:
         for name, joint in self.joints.items():
             servo = self.bus.servo(joint.servo_id)
             if servo.torque_enabled:
-                goals[name] = joint.transmission.to_joint(servo.goal_position)
+                goals[name] = self.truth[name].to_joint(servo.goal_position)
         return goals
 
     def publish(self, robot: MockRobot) -> None:
@@ -324,10 +363,30 @@ class _Devices:
             joint = self.joints.get(name)
             if joint is not None:
                 servo = self.bus.servo(joint.servo_id)
-                servo.set_present_position(joint.transmission.to_ticks(position))
+                servo.set_present_position(self.truth[name].to_ticks(position))
                 servo.set_external_load(load)
         number, ids, cond, xyz = robot.marker_frame()
         self.stream.send_markers(number, self.stream.server_time_us(), ids, cond, xyz * 1e3)
+
+    def wait_released(self, timeout_s: float = RELEASE_TIMEOUT_S) -> bool:
+        """Wait until the bank has let go of the bus; return False at ``timeout_s``.
+
+        Let go: every servo's torque off and no packet on the bus for
+        :data:`RELEASE_QUIET_S` (the bank turned torque off and closed its port, or was never
+        there). A Ctrl-C reaches the mock and the bank together: closing the bus at once would
+        take the port from under the bank's torque-off.
+        """
+        deadline = time.monotonic() + timeout_s
+        packets, quiet_since = self.bus.received_packets, time.monotonic()
+        while time.monotonic() < deadline:
+            if self.bus.received_packets != packets:
+                packets, quiet_since = self.bus.received_packets, time.monotonic()
+            torque = any(self.bus.servo(j.servo_id).torque_enabled
+                         for j in self.joints.values())
+            if not torque and time.monotonic() - quiet_since >= RELEASE_QUIET_S:
+                return True
+            time.sleep(0.02)
+        return False
 
     def close(self) -> None:
         """Stop the bus and close the socket."""

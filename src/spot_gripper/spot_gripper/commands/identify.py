@@ -10,7 +10,8 @@ latency, per run the zero offset, so that the simulated plant driven by the reco
 value with its standard deviation beside the plant file's, each run's residual, and which
 values the data could not separate (``delta`` never: it acts as the zero offset, and stays
 as the file gives it). Saves each run's measured and fitted loops as
-``<out>/identify_<joint>_<bag>.png``.
+``<out>/identify_<joint>_<bag>.png`` (``--out``, default ``analysis/`` in the folder of the
+first bag, where ``analyze`` puts its report: never the folder it is run from).
 
 ``--plant-out FILE`` writes a copy of the plant file (``--plant``, default
 ``config/plant.yaml``) with every fitted value replaced, for every arm the bags hold: the play
@@ -76,8 +77,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--starts', type=whole(1, MAX_STARTS), default=3, metavar='N',
                         help='starting points of the optimiser: the plant file, then others '
                              f'within x0.5-x2 of it (default 3, at most {MAX_STARTS})')
-    parser.add_argument('--out', default='analysis_results', metavar='DIR',
-                        help='where the plots go (default analysis_results)')
+    parser.add_argument('--out', default=None, metavar='DIR',
+                        help='where the plots go (default analysis/ in the folder of the '
+                             'first bag, as spot-gripper analyze)')
     parser.add_argument('--measured-topic', default='joint_states',
                         help='JointState topic of the measured angle (default joint_states)')
     parser.add_argument('--command-topic', default='actuator_bank/command',
@@ -100,7 +102,8 @@ def run(args: argparse.Namespace) -> int:
     if args.plant_out is not None:
         plant_out = OutputFile(args.plant_out, PLANT_FILE, option='--plant-out',
                                force=args.force, reads=[source])
-    figures = {name: OutputFile(Path(args.out) / f'identify_{args.joint}_{name}.png',
+    out = Path(args.out) if args.out is not None else Path(args.bags[0]).parent / 'analysis'
+    figures = {name: OutputFile(out / f'identify_{args.joint}_{name}.png',
                                 figure_kind('identify'), option='--out', force=args.force)
                for name in names}
     # the fit's libraries (scipy, matplotlib, the bag reader) only once the options are good

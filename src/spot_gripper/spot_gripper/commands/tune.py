@@ -47,7 +47,7 @@ from spot_gripper.commands.options import (
 )
 from spot_gripper.commands.outputs import FileKind, OutputFile, staged
 from spot_gripper.commands.summary import json_safe
-from spot_gripper.config import config_path
+from spot_gripper.config import ConfigError, config_path, parse_yaml, read_yaml_text
 from spot_gripper.controllers import CONTROLLER_TYPES
 from spot_gripper.gain_search import failure_summary, search
 from spot_gripper.maneuvers import load_maneuver
@@ -129,14 +129,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _setting(text: str) -> tuple[str, Any]:
-    """Return ``(key, value)`` of a ``KEY=VALUE`` option (the value read as YAML)."""
-    import yaml
+    """Return ``(key, value)`` of a ``KEY=VALUE`` option (the value read as a parameter file's)."""
     key, sep, value = text.partition('=')
     if not sep or not key.strip():
         raise ValueError(f'expected KEY=VALUE, got {text!r}')
     try:
-        return key.strip(), yaml.safe_load(value)
-    except yaml.YAMLError:
+        return key.strip(), parse_yaml(value, f'--set {key.strip()}')
+    except ConfigError:
         raise ValueError(f'{key.strip()}: {value!r} is not a value') from None
 
 
@@ -349,7 +348,7 @@ def _tuned_file(params_file: Path, kind: str, gains: dict[str, Any], record: dic
     Of the joint's law sections only the tuned law's is written (the others take their
     defaults), so each gain is written in one place.
     """
-    body = params_file.read_text(encoding='utf-8').splitlines(keepends=True)
+    body = read_yaml_text(params_file).splitlines(keepends=True)
     while body and body[0].startswith('#'):  # the starting file's own header
         body.pop(0)
     text = replace_values(_only_law_section(''.join(body), kind), (JOINT, kind),
