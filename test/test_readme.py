@@ -17,7 +17,8 @@ README needs a rule here. What is run and what is only checked, and why:
   mock; the others are parsed, with ``--help`` (the first ``experiment`` runs that case).
 - **parsed, with ``--help``**: ``tune`` (about 6 minutes) and the demo (minutes; it is the
   README's first command, and CI runs it as ``tools/demo.sh`` elsewhere): their own parser
-  takes the README's arguments and ``--help`` exits 0. ``tools/test.sh`` is this suite.
+  takes the README's arguments and ``--help`` exits 0; so is a command that reads what
+  ``tune`` writes (its ``--out``: the rehearsal of tuned gains). ``tools/test.sh`` is this suite.
 - **checked against the description** (ROS 2's command line is not installed here):
   ``ros2 launch`` (the launch file exists; every ``name:=value`` is one of its declared
   arguments, within its choices; ``test_launch_files.py`` loads the files),
@@ -220,6 +221,16 @@ def bag_is_read(arguments: list[str]) -> bool:
     return any(bag in command for command in readme_commands())
 
 
+def tuned_files() -> set[str]:
+    """Return the files the README's ``tune`` commands write (they are only parsed)."""
+    found = set()
+    for command in readme_commands():
+        name, arguments = program(shlex.split(command))
+        if name == 'spot-gripper tune' and '--out' in arguments[:-1]:
+            found.add(arguments[arguments.index('--out') + 1])
+    return found
+
+
 def rule_of(command: str) -> tuple[str, Callable[[list[str]], None] | None]:
     """Return what the test does with ``command`` (see the module docstring)."""
     words = command.split()
@@ -237,6 +248,8 @@ def rule_of(command: str) -> tuple[str, Callable[[list[str]], None] | None]:
     if words[:3] == ['ros2', 'lifecycle', 'set']:
         return 'lifecycle', check_lifecycle
     if name in ('tools/demo.sh', 'spot-gripper tune'):
+        return 'parse', check_parses
+    if name.startswith('spot-gripper ') and tuned_files() & set(arguments):
         return 'parse', check_parses
     if name == 'experiment' and '--robot' in arguments and not bag_is_read(arguments):
         return 'parse', check_parses

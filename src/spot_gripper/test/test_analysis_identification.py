@@ -195,6 +195,19 @@ def test_identify_takes_a_days_bags_and_writes_every_arm_with_its_provenance(
     assert len(report['runs']) == 2 and report['runs'][0]['rms_residual_deg'] < 0.2
 
 
+def test_identify_takes_a_folder_of_bags_and_skips_its_own_plots_there(robot_file, tmp_path,
+                                                                       capsys):
+    # the plots go beside the bags by default; a second run on the same folder must not take
+    # that plot folder for a bag
+    day = tmp_path / 'day1'
+    bag = bag_of(day, robot_file, 'straight', 1, duration=40.0)
+    for _ in range(2):
+        assert main(['identify', str(day), '--starts', '1', '--json']) == 0
+        report = json.loads(capsys.readouterr().out)
+        assert [run['bag'] for run in report['runs']] == [str(bag)]
+    assert (day / 'analysis' / f'identify_left_proximal_{bag.name}.png').is_file()
+
+
 def test_the_per_arm_form_fits_one_arm_and_keeps_the_others_values(robot_file, tmp_path,
                                                                     capsys):
     bag = bag_of(tmp_path, robot_file, 'bent', 4, case='')   # no case label: --arm says

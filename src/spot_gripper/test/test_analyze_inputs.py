@@ -87,7 +87,8 @@ def test_identify_puts_its_plot_beside_the_bag_by_default(tmp_path):
     elsewhere = tmp_path / 'elsewhere'
     elsewhere.mkdir()
     result = spot_gripper('identify', str(bag), '--joint', 'left_proximal', '--starts', '1',
-                          '--max-samples', '300', cwd=elsewhere)
+                          cwd=elsewhere)
     assert result.returncode == 0, result.stderr
-    assert (tmp_path / 'bags' / 'analysis' / 'identify_left_proximal.png').is_file()
+    plot = f'identify_left_proximal_{Path(bag).name}.png'
+    assert (tmp_path / 'bags' / 'analysis' / plot).is_file()
     assert os.listdir(elsewhere) == []

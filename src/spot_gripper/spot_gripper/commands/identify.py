@@ -1,5 +1,6 @@
 """``spot-gripper identify BAG...``: the plant's model fitted to a day's recordings.
 
+Takes bags and folders of bags as ``analyze`` does (what is not a bag is skipped, saying so).
 Every bag is one run of a static arm (its arm from the case label the recorder stored,
 ``straight_hold_none`` from ``campaign --bags`` or ``none_straight_hold`` from ``experiment``;
 ``--arm`` for bags without one). All runs are fitted at once by
@@ -30,6 +31,7 @@ import json
 import math
 from pathlib import Path
 import re
+import sys
 
 from spot_gripper.analysis.identification import DEFAULT_MOMENT_ARM_MM, PlantFit
 from spot_gripper.commands.options import CommandError, OptionError, number, whole
@@ -51,8 +53,9 @@ PLANT_FILE = FileKind('identify', 'plant file',
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's arguments."""
     parser.add_argument('bags', nargs='+', metavar='BAG',
-                        help='rosbag2 bag directories: every run of a static arm of the day '
-                             '(a moving-arm run is left out)')
+                        help='rosbag2 bag directories, or folders of them: every run of a '
+                             'static arm of the day (a moving-arm run is left out; what is '
+                             'not a bag is skipped, saying so)')
     parser.add_argument('--joint', choices=GRIPPER_JOINTS, default='left_proximal',
                         help='the joint whose plant is fitted (default left_proximal)')
     parser.add_argument('--arm', choices=STATIC, default=None,
@@ -102,21 +105,34 @@ def run(args: argparse.Namespace) -> int:
     if args.plant_out is not None:
         plant_out = OutputFile(args.plant_out, PLANT_FILE, option='--plant-out',
                                force=args.force, reads=[source])
-    out = Path(args.out) if args.out is not None else Path(args.bags[0]).parent / 'analysis'
-    figures = {name: OutputFile(out / f'identify_{args.joint}_{name}.png',
-                                figure_kind('identify'), option='--out', force=args.force)
-               for name in names}
+    if args.out is not None:   # --out checked with the options (the plots' names need the bags)
+        OutputFile(Path(args.out) / f'identify_{args.joint}.png', figure_kind('identify'),
+                   option='--out', force=True)
     # the fit's libraries (scipy, matplotlib, the bag reader) only once the options are good
     from spot_gripper.analysis.figures import identification_figure
     from spot_gripper.analysis.identification import IdentificationError, fit_plant
+    from spot_gripper.commands.analyze import DEFAULT_REPORT_FOLDER, find_bags
 
-    runs, skipped = _read_runs(args)
+    # bags and folders of bags, as analyze takes them (its report folder and files skipped)
+    bags, not_bags = find_bags(args.bags, Path(args.out) if args.out is not None else None)
+    if not bags:
+        raise CommandError(f'no bag to identify from: {"; ".join(not_bags)}')
+    for reason in not_bags:
+        print(f'spot-gripper identify: skipped {reason}', file=sys.stderr)
+    names = [bag.name for bag in bags]
+    if len(set(names)) != len(names):
+        raise CommandError('two bags have the same name: each run is named by its folder')
+    out = Path(args.out) if args.out is not None else bags[0].parent / DEFAULT_REPORT_FOLDER
+    figures = {name: OutputFile(out / f'identify_{args.joint}_{name}.png',
+                                figure_kind('identify'), option='--out', force=args.force)
+               for name in names}
+    runs, skipped = _read_runs(args, bags)
     plots = [figures[run.name] for run in runs]   # a run left out has no figure
     try:
         fit = fit_plant(runs, plant, starts=args.starts)
     except IdentificationError as error:
         raise CommandError(str(error)) from None
-    report = _report(args, fit, source, skipped)
+    report = _report(args, fit, source, skipped, bags)
     with staged(*plots, *([plant_out] if plant_out is not None else [])):
         for index, (run, plot) in enumerate(zip(fit.runs, plots, strict=True)):
             assert plot.staging is not None
@@ -158,14 +174,14 @@ def bag_arm(label: str) -> str | None:
     return found[0] if len(found) == 1 else None
 
 
-def _read_runs(args: argparse.Namespace):
-    """Return the runs of the bags (and the bags left out, with why) on uniform grids."""
+def _read_runs(args: argparse.Namespace, bags: list[Path]):
+    """Return the runs of ``bags`` (and the bags left out, with why) on uniform grids."""
     import numpy as np
 
     from spot_gripper.analysis.identification import IdentificationError, recorded_run
     from spot_gripper.bags import BagError, opened_bag, read_joint_run
     runs, skipped = [], []
-    for bag in args.bags:
+    for bag in bags:
         try:
             with opened_bag(bag) as reader:
                 label = reader.custom_data.get('case', '')
@@ -220,7 +236,8 @@ def _command(args: argparse.Namespace) -> str:
     return ' '.join(words)
 
 
-def _report(args: argparse.Namespace, fit: PlantFit, source: Path, skipped) -> dict:
+def _report(args: argparse.Namespace, fit: PlantFit, source: Path, skipped,
+            bags: list[Path]) -> dict:
     """Return what the fit found, as the printout, the JSON and the file's header use it."""
     from spot_gripper.analysis.identification import not_separated, value_of
     from spot_gripper.plant_parameters import load_plant_parameters
@@ -238,7 +255,7 @@ def _report(args: argparse.Namespace, fit: PlantFit, source: Path, skipped) -> d
              'offset_std_deg': math.degrees(fit.std[f'offset {run.name}']),
              'rms_residual_deg': math.degrees(fit.rms_rad[i]),
              'max_residual_deg': math.degrees(fit.max_rad[i])}
-            for i, (bag, run) in enumerate(zip(_bags_of(args, fit), fit.runs, strict=True))]
+            for i, (bag, run) in enumerate(zip(_bags_of(bags, fit), fit.runs, strict=True))]
     kept_arms = [arm for arm in STATIC if arm not in fit.arms]
     return {
         'joint': args.joint, 'command': _command(args), 'plant': str(source),
@@ -253,8 +270,8 @@ def _report(args: argparse.Namespace, fit: PlantFit, source: Path, skipped) -> d
     }
 
 
-def _bags_of(args: argparse.Namespace, fit: PlantFit) -> list[str]:
-    by_name = {Path(bag).name: str(bag) for bag in args.bags}
+def _bags_of(bags: list[Path], fit: PlantFit) -> list[str]:
+    by_name = {bag.name: str(bag) for bag in bags}
     return [by_name[run.name] for run in fit.runs]
 
 
