@@ -14,11 +14,13 @@ import re
 import signal
 import subprocess
 
+from diagnostic_msgs.msg import DiagnosticArray
+
 from spot_gripper.bags import BagReader
 from spot_gripper_ros import suite_description as suite
 from spot_gripper_ros.bringup import Bringup, bringup_nodes
 from spot_gripper_ros.processes import executable_path
-from spot_gripper_ros.testing import wait_for
+from spot_gripper_ros.testing import Probe, wait_for
 
 #: what a clean exit never prints
 UNCLEAN = re.compile(r'Traceback|terminate called|\[FATAL\]|KeyboardInterrupt|Failed to '
@@ -38,6 +40,8 @@ def test_two_sigints_to_every_node_of_the_devices_suite_leave_exit_0_and_the_ser
     bag = tmp_path / 'bag'
     nodes = bringup_nodes('pid', mock_mode='devices', record=str(bag), duration_s=600.0)
     assert sorted({n.executable for n in nodes}) == sorted(suite.NODES)
+    probe = Probe('ctrl_c_probe')
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
     bringup = Bringup(nodes, log_dir=tmp_path / 'logs').start()
     try:
         process = {p.name: p for p in bringup.processes}
@@ -47,6 +51,9 @@ def test_two_sigints_to_every_node_of_the_devices_suite_leave_exit_0_and_the_ser
                  'the recorder to record')
         wait_for(lambda: 'controller switched' in process['maneuver'].output(), 60,
                  'the maneuver to run')
+        wait_for(lambda: recorded(diagnostics, '/joint_states') > 0, 60,
+                 'joint states in the bag')
+        probe.close()
         for p in bringup.processes:  # the terminal's Ctrl-C, to every process at once
             p.send_signal(signal.SIGINT)
         for p in reversed(bringup.processes):  # the launcher's, in its order, to those left
@@ -55,6 +62,7 @@ def test_two_sigints_to_every_node_of_the_devices_suite_leave_exit_0_and_the_ser
         statuses = {p.name: p.wait(60) for p in bringup.processes}
     finally:
         bringup.stop()
+        probe.close()
     logs = {p.name: p.output() for p in bringup.processes}
     assert statuses == dict.fromkeys(statuses, 0), {n: logs[n][-1500:] for n in statuses
                                                     if statuses[n] != 0}
@@ -64,6 +72,16 @@ def test_two_sigints_to_every_node_of_the_devices_suite_leave_exit_0_and_the_ser
     assert 'torque off before closing failed' not in logs['actuator_bank']
     with BagReader(bag) as reader:  # closed and readable
         assert sum(1 for _ in reader.raw_messages(["/joint_states"])) > 0
+
+
+def recorded(diagnostics: list, topic: str) -> int:
+    """Return how many messages of ``topic`` the recorder last said it wrote (0 before)."""
+    for array in reversed(list(diagnostics)):
+        for status in array.status:
+            if status.name == 'recorder: bag':
+                values = {kv.key: kv.value for kv in status.values}
+                return int(values.get(topic, 0))
+    return 0
 
 
 def run_in_its_own_session(command: list[str], log: Path) -> subprocess.Popen:

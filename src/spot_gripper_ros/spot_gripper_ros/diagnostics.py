@@ -72,7 +72,13 @@ class DiagnosticsTimer:
         return self._publisher
 
     def publish(self) -> None:
-        """Publish one array of the report's statuses now."""
+        """Publish one array of the report's statuses now (nothing once the context is down).
+
+        A node that shuts its own context down from a callback (the recorder on a failed
+        recording) may still have this timer's call queued by the executor.
+        """
+        if not self._node.context.ok():
+            return
         statuses = self._report()
         if isinstance(statuses, DiagnosticStatus):
             statuses = [statuses]

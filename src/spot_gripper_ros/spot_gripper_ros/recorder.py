@@ -349,6 +349,8 @@ class Recorder(Node):
             return
         for timer in self._steps:
             timer.cancel()
+        if self._diagnostics is not None:
+            self._diagnostics.timer.cancel()  # the ERROR below is the last status
         for subscription in self._subscriptions_by_topic.values():
             self.destroy_subscription(subscription)
         self._subscriptions_by_topic = {}
