@@ -135,7 +135,10 @@ import importlib.abc, importlib.machinery, importlib.util, json, os, sys
 
 launch_file, arguments = sys.argv[1], json.loads(sys.argv[2])
 # what the launch files may import of the project; their imports are checked too
-PROJECT = ('spot_gripper_ros', 'spot_gripper_ros.suite_description', 'spot_gripper',
+PROJECT = ('spot_gripper_ros', 'spot_gripper_ros.suite_description',
+           'spot_gripper_ros.interface', 'spot_gripper_ros.launch_arguments',
+           'spot_gripper_ros.bringups', 'spot_gripper_ros.launch_events',
+           'spot_gripper_ros.rosbag2_command', 'spot_gripper',
            'spot_gripper.topics', 'spot_gripper.joints')
 
 

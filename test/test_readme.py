@@ -50,9 +50,7 @@ from spot_gripper_ros.testing import isolated_domain, wait_for
 
 WORKSPACE = Path(__file__).resolve().parents[1]
 README = WORKSPACE / 'README.md'
-LAUNCH_ARGUMENTS = {'robot.launch.py': suite.ROBOT_ARGUMENTS,
-                    'experiment.launch.py': suite.EXPERIMENT_ARGUMENTS,
-                    'mock.launch.py': suite.MOCK_ARGUMENTS}
+LAUNCH_ARGUMENTS = suite.LAUNCH_FILES
 SET_UP = ('sudo', 'rosdep', 'git', 'cd', 'source', 'export', 'tools/setup.sh')
 INSTALLED = 'install/spot_gripper_ros/lib/spot_gripper_ros/'
 #: how a command is shortened: option -> the value it gets (added when missing)
@@ -129,9 +127,9 @@ def check_param_set(words: list[str]) -> None:
 
 def check_service_call(words: list[str]) -> None:
     name, kind = words[3].lstrip('/'), words[4]
-    served = {f'{node}/{service.removeprefix("~/")}': type_
+    served = {f'{node}/{name.removeprefix("~/")}': service.type
               for node, interface in suite.NODES.items()
-              for service, type_ in interface.services}
+              for service in interface.services for name in service.names()}
     assert served.get(name) == kind, (name, kind)
 
 

@@ -11,7 +11,6 @@ import xml.etree.ElementTree as ElementTree
 
 from spot_gripper.config import load_yaml, node_parameters
 from spot_gripper_ros import suite_description as suite
-from spot_gripper_ros.sros2_policy import sros2_policy
 
 WORKSPACE = Path(__file__).resolve().parents[1]
 POLICY = WORKSPACE / 'docs' / 'sros2' / 'spot_gripper.policy.xml'
@@ -21,11 +20,6 @@ DOC = WORKSPACE / 'docs' / 'sros2.md'
 def granted(profile: ElementTree.Element, tag: str, permission: str) -> set[str]:
     return {element.text for block in profile.iter(tag) if block.get(permission) == 'ALLOW'
             for element in block}
-
-
-def test_the_policy_file_is_the_one_the_description_gives():
-    assert POLICY.read_text() == sros2_policy(), (
-        'regenerate: python -m spot_gripper_ros.sros2_policy > ' + str(POLICY))
 
 
 def test_every_node_has_an_enclave_granting_its_own_topics_and_no_other():
@@ -42,9 +36,10 @@ def test_every_node_has_an_enclave_granting_its_own_topics_and_no_other():
         lifecycle = {'~transition_event'} if interface.lifecycle else set()
         assert granted(profile, 'topics', 'publish') == publish | basics | lifecycle, name
         assert granted(profile, 'topics', 'subscribe') == subscribe | {'parameter_events'}
-        assert {s.replace('~/', '~') for s, _ in interface.services} <= granted(
+        assert {n.replace('~/', '~') for s in interface.services for n in s.names()} <= granted(
             profile, 'services', 'reply')
-        assert {s for s, _ in interface.clients} == granted(profile, 'services', 'request')
+        assert {n for c in interface.clients for n in c.names()} == granted(
+            profile, 'services', 'request')
 
 
 def test_the_actuator_bank_may_answer_the_operator_reset_of_each_of_its_servos():

@@ -1,7 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Generated from spot_gripper_ros/sros2_policy.py (sros2_policy); the
-     tests keep it equal. One enclave per node; each may publish and subscribe
-     to its own topics only. -->
+<!-- Generated from spot_gripper_ros/interface.py by
+     python -m spot_gripper_ros.generated; a test fails when it is stale.
+     One enclave per node; each may publish and subscribe to its own topics
+     only. -->
 <policy version="0.2.0">
   <enclaves>
     <enclave path="/spot_gripper/phasespace_bridge">

@@ -86,7 +86,6 @@ from lifecycle_msgs.msg import State
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 import rclpy.logging
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -94,6 +93,7 @@ from spot_gripper.dynamixel.bank import ActuatorBank, BankConfig, BankError, Por
 from spot_gripper.dynamixel.bank_config import BANK_SCHEMA, validate_bank
 from spot_gripper.dynamixel.watchdog import CommandWatchdog
 from spot_gripper.stepping import RateGate
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.bank_diagnostics import BankCounters, bank_status, log_events, servo_status
 from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer
@@ -101,7 +101,11 @@ from spot_gripper_ros.lifecycle import logged_transition, refuse_invalid_transit
 from spot_gripper_ros.messages import joint_positions, joint_state
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
-from spot_gripper_ros.suite_description import COMMAND_TOPIC, SERVO_STATE_TOPIC
+from spot_gripper_ros.suite_description import (
+    COMMAND_TOPIC,
+    SERVO_RESET_SERVICE,
+    SERVO_STATE_TOPIC,
+)
 
 NODE_NAME = 'actuator_bank'
 # A cycle this many periods after the last one is a stall (the process stopped, the host
@@ -138,13 +142,13 @@ class ActuatorBankNode(LifecycleNode):
         self._autostart = parameters['autostart']
         self._autostart_pending = self._autostart  # until the first activation or cleanup
 
-        self._state = self.create_lifecycle_publisher(JointState, SERVO_STATE_TOPIC, 10)
+        self._state = endpoints.lifecycle_publisher(self, NODE_NAME, SERVO_STATE_TOPIC, JointState)
         self._state_gate = RateGate(parameters['state_rate'])
-        self._command_subscription = self.create_subscription(
-            JointState, COMMAND_TOPIC, self._on_command, qos_profile_sensor_data)
+        self._command_subscription = endpoints.subscription(
+            self, NODE_NAME, COMMAND_TOPIC, JointState, self._on_command)
         for joint in self.config.joints:
-            self.create_service(Trigger, f'~/{joint.name}/reset',
-                                functools.partial(self._on_reset, joint.name))
+            endpoints.service(self, NODE_NAME, SERVO_RESET_SERVICE, Trigger,
+                              functools.partial(self._on_reset, joint.name), joint=joint.name)
         self._reconnect_period = parameters['reconnect_period']
         self._stall_after_s = STALL_CYCLES / parameters['update_rate']
         self._last_cycle = math.nan

@@ -17,7 +17,8 @@ from rclpy.clock import Clock
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
-from spot_gripper_ros.suite_description import DIAGNOSTICS_TOPIC
+from spot_gripper_ros import endpoints
+from spot_gripper_ros.interface import DIAGNOSTICS
 
 #: The core's level names -> the message's levels.
 LEVELS: dict[str, bytes] = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
@@ -63,7 +64,7 @@ class DiagnosticsTimer:
         self._node = node
         self._report = report
         self._stamp = stamp or (lambda: node.get_clock().now().to_msg())
-        self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._publisher = endpoints.publish_on(node, DIAGNOSTICS, DiagnosticArray)
         self.timer = node.create_timer(period_s, self.publish, clock=clock)
 
     @property

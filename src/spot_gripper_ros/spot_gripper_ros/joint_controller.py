@@ -73,7 +73,6 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
@@ -88,10 +87,10 @@ from spot_gripper.controllers.loop import FOLLOWED, JointLoop
 from spot_gripper.controllers.timebase import SampleTimes
 from spot_gripper.schema import section
 from spot_gripper.stamps import is_time
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.log_gate import log_gate
-from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.messages import (
     SerializedJointState,
     joint_state_fields,
@@ -142,19 +141,19 @@ class JointController(Node):
         self._rate_hz = 0.0
         self._diagnosed: dict[str, dict[str, int]] = {}
 
-        self._commands = self.create_publisher(JointState, COMMAND_TOPIC, 10)
+        self._commands = endpoints.publisher(self, NODE_NAME, COMMAND_TOPIC, JointState)
         # the commands' serialized templates, one per set of commanded joints
         self._command_templates: dict[tuple[str, ...], SerializedJointState] = {}
         self._state_publishers: dict[str, Any] = {}
         if self._debug:
             self._create_state_publishers()
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_measurement,
-                                 LOOP_QOS, raw=True)
-        self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
-                                 qos_profile_sensor_data, raw=True)
-        self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,
-                                 qos_profile_sensor_data, raw=True)
-        self.create_service(SetBool, '~/enable', self._on_enable)
+        endpoints.subscription(self, NODE_NAME, JOINT_STATES_TOPIC, JointState,
+                               self._on_measurement, raw=True)
+        endpoints.subscription(self, NODE_NAME, REFERENCE_TOPIC, JointState, self._on_reference,
+                               raw=True)
+        endpoints.subscription(self, NODE_NAME, SERVO_STATE_TOPIC, JointState,
+                               self._on_servo_state, raw=True)
+        endpoints.service(self, NODE_NAME, '~/enable', SetBool, self._on_enable)
         self._diagnostics = DiagnosticsTimer(self, values['diagnostics_period'],
                                              self._diagnostic_statuses)
         laws = ', '.join(f'{j}: {self._loops[j].kind}' for j in self._joints)
@@ -214,8 +213,8 @@ class JointController(Node):
     def _create_state_publishers(self) -> None:
         for joint in self._joints:
             if joint not in self._state_publishers:
-                self._state_publishers[joint] = self.create_publisher(
-                    Float64MultiArray, f'~/{joint}/state', 10)
+                self._state_publishers[joint] = endpoints.publisher(
+                    self, NODE_NAME, '~/{joint}/state', Float64MultiArray, joint=joint)
 
     # --- the loop -----------------------------------------------------------------------
 

@@ -56,10 +56,10 @@ from spot_gripper.marker_estimator import (
 )
 from spot_gripper.stamps import is_time, stamp_nanoseconds
 from spot_gripper.stepping import RateGate
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.log_gate import log_gate
-from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.marker_messages import marker_frame_from_cdr
 from spot_gripper_ros.messages import SerializedJointState, to_seconds
 from spot_gripper_ros.node_main import run_node
@@ -104,12 +104,12 @@ class JointEstimator(Node):
         self._pose = PoseStamped()
         self._pose.header.frame_id = self._frame_id
         self._base_pose_gate = RateGate(parameters['base_pose.rate_hz'])
-        self._joint_states = self.create_publisher(JointState, JOINT_STATES_TOPIC, 10)
-        self._base_pose = self.create_publisher(PoseStamped, BASE_POSE_TOPIC, 10)
+        self._joint_states = endpoints.publisher(self, NODE_NAME, JOINT_STATES_TOPIC, JointState)
+        self._base_pose = endpoints.publisher(self, NODE_NAME, BASE_POSE_TOPIC, PoseStamped)
         self._diagnostics = DiagnosticsTimer(self, parameters['diagnostics.period_s'],
                                              self._diagnostic_status)
-        self._markers = self.create_subscription(
-            PointCloud2, MARKERS_TOPIC, self._on_markers, LOOP_QOS, raw=True)
+        self._markers = endpoints.subscription(self, NODE_NAME, MARKERS_TOPIC, PointCloud2,
+                                               self._on_markers, raw=True)
         self.get_logger().info(
             f'estimating {", ".join(self._core.joints)} from {MARKERS_TOPIC} '
             f'(LED ids {geometry.marker_of_point} for points, base LEDs '

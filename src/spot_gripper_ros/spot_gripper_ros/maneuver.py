@@ -45,7 +45,6 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
-from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -55,11 +54,14 @@ from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.jumps import JumpCandidate
 from spot_gripper.maneuvers import MANEUVER_SCHEMA, Maneuver, maneuver_from_values
 from spot_gripper.stamps import is_time
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.messages import joint_state, to_seconds, to_stamp
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
-from spot_gripper_ros.suite_description import CLOCK_TOPIC, REFERENCE_TOPIC
+from spot_gripper_ros.suite_description import CLOCK_TOPIC, ENABLE_SERVICE, REFERENCE_TOPIC
+
+NODE_NAME = 'maneuver'
 
 #: simulated time: how long a step's reference waits for the controller's switch service, s
 SWITCH_WAIT_S = 5.0
@@ -84,7 +86,7 @@ class ManeuverNode(Node):
     SCHEMA = MANEUVER_SCHEMA
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('maneuver', **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         self._clock_guard = ClockGuard(self)
         parameters = DeclaredParameters(self, MANEUVER_SCHEMA)
         self.maneuver = Maneuver(maneuver_from_values(parameters.values, 'maneuver'))
@@ -100,7 +102,7 @@ class ManeuverNode(Node):
         self.exit_status = 0  # node_main.run_node exits with it
         self.create_timer(SOURCE_POLL_S, self._check_sources,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
-        self._enable = self.create_client(SetBool, service)
+        self._enable = endpoints.client(self, NODE_NAME, ENABLE_SERVICE, SetBool, resolved=service)
         self._controller_on: bool | None = None
         self._pending: Future | None = None
         self._deferred: JointState | None = None  # sim time: a reference held for a switch
@@ -113,9 +115,7 @@ class ManeuverNode(Node):
         self.done = False
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         if self._sim_time:
-            clock_qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT,
-                                   durability=QoSDurabilityPolicy.VOLATILE)
-            self.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, clock_qos)
+            endpoints.subscription(self, NODE_NAME, CLOCK_TOPIC, Clock, self._on_clock)
         else:
             self.create_timer(1.0 / self.maneuver.params.publish_rate_hz, self._on_timer)
         p = self.maneuver.params
@@ -149,7 +149,7 @@ class ManeuverNode(Node):
                              'one maneuver at a time: stop it, or start the mock with '
                              'maneuver:=none')
             elif now - self._looked_since >= SOURCE_CHECK_S:
-                self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
+                self._publisher = endpoints.publisher(self, NODE_NAME, REFERENCE_TOPIC, JointState)
                 self._publishing_since = now
             return
         if others == 0:

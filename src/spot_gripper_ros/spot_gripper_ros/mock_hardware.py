@@ -57,7 +57,6 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, PointCloud2
 
@@ -75,8 +74,8 @@ from spot_gripper.phasespace import StreamEmulator
 from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import stamp_nanoseconds
 from spot_gripper.stepping import FrameStepper, RateGate
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
-from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.marker_messages import SerializedMarkerCloud
 from spot_gripper_ros.messages import SerializedJointState, joint_state_fields, to_stamp
 from spot_gripper_ros.node_main import run_node
@@ -94,7 +93,8 @@ from spot_gripper_ros.suite_description import (
 
 #: The node's parameters (all read-only): the robot's (:data:`MOCK_ROBOT_SPECS`), then how
 #: it is run and published.
-MOCK_HARDWARE_SCHEMA = NodeSchema('mock_hardware', {
+NODE_NAME = 'mock_hardware'
+MOCK_HARDWARE_SCHEMA = NodeSchema(NODE_NAME, {
     **MOCK_ROBOT_SPECS,
     'frame_rate': ParamSpec(float, 50.0, 'marker frames per second (simulated time)',
                             minimum=1.0, maximum=960.0, read_only=True),
@@ -163,7 +163,7 @@ class MockHardware(Node):
     _servo_states: SerializedJointState | None = None
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('mock_hardware', **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         p = DeclaredParameters(self, MOCK_HARDWARE_SCHEMA, validate=_check_parameters).values
         if self.get_parameter('use_sim_time').value:
             raise ValueError('mock_hardware is the clock source: do not set use_sim_time on it')
@@ -191,18 +191,17 @@ class MockHardware(Node):
             self.get_logger().info(
                 f'devices: MX-28 bus at {self.devices.bus.path}, marker datagrams to '
                 f'127.0.0.1:{p["devices.udp_port"]}')
-        self._markers = self.create_publisher(PointCloud2, MARKERS_TOPIC,
-                                              qos_profile_sensor_data)
-        self._state = self.create_publisher(JointState, SERVO_STATE_TOPIC, 10)
-        self._clock_pub = (self.create_publisher(ClockMsg, CLOCK_TOPIC, 10)
+        self._markers = endpoints.publisher(self, NODE_NAME, MARKERS_TOPIC, PointCloud2)
+        self._state = endpoints.publisher(self, NODE_NAME, SERVO_STATE_TOPIC, JointState)
+        self._clock_pub = (endpoints.publisher(self, NODE_NAME, CLOCK_TOPIC, ClockMsg)
                            if self.time_mode != 'real' else None)
         if self.devices is None:
-            self.create_subscription(JointState, COMMAND_TOPIC, self._on_command,
-                                     LOOP_QOS, raw=True)
+            endpoints.subscription(self, NODE_NAME, COMMAND_TOPIC, JointState, self._on_command,
+                                   raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.time_mode == 'lockstep':
-            self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
-                                     qos_profile_sensor_data)
+            endpoints.subscription(self, NODE_NAME, REFERENCE_TOPIC, JointState,
+                                   self._on_reference)
             self.create_timer(0.05, self._lockstep_watchdog, clock=steady)
         else:
             rate = p['frame_rate'] * (p['real_time_factor'] if self.time_mode == 'sim' else 1.0)

@@ -1,7 +1,7 @@
 """The one way a node executable starts, spins and shuts down.
 
 ``--help`` (before ``--ros-args``) prints a one-screen summary of the node's topics and
-parameters (from :mod:`spot_gripper_ros.suite_description` and the node's parameter schema,
+parameters (from :mod:`spot_gripper_ros.interface` and the node's parameter schema,
 its class attribute ``SCHEMA``) and exits 0 without starting anything. A ``--params-file``
 that is missing or not a YAML mapping of ``ros__parameters`` sections, or ROS arguments rcl
 refuses, end the start with one line naming the problem and exit status 1. A node that
@@ -31,8 +31,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from spot_gripper.config import ConfigError
 from spot_gripper.schema import NodeSchema
-from spot_gripper_ros import suite_description as suite
 from spot_gripper_ros.executors import make_executor, spin_until_stopped
+from spot_gripper_ros.interface import NODES, PACKAGE
 from spot_gripper_ros.parameters import (
     check_parameter_files_applied,
     load_parameter_files,
@@ -109,35 +109,35 @@ def node_help(executable: str, schema: NodeSchema | None = None, width: int = 99
     With the node's ``schema`` (every node executable has one) each parameter is listed with
     its default.
     """
-    interface = suite.NODES.get(executable)
+    interface = NODES.get(executable)
     if interface is None:
         return f'{executable}: no summary; see the module docstring'
     lines = [f'{executable}: {interface.summary}', '',
-             f'usage: ros2 run {suite.PACKAGE} {executable} [--ros-args [--params-file FILE]',
+             f'usage: ros2 run {PACKAGE} {executable} [--ros-args [--params-file FILE]',
              '           [-p NAME:=VALUE] [-r __ns:=/NS] [-r __node:=NAME]]', '']
     lines += ['interfaces:', *topics_summary(executable), '']
     if schema is not None:
         files = ', '.join(f'config/{n}' for n in interface.parameter_files) or 'none shipped'
         lines += ['parameters and defaults (ros2 param describe: meaning, range)',
                   f'  files: {files}', *schema.help_lines(width)]
-    lines += ['', f'more: python3 -m pydoc {suite.PACKAGE}.{executable}']
+    lines += ['', f'more: python3 -m pydoc {PACKAGE}.{executable}']
     return '\n'.join(lines)
 
 
 def topics_summary(executable: str) -> list[str]:
     """Return lines naming the topics and services of ``executable`` (for ``--help``)."""
-    interface = suite.NODES[executable]
+    interface = NODES[executable]
     lines = []
     for label, topics in (('publishes', interface.publishes),
                           ('subscribes', interface.subscribes)):
         for topic in topics:
             when = '' if topic.when == 'always' else f' [{topic.when}]'
-            lines += textwrap.wrap(f'{label:<11}{topic.name}  {topic.type}  ({topic.qos}){when}',
-                                   99, initial_indent='  ', subsequent_indent=' ' * 13,
+            line = f'{label:<11}{topic.name}  {topic.type}  ({topic.text(note=False)}){when}'
+            lines += textwrap.wrap(line, 99, initial_indent='  ', subsequent_indent=' ' * 13,
                                    break_on_hyphens=False)
     for label, services in (('serves', interface.services), ('calls', interface.clients)):
-        for name, kind in services:
-            lines.append(f'  {label:<11}{name}  {kind}')
+        for service in services:
+            lines.append(f'  {label:<11}{service.name}  {service.type}')
     if interface.lifecycle:
         lines.append('  lifecycle  ~/change_state, ~/get_state ... (ros2 lifecycle set NODE '
                      'configure|activate|deactivate)')

@@ -21,7 +21,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 
 from spot_gripper.config import ConfigError
@@ -41,6 +40,7 @@ from spot_gripper.phasespace.sources import (
 )
 from spot_gripper.phasespace.transform import AxisMap
 from spot_gripper.schema import NodeSchema, ParamSpec
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.marker_messages import marker_cloud
@@ -51,8 +51,8 @@ from spot_gripper_ros.suite_description import MARKERS_TOPIC
 
 NODE_NAME = 'phasespace_bridge'
 DEFAULT_UDP_PORT = 31535  # next to SPOT 4.0's rigid-body datagram port 31534
-_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
-                'best_effort': ReliabilityPolicy.BEST_EFFORT}
+#: the marker topic's reliability choices (``endpoints.qos_profile`` takes either)
+_RELIABILITY = ('reliable', 'best_effort')
 
 #: The node's parameters; ``axes`` and ``clock.window_s`` may change at run time.
 BRIDGE_SCHEMA = NodeSchema(NODE_NAME, {
@@ -99,7 +99,7 @@ BRIDGE_SCHEMA = NodeSchema(NODE_NAME, {
                                          'the last one restarts the estimate', minimum=0.001,
                                          maximum=3600.0, read_only=True),
     'qos.reliability': ParamSpec(str, 'reliable', 'marker topic reliability: reliable (matches '
-                                 'every subscriber) or best_effort', choices=tuple(_RELIABILITY),
+                                 'every subscriber) or best_effort', choices=_RELIABILITY,
                                  read_only=True),
     'qos.depth': ParamSpec(int, 10, 'marker topic queue depth', minimum=1, maximum=1000,
                            read_only=True),
@@ -135,10 +135,9 @@ class PhaseSpaceBridge(Node):
         self._core = MarkerBridge(AxisMap.parse(params['axes'], 'parameter axes'), tracker,
                                   backlog_frames=params['backlog_frames'])
         self._source = self._make_source(source_kind, params)
-        self._publisher = self.create_publisher(
-            PointCloud2, MARKERS_TOPIC,
-            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=params['qos.depth'],
-                       reliability=_RELIABILITY[params['qos.reliability']]))
+        self._publisher = endpoints.publisher(
+            self, NODE_NAME, MARKERS_TOPIC, PointCloud2, depth=params['qos.depth'],
+            reliability=params['qos.reliability'])
         try:
             self._source.open()
         except SourceError as error:

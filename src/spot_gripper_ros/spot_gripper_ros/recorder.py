@@ -80,12 +80,13 @@ from spot_gripper.bags import STORAGES, BagError, BagWriter
 from spot_gripper.bags.storage import INFINITE_QOS_TIME
 from spot_gripper.schema import NodeSchema, ParamSpec
 from spot_gripper.stamps import NANOSECONDS_PER_SECOND
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
+from spot_gripper_ros.interface import DIAGNOSTICS
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
-    DIAGNOSTICS_TOPIC,
     RECORDED_TOPICS,
     TOPIC_TYPES,
 )
@@ -371,7 +372,7 @@ class Recorder(Node):
     def _report_failure(self, message: str, status: DiagnosticStatus) -> None:
         """Publish ERROR on /diagnostics and wait, bounded, until a subscriber has it."""
         publisher = (self._diagnostics.publisher if self._diagnostics is not None
-                     else self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10))
+                     else endpoints.publish_on(self, DIAGNOSTICS, DiagnosticArray))
         deadline = time.monotonic() + DELIVERY_WAIT_S
         while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
             time.sleep(0.01)  # discovery runs in the middleware's threads

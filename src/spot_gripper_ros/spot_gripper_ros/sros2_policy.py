@@ -1,12 +1,13 @@
 """The SROS2 policy of the suite (``docs/sros2/spot_gripper.policy.xml``), from its description.
 
 One enclave per node, granting the topics and services of
-:data:`spot_gripper_ros.suite_description.NODES` and no other:
-``python -m spot_gripper_ros.sros2_policy > docs/sros2/spot_gripper.policy.xml`` regenerates
-the file; ``test/test_sros2_policy.py`` keeps it equal.
+:data:`spot_gripper_ros.interface.NODES` and no other. ``python -m spot_gripper_ros.generated``
+writes the file (with the README's tables); ``test/test_generated_files.py`` fails when it is
+stale.
 """
 
-from spot_gripper_ros.suite_description import ENCLAVE_ROOT, NODES, RECORDED_TOPICS
+from spot_gripper.topics import RECORDED_TOPICS
+from spot_gripper_ros.interface import DEBUG, ENCLAVE_ROOT, NODES
 
 #: Every node's own topics and services (rosout, parameters), granted in each profile.
 _NODE_BASICS_PUBLISH = ('rosout', 'parameter_events')
@@ -23,8 +24,8 @@ def enclave_topics(executable: str) -> tuple[list[str], list[str]]:
     if executable == 'ros2_bag_record':
         return [], sorted(RECORDED_TOPICS)
     interface = NODES[executable]
-    publish = sorted({t.name for t in interface.publishes if t.when != 'debug'})
-    subscribe = sorted({t.name for t in interface.subscribes if t.when != 'debug'})
+    publish = sorted({t.name for t in interface.publishes if t.when != DEBUG})
+    subscribe = sorted({t.name for t in interface.subscribes if t.when != DEBUG})
     if executable == 'recorder':
         subscribe = sorted(RECORDED_TOPICS)
     return publish, subscribe
@@ -40,9 +41,10 @@ def sros2_policy() -> str:
         return [f'          <{tag} {permission}="ALLOW">', *inner, f'          </{tag}>']
 
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             '<!-- Generated from spot_gripper_ros/sros2_policy.py (sros2_policy); the',
-             '     tests keep it equal. One enclave per node; each may publish and subscribe',
-             '     to its own topics only. -->',
+             '<!-- Generated from spot_gripper_ros/interface.py by',
+             '     python -m spot_gripper_ros.generated; a test fails when it is stale.',
+             '     One enclave per node; each may publish and subscribe to its own topics',
+             '     only. -->',
              '<policy version="0.2.0">', '  <enclaves>']
     for executable in [*NODES, 'ros2_bag_record']:
         publish, subscribe = enclave_topics(executable)
@@ -50,8 +52,8 @@ def sros2_policy() -> str:
         reply = list(_NODE_BASICS_REPLY)
         request: list[str] = []
         if interface is not None:
-            reply += [name for name, _ in interface.services]
-            request += [name for name, _ in interface.clients]
+            reply += [name for service in interface.services for name in service.names()]
+            request += [name for client in interface.clients for name in client.names()]
             if interface.lifecycle:
                 reply += list(_LIFECYCLE_REPLY)
                 publish = sorted({*publish, '~transition_event'})
@@ -67,6 +69,3 @@ def sros2_policy() -> str:
     lines += ['  </enclaves>', '</policy>', '']
     return '\n'.join(lines)
 
-
-if __name__ == '__main__':
-    print(sros2_policy(), end='')

@@ -1,15 +1,18 @@
 """The suite description is the graph the nodes build: names, types and choices in one place.
 
 The README's topic table, every node's ``--help`` and the SROS2 policy are generated from
-:mod:`spot_gripper_ros.suite_description`; here the nodes are built in-process and the topics
-they really publish and subscribe (names and types, from the ROS graph) are compared with it.
+:mod:`spot_gripper_ros.interface`; here the nodes are built in-process and the topics they
+really publish and subscribe (names, types, reliability and durability, from the ROS graph)
+are compared with it.
 """
 
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
 from spot_gripper.config import config_path, flatten, load_yaml, node_parameters
 from spot_gripper.maneuvers import MANEUVER_KINDS
 from spot_gripper.plant import ARM_CONFIGURATIONS
+from spot_gripper_ros import interface
 from spot_gripper_ros import suite_description as suite
 from spot_gripper_ros.joint_controller import JointController
 from spot_gripper_ros.joint_estimator import JointEstimator
@@ -55,6 +58,33 @@ def built(probe, node):
     return wait_for(both, TIMEOUT, f'the endpoints of {name}')
 
 
+RELIABILITY = {ReliabilityPolicy.RELIABLE: interface.RELIABLE,
+               ReliabilityPolicy.BEST_EFFORT: interface.BEST_EFFORT}
+DURABILITY = {DurabilityPolicy.VOLATILE: interface.VOLATILE,
+              DurabilityPolicy.TRANSIENT_LOCAL: interface.TRANSIENT_LOCAL}
+
+
+def offered(probe, node, executable, modes):
+    """Return ``{(direction, topic): (reliability, durability)}`` of the node's own endpoints.
+
+    The graph carries reliability and durability (not the history depth): these are held to
+    the description; the depth is what ``endpoints.qos_profile`` gives it, tested there.
+    """
+    result = {}
+    for direction, query in (('publishes', probe.node.get_publishers_info_by_topic),
+                             ('subscribes', probe.node.get_subscriptions_info_by_topic)):
+        for topic in getattr(suite.NODES[executable], direction):
+            if topic.when != 'always' and topic.when not in modes or topic.note.startswith(
+                    "rclpy's"):  # the time source's, not the node's own
+                continue
+            name = ('/' + topic.name).replace('//', '/')
+            for info in query(name):
+                if info.node_name == node.get_name():
+                    result[direction, topic.name] = (RELIABILITY[info.qos_profile.reliability],
+                                                     DURABILITY[info.qos_profile.durability])
+    return result
+
+
 def check(executable, node_class, overrides, modes=()):
     with Probe(f'{executable}_graph_probe') as probe:
         node = probe.host(node_class, parameter_overrides=overrides)
@@ -68,6 +98,12 @@ def check(executable, node_class, overrides, modes=()):
             wait_for(matches, TIMEOUT, f'the graph of {executable}')
         except TimeoutError:
             assert built(probe, node) == wanted
+        wanted_qos = {(direction, t.name): (t.qos.reliability, t.qos.durability)
+                      for direction in ('publishes', 'subscribes')
+                      for t in getattr(suite.NODES[executable], direction)
+                      if (t.when == 'always' or t.when in modes)
+                      and not t.note.startswith("rclpy's")}
+        assert offered(probe, node, executable, modes) == wanted_qos
 
 
 def test_the_estimator_builds_the_described_topics():
