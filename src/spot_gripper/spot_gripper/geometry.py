@@ -34,14 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from spot_gripper.config import (
-    ConfigError,
-    config_path,
-    load_yaml,
-    node_parameters,
-    reject_unknown,
-    require,
-)
+from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
+from spot_gripper.schema import UNITS, ParamSpec, check_params, required
 
 #: Paper point numbers measured by an LED.
 MEASURED_POINTS: tuple[int, ...] = (2, 3, 5, 7, 8, 10, 11)
@@ -51,36 +45,58 @@ NODE_NAME = 'joint_estimator'
 
 GEOMETRY_FILE = 'geometry.yaml'
 
-_LENGTH_KEYS = {
-    'l0': 'l0_mm', 'l1': 'l1_mm', 'l2': 'l2_mm',
-    'upper_arm': 'upper_arm_mm', 'forearm': 'forearm_mm', 'wrist_link': 'wrist_link_mm',
-    'proximal_link': 'proximal_link_mm', 'distal_link': 'distal_link_mm',
-}
-_ANGLE_KEYS = {'beta0': 'beta0_deg', 'beta1': 'beta1_deg', 'beta2': 'beta2_deg'}
-_ID_KEYS = ('point_marker_ids', 'base_marker_ids', 'base_marker_x_mm', 'base_marker_y_mm')
-ALLOWED_KEYS = frozenset(_LENGTH_KEYS.values()) | frozenset(_ANGLE_KEYS.values()) | frozenset(
-    _ID_KEYS)
 
-#: What each key of the ``geometry`` section means (parameter descriptions).
-KEY_DESCRIPTIONS: dict[str, str] = {
-    'l0_mm': 'Table 1 l0 (mm): base point p0 to shoulder joint p1',
-    'l1_mm': 'Table 1 l1 (mm): forearm LED p3 to wrist joint p4, along the forearm',
-    'l2_mm': 'Table 1 l2 (mm): palm LED p5 to each proximal joint p6, p9',
-    'beta0_deg': 'Table 1 beta0 (deg): direction of p0 -> p1 from the base x axis',
-    'beta1_deg': 'Table 1 beta1 (deg): p5 -> p6 / p5 -> p9 at +/-beta1 to the wrist link',
-    'beta2_deg': 'Table 1 beta2 (deg): inward bend of a distal link at zero distal angle',
-    'upper_arm_mm': 'shoulder joint p1 to elbow LED p2 (mm; forward model only)',
-    'forearm_mm': 'elbow LED p2 to forearm LED p3 (mm; forward model only)',
-    'wrist_link_mm': 'wrist joint p4 to palm LED p5 (mm; forward model only)',
-    'proximal_link_mm': 'proximal joint to distal joint LED, p6-p7 and p9-p10 '
-                        '(mm; forward model only)',
-    'distal_link_mm': 'distal joint LED to fingertip LED, p7-p8 and p10-p11 '
-                      '(mm; forward model only)',
-    'point_marker_ids': 'PhaseSpace LED id on each measured point p2, p3, p5, p7, p8, p10, p11',
-    'base_marker_ids': 'PhaseSpace LED ids of the base LEDs (the base pose is fitted to them)',
-    'base_marker_x_mm': 'base LED x positions in the base frame (mm), in base_marker_ids order',
-    'base_marker_y_mm': 'base LED y positions in the base frame (mm), in base_marker_ids order',
+def _length(default_mm: float, description: str) -> ParamSpec:
+    return ParamSpec(float, default_mm, description, minimum=0.0, min_open=True, unit='mm',
+                     read_only=True)
+
+
+def _angle(default_deg: float, description: str) -> ParamSpec:
+    return ParamSpec(float, default_deg, description, minimum=-180.0, maximum=180.0,
+                     unit='deg', read_only=True)
+
+
+#: The ``geometry`` section, by its keys in the file (``point_marker_ids.p2``...): the paper's
+#: Table 1 and the link lengths and LED layout of ``config/geometry.yaml`` as defaults, the
+#: units the file writes (converted to metres and radians by each spec), the ranges. The
+#: relations between keys (distinct LED ids, base LEDs not on one line) are
+#: :class:`Geometry`'s.
+GEOMETRY_SPECS: dict[str, ParamSpec] = {
+    'l0_mm': _length(230.4, 'Table 1 l0 (mm): base point p0 to shoulder joint p1'),
+    'l1_mm': _length(38.35, 'Table 1 l1 (mm): forearm LED p3 to wrist joint p4, along the '
+                     'forearm'),
+    'l2_mm': _length(34.27, 'Table 1 l2 (mm): palm LED p5 to each proximal joint p6, p9'),
+    'beta0_deg': _angle(68.3, 'Table 1 beta0 (deg): direction of p0 -> p1 from the base x '
+                        'axis'),
+    'beta1_deg': _angle(57.0, 'Table 1 beta1 (deg): p5 -> p6 / p5 -> p9 at +/-beta1 to the '
+                        'wrist link'),
+    'beta2_deg': _angle(10.0, 'Table 1 beta2 (deg): inward bend of a distal link at zero '
+                        'distal angle'),
+    'upper_arm_mm': _length(180.0, 'shoulder joint p1 to elbow LED p2 (mm; forward model '
+                            'only)'),
+    'forearm_mm': _length(150.0, 'elbow LED p2 to forearm LED p3 (mm; forward model only)'),
+    'wrist_link_mm': _length(50.0, 'wrist joint p4 to palm LED p5 (mm; forward model only)'),
+    'proximal_link_mm': _length(55.0, 'proximal joint to distal joint LED, p6-p7 and p9-p10 '
+                                '(mm; forward model only)'),
+    'distal_link_mm': _length(45.0, 'distal joint LED to fingertip LED, p7-p8 and p10-p11 '
+                              '(mm; forward model only)'),
+    **{f'point_marker_ids.p{point}': ParamSpec(
+        int, led, f'PhaseSpace LED id on the measured point p{point}', minimum=0,
+        read_only=True) for point, led in zip(MEASURED_POINTS, (4, 5, 6, 7, 8, 9, 10),
+                                              strict=True)},
+    'base_marker_ids': ParamSpec('ints', [0, 1, 2, 3], 'PhaseSpace LED ids of the base LEDs '
+                                 '(the base pose is fitted to them)', minimum=0,
+                                 read_only=True),
+    'base_marker_x_mm': ParamSpec('floats', [150.0, -150.0, -150.0, 150.0], 'base LED x '
+                                  'positions in the base frame (mm), in base_marker_ids order',
+                                  unit='mm', read_only=True),
+    'base_marker_y_mm': ParamSpec('floats', [150.0, 150.0, -150.0, -150.0], 'base LED y '
+                                  'positions in the base frame (mm), in base_marker_ids order',
+                                  unit='mm', read_only=True),
 }
+#: the scalar keys and the :class:`Geometry` field each gives (its unit dropped: SI inside)
+_FIELDS = {key: key.rpartition('_')[0] for key in GEOMETRY_SPECS
+           if key.endswith(('_mm', '_deg')) and not key.startswith('base_marker')}
 
 
 @dataclass(frozen=True)
@@ -117,13 +133,11 @@ class Geometry:
     base_markers: tuple[tuple[int, float, float], ...]
 
     def __post_init__(self) -> None:
-        for name in _LENGTH_KEYS:
+        for key, name in _FIELDS.items():
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
+            if key.endswith('_mm') and not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'geometry: {name} must be a length > 0 m, got {value!r}')
-        for name in _ANGLE_KEYS:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and abs(value) <= math.pi):
+            if key.endswith('_deg') and not (math.isfinite(value) and abs(value) <= math.pi):
                 raise ValueError(f'geometry: {name} must be an angle in [-pi, pi], got {value!r}')
         points = sorted(p for p, _ in self.point_marker_ids)
         if points != sorted(MEASURED_POINTS):
@@ -173,70 +187,44 @@ class Geometry:
 def geometry_from_parameters(params: Mapping[str, Any], where: str = 'geometry') -> Geometry:
     """Build a :class:`Geometry` from the ``geometry`` parameter section (``*_mm``, ``*_deg``).
 
-    Raises :class:`~spot_gripper.config.ConfigError` naming the key path (``where.key``) of a
+    Every key must be given (a file states the whole geometry). Raises
+    :class:`~spot_gripper.config.ConfigError` naming the key path (``where.key``) of a
     missing, mistyped, unknown or out-of-range value.
     """
     if not isinstance(params, Mapping):
         raise ConfigError(f'{where!r} must be a mapping, got {params!r}')
-    reject_unknown(params, ALLOWED_KEYS, where)
-    values: dict[str, Any] = {}
-    for field, key in _LENGTH_KEYS.items():
-        value = require(params, key, float, where)
-        if not (math.isfinite(value) and value > 0.0):
-            raise ConfigError(f"key '{where}.{key}' must be a length > 0 mm, got {value!r}")
-        values[field] = value / 1000.0
-    for field, key in _ANGLE_KEYS.items():
-        value = require(params, key, float, where)
-        if not (math.isfinite(value) and abs(value) <= 180.0):
-            raise ConfigError(f"key '{where}.{key}' must be in [-180, 180] deg, got {value!r}")
-        values[field] = math.radians(value)
+    return geometry_from_values(check_params(required(GEOMETRY_SPECS), flatten(params), where),
+                                where)
 
-    point_ids = require(params, 'point_marker_ids', Mapping, where)
-    point_where = f'{where}.point_marker_ids'
-    reject_unknown(point_ids, {f'p{p}' for p in MEASURED_POINTS}, point_where)
-    values['point_marker_ids'] = tuple(
-        (p, _marker_id(require(point_ids, f'p{p}', int, point_where), f'{point_where}.p{p}'))
-        for p in MEASURED_POINTS)
 
-    ids = _list(params, 'base_marker_ids', int, where)
-    xs = _list(params, 'base_marker_x_mm', float, where)
-    ys = _list(params, 'base_marker_y_mm', float, where)
+def geometry_from_values(values: Mapping[str, Any], where: str = 'geometry') -> Geometry:
+    """Build the :class:`Geometry` of ``geometry`` values :data:`GEOMETRY_SPECS` has checked.
+
+    Each value is converted to SI by its spec. Raises
+    :class:`~spot_gripper.config.ConfigError` when the keys do not fit together (LED ids
+    used twice, base LED lists of different lengths, base LEDs on one line).
+    """
+    si = {key: GEOMETRY_SPECS[key].si(value) for key, value in values.items()}
+    ids, xs, ys = si['base_marker_ids'], si['base_marker_x_mm'], si['base_marker_y_mm']
     if not len(ids) == len(xs) == len(ys):
         raise ConfigError(f'keys {where}.base_marker_ids, base_marker_x_mm, base_marker_y_mm '
                           f'must have the same length, got {len(ids)}, {len(xs)}, {len(ys)}')
-    values['base_markers'] = tuple(
-        (_marker_id(i, f'{where}.base_marker_ids[{n}]'), x / 1000.0, y / 1000.0)
-        for n, (i, x, y) in enumerate(zip(ids, xs, ys, strict=True)))
     try:
-        return Geometry(**values)
+        return Geometry(
+            **{name: si[key] for key, name in _FIELDS.items()},
+            point_marker_ids=tuple((p, si[f'point_marker_ids.p{p}']) for p in MEASURED_POINTS),
+            base_markers=tuple(zip(ids, xs, ys, strict=True)))
     except ValueError as error:
         raise ConfigError(f'{where}: {error}') from error
-
-
-def _marker_id(value: int, name: str) -> int:
-    if value < 0:
-        raise ConfigError(f'key {name!r} must be an LED id >= 0, got {value!r}')
-    return value
-
-
-def _list(params: Mapping[str, Any], key: str, kind: type, where: str) -> list:
-    values = require(params, key, (list, tuple), where)
-    checked = []
-    for n, value in enumerate(values):
-        checked.append(require({f'{key}[{n}]': value}, f'{key}[{n}]', kind, where))
-    return checked
 
 
 def geometry_parameters(geometry: Geometry) -> dict[str, Any]:
     """Return ``geometry`` as the nested ``geometry`` parameter section (``*_mm``, ``*_deg``).
 
-    The inverse of :func:`geometry_from_parameters` (up to float rounding); the node declares
-    its parameters from it.
+    The inverse of :func:`geometry_from_parameters` (up to float rounding).
     """
-    params: dict[str, Any] = {key: getattr(geometry, field) * 1000.0
-                              for field, key in _LENGTH_KEYS.items()}
-    params.update({key: math.degrees(getattr(geometry, field))
-                   for field, key in _ANGLE_KEYS.items()})
+    params: dict[str, Any] = {key: getattr(geometry, name) / UNITS[GEOMETRY_SPECS[key].unit]
+                              for key, name in _FIELDS.items()}
     params['point_marker_ids'] = {f'p{p}': i for p, i in geometry.point_marker_ids}
     params['base_marker_ids'] = [m[0] for m in geometry.base_markers]
     params['base_marker_x_mm'] = [m[1] * 1000.0 for m in geometry.base_markers]
@@ -255,8 +243,10 @@ def load_geometry(path: str | os.PathLike | None = None) -> Geometry:
     document = load_yaml(path)
     params = node_parameters(document, NODE_NAME, source=str(path))
     try:
-        section = require(params, 'geometry', Mapping, f'{NODE_NAME}.ros__parameters')
-        return geometry_from_parameters(section, f'{NODE_NAME}.ros__parameters.geometry')
+        if 'geometry' not in params:
+            raise ConfigError(f"missing key '{NODE_NAME}.ros__parameters.geometry'")
+        return geometry_from_parameters(params['geometry'],
+                                        f'{NODE_NAME}.ros__parameters.geometry')
     except ConfigError as error:
         raise ConfigError(f'{path}: {error}') from error
 

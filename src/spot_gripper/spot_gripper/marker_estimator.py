@@ -20,24 +20,18 @@ estimator's own); :func:`estimator_from_parameters` builds the estimator from th
 
 from collections import Counter
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 from typing import Any
 
 from numpy.typing import ArrayLike
 
-from spot_gripper.config import ConfigError, flatten
+from spot_gripper.config import ConfigError
 from spot_gripper.estimation import JointVelocityEstimator, StampOrderError
-from spot_gripper.geometry import (
-    KEY_DESCRIPTIONS,
-    Geometry,
-    default_geometry,
-    geometry_from_parameters,
-    geometry_parameters,
-)
+from spot_gripper.geometry import GEOMETRY_SPECS, Geometry, geometry_from_values
 from spot_gripper.joints import ALL_JOINTS
 from spot_gripper.kinematics import BasePose, joint_angles, marker_frame_points
-from spot_gripper.schema import NodeSchema, ParamSpec, nest, section
+from spot_gripper.schema import NodeSchema, ParamSpec, section
 from spot_gripper.topics import BASE_POSE_TOPIC, JOINT_STATES_TOPIC
 
 __all__ = ['JOINT_ESTIMATOR_SCHEMA', 'EstimationCounts', 'EstimationWindow', 'Health',
@@ -281,26 +275,17 @@ def window_health(estimator: MarkerEstimator, window: EstimationWindow, min_rate
 
 # --- the joint_estimator node's parameters ------------------------------------------------
 
-_LIST_KINDS = {int: 'ints', float: 'floats'}
-
-
-def _geometry_specs() -> dict[str, ParamSpec]:
-    """Return the read-only ``geometry.*`` specs, shaped and defaulted as the geometry file.
-
-    Their ranges and the relations between them are :func:`geometry_from_parameters`'s.
-    """
-    specs = {}
-    for name, default in flatten(geometry_parameters(default_geometry()), 'geometry.').items():
-        kind = _LIST_KINDS[type(default[0])] if isinstance(default, list) else type(default)
-        description = KEY_DESCRIPTIONS[name.split('.')[1]] + ' (config/geometry.yaml)'
-        specs[name] = ParamSpec(kind, default, description, read_only=True)
-    return specs
+#: the read-only ``geometry.*`` keys (:data:`spot_gripper.geometry.GEOMETRY_SPECS`, read at
+#: start-up from ``config/geometry.yaml`` through ``--params-file``)
+_GEOMETRY = {f'geometry.{key}': replace(spec, description=f'{spec.description} '
+                                        '(config/geometry.yaml)')
+             for key, spec in GEOMETRY_SPECS.items()}
 
 
 #: The ``joint_estimator`` node's parameters; ``velocity.*`` and ``diagnostics.min_rate_hz``
 #: may change at run time.
 JOINT_ESTIMATOR_SCHEMA = NodeSchema('joint_estimator', {
-    **_geometry_specs(),
+    **_GEOMETRY,
     'joints': ParamSpec('strings', list(ALL_JOINTS), f'joints to publish on '
                         f'{JOINT_STATES_TOPIC}, in order', choices=ALL_JOINTS, non_empty=True,
                         unique=True, read_only=True),
@@ -342,10 +327,10 @@ def estimator_from_parameters(params: Mapping[str, Any], start_s: float = 0.0,
 def estimator_from_values(values: Mapping[str, Any], start_s: float = 0.0) -> MarkerEstimator:
     """Build the :class:`MarkerEstimator` of values :data:`JOINT_ESTIMATOR_SCHEMA` has checked.
 
-    The geometry's own rules still apply (:func:`geometry_from_parameters`); a bad geometry
+    The geometry's own rules still apply (:func:`geometry_from_values`); a bad geometry
     raises :class:`~spot_gripper.config.ConfigError` naming the key.
     """
-    geometry = geometry_from_parameters(nest(section(values, 'geometry')), 'geometry')
+    geometry = geometry_from_values(section(values, 'geometry'), 'geometry')
     return MarkerEstimator(geometry, values['joints'], values['velocity.cutoff_hz'],
                            values['velocity.max_gap_s'], values['base_pose.min_markers'],
                            values['base_pose.max_residual_m'], start_s)

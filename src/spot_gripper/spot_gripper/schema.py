@@ -20,7 +20,7 @@ so the description and range a user sees with ``ros2 param describe`` are these.
 """
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 import textwrap
 from typing import Any
@@ -29,6 +29,9 @@ from spot_gripper.config import ConfigError
 
 #: List kinds and the kind of their elements.
 LIST_KINDS: dict[str, Any] = {'float3': float, 'floats': float, 'ints': int, 'strings': str}
+#: Units a parameter may be written in, and the factor to the SI unit its values are used in
+#: (:meth:`ParamSpec.si`): millimetres to metres, degrees to radians.
+UNITS: dict[str, float] = {'mm': 1e-3, 'deg': math.pi / 180.0, 'deg/s': math.pi / 180.0}
 #: Parameters rclpy declares on every node; a schema neither declares nor refuses them.
 ROS_KEYS = frozenset({'use_sim_time', 'start_type_description_service'})
 
@@ -45,7 +48,8 @@ class ParamSpec:
     floats, e.g. the paper's ``delta_1..3``; a single number is taken for all three),
     ``'floats'``, ``'ints'`` or ``'strings'``. Bounds and ``choices`` apply to every element;
     ``min_open``/``max_open`` make a bound exclusive. A ``default`` of None makes the key
-    required. ``read_only`` parameters are fixed once the node has started.
+    required. ``read_only`` parameters are fixed once the node has started. ``unit`` (one of
+    :data:`UNITS`) is what the file's number is in; :meth:`si` converts a checked value to SI.
     """
 
     kind: Any
@@ -60,6 +64,20 @@ class ParamSpec:
     #: list kinds: refuse an empty list, or one naming an element twice
     non_empty: bool = False
     unique: bool = False
+    unit: str = ''
+
+    def __post_init__(self) -> None:
+        if self.unit and self.unit not in UNITS:
+            raise ValueError(f'unit {self.unit!r} is not one of {sorted(UNITS)}')
+
+    def si(self, value: Any) -> Any:
+        """Return checked ``value`` in SI (metres, radians): each element of a list."""
+        if not self.unit:
+            return value
+        factor = UNITS[self.unit]
+        if isinstance(value, list):
+            return [v * factor for v in value]
+        return value * factor
 
     @property
     def is_float(self) -> bool:
@@ -159,6 +177,11 @@ def check_params(specs: Mapping[str, ParamSpec], params: Mapping[str, Any] | Non
             raise ConfigError(f'missing key {name!r} ({spec.description})')
         checked[key] = spec.check(params.get(key, spec.default), name)
     return checked
+
+
+def required(specs: Mapping[str, ParamSpec]) -> dict[str, ParamSpec]:
+    """Return ``specs`` with every default removed: a file that must give each key."""
+    return {key: replace(spec, default=None) for key, spec in specs.items()}
 
 
 def _join(prefix: str, key: str) -> str:

@@ -1,15 +1,17 @@
 """The geometry parameter file: Table 1 values, SI inside, errors that name the key."""
 
 import math
+import os
 from pathlib import Path
+import subprocess
+import sys
 
 import pytest
 import yaml
 
-from spot_gripper.config import ConfigError, config_path, load_yaml, node_parameters
+from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
 from spot_gripper.geometry import (
-    ALLOWED_KEYS,
-    KEY_DESCRIPTIONS,
+    GEOMETRY_SPECS,
     MEASURED_POINTS,
     Geometry,
     default_geometry,
@@ -161,6 +163,32 @@ def test_geometry_is_immutable():
     assert isinstance(g, Geometry)
 
 
-def test_every_parameter_key_has_a_description():
-    assert set(KEY_DESCRIPTIONS) == ALLOWED_KEYS
-    assert set(shipped_section()) == ALLOWED_KEYS
+def test_every_parameter_key_has_a_description_and_the_shipped_file_sets_each():
+    assert all(spec.description for spec in GEOMETRY_SPECS.values())
+    assert set(flatten(shipped_section())) == set(GEOMETRY_SPECS)
+
+
+def test_the_shipped_file_states_the_schemas_defaults():
+    # config/geometry.yaml documents the geometry the estimator runs on without it
+    defaults = {key: spec.default for key, spec in GEOMETRY_SPECS.items()}
+    assert flatten(shipped_section()) == defaults
+    assert geometry_from_parameters(shipped_section()) == default_geometry()
+
+
+def test_the_spec_converts_the_files_units_to_si():
+    # the file writes mm and degrees; the geometry holds metres and radians
+    assert GEOMETRY_SPECS['l0_mm'].si(230.4) == pytest.approx(0.2304)
+    assert GEOMETRY_SPECS['beta1_deg'].si(57.0) == pytest.approx(math.radians(57.0))
+    assert GEOMETRY_SPECS['base_marker_x_mm'].si([150.0, -150.0]) == pytest.approx([0.15, -0.15])
+    assert GEOMETRY_SPECS['point_marker_ids.p2'].si(4) == 4
+
+
+def test_the_estimator_schema_reads_no_file_at_import():
+    # the node's geometry defaults are the spec's: importing the schema with no config
+    # folder at all works, and the defaults are Table 1's
+    code = ('from spot_gripper.marker_estimator import JOINT_ESTIMATOR_SCHEMA as s; '
+            "print(s.spec('geometry.l0_mm').default, s.spec('geometry.beta0_deg').default)")
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=60, env=dict(os.environ, SPOT_GRIPPER_CONFIG='/nonexistent'))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ['230.4', '68.3']
