@@ -342,37 +342,3 @@ def flatten(params: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
             flat[name] = value
     return flat
 
-
-def require(params: Mapping[str, Any], key: str, kind: type | tuple[type, ...],
-            where: str = '') -> Any:
-    """Return ``params[key]`` checked against ``kind``; raise :class:`ConfigError` naming it.
-
-    ``float`` accepts ints too (YAML writes ``1`` for ``1.0``); ``bool`` is never a number.
-    """
-    name = f'{where}.{key}' if where else key
-    if key not in params:
-        raise ConfigError(f'missing key {name!r}')
-    value = params[key]
-    if not _is_kind(value, kind):
-        expected = kind.__name__ if isinstance(kind, type) else ' or '.join(
-            k.__name__ for k in kind)
-        raise ConfigError(f'key {name!r} must be {expected}, got {value!r}')
-    return float(value) if kind is float else value
-
-
-def _is_kind(value: Any, kind: type | tuple[type, ...]) -> bool:
-    kinds = kind if isinstance(kind, tuple) else (kind,)
-    if isinstance(value, bool):
-        return bool in kinds
-    if float in kinds and isinstance(value, int):
-        return True
-    return isinstance(value, kinds)
-
-
-def reject_unknown(params: Mapping[str, Any], allowed: set[str] | frozenset[str],
-                   where: str = '') -> None:
-    """Raise :class:`ConfigError` naming every key of ``params`` not in ``allowed``."""
-    unknown = sorted(set(params) - set(allowed))
-    if unknown:
-        names = ', '.join(f'{where}.{k}' if where else k for k in unknown)
-        raise ConfigError(f'unknown key(s) {names}; allowed: {sorted(allowed)}')

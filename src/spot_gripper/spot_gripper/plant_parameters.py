@@ -2,8 +2,9 @@
 
 :class:`PlantParameters` (and its parts) holds every constant of :mod:`spot_gripper.plant`;
 :func:`load_plant_parameters` reads ``config/plant.yaml`` (``mock_hardware: ros__parameters:
-plant:``), every key optional (the defaults are the dataclasses'), unknown keys and bad values
-raising :class:`~spot_gripper.config.ConfigError` naming the key. Radians and seconds inside;
+plant:``), checked against :data:`PLANT_SPECS` (the same schema as the nodes' parameters):
+every key but the two CSTMs optional, unknown keys and bad values raising
+:class:`~spot_gripper.config.ConfigError` naming the key. Radians and seconds inside;
 ``*_deg`` and ``*_mm`` keys are named.
 """
 
@@ -16,14 +17,14 @@ from typing import Any
 from spot_gripper.config import (
     ConfigError,
     config_path,
+    flatten,
     load_yaml,
     node_parameters,
     parse_yaml,
     read_yaml_text,
-    reject_unknown,
-    require,
 )
 from spot_gripper.cstm import BoucWenParameters
+from spot_gripper.schema import ParamSpec, check_params, section
 from spot_gripper.yaml_text import replace_values
 
 
@@ -167,123 +168,98 @@ def _positive(obj: Any, *names: str) -> None:
             raise ValueError(f'{name} must be > 0, got {value!r}')
 
 
-def _deg(params: Mapping[str, Any], key: str, where: str, default: float) -> float:
-    return math.radians(require(params, key, float, where)) if key in params else default
+def _spec(default: Any, description: str, unit: str = '') -> ParamSpec:
+    kind = int if isinstance(default, int) and not isinstance(default, bool) else float
+    return ParamSpec(kind, default, description, unit=unit)
 
 
-def _float(params: Mapping[str, Any], key: str, where: str, default: float) -> float:
-    return require(params, key, float, where) if key in params else default
+def _cstm_specs(arm: str) -> dict[str, ParamSpec]:
+    shape = {key: ParamSpec(float, None, f'Bouc-Wen {key} of the {arm} arm (Eqs. 1-3)')
+             for key in ('alpha1', 'alpha2', 'A', 'nu', 'delta')}
+    return {**{f'{arm}.{key}': spec for key, spec in shape.items()},
+            f'{arm}.play_deg': ParamSpec(float, None, f'output dead band of the {arm} arm, '
+                                         'total width (deg)', unit='deg')}
 
 
-def _section(params: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
-    if key not in params:
-        return {}
-    value = params[key]
-    if not isinstance(value, Mapping):
-        raise ConfigError(f'key {where}.{key!r} must be a mapping')
-    return value
+#: The ``plant`` section, by its keys in the file (``servo.min_deg``...): defaults (the
+#: dataclasses'; ``straight`` and ``bent`` have none, a file must give them) and units
+#: (``*_deg`` keys converted to radians by the spec: the dataclass field is ``*_rad``). The
+#: ranges and relations are the dataclasses' own checks.
+PLANT_SPECS: dict[str, ParamSpec] = {
+    'seed': _spec(0, 'default seed of the noise and trial variation'),
+    'moment_arm_mm': _spec(10.0, 'tendon mm per joint radian'),
+    'bent_arm_deg': _spec(90.0, 'shoulder = elbow = wrist angle of the bent arm', 'deg'),
+    'servo.time_constant_s': _spec(0.03, 'servo position loop time constant (s)'),
+    'servo.rate_limit_deg_s': _spec(300.0, 'servo rate limit (deg/s)', 'deg/s'),
+    'servo.min_deg': _spec(-150.0, 'servo lower limit (deg)', 'deg'),
+    'servo.max_deg': _spec(150.0, 'servo upper limit (deg)', 'deg'),
+    'link.natural_frequency_rad_s': _spec(10.0, "link's natural frequency (rad/s)"),
+    'link.damping_ratio': _spec(0.7, "link's damping ratio"),
+    **_cstm_specs('straight'),
+    **_cstm_specs('bent'),
+    'moving.low_deg': _spec(0.0, 'low end of the sweep (deg)', 'deg'),
+    'moving.high_deg': _spec(90.0, 'high end of the sweep (deg)', 'deg'),
+    'moving.period_s': _spec(40.0, 'period of the sweep (s)'),
+    'moving.start_s': _spec(20.0, 'start of the sweep (s)'),
+    'moving.path_length_mm_per_rad': _spec(0.0, 'tendon released per rad of total bend'),
+    'moving.play_reduction': _spec(0.0, 'how far the dead zones shrink while moving (0..1)'),
+    'moving.jitter_deg': _spec(0.0, 'link jitter at full sweep speed, std (deg)', 'deg'),
+    'moving.jitter_bandwidth_hz': _spec(2.0, 'bandwidth of the jitter (Hz)'),
+    'measurement.noise_deg': _spec(0.1, 'joint angle noise, std (deg)', 'deg'),
+    'measurement.latency_samples': _spec(1, 'measurement latency (samples)'),
+    'variation.play_fraction': _spec(0.0, 'relative std of the play between trials'),
+    'variation.zeta0_mm': _spec(0.0, 'initial hysteresis state, uniform in +-this (mm)'),
+    'variation.zero_offset_deg': _spec(0.0, "std of the joint's zero after start-up (deg)",
+                                       'deg'),
+    'spring.rest_deg': _spec(-90.0, 'where the spring is relaxed (deg)', 'deg'),
+    'spring.load_per_rad': _spec(0.3, 'servo load per rad'),
+    'spring.nominal_deg': _spec(-57.5, 'where the play is as given (deg)', 'deg'),
+    'spring.play_exponent': _spec(0.0, 'dead band ~ (spring torque)^-exponent'),
+}
+
+#: each sub-section and the frozen dataclass that holds it
+_SECTIONS: dict[str, Any] = {
+    'servo': ServoParameters, 'link': LinkParameters, 'moving': MovingArmParameters,
+    'measurement': MeasurementParameters, 'variation': TrialVariation,
+    'spring': SpringParameters,
+}
 
 
-def _friction_case(params: Mapping[str, Any], where: str) -> FrictionCase:
-    reject_unknown(params, {'alpha1', 'alpha2', 'A', 'nu', 'delta', 'play_deg'}, where)
+def _field(key: str) -> str:
+    """Return the dataclass field of a file key: ``min_deg`` -> ``min_rad`` (SI inside)."""
+    return key.replace('_deg', '_rad')
+
+
+def _built(kind: Any, values: Mapping[str, Any], where: str) -> Any:
     try:
-        cstm = BoucWenParameters(**{k: require(params, k, float, where)
-                                    for k in ('alpha1', 'alpha2', 'A', 'nu', 'delta')})
-        return FrictionCase(cstm, math.radians(require(params, 'play_deg', float, where)))
+        return kind(**{_field(key): value for key, value in values.items()})
     except ValueError as error:
-        if isinstance(error, ConfigError):
-            raise
         raise ConfigError(f'{where}: {error}') from error
-
-
-_PLANT_KEYS = frozenset({'seed', 'moment_arm_mm', 'servo', 'link', 'straight', 'bent',
-                         'bent_arm_deg', 'moving', 'measurement', 'variation', 'spring'})
 
 
 def plant_parameters_from_mapping(params: Mapping[str, Any], where: str = 'plant'
                                   ) -> PlantParameters:
     """Build :class:`PlantParameters` from the ``plant`` mapping of a parameter file.
 
-    ``straight`` and ``bent`` are required; everything else has a default. Unknown keys and
-    bad values raise :class:`~spot_gripper.config.ConfigError` naming the key path.
+    Checked against :data:`PLANT_SPECS`: ``straight`` and ``bent`` are required, everything
+    else has a default. Unknown keys and bad values raise
+    :class:`~spot_gripper.config.ConfigError` naming the key path.
     """
-    reject_unknown(params, _PLANT_KEYS, where)
-    for key in ('straight', 'bent'):
-        if key not in params:
-            raise ConfigError(f'missing key {where}.{key!r}')
-    try:
-        servo_p = _section(params, 'servo', where)
-        w = f'{where}.servo'
-        reject_unknown(servo_p, {'time_constant_s', 'rate_limit_deg_s', 'min_deg', 'max_deg'}, w)
-        d = ServoParameters()
-        servo = ServoParameters(
-            time_constant_s=_float(servo_p, 'time_constant_s', w, d.time_constant_s),
-            rate_limit_rad_s=_deg(servo_p, 'rate_limit_deg_s', w, d.rate_limit_rad_s),
-            min_rad=_deg(servo_p, 'min_deg', w, d.min_rad),
-            max_rad=_deg(servo_p, 'max_deg', w, d.max_rad))
-        link_p = _section(params, 'link', where)
-        w = f'{where}.link'
-        reject_unknown(link_p, {'natural_frequency_rad_s', 'damping_ratio'}, w)
-        dl = LinkParameters()
-        link = LinkParameters(
-            natural_frequency_rad_s=_float(link_p, 'natural_frequency_rad_s', w,
-                                           dl.natural_frequency_rad_s),
-            damping_ratio=_float(link_p, 'damping_ratio', w, dl.damping_ratio))
-        mov_p = _section(params, 'moving', where)
-        w = f'{where}.moving'
-        reject_unknown(mov_p, {'low_deg', 'high_deg', 'period_s', 'start_s',
-                               'path_length_mm_per_rad', 'play_reduction', 'jitter_deg',
-                               'jitter_bandwidth_hz'}, w)
-        dm = MovingArmParameters()
-        moving = MovingArmParameters(
-            low_rad=_deg(mov_p, 'low_deg', w, dm.low_rad),
-            high_rad=_deg(mov_p, 'high_deg', w, dm.high_rad),
-            period_s=_float(mov_p, 'period_s', w, dm.period_s),
-            start_s=_float(mov_p, 'start_s', w, dm.start_s),
-            path_length_mm_per_rad=_float(mov_p, 'path_length_mm_per_rad', w,
-                                          dm.path_length_mm_per_rad),
-            play_reduction=_float(mov_p, 'play_reduction', w, dm.play_reduction),
-            jitter_rad=_deg(mov_p, 'jitter_deg', w, dm.jitter_rad),
-            jitter_bandwidth_hz=_float(mov_p, 'jitter_bandwidth_hz', w,
-                                       dm.jitter_bandwidth_hz))
-        meas_p = _section(params, 'measurement', where)
-        w = f'{where}.measurement'
-        reject_unknown(meas_p, {'noise_deg', 'latency_samples'}, w)
-        dme = MeasurementParameters()
-        measurement = MeasurementParameters(
-            noise_rad=_deg(meas_p, 'noise_deg', w, dme.noise_rad),
-            latency_samples=(require(meas_p, 'latency_samples', int, w)
-                             if 'latency_samples' in meas_p else dme.latency_samples))
-        var_p = _section(params, 'variation', where)
-        w = f'{where}.variation'
-        reject_unknown(var_p, {'play_fraction', 'zeta0_mm', 'zero_offset_deg'}, w)
-        variation = TrialVariation(
-            play_fraction=_float(var_p, 'play_fraction', w, 0.0),
-            zeta0_mm=_float(var_p, 'zeta0_mm', w, 0.0),
-            zero_offset_rad=_deg(var_p, 'zero_offset_deg', w, 0.0))
-        spring_p = _section(params, 'spring', where)
-        w = f'{where}.spring'
-        reject_unknown(spring_p, {'rest_deg', 'load_per_rad', 'nominal_deg', 'play_exponent'},
-                       w)
-        ds = SpringParameters()
-        spring = SpringParameters(
-            rest_rad=_deg(spring_p, 'rest_deg', w, ds.rest_rad),
-            load_per_rad=_float(spring_p, 'load_per_rad', w, ds.load_per_rad),
-            nominal_rad=_deg(spring_p, 'nominal_deg', w, ds.nominal_rad),
-            play_exponent=_float(spring_p, 'play_exponent', w, ds.play_exponent))
-        return PlantParameters(
-            straight=_friction_case(_section(params, 'straight', where), f'{where}.straight'),
-            bent=_friction_case(_section(params, 'bent', where), f'{where}.bent'),
-            moment_arm_mm=_float(params, 'moment_arm_mm', where, 10.0),
-            servo=servo, link=link,
-            bent_arm_rad=_deg(params, 'bent_arm_deg', where, math.radians(90.0)),
-            moving=moving, measurement=measurement, variation=variation,
-            spring=spring,
-            seed=require(params, 'seed', int, where) if 'seed' in params else 0)
-    except ConfigError:
-        raise
-    except ValueError as error:
-        raise ConfigError(f'{where}: {error}') from error
+    if not isinstance(params, Mapping):
+        raise ConfigError(f'{where!r} must be a mapping, got {params!r}')
+    checked = check_params(PLANT_SPECS, flatten(params), where)
+    si = {key: PLANT_SPECS[key].si(value) for key, value in checked.items()}
+    parts = {name: _built(kind, section(si, name), f'{where}.{name}')
+             for name, kind in _SECTIONS.items()}
+    for arm in ('straight', 'bent'):
+        values = section(si, arm)
+        play = values.pop('play_deg')
+        parts[arm] = _built(FrictionCase, {'cstm': _built(BoucWenParameters, values,
+                                                          f'{where}.{arm}'),
+                                           'play_deg': play}, f'{where}.{arm}')
+    return _built(PlantParameters, {**parts, 'moment_arm_mm': si['moment_arm_mm'],
+                                    'bent_arm_deg': si['bent_arm_deg'], 'seed': si['seed']},
+                  where)
 
 
 def load_plant_parameters(path: str | os.PathLike | None = None,

@@ -11,13 +11,15 @@ import math
 import numpy as np
 import pytest
 
-from spot_gripper.config import ConfigError, load_yaml, node_parameters
+from spot_gripper.config import ConfigError, flatten, load_yaml, node_parameters
 from spot_gripper.cstm import BoucWenParameters, CstmModel
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS
 from spot_gripper.plant import GripperPlant
 from spot_gripper.plant_parameters import (
+    PLANT_SPECS,
     FrictionCase,
     MeasurementParameters,
+    ServoParameters,
     TrialVariation,
     load_plant_parameters,
     plant_parameters_from_mapping,
@@ -270,3 +272,17 @@ def test_the_plant_does_not_depend_on_the_sample_time(params):
     fine = run_closed_loop('none', 'bent', 'hold', plant=params, duration=200.0, dt=0.01)
     for name in ('max_abs_error_deg', 'rms_error_deg', 'phase_lag_s'):
         assert fine.metrics[name] == pytest.approx(coarse.metrics[name], rel=0.05), name
+
+
+def test_the_plant_schema_knows_every_key_of_the_shipped_file_and_converts_its_units():
+    assert set(flatten(plant_section())) == set(PLANT_SPECS)
+    plant = plant_parameters_from_mapping(plant_section())
+    assert plant.servo.rate_limit_rad_s == pytest.approx(math.radians(300.0))
+    assert plant.bent.play_rad == pytest.approx(math.radians(5.0))
+    assert plant.moment_arm_mm == 10.0  # kept in mm, as its name says
+
+
+def test_only_the_two_cstms_are_required():
+    minimal = {arm: plant_section()[arm] for arm in ('straight', 'bent')}
+    plant = plant_parameters_from_mapping(minimal)
+    assert plant.servo == ServoParameters() and plant.measurement.latency_samples == 1
