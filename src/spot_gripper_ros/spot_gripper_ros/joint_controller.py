@@ -80,6 +80,7 @@ from std_srvs.srv import SetBool
 from spot_gripper.config import ConfigError
 from spot_gripper.controllers.factory import (
     CONTROLLER_SCHEMA,
+    JointSettings,
     controller_settings,
     joint_settings,
 )
@@ -121,11 +122,13 @@ class JointController(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self._declared: DeclaredParameters | None = None
+        # what the last validation built, for the apply step: (values, settings by joint)
+        self._validated: tuple[dict[str, Any], dict[str, JointSettings]] = ({}, {})
         self._declared = DeclaredParameters(self, CONTROLLER_SCHEMA, self._validate,
                                               self._apply)
         values = self._declared.values
         self._joints: list[str] = list(values['joints'])
-        self._loops = {j: JointLoop(j, joint_settings(values, j)) for j in self._joints}
+        self._loops = {j: JointLoop(j, self._settings(values, j)) for j in self._joints}
         self._enabled: bool = values['enabled']
         self._debug: bool = values['debug']
 
@@ -175,12 +178,19 @@ class JointController(Node):
         current = self._declared.values if self._declared is not None else {}
         changed = [j for j in values['joints'] if section(values, j) != section(current, j)]
         try:
-            controller_settings(values, changed)
+            self._validated = (values, controller_settings(values, changed))
         except ConfigError:
             raise
         except (ValueError, ArithmeticError) as error:
             raise ConfigError(f'{", ".join(changed)}: no law can be built from these '
                               f'values: {error}') from error
+
+    def _settings(self, values: dict[str, Any], joint: str) -> JointSettings:
+        """Return ``joint``'s settings of ``values``: those validated, with the law they built."""
+        checked, settings = self._validated
+        if checked is values and joint in settings:
+            return settings.pop(joint)
+        return joint_settings(values, joint)
 
     def _apply(self, changed: set[str], values: dict[str, Any]) -> None:
         """Apply an accepted change: ON/OFF, debug topics, switch laws, new gains."""
@@ -197,7 +207,7 @@ class JointController(Node):
             if not any(name.startswith(joint + '.') for name in changed):
                 continue
             before = loop.kind
-            loop.apply(joint_settings(values, joint))
+            loop.apply(self._settings(values, joint))
             if loop.kind != before:
                 self.get_logger().info(f'{joint}: switched {before} -> {loop.kind} (bumpless, '
                                        f'from command {loop.last_command})')

@@ -102,6 +102,9 @@ class JointSettings:
     enabled: bool
     limits: dict[str, Any]
     laws: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: the active law as the validation built it (:func:`controller_settings`), handed to
+    #: the first :meth:`build` instead of being built a second time
+    built: dict[str, Controller] = field(default_factory=dict, compare=False, repr=False)
 
     def params(self, kind: str | None = None) -> dict[str, Any]:
         """Return the parameter dictionary of law ``kind`` (default: the active one)."""
@@ -114,6 +117,8 @@ class JointSettings:
         for an ``l1`` section that fails the stability condition).
         """
         kind = kind or self.type
+        if kind in self.built:
+            return self.built.pop(kind)
         return make_controller(kind, self.params(kind), f'{joint}.{kind}')
 
 
@@ -143,8 +148,9 @@ def controller_settings(values: Mapping[str, Any],
     ``values`` are checked by :data:`CONTROLLER_SCHEMA`; building every law checks the
     relations between its keys (``command_min < command_max``...). The L1 stability
     condition is checked for an active ``l1`` only: an inactive one is checked when the joint
-    is switched to ``l1``, and ``spot-gripper l1-check`` reports it in any case. Raises
-    :class:`ConfigError`.
+    is switched to ``l1``, and ``spot-gripper l1-check`` reports it in any case. The active
+    law of each joint is kept in its settings (``built``): the apply step takes it from
+    there. Raises :class:`ConfigError`.
     """
     settings = {}
     for joint in values['joints'] if joints is None else joints:
@@ -153,7 +159,9 @@ def controller_settings(values: Mapping[str, Any],
             params = settings[joint].params(kind)
             if kind == 'l1' and settings[joint].type != 'l1':
                 params['allow_unstable'] = True
-            make_controller(kind, params, f'{joint}.{kind}')
+            law = make_controller(kind, params, f'{joint}.{kind}')
+            if kind == settings[joint].type:
+                settings[joint].built[kind] = law
     return settings
 
 
