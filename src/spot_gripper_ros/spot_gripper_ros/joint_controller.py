@@ -73,7 +73,6 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
@@ -81,6 +80,7 @@ from std_srvs.srv import SetBool
 from spot_gripper.config import ConfigError
 from spot_gripper.controllers.factory import (
     CONTROLLER_SCHEMA,
+    JointSettings,
     controller_settings,
     joint_settings,
 )
@@ -88,10 +88,10 @@ from spot_gripper.controllers.loop import FOLLOWED, JointLoop
 from spot_gripper.controllers.timebase import SampleTimes
 from spot_gripper.schema import section
 from spot_gripper.stamps import is_time
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.clock_guard import ClockGuard
 from spot_gripper_ros.diagnostics import DiagnosticsTimer, diagnostic_status
 from spot_gripper_ros.log_gate import log_gate
-from spot_gripper_ros.loop_qos import LOOP_QOS
 from spot_gripper_ros.messages import (
     SerializedJointState,
     joint_state_fields,
@@ -122,11 +122,13 @@ class JointController(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self._declared: DeclaredParameters | None = None
+        # what the last validation built, for the apply step: (values, settings by joint)
+        self._validated: tuple[dict[str, Any], dict[str, JointSettings]] = ({}, {})
         self._declared = DeclaredParameters(self, CONTROLLER_SCHEMA, self._validate,
                                               self._apply)
         values = self._declared.values
         self._joints: list[str] = list(values['joints'])
-        self._loops = {j: JointLoop(j, joint_settings(values, j)) for j in self._joints}
+        self._loops = {j: JointLoop(j, self._settings(values, j)) for j in self._joints}
         self._enabled: bool = values['enabled']
         self._debug: bool = values['debug']
 
@@ -142,19 +144,19 @@ class JointController(Node):
         self._rate_hz = 0.0
         self._diagnosed: dict[str, dict[str, int]] = {}
 
-        self._commands = self.create_publisher(JointState, COMMAND_TOPIC, 10)
+        self._commands = endpoints.publisher(self, NODE_NAME, COMMAND_TOPIC, JointState)
         # the commands' serialized templates, one per set of commanded joints
         self._command_templates: dict[tuple[str, ...], SerializedJointState] = {}
         self._state_publishers: dict[str, Any] = {}
         if self._debug:
             self._create_state_publishers()
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_measurement,
-                                 LOOP_QOS, raw=True)
-        self.create_subscription(JointState, REFERENCE_TOPIC, self._on_reference,
-                                 qos_profile_sensor_data, raw=True)
-        self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,
-                                 qos_profile_sensor_data, raw=True)
-        self.create_service(SetBool, '~/enable', self._on_enable)
+        endpoints.subscription(self, NODE_NAME, JOINT_STATES_TOPIC, JointState,
+                               self._on_measurement, raw=True)
+        endpoints.subscription(self, NODE_NAME, REFERENCE_TOPIC, JointState, self._on_reference,
+                               raw=True)
+        endpoints.subscription(self, NODE_NAME, SERVO_STATE_TOPIC, JointState,
+                               self._on_servo_state, raw=True)
+        endpoints.service(self, NODE_NAME, '~/enable', SetBool, self._on_enable)
         self._diagnostics = DiagnosticsTimer(self, values['diagnostics_period'],
                                              self._diagnostic_statuses)
         laws = ', '.join(f'{j}: {self._loops[j].kind}' for j in self._joints)
@@ -176,12 +178,19 @@ class JointController(Node):
         current = self._declared.values if self._declared is not None else {}
         changed = [j for j in values['joints'] if section(values, j) != section(current, j)]
         try:
-            controller_settings(values, changed)
+            self._validated = (values, controller_settings(values, changed))
         except ConfigError:
             raise
         except (ValueError, ArithmeticError) as error:
             raise ConfigError(f'{", ".join(changed)}: no law can be built from these '
                               f'values: {error}') from error
+
+    def _settings(self, values: dict[str, Any], joint: str) -> JointSettings:
+        """Return ``joint``'s settings of ``values``: those validated, with the law they built."""
+        checked, settings = self._validated
+        if checked is values and joint in settings:
+            return settings.pop(joint)
+        return joint_settings(values, joint)
 
     def _apply(self, changed: set[str], values: dict[str, Any]) -> None:
         """Apply an accepted change: ON/OFF, debug topics, switch laws, new gains."""
@@ -198,7 +207,7 @@ class JointController(Node):
             if not any(name.startswith(joint + '.') for name in changed):
                 continue
             before = loop.kind
-            loop.apply(joint_settings(values, joint))
+            loop.apply(self._settings(values, joint))
             if loop.kind != before:
                 self.get_logger().info(f'{joint}: switched {before} -> {loop.kind} (bumpless, '
                                        f'from command {loop.last_command})')
@@ -214,8 +223,8 @@ class JointController(Node):
     def _create_state_publishers(self) -> None:
         for joint in self._joints:
             if joint not in self._state_publishers:
-                self._state_publishers[joint] = self.create_publisher(
-                    Float64MultiArray, f'~/{joint}/state', 10)
+                self._state_publishers[joint] = endpoints.publisher(
+                    self, NODE_NAME, '~/{joint}/state', Float64MultiArray, joint=joint)
 
     # --- the loop -----------------------------------------------------------------------
 
