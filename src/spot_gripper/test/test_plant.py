@@ -306,4 +306,4 @@ def test_the_plant_schema_knows_every_key_of_the_shipped_file_and_converts_its_u
 def test_only_the_two_cstms_are_required():
     minimal = {arm: plant_section()[arm] for arm in ('straight', 'bent')}
     plant = plant_parameters_from_mapping(minimal)
-    assert plant.servo == ServoParameters() and plant.measurement.latency_samples == 1
+    assert plant.servo == ServoParameters() and plant.measurement.latency_s == 0.02
