@@ -89,16 +89,30 @@ class MovingArmParameters:
 
 @dataclass(frozen=True)
 class MeasurementParameters:
-    """PhaseSpace-like measurement of the joint angles."""
+    """PhaseSpace-like measurement of the joint angles.
+
+    ``latency_s`` is a time, so the physical delay is the same at any sample period: a plant
+    sampled at ``dt`` measures the state :meth:`latency_samples` samples old (the nearest
+    whole number; one sample at the paper's 50 Hz by default).
+    """
 
     noise_rad: float = math.radians(0.1)
-    latency_samples: int = 1
+    latency_s: float = 0.02
 
     def __post_init__(self) -> None:
         if not self.noise_rad >= 0.0:
             raise ValueError('measurement noise must be >= 0')
-        if self.latency_samples < 0:
-            raise ValueError('measurement latency_samples must be >= 0')
+        if not (math.isfinite(self.latency_s) and 0.0 <= self.latency_s <= MAX_LATENCY_S):
+            raise ValueError(f'measurement latency_s must be within [0, {MAX_LATENCY_S:g}] s, '
+                             f'got {self.latency_s!r}')
+
+    def latency_samples(self, dt: float) -> int:
+        """Return the latency in samples of ``dt`` s: the nearest whole number (halves up)."""
+        return int(math.floor(self.latency_s / dt + 0.5 + 1e-9))
+
+
+#: The longest measurement latency a plant file may state (s).
+MAX_LATENCY_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -206,7 +220,8 @@ PLANT_SPECS: dict[str, ParamSpec] = {
     'moving.jitter_deg': _spec(0.0, 'link jitter at full sweep speed, std (deg)', 'deg'),
     'moving.jitter_bandwidth_hz': _spec(2.0, 'bandwidth of the jitter (Hz)'),
     'measurement.noise_deg': _spec(0.1, 'joint angle noise, std (deg)', 'deg'),
-    'measurement.latency_samples': _spec(1, 'measurement latency (samples)'),
+    'measurement.latency_s': _spec(0.02, 'measurement latency (s): a time, the same delay '
+                                   'at any sample period'),
     'variation.play_fraction': _spec(0.0, 'relative std of the play between trials'),
     'variation.zeta0_mm': _spec(0.0, 'initial hysteresis state, uniform in +-this (mm)'),
     'variation.zero_offset_deg': _spec(0.0, "std of the joint's zero after start-up (deg)",
@@ -247,7 +262,12 @@ def plant_parameters_from_mapping(params: Mapping[str, Any], where: str = 'plant
     """
     if not isinstance(params, Mapping):
         raise ConfigError(f'{where!r} must be a mapping, got {params!r}')
-    checked = check_params(PLANT_SPECS, flatten(params), where)
+    flat = flatten(params)
+    if 'measurement.latency_samples' in flat:
+        raise ConfigError(f"key {where}.measurement.'latency_samples' is now "
+                          f'{where}.measurement.latency_s, in seconds (one sample at 50 Hz is '
+                          '0.02), so the delay does not change with the sample period')
+    checked = check_params(PLANT_SPECS, flat, where)
     si = {key: PLANT_SPECS[key].si(value) for key, value in checked.items()}
     parts = {name: _built(kind, section(si, name), f'{where}.{name}')
              for name, kind in _SECTIONS.items()}
@@ -278,22 +298,36 @@ def load_plant_parameters(path: str | os.PathLike | None = None,
     return plant_parameters_from_mapping(plant)
 
 
-def plant_text_with_cstm(path: str | os.PathLike, arm: str, cstm: BoucWenParameters,
-                         header: str = '', node_name: str = 'mock_hardware') -> str:
-    """Return the text of the plant file ``path`` with the CSTM of ``arm`` replaced.
+def plant_text_with(path: str | os.PathLike, values: Mapping[str, float], header: str = '',
+                    node_name: str = 'mock_hardware') -> str:
+    """Return the text of the plant file ``path`` with some of its values replaced.
 
-    ``arm`` is ``'straight'`` or ``'bent'`` (the moving arm interpolates between them). The
-    five Bouc-Wen values are replaced on their own lines, so every other key, the comments and
-    the file's node key stay as they are; ``header`` (comment lines) goes first. The result is
-    checked by loading it: :class:`ConfigError` if the file's layout does not allow the edit.
+    ``values`` maps ``'<section>.<key>'`` under ``plant`` to the value in the file's unit
+    (``'straight.nu'``, ``'bent.play_deg'``, ``'link.damping_ratio'``,
+    ``'measurement.latency_s'``). Each value is replaced on its own line, so every other key,
+    the comments and the file's node key stay as they are; ``header`` (comment lines) takes
+    the place of the file's own leading comments (they describe the file copied, not the
+    copy). The result is checked by loading it: :class:`ConfigError` if the file's layout
+    does not allow the edit.
     """
-    if arm not in ('straight', 'bent'):
-        raise ConfigError(f"the CSTM is fitted for the straight or the bent arm, not {arm!r}")
-    values = {key: float(value) for key, value in cstm.as_dict().items()}
-    text = header + replace_values(read_yaml_text(path), ('plant', arm), values, str(path))
-    document = parse_yaml(text, str(path))
+    sections: dict[str, dict[str, float]] = {}
+    for name, value in values.items():
+        section, _, key = name.partition('.')
+        if not key:
+            raise ConfigError(f'{name!r}: a plant value is named <section>.<key>')
+        sections.setdefault(section, {})[key] = float(value)
+    lines = read_yaml_text(path).splitlines(keepends=True)
+    while lines and lines[0].startswith('#'):
+        lines.pop(0)
+    text = ''.join(lines)
+    for section, keys in sections.items():
+        text = replace_values(text, ('plant', section), keys, str(path))
+    document = parse_yaml(header + text, str(path))
     section_params = node_parameters(document, node_name, str(path))
-    check = plant_parameters_from_mapping(section_params.get('plant', {}))
-    if getattr(check, arm).cstm != cstm:
-        raise ConfigError(f'{path}: the {arm} CSTM could not be replaced in place')
-    return text
+    plant = section_params.get('plant', {})
+    plant_parameters_from_mapping(plant)
+    for section, keys in sections.items():
+        for key, value in keys.items():
+            if plant.get(section, {}).get(key) != value:
+                raise ConfigError(f'{path}: {section}.{key} could not be replaced in place')
+    return header + text
