@@ -10,6 +10,7 @@
     port: /dev/ttyUSB0          # or the udev symlink; see config/udev/99-spot-gripper-ftdi.rules
     baud_rate: 1000000          # the servos must already be set to this rate
     protocol_version: 2.0       # 1.0 for servos still on the legacy firmware
+    servo_model: MX-28          # or XM430-W350 (Protocol 2.0): the model number is checked
     latency_timer_ms: 1.0       # with the udev rule; 16.0 without it
     return_delay_us: 0          # servo Return Delay Time (factory 500 us)
     operating_mode: position

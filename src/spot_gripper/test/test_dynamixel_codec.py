@@ -7,6 +7,7 @@ import pytest
 from spot_gripper.dynamixel import control_table as ct
 from spot_gripper.dynamixel.bank_config import BankConfig
 from spot_gripper.dynamixel.codec import Protocol1Codec, Protocol2Codec, codec_for
+from spot_gripper.dynamixel.models import MX28_PROTOCOL1, MX28_PROTOCOL2
 
 JOINTS = ('left_proximal', 'left_distal', 'right_proximal', 'right_distal')
 
@@ -34,14 +35,14 @@ def test_each_protocol_gets_its_codec_and_state_block():
     assert isinstance(two, Protocol2Codec) and isinstance(one, Protocol1Codec)
     # 2.0: one sync read of Indirect Data, register 70 first
     assert (two.block_address, two.block_length) == (ct.INDIRECT_DATA_START, 16)
-    assert two.indirect_map[0] == ct.PROTOCOL2_TABLE['hardware_error_status'].address
+    assert two.indirect_map[0] == MX28_PROTOCOL2.table['hardware_error_status'].address
     # 1.0: Torque Enable (24) .. Present Temperature (43)
     assert (one.block_address, one.block_length) == (24, 20)
 
 
 def test_protocol1_block_is_read_by_register_names():
     codec = codec_for(config(1.0))
-    block = block_at(ct.PROTOCOL1_TABLE, 24, 20, {
+    block = block_at(MX28_PROTOCOL1.table, 24, 20, {
         'torque_enable': 1, 'torque_limit': 1023, 'present_position': 3000,
         'present_speed': ct.to_direction_bit(-100), 'present_load': ct.to_direction_bit(250),
         'present_voltage': 121, 'present_temperature': 41})
@@ -59,13 +60,13 @@ def test_protocol1_block_is_read_by_register_names():
 
 def test_protocol1_torque_limit_zero_is_torque_off():
     codec = codec_for(config(1.0))
-    block = block_at(ct.PROTOCOL1_TABLE, 24, 20, {'torque_enable': 1, 'torque_limit': 0})
+    block = block_at(MX28_PROTOCOL1.table, 24, 20, {'torque_enable': 1, 'torque_limit': 0})
     assert not codec.decode(block, 0).torque_enabled
 
 
 def test_protocol2_block_is_signed_and_carries_register_70_and_the_bus_watchdog():
     codec = codec_for(config(2.0))
-    memory = block_at(ct.PROTOCOL2_TABLE, 0, 256, {
+    memory = block_at(MX28_PROTOCOL2.table, 0, 256, {
         'hardware_error_status': 1 << ct.OVERLOAD_BIT, 'torque_enable': 1,
         'bus_watchdog': ct.BUS_WATCHDOG_TRIPPED, 'present_load': -300,
         'present_velocity': -50, 'present_position': -5000, 'present_input_voltage': 118,

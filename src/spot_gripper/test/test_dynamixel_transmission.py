@@ -9,12 +9,8 @@ import pytest
 from spot_gripper.config import ConfigError, config_path, flatten, load_yaml, node_parameters
 from spot_gripper.dynamixel.bank import BankConfig, wire_safe_goal
 from spot_gripper.dynamixel.bank_config import BANK_SCHEMA, validate_bank
-from spot_gripper.dynamixel.control_table import (
-    RAD_PER_TICK,
-    load_to_fraction,
-    rad_s_to_velocity,
-    velocity_to_rad_s,
-)
+from spot_gripper.dynamixel.control_table import RAD_PER_TICK
+from spot_gripper.dynamixel.models import MX28_PROTOCOL1, MX28_PROTOCOL2, XM430_W350
 from spot_gripper.dynamixel.transmission import Transmission
 from spot_gripper.dynamixel.watchdog import CommandWatchdog
 from spot_gripper.joints import GRIPPER_JOINTS
@@ -66,10 +62,14 @@ def test_bad_transmissions_are_refused():
 
 
 def test_units():
-    assert velocity_to_rad_s(100, 2.0) == pytest.approx(100 * 0.229 * 2 * math.pi / 60)
-    assert velocity_to_rad_s(100, 1.0) == pytest.approx(100 * 0.114 * 2 * math.pi / 60)
-    assert rad_s_to_velocity(velocity_to_rad_s(230, 2.0), 2.0) == 230
-    assert load_to_fraction(-500) == -0.5
+    assert MX28_PROTOCOL2.velocity_to_rad_s(100) == pytest.approx(100 * 0.229 * 2 * math.pi / 60)
+    assert MX28_PROTOCOL1.velocity_to_rad_s(100) == pytest.approx(100 * 0.114 * 2 * math.pi / 60)
+    assert MX28_PROTOCOL2.rad_s_to_velocity(MX28_PROTOCOL2.velocity_to_rad_s(230)) == 230
+    assert MX28_PROTOCOL2.effort.fraction(-500) == -0.5
+    # the XM430 measures current: 2.69 mA units, 1193 (its Current Limit) is the full effort
+    assert XM430_W350.effort.register == 'present_current'
+    assert XM430_W350.effort.fraction(-1193) == -1.0
+    assert XM430_W350.effort.unit * 1193 == pytest.approx(3.209, abs=1e-3)
 
 
 def test_wire_safe_goal_avoids_the_header_pattern():
@@ -223,7 +223,9 @@ def test_the_rules_check_values_a_run_time_set_would_leave():
     values = BANK_SCHEMA.check(flatten(robot_file()))
     validate_bank(values)
     legacy = {**values, 'protocol_version': 1.0}
-    with pytest.raises(ConfigError, match="'bus_watchdog' the legacy firmware"):
+    with pytest.raises(ConfigError, match=r"'bus_watchdog' the MX-28 \(model 29, Protocol 1.0\) "
+                       'has no bus watchdog'):
         validate_bank(legacy)
-    with pytest.raises(ConfigError, match="'baud_rate' = 2000000 is not usable with Protocol 1"):
+    with pytest.raises(ConfigError, match=r"'baud_rate' = 2000000 is not usable with the MX-28 "
+                       r'\(model 29'):
         validate_bank({**legacy, 'bus_watchdog': 0.0, 'baud_rate': 2_000_000})

@@ -1,4 +1,4 @@
-"""The MX-28 actuator bank: the driver for the servos that wind the gripper's cables.
+"""The actuator bank: the driver for the servos (MX-28, or XM430-W350) that wind the cables.
 
 :class:`ActuatorBank` owns one bus and the servos on it, one per joint. It is a thin facade
 over the layers that do the work:
@@ -15,9 +15,11 @@ over the layers that do the work:
   Bus Watchdog spends no budget).
 
 The bank's own work: :meth:`~ActuatorBank.open` / :meth:`~ActuatorBank.configure` (ping
-every id, check the model number, 30 for the MX(2.0) firmware and 29 for the legacy one,
-report the firmware, and write the settings; EEPROM only where it differs, and only with
-torque off; a servo found with torque on while none is wanted is turned off);
+every id, check the model number against the configured model's - 30 for the MX(2.0)
+firmware, 29 for the legacy one, 1020 for the XM430-W350 - report the firmware, and write the
+settings; EEPROM only where it differs, and only with torque off; then audit each servo,
+:mod:`.audit`, and refuse one whose settings make the loop unsafe, torque off; a servo found
+with torque on while none is wanted is turned off);
 :meth:`~ActuatorBank.enable_torque` (goals seeded at the present position, then torque on;
 off is a broadcast write followed by a confirmed write per servo);
 :meth:`~ActuatorBank.command` (joint-equivalent radians -> clamped goal ticks -> one sync
@@ -51,7 +53,7 @@ import math
 
 import dynamixel_sdk as sdk
 
-from spot_gripper.dynamixel import control_table as ct
+from spot_gripper.dynamixel import audit
 from spot_gripper.dynamixel.bank_config import (
     BAUD_RATES,
     OPERATING_MODE_NAMES,
@@ -99,7 +101,7 @@ STOP_GAP_S = 0.1
 
 
 class ActuatorBank:
-    """The MX-28 servos of the actuator bank on one bus.
+    """The servos of the actuator bank on one bus.
 
     Parameters
     ----------
@@ -128,6 +130,8 @@ class ActuatorBank:
         self.torque_off_pending = False  # a torque off has not reached every servo yet
         self.catch_up_rate_rad_s = config.catch_up_rate_rad_s  # a run-time set changes it
         self.events: list[Event] = []
+        # the last configure's audit: joint -> the checks that were not ok (warn or unsafe)
+        self.audit_findings: dict[str, list[audit.Check]] = {}
         self.sync_writes = 0
         self.state_reads = 0
         self.reconnects = 0
@@ -164,10 +168,13 @@ class ActuatorBank:
         self.bus.open()
 
     def configure(self) -> list[str]:
-        """Ping and check every servo, then apply the configured settings.
+        """Ping and check every servo, apply the configured settings, then audit each.
 
         Returns one line per servo (model, firmware). Raises :class:`ServoError` naming every
-        missing or wrong servo, :class:`PortLost` if the port goes away.
+        missing or wrong servo, and every unsafe register and its value the audit finds
+        (torque is then off on every servo and none is wanted: software never re-energises
+        what it declared unsafe), :class:`PortLost` if the port goes away. The findings
+        (unsafe and warnings) stay in :attr:`audit_findings`.
         """
         with self._lock:
             problems = []
@@ -181,11 +188,33 @@ class ActuatorBank:
             lines = []
             for servo in self.servos:
                 self._setup(servo)
-                lines.append(f'{servo.label}: MX-28 model {servo.model_number}, '
-                             f'firmware {servo.firmware}, Protocol {self.protocol}')
+                lines.append(f'{servo.label}: {self.codec.model.name} model '
+                             f'{servo.model_number}, firmware {servo.firmware}, Protocol '
+                             f'{self.protocol}')
+            self._audit()
             if not self.torque_wanted:
                 self._torque_off_where_on()
             return lines
+
+    def _audit(self) -> None:
+        """Audit every servo's settings as written; refuse (torque off) any that is unsafe."""
+        self.audit_findings = {}
+        problems = []
+        for joint, servo in zip(self.config.joints, self.servos, strict=True):
+            expected = audit.expectation_for(self.config, joint, self.codec.shutdown_mask)
+            values = self.bus.read_registers(
+                servo, audit.registers_read(self.codec.model, conditions=False))
+            found = audit.findings(audit.audit(values, expected, conditions=False))
+            self.audit_findings[joint.name] = found
+            for check in found:
+                level = 'error' if check.severity == audit.UNSAFE else 'warn'
+                self._event(level, f'{servo.label}: {check.text}')
+            problems += [f'{servo.label}: {check.text}' for check in audit.unsafe(found)]
+        if problems:
+            self.torque_wanted = False
+            self._torque_off_where_on()
+            raise ServoError('unsafe servo settings, refused (torque off; spot-gripper '
+                             'servo-audit --fix writes them): ' + '; '.join(problems))
 
     def _torque_off_where_on(self) -> None:
         """Turn off every servo found with torque on (none is wanted: a bank left inactive)."""
@@ -199,10 +228,11 @@ class ActuatorBank:
 
     def _identify(self, servo: ServoStatus) -> None:
         model = self.bus.model_number(servo)
-        expected = ct.MODEL_NUMBER[self.protocol]
-        if model != expected:
-            raise ServoError(f'{servo.label}: model number {model}, expected {expected} '
-                             f'(MX-28, Protocol {self.protocol})')
+        expected = self.codec.model
+        if model != expected.model_number:
+            raise ServoError(f'{servo.label}: model number {model}, expected '
+                             f'{expected.model_number} ({expected.name}, Protocol '
+                             f'{expected.protocol})')
         servo.model_number = model
         servo.firmware = self.bus.read(servo, 'firmware_version')
 

@@ -2,9 +2,10 @@
 
 :data:`BANK_SCHEMA` names every parameter of the node with its type, default (the only place
 the defaults live), range or choices, meaning and whether it may change at run time;
-:func:`validate_bank` holds the rules that are not a range (an even return delay, what
-Protocol 1.0 cannot do, the baud rates of each protocol, a Bus Watchdog long enough for
-``update_rate``, the joints' ids, ratios and limits). :meth:`BankConfig.from_parameters`
+:func:`validate_bank` holds the rules that are not a range (an even return delay, a
+``servo_model`` that speaks ``protocol_version``, what that model cannot do - read from its
+control table, :mod:`spot_gripper.dynamixel.models` - and its baud rates, a Bus Watchdog long
+enough for ``update_rate``, the joints' ids, ratios and limits). :meth:`BankConfig.from_parameters`
 checks a parameter set with both and builds the joints; every error is a
 :class:`~spot_gripper.config.ConfigError` that names the key.
 
@@ -23,24 +24,36 @@ from typing import Any
 
 from spot_gripper.config import ConfigError, flatten
 from spot_gripper.dynamixel import control_table as ct
+from spot_gripper.dynamixel import models
 from spot_gripper.dynamixel.supervisor import RECOVERY_ACTIONS, RecoveryPolicy
 from spot_gripper.dynamixel.transmission import Transmission
 from spot_gripper.dynamixel.watchdog import WATCHDOG_ACTIONS
 from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.schema import NodeSchema, ParamSpec, section
 
-# Baud rates both the SDK's PortHandler and the MX-28 accept (4.5 Mbps: the SDK refuses it).
-BAUD_RATES = {
-    ct.PROTOCOL_2: (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000),
-    ct.PROTOCOL_1: (9600, 19200, 57600, 115200, 500_000, 1_000_000),
-}
+# The rates dynamixel-sdk's PortHandler opens a port at (4.5 Mbps is not among them).
+SDK_BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500_000, 576_000,
+                  921_600, 1_000_000, 1_152_000, 2_000_000, 2_500_000, 3_000_000, 3_500_000,
+                  4_000_000)
+
+
+def usable_baud_rates(model: ct.ServoModel) -> tuple[int, ...]:
+    """Return the baud rates both the SDK and ``model`` have, ascending."""
+    return tuple(sorted(set(model.baud_rates.values()) & set(SDK_BAUD_RATES)))
+
+
+# Baud rates of the MX-28 on each protocol (the other models: usable_baud_rates).
+BAUD_RATES = {model.protocol: usable_baud_rates(model)
+              for model in (models.MX28_PROTOCOL2, models.MX28_PROTOCOL1)}
 OPERATING_MODE_NAMES = ('position', 'extended_position')
 _LONGEST_BUS_WATCHDOG_S = ct.BUS_WATCHDOG_MAX_UNITS * ct.BUS_WATCHDOG_UNIT_S
 # The Bus Watchdog must span this many cycles of update_rate, or it trips between them.
 BUS_WATCHDOG_MIN_CYCLES = 3
-# The MX-28(2.0)'s factory Velocity Limit (230 x 0.229 rpm, about 5.5 rad/s): a Profile
-# Velocity above it is refused by the servo (and is no limit on the legacy firmware).
-VELOCITY_LIMIT_RAD_S = ct.velocity_to_rad_s(230, ct.PROTOCOL_2)
+# The fastest factory Velocity Limit of the models (the MX-28(2.0)'s 230 x 0.229 rpm, about
+# 5.5 rad/s): a Profile Velocity above a model's own is refused (validate_bank), as the
+# servo would (the legacy firmware has no such limit).
+VELOCITY_LIMIT_RAD_S = max(model.velocity_limit_rad_s() for model in models.MODELS
+                           if model.velocity_limit_rad_s() < math.inf)
 # Profile Acceleration's largest value (32767 x 214.577 rev/min^2, about 12 000 rad/s^2).
 ACCELERATION_LIMIT_RAD_S2 = 32767 * ct.ACCELERATION_RPM2_PER_UNIT * 2.0 * math.pi / 3600.0
 # |ratio| outside this is a typo, not a winch: ticks would be coarse or rad/s absurd.
@@ -63,6 +76,9 @@ BANK_SCHEMA = NodeSchema('actuator_bank', {
     'protocol_version': _fixed(float, ct.PROTOCOL_2, '2.0 (MX(2.0) firmware, model 30) or 1.0 '
                                '(legacy firmware, model 29)', choices=(ct.PROTOCOL_2,
                                                                        ct.PROTOCOL_1)),
+    'servo_model': _fixed(str, models.DEFAULT_NAME, 'the servos\' model (all alike): MX-28 '
+                          '(model 30 on Protocol 2.0, 29 on 1.0) or XM430-W350 (model 1020, '
+                          'Protocol 2.0)', choices=models.MODEL_NAMES),
     'joints': _fixed('strings', list(GRIPPER_JOINTS), 'joints driven by this bank, one servo '
                      'each', choices=GRIPPER_JOINTS, non_empty=True, unique=True),
     'operating_mode': _fixed(str, 'position', 'position (0..4095 ticks) or extended_position '
@@ -151,6 +167,7 @@ class BankConfig:
     joints: tuple[JointConfig, ...]
     baud_rate: int
     protocol_version: float
+    servo_model: str
     operating_mode: str
     return_delay_us: int
     profile_velocity: float
@@ -193,15 +210,31 @@ class BankConfig:
                    and not key.startswith('recovery.')}
         return cls(**scalars, joints=_joints(values), recovery=recovery)
 
+    @property
+    def model(self) -> ct.ServoModel:
+        """The servos' model (``servo_model`` on ``protocol_version``)."""
+        return models.find(self.servo_model, self.protocol_version)
 
-# what the legacy firmware (Protocol 1.0) cannot do: key -> (acceptable, requirement)
-_LEGACY_REQUIREMENTS = {
-    'operating_mode': (lambda v: v == 'position',
-                       'the legacy firmware (Protocol 1.0) is driven in position (joint) '
-                       'mode only'),
-    'bus_watchdog': (lambda v: not v,
-                     'the legacy firmware (Protocol 1.0) has no bus watchdog; set it to 0'),
-}
+
+def _model_requirements(model: ct.ServoModel) -> dict[str, tuple[Any, str]]:
+    """Return what ``model`` cannot do: key -> (acceptable(value), requirement)."""
+    requirements: dict[str, tuple[Any, str]] = {}
+    if 'extended_position' not in model.operating_modes:
+        requirements['operating_mode'] = (
+            lambda v: v == 'position',
+            f'the {model.label} is driven in position (joint) mode only')
+    if not model.has_bus_watchdog:
+        requirements['bus_watchdog'] = (
+            lambda v: not v, f'the {model.label} has no bus watchdog; set it to 0')
+    if not model.has_profile_acceleration:
+        requirements['profile_acceleration'] = (
+            lambda v: not v, f'the {model.label} has no Profile Acceleration; set it to 0')
+    limit = model.velocity_limit_rad_s()
+    if limit < math.inf:
+        requirements['profile_velocity'] = (
+            lambda v: v <= round(limit, 2),
+            f'must be at most the {model.label} factory Velocity Limit, {limit:.2f} rad/s')
+    return requirements
 
 
 def validate_bank(values: Mapping[str, Any]) -> None:
@@ -216,13 +249,17 @@ def validate_bank(values: Mapping[str, Any]) -> None:
         raise ConfigError(f"'return_delay_us' must be an even number of microseconds, got "
                           f"{values['return_delay_us']!r}")
     protocol = values['protocol_version']
-    if protocol == ct.PROTOCOL_1:
-        for key, (acceptable, requirement) in _LEGACY_REQUIREMENTS.items():
-            if not acceptable(values[key]):
-                raise ConfigError(f'{key!r} {requirement}, got {values[key]!r}')
-    if values['baud_rate'] not in BAUD_RATES[protocol]:
-        raise ConfigError(f"'baud_rate' = {values['baud_rate']} is not usable with Protocol "
-                          f'{protocol}; choose one of {BAUD_RATES[protocol]}')
+    try:
+        model = models.find(values['servo_model'], protocol)
+    except ValueError as error:
+        raise ConfigError(f"'servo_model': {error}") from None
+    for key, (acceptable, requirement) in _model_requirements(model).items():
+        if not acceptable(values[key]):
+            raise ConfigError(f'{key!r} {requirement}, got {values[key]!r}')
+    rates = usable_baud_rates(model)
+    if values['baud_rate'] not in rates:
+        raise ConfigError(f"'baud_rate' = {values['baud_rate']} is not usable with the "
+                          f'{model.label}; choose one of {rates}')
     _check_bus_watchdog(values['bus_watchdog'], values['update_rate'])
     _joints(values)
 

@@ -1,14 +1,17 @@
-"""What differs between the two MX-28 firmwares, one codec object per protocol.
+"""What differs between the protocols, one codec object per bank, built for its servo model.
 
 The bank chooses a codec at construction (:func:`codec_for`) and asks it, never the protocol
 number: which registers hold the settings, how a state read is fetched and decoded, what
 the status error byte means, how a shut-down servo is recognised and whether a hardware
-error is cleared by REBOOT.
+error is cleared by REBOOT. What a servo has (its effort register and unit, its velocity
+unit, a Bus Watchdog, its operating modes and position limit registers) the codec reads from
+the model's control table (:attr:`Codec.model`).
 
-- :class:`Protocol2Codec` (MX(2.0) firmware): the state block (:data:`STATE_LAYOUT2`,
-  register 70 included) is mapped into Indirect Data 1.. so one SYNC_READ fetches it for
-  every servo; the Bus Watchdog is armed with torque and cleared at set-up; a hardware error
-  latches register 70 and only REBOOT clears it.
+- :class:`Protocol2Codec` (MX(2.0) firmware, XM430): the state block (:func:`state_layout2`,
+  register 70 and the model's effort register included) is mapped into Indirect Data 1.. so
+  one SYNC_READ fetches it for every servo; the Bus Watchdog, where the model has one, is
+  armed with torque and cleared at set-up; a hardware error latches register 70 and only
+  REBOOT clears it.
 - :class:`Protocol1Codec` (legacy firmware): no sync read (and the SDK's bulk read is broken
   there), so one READ per servo of the contiguous block from Torque Enable to Present
   Temperature, decoded by the control table's names; a hardware error is an alarm bit of the
@@ -22,15 +25,26 @@ Both decode through :meth:`Codec.decode` into one
 from collections.abc import Collection
 
 from spot_gripper.dynamixel import control_table as ct
+from spot_gripper.dynamixel import models
 from spot_gripper.dynamixel.bank_config import BankConfig
 from spot_gripper.dynamixel.status import Measurement, ServoStatus
 from spot_gripper.dynamixel.transaction import ServoBus
 
-# The 2.0 state block, mapped into Indirect Data 1.. in this order (16 bytes).
-STATE_LAYOUT2: tuple[str, ...] = (
-    'hardware_error_status', 'torque_enable', 'bus_watchdog', 'present_load',
-    'present_velocity', 'present_position', 'present_input_voltage', 'present_temperature',
-)
+
+def state_layout2(model: ct.ServoModel) -> tuple[str, ...]:
+    """Return the 2.0 state block of ``model``, mapped into Indirect Data 1.. in this order.
+
+    16 bytes on the MX-28(2.0) and the XM430: the effort register is the model's (Present
+    Load or Present Current), the Bus Watchdog is there where the model has one.
+    """
+    watchdog = ('bus_watchdog',) if model.has_bus_watchdog else ()
+    return ('hardware_error_status', 'torque_enable', *watchdog, model.effort.register,
+            'present_velocity', 'present_position', model.voltage_register,
+            'present_temperature')
+
+
+# The MX-28(2.0)'s state block.
+STATE_LAYOUT2: tuple[str, ...] = state_layout2(models.MX28_PROTOCOL2)
 # The 1.0 state read: the registers read from the block Torque Enable .. Present Temperature.
 STATE_REGISTERS1: tuple[str, ...] = (
     'torque_enable', 'torque_limit', 'present_position', 'present_speed', 'present_load',
@@ -43,10 +57,12 @@ class Codec:
 
     Attributes
     ----------
+    model
+        The servos' model (:class:`~.control_table.ServoModel`).
     protocol
-        2.0 or 1.0.
+        2.0 or 1.0 (the model's).
     table
-        The firmware's control table.
+        The model's control table.
     recovers_by_reboot
         Whether a hardware error is cleared by REBOOT (else by restoring the settings).
     block_address, block_length
@@ -57,18 +73,19 @@ class Codec:
     protocol: float
     recovers_by_reboot: bool
     block_address: int
-    voltage_register: str  # the present input voltage, 0.1 V units
 
     def __init__(self, config: BankConfig) -> None:
         self.config = config
-        self.table = ct.TABLES[self.protocol]
+        self.model = config.model
+        if self.model.protocol != self.protocol:
+            raise ValueError(f'the {self.model.label} is not read by the Protocol '
+                             f'{self.protocol} codec')
+        self.table = self.model.table
+        self.voltage_register = self.model.voltage_register
         self._layout = self._state_layout()
         self.block_length = max(offset + self.table[name].size for name, offset in self._layout)
         overload = 1 << ct.OVERLOAD_BIT
-        default = self.table['shutdown'].default
-        if default is None:
-            raise ValueError(f'the Protocol {self.protocol} control table gives no factory '
-                             f'value for the Alarm Shutdown register')
+        default = self.model.default('shutdown')
         self.shutdown_mask = default | overload if config.shutdown_on_overload \
             else default & ~overload
 
@@ -172,23 +189,23 @@ class Codec:
         return Measurement(
             hardware_error=hardware_error, torque_enabled=torque_enabled,
             position_ticks=float(values['present_position']),
-            velocity_rad_s=ct.velocity_to_rad_s(velocity, self.protocol),
-            load_fraction=ct.load_to_fraction(load), voltage_v=voltage * ct.VOLT_PER_UNIT,
+            velocity_rad_s=self.model.velocity_to_rad_s(velocity),
+            load_fraction=self.model.effort.fraction(load), voltage_v=voltage * ct.VOLT_PER_UNIT,
             temperature_c=float(values['present_temperature']),
             bus_watchdog_tripped=values.get('bus_watchdog', 0) < 0)
 
 
 class Protocol2Codec(Codec):
-    """The MX(2.0) firmware: indirect-address SYNC_READ, register 70, the Bus Watchdog."""
+    """Protocol 2.0: indirect-address SYNC_READ, register 70, the Bus Watchdog if any."""
 
     protocol = ct.PROTOCOL_2
     recovers_by_reboot = True
     block_address = ct.INDIRECT_DATA_START
-    voltage_register = 'present_input_voltage'
 
     def __init__(self, config: BankConfig) -> None:
+        self.layout = state_layout2(config.model)
         super().__init__(config)
-        self.indirect_map = [self.table[name].address + k for name in STATE_LAYOUT2
+        self.indirect_map = [self.table[name].address + k for name in self.layout
                              for k in range(self.table[name].size)]
 
     def refused(self, error: int) -> bool:  # noqa: D102 - see Codec
@@ -204,11 +221,12 @@ class Protocol2Codec(Codec):
 
     def eeprom_settings(self, servo: ServoStatus) -> dict[str, int]:  # noqa: D102
         settings = super().eeprom_settings(servo)
-        settings['operating_mode'] = ct.OPERATING_MODES[self.config.operating_mode]
+        settings['operating_mode'] = self.model.operating_modes[self.config.operating_mode]
         if self.config.operating_mode == 'position':
             low, high = servo.require_transmission().tick_range()
-            settings['min_position_limit'] = low
-            settings['max_position_limit'] = high
+            low_register, high_register = self.model.position_limits
+            settings[low_register] = low
+            settings[high_register] = high
         return settings
 
     def needs_remap(self, bus: ServoBus, servo: ServoStatus) -> bool:
@@ -225,8 +243,9 @@ class Protocol2Codec(Codec):
         bus.write(servo, 'profile_acceleration',
                   ct.rad_s2_to_acceleration(self.config.profile_acceleration))
         bus.write(servo, 'profile_velocity',
-                  ct.rad_s_to_velocity(self.config.profile_velocity, self.protocol))
-        bus.write(servo, 'bus_watchdog', 0)  # cleared (a trip too); armed with torque
+                  self.model.rad_s_to_velocity(self.config.profile_velocity))
+        if self.model.has_bus_watchdog:
+            bus.write(servo, 'bus_watchdog', 0)  # cleared (a trip too); armed with torque
 
     def shut_down(self, bus: ServoBus, servo: ServoStatus) -> bool:
         """Return whether Hardware Error Status (70) is not 0."""
@@ -234,6 +253,8 @@ class Protocol2Codec(Codec):
 
     def arm_watchdog(self, bus: ServoBus, servo: ServoStatus) -> None:
         """Arm the Bus Watchdog; a tripped one (goal registers read-only) is cleared first."""
+        if not self.model.has_bus_watchdog:
+            return
         if bus.read(servo, 'bus_watchdog') < 0:
             bus.write(servo, 'bus_watchdog', 0)
         bus.write(servo, 'bus_watchdog', ct.bus_watchdog_units(self.config.bus_watchdog_s))
@@ -244,15 +265,15 @@ class Protocol2Codec(Codec):
 
     def _state_layout(self) -> tuple[tuple[str, int], ...]:
         layout, offset = [], 0
-        for name in STATE_LAYOUT2:
+        for name in self.layout:
             layout.append((name, offset))
             offset += self.table[name].size
         return tuple(layout)
 
     def _measurement(self, values: dict[str, int], error: int) -> Measurement:
         return self._units(values['hardware_error_status'], values['torque_enable'] == 1,
-                           values, values['present_velocity'], values['present_load'],
-                           values['present_input_voltage'])
+                           values, values['present_velocity'],
+                           values[self.model.effort.register], values[self.voltage_register])
 
 
 class Protocol1Codec(Codec):
@@ -260,8 +281,10 @@ class Protocol1Codec(Codec):
 
     protocol = ct.PROTOCOL_1
     recovers_by_reboot = False
-    block_address = ct.PROTOCOL1_TABLE[STATE_REGISTERS1[0]].address
-    voltage_register = 'present_voltage'
+
+    def __init__(self, config: BankConfig) -> None:
+        self.block_address = config.model.table[STATE_REGISTERS1[0]].address
+        super().__init__(config)
 
     def refused(self, error: int) -> bool:  # noqa: D102 - see Codec
         return bool(error & ~ct.PROTOCOL1_HARDWARE_MASK & 0x7F)
@@ -278,12 +301,13 @@ class Protocol1Codec(Codec):
 
     def eeprom_settings(self, servo: ServoStatus) -> dict[str, int]:  # noqa: D102
         low, high = servo.require_transmission().tick_range()
-        return {**super().eeprom_settings(servo), 'cw_angle_limit': low,
-                'ccw_angle_limit': high, 'status_return_level': 2}
+        low_register, high_register = self.model.position_limits
+        return {**super().eeprom_settings(servo), low_register: low, high_register: high,
+                'status_return_level': 2}
 
     def setup_ram(self, bus: ServoBus, servo: ServoStatus, remap: bool) -> None:  # noqa: D102
         bus.write(servo, 'moving_speed',
-                  min(1023, ct.rad_s_to_velocity(self.config.profile_velocity, self.protocol)))
+                  min(1023, self.model.rad_s_to_velocity(self.config.profile_velocity)))
         self.restore_torque_limit(bus, servo)
 
     def shut_down(self, bus: ServoBus, servo: ServoStatus) -> bool:
@@ -316,6 +340,6 @@ class Protocol1Codec(Codec):
 
 
 def codec_for(config: BankConfig) -> Codec:
-    """Return the codec of the configured protocol."""
+    """Return the codec of the configured model's protocol."""
     codecs = {codec.protocol: codec for codec in (Protocol2Codec, Protocol1Codec)}
-    return codecs[config.protocol_version](config)
+    return codecs[config.model.protocol](config)

@@ -1,23 +1,26 @@
-"""MX-28 control tables, units and value decoding for both firmwares.
+"""What every Dynamixel control table is made of, the shared units, and value decoding.
 
-Two firmwares exist for the MX-28: the MX(2.0) firmware speaks Protocol 2.0 (model number 30,
-X-series style table) and the legacy firmware speaks Protocol 1.0 only (model number 29).
-This module describes both tables as data (:class:`Register`, :data:`PROTOCOL2_TABLE`,
-:data:`PROTOCOL1_TABLE`) and converts register values to SI units and back.
+A servo model is data (:class:`ServoModel`): its model number, protocol and control table
+(:class:`Register` by name), its units and what it has (an effort register of load or of
+current, a Bus Watchdog, operating modes, the registers that limit its position, its baud
+rates). The tables themselves are in :mod:`spot_gripper.dynamixel.models`, one module per
+model, keyed by model number as DynamixelSDK's ``control_table/*.model`` files are. The
+driver and the emulator ask the model, never the protocol number, what a servo has.
 
-Units (ROBOTIS e-Manual): position 0.088 deg/tick (4096 ticks per revolution); velocity
-0.229 rpm (2.0) or 0.114 rpm (1.0); load 0.1 % of the maximum; voltage 0.1 V; temperature
-1 degC. The SDK hands every value over unsigned: Protocol 2.0 values are two's complement
-(:func:`to_signed`), Protocol 1.0 speed and load carry the direction in bit 10
-(:func:`from_direction_bit`).
+What stays here belongs to a protocol or to every model: the two protocols (2.0 and 1.0),
+the status-packet error bytes, sign extension (Protocol 2.0 values are two's complement,
+:func:`to_signed`; Protocol 1.0 speed and load carry the direction in bit 10,
+:func:`from_direction_bit`), and the units the models here share (ROBOTIS e-Manual):
+position 0.088 deg/tick (4096 ticks per revolution), voltage 0.1 V, temperature 1 degC,
+Profile Acceleration 214.577 rev/min^2.
 """
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 import math
 
 PROTOCOL_2 = 2.0
 PROTOCOL_1 = 1.0
-MODEL_NUMBER = {PROTOCOL_2: 30, PROTOCOL_1: 29}
 BROADCAST_ID = 0xFE
 MAX_ID = 252
 
@@ -25,8 +28,6 @@ TICKS_PER_REV = 4096
 RAD_PER_TICK = 2.0 * math.pi / TICKS_PER_REV
 POSITION_MODE_TICKS = (0, 4095)
 EXTENDED_POSITION_TICKS = (-1_048_575, 1_048_575)
-RPM_PER_VELOCITY_UNIT = {PROTOCOL_2: 0.229, PROTOCOL_1: 0.114}
-LOAD_FRACTION_PER_UNIT = 0.001
 VOLT_PER_UNIT = 0.1
 ACCELERATION_RPM2_PER_UNIT = 214.577  # Protocol 2.0 Profile Acceleration, rev/min^2
 
@@ -43,8 +44,10 @@ def bus_watchdog_units(period_s: float) -> int:
         return 0
     return max(1, round(period_s / BUS_WATCHDOG_UNIT_S))
 
-# Operating Mode (Protocol 2.0, address 11)
-OPERATING_MODES = {'velocity': 1, 'position': 3, 'extended_position': 4, 'pwm': 16}
+
+# Operating Mode values (address 11 in the Protocol 2.0 tables; each model lists its own).
+OPERATING_MODE_VALUES = {'current': 0, 'velocity': 1, 'position': 3, 'extended_position': 4,
+                         'current_based_position': 5, 'pwm': 16}
 
 # Hardware Error Status (2.0, address 70) and Shutdown (63) bits.
 HARDWARE_ERROR_BITS = {
@@ -113,12 +116,14 @@ class Register:
     signed: bool = False
 
 
-def _table(entries: list[Register]) -> dict[str, Register]:
+def table(entries: list[Register]) -> dict[str, Register]:
+    """Return a control table, by register name, from its entries."""
     return {register.name: register for register in entries}
 
 
-def _r(name: str, address: int, size: int, writable: bool, eeprom: bool = False,
-       default: int | None = 0, signed: bool = False) -> Register:
+def reg(name: str, address: int, size: int, writable: bool, eeprom: bool = False,
+        default: int | None = 0, signed: bool = False) -> Register:
+    """Return one :class:`Register` (the short form the model tables are written in)."""
     return Register(name, address, size, writable, eeprom, default, signed)
 
 
@@ -126,101 +131,141 @@ INDIRECT_ADDRESS_START = 168
 INDIRECT_DATA_START = 224
 INDIRECT_COUNT = 28
 
-PROTOCOL2_TABLE: dict[str, Register] = _table([
-    _r('model_number', 0, 2, False, True, 30),
-    _r('model_information', 2, 4, False, True, 0),
-    _r('firmware_version', 6, 1, False, True, 41),
-    _r('id', 7, 1, True, True, 1),
-    _r('baud_rate', 8, 1, True, True, 1),
-    _r('return_delay_time', 9, 1, True, True, 250),
-    _r('drive_mode', 10, 1, True, True, 0),
-    _r('operating_mode', 11, 1, True, True, 3),
-    _r('secondary_id', 12, 1, True, True, 255),
-    _r('protocol_type', 13, 1, True, True, 2),
-    _r('homing_offset', 20, 4, True, True, 0, signed=True),
-    _r('moving_threshold', 24, 4, True, True, 10),
-    _r('temperature_limit', 31, 1, True, True, 80),
-    _r('max_voltage_limit', 32, 2, True, True, 160),
-    _r('min_voltage_limit', 34, 2, True, True, 95),
-    _r('pwm_limit', 36, 2, True, True, 885),
-    _r('velocity_limit', 44, 4, True, True, 230),
-    _r('max_position_limit', 48, 4, True, True, 4095),
-    _r('min_position_limit', 52, 4, True, True, 0),
-    _r('shutdown', 63, 1, True, True, 0x34),
-    _r('torque_enable', 64, 1, True, False, 0),
-    _r('led', 65, 1, True, False, 0),
-    _r('status_return_level', 68, 1, True, False, 2),
-    _r('registered_instruction', 69, 1, False, False, 0),
-    _r('hardware_error_status', 70, 1, False, False, 0),
-    _r('velocity_i_gain', 76, 2, True, False, 1920),
-    _r('velocity_p_gain', 78, 2, True, False, 100),
-    _r('position_d_gain', 80, 2, True, False, 0),
-    _r('position_i_gain', 82, 2, True, False, 0),
-    _r('position_p_gain', 84, 2, True, False, 850),
-    _r('feedforward_2nd_gain', 88, 2, True, False, 0),
-    _r('feedforward_1st_gain', 90, 2, True, False, 0),
-    _r('bus_watchdog', 98, 1, True, False, 0, signed=True),
-    _r('goal_pwm', 100, 2, True, False, 885, signed=True),
-    _r('goal_velocity', 104, 4, True, False, 0, signed=True),
-    _r('profile_acceleration', 108, 4, True, False, 0),
-    _r('profile_velocity', 112, 4, True, False, 0),
-    _r('goal_position', 116, 4, True, False, None, signed=True),
-    _r('realtime_tick', 120, 2, False, False, None),
-    _r('moving', 122, 1, False, False, None),
-    _r('moving_status', 123, 1, False, False, None),
-    _r('present_pwm', 124, 2, False, False, None, signed=True),
-    _r('present_load', 126, 2, False, False, None, signed=True),
-    _r('present_velocity', 128, 4, False, False, None, signed=True),
-    _r('present_position', 132, 4, False, False, None, signed=True),
-    _r('velocity_trajectory', 136, 4, False, False, None, signed=True),
-    _r('position_trajectory', 140, 4, False, False, None, signed=True),
-    _r('present_input_voltage', 144, 2, False, False, None),
-    _r('present_temperature', 146, 1, False, False, None),
-    *[_r(f'indirect_address_{i + 1}', INDIRECT_ADDRESS_START + 2 * i, 2, True, False,
-         INDIRECT_DATA_START + i) for i in range(INDIRECT_COUNT)],
-    *[_r(f'indirect_data_{i + 1}', INDIRECT_DATA_START + i, 1, True, False, 0)
-      for i in range(INDIRECT_COUNT)],
-])
 
-PROTOCOL1_TABLE: dict[str, Register] = _table([
-    _r('model_number', 0, 2, False, True, 29),
-    _r('firmware_version', 2, 1, False, True, 36),
-    _r('id', 3, 1, True, True, 1),
-    _r('baud_rate', 4, 1, True, True, 34),
-    _r('return_delay_time', 5, 1, True, True, 250),
-    _r('cw_angle_limit', 6, 2, True, True, 0),
-    _r('ccw_angle_limit', 8, 2, True, True, 4095),
-    _r('temperature_limit', 11, 1, True, True, 80),
-    _r('min_voltage_limit', 12, 1, True, True, 60),
-    _r('max_voltage_limit', 13, 1, True, True, 160),
-    _r('max_torque', 14, 2, True, True, 1023),
-    _r('status_return_level', 16, 1, True, True, 2),
-    _r('alarm_led', 17, 1, True, True, 0x24),
-    _r('shutdown', 18, 1, True, True, 0x24),
-    _r('multi_turn_offset', 20, 2, True, True, 0),
-    _r('resolution_divider', 22, 1, True, True, 1),
-    _r('torque_enable', 24, 1, True, False, 0),
-    _r('led', 25, 1, True, False, 0),
-    _r('d_gain', 26, 1, True, False, 0),
-    _r('i_gain', 27, 1, True, False, 0),
-    _r('p_gain', 28, 1, True, False, 32),
-    _r('goal_position', 30, 2, True, False, None),
-    _r('moving_speed', 32, 2, True, False, 0),
-    _r('torque_limit', 34, 2, True, False, 1023),
-    _r('present_position', 36, 2, False, False, None),
-    _r('present_speed', 38, 2, False, False, None),
-    _r('present_load', 40, 2, False, False, None),
-    _r('present_voltage', 42, 1, False, False, None),
-    _r('present_temperature', 43, 1, False, False, None),
-    _r('registered', 44, 1, False, False, 0),
-    _r('moving', 46, 1, False, False, None),
-    _r('lock', 47, 1, True, False, 0),
-    _r('punch', 48, 2, True, False, 0),
-    _r('goal_acceleration', 73, 1, True, False, 0),
-])
+def indirect_registers() -> list[Register]:
+    """Return Indirect Address 1..28 (168..222) and Indirect Data 1..28 (224..251).
 
-TABLES = {PROTOCOL_2: PROTOCOL2_TABLE, PROTOCOL_1: PROTOCOL1_TABLE}
-TABLE_SIZE = {PROTOCOL_2: 256, PROTOCOL_1: 74}
+    The same in both Protocol 2.0 tables here (the e-Manual's X-series layout; the XM430's
+    second bank, 29..56 at 578 and 634, is not described).
+    """
+    return [*[reg(f'indirect_address_{i + 1}', INDIRECT_ADDRESS_START + 2 * i, 2, True, False,
+                  INDIRECT_DATA_START + i) for i in range(INDIRECT_COUNT)],
+            *[reg(f'indirect_data_{i + 1}', INDIRECT_DATA_START + i, 1, True, False, 0)
+              for i in range(INDIRECT_COUNT)]]
+
+
+@dataclass(frozen=True)
+class Effort:
+    """What a model measures of its motor's effort, and in which unit.
+
+    Attributes
+    ----------
+    register
+        ``present_load`` (0.1 % of the maximum) or ``present_current``.
+    quantity
+        ``load`` or ``current``.
+    unit
+        One register unit: 0.001 of the maximum load, or amperes (2.69 mA on the XM430).
+    full_scale
+        Register units at the full effort the bank reports as 1.0: 1000 for a load, the
+        Current Limit's factory value for a current.
+
+    """
+
+    register: str
+    quantity: str
+    unit: float
+    full_scale: int
+
+    def fraction(self, raw: int) -> float:
+        """Return a signed register value as a fraction of the full effort."""
+        return raw / self.full_scale
+
+    def units(self, fraction: float) -> int:
+        """Return a fraction of the full effort in register units (rounded)."""
+        return int(round(fraction * self.full_scale))
+
+
+@dataclass(frozen=True)
+class ServoModel:
+    """One servo model as its control table describes it.
+
+    Attributes
+    ----------
+    name
+        The product name (``MX-28``, ``XM430-W350``); one name may have a model per protocol.
+    model_number
+        What a ping answers (29 MX-28 legacy, 30 MX-28(2.0), 1020 XM430-W350).
+    protocol
+        The protocol its firmware speaks.
+    table, table_size
+        The control table by name, and the bytes of memory it spans.
+    velocity_rpm_per_unit
+        One velocity unit (Present Velocity, Profile Velocity, Moving Speed), rpm.
+    effort
+        The effort register and its unit (:class:`Effort`).
+    operating_modes
+        ``{name: Operating Mode value}``; empty for a table without that register (the legacy
+        MX-28 chooses its mode by its angle limits).
+    position_limits
+        The (low, high) position limit registers, ticks.
+    voltage_register
+        The present input voltage register (0.1 V units).
+    baud_rates
+        ``{Baud Rate register value: bps}``, nominal rates as the e-Manual lists them.
+    source
+        What the table was written from, for the docs.
+
+    """
+
+    name: str
+    model_number: int
+    protocol: float
+    table: Mapping[str, Register] = field(repr=False)
+    table_size: int
+    velocity_rpm_per_unit: float
+    effort: Effort
+    operating_modes: Mapping[str, int]
+    position_limits: tuple[str, str]
+    voltage_register: str
+    baud_rates: Mapping[int, int]
+    source: str = ''
+
+    @property
+    def label(self) -> str:
+        """The model in words: ``XM430-W350 (model 1020, Protocol 2.0)``."""
+        return f'{self.name} (model {self.model_number}, Protocol {self.protocol})'
+
+    @property
+    def has_bus_watchdog(self) -> bool:
+        """Whether the model has a Bus Watchdog register."""
+        return 'bus_watchdog' in self.table
+
+    @property
+    def has_indirect(self) -> bool:
+        """Whether the model has indirect addresses (its state block in one read)."""
+        return 'indirect_address_1' in self.table
+
+    @property
+    def has_profile_acceleration(self) -> bool:
+        """Whether the model limits its acceleration (Profile Acceleration)."""
+        return 'profile_acceleration' in self.table
+
+    def default(self, name: str) -> int:
+        """Return a register's factory value; ValueError if the table gives none."""
+        value = self.table[name].default
+        if value is None:
+            raise ValueError(f'the {self.label} control table gives no factory value of '
+                             f'{name}')
+        return value
+
+    def velocity_to_rad_s(self, raw: int) -> float:
+        """Return servo rad/s for a signed velocity value."""
+        return velocity_to_rad_s(raw, self.velocity_rpm_per_unit)
+
+    def rad_s_to_velocity(self, speed_rad_s: float) -> int:
+        """Return the (rounded) velocity value for servo rad/s."""
+        return rad_s_to_velocity(speed_rad_s, self.velocity_rpm_per_unit)
+
+    def velocity_limit_rad_s(self) -> float:
+        """Return the factory Velocity Limit, servo rad/s (inf: the model has no such limit)."""
+        if 'velocity_limit' not in self.table:
+            return math.inf
+        return self.velocity_to_rad_s(self.default('velocity_limit'))
+
+    def baud_register(self, bps: int) -> int | None:
+        """Return the Baud Rate register value of ``bps`` (None: the model has no such rate)."""
+        return next((value for value, rate in self.baud_rates.items() if rate == bps), None)
 
 
 def check_protocol(version: float) -> float:
@@ -258,25 +303,20 @@ def to_direction_bit(value: int) -> int:
     return magnitude | (0x400 if value < 0 else 0)
 
 
-def velocity_to_rad_s(raw: int, protocol: float) -> float:
-    """Return servo rad/s for a signed velocity value of ``protocol``'s unit."""
-    return raw * RPM_PER_VELOCITY_UNIT[protocol] * 2.0 * math.pi / 60.0
+def velocity_to_rad_s(raw: int, rpm_per_unit: float) -> float:
+    """Return servo rad/s for a signed velocity value in units of ``rpm_per_unit``."""
+    return raw * rpm_per_unit * 2.0 * math.pi / 60.0
 
 
-def rad_s_to_velocity(speed_rad_s: float, protocol: float) -> int:
-    """Return the (rounded) velocity value of ``protocol``'s unit for servo rad/s."""
-    return int(round(speed_rad_s * 60.0 / (2.0 * math.pi) / RPM_PER_VELOCITY_UNIT[protocol]))
+def rad_s_to_velocity(speed_rad_s: float, rpm_per_unit: float) -> int:
+    """Return the (rounded) velocity value in units of ``rpm_per_unit`` for servo rad/s."""
+    return int(round(speed_rad_s * 60.0 / (2.0 * math.pi) / rpm_per_unit))
 
 
 def rad_s2_to_acceleration(accel_rad_s2: float) -> int:
     """Return the Protocol 2.0 Profile Acceleration value for servo rad/s^2."""
     rev_per_min2 = accel_rad_s2 / (2.0 * math.pi) * 3600.0
     return int(round(rev_per_min2 / ACCELERATION_RPM2_PER_UNIT))
-
-
-def load_to_fraction(raw: int) -> float:
-    """Return a signed load value (0.1 % units) as a fraction of the maximum."""
-    return raw * LOAD_FRACTION_PER_UNIT
 
 
 def error_names(bits: int, protocol: float = PROTOCOL_2) -> list[str]:

@@ -1,43 +1,61 @@
-"""What differs between the two emulated MX-28 firmwares: one object per servo and protocol.
+"""What differs between the emulated firmwares: one object per servo, chosen by its protocol.
 
 :class:`~spot_gripper.dynamixel.emulated_servo.EmulatedServo` models the motor, the heat,
 the supply, the faults and the Bus Watchdog once; it asks its firmware (:func:`firmware_for`)
-what only the control table of one firmware says:
+what only the control table of one firmware says, and the firmware reads what the servo's
+model has (its operating modes, its effort register - Present Load or Present Current - and
+their units) from the model (:class:`~spot_gripper.dynamixel.control_table.ServoModel`):
 
-- :class:`Firmware2` (MX(2.0), Protocol 2.0): Operating Mode, Profile Velocity, signed
-  values, Hardware Error Status (70), a status error number plus the alert bit, EEPROM
-  writable with torque off only, goal limits from the position limits;
+- :class:`Firmware2` (MX(2.0) and XM430, Protocol 2.0): Operating Mode, Profile Velocity,
+  signed values, Hardware Error Status (70), a status error number plus the alert bit,
+  EEPROM writable with torque off only, goal limits from the position limits;
 - :class:`Firmware1` (legacy, Protocol 1.0): the mode follows the angle limits, Moving
   Speed, direction bits, an alarm shuts down by setting Torque Limit to 0 and restoring it
   clears the alarm, error bits in the status packet, EEPROM guarded by Lock.
 
+The firmware sees its servo through :class:`ServoMemory` (the registers and the few model
+states the rules need), so this module does not import the servo's.
+
 Every method is called with the bus lock held.
 """
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from spot_gripper.dynamixel.control_table import (
     BUS_WATCHDOG_MAX_UNITS,
     EXTENDED_POSITION_TICKS,
     INPUT_VOLTAGE_BIT,
-    OPERATING_MODES,
+    OPERATING_MODE_VALUES,
     OVERHEATING_BIT,
     PROTOCOL_1,
     PROTOCOL_2,
     Register,
+    ServoModel,
     from_direction_bit,
     to_direction_bit,
 )
 
-if TYPE_CHECKING:
-    from spot_gripper.dynamixel.emulated_servo import EmulatedServo
-
 _LEGACY_MAX_SPEED_UNITS = 481  # Moving Speed 0 means "as fast as it goes": about 55 rpm
 
 
-def load_units(load: float) -> int:
-    """Return a load fraction in the Present Load unit (0.1 %)."""
-    return int(round(load * 1000.0))
+class ServoMemory(Protocol):
+    """What a firmware reads and changes of its servo (an :class:`EmulatedServo`)."""
+
+    model: ServoModel
+    memory: bytearray
+    latched: int  # latched (shutdown) hardware-error bits
+    temperature_c: float
+    overload_for: float
+    watchdog_tripped: bool
+
+    def get(self, name: str) -> int:
+        """Return a register's stored value."""
+
+    def put(self, name: str, value: int) -> None:
+        """Store a register's value, no rules applied."""
+
+    def voltage_ok(self) -> bool:
+        """Return whether the input voltage is within the voltage limits."""
 
 
 class Reject(Exception):  # noqa: N818 - a refused instruction, answered in the status packet
@@ -55,7 +73,7 @@ class Firmware:
     # error kinds -> status error byte
     errors: dict[str, int]
 
-    def __init__(self, servo: 'EmulatedServo') -> None:
+    def __init__(self, servo: ServoMemory) -> None:
         self.servo = servo
 
     def torque_on(self) -> bool:
@@ -67,7 +85,7 @@ class Firmware:
         raise NotImplementedError
 
     def mode(self) -> int:
-        """Return the operating mode (:data:`OPERATING_MODES` values)."""
+        """Return the operating mode (:data:`OPERATING_MODE_VALUES` values)."""
         raise NotImplementedError
 
     def goal_velocity_units(self) -> int:
@@ -128,7 +146,8 @@ class Firmware2(Firmware):
         servo = self.servo
         servo.put('present_position', position)
         servo.put('present_velocity', velocity_units)
-        servo.put('present_load', load_units(load))
+        effort = servo.model.effort
+        servo.put(effort.register, effort.units(load))
         servo.put('present_pwm', int(round(load * 885)))
         servo.put('present_input_voltage', voltage_units)
         servo.put('present_temperature', temperature_c)
@@ -154,10 +173,11 @@ class Firmware2(Firmware):
     def check_value(self, register: Register, value: int) -> None:  # noqa: D102
         super().check_value(register, value)
         servo, name = self.servo, register.name
-        if name == 'operating_mode' and value not in OPERATING_MODES.values():
+        if name == 'operating_mode' and value not in servo.model.operating_modes.values():
             raise Reject('range')
         if name == 'goal_position':
-            if self.mode() == OPERATING_MODES['position']:
+            if self.mode() in (OPERATING_MODE_VALUES['position'],
+                               OPERATING_MODE_VALUES['current_based_position']):
                 low, high = servo.get('min_position_limit'), servo.get('max_position_limit')
             else:
                 low, high = EXTENDED_POSITION_TICKS
@@ -195,10 +215,10 @@ class Firmware1(Firmware):
         """Return the mode the angle limits select (both 0: wheel; both 4095: multi-turn)."""
         cw, ccw = self.servo.get('cw_angle_limit'), self.servo.get('ccw_angle_limit')
         if cw == 0 and ccw == 0:
-            return OPERATING_MODES['velocity']
+            return OPERATING_MODE_VALUES['velocity']
         if cw == 4095 and ccw == 4095:
-            return OPERATING_MODES['extended_position']
-        return OPERATING_MODES['position']
+            return OPERATING_MODE_VALUES['extended_position']
+        return OPERATING_MODE_VALUES['position']
 
     def goal_velocity_units(self) -> int:  # noqa: D102 - see Firmware
         return from_direction_bit(self.servo.get('moving_speed'))
@@ -212,7 +232,8 @@ class Firmware1(Firmware):
         servo = self.servo
         servo.put('present_position', max(0, min(4095, position)))
         servo.put('present_speed', to_direction_bit(velocity_units))
-        servo.put('present_load', to_direction_bit(max(-1023, min(1023, load_units(load)))))
+        load_units = servo.model.effort.units(load)
+        servo.put('present_load', to_direction_bit(max(-1023, min(1023, load_units))))
         servo.put('present_voltage', voltage_units)
         servo.put('present_temperature', temperature_c)
         servo.put('moving', int(moving))
@@ -233,7 +254,7 @@ class Firmware1(Firmware):
         name = register.name
         if name in ('goal_position', 'cw_angle_limit', 'ccw_angle_limit') and value > 4095:
             raise Reject('range')
-        if name == 'goal_position' and self.mode() == OPERATING_MODES['position']:
+        if name == 'goal_position' and self.mode() == OPERATING_MODE_VALUES['position']:
             if not self.servo.get('cw_angle_limit') <= value <= self.servo.get('ccw_angle_limit'):
                 raise Reject('limit')
         if name in ('torque_limit', 'max_torque') and value > 1023:
@@ -254,6 +275,6 @@ class Firmware1(Firmware):
             servo.put('torque_limit', 0)
 
 
-def firmware_for(servo: 'EmulatedServo') -> Firmware:
-    """Return the firmware rules of ``servo``'s protocol."""
-    return {PROTOCOL_2: Firmware2, PROTOCOL_1: Firmware1}[servo.protocol](servo)
+def firmware_for(servo: ServoMemory) -> Firmware:
+    """Return the firmware rules of ``servo``'s model's protocol."""
+    return {PROTOCOL_2: Firmware2, PROTOCOL_1: Firmware1}[servo.model.protocol](servo)

@@ -1,13 +1,16 @@
-"""One emulated MX-28: control-table state, the motor, heat and supply, faults, Bus Watchdog.
+"""One emulated servo: control-table state, the motor, heat and supply, faults, Bus Watchdog.
 
-:class:`EmulatedServo` holds the servo's control table (bytes, with the access and value rules
-of its firmware, :mod:`.emulated_firmware`) and a believable (not identified) model:
+:class:`EmulatedServo` holds the control table of its model (an MX-28 of either firmware, an
+XM430-W350: :mod:`spot_gripper.dynamixel.models`; bytes, with the access and value rules of
+its firmware, :mod:`.emulated_firmware`) and a believable (not identified) model:
 
 - position modes: the shaft approaches the goal as a first-order lag (time constant
   :attr:`EmulatedServo.time_constant_s`) limited to the profile velocity, or to the velocity
   limit when no profile is set; velocity mode runs at the goal velocity;
-- load is the external load set by a simulated plant plus a small speed-dependent term;
-  temperature rises with the square of the load; the input voltage sags with load;
+- load is the external load set by a simulated plant plus a small speed-dependent term,
+  published in the model's effort register (Present Load, or Present Current at the same
+  fraction of the Current Limit); temperature rises with the square of the load; the input
+  voltage sags with load;
 - sustained load above 95 % for :attr:`EmulatedServo.overload_time_s` raises the overload
   error. Only errors enabled in the Shutdown register are latched (and cut torque);
 - Bus Watchdog (2.0, address 98), as the ROBOTIS e-Manual describes it: 1..127 arms it (units
@@ -16,7 +19,10 @@ of its firmware, :mod:`.emulated_firmware`) and a believable (not identified) mo
   setting, the motor stops where it is (torque stays on, velocity 0), the register reads -1
   (0xFF), and every goal register (Goal PWM, Velocity, Position) refuses writes with a data
   range error until 0 is written to the Bus Watchdog (a non-zero write leaves it tripped);
-- REBOOT resets the RAM area; FACTORY_RESET every register.
+- REBOOT resets the RAM area; FACTORY_RESET every register;
+- the Baud Rate register is the rate the servo listens at (:meth:`EmulatedServo.hears`):
+  a bus emulator that checks the line's rate answers only from the servos at that rate, and
+  a new Baud Rate takes effect after the status packet that confirms it, as on the servo.
 
 Injectable faults (:meth:`EmulatedServo.inject`): ``overload``, ``overheating`` (10 degC over
 the limit, cooling with a 60 s time constant: the error returns after every reboot for about
@@ -33,25 +39,20 @@ from collections.abc import Callable
 import math
 import threading
 
+from spot_gripper.dynamixel import models
 from spot_gripper.dynamixel.control_table import (
     BUS_WATCHDOG_TRIPPED,
     BUS_WATCHDOG_UNIT_S,
-    INDIRECT_COUNT,
-    INDIRECT_DATA_START,
     INPUT_VOLTAGE_BIT,
-    OPERATING_MODES,
+    OPERATING_MODE_VALUES,
     OVERHEATING_BIT,
     OVERLOAD_BIT,
-    RPM_PER_VELOCITY_UNIT,
-    TABLE_SIZE,
-    TABLES,
     TICKS_PER_REV,
     Register,
     check_protocol,
-    to_signed,
-    to_unsigned,
 )
 from spot_gripper.dynamixel.emulated_firmware import Reject, firmware_for
+from spot_gripper.dynamixel.emulated_memory import ControlTableMemory
 
 
 class EmulatorError(RuntimeError):
@@ -63,14 +64,18 @@ FAULT_KINDS = ('overload', 'overheating', 'motor_encoder', 'electrical_shock',
 _FAULT_BITS = {'overload': OVERLOAD_BIT, 'overheating': OVERHEATING_BIT, 'motor_encoder': 3,
                'electrical_shock': 4}
 _TICKS_PER_S_PER_RPM = TICKS_PER_REV / 60.0
+# The operating modes the motor model moves in: following the goal position, or the velocity.
+_POSITION_MODES = (OPERATING_MODE_VALUES['position'], OPERATING_MODE_VALUES['extended_position'],
+                   OPERATING_MODE_VALUES['current_based_position'])
 
 
-
-class EmulatedServo:
-    """One emulated MX-28: its control table and a simple motor, thermal and supply model.
+class EmulatedServo(ControlTableMemory):
+    """One emulated servo: its control table and a simple motor, thermal and supply model.
 
     Access from another thread (a simulated plant) is safe: every public method takes the
     bus lock. Positions are in ticks, loads are fractions of the maximum (-1 ... 1).
+    ``model`` is the servo's model number (default: the MX-28 of ``protocol``); ``baud_rate``
+    (bps) sets the Baud Rate register (default: the factory value).
     """
 
     time_constant_s = 0.03
@@ -80,21 +85,17 @@ class EmulatedServo:
     def __init__(self, servo_id: int, protocol: float, lock: threading.RLock,
                  clock: Callable[[], float], initial_position: float = 2048.0,
                  supply_voltage: float = 12.0, ambient_c: float = 30.0,
-                 boot_time_s: float = 0.0) -> None:
-        self.protocol = check_protocol(protocol)
-        self.table = TABLES[self.protocol]
-        self.firmware = firmware_for(self)
-        self._indirect = 'indirect_address_1' in self.table
+                 boot_time_s: float = 0.0, model: int | None = None,
+                 baud_rate: int | None = None) -> None:
+        try:
+            super().__init__(models.resolve(check_protocol(protocol), model), servo_id,
+                             baud_rate)
+        except ValueError as error:
+            raise EmulatorError(str(error)) from None
+        self.protocol = self.model.protocol
         self._lock = lock
         self._clock = clock
-        self._by_address = {}
-        for register in self.table.values():
-            for offset in range(register.size):
-                self._by_address[register.address + offset] = register
-        self.memory = bytearray(TABLE_SIZE[self.protocol])
-        for register in self.table.values():
-            self._store(register, register.default or 0)
-        self._store(self.table['id'], servo_id)
+        self.firmware = firmware_for(self)
         self.position = float(initial_position)
         self.velocity = 0.0  # ticks/s
         self.load = 0.0
@@ -120,27 +121,6 @@ class EmulatedServo:
         self._last_instruction = now
         self._store(self.table['goal_position'], int(round(self.position)))
         self._refresh_measurements(now)
-
-    # --- register storage --------------------------------------------------------------
-
-    def _store(self, register: Register, value: int) -> None:
-        raw = to_unsigned(int(value), register.size) if register.signed else int(value)
-        raw &= (1 << (8 * register.size)) - 1
-        self.memory[register.address:register.address + register.size] = \
-            raw.to_bytes(register.size, 'little')
-
-    def _load(self, register: Register) -> int:
-        raw = int.from_bytes(self.memory[register.address:register.address + register.size],
-                             'little')
-        return to_signed(raw, register.size) if register.signed else raw
-
-    def get(self, name: str) -> int:
-        """Return a register's stored value (lock held by the caller)."""
-        return self._load(self.table[name])
-
-    def put(self, name: str, value: int) -> None:
-        """Store a register's value, no rules applied (lock held by the caller)."""
-        self._store(self.table[name], value)
 
     # --- the public, thread-safe surface for plants and tests ---------------------------
 
@@ -214,7 +194,7 @@ class EmulatedServo:
 
     def _velocity_unit(self) -> float:
         """Return one velocity unit in ticks/s."""
-        return RPM_PER_VELOCITY_UNIT[self.protocol] * _TICKS_PER_S_PER_RPM
+        return self.model.velocity_rpm_per_unit * _TICKS_PER_S_PER_RPM
 
     def _max_speed(self) -> float:
         """Return the speed limit in ticks/s."""
@@ -256,11 +236,11 @@ class EmulatedServo:
         if not torque or self.watchdog_tripped:
             self.velocity = 0.0
             return
-        if mode == OPERATING_MODES['velocity']:
+        if mode == OPERATING_MODE_VALUES['velocity']:
             self.velocity = self.firmware.goal_velocity_units() * self._velocity_unit()
             self.position += self.velocity * dt
             return
-        if mode not in (OPERATING_MODES['position'], OPERATING_MODES['extended_position']):
+        if mode not in _POSITION_MODES:
             self.velocity = 0.0
             return
         goal = float(self.get('goal_position'))
@@ -356,20 +336,10 @@ class EmulatedServo:
         return self.firmware.error_byte(kind)
 
     def _expand(self, address: int, count: int) -> list[int]:
-        """Map a byte range through the indirect data area (2.0) to real addresses."""
-        if address < 0 or count < 0 or address + count > len(self.memory):
+        """Map a byte range through the indirect data area (2.0); Reject beyond the table."""
+        addresses = self.addresses(address, count)
+        if addresses is None:
             raise Reject('range')
-        addresses = []
-        for a in range(address, address + count):
-            if self._indirect and \
-                    INDIRECT_DATA_START <= a < INDIRECT_DATA_START + INDIRECT_COUNT:
-                slot = a - INDIRECT_DATA_START
-                pointer = self.get(f'indirect_address_{slot + 1}')
-                if pointer < len(self.memory) and not (
-                        INDIRECT_DATA_START <= pointer < INDIRECT_DATA_START + INDIRECT_COUNT):
-                    addresses.append(pointer)
-                    continue
-            addresses.append(a)
         return addresses
 
     def read(self, address: int, count: int) -> bytes:
@@ -380,22 +350,10 @@ class EmulatedServo:
     def write(self, address: int, data: bytes) -> None:
         """Apply a WRITE with the control table's rules; raise Reject naming the error."""
         self.advance()
-        targets = self._expand(address, len(data))
-        touched: dict[str, tuple[Register, bytearray]] = {}
-        for target, byte in zip(targets, data, strict=True):
-            register = self._by_address.get(target)
-            if register is None:
-                continue  # reserved bytes: ignored
-            if register.name not in touched:
-                current = self.memory[register.address:register.address + register.size]
-                touched[register.name] = (register, bytearray(current))
-            touched[register.name][1][target - register.address] = byte
         new_values = {}
-        for name, (register, raw) in touched.items():
+        for name, (register, value) in self.touched(self._expand(address, len(data)),
+                                                    data).items():
             self._check_access(register)
-            value = int.from_bytes(raw, 'little')
-            if register.signed:
-                value = to_signed(value, register.size)
             self.firmware.check_value(register, value)
             new_values[name] = value
         for name, value in new_values.items():
@@ -413,8 +371,10 @@ class EmulatedServo:
         if name == 'operating_mode' and value != self.get('operating_mode'):
             for reset in ('profile_velocity', 'profile_acceleration', 'position_p_gain',
                           'position_i_gain', 'position_d_gain', 'velocity_p_gain',
-                          'velocity_i_gain', 'goal_pwm', 'goal_velocity'):
-                register = self.table[reset]
+                          'velocity_i_gain', 'goal_pwm', 'goal_current', 'goal_velocity'):
+                register = self.table.get(reset)
+                if register is None:
+                    continue
                 self._store(register, register.default or 0)
         if name == 'bus_watchdog':
             if value == 0:

@@ -1,11 +1,15 @@
-"""An MX-28 bus emulator on a pseudo-terminal, for tests, demos and the mock hardware.
+"""A servo bus emulator on a pseudo-terminal, for tests, demos and the mock hardware.
 
 :class:`Mx28BusEmulator` opens a pseudo-terminal (``os.openpty``, raw mode) and answers on the
-master side, from a background thread, as a chain of MX-28 servos would: Protocol 2.0 (MX(2.0)
-firmware) or Protocol 1.0 (legacy firmware), with real framing, CRC/checksum, byte stuffing
-and status packets. The slave path (``start()`` returns it) is opened by dynamixel-sdk like a
-serial port, so the driver's real code path runs. The pseudo-terminal has no baud-rate
-timing.
+master side, from a background thread, as a chain of servos would: MX-28s on Protocol 2.0
+(MX(2.0) firmware) or Protocol 1.0 (legacy firmware), or any other model of
+:mod:`spot_gripper.dynamixel.models` (``model``, ``models``: an XM430-W350 bus), with real
+framing, CRC/checksum, byte stuffing and status packets. The slave path (``start()`` returns
+it) is opened by dynamixel-sdk like a serial port, so the driver's real code path runs. The
+pseudo-terminal has no baud-rate timing. By default every servo hears every packet, whatever
+rate the port was opened at; given ``baud_rate`` the emulator reads the rate the driver set
+on the terminal and a servo answers only at the rate of its Baud Rate register (a bus at the
+factory 57 600 bps, as a scan must find it).
 
 This module is the transport (the terminal, the link, the bus thread); the servos are
 :mod:`.emulated_servo` (control table, motion, faults, Bus Watchdog) with the rules of their
@@ -29,6 +33,7 @@ import math
 import os
 from pathlib import Path
 import select
+import termios
 import threading
 import time
 import tty
@@ -40,6 +45,11 @@ from spot_gripper.dynamixel.emulator_dispatch import BusDispatch
 
 __all__ = ['FAULT_KINDS', 'EmulatedServo', 'EmulatorError', 'LinkRefused', 'Mx28BusEmulator',
            'peak_speed']
+
+# termios speed constant -> bps, for the rates a servo bus uses
+_TERMIOS_BAUD = {getattr(termios, f'B{rate}'): rate for rate in (
+    9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000,
+    1152000, 2000000, 2500000, 3000000, 3500000, 4000000) if hasattr(termios, f'B{rate}')}
 
 
 class LinkRefused(EmulatorError, ValueError):  # noqa: N818 - names the refusal, like the OS
@@ -59,6 +69,13 @@ class Mx28BusEmulator:
         Servo ids on the bus.
     protocol
         2.0 (MX(2.0) firmware, model 30) or 1.0 (legacy firmware, model 29).
+    model, models
+        The servos' model number (default: the MX-28 of ``protocol``; 1020 XM430-W350), and
+        ``{id: model number}`` for servos that differ (all of ``protocol``).
+    baud_rate
+        bps: every servo's Baud Rate register is set to it and the line's rate is checked (a
+        servo answers only at its own rate). Default None: the factory register value, and
+        every servo hears every packet at whatever rate.
     link
         Optional path of a symlink to the pseudo-terminal (a stable name, as udev gives
         ``/dev/ttyUSB0``); the same path is made again at :meth:`reconnect`. Nothing may
@@ -85,7 +102,9 @@ class Mx28BusEmulator:
                  link: str | os.PathLike | None = None,
                  clock: Callable[[], float] = time.monotonic,
                  initial_positions: Mapping[int, float] | None = None,
-                 supply_voltage: float = 12.0, boot_time_s: float = 0.02) -> None:
+                 supply_voltage: float = 12.0, boot_time_s: float = 0.02,
+                 model: int | None = None, models: Mapping[int, int] | None = None,
+                 baud_rate: int | None = None) -> None:
         self.protocol = check_protocol(protocol)
         ids = list(ids)
         if not ids or len(set(ids)) != len(ids) or not all(0 <= i <= 252 for i in ids):
@@ -93,10 +112,16 @@ class Mx28BusEmulator:
         self._lock = threading.RLock()
         self._clock = clock
         positions = dict(initial_positions or {})
+        own_models = dict(models or {})
+        unknown = sorted(set(own_models) - set(ids))
+        if unknown:
+            raise EmulatorError(f'models name id {unknown[0]}, which is not on the bus {ids}')
+        self.checks_baud = baud_rate is not None
         self._servos = {
             servo_id: EmulatedServo(servo_id, self.protocol, self._lock, clock,
                                     positions.get(servo_id, 2048.0), supply_voltage,
-                                    boot_time_s=boot_time_s)
+                                    boot_time_s=boot_time_s,
+                                    model=own_models.get(servo_id, model), baud_rate=baud_rate)
             for servo_id in sorted(ids)}
         self.link = Path(link) if link is not None else None
         self._link_target: str | None = None  # the pty this emulator's link points to
@@ -274,14 +299,25 @@ class Mx28BusEmulator:
                         continue
                     self._reader.feed(data)
                     replies = bytearray()
+                    line_baud = self.line_baud() if self.checks_baud else None
                     for packet in self._reader.packets():
                         self.received_packets += 1
-                        replies += self._dispatch.handle(packet, now)
+                        replies += self._dispatch.handle(packet, now, line_baud)
                 if replies:
                     self._send(master, bytes(replies))
         except Exception as error:  # noqa: BLE001 - kept for the tests to report
             self.thread_error = error
             raise
+
+    def line_baud(self) -> int | None:
+        """Return the rate (bps) the driver set on the terminal (None: closed or unknown)."""
+        if self._slave is None:
+            return None
+        try:
+            speed = termios.tcgetattr(self._slave)[4]
+        except termios.error:
+            return None
+        return _TERMIOS_BAUD.get(speed)
 
     def _send(self, master: int, data: bytes) -> None:
         view = memoryview(data)

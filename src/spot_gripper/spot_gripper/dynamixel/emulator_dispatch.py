@@ -5,6 +5,10 @@ addressed servos send back. The two protocols differ only in what :class:`Wire` 
 (address and length widths, which group instructions exist, how a ping, an ACTION and a
 bulk read look); everything else, including the reply rules (booting servos are silent,
 Status Return Level, injected ``no_reply`` / ``corrupt_reply``), is written once.
+
+Where the emulator checks the line's baud rate, a packet reaches only the servos listening
+at that rate (:meth:`~.emulated_memory.ControlTableMemory.hears`); a servo whose Baud Rate
+was just written moves to the new rate after its reply.
 """
 
 from collections.abc import Callable, Iterator, Mapping
@@ -94,19 +98,31 @@ class BusDispatch:
         self.bad_packets = 0
         self._registered: dict[int, tuple[int, bytes]] = {}
 
-    def handle(self, packet: pk.Packet, now: float) -> bytes:
-        """Return the status packets that answer ``packet`` (maybe none)."""
+    def handle(self, packet: pk.Packet, now: float, line_baud: int | None = None) -> bytes:
+        """Return the status packets that answer ``packet`` (maybe none).
+
+        ``line_baud``: the rate the line runs at (None: every servo hears every packet).
+        """
+        hearing = {i: s for i, s in self.servos.items() if s.hears(line_baud)}
+        try:
+            return self._handle(packet, now, hearing)
+        finally:
+            for servo in hearing.values():
+                servo.apply_baud_rate()
+
+    def _handle(self, packet: pk.Packet, now: float,
+                servos: Mapping[int, EmulatedServo]) -> bytes:
         unicast = packet.servo_id != BROADCAST_ID
-        targets = [self.servos[packet.servo_id]] if packet.servo_id in self.servos else []
+        targets = [servos[packet.servo_id]] if packet.servo_id in servos else []
         if not unicast:
-            targets = list(self.servos.values())
+            targets = list(servos.values())
         if not packet.valid:
             self.bad_packets += 1
             if unicast and targets:
                 return self._reply(targets[0], now, kind='crc')
             return b''
         if packet.instruction in self.wire.groups:
-            return self._group(packet.instruction, packet.params, now)
+            return self._group(packet.instruction, packet.params, now, servos)
         out = bytearray()
         for servo in targets:
             if not servo.booting(now):
@@ -156,7 +172,8 @@ class BusDispatch:
             kind = 'instruction'
         return self._reply(servo, now, kind=kind) if unicast else b''
 
-    def _group(self, inst: int, params: bytes, now: float) -> bytes:
+    def _group(self, inst: int, params: bytes, now: float,
+               servos: Mapping[int, EmulatedServo]) -> bytes:
         """SYNC_READ / SYNC_WRITE (one address for all), BULK_READ / BULK_WRITE (each its own)."""
         width = self.wire.width
         out = bytearray()
@@ -166,16 +183,16 @@ class BusDispatch:
             address, count = _word(params, 0, width), _word(params, width, width)
             body = params[2 * width:]
             if inst == pk.SYNC_READ:
-                for servo in self._listening(body, now):
+                for servo in self._listening(servos, body, now):
                     out += self._read(servo, address, count, now)
                 return bytes(out)
             step = 1 + count
             for offset in range(0, len(body) - step + 1, step):
-                for servo in self._listening(body[offset:offset + 1], now):
+                for servo in self._listening(servos, body[offset:offset + 1], now):
                     self._write(servo, address, body[offset + 1:offset + step])
         elif inst == pk.BULK_READ:
             for servo_id, address, count in self.wire.bulk_reads(params):
-                for servo in self._listening((servo_id,), now):
+                for servo in self._listening(servos, (servo_id,), now):
                     out += self._read(servo, address, count, now)
         elif inst == pk.BULK_WRITE:
             offset = 0
@@ -184,14 +201,15 @@ class BusDispatch:
                                             _word(params, offset + 3, 2))
                 data = params[offset + 5:offset + 5 + count]
                 offset += 5 + count
-                for servo in self._listening((servo_id,), now):
+                for servo in self._listening(servos, (servo_id,), now):
                     self._write(servo, address, data)
         return bytes(out)
 
-    def _listening(self, ids: bytes | tuple[int, ...], now: float) -> Iterator[EmulatedServo]:
-        """Yield the servos among ``ids`` that are present and not booting, noting each."""
+    def _listening(self, servos: Mapping[int, EmulatedServo], ids: bytes | tuple[int, ...],
+                   now: float) -> Iterator[EmulatedServo]:
+        """Yield the servos among ``ids`` that hear the line and are not booting, noting each."""
         for servo_id in ids:
-            servo = self.servos.get(servo_id)
+            servo = servos.get(servo_id)
             if servo is not None and not servo.booting(now):
                 servo.note_instruction(now)
                 yield servo

@@ -8,12 +8,22 @@ protocol logic and changes only the port:
 - a read that finds no bytes waits on the file descriptor (``select``, at most
   ``poll_slice_s``) instead of spinning, which frees the CPU and the GIL;
 - ``set_low_latency_mode`` (FTDI ``ASYNC_LOW_LATENCY``) is tried and its failure tolerated:
-  it raises on a pseudo-terminal and on adapters without the flag.
+  it raises on a pseudo-terminal and on adapters without the flag;
+- the port is opened with an exclusive lock (``flock``, pyserial's ``exclusive``), so a
+  second program on the same bus (a scan while the bank runs, two banks) is refused instead
+  of interleaving its packets with the first one's.
+
+:func:`port_problem` says, in one line, why a path is no serial port to open (absent, a
+directory, a regular file, busy), for the tools that must say so before they try.
 
 This is serial I/O: it uses real time, isolated here.
 """
 
+import errno
+import fcntl
+import os
 import select
+import stat
 
 from dynamixel_sdk import PortHandler
 import serial
@@ -43,8 +53,19 @@ class BusPort(PortHandler):
         self.low_latency = False
 
     def setupPort(self, cflag_baud: int) -> bool:  # noqa: N802 - SDK method name
-        """Open the serial port (SDK hook) and ask for low-latency mode where supported."""
-        opened = super().setupPort(cflag_baud)
+        """Open the serial port, locked (SDK hook), and ask for low latency where supported.
+
+        As the SDK's own, but with pyserial's exclusive lock; a port another program holds
+        raises ``serial.SerialException`` saying it could not be locked.
+        """
+        if self.is_open:
+            self.closePort()
+        self.ser = serial.Serial(port=self.port_name, baudrate=self.baudrate,
+                                 bytesize=serial.EIGHTBITS, timeout=0, exclusive=True)
+        self.is_open = True
+        self.ser.reset_input_buffer()
+        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        opened = True
         try:
             self.ser.set_low_latency_mode(True)
             self.low_latency = True
@@ -76,3 +97,39 @@ class BusPort(PortHandler):
                 pass
         self.is_open = False
         self.is_using = False
+
+
+def port_problem(path: str) -> str | None:
+    """Return why ``path`` cannot be opened as a servo bus, in a few words (None: it can).
+
+    Absent, a directory, a regular file, something else that is not a terminal, not
+    permitted, or busy (another program holds its lock: the bank, a scan, an emulator's
+    client).
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return 'no such device (is the adapter plugged in?)'
+    except OSError as error:
+        return error.strerror or str(error)
+    if stat.S_ISDIR(mode):
+        return 'a directory, not a serial device'
+    if stat.S_ISREG(mode):
+        return 'a regular file, not a serial device'
+    if not stat.S_ISCHR(mode):
+        return 'not a serial device'
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    except OSError as error:
+        return error.strerror or str(error)
+    try:
+        if not os.isatty(fd):
+            return 'not a serial device (not a terminal)'
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as error:
+        if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+            return 'busy: another program has it open (the actuator bank? stop it first)'
+        return error.strerror or str(error)
+    finally:
+        os.close(fd)
+    return None

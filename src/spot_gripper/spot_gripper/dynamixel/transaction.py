@@ -41,7 +41,7 @@ class PortLost(BusError):  # noqa: N818 - it names the event, like ConnectionRef
 
 
 class ServoError(BankError):
-    """A servo is missing, is not an MX-28 of the expected firmware, or refused a setting."""
+    """A servo is missing, is not the configured model, refused a setting or is unsafe."""
 
 
 class StatusMeaning(Protocol):
@@ -175,6 +175,21 @@ class ServoBus:
         if failure and check:
             raise ServoError(f'{servo.label}: writing {name} = {value} failed: {failure}')
         return not failure
+
+    def read_registers(self, servo: ServoStatus, names: Collection[str]) -> dict[str, int]:
+        """Read several registers in one READ of the span they cover; return ``{name: value}``.
+
+        Values are sign-extended where the register is signed. Raises ServoError on failure.
+        """
+        registers = [self.codec.table[name] for name in names]
+        start = min(r.address for r in registers)
+        block = self.read_block(servo, start, max(r.address + r.size for r in registers) - start)
+        values = {}
+        for register in registers:
+            raw = int.from_bytes(block[register.address - start:
+                                       register.address - start + register.size], 'little')
+            values[register.name] = ct.to_signed(raw, register.size) if register.signed else raw
+        return values
 
     def read_block(self, servo: ServoStatus, address: int, length: int) -> bytes:
         """Read ``length`` bytes from ``address``; raise ServoError on failure."""
