@@ -33,6 +33,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                            'send simulated marker datagrams (for tests and demos)'),
     'phasespace-view': ('phasespace_view', 'print the marker datagrams arriving on a UDP port'),
     'mx28-emulate': ('mx28_emulate', 'run an emulated MX-28 bus on a pseudo-terminal'),
+    'servo-scan': ('servo_scan', 'find the servos on a port and compare them with the file'),
+    'servo-audit': ('servo_audit', "check (and --fix) the servos' settings the bank relies on"),
 }
 
 

@@ -13,6 +13,10 @@ link it made, if it still points to its pseudo-terminal. ``--monitor S`` prints 
 goal, position, torque and errors every S seconds.
 ``--fault ID:KIND[@SECONDS]`` injects a fault (kinds: see
 :data:`spot_gripper.dynamixel.emulator.FAULT_KINDS`) after that many seconds.
+``--model N`` emulates another servo model (1020: XM430-W350; ``--model-of ID:N`` for one
+servo), ``--baud BPS`` sets every servo's Baud Rate and answers only at that line rate (as a
+real bus at the factory 57 600 bps), ``--set ID:REGISTER=VALUE`` writes a register before the
+bus starts (a servo set up wrong: ``3:operating_mode=1``, ``2:max_position_limit=4095``).
 """
 
 import argparse
@@ -23,6 +27,7 @@ import threading
 import time
 
 from spot_gripper.commands.options import OptionError, number, whole
+from spot_gripper.dynamixel import models
 from spot_gripper.dynamixel.emulator import FAULT_KINDS, EmulatorError, Mx28BusEmulator
 
 
@@ -42,6 +47,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--fault', action='append', type=_parse_fault, default=[],
                         metavar='ID:KIND[@S]',
                         help=f'inject a fault (repeatable); KIND one of {", ".join(FAULT_KINDS)}')
+    known = ', '.join(f'{m.model_number} {m.name} (Protocol {m.protocol})' for m in models.MODELS)
+    parser.add_argument('--model', type=whole(0, 65535), metavar='N',
+                        help=f'model number of every servo (default: the MX-28 of --protocol; '
+                        f'known: {known})')
+    parser.add_argument('--model-of', action='append', type=_parse_pair, default=[],
+                        metavar='ID:N', help='model number of one servo (repeatable)')
+    parser.add_argument('--baud', type=whole(1), metavar='BPS',
+                        help='set every servo\'s Baud Rate register and answer only at this '
+                        'line rate (default: answer at any rate)')
+    parser.add_argument('--set', action='append', type=_parse_setting, default=[],
+                        dest='settings', metavar='ID:REGISTER=VALUE',
+                        help='write a register of a servo before the bus starts (repeatable)')
+
+
+def _parse_pair(text: str) -> tuple[int, int]:
+    """Parse ``ID:NUMBER`` (an argparse type)."""
+    servo_id, _, value = text.partition(':')
+    try:
+        return whole(0, 252)(servo_id), whole(0, 65535)(value)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f'expected ID:NUMBER, got {text!r}') from None
+
+
+def _parse_setting(text: str) -> tuple[int, str, int]:
+    """Parse ``ID:REGISTER=VALUE`` (an argparse type)."""
+    target, _, value = text.partition('=')
+    servo_id, _, register = target.partition(':')
+    try:
+        return whole(0, 252)(servo_id), register, whole()(value)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f'expected ID:REGISTER=VALUE with a whole VALUE, got {text!r}') from None
 
 
 def _parse_fault(text: str) -> tuple[int, str, float]:
@@ -75,8 +112,19 @@ def run(args: argparse.Namespace) -> int:
     unknown = sorted({servo_id for servo_id, _, _ in faults} - set(args.ids))
     if unknown:
         raise OptionError(f'--fault names id {unknown[0]}, which is not on the bus (--ids)')
+    unknown = sorted({servo_id for servo_id, _ in args.model_of}
+                     | {servo_id for servo_id, _, _ in args.settings} - set(args.ids))
+    if unknown:
+        raise OptionError(f'--model-of/--set names id {unknown[0]}, which is not on the bus')
     try:
-        bus = Mx28BusEmulator(ids=args.ids, protocol=args.protocol, link=args.link)
+        bus = Mx28BusEmulator(ids=args.ids, protocol=args.protocol, link=args.link,
+                              model=args.model, models=dict(args.model_of),
+                              baud_rate=args.baud)
+        for servo_id, register, value in args.settings:
+            if register not in bus.servo(servo_id).table:
+                raise EmulatorError(f'--set {servo_id}:{register}: the servo\'s model has no '
+                                    f'register {register!r}')
+            bus.servo(servo_id).set_register(register, value)
         path = bus.start()
     except (ValueError, EmulatorError, OSError) as error:
         print(f'spot-gripper mx28-emulate: {error}', file=sys.stderr)
@@ -88,11 +136,15 @@ def run(args: argparse.Namespace) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_signal)
     if args.json:
-        print(json.dumps({'path': path, 'ids': bus.ids, 'protocol': bus.protocol}), flush=True)
+        print(json.dumps({'path': path, 'ids': bus.ids, 'protocol': bus.protocol,
+                          'models': {str(i): bus.servo(i).model.model_number for i in bus.ids},
+                          'baud': args.baud}), flush=True)
     else:
         print(path, flush=True)
-        print(f'MX-28 bus emulator: ids {bus.ids}, Protocol {bus.protocol}; Ctrl-C stops',
-              file=sys.stderr, flush=True)
+        names = sorted({bus.servo(i).model.name for i in bus.ids})
+        rate = f'{args.baud} bps only' if args.baud else 'any rate'
+        print(f'{"/".join(names)} bus emulator: ids {bus.ids}, Protocol {bus.protocol}, '
+              f'{rate}; Ctrl-C stops', file=sys.stderr, flush=True)
     start = time.monotonic()
     next_monitor = start
     try:

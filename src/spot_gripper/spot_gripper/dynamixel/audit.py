@@ -88,14 +88,14 @@ def expectation_for(config: BankConfig, joint: JointConfig, shutdown_mask: int) 
 
 def registers_read(model: ct.ServoModel, conditions: bool = True) -> tuple[str, ...]:
     """Return the registers :func:`audit` needs from a servo of ``model``."""
-    wanted = ['model_number', 'firmware_version', 'baud_rate', 'return_delay_time',
+    wanted = ['model_number', 'firmware_version', 'return_delay_time',
               'operating_mode', 'drive_mode', 'homing_offset', 'multi_turn_offset',
               'resolution_divider', 'secondary_id', *model.position_limits,
               'status_return_level', 'shutdown', 'temperature_limit', 'min_voltage_limit',
               'max_voltage_limit', 'max_torque', 'pwm_limit', 'current_limit',
               'velocity_limit', 'bus_watchdog']
     if conditions:
-        wanted += ['present_temperature', model.voltage_register, 'hardware_error_status',
+        wanted += ['baud_rate', 'present_temperature', model.voltage_register, 'hardware_error_status',
                    'torque_enable']
     return tuple(name for name in dict.fromkeys(wanted) if name in model.table)
 
@@ -105,14 +105,14 @@ def audit(values: Mapping[str, int], expected: Expectation,
     """Return the checks of one servo's registers (see the module docstring).
 
     ``values`` holds at least :func:`registers_read`; ``conditions`` adds the present
-    temperature, voltage, hardware error and torque.
+    temperature, voltage, hardware error and torque, and the Baud Rate register (a servo
+    that answers at the configured rate is at it: only an emulator can say otherwise).
     """
     model = expected.model
     checks = [_model_check(values, model)]
     if checks[0].severity != OK:
         return checks  # not the model whose table the rest would be read by
     checks.append(Check('firmware_version', values['firmware_version'], 'any'))
-    checks.append(_baud_check(values, expected))
     checks.append(_factory(values, model, 'return_delay_time', expected.return_delay_units,
                            'the bank writes it at configure; replies come later'))
     checks += _mode_checks(values, expected)
@@ -124,6 +124,7 @@ def audit(values: Mapping[str, int], expected: Expectation,
     checks += _limit_checks(values, expected)
     checks.append(_watchdog_check(values, expected))
     if conditions:
+        checks.append(_baud_check(values, expected))
         checks += _condition_checks(values, model)
     return checks
 
@@ -349,7 +350,7 @@ def _watchdog_check(values: Mapping[str, int], expected: Expectation) -> Check:
 def _condition_checks(values: Mapping[str, int], model: ct.ServoModel) -> list[Check]:
     checks = []
     temperature, limit = values['present_temperature'], values['temperature_limit']
-    words = f'< {limit - TEMPERATURE_MARGIN_C} degC'
+    words = f'< {limit} degC (its limit)'
     if temperature >= limit:
         checks.append(Check('present_temperature', temperature, words, UNSAFE,
                             f'hot: at or over its limit of {limit} degC; it shuts down'))

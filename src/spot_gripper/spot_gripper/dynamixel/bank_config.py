@@ -20,9 +20,10 @@ catch-up after a stop cannot be switched off.
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
+import os
 from typing import Any
 
-from spot_gripper.config import ConfigError, flatten
+from spot_gripper.config import ConfigError, flatten, load_yaml, node_parameters
 from spot_gripper.dynamixel import control_table as ct
 from spot_gripper.dynamixel import models
 from spot_gripper.dynamixel.supervisor import RECOVERY_ACTIONS, RecoveryPolicy
@@ -209,6 +210,15 @@ class BankConfig:
                    if key in BANK_SCHEMA.specs and key not in _NOT_FIELDS
                    and not key.startswith('recovery.')}
         return cls(**scalars, joints=_joints(values), recovery=recovery)
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike, port: str | None = None) -> 'BankConfig':
+        """Check and build the ``actuator_bank`` section of a parameter file (``port``: instead
+        of the file's); raise :class:`ConfigError` naming the file and the key."""
+        params = node_parameters(load_yaml(path), 'actuator_bank', str(path))
+        if port is not None:
+            params['port'] = port
+        return cls.from_parameters(params, where=str(path))
 
     @property
     def model(self) -> ct.ServoModel:

@@ -28,7 +28,9 @@ Injectable faults (:meth:`EmulatedServo.inject`): ``overload``, ``overheating`` 
 the limit, cooling with a 60 s time constant: the error returns after every reboot for about
 11 s, as the e-Manual describes; :meth:`EmulatedServo.clear` cools it),
 ``motor_encoder``, ``electrical_shock``, ``input_voltage`` (the supply drops below the limit),
-``no_reply``, ``corrupt_reply`` (a wrong CRC/checksum), ``bus_watchdog`` (a trip now).
+``no_reply``, ``corrupt_reply`` (a wrong CRC/checksum), ``bus_watchdog`` (a trip now),
+``stops_answering`` (``count`` more replies, default 1, then silence until cleared: a cable
+pulled during a scan).
 
 :meth:`EmulatedServo.trace_motion` records position and goal at every model step.
 
@@ -60,7 +62,7 @@ class EmulatorError(RuntimeError):
 
 
 FAULT_KINDS = ('overload', 'overheating', 'motor_encoder', 'electrical_shock',
-               'input_voltage', 'no_reply', 'corrupt_reply', 'bus_watchdog')
+               'input_voltage', 'no_reply', 'corrupt_reply', 'bus_watchdog', 'stops_answering')
 _FAULT_BITS = {'overload': OVERLOAD_BIT, 'overheating': OVERHEATING_BIT, 'motor_encoder': 3,
                'electrical_shock': 4}
 _TICKS_PER_S_PER_RPM = TICKS_PER_REV / 60.0
@@ -108,6 +110,7 @@ class EmulatedServo(ControlTableMemory):
         self.latched = 0  # latched (shutdown) hardware-error bits
         self.no_reply: float = 0  # replies to swallow (math.inf = until cleared)
         self.corrupt_replies: float = 0
+        self.replies_left: float = math.inf  # replies before it goes silent (stops_answering)
         self.reboots = 0
         self.instructions = 0
         self.watchdog_tripped = False
@@ -140,6 +143,8 @@ class EmulatedServo(ControlTableMemory):
         """Write a register directly, bypassing access rules (test and plant backdoor)."""
         with self._lock:
             self.put(name, value)
+            if name == 'baud_rate':
+                self.apply_baud_rate()
 
     @property
     def torque_enabled(self) -> bool:
@@ -427,6 +432,8 @@ class EmulatedServo(ControlTableMemory):
             self.supply_voltage = self.get('min_voltage_limit') * 0.1 - 2.0
         elif kind == 'no_reply':
             self.no_reply = math.inf if count is None else count
+        elif kind == 'stops_answering':
+            self.replies_left = 1 if count is None else count
         elif kind == 'corrupt_reply':
             self.corrupt_replies = math.inf if count is None else count
         elif kind == 'bus_watchdog':
@@ -451,6 +458,8 @@ class EmulatedServo(ControlTableMemory):
         """Remove injected communication faults and restore the supply and ambient."""
         if kind in (None, 'no_reply'):
             self.no_reply = 0
+        if kind in (None, 'stops_answering'):
+            self.replies_left = math.inf
         if kind in (None, 'corrupt_reply'):
             self.corrupt_replies = 0
         if kind in (None, 'input_voltage'):

@@ -243,6 +243,9 @@ class BusDispatch:
         if servo.no_reply > 0:
             servo.no_reply -= 1
             return b''
+        if servo.replies_left <= 0:
+            return b''
+        servo.replies_left -= 1
         packet = self.wire.status(servo.get('id'), servo.error_byte(kind), params)
         if servo.corrupt_replies > 0:
             servo.corrupt_replies -= 1
