@@ -2,9 +2,9 @@
 
 import pytest
 
+from spot_gripper.config import ConfigError
 from spot_gripper.dynamixel import models
 from spot_gripper.dynamixel.bank_config import BankConfig, usable_baud_rates
-from spot_gripper.config import ConfigError
 from spot_gripper.joints import GRIPPER_JOINTS
 
 

@@ -69,8 +69,8 @@ def run(args: argparse.Namespace) -> int:
     latency = config.latency_timer_ms if args.latency_timer_ms is None else args.latency_timer_ms
     protocols = (args.protocol,) if args.protocol else (ct.PROTOCOL_2, ct.PROTOCOL_1)
 
-    def progress(text: str) -> None:
-        if not args.json:
+    def progress(text: str) -> None:  # at a terminal only: a failure stays one line in logs
+        if not args.json and sys.stderr.isatty():
             print(f'  trying {text}', file=sys.stderr, flush=True)
 
     try:

@@ -95,8 +95,8 @@ def registers_read(model: ct.ServoModel, conditions: bool = True) -> tuple[str, 
               'max_voltage_limit', 'max_torque', 'pwm_limit', 'current_limit',
               'velocity_limit', 'bus_watchdog']
     if conditions:
-        wanted += ['baud_rate', 'present_temperature', model.voltage_register, 'hardware_error_status',
-                   'torque_enable']
+        wanted += ['baud_rate', 'present_temperature', model.voltage_register,
+                   'hardware_error_status', 'torque_enable']
     return tuple(name for name in dict.fromkeys(wanted) if name in model.table)
 
 

@@ -213,8 +213,10 @@ class BankConfig:
 
     @classmethod
     def from_file(cls, path: str | os.PathLike, port: str | None = None) -> 'BankConfig':
-        """Check and build the ``actuator_bank`` section of a parameter file (``port``: instead
-        of the file's); raise :class:`ConfigError` naming the file and the key."""
+        """Check and build the ``actuator_bank`` section of a parameter file.
+
+        ``port`` replaces the file's. Raises :class:`ConfigError` naming the file and the key.
+        """
         params = node_parameters(load_yaml(path), 'actuator_bank', str(path))
         if port is not None:
             params['port'] = port

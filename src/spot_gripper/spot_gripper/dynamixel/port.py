@@ -44,6 +44,8 @@ class BusPort(PortHandler):
 
     """
 
+    is_open: bool  # the SDK's PortHandler sets it
+
     def __init__(self, port_name: str, latency_timer_ms: float = 16.0,
                  margin_ms: float = 2.0, poll_slice_s: float = 0.01) -> None:
         super().__init__(port_name)
@@ -65,13 +67,12 @@ class BusPort(PortHandler):
         self.is_open = True
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
-        opened = True
         try:
             self.ser.set_low_latency_mode(True)
             self.low_latency = True
         except (ValueError, OSError, AttributeError, NotImplementedError):
             self.low_latency = False  # a pty or an adapter without ASYNC_LOW_LATENCY
-        return opened
+        return True
 
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - SDK method name
         """Start a reply timeout for ``packet_length`` bytes (SDK hook), ms."""
