@@ -21,7 +21,7 @@ def config(port: str = '/dev/null', protocol: float = 2.0, **overrides) -> BankC
 
 
 def factory(model) -> dict:
-    """The registers of a servo fresh from the factory (present state: cool, 12 V)."""
+    """Return the registers of a servo fresh from the factory (cool, at 12 V)."""
     values = {name: register.default or 0 for name, register in model.table.items()}
     values.update(present_temperature=30, torque_enable=0)
     values[model.voltage_register] = 120
@@ -33,7 +33,7 @@ def expectation(cfg: BankConfig, joint: int = 0) -> audit.Expectation:
 
 
 def settled(cfg: BankConfig, model, **changes) -> dict:
-    """The registers after the bank's configure, with ``changes``."""
+    """Return the registers as the bank's configure leaves them, with ``changes``."""
     values = factory(model)
     low, high = cfg.joints[0].transmission.tick_range()
     values.update(dict(zip(model.position_limits, (low, high), strict=True)))

@@ -14,7 +14,7 @@ JOINTS = ('left_proximal', 'left_distal', 'right_proximal', 'right_distal')
 
 @pytest.fixture
 def params(tmp_path):
-    """A bank file as the robot's, with the emulator's latency timer."""
+    """Return a bank file as the robot's, with the emulator's latency timer."""
     path = tmp_path / 'bank.yaml'
     lines = ['/**:', '  ros__parameters:', '    port: /dev/ttyUSB0', '    baud_rate: 1000000',
              '    latency_timer_ms: 16.0', '    bus_watchdog: 0.1', f'    joints: {list(JOINTS)}']
@@ -41,8 +41,10 @@ def unsafe_of(report: dict) -> dict:
 
 
 def wrong_bus() -> Mx28BusEmulator:
-    """Servo 1 in velocity mode, 2 hot, 3 reversed with its zero 200 ticks off; all four with
-    the factory's wide-open angle limits."""
+    """Return a bus set up wrong: 1 in velocity mode, 2 hot, 3 reversed and 200 ticks off.
+
+    All four keep the factory's wide-open angle limits.
+    """
     bus = Mx28BusEmulator(ids=[1, 2, 3, 4], baud_rate=1_000_000)
     bus.servo(1).set_register('operating_mode', 1)
     bus.servo(3).set_register('drive_mode', 1)
