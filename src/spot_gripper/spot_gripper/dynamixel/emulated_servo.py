@@ -1,13 +1,16 @@
-"""One emulated MX-28: control-table state, the motor, heat and supply, faults, Bus Watchdog.
+"""One emulated servo: control-table state, the motor, heat and supply, faults, Bus Watchdog.
 
-:class:`EmulatedServo` holds the servo's control table (bytes, with the access and value rules
-of its firmware, :mod:`.emulated_firmware`) and a believable (not identified) model:
+:class:`EmulatedServo` holds the control table of its model (an MX-28 of either firmware, an
+XM430-W350: :mod:`spot_gripper.dynamixel.models`; bytes, with the access and value rules of
+its firmware, :mod:`.emulated_firmware`) and a believable (not identified) model:
 
 - position modes: the shaft approaches the goal as a first-order lag (time constant
   :attr:`EmulatedServo.time_constant_s`) limited to the profile velocity, or to the velocity
   limit when no profile is set; velocity mode runs at the goal velocity;
-- load is the external load set by a simulated plant plus a small speed-dependent term;
-  temperature rises with the square of the load; the input voltage sags with load;
+- load is the external load set by a simulated plant plus a small speed-dependent term,
+  published in the model's effort register (Present Load, or Present Current at the same
+  fraction of the Current Limit); temperature rises with the square of the load; the input
+  voltage sags with load;
 - sustained load above 95 % for :attr:`EmulatedServo.overload_time_s` raises the overload
   error. Only errors enabled in the Shutdown register are latched (and cut torque);
 - Bus Watchdog (2.0, address 98), as the ROBOTIS e-Manual describes it: 1..127 arms it (units
@@ -16,13 +19,18 @@ of its firmware, :mod:`.emulated_firmware`) and a believable (not identified) mo
   setting, the motor stops where it is (torque stays on, velocity 0), the register reads -1
   (0xFF), and every goal register (Goal PWM, Velocity, Position) refuses writes with a data
   range error until 0 is written to the Bus Watchdog (a non-zero write leaves it tripped);
-- REBOOT resets the RAM area; FACTORY_RESET every register.
+- REBOOT resets the RAM area; FACTORY_RESET every register;
+- the Baud Rate register is the rate the servo listens at (:meth:`EmulatedServo.hears`):
+  a bus emulator that checks the line's rate answers only from the servos at that rate, and
+  a new Baud Rate takes effect after the status packet that confirms it, as on the servo.
 
 Injectable faults (:meth:`EmulatedServo.inject`): ``overload``, ``overheating`` (10 degC over
 the limit, cooling with a 60 s time constant: the error returns after every reboot for about
 11 s, as the e-Manual describes; :meth:`EmulatedServo.clear` cools it),
 ``motor_encoder``, ``electrical_shock``, ``input_voltage`` (the supply drops below the limit),
-``no_reply``, ``corrupt_reply`` (a wrong CRC/checksum), ``bus_watchdog`` (a trip now).
+``no_reply``, ``corrupt_reply`` (a wrong CRC/checksum), ``bus_watchdog`` (a trip now),
+``stops_answering`` (``count`` more replies, default 1, then silence until cleared: a cable
+pulled during a scan).
 
 :meth:`EmulatedServo.trace_motion` records position and goal at every model step.
 
@@ -33,25 +41,20 @@ from collections.abc import Callable
 import math
 import threading
 
+from spot_gripper.dynamixel import models
 from spot_gripper.dynamixel.control_table import (
     BUS_WATCHDOG_TRIPPED,
     BUS_WATCHDOG_UNIT_S,
-    INDIRECT_COUNT,
-    INDIRECT_DATA_START,
     INPUT_VOLTAGE_BIT,
-    OPERATING_MODES,
+    OPERATING_MODE_VALUES,
     OVERHEATING_BIT,
     OVERLOAD_BIT,
-    RPM_PER_VELOCITY_UNIT,
-    TABLE_SIZE,
-    TABLES,
     TICKS_PER_REV,
     Register,
     check_protocol,
-    to_signed,
-    to_unsigned,
 )
 from spot_gripper.dynamixel.emulated_firmware import Reject, firmware_for
+from spot_gripper.dynamixel.emulated_memory import ControlTableMemory
 
 
 class EmulatorError(RuntimeError):
@@ -59,18 +62,22 @@ class EmulatorError(RuntimeError):
 
 
 FAULT_KINDS = ('overload', 'overheating', 'motor_encoder', 'electrical_shock',
-               'input_voltage', 'no_reply', 'corrupt_reply', 'bus_watchdog')
+               'input_voltage', 'no_reply', 'corrupt_reply', 'bus_watchdog', 'stops_answering')
 _FAULT_BITS = {'overload': OVERLOAD_BIT, 'overheating': OVERHEATING_BIT, 'motor_encoder': 3,
                'electrical_shock': 4}
 _TICKS_PER_S_PER_RPM = TICKS_PER_REV / 60.0
+# The operating modes the motor model moves in: following the goal position, or the velocity.
+_POSITION_MODES = (OPERATING_MODE_VALUES['position'], OPERATING_MODE_VALUES['extended_position'],
+                   OPERATING_MODE_VALUES['current_based_position'])
 
 
-
-class EmulatedServo:
-    """One emulated MX-28: its control table and a simple motor, thermal and supply model.
+class EmulatedServo(ControlTableMemory):
+    """One emulated servo: its control table and a simple motor, thermal and supply model.
 
     Access from another thread (a simulated plant) is safe: every public method takes the
     bus lock. Positions are in ticks, loads are fractions of the maximum (-1 ... 1).
+    ``model`` is the servo's model number (default: the MX-28 of ``protocol``); ``baud_rate``
+    (bps) sets the Baud Rate register (default: the factory value).
     """
 
     time_constant_s = 0.03
@@ -80,21 +87,17 @@ class EmulatedServo:
     def __init__(self, servo_id: int, protocol: float, lock: threading.RLock,
                  clock: Callable[[], float], initial_position: float = 2048.0,
                  supply_voltage: float = 12.0, ambient_c: float = 30.0,
-                 boot_time_s: float = 0.0) -> None:
-        self.protocol = check_protocol(protocol)
-        self.table = TABLES[self.protocol]
-        self.firmware = firmware_for(self)
-        self._indirect = 'indirect_address_1' in self.table
+                 boot_time_s: float = 0.0, model: int | None = None,
+                 baud_rate: int | None = None) -> None:
+        try:
+            super().__init__(models.resolve(check_protocol(protocol), model), servo_id,
+                             baud_rate)
+        except ValueError as error:
+            raise EmulatorError(str(error)) from None
+        self.protocol = self.model.protocol
         self._lock = lock
         self._clock = clock
-        self._by_address = {}
-        for register in self.table.values():
-            for offset in range(register.size):
-                self._by_address[register.address + offset] = register
-        self.memory = bytearray(TABLE_SIZE[self.protocol])
-        for register in self.table.values():
-            self._store(register, register.default or 0)
-        self._store(self.table['id'], servo_id)
+        self.firmware = firmware_for(self)
         self.position = float(initial_position)
         self.velocity = 0.0  # ticks/s
         self.load = 0.0
@@ -107,6 +110,7 @@ class EmulatedServo:
         self.latched = 0  # latched (shutdown) hardware-error bits
         self.no_reply: float = 0  # replies to swallow (math.inf = until cleared)
         self.corrupt_replies: float = 0
+        self.replies_left: float = math.inf  # replies before it goes silent (stops_answering)
         self.reboots = 0
         self.instructions = 0
         self.watchdog_tripped = False
@@ -120,27 +124,6 @@ class EmulatedServo:
         self._last_instruction = now
         self._store(self.table['goal_position'], int(round(self.position)))
         self._refresh_measurements(now)
-
-    # --- register storage --------------------------------------------------------------
-
-    def _store(self, register: Register, value: int) -> None:
-        raw = to_unsigned(int(value), register.size) if register.signed else int(value)
-        raw &= (1 << (8 * register.size)) - 1
-        self.memory[register.address:register.address + register.size] = \
-            raw.to_bytes(register.size, 'little')
-
-    def _load(self, register: Register) -> int:
-        raw = int.from_bytes(self.memory[register.address:register.address + register.size],
-                             'little')
-        return to_signed(raw, register.size) if register.signed else raw
-
-    def get(self, name: str) -> int:
-        """Return a register's stored value (lock held by the caller)."""
-        return self._load(self.table[name])
-
-    def put(self, name: str, value: int) -> None:
-        """Store a register's value, no rules applied (lock held by the caller)."""
-        self._store(self.table[name], value)
 
     # --- the public, thread-safe surface for plants and tests ---------------------------
 
@@ -160,6 +143,8 @@ class EmulatedServo:
         """Write a register directly, bypassing access rules (test and plant backdoor)."""
         with self._lock:
             self.put(name, value)
+            if name == 'baud_rate':
+                self.apply_baud_rate()
 
     @property
     def torque_enabled(self) -> bool:
@@ -214,7 +199,7 @@ class EmulatedServo:
 
     def _velocity_unit(self) -> float:
         """Return one velocity unit in ticks/s."""
-        return RPM_PER_VELOCITY_UNIT[self.protocol] * _TICKS_PER_S_PER_RPM
+        return self.model.velocity_rpm_per_unit * _TICKS_PER_S_PER_RPM
 
     def _max_speed(self) -> float:
         """Return the speed limit in ticks/s."""
@@ -256,11 +241,11 @@ class EmulatedServo:
         if not torque or self.watchdog_tripped:
             self.velocity = 0.0
             return
-        if mode == OPERATING_MODES['velocity']:
+        if mode == OPERATING_MODE_VALUES['velocity']:
             self.velocity = self.firmware.goal_velocity_units() * self._velocity_unit()
             self.position += self.velocity * dt
             return
-        if mode not in (OPERATING_MODES['position'], OPERATING_MODES['extended_position']):
+        if mode not in _POSITION_MODES:
             self.velocity = 0.0
             return
         goal = float(self.get('goal_position'))
@@ -356,20 +341,10 @@ class EmulatedServo:
         return self.firmware.error_byte(kind)
 
     def _expand(self, address: int, count: int) -> list[int]:
-        """Map a byte range through the indirect data area (2.0) to real addresses."""
-        if address < 0 or count < 0 or address + count > len(self.memory):
+        """Map a byte range through the indirect data area (2.0); Reject beyond the table."""
+        addresses = self.addresses(address, count)
+        if addresses is None:
             raise Reject('range')
-        addresses = []
-        for a in range(address, address + count):
-            if self._indirect and \
-                    INDIRECT_DATA_START <= a < INDIRECT_DATA_START + INDIRECT_COUNT:
-                slot = a - INDIRECT_DATA_START
-                pointer = self.get(f'indirect_address_{slot + 1}')
-                if pointer < len(self.memory) and not (
-                        INDIRECT_DATA_START <= pointer < INDIRECT_DATA_START + INDIRECT_COUNT):
-                    addresses.append(pointer)
-                    continue
-            addresses.append(a)
         return addresses
 
     def read(self, address: int, count: int) -> bytes:
@@ -380,22 +355,10 @@ class EmulatedServo:
     def write(self, address: int, data: bytes) -> None:
         """Apply a WRITE with the control table's rules; raise Reject naming the error."""
         self.advance()
-        targets = self._expand(address, len(data))
-        touched: dict[str, tuple[Register, bytearray]] = {}
-        for target, byte in zip(targets, data, strict=True):
-            register = self._by_address.get(target)
-            if register is None:
-                continue  # reserved bytes: ignored
-            if register.name not in touched:
-                current = self.memory[register.address:register.address + register.size]
-                touched[register.name] = (register, bytearray(current))
-            touched[register.name][1][target - register.address] = byte
         new_values = {}
-        for name, (register, raw) in touched.items():
+        for name, (register, value) in self.touched(self._expand(address, len(data)),
+                                                    data).items():
             self._check_access(register)
-            value = int.from_bytes(raw, 'little')
-            if register.signed:
-                value = to_signed(value, register.size)
             self.firmware.check_value(register, value)
             new_values[name] = value
         for name, value in new_values.items():
@@ -413,8 +376,10 @@ class EmulatedServo:
         if name == 'operating_mode' and value != self.get('operating_mode'):
             for reset in ('profile_velocity', 'profile_acceleration', 'position_p_gain',
                           'position_i_gain', 'position_d_gain', 'velocity_p_gain',
-                          'velocity_i_gain', 'goal_pwm', 'goal_velocity'):
-                register = self.table[reset]
+                          'velocity_i_gain', 'goal_pwm', 'goal_current', 'goal_velocity'):
+                register = self.table.get(reset)
+                if register is None:
+                    continue
                 self._store(register, register.default or 0)
         if name == 'bus_watchdog':
             if value == 0:
@@ -467,6 +432,8 @@ class EmulatedServo:
             self.supply_voltage = self.get('min_voltage_limit') * 0.1 - 2.0
         elif kind == 'no_reply':
             self.no_reply = math.inf if count is None else count
+        elif kind == 'stops_answering':
+            self.replies_left = 1 if count is None else count
         elif kind == 'corrupt_reply':
             self.corrupt_replies = math.inf if count is None else count
         elif kind == 'bus_watchdog':
@@ -491,6 +458,8 @@ class EmulatedServo:
         """Remove injected communication faults and restore the supply and ambient."""
         if kind in (None, 'no_reply'):
             self.no_reply = 0
+        if kind in (None, 'stops_answering'):
+            self.replies_left = math.inf
         if kind in (None, 'corrupt_reply'):
             self.corrupt_replies = 0
         if kind in (None, 'input_voltage'):
