@@ -7,23 +7,19 @@ the number of trials: the paper's 12 cases x 5 trials (60 trials) run together, 
 evaluates hundreds of candidate-seed-case trials per pass.
 
 Each trial has its own seed, arm configuration, plant parameters (e.g. a perturbed plant),
-control law and gains; the trials of one batch share the period ``dt``, the duration and the
-switch-on time. A trial is the same as the single-trial path for the same seed, sample for
-sample (to rounding): the plant draws its trial variation and noise from the same seeded
-generator in the same order, and the laws follow the same equations in the same order as
-their scalar implementations (:mod:`spot_gripper.controllers`), including the safety layer
-(limits, rate limit, anti-windup) and the rules of the loop that sequences them
-(:class:`spot_gripper.controllers.loop.JointLoop`, listed in :func:`run_batch`): the
-reference clipped to the joint's limits, the first command where the actuator holds, the
-pass-through while switched off, each path started from the command in force, every command
-limited and rate-limited.
+control law and gains, supervisor section and fallback PID; the trials of one batch share
+the period ``dt``, the duration and the switch-on time. A trial is the same as the
+single-trial path for the same seed, sample for sample (to rounding): the plant draws its
+trial variation and noise from the same seeded generator in the same order, each law runs
+as its vectorised twin (the :class:`~spot_gripper.controllers.base.BatchLaw` beside it in its
+module), and the loop's rules are the functions the scalar loop calls
+(:mod:`spot_gripper.controllers.rules`; the supervisor's monitors,
+:class:`spot_gripper.controllers.supervisor.BatchSupervisor`), listed in :func:`run_batch`.
 
 The laws' constants are taken from the real controller objects, built (and so validated,
 the L1 conditions included) from each trial's parameters. Not covered: the ``l1`` law of
-order 2 and the indirect law's ``edot_term`` other than ``none`` (:class:`ValueError`), and
-what the loop does with a NaN sample or a non-finite raw command (holds), which the
-simulated plant and a sound law never produce: a non-finite command is counted and turns
-that trial's signals NaN.
+order 2 and the indirect law's ``edot_term`` other than ``none`` (their twins raise
+:class:`ValueError`), and a NaN sample (which the simulated plant never produces).
 """
 
 from collections.abc import Iterator, Sequence
@@ -34,10 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from spot_gripper.batch_laws import BATCH_LAWS, BatchLaw, clip
 from spot_gripper.config import config_path
-from spot_gripper.controllers import Controller, make_controller, read_joint_settings
-from spot_gripper.controllers.base import SAFETY_SPECS
+from spot_gripper.controllers import LAWS, Controller, make_controller, read_joint_settings
+from spot_gripper.controllers.base import SAFETY_SPECS, BatchLaw
+from spot_gripper.controllers.factory import batch_groups
+from spot_gripper.controllers.rules import ARRAYS, clip, limit_command, rate_step
+from spot_gripper.controllers.supervisor import BatchSupervisor, Trip
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS, check_gripper_joint
 from spot_gripper.maneuvers import Maneuver
 from spot_gripper.plant import ALL_MEASURED, ARM_CONFIGURATIONS, sample_constants
@@ -53,7 +51,10 @@ class Trial:
 
     ``params``: the law's parameters with the joint's limits (as ``JointSettings.params``);
     ``bypass``: the ``none`` section the loop passes the reference through with while
-    switched off (default: its defaults, with the law's limits).
+    switched off (default: its defaults, with the law's limits); ``supervisor``: the joint's
+    ``supervisor`` section (default: the schema's, as every shipped file has it);
+    ``fallback``: the ``pid`` section the supervisor hands an adaptive law over to (default:
+    the paper's PID, the schema's defaults, with the law's limits).
     """
 
     controller: str
@@ -65,13 +66,16 @@ class Trial:
     joint: str = 'left_proximal'
     label: Any = None
     bypass: dict[str, Any] | None = None
+    supervisor: dict[str, Any] | None = None
+    fallback: dict[str, Any] | None = None
 
 
 @dataclass
 class BatchResult:
     """The recorded signals of every trial (rows) at the times ``t`` (rad, s), and counts.
 
-    ``true_angle`` and ``command`` are None for a batch run with ``record=False``.
+    ``true_angle`` and ``command`` are None for a batch run with ``record=False``; ``trips``
+    holds each trial's supervisor trips (monitor, time; no figures).
     """
 
     trials: list[Trial]
@@ -81,6 +85,7 @@ class BatchResult:
     true_angle: np.ndarray | None
     command: np.ndarray | None
     counters: dict[str, np.ndarray] = field(default_factory=dict)
+    trips: list[list[Trip]] = field(default_factory=list)
 
 
 # ------------------------------------------------------------------------------- the plant
@@ -314,20 +319,6 @@ def _controllers(trials: Sequence[Trial]) -> list[Controller]:
     return out
 
 
-def _groups(trials: Sequence[Trial], controllers: Sequence[Controller], dt: float
-            ) -> list[tuple[slice, BatchLaw]]:
-    """Return the laws of ``trials`` (ordered by law) as contiguous column groups."""
-    groups = []
-    begin = 0
-    for kind, law in BATCH_LAWS.items():
-        count = sum(1 for t in trials if t.controller == kind)
-        if count:
-            sl = slice(begin, begin + count)
-            groups.append((sl, law(controllers[sl], dt)))
-            begin += count
-    return groups
-
-
 def _run_path(groups: Sequence[tuple[slice, BatchLaw]], n: int, r: np.ndarray, y: np.ndarray,
               dt: float, out: np.ndarray) -> np.ndarray:
     if len(groups) == 1 and groups[0][0] == slice(0, n):
@@ -346,20 +337,23 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
     :class:`spot_gripper.controllers.loop.JointLoop`, in its order, for a loop that is fresh
     at t = 0, switched off before the maneuver's ``start_s`` and on from it:
 
-    1. every reference is clipped to the law's ``[command_min, command_max]``;
+    1. every reference is clipped to the law's ``[command_min, command_max]`` (:func:`clip`);
     2. the first sample's command is the position the actuator holds (the servo at reset),
-       limited to ``[command_min, command_max]``;
-    3. each path (the pass-through while off, the law from ``start_s``) is initialised from
-       the command in force at the first sample it runs, with that sample's reference and
-       measurement;
-    4. the path's raw command is clipped to the limits (5) and rate-limited from the command in
-       force (6).
+       limited to ``[command_min, command_max]`` (:func:`clip`);
+    3. each path (the pass-through while off, the law from ``start_s``, a fallback from the
+       sample after its trip) is initialised from the command in force at the first sample
+       it runs, with that sample's reference and measurement;
+    4. the path's raw command (a non-finite one holds the command in force) is clipped to
+       the limits (5) and rate-limited from the command in force (6)
+       (:func:`limit_command`);
+    7. the supervisor watches every trial from ``start_s`` and switches a trial that trips
+       to its fallback (:class:`BatchSupervisor`).
 
     ``record`` False keeps only the measurement (no true angle or command history), for the
-    tuner. Counters per trial, of the law's samples (from ``start_s``): ``saturated``,
-    ``rate_limited``, ``invalid_output`` (a non-finite command: the scalar law would hold;
-    here the trial's signals turn NaN, so such a trial is to be rejected), ``pinned`` (an
-    estimate or integrator at its bound), and ``reference_clipped`` (every sample).
+    tuner. Counters per trial, of the samples from ``start_s``: ``saturated``,
+    ``rate_limited``, ``invalid_output`` (a non-finite command: held, and a trip),
+    ``pinned`` (an estimate or integrator of the running law at its bound),
+    ``supervisor_trips``, and ``reference_clipped`` (every sample).
     """
     if not trials:
         raise ValueError('a batch needs at least one trial')
@@ -370,15 +364,15 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
         raise ValueError('the trials of a batch must share the switch-on time')
     start = starts.pop()
     for trial in trials:
-        if trial.controller not in BATCH_LAWS:
-            raise ValueError(f'controller must be one of {tuple(BATCH_LAWS)}, got '
+        if trial.controller not in LAWS:
+            raise ValueError(f'controller must be one of {tuple(LAWS)}, got '
                              f'{trial.controller!r}')
         if trial.arm not in ARM_CONFIGURATIONS:
             raise ValueError(f'arm must be one of {ARM_CONFIGURATIONS}, got {trial.arm!r}')
         if trial.joint not in GRIPPER_JOINTS or trial.joint in ARM_JOINTS:
             raise ValueError(f'unknown gripper joint {trial.joint!r}')
     # laws in contiguous column groups
-    kinds = list(BATCH_LAWS)
+    kinds = list(LAWS)
     order = sorted(range(len(trials)), key=lambda i: kinds.index(trials[i].controller))
     ordered = [trials[i] for i in order]
     controllers = _controllers(ordered)
@@ -389,13 +383,16 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
     limits = [{k: c.params[k] for k in SAFETY_SPECS} for c in controllers]
     bypasses = [make_controller('none', {**(t.bypass or {}), **limit}, f'{t.joint}.none')
                 for t, limit in zip(ordered, limits, strict=True)]
-    laws = _groups(ordered, controllers, dt)
-    bypass = [(slice(0, len(ordered)), BATCH_LAWS['none'](bypasses, dt))]
+    laws = batch_groups([tr.controller for tr in ordered], controllers, dt)
+    bypass = batch_groups(['none'] * len(ordered), bypasses, dt)
+    supervisor = BatchSupervisor([tr.controller for tr in ordered],
+                                 [tr.supervisor for tr in ordered],
+                                 [tr.fallback for tr in ordered], limits, dt)
     n = len(ordered)
     cmin = np.array([c.params['command_min'] for c in controllers])
     cmax = np.array([c.params['command_max'] for c in controllers])
     rate = np.array([c.params['command_rate_max'] for c in controllers])
-    rate_step = np.where(rate > 0.0, rate * dt, np.inf)
+    step_max = rate_step(rate, dt, ARRAYS)
     plant = _BatchPlant(ordered, dt)
     plant.clip_goal = bool(np.any(cmin < plant.servo_min) or np.any(cmax > plant.servo_max))
     steps = int(round(duration / dt)) + 1
@@ -404,7 +401,7 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
     reference_of = {key: m.references(t) for key, m in maneuvers.items()}
     references = np.array([reference_of[id(tr.maneuver)] for tr in ordered])
     # rule 1: the loop clips every reference to the joint's limits
-    clipped = clip(references, cmin[:, None], cmax[:, None])
+    clipped = clip(references, cmin[:, None], cmax[:, None], ARRAYS)
     law_references = np.ascontiguousarray(clipped.T)
     measured = np.empty((steps, n))
     true_angle = np.empty((steps, n)) if record else None
@@ -414,10 +411,10 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
     invalid = np.zeros(n, dtype=np.int64)
     pinned = np.zeros(n, dtype=np.int64)
     # rule 2: the first command is where the actuator holds (the servo at reset), limited
-    u = clip(plant.servo.copy(), cmin, cmax)
+    u = clip(plant.servo.copy(), cmin, cmax, ARRAYS)
     out = np.empty(n)
+    law_pinned = np.zeros(n, dtype=bool)
     switch_on = next((k for k in range(1, steps) if t[k] >= start), steps)
-    minimum, maximum = np.minimum, np.maximum
     for k in range(steps):
         y = plant.measured
         if k > 0:
@@ -427,17 +424,28 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
             if k == 1 or k == switch_on:  # rule 3: a path starts from the command in force
                 for sl, law in groups:
                     law.initialize(r[sl], y[sl], u[sl])
-            raw = _run_path(groups, n, r, y, dt, out)
-            new = minimum(maximum(raw, cmin), cmax)                       # rule 5
-            limited = minimum(maximum(new, u - rate_step), u + rate_step)   # rule 6
-            for sl, law in groups:
-                law.commit(limited[sl], raw[sl])
+                if on:
+                    supervisor.start(r, y, u)
+            law_raw = _run_path(groups, n, r, y, dt, out)
+            raw = law_raw
             if on:
+                raw = supervisor.select(law_raw, r, y, u, dt)   # the fallbacks (rule 7)
+                bad = raw != raw
+                if bad.any():   # a non-finite command holds the command in force (rule 4)
+                    raw = np.where(bad, u, raw)
+            new, limited = limit_command(raw, u, cmin, cmax, step_max, ARRAYS)  # rules 5, 6
+            for sl, law in groups:
+                law.commit(limited[sl], law_raw[sl])
+            if on:
+                supervisor.commit(limited, raw)
                 saturated += new != raw
                 rate_limited += limited != new
-                invalid += limited != limited
+                invalid += bad
                 for sl, law in groups:
-                    pinned[sl] += law.pinned()
+                    law_pinned[sl] = law.pinned()
+                pinned_now = supervisor.pinned(law_pinned)
+                pinned += pinned_now
+                supervisor.observe(float(t[k]), dt, y - r, y, limited != raw, pinned_now, bad)
             u = limited
         measured[k] = y
         if true_angle is not None:  # record
@@ -448,12 +456,15 @@ def run_batch(trials: Sequence[Trial], duration: float, dt: float = 0.02,
     back = np.argsort(order)
     counters = {'saturated': saturated, 'rate_limited': rate_limited,
                 'invalid_output': invalid, 'pinned': pinned,
+                'supervisor_trips': np.array([len(each) for each in supervisor.trips]),
                 'reference_clipped': np.sum(clipped != references, axis=1)}
     return BatchResult(
         trials=list(trials), t=t, reference=references[back], measured=measured.T[back],
         true_angle=None if true_angle is None else true_angle.T[back],
         command=None if command is None else command.T[back],
-        counters={key: value[back] for key, value in counters.items()})
+        counters={key: value[back] for key, value in counters.items()},
+        trips=[supervisor.trial_trips(i) for i in back])
+
 
 
 #: The memory :func:`run_batches` gives one slice of trials. What one trial costs a batch
@@ -489,7 +500,8 @@ def simulation_results(batch: BatchResult, settle_s: float = 10.0) -> list[Simul
             joint=trial.joint, t=batch.t, reference=batch.reference[i],
             measured=batch.measured[i], true_angle=batch.true_angle[i],
             command=batch.command[i], arm_angle=arm_angle, start_s=m.start_s,
-            transient=m.transient_window(), steady=m.steady_window(), settle_s=settle_s)
+            transient=m.transient_window(), steady=m.steady_window(), settle_s=settle_s,
+            trips=list(batch.trips[i]) if batch.trips else [])
         result.metrics = result.score()
         results.append(result)
     return results

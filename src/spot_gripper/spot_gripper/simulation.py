@@ -7,14 +7,17 @@ period ``dt`` (``t_k = k dt``):
 
 1. the plant's measurement ``y`` (one sample old, noisy) and the reference ``r(t_k)`` are
    read;
-2. ``u = loop.step(r, y, dt, enabled=maneuver.controller_on(t_k), holding=servo)``: ``dt`` is
-   ``None`` at the first sample, ``enabled`` is the maneuver's ON/OFF switch (the maneuver
-   node's service call: OFF, the reference passed through, before ``start_s``; ON from it),
-   and ``holding`` is the plant's servo position, the command the actuator holds, which
-   starts the loop (the node reads it from ``actuator_bank/state``); every rule of the loop
-   (reference clip, holds, switch-on, limits, rate limit) is the loop's, see
+2. ``u = loop.step(r, y, dt, enabled=maneuver.controller_on(t_k), holding=servo,
+   time_s=t_k)``: ``dt`` is ``None`` at the first sample, ``enabled`` is the maneuver's
+   ON/OFF switch (the maneuver node's service call: OFF, the reference passed through,
+   before ``start_s``; ON from it), and ``holding`` is the plant's servo position, the
+   command the actuator holds, which starts the loop (the node reads it from
+   ``actuator_bank/state``); every rule of the loop (reference clip, holds, switch-on,
+   limits, rate limit, the supervisor and its fallback) is the loop's, see
    :mod:`spot_gripper.controllers.loop`;
 3. the plant advances by ``dt`` with ``u`` held.
+
+The supervisor's trips (which monitor, when) are the result's :attr:`SimulationResult.trips`.
 
 Time is simulated (the loop never sleeps), so a 500 s run takes a fraction of a second.
 """
@@ -31,6 +34,7 @@ from spot_gripper.analysis.metrics import summarize, tracking_metrics
 from spot_gripper.config import config_path
 from spot_gripper.controllers import CONTROLLER_TYPES, read_joint_settings
 from spot_gripper.controllers.loop import JointLoop
+from spot_gripper.controllers.supervisor import Trip
 from spot_gripper.maneuvers import Maneuver, load_maneuver
 from spot_gripper.plant import ARM_CONFIGURATIONS, GripperPlant
 from spot_gripper.plant_parameters import PlantParameters, load_plant_parameters
@@ -38,7 +42,7 @@ from spot_gripper.plant_parameters import PlantParameters, load_plant_parameters
 
 @dataclass
 class SimulationResult:
-    """One closed-loop run: the recorded signals (rad, s) and the metrics (deg, s)."""
+    """One closed-loop run: the recorded signals (rad, s), the metrics (deg, s), the trips."""
 
     controller: str
     arm: str
@@ -56,6 +60,8 @@ class SimulationResult:
     transient: tuple[float, float] | None = None
     steady: tuple[float, float] | None = None
     settle_s: float = 10.0
+    #: the supervisor's trips in this run (monitor, time, the law it stopped, the fallback)
+    trips: list[Trip] = field(default_factory=list)
 
     def score(self, measured: np.ndarray | None = None) -> dict[str, float]:
         """Return the metrics of ``measured`` (default this run's) against this reference."""
@@ -68,7 +74,8 @@ class SimulationResult:
         """Return the run's description and metrics as a JSON-friendly dictionary."""
         return {'controller': self.controller, 'arm': self.arm, 'maneuver': self.maneuver,
                 'seed': self.seed, 'joint': self.joint, 'duration_s': float(self.t[-1]),
-                'metrics': dict(self.metrics)}
+                'metrics': dict(self.metrics),
+                'supervisor_trips': [trip.summary() for trip in self.trips]}
 
 
 def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
@@ -154,7 +161,9 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
     interval: float | None = None
     for k in range(steps):
         y = measure(joint)
-        u = step_loop(float(reference[k]), y, interval, controller_on(float(t[k])), holding)
+        time_s = float(t[k])
+        u = step_loop(float(reference[k]), y, interval, controller_on(time_s), holding,
+                      time_s=time_s)
         if u is not None:
             commands[joint] = u
         interval, holding = dt, None
@@ -168,7 +177,8 @@ def run_closed_loop(controller_kind: str, arm: str, maneuver: str | Maneuver,
                               measured=measured, true_angle=true_angle, command=command,
                               arm_angle=arm_angle, start_s=start,
                               transient=maneuver_obj.transient_window(),
-                              steady=maneuver_obj.steady_window(), settle_s=settle_s)
+                              steady=maneuver_obj.steady_window(), settle_s=settle_s,
+                              trips=list(loop.trips))
     result.metrics = result.score()
     return result
 

@@ -19,17 +19,30 @@ that hold for every law, implemented here once:
 - A non-finite raw command (which a correct law never produces) is treated as a hold as well
   and counted; no NaN ever leaves a controller.
 
+After each :meth:`Controller.update` the law says what happened, for the loop's supervisor
+(:mod:`.supervisor`): ``stepped`` (the law ran; False for a hold), ``limited`` (the limits or
+the rate limit cut its command), ``invalid`` (its raw command was not finite), and
+:meth:`Controller.pinned` (an estimate or integrator sits at its bound).
+
+Every law has a *vectorised twin* beside it in its module, a :class:`BatchLaw` that steps
+many trials at once as numpy columns (the batch simulator, :mod:`spot_gripper.batch`), marked
+by :func:`twin_of`; the limits around both are the same functions
+(:mod:`spot_gripper.controllers.rules`), and the parity test holds every law to its twin.
+
 Commands and measurements are radians: the command is the CSTM input as a joint-equivalent
 angle, the measurement the joint angle.
 """
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 import math
-from typing import Any
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
 
 from spot_gripper.config import ConfigError
+from spot_gripper.controllers.rules import NO_RATE_LIMIT, limit_command, rate_step
 from spot_gripper.schema import ParamSpec, check_params
 
 #: A joint-equivalent angle beyond one turn either way is no command for a gripper joint
@@ -123,12 +136,16 @@ class Controller(ABC):
     #: True for a law whose integrator can absorb a change of gains (PID, indirect): the node
     #: re-initialises it from the last command after a change so the command does not jump.
     retune_bumpless: bool = False
+    #: The law's vectorised twin (set by :func:`twin_of`); None: the law has none.
+    twin: ClassVar['type[BatchLaw] | None'] = None
 
     def __init__(self, params: Mapping[str, Any] | None = None, where: str = '') -> None:
         self.params: dict[str, Any] = {}
         self.counters = SafetyCounters()
         self._last_command: float | None = None
         self._primed = False
+        #: what the last update did (see the module's docstring)
+        self.stepped = self.limited = self.invalid = False
         self.configure(params, where)
         self.reset()
 
@@ -169,6 +186,7 @@ class Controller(ABC):
         if not (isinstance(dt, (int, float)) and dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt must be a finite number > 0, got {dt!r}')
         self.counters.updates += 1
+        self.stepped = self.limited = self.invalid = False
         reference = float(reference)
         measurement = float(measurement)
         stale = dt > self.params['max_dt']
@@ -178,11 +196,13 @@ class Controller(ABC):
         raw = self._step(reference, measurement, dt, not self._primed)
         if not math.isfinite(raw):
             self.counters.invalid_output += 1
+            self.invalid = True
             return self.hold(reference, measurement)
         command = self._limit(raw, dt, measurement)
         self._commit(command, raw)
         self._primed = True
         self._last_command = command
+        self.stepped = True
         return command
 
     def hold(self, reference: float = math.nan, measurement: float = math.nan) -> float:
@@ -262,25 +282,31 @@ class Controller(ABC):
     def _law_state(self) -> dict[str, float]:
         return {}
 
+    def pinned(self) -> bool:
+        """Return whether an estimate (or an integrator) sits at its bound (the supervisor's)."""
+        return False
+
     # --- limits -------------------------------------------------------------------------
 
     def _clip(self, value: float) -> float:
         return min(max(value, self.params['command_min']), self.params['command_max'])
 
     def _limit(self, raw: float, dt: float, measurement: float) -> float:
-        command = self._clip(raw)
-        if command != raw:
-            self.counters.saturated += 1
-        rate = self.params['command_rate_max']
+        """Return ``raw`` after rules 5 and 6 of the loop (:func:`.rules.limit_command`)."""
         previous = self._last_command
         if previous is None and math.isfinite(measurement):
             previous = self._clip(measurement)  # never started: the actuator is where it is
-        if rate > 0.0 and previous is not None:
-            step = rate * dt
-            low, high = previous - step, previous + step
-            if command < low or command > high:
-                command = min(max(command, low), high)
-                self.counters.rate_limited += 1
+        if previous is None:
+            previous, step = 0.0, NO_RATE_LIMIT
+        else:
+            step = rate_step(self.params['command_rate_max'], dt)
+        clipped, command = limit_command(raw, previous, self.params['command_min'],
+                                         self.params['command_max'], step)
+        if clipped != raw:
+            self.counters.saturated += 1
+        if command != clipped:
+            self.counters.rate_limited += 1
+        self.limited = command != raw
         return command
 
 
@@ -292,3 +318,65 @@ def saturated_against(command: float, raw: float, push: float) -> bool:
     """
     cut = raw - command
     return cut != 0.0 and push * cut > 0.0
+
+
+class BatchLaw:
+    """A law's vectorised twin: many trials of one law at once, one numpy column a trial.
+
+    Built from the trials' real controllers (so validated, and with the law's own derived
+    constants), it follows the same equations in the same order as the scalar law between
+    the same limits, so a column matches the scalar law sample for sample (to rounding).
+    The batch loop calls :meth:`initialize` (or :meth:`initialize_where`) from the command
+    in force, then per sample :meth:`step` (the raw commands), the limits
+    (:func:`.rules.limit_command`) and :meth:`commit`. ``STATE`` names the attributes that
+    hold the law's state (what :meth:`initialize_where` keeps in the other columns).
+    """
+
+    STATE: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, controllers: Sequence[Controller], dt: float) -> None:
+        self.controllers = controllers
+        self.dt = dt
+
+    def column(self, key: str, index: int | None = None) -> np.ndarray:
+        """Return one parameter of every trial (element ``index`` of a list parameter)."""
+        if index is None:
+            return np.array([float(c.params[key]) for c in self.controllers])
+        return np.array([float(c.params[key][index]) for c in self.controllers])
+
+    def initialize(self, r: np.ndarray, y: np.ndarray, command: np.ndarray) -> None:
+        """Start from the command in force, with this sample's reference and measurement."""
+        raise NotImplementedError
+
+    def initialize_where(self, start: np.ndarray, r: np.ndarray, y: np.ndarray,
+                         command: np.ndarray) -> None:
+        """Do :meth:`initialize` in the columns where ``start`` is True, keep the others."""
+        before = {name: getattr(self, name) for name in self.STATE if hasattr(self, name)}
+        before = {name: np.array(value, copy=True) for name, value in before.items()}
+        self.initialize(r, y, command)
+        for name, old in before.items():
+            new = getattr(self, name)
+            setattr(self, name, np.where(start, new, old))
+
+    def step(self, r: np.ndarray, y: np.ndarray, dt: float) -> np.ndarray:
+        """Return every trial's raw command for this sample (taken in only by commit)."""
+        raise NotImplementedError
+
+    def commit(self, command: np.ndarray, raw: np.ndarray) -> None:
+        """Take in the command sent (limited) and the raw one it came from."""
+        raise NotImplementedError
+
+    def pinned(self) -> np.ndarray:
+        """Return which trials have an estimate (or integrator) at its bound."""
+        return np.zeros(len(self.controllers), dtype=bool)
+
+
+_Twin = TypeVar('_Twin', bound=type[BatchLaw])
+
+
+def twin_of(law: type[Controller]) -> Callable[[_Twin], _Twin]:
+    """Mark a :class:`BatchLaw` as the vectorised twin of ``law`` (class decorator)."""
+    def mark(twin: _Twin) -> _Twin:
+        law.twin = twin
+        return twin
+    return mark

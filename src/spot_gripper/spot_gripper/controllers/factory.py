@@ -12,11 +12,13 @@ A ``joint_controller`` parameter file (``config/controllers/*.yaml``)::
           enabled: true                  # this joint's ON/OFF
           limits: {command_min: -1.75, command_max: 0.5, command_rate_max: 5.0, max_dt: 0.5,
                    state_timeout_s: 0.25, lag_max: 0.3, lag_time_s: 0.5}
+          supervisor: {enabled: true, armed: true, fallback: pid, ...}   # the monitors
           pid: {kp: 0.5, ki: 0.9, kd: 0.15}
 
 Every key is described once, in :data:`CONTROLLER_SCHEMA` (the node's keys and, per joint,
-``type``, ``enabled``, ``limits.<key>`` of :data:`LIMIT_SPECS` and ``<law>.<key>`` of every
-law's ``SPECS``, which hold the laws' defaults and ranges). A file need carry only its own
+``type``, ``enabled``, ``limits.<key>`` of :data:`LIMIT_SPECS`, ``supervisor.<key>`` of
+:data:`~.supervisor.SUPERVISOR_SPECS` and ``<law>.<key>`` of every law's ``SPECS``, which
+hold the laws' defaults and ranges). A file need carry only its own
 law's section: every other law takes its defaults (the paper's gains), so a switch at run time
 to another type runs the paper's law. Every key present is validated, missing keys take their
 defaults, and each law is built once (relations between its keys); the L1 stability
@@ -25,17 +27,18 @@ condition is enforced for the active type only: a switch to ``l1`` is refused wh
 file may describe all four) and validated too.
 """
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 import os
 from typing import Any
 
 from spot_gripper.config import ConfigError, flatten, load_yaml, node_parameters
-from spot_gripper.controllers.base import LIMIT_SPECS, Controller
+from spot_gripper.controllers.base import LIMIT_SPECS, BatchLaw, Controller
 from spot_gripper.controllers.indirect import IndirectAdaptive
 from spot_gripper.controllers.l1 import L1Adaptive
 from spot_gripper.controllers.passthrough import PassThrough
 from spot_gripper.controllers.pid import Pid
+from spot_gripper.controllers.supervisor import SUPERVISOR_SPECS
 from spot_gripper.joints import GRIPPER_JOINTS
 from spot_gripper.schema import NodeSchema, ParamSpec, section
 from spot_gripper.topics import CONTROLLERS as CONTROLLER_TYPES
@@ -65,10 +68,12 @@ JOINT_SPECS: dict[str, ParamSpec] = {
 }
 
 #: Every parameter of the ``joint_controller`` node; per joint: ``type``, ``enabled``,
-#: ``limits.<key>`` and ``<law>.<key>`` for every law (all of them change at run time).
+#: ``limits.<key>``, ``supervisor.<key>`` and ``<law>.<key>`` for every law (all of them
+#: change at run time).
 CONTROLLER_SCHEMA = NodeSchema(NODE_NAME, NODE_SPECS, {
     **JOINT_SPECS,
     **{f'limits.{key}': spec for key, spec in LIMIT_SPECS.items()},
+    **{f'supervisor.{key}': spec for key, spec in SUPERVISOR_SPECS.items()},
     **{f'{kind}.{key}': spec for kind in CONTROLLER_TYPES
        for key, spec in LAWS[kind].SPECS.items()},
 })
@@ -79,6 +84,28 @@ def _law(kind: str, where: str = 'type') -> type[Controller]:
         raise ConfigError(f'key {where!r}: unknown controller type {kind!r}; expected one of '
                           f'{list(CONTROLLER_TYPES)}')
     return LAWS[kind]
+
+
+def batch_groups(kinds: Sequence[str], controllers: Sequence[Controller], dt: float
+                 ) -> list[tuple[slice, BatchLaw]]:
+    """Return the vectorised twins of laws ordered by kind, as contiguous column groups.
+
+    ``kinds`` and ``controllers`` give each column's law (ordered as :data:`LAWS`); a law
+    without a twin raises :class:`ValueError`.
+    """
+    groups = []
+    begin = 0
+    for kind, law in LAWS.items():
+        count = sum(1 for k in kinds if k == kind)
+        if count:
+            if law.twin is None:
+                raise ValueError(f'the batch simulation has no vectorised twin of {kind}')
+            sl = slice(begin, begin + count)
+            groups.append((sl, law.twin(controllers[sl], dt)))
+            begin += count
+    if begin != len(kinds):
+        raise ValueError('the columns of a batch must be ordered by law')
+    return groups
 
 
 def make_controller(kind: str, params: Mapping[str, Any] | None = None,
@@ -94,6 +121,10 @@ def make_controller(kind: str, params: Mapping[str, Any] | None = None,
     return _law(kind)(params, where or kind)
 
 
+def _supervisor_defaults() -> dict[str, Any]:
+    return {key: spec.default for key, spec in SUPERVISOR_SPECS.items()}
+
+
 @dataclass
 class JointSettings:
     """One joint's section of a ``joint_controller`` file, validated and complete."""
@@ -102,6 +133,8 @@ class JointSettings:
     enabled: bool
     limits: dict[str, Any]
     laws: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: the monitors and the fallback (:mod:`.supervisor`)
+    supervisor: dict[str, Any] = field(default_factory=_supervisor_defaults)
 
     def params(self, kind: str | None = None) -> dict[str, Any]:
         """Return the parameter dictionary of law ``kind`` (default: the active one)."""
@@ -133,7 +166,8 @@ def joint_settings(values: Mapping[str, Any], joint: str) -> JointSettings:
     """
     own = section(values, joint)
     return JointSettings(own['type'], own['enabled'], section(own, 'limits'),
-                         {kind: section(own, kind) for kind in CONTROLLER_TYPES})
+                         {kind: section(own, kind) for kind in CONTROLLER_TYPES},
+                         section(own, 'supervisor'))
 
 
 def controller_settings(values: Mapping[str, Any],

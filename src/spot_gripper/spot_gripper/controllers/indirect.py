@@ -33,12 +33,17 @@ Choices the paper leaves open, each a parameter:
 Safety: the estimates are clipped to ``[chi_min, chi_max]`` and ``[0, disturbance_max]``; while
 the command is saturated against the error the error integral ``n`` is not integrated and the
 estimates are frozen (anti-windup).
+
+Its vectorised twin (``IndirectAdaptive.twin``) runs ``edot_term: none`` only.
 """
 
 import math
 
+import numpy as np
+
 from spot_gripper.config import ConfigError
-from spot_gripper.controllers.base import Controller
+from spot_gripper.controllers.base import BatchLaw, Controller, twin_of
+from spot_gripper.controllers.rules import ARRAYS, clip
 from spot_gripper.schema import ParamSpec
 
 
@@ -203,3 +208,99 @@ class IndirectAdaptive(Controller):
         return {'error': self._error, 'error_integral': self._n, 'omega': self._omega,
                 'chi1_hat': self._chi1, 'chi2_hat': self._chi2, 'disturbance_hat': self._dist,
                 'edot': self._edot}
+
+    def pinned(self) -> bool:
+        """Return whether chi1_hat or chi2_hat sits at a bound, or D_hat at its upper one.
+
+        D_hat rests at 0 by design (its leakage pulls it there), so only its upper bound
+        counts.
+        """
+        low, high = self.params['chi_min'], self.params['chi_max']
+        dist_max = self.params['disturbance_max']
+        return (not low < self._chi1 < high or not low < self._chi2 < high
+                or (dist_max > 0.0 and self._dist >= dist_max))
+
+
+@twin_of(IndirectAdaptive)
+class _IndirectAdaptiveBatch(BatchLaw):
+    """:class:`IndirectAdaptive` over a batch; the estimates (chi1, chi2, D) are array rows."""
+
+    STATE = ('estimates', 'n')
+
+    def __init__(self, controllers, dt):
+        super().__init__(controllers, dt)
+        for c in controllers:
+            if c.params['edot_term'] != 'none':
+                raise ValueError('the batch simulation runs the indirect law with '
+                                 "edot_term 'none' only")
+        self.k1, self.k2 = self.column('k1'), self.column('k2')
+        self.eps, self.alpha = self.column('epsilon'), self.column('alpha')
+        self.leak_chi2 = np.array([c.params['eq24_leakage'] == 'chi2' for c in controllers])
+        chi_min, chi_max = self.column('chi_min'), self.column('chi_max')
+        dist_max = self.column('disturbance_max')
+        self.limit = self.column('integral_limit')
+        rows = range(3)
+        delta = np.array([self.column('delta', i) for i in rows])
+        sigma = np.array([self.column('sigma', i) for i in rows])
+        # chi_i += dt (-delta_i g_i omega - sigma_i leak_i), g = (u1, u2, -tanh(omega / eps))
+        self.minus_dt_delta = -dt * delta
+        self.dt_sigma = dt * sigma
+        self.low = np.array([chi_min, chi_min, np.zeros_like(chi_min)])
+        self.high = np.array([chi_max, chi_max, dist_max])
+        # pinned: chi at either bound, D at its upper bound (it rests at 0 by design)
+        self.pinned_low = np.array([chi_min, chi_min, np.full_like(chi_min, -np.inf)])
+        self.pinned_high = np.array([chi_max, chi_max,
+                                     np.where(dist_max > 0.0, dist_max, np.inf)])
+        self.all_chi2 = bool(np.all(self.leak_chi2))
+        self.estimates = np.array([self.column('initial_estimates', i) for i in rows])
+        self.drive = np.empty_like(self.estimates)
+        self.n = np.zeros(len(controllers))
+
+    def _command(self, r, omega):
+        chi1, chi2, dist = self.estimates
+        switch = np.tanh(omega / self.eps)
+        u1 = -self.k1 * omega - switch * dist + r
+        u2 = -self.k2 * omega
+        return chi1 * u1 + chi2 * u2, u1, u2, switch
+
+    def initialize(self, r, y, command):
+        chi1, chi2, dist = self.estimates
+        error = y - r
+        slope = chi1 * self.k1 + chi2 * self.k2
+        span = (np.abs(command) + np.abs(chi1) * (np.abs(r) + dist)) / slope + 1.0
+        low, high = -span, span
+        for _ in range(80):
+            mid = 0.5 * (low + high)
+            above = self._command(r, mid)[0] > command
+            low, high = np.where(above, mid, low), np.where(above, high, mid)
+        omega = 0.5 * (low + high)
+        self.n = clip((omega - error) / self.alpha, -self.limit, self.limit, ARRAYS)
+
+    def step(self, r, y, dt):
+        error = y - r
+        self.next_n = clip(self.n + dt * error, -self.limit, self.limit, ARRAYS)
+        omega = error + self.alpha * self.next_n
+        command, u1, u2, switch = self._command(r, omega)
+        estimates, drive = self.estimates, self.drive
+        drive[0] = u1
+        drive[1] = u2
+        np.negative(switch, out=drive[2])
+        if self.all_chi2:
+            leak = estimates
+        else:
+            leak = estimates.copy()
+            leak[1] = np.where(self.leak_chi2, estimates[1], estimates[0])
+        self.next_estimates = clip(
+            estimates + self.minus_dt_delta * drive * omega - self.dt_sigma * leak,
+            self.low, self.high, ARRAYS)
+        return command
+
+    def commit(self, command, raw):
+        cut = raw - command
+        windup = (cut != 0.0) & ((self.next_n - self.n) * cut < 0.0)
+        self.n = np.where(windup, self.n, self.next_n)
+        self.estimates = np.where(cut == 0.0, self.next_estimates, self.estimates)
+
+    def pinned(self):
+        return ((self.estimates <= self.pinned_low)
+                | (self.estimates >= self.pinned_high)).any(axis=0)

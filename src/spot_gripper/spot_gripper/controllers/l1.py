@@ -53,7 +53,7 @@ Choices the paper leaves open, each a parameter:
 
 The L1 stability condition (Eqs. 47-51) and the sampling conditions are checked when the
 controller is built: a configuration that fails one is refused unless ``allow_unstable`` is
-true.
+true. Its vectorised twin (``L1Adaptive.twin``) runs order 1 only.
 """
 
 from collections.abc import Mapping
@@ -65,8 +65,9 @@ import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
 from spot_gripper.config import ConfigError
-from spot_gripper.controllers.base import Controller
-from spot_gripper.controllers.projection import project_interval
+from spot_gripper.controllers.base import BatchLaw, Controller, twin_of
+from spot_gripper.controllers.projection import IntervalProjection, project_interval
+from spot_gripper.controllers.rules import ARRAYS, clip
 from spot_gripper.controllers.stability import (
     L1Condition,
     SamplingCondition,
@@ -356,6 +357,77 @@ class L1Adaptive(Controller):
         for i, value in enumerate(self._x_tilde):
             state[f'prediction_error_{i}'] = float(value)
         return state
+
+    def pinned(self) -> bool:
+        """Return whether gamma_hat, a theta_hat or sigma_hat sits at its bound."""
+        p = self.params
+        theta = max(abs(float(value)) for value in self._theta_hat)  # one or two: no numpy call
+        return (not p['input_gain_min'] < self._gamma_hat < p['input_gain_max']
+                or theta >= p['theta_max'] or abs(self._sigma_hat) >= p['sigma_max'])
+
+
+@twin_of(L1Adaptive)
+class _L1AdaptiveBatch(BatchLaw):
+    """:class:`L1Adaptive` of order 1 over a batch; estimates (gamma, theta, sigma) are rows."""
+
+    STATE = ('estimates', 'x_hat', 'u')
+
+    def __init__(self, controllers, dt):
+        super().__init__(controllers, dt)
+        for c in controllers:
+            if c.params['order'] != 1:
+                raise ValueError('the batch simulation runs the l1 law of order 1 only')
+        self.step_size = dt * self.column('gamma')
+        self.dt_k = dt * self.column('k')
+        eps = self.column('projection_epsilon')
+        g_low, g_high = self.column('input_gain_min'), self.column('input_gain_max')
+        theta_max, sigma_max = self.column('theta_max'), self.column('sigma_max')
+        self.low = np.array([g_low, -theta_max, -sigma_max])
+        self.high = np.array([g_high, theta_max, sigma_max])
+        self.kg = np.array([c._kg for c in controllers])
+        self.pb = np.array([float(c._pb[0]) for c in controllers])
+        self.scale = np.array([c._theta_scale for c in controllers])
+        pole = np.array([c._pole for c in controllers])
+        b = np.array([float(c._b[0]) for c in controllers])
+        self.ad = np.array([math.exp(p * dt) for p in pole])
+        self.bd = (self.ad - 1.0) / pole * b
+        self.project = IntervalProjection(self.low, self.high, np.array([eps, eps, eps]))
+        n = len(controllers)
+        self.estimates = np.array([self.column('input_gain_initial'), np.zeros(n),
+                                   np.zeros(n)])
+        # the regressor of the estimates: eta_hat = gamma u + theta (scale y) + sigma
+        self.regressor = np.ones((3, n))
+
+    def initialize(self, r, y, command):
+        self.x_hat = y.copy()
+        self.u = command.copy()
+        gamma_hat, theta_hat, _ = self.estimates
+        rest = self.kg * r - gamma_hat * command - self.scale * (theta_hat * y)
+        self.estimates[2] = clip(rest, self.low[2], self.high[2], ARRAYS)
+
+    def step(self, r, y, dt):
+        s = (self.x_hat - y) * self.pb
+        regressor = self.regressor
+        regressor[0] = self.u
+        np.multiply(self.scale, y, out=regressor[1])
+        estimates = self.estimates
+        rate = regressor * -s
+        estimates = clip(estimates + self.step_size * self.project(estimates, rate),
+                         self.low, self.high, ARRAYS)
+        self.pending = estimates
+        eta_hat = (estimates * regressor).sum(axis=0)
+        return self.u - self.dt_k * (eta_hat - self.kg * r)
+
+    def commit(self, command, raw):
+        self.estimates = self.pending
+        regressor = self.regressor
+        regressor[0] = command
+        self.u = command
+        drive = (self.estimates * regressor).sum(axis=0)
+        self.x_hat = self.ad * self.x_hat + self.bd * drive
+
+    def pinned(self):
+        return ((self.estimates <= self.low) | (self.estimates >= self.high)).any(axis=0)
 
 
 def condition_for(params: Mapping[str, Any]) -> L1Condition:

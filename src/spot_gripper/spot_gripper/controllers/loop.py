@@ -57,15 +57,42 @@ The rules of one sample, in order (a tool that reproduces the loop must apply th
    built in code); since every path starts from the command in force, this holds for every
    command, the first after a start, a restart or a switch included. A start command (rule
    2b) is where the actuator holds, so it moves nothing, whatever the command before it.
+7. **Supervisor.** Every sample the law ran (rule 4 stepped it, or its command was not
+   finite) goes to the joint's monitors (:mod:`.supervisor`, the ``supervisor`` section);
+   when one trips, the joint switches at the next sample to its fallback, bumplessly by rule
+   3 (the fallback PID starts from the command in force; the hold starts where the actuator
+   reports holding, if fresh, else at the command in force: like rule 2b, it moves
+   nothing). The switch is latched: restarts, OFF/ON, new settings keep the fallback until
+   :meth:`JointLoop.rearm` (an operator) starts the configured law again by rule 3. Each
+   trip is kept (:attr:`JointLoop.trips`: monitor, time, figures).
+
+Rules 1, 2b, 5, 6 and 7 are functions of :mod:`.rules` and :mod:`.supervisor` that the batch
+simulator (:func:`spot_gripper.batch.run_batch`) calls on numpy columns, beside each law's
+vectorised twin: one definition for both loops. Rules 2a, 2c and 2d concern messages (no
+reference yet, a stamp that does not advance, a servo's reports), which an offline run never
+has after its first sample.
 
 :meth:`JointLoop.apply` takes new settings: a change of type builds the new law; other changes
-reconfigure the law in place, keeping its estimates.
+reconfigure the law in place, keeping its estimates. While a joint is on its fallback, new
+settings change the fallback's limits and gains and the law a re-arm builds.
 """
 
 import math
 
-from spot_gripper.controllers.base import Controller
-from spot_gripper.controllers.factory import JointSettings
+from spot_gripper.controllers.base import SAFETY_SPECS, Controller
+from spot_gripper.controllers.factory import JointSettings, make_controller
+from spot_gripper.controllers.rules import clip
+from spot_gripper.controllers.supervisor import (
+    FALLBACK,
+    HOLD,
+    LAW,
+    MONITORS,
+    OPERATOR,
+    Hold,
+    Supervisor,
+    Trip,
+    next_stage,
+)
 
 #: :attr:`JointLoop.follow_state` values: followed, and the two ways of not being followed.
 FOLLOWED, QUIET, FAR = 'followed', 'actuator state stale', 'actuator far from the command'
@@ -108,20 +135,29 @@ class JointLoop:
         self._on = False
         self._law_fresh = True     # initialise the law from the command in force when it runs
         self._bypass_fresh = True
+        # rule 7: the monitors, what runs the joint (LAW, FALLBACK, HOLD) and the trips
+        self.supervisor = Supervisor(settings.supervisor, self.law.params)
+        self.stage = LAW
+        self.trip: Trip | None = None          # the latched trip (None while on the law)
+        self.trips: list[Trip] = []            # every trip so far
+        self.trip_counts = dict.fromkeys((*MONITORS, OPERATOR), 0)
+        if not settings.supervisor['armed']:
+            self._enter(next_stage(LAW, self.law.kind, settings.supervisor['fallback']))
 
     @property
     def kind(self) -> str:
-        """Return the type of the active law."""
+        """Return the type of the law that runs the joint (the fallback's while tripped)."""
         return self.law.kind
 
     def step(self, reference: float, measurement: float, dt: float | None,
              enabled: bool = True, holding: float | None = None,
-             holding_age_s: float = 0.0) -> float | None:
+             holding_age_s: float = 0.0, time_s: float = math.nan) -> float | None:
         """Return the command for one sample (rad), or None when the joint is left out.
 
         ``enabled`` is the global ON/OFF switch; ``holding`` the position the actuator reports
         holding (joint-equivalent rad; None when no report is known) and ``holding_age_s``
-        how old that report is at this measurement (s). The rules are those of the
+        how old that report is at this measurement (s); ``time_s`` the sample's time, which a
+        trip records (the node: the measurement's stamp). The rules are those of the
         module's docstring, in its order.
         """
         reference = self._clip_reference(float(reference))
@@ -161,9 +197,16 @@ class JointLoop:
                 # at the switch (the paper's maneuvers at 20 s): the indirect law then starts
                 # with a huge error and no integral to balance it, saturates and rings (RMS
                 # 6.3 deg instead of 0.3 deg on the mock).
-                self.law.initialize(reference, measurement, self.last_command)
+                start = self.last_command
+                if self.stage == HOLD and fresh and holding is not None and math.isfinite(holding):
+                    start = holding  # the hold: where the actuator reports (moves nothing)
+                self.law.initialize(reference, measurement, start)
                 self._law_fresh = False
+                self.supervisor.reset()
             command = self.law.update(reference, measurement, dt)
+            if self.stage != HOLD and self.supervisor.settings['enabled'] and (
+                    self.law.stepped or self.law.invalid):
+                self._watch(reference, measurement, dt, time_s)   # rule 7
         else:
             if self._bypass_fresh:
                 self.bypass.initialize(reference, measurement, self.last_command)
@@ -191,6 +234,55 @@ class JointLoop:
         self._far_s = 0.0
         self.restarts += 1
 
+    def _watch(self, reference: float, measurement: float, dt: float, time_s: float) -> None:
+        """Rule 7: give the sample to the monitors; on a trip, switch to the fallback."""
+        law = self.law
+        error = measurement - reference
+        monitor = self.supervisor.observe(error, measurement, dt, law.limited, law.pinned(),
+                                          law.invalid, law.uses_measurement)
+        if monitor:
+            self._trip(monitor, time_s, self.supervisor.figures(monitor, error, measurement))
+
+    def _trip(self, monitor: str, time_s: float, figures: str) -> None:
+        """Latch a trip: record it and switch to what runs the joint next."""
+        stage = next_stage(self.stage, self.law.kind, self.supervisor.settings['fallback'])
+        trip = Trip(monitor, time_s, self.law.kind, 'pid' if stage == FALLBACK else 'hold',
+                    figures)
+        self.trips.append(trip)
+        self.trip_counts[monitor] += 1
+        if self.trip is None:
+            self.trip = trip
+        self._enter(stage)
+
+    def _enter(self, stage: str) -> None:
+        """Run the joint on ``stage``'s path, started by rule 3 when it next runs."""
+        limits = {key: self.law.params[key] for key in SAFETY_SPECS}
+        if stage == FALLBACK:
+            law = make_controller('pid', {**self.settings.laws['pid'], **limits},
+                                  f'{self.joint}.pid')
+        else:
+            law = Hold(limits, f'{self.joint}.hold')
+        law.counters = self.law.counters  # the joint's counts carry on
+        self.law = law
+        self.stage = stage
+        self._law_fresh = True
+
+    def rearm(self) -> bool:
+        """Start the configured law again (an operator's re-arm); return False if not tripped.
+
+        The law is built afresh from the settings (its estimates start again) and starts from
+        the command in force (rule 3); the monitors start afresh.
+        """
+        if self.stage == LAW:
+            return False
+        law = self.settings.build(self.joint)
+        law.counters = self.law.counters
+        self.law = law
+        self.stage = LAW
+        self.trip = None
+        self._law_fresh = True
+        return True
+
     def _followed(self, holding: float, fresh: bool, dt: float) -> bool:
         """Return whether the actuator follows the command in force (rule 2d)."""
         if not fresh:
@@ -205,10 +297,11 @@ class JointLoop:
         return True
 
     def _clip_reference(self, reference: float) -> float:
+        """Rule 1 (:func:`.rules.clip`), counted."""
         low, high = self.law.params['command_min'], self.law.params['command_max']
         if math.isfinite(reference) and not low <= reference <= high:
             self.reference_clipped += 1
-            return low if reference < low else high
+            return clip(reference, low, high)
         return reference
 
     def _start(self, measurement: float, holding: float | None,
@@ -225,15 +318,26 @@ class JointLoop:
         else:
             return None
         self._law_fresh = self._bypass_fresh = True
-        return min(max(start, self.law.params['command_min']), self.law.params['command_max'])
+        return clip(start, self.law.params['command_min'], self.law.params['command_max'])
 
     def _startable(self, reference: float, measurement: float) -> bool:
         return math.isfinite(reference) and (math.isfinite(measurement)
                                              or not self.law.uses_measurement)
 
     def apply(self, settings: JointSettings) -> None:
-        """Take new (validated) settings; switch law bumplessly if the type changed."""
-        if settings.type != self.law.kind:
+        """Take new (validated) settings; switch law bumplessly if the type changed.
+
+        On the fallback (tripped) the fallback runs on with the new limits (and the PID's new
+        gains); the law of the new settings is what a re-arm builds. ``supervisor.armed``
+        set to true re-arms a tripped joint, set to false sends an armed one to its fallback
+        (an operator's trip); other changes never re-arm.
+        """
+        was_armed = self.settings.supervisor['armed']
+        if self.stage != LAW:
+            params = settings.params('pid') if self.stage == FALLBACK else dict(settings.limits)
+            self.law.configure(params, f'{self.joint}.{self.law.kind}')
+            self._law_fresh = self._law_fresh or self.law.retune_bumpless
+        elif settings.type != self.law.kind:
             law = settings.build(self.joint)
             law.counters = self.law.counters  # the joint's counts carry on across laws
             self.law = law
@@ -247,3 +351,9 @@ class JointLoop:
         self.bypass.configure(settings.params('none'), f'{self.joint}.none')
         self.enabled_here = settings.enabled
         self.settings = settings
+        self.supervisor.configure(settings.supervisor, self.law.params)
+        armed = settings.supervisor['armed']
+        if armed and not was_armed:
+            self.rearm()
+        elif was_armed and not armed and self.stage == LAW:
+            self._trip(OPERATOR, math.nan, self.supervisor.figures(OPERATOR, 0.0, 0.0))

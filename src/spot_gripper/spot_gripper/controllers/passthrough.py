@@ -3,11 +3,14 @@
 The only state is a bumpless-transfer offset: when ``none`` takes over from a law whose
 command differed from the reference, the difference decays to zero with the time constant
 ``transfer_time`` instead of jumping (``transfer_time: 0`` passes the reference at once).
+Its vectorised twin is ``PassThrough.twin``.
 """
 
 import math
 
-from spot_gripper.controllers.base import Controller
+import numpy as np
+
+from spot_gripper.controllers.base import BatchLaw, Controller, twin_of
 from spot_gripper.schema import ParamSpec
 
 
@@ -39,3 +42,26 @@ class PassThrough(Controller):
 
     def _law_state(self) -> dict[str, float]:
         return {'transfer_offset': self._offset}
+
+
+@twin_of(PassThrough)
+class _PassThroughBatch(BatchLaw):
+    """:class:`PassThrough` over a batch of trials (the offset a column)."""
+
+    STATE = ('offset',)
+
+    def __init__(self, controllers, dt):
+        super().__init__(controllers, dt)
+        tau = self.column('transfer_time')
+        self.decay = np.array([0.0 if x == 0.0 else math.exp(-dt / x) for x in tau])
+        self.instant = tau == 0.0
+
+    def initialize(self, r, y, command):
+        self.offset = command - r
+
+    def step(self, r, y, dt):
+        self.next_offset = np.where(self.instant, 0.0, self.offset * self.decay)
+        return r + self.next_offset
+
+    def commit(self, command, raw):
+        self.offset = self.next_offset

@@ -16,11 +16,17 @@ Discretisation (per sample of length ``dt``):
   first-order filter of time constant ``derivative_tau`` (s), discretised exactly
   (``a = exp(-dt / tau)``). The first sample after a start or a gap has no difference and
   contributes no derivative.
+
+Its vectorised twin (``Pid.twin``) is the batch simulator's PID, and the supervisor's
+fallback there.
 """
 
 import math
 
-from spot_gripper.controllers.base import Controller, saturated_against
+import numpy as np
+
+from spot_gripper.controllers.base import BatchLaw, Controller, saturated_against, twin_of
+from spot_gripper.controllers.rules import ARRAYS, clip
 from spot_gripper.schema import ParamSpec
 
 
@@ -102,3 +108,52 @@ class Pid(Controller):
     def _law_state(self) -> dict[str, float]:
         return {'error': self._error, 'integral': self._integral,
                 'derivative': self._derivative}
+
+    def pinned(self) -> bool:
+        """Return whether the integral term sits at ``integral_limit``."""
+        return abs(self._integral) >= self.params['integral_limit']
+
+
+@twin_of(Pid)
+class _PidBatch(BatchLaw):
+    """:class:`Pid` over a batch of trials."""
+
+    STATE = ('integral', 'derivative', 'previous')
+
+    def __init__(self, controllers, dt):
+        super().__init__(controllers, dt)
+        self.kp, self.ki, self.kd = (self.column(k) for k in ('kp', 'ki', 'kd'))
+        self.limit = self.column('integral_limit')
+        tau = self.column('derivative_tau')
+        self.a = np.array([math.exp(-dt / x) if x > 0.0 else 0.0 for x in tau])
+        self.feedforward = np.array([bool(c.params['feedforward']) for c in controllers])
+        self.on_error = np.array([c.params['derivative_on'] == 'error' for c in controllers])
+
+    def initialize(self, r, y, command):
+        error = r - y
+        base = np.where(self.feedforward, r, 0.0)
+        self.integral = clip(command - base - self.kp * error, -self.limit, self.limit, ARRAYS)
+        self.derivative = np.zeros_like(r)
+        self.previous = np.where(self.on_error, error, -y)
+
+    def step(self, r, y, dt):
+        error = r - y
+        signal = np.where(self.on_error, error, -y)
+        rate = (signal - self.previous) / dt
+        derivative = self.a * self.derivative + (1.0 - self.a) * rate
+        increment = self.ki * error * dt
+        integral = clip(self.integral + increment, -self.limit, self.limit, ARRAYS)
+        self.pending = (integral, derivative, signal, increment)
+        base = np.where(self.feedforward, r, 0.0)
+        return base + self.kp * error + integral + self.kd * derivative
+
+    def commit(self, command, raw):
+        integral, derivative, signal, increment = self.pending
+        cut = raw - command
+        against = (cut != 0.0) & (increment * cut > 0.0)
+        self.integral = np.where(against, self.integral, integral)
+        self.derivative = derivative
+        self.previous = signal
+
+    def pinned(self):
+        return np.abs(self.integral) >= self.limit

@@ -14,6 +14,7 @@ continuous-time estimate never leaves the ball. (A widely copied implementation 
 ``(eps + 1)`` factor, which moves both balls.) A parameter bounded in ``[low, high]`` is
 projected about the interval's centre with ``theta_max = (high - low) / 2``. After each Euler
 step the discrete estimate is clipped to the bounds, since a finite step can overshoot.
+:class:`IntervalProjection` is :func:`project_interval` over numpy columns (fixed bounds).
 """
 
 import numpy as np
@@ -47,3 +48,20 @@ def project_interval(value: float, rate: float, low: float, high: float, eps: fl
         # scalar case: grad f grad f' / |grad f|^2 = 1
         return rate * (1.0 - f)
     return rate
+
+
+class IntervalProjection:
+    """:func:`project_interval` element by element, for fixed bounds (the batch's L1 twin)."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray, eps: np.ndarray) -> None:
+        self.centre = 0.5 * (low + high)
+        half_width = 0.5 * (high - low)
+        self.square = half_width ** 2
+        self.scaled = eps * half_width ** 2
+        self.eps1 = eps + 1.0
+
+    def __call__(self, value: np.ndarray, rate: np.ndarray) -> np.ndarray:
+        """Return ``rate`` projected so that ``value`` stays inside the bounds."""
+        shifted = value - self.centre
+        f = (self.eps1 * shifted * shifted - self.square) / self.scaled
+        return np.where((f > 0.0) & (rate * shifted > 0.0), rate * (1.0 - f), rate)
