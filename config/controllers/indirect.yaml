@@ -25,6 +25,20 @@
         lag_max: 0.3              # rad; the servo this far from the command ...
         lag_time_s: 0.5           # s; ... this long: commands not followed (the law stops and
                                   # starts again where the servo holds)
+      supervisor:                 # the law watched; a trip switches to the fallback, latched
+        enabled: true             # false: nothing trips
+        armed: true               # a trip sets false; re-arm: ~/<joint>/rearm or set true
+        fallback: pid             # pid: an adaptive law hands over to the pid section (the
+                                  # paper's PID); a pid or none law holds | hold: always holds
+        error_max: 0.35           # rad (20 deg): |error| beyond it ...
+        error_time_s: 6.0         # s; ... this long trips (twice the slowest preset's 2.8 s)
+        swing_min: 0.035          # rad (2 deg): error swings across zero beyond it count ...
+        swing_window_s: 2.0       # s; ... each within this of the last; one swing at least
+        swing_growth: 0.8         # this share of both swings before it trips
+        limited_time_s: 1.0       # s; every command cut by the limits this long trips
+        pinned_time_s: 10.0       # s; an estimate at its bound this long trips
+        range_margin: 0.26        # rad (15 deg) outside [command_min, command_max] ...
+        range_time_s: 0.2         # s; ... this long trips (one bad marker fit does not)
       indirect:                   # paper Sec. V.B.4, Eqs. 7-25
         k1: 2.0
         k2: 1.0

@@ -25,6 +25,20 @@
         command_max: 0.5          # rad
         command_rate_max: 5.0     # rad/s, 0 = no rate limit
         max_dt: 0.5               # s; a longer gap between measurements holds the command
+      supervisor:                 # the law watched; a trip switches to the fallback, latched
+        enabled: true             # false: nothing trips
+        armed: true               # a trip sets false; re-arm: ~/<joint>/rearm or set true
+        fallback: pid             # pid: an adaptive law hands over to the pid section (the
+                                  # paper's PID); a pid or none law holds | hold: always holds
+        error_max: 0.35           # rad (20 deg): |error| beyond it ...
+        error_time_s: 6.0         # s; ... this long trips (twice the slowest preset's 2.8 s)
+        swing_min: 0.035          # rad (2 deg): error swings across zero beyond it count ...
+        swing_window_s: 2.0       # s; ... each within this of the last; one swing at least
+        swing_growth: 0.8         # this share of both swings before it trips
+        limited_time_s: 1.0       # s; every command cut by the limits this long trips
+        pinned_time_s: 10.0       # s; an estimate at its bound this long trips
+        range_margin: 0.26        # rad (15 deg) outside [command_min, command_max] ...
+        range_time_s: 0.2         # s; ... this long trips (one bad marker fit does not)
       pid:                        # paper Sec. V.B.3; the PID output is the whole command
         kp: 0.2867
         ki: 7.159

@@ -1,7 +1,8 @@
 """The joint_controller's schema and the shipped controller files written against it.
 
 A gain is written in one place: each file of ``config/controllers/`` carries only its own
-law's section, and every other law takes the schema's defaults (the laws' own specs).
+law's section, and every other law takes the schema's defaults (the laws' own specs). Every
+file, the tuned ones too, carries the supervisor's section with the schema's defaults.
 """
 
 import json
@@ -25,6 +26,7 @@ from spot_gripper.controllers.factory import (
     NODE_NAME,
     parse_controller_parameters,
 )
+from spot_gripper.controllers.supervisor import SUPERVISOR_SPECS
 from spot_gripper.presets import TUNED_LAWS, tuned_path
 
 JOINT = 'left_proximal'
@@ -50,6 +52,7 @@ def test_a_shipped_file_selects_its_law_with_the_schemas_defaults_for_every_law(
     settings = parsed.settings[JOINT]
     assert (settings.type, settings.enabled) == (kind, True)
     assert settings.limits == SHIPPED_LIMITS
+    assert settings.supervisor == {key: spec.default for key, spec in SUPERVISOR_SPECS.items()}
     for law in LAWS:  # its own law written out, the others switched to at run time
         assert settings.laws[law] == law_defaults(law), law
         assert settings.build(JOINT, law).params == {**law_defaults(law), **SHIPPED_LIMITS}
@@ -59,7 +62,9 @@ def test_a_shipped_file_selects_its_law_with_the_schemas_defaults_for_every_law(
 def test_a_shipped_file_carries_only_its_own_laws_section(kind):
     keys = file_keys(config_path(f'controllers/{kind}.yaml'))
     sections = {name.split('.')[1] for name in keys if name.startswith(JOINT + '.')}
-    assert sections == {'type', 'enabled', 'limits', kind}
+    assert sections == {'type', 'enabled', 'limits', 'supervisor', kind}
+    # the supervisor is on, every key written out (with the reason in a comment)
+    assert {f'{JOINT}.supervisor.{key}' for key in SUPERVISOR_SPECS} <= keys
     assert {f'{JOINT}.{kind}.{key}' for key in LAWS[kind].SPECS} - keys <= {
         f'{JOINT}.l1.control_period'}
 
@@ -81,8 +86,9 @@ def test_every_law_key_is_written_in_exactly_one_file_of_config_controllers():
 def test_a_tuned_preset_carries_only_the_tuned_laws_section(kind):
     keys = file_keys(tuned_path(kind))
     sections = {name.split('.')[1] for name in keys if name.startswith(JOINT + '.')}
-    assert sections == {'type', 'enabled', 'limits', kind}
+    assert sections == {'type', 'enabled', 'limits', 'supervisor', kind}
     tuned = read_controller_file(tuned_path(kind)).settings[JOINT]
+    assert tuned.supervisor == {key: spec.default for key, spec in SUPERVISOR_SPECS.items()}
     for law in set(LAWS) - {kind}:
         assert tuned.laws[law] == law_defaults(law)
 
@@ -121,6 +127,8 @@ def test_the_schema_takes_every_per_joint_spec_from_the_laws_and_the_safety_laye
     assert set(LIMIT_SPECS) == set(SAFETY_SPECS)
     for key, spec in LIMIT_SPECS.items():
         assert CONTROLLER_SCHEMA.spec_of(f'{JOINT}.limits.{key}') is spec
+    for key, spec in SUPERVISOR_SPECS.items():
+        assert CONTROLLER_SCHEMA.spec_of(f'{JOINT}.supervisor.{key}') is spec
     read_only = {name for name, spec in CONTROLLER_SCHEMA.expanded([JOINT]).items()
                  if spec.read_only}
     assert read_only == {'joints', 'diagnostics_period'}

@@ -157,13 +157,23 @@ def test_raw_edot_term_destabilises_the_sampled_indirect_loop(tmp_path):
     # the reason the default drops the -de/dt/alpha term of Eq. 20 (control notes); scored
     # from 10 s after the step to the held reference to the end
     default = errors_deg(shipped('indirect', ARM, HOLD)[0], HOLD_STEADY_S + 10.0)
-    path = changed_law_file(tmp_path, 'indirect', indirect={'edot_term': 'raw'})
+    # the law itself, unsupervised
+    path = changed_law_file(tmp_path, 'indirect', indirect={'edot_term': 'raw'},
+                            supervisor={'enabled': False})
     result, _ = run('indirect', ARM, HOLD, path)
     raw = errors_deg(result, HOLD_STEADY_S + 10.0)
     # default 0.14-0.18 deg; raw rings at 9.2-11.5 deg (50-70 times more)
     assert np.abs(default).max() < 1.0
     assert np.abs(raw).max() > 5.0 * np.abs(default).max()
     assert np.all(np.isfinite(result.command))
+    assert not result.trips and not shipped('indirect', ARM, HOLD)[0].trips
+    # as shipped, the supervisor catches the ring and the fallback PID tracks instead
+    path = changed_law_file(tmp_path, 'indirect', indirect={'edot_term': 'raw'})
+    supervised, _ = run('indirect', ARM, HOLD, path)
+    # (the raw difference chatters the command against the rate limit: 'limited' trips)
+    assert [trip.fallback for trip in supervised.trips] == ['pid']
+    assert supervised.trips[0].monitor in ('limited', 'oscillation')
+    assert np.abs(errors_deg(supervised, HOLD_STEADY_S + 10.0)).max() < 1.0
 
 
 @pytest.mark.parametrize('kind', ['indirect', 'l1'])
