@@ -80,6 +80,10 @@
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
             <service>~enable</service>
+            <service>~left_proximal/rearm</service>
+            <service>~left_distal/rearm</service>
+            <service>~right_proximal/rearm</service>
+            <service>~right_distal/rearm</service>
           </services>
         </profile>
       </profiles>

@@ -282,17 +282,22 @@ class NodeSchema:
         For a node's ``--help``: one screen even for many keys (``ros2 param describe``
         gives the meaning and range of each). A required key shows ``=?``.
         """
-        groups: dict[str, list[str]] = {}
-        entries = list(self.specs.items()) + [
-            (f'<joint>.{k}', s) for k, s in self.per_joint.items()]
-        for name, spec in entries:
-            group, _, key = name.rpartition('.')
-            value = '?' if spec.default is None else _yaml_text(spec.default)
-            groups.setdefault(group, []).append(f'{key}={value}')
-        items = groups.pop('', [])
-        items += [f'{group}.{{{", ".join(keys)}}}' for group, keys in groups.items()]
+        items = _grouped(self.specs)
+        if self.per_joint:  # every joint's keys once: <joint>.{type=..., limits.{...}}
+            items.append(f'<joint>.{{{", ".join(_grouped(self.per_joint))}}}')
         return textwrap.wrap(', '.join(items), width, initial_indent='  ',
                              subsequent_indent='  ', break_on_hyphens=False)
+
+
+def _grouped(specs: Mapping[str, ParamSpec]) -> list[str]:
+    """Return ``name=default`` items, the keys of one section as ``section.{a=1, b=2}``."""
+    groups: dict[str, list[str]] = {}
+    for name, spec in specs.items():
+        group, _, key = name.rpartition('.')
+        value = '?' if spec.default is None else _yaml_text(spec.default)
+        groups.setdefault(group, []).append(f'{key}={value}')
+    items = groups.pop('', [])
+    return items + [f'{group}.{{{", ".join(keys)}}}' for group, keys in groups.items()]
 
 
 def _yaml_text(value: Any) -> str:

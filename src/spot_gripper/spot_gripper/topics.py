@@ -28,6 +28,8 @@ LOOP_QUEUE_DEPTH = 30
 ENABLE_SERVICE = 'joint_controller/enable'
 #: The actuator bank's operator reset of one servo given up (``{joint}``: the joint's name).
 SERVO_RESET_SERVICE = '~/{joint}/reset'
+#: The controller's operator re-arm of one joint its supervisor tripped (``{joint}``).
+REARM_SERVICE = '~/{joint}/rearm'
 
 #: Message and service types, as ``ros2 topic info`` spells them.
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
@@ -37,6 +39,7 @@ DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 ENABLE_TYPE = 'std_srvs/srv/SetBool'
 SERVO_RESET_TYPE = 'std_srvs/srv/Trigger'
+REARM_TYPE = 'std_srvs/srv/Trigger'
 #: The types inside a stamped message: its ``header`` and the header's ``stamp``.
 HEADER_TYPE = 'std_msgs/msg/Header'
 TIME_TYPE = 'builtin_interfaces/msg/Time'

@@ -16,11 +16,22 @@ Topics:
   internal state after each update; ``layout.dim[0].label`` lists the field names
   (comma-separated, the order of ``data``), e.g. ``command,updates,...,chi1_hat,...``;
 - ``/diagnostics`` every ``diagnostics_period`` s: per joint the law, ON/OFF, loop rate and
-  saturation, rate-limit, hold, reference-clip, not-followed and time counts since start
-  (WARN when, since the previous report, commands were saturated or held, references
-  clipped, commands not followed, stamps stale or not a time, the time base changed or
-  ``/clock`` messages were dropped; or while no measurement has arrived yet, or the joint's
-  commands are not followed).
+  saturation, rate-limit, hold, reference-clip, not-followed and time counts since start,
+  the supervisor's state and its trip counts per monitor (WARN when, since the previous
+  report, commands were saturated or held, references clipped, commands not followed,
+  stamps stale or not a time, the time base changed or ``/clock`` messages were dropped; or
+  while no measurement has arrived yet, or the joint's commands are not followed; ERROR
+  while the joint is tripped: the monitor, its figures, the time and how to re-arm).
+
+Runtime assurance (:mod:`spot_gripper.controllers.supervisor`, rule 7 of the loop): each
+joint's law runs watched by the monitors of its ``<joint>.supervisor`` section (tracking
+error, oscillation, commands cut by the limits, estimates pinned at a bound, the measured
+angle out of range, a non-finite command). A trip switches the joint bumplessly to its
+fallback (an adaptive law to the joint's ``pid`` section, a PID or ``none`` to a hold where
+the servo reports), logs an ERROR, sets ``<joint>.supervisor.armed`` false and stays,
+latched, until an operator re-arms the joint: the service ``~/<joint>/rearm``
+(``std_srvs/Trigger``) or ``ros2 param set /joint_controller <joint>.supervisor.armed
+true``; setting it false sends an armed joint to its fallback.
 
 Each joint runs a :class:`spot_gripper.controllers.loop.JointLoop` (its rules, in order, are
 documented there). Nothing moves before a reference: until a finite reference for a joint
@@ -62,10 +73,12 @@ Every number is bounded by its range (``ros2 param describe`` says why), checked
 law is built, so no set can make the node build a model it cannot hold; a joint always has a
 rate limit (``limits.command_rate_max`` > 0), in its file as at run time. The
 service ``~/enable`` (``std_srvs/SetBool``) sets ``enabled``. While a joint is OFF its
-reference is passed through.
+reference is passed through. ``~/<joint>/rearm`` (``std_srvs/Trigger``) re-arms a tripped
+joint.
 A parameter file with an unknown key or a bad value fails at start-up, naming the key.
 """
 
+from collections.abc import Callable
 import math
 import sys
 from typing import Any
@@ -76,7 +89,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 
 from spot_gripper.config import ConfigError
 from spot_gripper.controllers.factory import (
@@ -85,6 +98,7 @@ from spot_gripper.controllers.factory import (
     joint_settings,
 )
 from spot_gripper.controllers.loop import FOLLOWED, JointLoop
+from spot_gripper.controllers.supervisor import LAW, MONITORS, OPERATOR, Trip
 from spot_gripper.controllers.timebase import SampleTimes
 from spot_gripper.schema import section
 from spot_gripper.stamps import is_time
@@ -103,6 +117,7 @@ from spot_gripper_ros.parameters import DeclaredParameters
 from spot_gripper_ros.suite_description import (
     COMMAND_TOPIC,
     JOINT_STATES_TOPIC,
+    REARM_SERVICE,
     REFERENCE_TOPIC,
     SERVO_STATE_TOPIC,
 )
@@ -155,6 +170,9 @@ class JointController(Node):
         self.create_subscription(JointState, SERVO_STATE_TOPIC, self._on_servo_state,
                                  qos_profile_sensor_data, raw=True)
         self.create_service(SetBool, '~/enable', self._on_enable)
+        for joint in self._joints:
+            self.create_service(Trigger, REARM_SERVICE.format(joint=joint),
+                                self._rearm_handler(joint))
         self._diagnostics = DiagnosticsTimer(self, values['diagnostics_period'],
                                              self._diagnostic_statuses)
         laws = ', '.join(f'{j}: {self._loops[j].kind}' for j in self._joints)
@@ -197,9 +215,14 @@ class JointController(Node):
         for joint, loop in self._loops.items():
             if not any(name.startswith(joint + '.') for name in changed):
                 continue
-            before = loop.kind
+            before, stage, trips = loop.kind, loop.stage, len(loop.trips)
             loop.apply(joint_settings(values, joint))
-            if loop.kind != before:
+            if len(loop.trips) > trips:
+                self._tripped(joint, loop.trips[-1])
+            elif stage != LAW and loop.stage == LAW:
+                self.get_logger().info(f'{joint}: re-armed; {loop.kind} runs again, from '
+                                       f'command {loop.last_command}')
+            elif loop.kind != before:
                 self.get_logger().info(f'{joint}: switched {before} -> {loop.kind} (bumpless, '
                                        f'from command {loop.last_command})')
 
@@ -210,6 +233,44 @@ class JointController(Node):
         response.message = (f'controllers {"ON" if request.data else "OFF"}'
                             if result.successful else result.reason)
         return response
+
+    def _rearm_handler(self, joint: str) -> Callable[[Any, Any], Any]:
+        """Return the ``~/<joint>/rearm`` callback of ``joint``."""
+        return lambda request, response: self._on_rearm(joint, response)
+
+    def _on_rearm(self, joint: str, response: Trigger.Response) -> Trigger.Response:
+        """Re-arm a tripped joint (the operator's ``~/<joint>/rearm``)."""
+        loop = self._loops[joint]
+        if loop.stage == LAW:
+            response.success = True
+            response.message = f'{joint}: armed, {loop.kind} running (nothing to re-arm)'
+            return response
+        result = self.set_parameters([Parameter(f'{joint}.supervisor.armed',
+                                                Parameter.Type.BOOL, True)])[0]
+        if result.successful and loop.stage != LAW:
+            loop.rearm()  # the parameter said armed already (it could not be set at the trip)
+            self.get_logger().info(f'{joint}: re-armed; {loop.kind} runs again')
+        response.success = result.successful and loop.stage == LAW
+        response.message = (f'{joint}: re-armed, {loop.kind} running from the command in '
+                            'force' if response.success else result.reason)
+        return response
+
+    def _tripped(self, joint: str, trip: Trip) -> None:
+        """Report a trip, and record it in ``<joint>.supervisor.armed`` (false)."""
+        when = 'set by the operator' if trip.monitor == OPERATOR else f'at {trip.time_s:.3f} s'
+        self.get_logger().error(
+            f'{joint}: {trip.law} tripped by {trip.monitor} {when} ({trip.figures}); '
+            f'{trip.fallback} takes over, latched until re-armed '
+            f'({self._rearm_service(joint)})')
+        name = f'{joint}.supervisor.armed'
+        if self._declared is not None and self._declared.values.get(name):
+            result = self.set_parameters([Parameter(name, Parameter.Type.BOOL, False)])[0]
+            if not result.successful:
+                self.get_logger().error(f'{joint}: {name} not set false: {result.reason}')
+
+    def _rearm_service(self, joint: str) -> str:
+        return (f'ros2 service call {self.get_fully_qualified_name()}/{joint}/rearm '
+                'std_srvs/srv/Trigger')
 
     def _create_state_publishers(self) -> None:
         for joint in self._joints:
@@ -283,13 +344,16 @@ class JointController(Node):
             held_before = loop.law.counters.held
             clipped_before = loop.reference_clipped
             not_followed_before = loop.not_followed
+            trips_before = len(loop.trips)
             started = loop.last_command is not None
             # how old the servo's report is at this measurement: both stamped on the ROS clock
             # (the bank at its read, the mock with the frame), so a backlog of callbacks
             # cannot make a stale report look fresh
             age_s = max(0.0, stamp_s - self._holding_stamp_s.get(joint, stamp_s))
             command = loop.step(reference, y, dt, self._enabled, self._holding.get(joint),
-                                age_s)
+                                age_s, stamp_s)
+            if len(loop.trips) > trips_before:
+                self._tripped(joint, loop.trips[-1])
             if loop.not_followed > not_followed_before:
                 self.get_logger().warning(
                     f'{joint}: commands not followed ({loop.not_followed_reason}); the law '
@@ -414,8 +478,17 @@ class JointController(Node):
             if warnings:
                 level = 'warn'
                 message += '; ' + '; '.join(warnings)
+            if loop.trip is not None:
+                level = 'error'
+                message = self._trip_message(joint, loop, loop.trip) + '; ' + message
+            elif loop.stage != LAW:
+                level = 'error'
+                message = (f'{loop.settings.type} not armed ({joint}.supervisor.armed false): '
+                           f'{loop.kind} running; re-arm: {self._rearm_service(joint)}; '
+                           + message)
             values = {
-                'type': loop.kind, 'enabled': str(on), 'loop_rate_hz': f'{self._rate_hz:.2f}',
+                'type': loop.settings.type, 'running': loop.kind, 'enabled': str(on),
+                'loop_rate_hz': f'{self._rate_hz:.2f}',
                 'measurements': str(self._measurements), 'updates': str(counters.updates),
                 'rate_limited': str(counters.rate_limited),
                 **{key: str(value) for key, value in counts.items()},
@@ -424,10 +497,26 @@ class JointController(Node):
                 'dropped_references': str(self._dropped_references),
                 'has_reference': str(loop.has_reference),
                 'last_command_rad': f'{loop.last_command}',
+                'supervisor': ('tripped' if loop.stage != LAW else 'armed'
+                               if loop.settings.supervisor['enabled'] else 'off'),
+                'trips': str(len(loop.trips)),
+                **{f'trips_{monitor}': str(loop.trip_counts[monitor])
+                   for monitor in (*MONITORS, OPERATOR)},
+                'last_trip': self._trip_text(loop.trips[-1]) if loop.trips else '',
             }
             statuses.append(diagnostic_status(f'{self.get_name()}: {joint}', joint, level,
                                               message, values))
         return statuses
+
+    def _trip_message(self, joint: str, loop: JointLoop, trip: Trip) -> str:
+        return (f'{trip.law} TRIPPED by {self._trip_text(trip)}; {loop.kind} running, '
+                f'latched: re-arm with {self._rearm_service(joint)}')
+
+    @staticmethod
+    def _trip_text(trip: Trip) -> str:
+        if trip.monitor == OPERATOR:
+            return 'the operator (armed set false)'
+        return f'{trip.monitor} at {trip.time_s:.3f} s ({trip.figures})'
 
 
 def main(args: list[str] | None = None) -> None:

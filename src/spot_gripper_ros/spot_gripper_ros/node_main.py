@@ -85,7 +85,8 @@ def wants_help(argv: Sequence[str]) -> bool:
     return any(item in ('-h', '--help') for item in own[1:])
 
 
-def node_help(executable: str, schema: NodeSchema | None = None, width: int = 99) -> str:
+def node_help(executable: str, schema: NodeSchema | None = None,
+              width: int = suite.HELP_WIDTH) -> str:
     """Return the one-screen summary of ``executable``: topics, services and parameters.
 
     With the node's ``schema`` (every node executable has one) each parameter is listed with

@@ -51,6 +51,8 @@ from spot_gripper.topics import (  # noqa: F401 (the vocabulary, re-exported)
     MARKERS_TOPIC,
     MARKERS_TYPE,
     POSE_TYPE,
+    REARM_SERVICE,
+    REARM_TYPE,
     RECORDED_TOPICS,
     REFERENCE_TOPIC,
     SERVO_RESET_SERVICE,
@@ -132,7 +134,9 @@ NODES: dict[str, NodeInterface] = {
                     Topic(REFERENCE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA),
                     # the position each servo holds: where a joint's first command starts
                     Topic(SERVO_STATE_TOPIC, JOINT_STATE_TYPE, SENSOR_DATA), _CLOCK_IN),
-        services=(('~/enable', ENABLE_TYPE),),
+        services=(('~/enable', ENABLE_TYPE),
+                  # the operator's re-arm of a joint its supervisor tripped
+                  *((REARM_SERVICE.format(joint=joint), REARM_TYPE) for joint in GRIPPER_JOINTS)),
         parameter_files=('controllers/<controller>.yaml',)),
     'actuator_bank': NodeInterface(
         'lifecycle node: commands -> MX-28 goal positions; servo state and diagnostics',
@@ -406,6 +410,10 @@ def ros2_bag_record(output: str, case: str = '', use_sim_time: bool = False) -> 
 
 # --- summaries -----------------------------------------------------------------------------
 
+#: The width of a ``--help`` line (one screen: at most 30 lines of at most 110 characters).
+HELP_WIDTH = 108
+
+
 def topics_summary(executable: str) -> list[str]:
     """Return lines naming the topics and services of ``executable`` (for ``--help``)."""
     interface = NODES[executable]
@@ -415,11 +423,21 @@ def topics_summary(executable: str) -> list[str]:
         for topic in topics:
             when = '' if topic.when == 'always' else f' [{topic.when}]'
             lines += textwrap.wrap(f'{label:<11}{topic.name}  {topic.type}  ({topic.qos}){when}',
-                                   99, initial_indent='  ', subsequent_indent=' ' * 13,
+                                   HELP_WIDTH, initial_indent='  ', subsequent_indent=' ' * 13,
                                    break_on_hyphens=False)
     for label, services in (('serves', interface.services), ('calls', interface.clients)):
+        # one line for a service each gripper joint has (~/<joint>/reset): one screen
+        shown: list[tuple[str, str]] = []
         for name, kind in services:
-            lines.append(f'  {label:<11}{name}  {kind}')
+            pattern = next((name.replace(j, '<joint>') for j in GRIPPER_JOINTS if j in name),
+                           name)
+            if (pattern, kind) not in shown:
+                shown.append((pattern, kind))
+        if shown:
+            text = ', '.join(f'{name} {kind}' + (' (each gripper joint)' if '<joint>' in name
+                                                  else '') for name, kind in shown)
+            lines += textwrap.wrap(f'{label:<11}{text}', HELP_WIDTH, initial_indent='  ',
+                                   subsequent_indent=' ' * 13, break_on_hyphens=False)
     if interface.lifecycle:
         lines.append('  lifecycle  ~/change_state, ~/get_state ... (ros2 lifecycle set NODE '
                      'configure|activate|deactivate)')
