@@ -10,9 +10,10 @@ and sheath jitter doubled). All candidates x scenarios of a round run as one num
 - **Objective** (lower is better): the worst case over the scenarios of max |error| (deg)
   plus ``LAG_WEIGHT`` x phase lag (s) plus RMS error (deg), each term its own worst case.
 - **Constraints** (a candidate that fails one is infeasible): the law builds (the L1
-  condition and the sampling conditions, checked by the law itself); on every scenario at
-  most ``MAX_LIMIT_SAMPLES`` samples saturated or rate-limited after the switch-on; no
-  non-finite command; estimates (or the PID integrator) at a bound on at most
+  condition and the sampling conditions, checked by the law itself); no non-finite command;
+  the supervisor (the loop's, :mod:`spot_gripper.controllers.supervisor`) trips in no
+  scenario; on every scenario at most ``MAX_LIMIT_SAMPLES`` samples saturated or
+  rate-limited after the switch-on; estimates (or the PID integrator) at a bound on at most
   ``MAX_PINNED_FRACTION`` of the samples; a ripple (the error's RMS about its 1-s moving
   average) of at most ``MAX_RIPPLE_DEG``: a loop that oscillates fails it.
 - **Search**: a scrambled Sobol sample of the box :data:`SEARCH_SPACES` (log scale) with the
@@ -249,12 +250,13 @@ class Tuner:
             cells = slice(index * count, (index + 1) * count)
             self._score(result, {k: v[cells] for k, v in metrics.items()}, limits[cells],
                         counters['invalid_output'][cells],
-                        counters['pinned'][cells] / max(1, law_samples))
+                        counters['pinned'][cells] / max(1, law_samples),
+                        counters['supervisor_trips'][cells])
         return results
 
     @staticmethod
     def _score(result: Evaluation, metrics: Mapping[str, np.ndarray], limits: np.ndarray,
-               invalid: np.ndarray, pinned: np.ndarray) -> None:
+               invalid: np.ndarray, pinned: np.ndarray, trips: np.ndarray) -> None:
         lag = np.abs(metrics['phase_lag_s'])
         worst = {
             'max_abs_error_deg': float(np.max(metrics['max_abs_error_deg'])),
@@ -263,12 +265,16 @@ class Tuner:
             'ripple_deg': float(np.max(metrics['ripple_deg'])),
             'limit_samples': int(np.max(limits)),
             'pinned_fraction': float(np.max(pinned)),
+            'supervisor_trips': int(np.count_nonzero(trips)),
         }
         result.worst = worst
         values = [metrics[k] for k in ('max_abs_error_deg', 'phase_lag_s', 'rms_error_deg',
                                        'ripple_deg')]
         if np.any(invalid > 0) or not all(np.all(np.isfinite(v)) for v in values):
             result.reason = 'non-finite command or metric'
+        elif worst['supervisor_trips']:
+            result.reason = (f'the supervisor tripped in {worst["supervisor_trips"]} of '
+                             f'{len(trips)} scenarios')
         elif worst['limit_samples'] > MAX_LIMIT_SAMPLES:
             result.reason = (f'{worst["limit_samples"]} samples saturated or rate-limited '
                              f'(at most {MAX_LIMIT_SAMPLES})')

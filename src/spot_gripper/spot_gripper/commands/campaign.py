@@ -9,7 +9,8 @@ Writes into ``--out``:
 
 - ``report.md``: one table, the simulated metrics beside the paper's experimental figures;
 - ``campaign.csv``: one row per case (metrics of the mean trajectory, per-trial mean and std,
-  the paper's values); ``trials.csv``: one row per trial;
+  the paper's values); ``trials.csv``: one row per trial, with the supervisor's trips
+  (``monitor@time_s``; the report lists every trial that tripped);
 - ``<arm>_<maneuver>_<controller>.png``: the paper's figure of each case (mean trajectory,
   mean error with its 3-sigma band, mean hysteresis loop of the transient phase);
 - with ``--bags``, each trial as a rosbag2 bag that ``spot-gripper analyze`` reads.
@@ -290,6 +291,12 @@ def markdown_report(cases: list[CaseResult], trials: int) -> str:
             f'| {_cell(mean["steady_state_error_deg"], std["steady_state_error_deg"])} '
             f'| {_cell(mean["overshoot_deg"], std["overshoot_deg"])} '
             f'| {paper.note or "–"} |')
+    tripped = [(case.name, run) for case in cases for run in case.runs if run.trips]
+    lines += ['', f'Supervisor trips: {len(tripped)} of '
+              f'{sum(len(case.runs) for case in cases)} trials.']
+    lines += [f'- {name} seed {run.seed}: ' + '; '.join(
+        f'{trip.monitor} at {trip.time_s:.2f} s, {trip.law} -> {trip.fallback}'
+        for trip in run.trips) for name, run in tripped]
     figures = [(case.name, case.figure) for case in cases if case.figure is not None]
     if figures:
         lines += ['', '## Figures', '']
@@ -317,11 +324,14 @@ def _write_csv(out: Path, cases: list[CaseResult]) -> None:
                 '' if paper.phase_lag_s is None else paper.phase_lag_s, paper.note])
     with (out / 'trials.csv').open('w', newline='', encoding='utf-8') as stream:
         writer = csv.writer(stream)
-        writer.writerow(['arm', 'maneuver', 'controller', 'seed', *METRIC_NAMES])
+        writer.writerow(['arm', 'maneuver', 'controller', 'seed', *METRIC_NAMES,
+                         'supervisor_trips'])
         for case in cases:
             for run in case.runs:
                 writer.writerow([case.arm, case.maneuver, case.controller, run.seed,
-                                 *(run.metrics[m] for m in METRIC_NAMES)])
+                                 *(run.metrics[m] for m in METRIC_NAMES),
+                                 ' '.join(f'{trip.monitor}@{trip.time_s:.2f}'
+                                          for trip in run.trips)])
 
 
 def _case_progress(done: int, total: int, name: str, elapsed_s: float) -> None:

@@ -7,7 +7,8 @@ standard deviation over the trials, and the metrics of the mean trajectory (the 
 and discusses the mean of five trials). The trials run one at a time and each is reduced to
 its metrics and its share of the mean trajectory before the next, so memory does not grow
 with ``--trials`` (at most :data:`MAX_TRIALS`); a run that takes a while prints its progress
-on stderr.
+on stderr. The loop runs the file's supervisor as the node does: each trip (which monitor,
+when, the law it stopped and the fallback) is listed, ``supervisor_trips`` with ``--json``.
 """
 
 import argparse
@@ -76,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
                      start_s=schedule.start_s, settle_s=SETTLE_S)
     totals = TrialsSummary()
     per_trial = []
+    trips = []
     duration_s = math.nan
     started = last_progress = time.monotonic()
     try:
@@ -85,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
                 joint=args.joint, maneuver_file=args.maneuver_file), start=1):
             totals.add(trial)
             per_trial.append(dict(seed=trial.seed, **trial.metrics))
+            trips += [dict(seed=trial.seed, **trip.summary()) for trip in trial.trips]
             duration_s = float(trial.t[-1])
             now = time.monotonic()
             if done < args.trials and now - last_progress >= PROGRESS_EVERY_S:
@@ -107,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
             'metrics_std': finite_or_none(stds),
             'mean_trajectory': finite_or_none(summary['mean_trajectory']),
             'per_trial': [finite_or_none(trial) for trial in per_trial],
+            'supervisor_trips': trips,
         }
         print(json.dumps(document, indent=2))
         return 0
@@ -114,6 +118,10 @@ def run(args: argparse.Namespace) -> int:
              else f'seeds {args.seed}-{args.seed + args.trials - 1}')
     print(f'controller {args.controller}, arm {args.arm}, maneuver {maneuver}, '
           f'{args.joint}, {args.trials} trial(s) ({seeds}), {duration_s:.0f} s')
+    print(f'  supervisor trips: {len(trips)}' + ''.join(
+        f'\n    seed {trip["seed"]}: {trip["monitor"]} at {trip["time_s"]:.2f} s, '
+        f'{trip["law"]} -> {trip["fallback"]} ({trip["figures"]})' for trip in trips[:10])
+        + (f'\n    ... {len(trips) - 10} more' if len(trips) > 10 else ''))
     if args.trials == 1:
         for name in METRIC_NAMES:
             print(f'  {name:24s} {_format(totals.metrics[0][name]):>9s}')
