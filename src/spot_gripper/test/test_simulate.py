@@ -8,6 +8,7 @@ import pytest
 
 from spot_gripper.analysis.metrics import METRIC_NAMES
 from spot_gripper.cli import main
+from spot_gripper.config import config_path
 from spot_gripper.plant_parameters import load_plant_parameters
 from spot_gripper.simulation import finite_or_none, run_closed_loop, run_trials
 from spot_gripper.topics import CONTROLLERS
@@ -96,6 +97,30 @@ def test_simulate_prints_json_metrics_matching_the_library(capsys):
     expected = run_closed_loop('indirect', 'bent', 'hold', duration=80.0, seed=3).metrics
     for name in ('max_abs_error_deg', 'rms_error_deg', 'phase_lag_s'):
         assert document['metrics'][name] == pytest.approx(expected[name])
+
+
+def test_simulate_reports_the_supervisors_trips_which_monitor_and_when(tmp_path, capsys):
+    # the paper's indirect gains with 5 samples more measurement latency limit-cycle at 54
+    # deg: the loop's supervisor trips and hands over to the PID
+    text = config_path('plant.yaml').read_text()
+    assert 'latency_samples: 1' in text
+    slow = tmp_path / 'slow.yaml'
+    slow.write_text(text.replace('latency_samples: 1', 'latency_samples: 6'))
+    for arguments in ([], ['--plant', str(slow)]):
+        assert main(['simulate', '--controller', 'indirect', '--duration', '60', '--trials',
+                     '2', '--json', *arguments]) == 0
+        document = json.loads(capsys.readouterr().out)
+        trips = document['supervisor_trips']
+        if not arguments:
+            assert trips == []
+            continue
+        assert [(t['seed'], t['monitor'], t['law'], t['fallback']) for t in trips] == [
+            (0, 'oscillation', 'indirect', 'pid'), (1, 'oscillation', 'indirect', 'pid')]
+        assert all(21.0 < t['time_s'] < 22.0 and 'deg' in t['figures'] for t in trips)
+        assert document['metrics']['max_abs_error_deg'] < 4.0
+    assert main(['simulate', '--controller', 'indirect', '--duration', '60',
+                 '--plant', str(slow)]) == 0
+    assert 'supervisor trips: 1\n    seed 0: oscillation at 21.' in capsys.readouterr().out
 
 
 def test_simulate_runs_trials_and_prints_a_table(capsys):

@@ -1,5 +1,6 @@
 """spot-gripper tune: the search, its constraints and checks, and the file it writes."""
 
+from dataclasses import replace
 import hashlib
 import math
 import re
@@ -12,7 +13,7 @@ from spot_gripper.analysis.metrics import batch_error_metrics, tracking_metrics
 from spot_gripper.batch import Trial, file_params, run_batch
 from spot_gripper.cli import main
 from spot_gripper.config import config_path
-from spot_gripper.controllers import read_controller_file
+from spot_gripper.controllers import read_controller_file, supervisor
 from spot_gripper.cstm import DO_ET_AL
 from spot_gripper.maneuvers import load_maneuver
 from spot_gripper.plant_parameters import load_plant_parameters, plant_text_with_cstm
@@ -61,6 +62,28 @@ def test_the_perturbed_plants_differ_by_seed_within_their_ranges():
     assert extra == {0, 1, 2}
     assert all(p.measurement.noise_rad == 2 * plant.measurement.noise_rad for p in drawn)
     assert perturbed_plant(plant, 4) == perturbed_plant(plant, 4)
+
+
+def test_a_set_the_supervisor_trips_in_a_scenario_is_infeasible(monkeypatch):
+    law, bypass = file_params('indirect')
+    tuner = Tuner('indirect', law, bypass, duration_s=60.0)
+    # the paper's gains limit-cycle on the plant of search seed 101 (2 extra samples)
+    cases = scenarios(load_plant_parameters(), [100, 101])
+    (paper,) = tuner.evaluate([tuner.starting_gains()], cases)
+    assert not paper.feasible and 'supervisor tripped in' in paper.reason
+    assert paper.worst['supervisor_trips'] >= 1
+    # a set that meets every other constraint is infeasible once it trips: here the
+    # tracking monitor made strict enough to trip at the switch-on
+    l1_law, l1_bypass = file_params('l1')
+    l1 = Tuner('l1', l1_law, l1_bypass, duration_s=60.0)
+    one = scenarios(load_plant_parameters(), [100])
+    (passing,) = l1.evaluate([l1.starting_gains()], one)
+    assert passing.feasible and passing.worst['supervisor_trips'] == 0
+    specs = supervisor.SUPERVISOR_SPECS
+    monkeypatch.setitem(specs, 'error_time_s', replace(specs['error_time_s'], default=0.1))
+    (tripped,) = l1.evaluate([l1.starting_gains()], one)
+    assert not tripped.feasible and tripped.objective == math.inf
+    assert tripped.reason == 'the supervisor tripped in 3 of 3 scenarios'
 
 
 def test_sets_that_break_a_constraint_are_infeasible():

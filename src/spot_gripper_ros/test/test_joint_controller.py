@@ -1,6 +1,7 @@
 """The joint_controller node in-process: measurements in, one command per measurement out."""
 
 import math
+import re
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -11,7 +12,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 
 from spot_gripper.config import config_path, flatten, load_yaml, node_parameters
 from spot_gripper_ros.joint_controller import JointController
@@ -435,3 +436,78 @@ def test_a_servo_state_stamped_long_before_the_measurement_starts_nothing(rig):
     assert list(rig.answer(-0.3).name) == []
     rig.servo(-0.36)
     assert rig.measure(-0.3) == pytest.approx(-0.36)
+
+
+def rearm(rig, joint: str = JOINT) -> Trigger.Response:
+    """Call ``~/<joint>/rearm`` as ``ros2 service call`` does; return the response."""
+    client = rig.probe.node.create_client(Trigger, f'/joint_controller/{joint}/rearm')
+    wait_for(client.service_is_ready, TIMEOUT, 'the re-arm service')
+    future = client.call_async(Trigger.Request())
+    wait_for(future.done, TIMEOUT, 'the re-arm answer')
+    return future.result()
+
+
+def armed(rig) -> bool:
+    wait_for(lambda: rig.parameters.services_are_ready(), TIMEOUT, 'parameter services')
+    future = rig.parameters.get_parameters([f'{JOINT}.supervisor.armed'])
+    wait_for(future.done, TIMEOUT, 'get_parameters')
+    return future.result().values[0].bool_value
+
+
+def test_a_tripped_law_falls_back_reports_error_and_rearms_on_the_service():
+    rig = Rig('indirect', [Parameter('diagnostics_period', value=0.1)])
+    try:
+        rig.reference(-0.8)
+        commands = [rig.measure(-0.8) for _ in range(10)]
+        # the joint far outside its range (0.5 rad + 0.26 rad margin) for 0.2 s: a trip
+        far = [rig.measure(1.0) for _ in range(12)]
+        status = rig.status(lambda s, v: v['supervisor'] == 'tripped', 'the trip reported')
+        values = {kv.key: kv.value for kv in status.values}
+        assert status.level == DiagnosticStatus.ERROR
+        # the stamp of the sample that ended 0.2 s beyond the range (the 10th or 11th far one)
+        tripped_at = float(re.search(r'indirect TRIPPED by range at ([0-9.]+) s',
+                                     status.message).group(1))
+        assert 100.0 + 20 * DT - 1e-6 < tripped_at < 100.0 + 21 * DT + 1e-6
+        assert 'measured 57.3 deg outside [-115.2, 43.5] deg' in status.message
+        assert f'ros2 service call /joint_controller/{JOINT}/rearm' in status.message
+        assert (values['type'], values['running'], values['trips'], values['trips_range']) == (
+            'indirect', 'pid', '1', '1')
+        assert not armed(rig)  # the trip is in the parameter too
+        # the fallback PID took over from the command in force: no jump
+        steps = np.abs(np.diff(commands + far + [rig.measure(-0.8) for _ in range(5)]))
+        assert steps.max() <= RATE_STEP + 1e-9
+        # latched: back in range, the fallback runs on until an operator re-arms
+        for _ in range(5):
+            rig.measure(-0.8)
+        assert rig.node._loops[JOINT].kind == 'pid'
+        response = rearm(rig)
+        assert response.success and 'indirect running' in response.message, response
+        assert armed(rig)
+        before = rig.measure(-0.8)
+        status = rig.status(lambda s, v: v['supervisor'] == 'armed' and v['trips'] == '1',
+                            'the re-armed joint reported')
+        assert status.level == DiagnosticStatus.OK
+        values = {kv.key: kv.value for kv in status.values}
+        assert values['running'] == 'indirect' and 'range at' in values['last_trip']
+        assert abs(rig.measure(-0.8) - before) <= RATE_STEP + 1e-9
+        assert rearm(rig).success  # nothing to re-arm: says so
+    finally:
+        rig.close()
+
+
+def test_setting_armed_false_sends_the_joint_to_its_fallback_and_true_rearms(rig):
+    rig.reference(-0.8)
+    rig.measure(-0.75)
+    (result,) = rig.set(left_proximal__supervisor__armed=False)
+    assert result.successful
+    rig.measure(-0.75)
+    status = rig.status(lambda s, v: v['supervisor'] == 'tripped', 'the operator trip')
+    assert status.level == DiagnosticStatus.ERROR and 'the operator' in status.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['running'] == 'hold' and values['trips_operator'] == '1'  # a pid law holds
+    (result,) = rig.set(left_proximal__supervisor__error_max=0.5)  # no re-arm by itself
+    assert result.successful and rig.node._loops[JOINT].kind == 'hold'
+    (result,) = rig.set(left_proximal__supervisor__armed=True)
+    rig.measure(-0.75)
+    rig.status(lambda s, v: v['supervisor'] == 'armed' and v['trips'] == '1'
+               and s.level == DiagnosticStatus.OK, 'the re-armed joint')
