@@ -1,20 +1,25 @@
 """Cost of one controller update, per law, in microseconds.
 
 Each law runs closed on a trivial first-order plant at 50 Hz (so its internal state moves as
-in use); the figure is the median over repeats of the mean time per ``update`` call. Also
-prints the cost of building an ``l1`` controller (it checks the L1 stability condition) and
-of ``initialize`` (what a bumpless switch costs).
+in use); the figure is the median over repeats of the mean time per ``update`` call. Then
+the same for one ``JointLoop.step`` of each shipped file, the node's whole per-joint work (the
+loop's rules, the law and its supervisor), with the supervisor on (as shipped) and off.
+Also prints the cost of building an ``l1`` controller (it checks the L1 stability condition)
+and of ``initialize`` (what a bumpless switch costs).
 
     python bench/controller_update.py [--updates N] [--repeats R]
 """
 
 import argparse
+from dataclasses import replace
 import math
 import statistics
 import time
 
-from spot_gripper.controllers import CONTROLLER_TYPES, make_controller
+from spot_gripper.config import config_path
+from spot_gripper.controllers import CONTROLLER_TYPES, make_controller, read_joint_settings
 from spot_gripper.controllers.l1 import _condition
+from spot_gripper.controllers.loop import JointLoop
 
 DT = 0.02
 
@@ -29,6 +34,23 @@ def time_updates(kind: str, updates: int, params: dict | None = None) -> float:
     for r in references:
         u = controller.update(r, y, DT)
         y += (u - y) * 0.2
+    return (time.perf_counter() - start) / updates * 1e6
+
+
+def time_loop_steps(kind: str, updates: int, supervised: bool = True) -> float:
+    """Return the mean time of one ``JointLoop.step`` of ``config/controllers/<kind>.yaml``."""
+    settings = read_joint_settings(config_path(f'controllers/{kind}.yaml'), 'left_proximal')
+    if not supervised:
+        settings = replace(settings, supervisor={**settings.supervisor, 'enabled': False})
+    loop = JointLoop('left_proximal', settings)
+    y = 0.0
+    references = [math.radians(-57.5 + 12.5 * math.cos(math.radians(5.0) * k * DT))
+                  for k in range(updates)]
+    loop.step(references[0], y, None, holding=0.0)
+    start = time.perf_counter()
+    for k, r in enumerate(references):
+        u = loop.step(r, y, DT, time_s=k * DT)
+        y += ((u or 0.0) - y) * 0.2
     return (time.perf_counter() - start) / updates * 1e6
 
 
@@ -57,6 +79,11 @@ def main() -> None:
         print(f'{label:<34}{statistics.median(figures):>12.2f}')
     budget = DT * 1e6
     print(f'(the 50 Hz loop period is {budget:.0f} us)')
+    print(f'{"loop step of the file":<34}{"supervised":>12}{"unsupervised":>14}')
+    for kind in CONTROLLER_TYPES:
+        on = [time_loop_steps(kind, args.updates) for _ in range(args.repeats)]
+        off = [time_loop_steps(kind, args.updates, False) for _ in range(args.repeats)]
+        print(f'{kind:<34}{statistics.median(on):>12.2f}{statistics.median(off):>14.2f}')
     for kind in CONTROLLER_TYPES:
         controller = make_controller(kind)
         controller.update(-0.8, -0.7, DT)

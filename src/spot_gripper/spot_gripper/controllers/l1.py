@@ -90,6 +90,7 @@ class L1Adaptive(Controller):
     _gamma_hat: float
     _theta_hat: np.ndarray
     _sigma_hat: float
+    _theta_abs: float
     _x_hat: np.ndarray | None
     _previous_y: float | None
     # the tentative step, taken in by _commit: (gamma, theta, sigma, x_tilde, x, v, y, dt)
@@ -192,6 +193,7 @@ class L1Adaptive(Controller):
                                   params['input_gain_max'])
             self._theta_hat = np.clip(self._theta_hat, -params['theta_max'],
                                       params['theta_max'])
+            self._theta_abs = float(np.max(np.abs(self._theta_hat)))
             self._sigma_hat = min(max(self._sigma_hat, -params['sigma_max']),
                                   params['sigma_max'])
         elif keep_state:
@@ -206,6 +208,7 @@ class L1Adaptive(Controller):
         order = self.params['order']
         self._gamma_hat = self.params['input_gain_initial']
         self._theta_hat = np.zeros(order)
+        self._theta_abs = 0.0   # max |theta_hat_i|, for pinned()
         self._sigma_hat = 0.0
         self._x_hat = None
         self._u = 0.0
@@ -328,6 +331,7 @@ class L1Adaptive(Controller):
             return
         (self._gamma_hat, self._theta_hat, self._sigma_hat, self._x_tilde, x, self._velocity,
          self._previous_y, dt) = self._pending
+        self._theta_abs = float(np.max(np.abs(self._theta_hat)))
         self._u = command
         ad, bd = self._zoh(dt)
         drive = (self._gamma_hat * command + self._theta_scale * float(self._theta_hat @ x)
@@ -342,6 +346,7 @@ class L1Adaptive(Controller):
         (self._gamma_hat, theta, self._sigma_hat, x_tilde, y, self._velocity,
          self._previous_y, dt) = self._pending
         self._theta_hat = np.array([theta])
+        self._theta_abs = abs(theta)
         self._x_tilde = np.array([x_tilde])
         self._u = command
         ad = math.exp(pole * dt)
@@ -361,9 +366,8 @@ class L1Adaptive(Controller):
     def pinned(self) -> bool:
         """Return whether gamma_hat, a theta_hat or sigma_hat sits at its bound."""
         p = self.params
-        theta = max(abs(float(value)) for value in self._theta_hat)  # one or two: no numpy call
         return (not p['input_gain_min'] < self._gamma_hat < p['input_gain_max']
-                or theta >= p['theta_max'] or abs(self._sigma_hat) >= p['sigma_max'])
+                or self._theta_abs >= p['theta_max'] or abs(self._sigma_hat) >= p['sigma_max'])
 
 
 @twin_of(L1Adaptive)

@@ -67,8 +67,9 @@ def limit_command(raw: Any, previous: Any, low: Any, high: Any, step: Any,
     sample (``command_rate_max * dt``, :data:`NO_RATE_LIMIT` for none). The raw command was
     saturated where ``clipped != raw`` and rate limited where ``command != clipped``.
     """
-    clipped = clip(raw, low, high, ops)
-    return clipped, clip(clipped, previous - step, previous + step, ops)
+    minimum, maximum = ops.minimum, ops.maximum   # clip twice, without the calls
+    clipped = minimum(maximum(raw, low), high)
+    return clipped, minimum(maximum(clipped, previous - step), previous + step)
 
 
 def rate_step(rate: Any, dt: float, ops: Arithmetic = FLOATS) -> Any:

@@ -131,7 +131,7 @@ class Thresholds:
 
         self.error_max = value('error_max')
         self.error_time_s = value('error_time_s')
-        self.amplitude = value('swing_min')
+        self.swing_min = value('swing_min')
         self.window_s = value('swing_window_s')
         self.growth = value('swing_growth')
         self.limited_time_s = value('limited_time_s')
@@ -191,25 +191,28 @@ def observe(m: MonitorState, s: Thresholds, ops: Arithmetic, now_s: float, dt: f
     """
     where, maximum = ops.where, ops.maximum
     magnitude = abs(error)
-    m.tracking_s = where(magnitude > s.error_max, m.tracking_s + dt, 0.0)
-    m.limited_s = where(cut, m.limited_s + dt, 0.0)
-    m.pinned_s = where(pinned, m.pinned_s + dt, 0.0)
-    outside = (measurement < s.range_low) | (measurement > s.range_high)
-    m.outside_s = where(outside, m.outside_s + dt, 0.0)
-    # oscillation: lobes of the error beyond +-amplitude, alternating in sign; a lobe is
+    # how long each condition has held: a timer times True (1) goes on, times False (0) stops
+    m.tracking_s = (m.tracking_s + dt) * (magnitude > s.error_max)
+    m.limited_s = (m.limited_s + dt) * cut
+    m.pinned_s = (m.pinned_s + dt) * pinned
+    m.outside_s = (m.outside_s + dt) * ((measurement < s.range_low)
+                                        | (measurement > s.range_high))
+    # oscillation: lobes of the error beyond +-swing_min, alternating in sign; a lobe is
     # chained to the one before if it starts within the window of it
-    sign = where(error > s.amplitude, 1.0, where(error < -s.amplitude, -1.0, 0.0))
-    new = (sign != 0.0) & (sign != m.sign)
-    chained = new & (now_s - m.lobe_start_s <= s.window_s)
-    m.cycle_peak = where(new, where(chained, m.previous_peak, 0.0), m.cycle_peak)
-    m.previous_peak = where(new, where(chained, m.peak, 0.0), m.previous_peak)
-    m.peak = where(new, magnitude, where(sign != 0.0, maximum(m.peak, magnitude), m.peak))
-    m.lobe_start_s = where(new, now_s, m.lobe_start_s)
-    m.reversals = where(new, where(chained, m.reversals + 1.0, 0.0), m.reversals)
-    m.sign = where(sign != 0.0, sign, m.sign)
-    # a ring that does not die away: a lobe reaching `growth` times both lobes before it
-    larger = maximum(m.cycle_peak, m.previous_peak)
-    growing = (sign != 0.0) & (m.cycle_peak > 0.0) & (magnitude >= s.growth * larger)
+    sign = (error > s.swing_min) * 1.0 - (error < -s.swing_min) * 1.0
+    growing: Any = False
+    if ops.any(sign != 0.0):   # within +-swing_min nothing of the lobes changes
+        new = (sign != 0.0) & (sign != m.sign)
+        chained = new & (now_s - m.lobe_start_s <= s.window_s)
+        m.cycle_peak = where(new, where(chained, m.previous_peak, 0.0), m.cycle_peak)
+        m.previous_peak = where(new, where(chained, m.peak, 0.0), m.previous_peak)
+        m.peak = where(new, magnitude, where(sign != 0.0, maximum(m.peak, magnitude), m.peak))
+        m.lobe_start_s = where(new, now_s, m.lobe_start_s)
+        m.reversals = where(new, where(chained, m.reversals + 1.0, 0.0), m.reversals)
+        m.sign = where(sign != 0.0, sign, m.sign)
+        # a ring that does not die away: a lobe reaching `growth` times both lobes before it
+        larger = maximum(m.cycle_peak, m.previous_peak)
+        growing = (sign != 0.0) & (m.cycle_peak > 0.0) & (magnitude >= s.growth * larger)
     trips = (invalid & watched, (m.outside_s > s.range_time_s) & watched,
              growing & feedback & watched,
              (m.limited_s > s.limited_time_s) & feedback & watched,
@@ -278,7 +281,7 @@ class Supervisor:
             return (f'error swung to {abs(error) / _DEG:.1f} deg after swings of '
                     f'{m.cycle_peak / _DEG:.1f} and {m.previous_peak / _DEG:.1f} deg (at least '
                     f'{s.growth:.0%} of both), {m.reversals:.0f} reversals beyond +-'
-                    f'{s.amplitude / _DEG:.1f} deg each within {s.window_s:g} s')
+                    f'{s.swing_min / _DEG:.1f} deg each within {s.window_s:g} s')
         if monitor == 'limited':
             return f'every command cut by the limits or the rate limit for {m.limited_s:.2f} s'
         if monitor == 'pinned':
