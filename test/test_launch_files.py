@@ -183,6 +183,31 @@ context = LaunchContext()
 summary = {'arguments': [], 'nodes': [], 'processes': [], 'events': [], 'handlers': []}
 
 
+class ExitedEvent:
+    """What launch's ProcessExited gives an OnProcessExit handler (the fields read)."""
+
+    def __init__(self, returncode):
+        self.returncode, self.process_name = returncode, 'process-1'
+
+
+class Context:
+    def __init__(self, is_shutdown):
+        self.is_shutdown = is_shutdown
+
+
+def exercise(function):
+    """Return what an OnProcessExit callable does on each kind of exit."""
+    outcomes = {}
+    for label, returncode, shutting_down in (('exit 0', 0, False), ('exit 1', 1, False),
+                                             ('at shutdown', -2, True)):
+        try:
+            outcomes[label] = describe(function(ExitedEvent(returncode),
+                                                Context(shutting_down)))
+        except Exception as error:
+            outcomes[label] = f'raised {type(error).__name__}: {error}'
+    return outcomes
+
+
 def describe(value):
     if isinstance(value, (str, int, float, bool)) or value is None:
         return value
@@ -218,7 +243,10 @@ def run(entities):
         elif type(entity).__name__ == 'EmitEvent':
             summary['events'].append(describe(entity.kwargs['event']))
         elif type(entity).__name__ == 'RegisterEventHandler':
-            summary['handlers'].append(describe(entity.args[0]))
+            handler = describe(entity.args[0])
+            if callable(entity.args[0].kwargs.get('on_exit')):
+                handler['on_exit'] = exercise(entity.args[0].kwargs['on_exit'])
+            summary['handlers'].append(handler)
         else:
             raise SystemExit(f'unexpected launch entity {entity!r}')
 
@@ -300,15 +328,62 @@ def test_robot_launch_brings_up_the_robot_with_the_bank_configured_not_activated
     assert summary['handlers'] == []
 
 
+# The transition events a lifecycle node publishes (lifecycle_msgs/TransitionEvent: the
+# transition's label, the start and goal states' labels), as launch_ros hands them to an
+# OnStateTransition, for: configure, activate, deactivate, cleanup, configure, deactivate.
+_CONFIGURE = [('configure', 'unconfigured', 'configuring'),
+              ('transition_success', 'configuring', 'inactive')]
+_ACTIVATE = [('activate', 'inactive', 'activating'),
+             ('transition_success', 'activating', 'active')]
+_DEACTIVATE = [('deactivate', 'active', 'deactivating'),
+               ('transition_success', 'deactivating', 'inactive')]
+_CLEANUP = [('cleanup', 'inactive', 'cleaningup'),
+            ('transition_success', 'cleaningup', 'unconfigured')]
+LIFECYCLE_EVENTS = [*_CONFIGURE, *_ACTIVATE, *_DEACTIVATE, *_CLEANUP, *_CONFIGURE, *_ACTIVATE,
+                    *_DEACTIVATE]
+
+
+def handled_events(handler: dict, events=LIFECYCLE_EVENTS) -> list[int]:
+    """Return the indices of ``events`` that ``handler`` (an OnStateTransition) acts on.
+
+    launch_ros's matching: each of ``transition``, ``start_state`` and ``goal_state`` that the
+    handler gives must equal the event's; ``handle_once`` unregisters it after the first.
+    """
+    fired = []
+    for index, (transition, start, goal) in enumerate(events):
+        given = {'transition': transition, 'start_state': start, 'goal_state': goal}
+        if all(handler.get(key) in (None, value) for key, value in given.items()):
+            fired.append(index)
+            if handler.get('handle_once'):
+                break
+    return fired
+
+
 def test_robot_launch_activates_only_when_asked_and_only_with_true(standins):
     summary = load(standins, LAUNCH_DIR / 'robot.launch.py', activate='true')
     (handler,) = summary['handlers']
-    assert handler['type'] == 'OnStateTransition' and handler['goal_state'] == 'inactive'
+    assert handler['type'] == 'OnStateTransition'
+    assert handler['target_lifecycle_node'] == '<node actuator_bank>'
     assert handler['entities'][0]['event']['transition_id'] == 3  # TRANSITION_ACTIVATE
+    # the activation follows the launch's own configure, once: a deactivate (deactivating ->
+    # inactive), or a cleanup and a configure by hand, is never undone
+    assert handled_events(handler) == [1]
     for word in ('1', 'yes', 'on', 'True'):
         result = run_loader(standins, LAUNCH_DIR / 'robot.launch.py', {'activate': word})
         assert result.returncode != 0, f'activate:={word} was accepted'
         assert 'activate' in result.stderr + result.stdout
+
+
+def test_robot_launch_points_the_bank_and_the_bridge_at_the_ports_given(standins):
+    summary = load(standins, LAUNCH_DIR / 'robot.launch.py', servo_port='/dev/ttyDXL',
+                   phasespace_port='31540')
+    files, bank = parameters_of(summary, 'actuator_bank')
+    assert files == [str(installed_config() / 'actuator_bank.yaml')]  # the rest from the file
+    assert bank == {'autostart': False, 'port': '/dev/ttyDXL'}
+    assert parameters_of(summary, 'phasespace_bridge')[1] == {'udp.port': 31540}
+    for bad in ('0', '70000', 'abc', '-1'):
+        result = run_loader(standins, LAUNCH_DIR / 'robot.launch.py', {'phasespace_port': bad})
+        assert result.returncode != 0 and 'phasespace_port' in result.stderr, bad
 
 
 def test_mock_launch_runs_the_suite_on_the_mock(standins):
@@ -321,11 +396,47 @@ def test_mock_launch_runs_the_suite_on_the_mock(standins):
     assert mock['arm'] == 'bent' and mock['time_mode'] == 'lockstep' and mock['seed'] == 3
     for executable in ('joint_estimator', 'joint_controller', 'maneuver', 'recorder'):
         assert parameters_of(summary, executable)[1]['use_sim_time'] is True, executable
-    (handler,) = summary['handlers']
-    assert handler['target_action'] == '<node maneuver>'
-    assert handler['on_exit'][0]['event']['type'] == 'Shutdown'
+    assert_ends_with_the_maneuver_unless_the_recording_fails(summary)
     devices = load(standins, LAUNCH_DIR / 'mock.launch.py', mock_mode='devices')
     assert executables(devices)[:3] == ['mock_hardware', 'phasespace_bridge', 'actuator_bank']
+
+
+def assert_ends_with_the_maneuver_unless_the_recording_fails(summary: dict) -> None:
+    """Assert the maneuver's exit shuts the launch down and the recording's own exit fails it.
+
+    ``ros2 launch`` exits 1 when an event handler raises, after logging its message and
+    shutting every process down (the maneuver included): so a recording that dies, or a
+    maneuver that fails, ends the launch with the reason and a non-zero exit.
+    """
+    (maneuver,) = [h['on_exit'] for h in summary['handlers']
+                   if h['target_action'] == '<node maneuver>']
+    (done,) = maneuver['exit 0']
+    assert done['event'] == {'type': 'Shutdown', 'reason': 'the maneuver is complete'}
+    assert maneuver['exit 1'].startswith('raised LaunchFailedError: the maneuver')
+    (recording,) = [h['on_exit'] for h in summary['handlers']
+                    if h['target_action'] != '<node maneuver>']
+    for exit in ('exit 0', 'exit 1'):  # the recording ended on its own: not recorded
+        assert recording[exit].startswith('raised LaunchFailedError: the recording'), recording
+        assert 'not recorded' in recording[exit] and 'stopping the maneuver' in recording[exit]
+    assert recording['at shutdown'] is None  # stopped by the launch: it closed its bag
+
+
+def test_mock_launch_without_a_maneuver_runs_until_stopped_on_the_plant_given(standins,
+                                                                              tmp_path):
+    plant = tmp_path / 'identified.yaml'
+    plant.write_text((config_dir() / 'plant.yaml').read_text())
+    summary = load(standins, LAUNCH_DIR / 'mock.launch.py', maneuver='none', plant=str(plant))
+    assert executables(summary) == ['mock_hardware', 'joint_estimator', 'joint_controller']
+    assert summary['handlers'] == []  # nothing ends it but Ctrl-C
+    assert parameters_of(summary, 'mock_hardware')[1]['plant_file'] == str(plant)
+    recorded = load(standins, LAUNCH_DIR / 'mock.launch.py', maneuver='none',
+                    record=str(tmp_path / 'bag'))
+    (handler,) = recorded['handlers']
+    assert handler['target_action'] == '<node recorder>'
+    assert handler['on_exit']['exit 1'].startswith('raised LaunchFailedError: the recording')
+    result = run_loader(standins, LAUNCH_DIR / 'mock.launch.py',
+                        {'plant': str(tmp_path / 'missing.yaml')})
+    assert result.returncode != 0 and 'missing.yaml' in result.stderr
 
 
 def test_experiment_launch_records_the_maneuver_and_ends_with_it(standins, tmp_path):
@@ -337,12 +448,11 @@ def test_experiment_launch_records_the_maneuver_and_ends_with_it(standins, tmp_p
     assert files == [str(installed_config() / 'recorder.yaml')]
     assert recorder == {'output': str(bag), 'case': 'pid_straight'}
     assert parameters_of(project, 'maneuver')[1] == {'kind': 'sine'}
-    (handler,) = project['handlers']
-    assert handler['target_action'] == '<node maneuver>'
-    assert handler['on_exit'][0]['event']['type'] == 'Shutdown'
+    assert_ends_with_the_maneuver_unless_the_recording_fails(project)
     rosbag2 = load(standins, LAUNCH_DIR / 'experiment.launch.py', output=str(bag),
                    recorder='rosbag2', case='pid_straight')
     assert executables(rosbag2) == ['maneuver']
+    assert_ends_with_the_maneuver_unless_the_recording_fails(rosbag2)
     (process,) = rosbag2['processes']
     command = process['cmd']
     assert command[:3] == ['ros2', 'bag', 'record']
@@ -403,3 +513,18 @@ def recorder_file() -> dict:
 
 def recorder_file_topics() -> list[str]:
     return list(recorder_file()['topics'])
+
+
+def test_two_devices_runs_on_one_host_get_their_own_link_and_port():
+    runs = [suite.suite_nodes(config_dir(), mock_mode='devices') for _ in range(2)]
+    endpoints = []
+    for nodes in runs:
+        by_name = {n.executable: n.parameters for n in nodes}
+        link = by_name['mock_hardware']['devices.serial_link']
+        port = by_name['mock_hardware']['devices.udp_port']
+        # the bank opens the mock's link, the bridge listens where the mock sends
+        assert by_name['actuator_bank']['port'] == link
+        assert by_name['phasespace_bridge']['udp.port'] == port
+        assert not os.path.exists(link)  # the emulator refuses a path that exists
+        endpoints.append((link, port))
+    assert endpoints[0][0] != endpoints[1][0] and endpoints[0][1] != endpoints[1][1], endpoints

@@ -9,11 +9,12 @@ Parameters are those of ``config/maneuver.yaml`` (``kind`` hold|sine, ``joints``
   switch; ``controller_enable_service`` names it).
 - ``exit_when_done`` (bool, default true): exit (status 0) once ``duration_s`` is reached.
 
-Time is the node clock from its start: with ``use_sim_time`` the reference follows ``/clock``
-and one reference is published per clock tick (what the mock hardware's lockstep mode waits
-for); in real time a timer publishes at ``publish_rate_hz``. Each ``JointState`` carries
-all four gripper joints: the maneuver's joints follow ``r(t)``, the others hold the initial
-angle; the stamp is the time the reference is for.
+Time is the node clock, t = 0 at the first reference the node publishes: with
+``use_sim_time`` the reference follows ``/clock`` and one reference is published per clock tick
+(what the mock hardware's lockstep mode waits for; its first step waits for this publisher, so
+t = 0 is simulated time 0 there); in real time a timer publishes at ``publish_rate_hz``. Each
+``JointState`` carries all four gripper joints: the maneuver's joints follow ``r(t)``, the
+others hold the initial angle; the stamp is the time the reference is for.
 
 A time is never published twice or out of order: a ``/clock`` that is not a time (negative
 seconds) is dropped and counted (also in front of rclpy's own time source,
@@ -22,13 +23,28 @@ last one. A clock that goes back for good (five earlier times in order among the
 simulation restarted under the running maneuver) breaks the trial: the maneuver logs an
 error naming both times and exits with status 1, so an experiment stops instead of
 recording two runs in one bag.
+
+One source of the reference: a maneuver looks for another publisher of ``gripper/reference``
+for :data:`SOURCE_CHECK_S` (wall time) before it publishes anything (a second maneuver, a
+``ros2 topic pub``, a mock bring-up that runs its own), and refuses to run if there is one:
+one ERROR line, exit status 1, nothing published. Discovery on a loaded host can take longer
+than that look (a newcomer may then publish a few references before it sees the other): a
+maneuver that has published for less than :data:`ESTABLISHED_S` refuses as soon as it sees
+another publisher; one established longer keeps going while the newcomer
+refuses, and stops the same way only if the other stays longer than a newcomer would
+(:data:`SECOND_SOURCE_LIMIT_S`). Two interleaved references in one bag are two experiments
+mixed, and a controller following both jumps between them.
 """
 
 import math
 import sys
+import time
 from typing import Any
 
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
@@ -49,6 +65,17 @@ from spot_gripper_ros.suite_description import CLOCK_TOPIC, REFERENCE_TOPIC
 SWITCH_WAIT_S = 5.0
 #: earlier times in order among themselves that mean the clock went back for good
 CLOCK_RESTART_TICKS = 5
+#: how long a new maneuver looks for another publisher of the reference before it publishes,
+#: wall s (discovery on one host usually takes well under a second, a few on a loaded one)
+SOURCE_CHECK_S = 2.0
+#: how often it looks, wall s
+SOURCE_POLL_S = 0.25
+#: a maneuver that has published this long is the established source: it does not give way
+#: at once to one that appears, wall s
+ESTABLISHED_S = 5.0
+#: how long an established maneuver bears another publisher before it stops too, wall s:
+#: longer than a newcomer takes to see it, refuse and leave
+SECOND_SOURCE_LIMIT_S = 3.0
 
 
 class ManeuverNode(Node):
@@ -65,7 +92,14 @@ class ManeuverNode(Node):
         service = parameters['controller_enable_service']
         self._exit_when_done = parameters['exit_when_done']
 
-        self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
+        # made once no other publisher of the reference has been seen (_check_sources)
+        self._publisher: Publisher | None = None
+        self._looked_since = time.monotonic()
+        self._publishing_since = math.inf
+        self._second_source_since: float | None = None
+        self.exit_status = 0  # node_main.run_node exits with it
+        self.create_timer(SOURCE_POLL_S, self._check_sources,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._enable = self.create_client(SetBool, service)
         self._controller_on: bool | None = None
         self._pending: Future | None = None
@@ -102,12 +136,50 @@ class ManeuverNode(Node):
     def _on_timer(self) -> None:
         self._publish(self.get_clock().now().nanoseconds * 1e-9)
 
+    def _check_sources(self) -> None:
+        """Publish the reference only as its one source (see the module docstring)."""
+        if self.done:
+            return
+        now = time.monotonic()
+        others = self.count_publishers(REFERENCE_TOPIC) - (self._publisher is not None)
+        if self._publisher is None:
+            if others > 0:
+                self._refuse(f'another node publishes {REFERENCE_TOPIC} ({others} publisher(s):'
+                             ' a maneuver already running, or a mock bring-up with its own); '
+                             'one maneuver at a time: stop it, or start the mock with '
+                             'maneuver:=none')
+            elif now - self._looked_since >= SOURCE_CHECK_S:
+                self._publisher = self.create_publisher(JointState, REFERENCE_TOPIC, 10)
+                self._publishing_since = now
+            return
+        if others == 0:
+            self._second_source_since = None
+        elif now - self._publishing_since < ESTABLISHED_S:
+            self._refuse(f'another node publishes {REFERENCE_TOPIC} ({others} other '
+                         'publisher(s)), seen as this maneuver started: one maneuver at a '
+                         'time; stopping')
+        elif self._second_source_since is None:
+            self._second_source_since = now
+        elif now - self._second_source_since > SECOND_SOURCE_LIMIT_S:
+            self._refuse(f'another node has published {REFERENCE_TOPIC} beside this maneuver '
+                         f'for {SECOND_SOURCE_LIMIT_S:g} s ({others} other publisher(s)); '
+                         'stopping: one source of the reference')
+
+    def _refuse(self, reason: str) -> None:
+        """End the node with exit status 1 and one ERROR line."""
+        self.get_logger().error(f'refusing to run: {reason}')
+        self.done = True
+        self.exit_status = 1
+        self.context.try_shutdown()
+
     def _publish(self, now_s: float) -> None:
-        if self.done or not self._advances(now_s):
+        if self.done or self._publisher is None or not self._advances(now_s):
             return
         if self._t0 is None:
-            # Simulated time starts with the experiment; real time starts with this node.
-            self._t0 = 0.0 if self._sim_time else now_s
+            # t = 0 is the first time this maneuver publishes for: in lockstep the mock waits at
+            # its first step for this publisher, so that is simulated time 0 on every run;
+            # beside a mock already running (sim time) or in real time, the maneuver's own start
+            self._t0 = now_s
         t = now_s - self._t0
         if t >= self.maneuver.duration_s:
             self.done = True
@@ -144,6 +216,7 @@ class ManeuverNode(Node):
                             'is broken; the maneuver stops')
             self.get_logger().error(self.failure)
             self.done = True
+            self.exit_status = 1
             self.context.try_shutdown()
             return False
         self.dropped_times += 1
@@ -167,7 +240,7 @@ class ManeuverNode(Node):
 
     def _release_deferred(self) -> None:
         msg, self._deferred = self._deferred, None
-        if msg is not None:
+        if msg is not None and self._publisher is not None:
             self._publisher.publish(msg)
 
     def _switched(self, on: bool, future) -> None:
@@ -184,15 +257,5 @@ class ManeuverNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Run the maneuver node; exit 1 when it stopped before its end (its clock went back)."""
-    built: list[ManeuverNode] = []
-
-    def factory() -> ManeuverNode:
-        built.append(ManeuverNode())
-        return built[-1]
-    factory.SCHEMA = ManeuverNode.SCHEMA  # type: ignore[attr-defined]  # for --help
-    status = run_node(factory, args, 'maneuver')
-    if status == 0 and built and built[0].failure is not None:
-        print(f'[maneuver] {built[0].failure}', file=sys.stderr, flush=True)
-        status = 1
-    sys.exit(status)
+    """Run the maneuver node; exit 1 when it refused to run or stopped before its end."""
+    sys.exit(run_node(ManeuverNode, args, 'maneuver'))

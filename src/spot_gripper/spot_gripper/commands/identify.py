@@ -6,7 +6,8 @@ joint angle (``joint_states``, rad), with :func:`spot_gripper.analysis.identific
 The command becomes tendon displacement through the moment arm ``--moment-arm`` (mm of tendon
 per rad, default 10; not fitted, see the module's notes), so ``nu`` is per mm of tendon at that
 moment arm. Prints the parameters and the fit's residual and saves the measured and fitted
-hysteresis loops as ``<out>/identify_<joint>.png``.
+hysteresis loops as ``<out>/identify_<joint>.png`` (``--out``, default ``analysis/`` in the
+folder of the bag, where ``analyze`` puts its report: never the folder it is run from).
 
 ``--plant-out FILE --arm {straight,bent}`` also writes a copy of the plant file (``--plant``,
 default ``config/plant.yaml``) with that arm case's CSTM replaced by the fit, for
@@ -60,8 +61,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f'starting points of the optimiser (default 6, at most {MAX_STARTS})')
     parser.add_argument('--max-samples', type=whole(20, MAX_SAMPLES), default=5000, metavar='N',
                         help='decimate longer data to this many samples (default 5000)')
-    parser.add_argument('--out', default='analysis_results', metavar='DIR',
-                        help='where the plot goes (default analysis_results)')
+    parser.add_argument('--out', default=None, metavar='DIR',
+                        help='where the plot goes (default analysis/ in the folder of the bag, '
+                             'as spot-gripper analyze)')
     parser.add_argument('--measured-topic', default='joint_states',
                         help='JointState topic of the measured angle (default joint_states)')
     parser.add_argument('--command-topic', default='actuator_bank/command',
@@ -84,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
                           'run was recorded in')
     if not args.start < args.end:
         raise OptionError(f'--start {args.start:g} must be before --end {args.end:g}')
-    plot = OutputFile(Path(args.out) / f'identify_{args.joint}.png', figure_kind('identify'),
+    out = Path(args.out) if args.out is not None else Path(args.bag).parent / 'analysis'
+    plot = OutputFile(out / f'identify_{args.joint}.png', figure_kind('identify'),
                       option='--out', force=args.force)
     source = plant_out = None
     if args.plant_out is not None:
