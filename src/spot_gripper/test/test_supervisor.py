@@ -76,19 +76,66 @@ def test_an_oscillation_that_does_not_die_away_trips_within_a_cycle_and_a_ring_d
         tmp_path):
     n = 400
     reference = np.full(n, -0.8)
-    # a ring that loses 5 % a cycle: tripped at the fourth swing beyond 2 deg (1.25 cycles)
+    # a ring that loses 5 % a cycle: tripped by its third swing beyond 2 deg (1.25 cycles)
     loop = JointLoop(JOINT, settings_of(tmp_path, 'indirect'))
     drive(loop, reference, reference + ringing(n, 10.0, 0.95))
     trip = loop.trips[0]
     assert (trip.monitor, trip.fallback) == ('oscillation', 'pid')
     first_reversal = 0.5 / 1.2
     assert trip.time_s - first_reversal < 1.0, trip
-    assert 'reversals beyond +-2.0 deg' in trip.figures
+    assert 'swings beyond +-2.0 deg' in trip.figures
     # one that loses 60 % a cycle, however large, and a steady ripple below 2 deg: no trip
     for wobble in (ringing(n, 40.0, 0.4), ringing(n, 1.8, 1.0)):
         quiet = JointLoop(JOINT, settings_of(tmp_path, 'indirect'))
         drive(quiet, reference, reference + wobble)
         assert not quiet.trips
+
+
+def swings(samples: int, peaks_deg: list[float], hz: float):
+    """Return an error whose successive swings (half cycles of ``hz``) peak at ``peaks_deg``.
+
+    The first swing is a step's (from its peak at t = 0), then each swing in turn; nothing
+    after the last.
+    """
+    t = np.arange(samples) * DT
+    swing = np.floor(2.0 * hz * t + 0.5).astype(int)        # 0 until the first zero crossing
+    peaks = np.radians(np.array([*peaks_deg, 0.0]))[np.minimum(swing, len(peaks_deg))]
+    return peaks * np.cos(2 * math.pi * hz * t)
+
+
+def test_a_step_overshot_and_ringing_on_trips_the_law_on_its_third_swing(tmp_path):
+    # the tuned indirect ring with 5 extra samples: 45 deg, then swings of 20 deg at 1.2 Hz
+    hz, n = 1.2, 300
+    reference = np.full(n, -0.8)
+    loop = JointLoop(JOINT, settings_of(tmp_path, 'indirect'))
+    drive(loop, reference, reference + swings(n, [45.0] + [20.0] * 8, hz))
+    trip = loop.trips[0]
+    assert (trip.monitor, trip.fallback) == ('oscillation', 'pid')
+    first_reversal, fourth_swing = 0.25 / hz, 1.25 / hz
+    assert trip.time_s < fourth_swing, trip               # not a full cycle later
+    assert trip.time_s - first_reversal < 0.75 / hz, trip
+    # the step's peak as the first sample watched saw it
+    assert '20.0-deg swing before it, which overshot the 44.5-deg first' in trip.figures
+    # a ring that dies away after as large an overshoot (the tune's plants), and a small
+    # overshoot followed by a larger swing that ends there (the nominal switch-on): no trip
+    for peaks in ([45.0, 15.0, 12.4, 9.2, 7.2, 5.3, 3.9, 2.9], [45.0, 2.6, 4.6]):
+        quiet = JointLoop(JOINT, settings_of(tmp_path, 'indirect'))
+        drive(quiet, reference, reference + swings(n, peaks, hz))
+        assert not quiet.trips, (peaks, quiet.trips)
+
+
+def test_the_fallback_taking_over_mid_ring_is_judged_on_whole_cycles(tmp_path):
+    # the law's ring left to the fallback PID: its first swing is no step's
+    hz, n = 1.2, 300
+    reference = np.full(n, -0.8)
+    tail = swings(n, [21.7, 8.0, 8.0, 3.0], hz)
+    law = JointLoop(JOINT, settings_of(tmp_path, 'indirect'))
+    drive(law, reference, reference + tail)
+    assert [t.monitor for t in law.trips] == ['oscillation']
+    fallback = JointLoop(JOINT, settings_of(tmp_path, 'indirect', {'armed': False}))
+    assert fallback.stage == FALLBACK
+    drive(fallback, reference, reference + tail)
+    assert not fallback.trips and fallback.stage == FALLBACK
 
 
 def test_commands_cut_by_the_limits_for_longer_than_its_time_trip_limited(tmp_path):

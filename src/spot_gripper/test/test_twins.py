@@ -182,6 +182,7 @@ def test_the_supervisors_monitors_give_each_column_what_they_give_one_joint():
     invalid = np.zeros((samples, n), dtype=bool)
     invalid[1200, 5] = True
     feedback = np.arange(n) != 3
+    own_law = np.arange(n) % 3 != 1   # a third of them the fallback PID's
     settings = [{**{k: s.default for k, s in SUPERVISOR_SPECS.items()},
                  'error_time_s': float(rng.uniform(1, 8)),
                  'limited_time_s': float(rng.uniform(0.5, 3)),
@@ -196,12 +197,12 @@ def test_the_supervisors_monitors_give_each_column_what_they_give_one_joint():
     for k in range(samples):
         now = (k + 1) * DT
         code = observe(columns, column_thresholds, ARRAYS, now, DT, error[k], measurement[k],
-                       cut[k], pinned[k], invalid[k], feedback)
+                       cut[k], pinned[k], invalid[k], feedback, True, own_law)
         code = np.zeros(n, dtype=int) if isinstance(code, int) else code
         for i in range(n):
             one = observe(joints[i], joint_thresholds[i], FLOATS, now, DT, float(error[k, i]),
                           float(measurement[k, i]), bool(cut[k, i]), bool(pinned[k, i]),
-                          bool(invalid[k, i]), bool(feedback[i]))
+                          bool(invalid[k, i]), bool(feedback[i]), True, bool(own_law[i]))
             assert one == code[i], (k, i)
             for name in MonitorState.FIELDS:
                 assert getattr(joints[i], name) == getattr(columns, name)[i], (name, k, i)

@@ -239,7 +239,7 @@ class JointLoop:
         law = self.law
         error = measurement - reference
         monitor = self.supervisor.observe(error, measurement, dt, law.limited, law.pinned(),
-                                          law.invalid, law.uses_measurement)
+                                          law.invalid, law.uses_measurement, self.stage == LAW)
         if monitor:
             self._trip(monitor, time_s, self.supervisor.figures(monitor, error, measurement))
 

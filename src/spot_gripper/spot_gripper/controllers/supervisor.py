@@ -19,7 +19,10 @@ section, :data:`SUPERVISOR_SPECS`):
     each swing starting within ``swing_window_s`` of the previous one, and a swing
     reaches ``swing_growth`` times the peaks of both swings before it (the one of the
     other sign, and the same-sign one a cycle before): a ring that does not die away (a
-    decaying switch-on ring does not trip);
+    decaying switch-on ring does not trip). Half a cycle sooner for the law (not the
+    fallback, which takes over mid-ring): where the second swing overshot the step that
+    began the chain by more than ``swing_overshoot`` of it, the third reaching
+    ``swing_third`` times the second;
 ``limited``
     the limits or the rate limit cut every command for longer than ``limited_time_s``;
 ``pinned``
@@ -101,6 +104,17 @@ SUPERVISOR_SPECS: dict[str, ParamSpec] = {
                                     'trips (a ring that does not die away); the shipped sets\' '
                                     'switch-on rings reach at most 0.70 on the tune\'s plants',
                                     minimum=0.1, maximum=2.0),
+    'swing_overshoot': ParamSpec(float, 0.25, 'a step overshot by more than this share of it '
+                                 "makes the law's third swing count half a cycle sooner (see "
+                                 'swing_third): the tuned indirect gains overshoot the '
+                                 'switch-on step by up to 0.60 with 5 extra samples of latency; '
+                                 'on the nominal plant the adaptive sets by at most 0.07',
+                                 minimum=0.0, maximum=10.0),
+    'swing_third': ParamSpec(float, 0.93, 'after such an overshoot the third swing reaching this '
+                             "share of it trips (a full cycle's evidence comes half a cycle "
+                             'later): 0.97-1.08 in the tuned indirect ring with 5 extra samples, '
+                             "at most 0.88 in the decaying rings on the tune's plants, 0.53 for "
+                             'the tuned PID', minimum=0.1, maximum=2.0),
     'limited_time_s': ParamSpec(float, 1.0, 'the limits or the rate limit cutting every '
                                 'command for longer than this (s) trips: a law that rides '
                                 'its limits tracks nothing; the shipped sets\' longest cut is '
@@ -134,6 +148,8 @@ class Thresholds:
         self.swing_min = value('swing_min')
         self.window_s = value('swing_window_s')
         self.growth = value('swing_growth')
+        self.overshoot = value('swing_overshoot')
+        self.third = value('swing_third')
         self.limited_time_s = value('limited_time_s')
         self.pinned_time_s = value('pinned_time_s')
         self.range_time_s = value('range_time_s')
@@ -179,14 +195,16 @@ class MonitorState:
 
 def observe(m: MonitorState, s: Thresholds, ops: Arithmetic, now_s: float, dt: float,
             error: Any, measurement: Any, cut: Any, pinned: Any, invalid: Any, feedback: Any,
-            watched: Any = True) -> Any:
+            watched: Any = True, own_law: Any = True) -> Any:
     """Advance the monitors by one sample; return the trip code (0: none, else MONITORS + 1).
 
     ``error`` is ``measured - reference`` (rad), ``cut`` whether the limits cut the command,
     ``pinned`` whether an estimate is at its bound, ``invalid`` whether the law's command was
     not finite, ``feedback`` whether the running law uses the measurement (the ``none`` law
     is watched by ``non_finite`` and ``range`` only), ``watched`` where the monitors may trip
-    at all. ``now_s`` is the monitors' clock (seconds of watched samples). The rule of
+    at all, ``own_law`` where the joint runs its configured law (not the fallback PID, which
+    takes over mid-ring: its chain's first swing is no step). ``now_s`` is the monitors'
+    clock (seconds of watched samples). The rule of
     :data:`.rules.RULES`: operators and ``ops`` only, the same for floats and columns.
     """
     where, maximum = ops.where, ops.maximum
@@ -210,9 +228,15 @@ def observe(m: MonitorState, s: Thresholds, ops: Arithmetic, now_s: float, dt: f
         m.lobe_start_s = where(new, now_s, m.lobe_start_s)
         m.reversals = where(new, where(chained, m.reversals + 1.0, 0.0), m.reversals)
         m.sign = where(sign != 0.0, sign, m.sign)
-        # a ring that does not die away: a lobe reaching `growth` times both lobes before it
-        larger = maximum(m.cycle_peak, m.previous_peak)
-        growing = (sign != 0.0) & (m.cycle_peak > 0.0) & (magnitude >= s.growth * larger)
+        # a ring that does not die away: a lobe reaching `growth` times both lobes before it;
+        # the law's third lobe (the cycle before it is the step that began the chain) half a
+        # cycle sooner: `third` times the lobe before it, where that overshot the step by
+        # more than `overshoot` of it
+        third = ((m.reversals == 2.0) & own_law
+                 & (m.previous_peak > s.overshoot * m.cycle_peak))
+        reach = where(third, s.third * m.previous_peak,
+                      s.growth * maximum(m.cycle_peak, m.previous_peak))
+        growing = (sign != 0.0) & (m.cycle_peak > 0.0) & (magnitude >= reach)
     trips = (invalid & watched, (m.outside_s > s.range_time_s) & watched,
              growing & feedback & watched,
              (m.limited_s > s.limited_time_s) & feedback & watched,
@@ -262,11 +286,11 @@ class Supervisor:
         self.state.reset()
 
     def observe(self, error: float, measurement: float, dt: float, cut: bool, pinned: bool,
-                invalid: bool, feedback: bool) -> str:
+                invalid: bool, feedback: bool, own_law: bool = True) -> str:
         """Advance by one sample the law ran; return the monitor that trips ('' for none)."""
         self.clock_s += dt
         code = observe(self.state, self.thresholds, FLOATS, self.clock_s, dt, error,
-                       measurement, cut, pinned, invalid, feedback)
+                       measurement, cut, pinned, invalid, feedback, True, own_law)
         return MONITORS[code - 1] if code else ''
 
     def figures(self, monitor: str, error: float, measurement: float) -> str:
@@ -277,6 +301,12 @@ class Supervisor:
         if monitor == 'range':
             return (f'measured {measurement / _DEG:.1f} deg outside [{s.range_low / _DEG:.1f}, '
                     f'{s.range_high / _DEG:.1f}] deg for {m.outside_s:.2f} s')
+        if monitor == 'oscillation' and m.reversals == 2.0:
+            return (f'error swung to {abs(error) / _DEG:.1f} deg, at least {s.third:.0%} of '
+                    f'the {m.previous_peak / _DEG:.1f}-deg swing before it, which overshot the '
+                    f'{m.cycle_peak / _DEG:.1f}-deg first by more than {s.overshoot:.0%} of it: '
+                    f'3 swings beyond +-{s.swing_min / _DEG:.1f} deg each within '
+                    f'{s.window_s:g} s')
         if monitor == 'oscillation':
             return (f'error swung to {abs(error) / _DEG:.1f} deg after swings of '
                     f'{m.cycle_peak / _DEG:.1f} and {m.previous_peak / _DEG:.1f} deg (at least '
@@ -445,7 +475,7 @@ class BatchSupervisor:
         watched = self.enabled & (self.stage != 2)
         feedback = self.feedback | (self.stage == 1)
         code = observe(self.state, self.thresholds, ARRAYS, self.clock_s, dt, error,
-                       measurement, cut, pinned, invalid, feedback, watched)
+                       measurement, cut, pinned, invalid, feedback, watched, self.stage == 0)
         if isinstance(code, int):
             return
         for i in np.nonzero(code)[0]:
