@@ -119,10 +119,14 @@ def node_schema(executable: str):
 def check_param_set(words: list[str]) -> None:
     node, key, text = words[3].lstrip('/'), words[4], words[5]
     assert node in suite.NODES, node
-    try:
-        value: object = float(text)
-    except ValueError:
-        value = text
+    value: object = text
+    if text in ('true', 'false'):   # ros2 param set reads its value as YAML
+        value = text == 'true'
+    else:
+        try:
+            value = float(text)
+        except ValueError:
+            pass
     node_schema(node).spec(key).check(value, key)  # raises naming the key or the value
 
 

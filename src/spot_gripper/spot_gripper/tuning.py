@@ -13,7 +13,8 @@ and sheath jitter doubled). All candidates x scenarios of a round run as one num
   plus the worst RMS error (deg).
 - **Constraints** (:data:`CONSTRAINTS`, in order; a candidate that fails one is infeasible,
   :attr:`Evaluation.feasible`): the law builds (the L1 condition and the sampling
-  conditions, checked by the law itself); no non-finite command; on every scenario at most
+  conditions, checked by the law itself); no non-finite command; the supervisor (the loop's,
+  :mod:`spot_gripper.controllers.supervisor`) trips in no scenario; on every scenario at most
   ``MAX_LIMIT_SAMPLES`` samples saturated or rate-limited after the switch-on; estimates (or
   the PID integrator) at a bound on at most ``MAX_PINNED_FRACTION`` of the samples; a ripple
   (the error's RMS about its 1-s moving average) of at most ``MAX_RIPPLE_DEG``: a loop that
@@ -138,6 +139,11 @@ def _finite(worst: Mapping[str, float]) -> str:
     return '' if worst['finite'] else 'non-finite command or metric'
 
 
+def _tripped(worst: Mapping[str, float]) -> str:
+    return (f'the supervisor tripped in {worst["supervisor_trips"]:.0f} of '
+            f'{worst["scenarios"]:.0f} scenarios' if worst['supervisor_trips'] else '')
+
+
 def _limited(worst: Mapping[str, float]) -> str:
     return (f'{worst["limit_samples"]:.0f} samples saturated or rate-limited (at most '
             f'{MAX_LIMIT_SAMPLES})' if worst['limit_samples'] > MAX_LIMIT_SAMPLES else '')
@@ -158,6 +164,7 @@ def _ripple(worst: Mapping[str, float]) -> str:
 #: Before them, the law must build (``'law refused'``). A new condition is one more entry.
 CONSTRAINTS: tuple[tuple[str, Callable[[Mapping[str, float]], str]], ...] = (
     ('non-finite', _finite),
+    ('supervisor trips', _tripped),
     ('limited samples', _limited),
     ('pinned estimates', _pinned),
     ('ripple', _ripple),
@@ -296,12 +303,14 @@ class Tuner:
             self._score(result, {k: v[cells] for k, v in metrics.items()}, limits[cells],
                         counters['invalid_output'][cells],
                         counters['pinned'][cells] / max(1, law_samples),
-                        [case.arm for case in cases])
+                        [case.arm for case in cases],
+                        counters['supervisor_trips'][cells])
         return results
 
     @staticmethod
     def _score(result: Evaluation, metrics: Mapping[str, np.ndarray], limits: np.ndarray,
-               invalid: np.ndarray, pinned: np.ndarray, arms: Sequence[str]) -> None:
+               invalid: np.ndarray, pinned: np.ndarray, arms: Sequence[str],
+               trips: np.ndarray) -> None:
         lag = np.abs(metrics['phase_lag_s'])
         error = metrics['max_abs_error_deg']
         each_arm = [float(np.max(error[[a == arm for a in arms]]))
@@ -314,6 +323,8 @@ class Tuner:
             'ripple_deg': float(np.max(metrics['ripple_deg'])),
             'limit_samples': int(np.max(limits)),
             'pinned_fraction': float(np.max(pinned)),
+            'supervisor_trips': int(np.count_nonzero(trips)),
+            'scenarios': len(trips),
         }
         values = [metrics[k] for k in ('max_abs_error_deg', 'phase_lag_s', 'rms_error_deg',
                                        'ripple_deg')]

@@ -40,6 +40,9 @@ from spot_gripper_ros.parameters import (
 )
 from spot_gripper_ros.stop_signals import PROCESS_STOP, StopSignals
 
+#: The width of a ``--help`` line (one screen: at most 30 lines of at most 110 characters).
+HELP_WIDTH = 108
+
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None,
              name: str = 'node') -> int:
@@ -103,7 +106,8 @@ def wants_help(argv: Sequence[str]) -> bool:
     return any(item in ('-h', '--help') for item in own[1:])
 
 
-def node_help(executable: str, schema: NodeSchema | None = None, width: int = 99) -> str:
+def node_help(executable: str, schema: NodeSchema | None = None,
+              width: int = HELP_WIDTH) -> str:
     """Return the one-screen summary of ``executable``: topics, services and parameters.
 
     With the node's ``schema`` (every node executable has one) each parameter is listed with
@@ -133,11 +137,14 @@ def topics_summary(executable: str) -> list[str]:
         for topic in topics:
             when = '' if topic.when == 'always' else f' [{topic.when}]'
             line = f'{label:<11}{topic.name}  {topic.type}  ({topic.text(note=False)}){when}'
-            lines += textwrap.wrap(line, 99, initial_indent='  ', subsequent_indent=' ' * 13,
-                                   break_on_hyphens=False)
+            lines += textwrap.wrap(line, HELP_WIDTH, initial_indent='  ',
+                                   subsequent_indent=' ' * 13, break_on_hyphens=False)
     for label, services in (('serves', interface.services), ('calls', interface.clients)):
-        for service in services:
-            lines.append(f'  {label:<11}{service.name}  {service.type}')
+        # on one line (a {joint} service is one per gripper joint): --help stays one screen
+        text = ', '.join(f'{service.name} {service.type}' for service in services)
+        if text:
+            lines += textwrap.wrap(f'{label:<11}{text}', HELP_WIDTH, initial_indent='  ',
+                                   subsequent_indent=' ' * 13, break_on_hyphens=False)
     if interface.lifecycle:
         lines.append('  lifecycle  ~/change_state, ~/get_state ... (ros2 lifecycle set NODE '
                      'configure|activate|deactivate)')

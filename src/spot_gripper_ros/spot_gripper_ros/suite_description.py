@@ -33,6 +33,8 @@ from spot_gripper.topics import (
     MARKERS_TOPIC,
     MARKERS_TYPE,
     POSE_TYPE,
+    REARM_SERVICE,
+    REARM_TYPE,
     RECORDED_TOPICS,
     REFERENCE_TOPIC,
     SERVO_RESET_SERVICE,
