@@ -53,8 +53,6 @@ def presets() -> list[tuple[str, str, str]]:
 def with_latency(plant: PlantParameters, extra: int, dt: float = 0.02) -> PlantParameters:
     """Return ``plant`` with ``extra`` more samples of measurement latency."""
     m = plant.measurement
-    if hasattr(m, 'latency_samples') and isinstance(m.latency_samples, int):
-        return replace(plant, measurement=replace(m, latency_samples=m.latency_samples + extra))
     return replace(plant, measurement=replace(m, latency_s=m.latency_s + extra * dt))
 
 
@@ -148,7 +146,8 @@ def false_trips(seeds: int, duration: float, plant: PlantParameters) -> None:
     again = run([case for case, _ in tripped_cases], SEARCH_DURATION_S, supervised=False)
     ripples = []
     for (case, trip), (label, t, error, _, worst) in zip(tripped_cases, again, strict=True):
-        extra = case[5].measurement.latency_samples - plant.measurement.latency_samples
+        extra = (case[5].measurement.latency_samples(0.02)
+                 - plant.measurement.latency_samples(0.02))
         ripple = ripple_deg(t, error, START_S + SETTLE_S)
         ripples.append(ripple)
         if len(ripples) <= 8:

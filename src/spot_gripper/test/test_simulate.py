@@ -103,9 +103,9 @@ def test_simulate_reports_the_supervisors_trips_which_monitor_and_when(tmp_path,
     # the paper's indirect gains with 5 samples more measurement latency limit-cycle at 54
     # deg: the loop's supervisor trips and hands over to the PID
     text = config_path('plant.yaml').read_text()
-    assert 'latency_samples: 1' in text
+    assert 'latency_s: 0.02 ' in text
     slow = tmp_path / 'slow.yaml'
-    slow.write_text(text.replace('latency_samples: 1', 'latency_samples: 6'))
+    slow.write_text(text.replace('latency_s: 0.02 ', 'latency_s: 0.12 '))
     for arguments in ([], ['--plant', str(slow)]):
         assert main(['simulate', '--controller', 'indirect', '--duration', '60', '--trials',
                      '2', '--json', *arguments]) == 0

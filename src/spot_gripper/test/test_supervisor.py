@@ -258,14 +258,23 @@ def test_a_disabled_supervisor_trips_nothing(tmp_path):
 def slower(extra: int):
     plant = load_plant_parameters()
     m = plant.measurement
-    return replace(plant, measurement=replace(m, latency_samples=m.latency_samples + extra))
+    return replace(plant, measurement=replace(m, latency_s=m.latency_s + extra * DT))
 
 
-@pytest.mark.parametrize('path', ['controllers/indirect.yaml', 'controllers/tuned/indirect.yaml'])
-def test_the_indirect_gains_at_five_extra_samples_trip_and_the_fallback_tracks(path):
-    # unsupervised: the paper's gains limit-cycle at 54 deg, the tuned ring at 5.8 deg
+def test_the_tuned_indirect_preset_at_five_extra_samples_stays_within_four_degrees():
+    # the preset re-tuned with reference feedforward does not ring there at all; a trip, if
+    # a later preset rang, would be the oscillation monitor's
+    run = run_closed_loop('indirect', 'straight', 'hold',
+                          params_file=config_path('controllers/tuned/indirect.yaml'),
+                          plant=slower(5), duration=80.0)
+    assert all(trip.monitor == 'oscillation' for trip in run.trips), run.trips
+    assert run.metrics['max_abs_error_deg'] < 4.0
+
+
+def test_the_indirect_gains_at_five_extra_samples_trip_and_the_fallback_tracks():
+    # unsupervised: the paper's gains limit-cycle at 54 deg
     plant, duration = slower(5), 80.0
-    params = config_path(path)
+    params = config_path('controllers/indirect.yaml')
     run = run_closed_loop('indirect', 'straight', 'hold', params_file=params, plant=plant,
                           duration=duration)
     (trip,) = run.trips

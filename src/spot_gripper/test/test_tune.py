@@ -196,7 +196,8 @@ def test_tune_with_no_set_passing_writes_nothing_and_says_which_constraint_faile
     assert status == 1
     assert not out.exists() and not list(tmp_path.glob('.l1.yaml.partial-*'))
     last = error.strip().splitlines()[-1]
-    assert 'no set passed' in last and 'ripple' in last, last
+    # the noisy plant makes every set oscillate: the supervisor trips first (or the ripple)
+    assert 'no set passed' in last and ('supervisor trips' in last or 'ripple' in last), last
     assert '33 of 33' in last   # the starting set and the 32 first ones, every one
 
 
@@ -275,7 +276,7 @@ def test_every_arm_counts_in_the_objective_not_only_the_worst_one():
                    'rms_error_deg': np.array([0.2, 0.3, 0.5]),
                    'ripple_deg': np.array([0.1, 0.1, 0.2])}
         Tuner._score(result, metrics, np.zeros(3), np.zeros(3), np.zeros(3),
-                     ['straight', 'bent', 'moving'])
+                     ['straight', 'bent', 'moving'], np.zeros(3))
         return result.objective
     good, worse = scored([0.5, 0.8]), scored([1.0, 1.2])
     assert good == pytest.approx((0.5 + 0.8 + 2.0) / 3 + 3.0 * 0.03 + 0.5)

@@ -172,7 +172,7 @@ def joint_settings(values: Mapping[str, Any], joint: str) -> JointSettings:
     own = section(values, joint)
     return JointSettings(own['type'], own['enabled'], section(own, 'limits'),
                          {kind: section(own, kind) for kind in CONTROLLER_TYPES},
-                         section(own, 'supervisor'))
+                         supervisor=section(own, 'supervisor'))
 
 
 def controller_settings(values: Mapping[str, Any],
