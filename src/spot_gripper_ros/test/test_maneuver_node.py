@@ -103,6 +103,7 @@ def test_a_clock_that_is_not_a_time_or_goes_back_never_publishes_an_earlier_refe
         # the clock source restarted: its time goes back for good
         for sec in range(5):
             tick(sec)
-        wait_for(lambda: node.failure is not None, 15.0, 'the maneuver to stop')
-        assert 'went back from 11.000 s' in node.failure and node.done
+        # done is set after the failure: once done, the reason is there to read
+        wait_for(lambda: node.done, 15.0, 'the maneuver to stop')
+        assert node.failure is not None and 'went back from 11.000 s' in node.failure
         assert all(m.header.stamp.sec >= 10 for m in list(references))
