@@ -19,7 +19,8 @@ README needs a rule here. What is run and what is only checked, and why:
   README's first command, and CI runs it as ``tools/demo.sh`` elsewhere) and the
   commissioning tools of the Pi's checklist (``servo-scan``, ``servo-audit``, ``led-check``,
   ``calibrate``, ``preflight``: they need the servos and the markers; their own tests run them
-  on the emulators): their own parser takes the README's arguments and ``--help`` exits 0.
+  on the emulators): their own parser takes the README's arguments and ``--help`` exits 0; so
+  is a command that reads what ``tune`` writes (its ``--out``: the rehearsal of tuned gains).
   ``tools/test.sh`` is this suite.
 - **checked against the description** (ROS 2's command line is not installed here):
   ``ros2 launch`` (the launch file exists; every ``name:=value`` is one of its declared
@@ -53,9 +54,7 @@ from spot_gripper_ros.testing import isolated_domain, wait_for
 
 WORKSPACE = Path(__file__).resolve().parents[1]
 README = WORKSPACE / 'README.md'
-LAUNCH_ARGUMENTS = {'robot.launch.py': suite.ROBOT_ARGUMENTS,
-                    'experiment.launch.py': suite.EXPERIMENT_ARGUMENTS,
-                    'mock.launch.py': suite.MOCK_ARGUMENTS}
+LAUNCH_ARGUMENTS = suite.LAUNCH_FILES
 SET_UP = ('sudo', 'rosdep', 'git', 'cd', 'source', 'export', 'tools/setup.sh')
 INSTALLED = 'install/spot_gripper_ros/lib/spot_gripper_ros/'
 #: how a command is shortened: option -> the value it gets (added when missing)
@@ -129,18 +128,22 @@ def node_schema(executable: str):
 def check_param_set(words: list[str]) -> None:
     node, key, text = words[3].lstrip('/'), words[4], words[5]
     assert node in suite.NODES, node
-    try:
-        value: object = float(text)
-    except ValueError:
-        value = text
+    value: object = text
+    if text in ('true', 'false'):   # ros2 param set reads its value as YAML
+        value = text == 'true'
+    else:
+        try:
+            value = float(text)
+        except ValueError:
+            pass
     node_schema(node).spec(key).check(value, key)  # raises naming the key or the value
 
 
 def check_service_call(words: list[str]) -> None:
     name, kind = words[3].lstrip('/'), words[4]
-    served = {f'{node}/{service.removeprefix("~/")}': type_
+    served = {f'{node}/{name.removeprefix("~/")}': service.type
               for node, interface in suite.NODES.items()
-              for service, type_ in interface.services}
+              for service in interface.services for name in service.names()}
     assert served.get(name) == kind, (name, kind)
 
 
@@ -229,6 +232,16 @@ def bag_is_read(arguments: list[str]) -> bool:
     return any(bag in command for command in readme_commands())
 
 
+def tuned_files() -> set[str]:
+    """Return the files the README's ``tune`` commands write (they are only parsed)."""
+    found = set()
+    for command in readme_commands():
+        name, arguments = program(shlex.split(command))
+        if name == 'spot-gripper tune' and '--out' in arguments[:-1]:
+            found.add(arguments[arguments.index('--out') + 1])
+    return found
+
+
 def rule_of(command: str) -> tuple[str, Callable[[list[str]], None] | None]:
     """Return what the test does with ``command`` (see the module docstring)."""
     words = command.split()
@@ -247,6 +260,8 @@ def rule_of(command: str) -> tuple[str, Callable[[list[str]], None] | None]:
         return 'lifecycle', check_lifecycle
     if name in ('tools/demo.sh', 'spot-gripper tune') or \
             name in {f'spot-gripper {tool}' for tool in COMMISSIONING}:
+        return 'parse', check_parses
+    if name.startswith('spot-gripper ') and tuned_files() & set(arguments):
         return 'parse', check_parses
     if name == 'experiment' and '--robot' in arguments and not bag_is_read(arguments):
         return 'parse', check_parses

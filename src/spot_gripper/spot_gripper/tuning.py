@@ -7,21 +7,28 @@ play +-30 %, link natural frequency +-30 %, 0-2 extra samples of measurement lat
 and sheath jitter doubled). All candidates x scenarios of a round run as one numpy batch
 (:mod:`spot_gripper.batch`).
 
-- **Objective** (lower is better): the worst case over the scenarios of max |error| (deg)
-  plus ``LAG_WEIGHT`` x phase lag (s) plus RMS error (deg), each term its own worst case.
-- **Constraints** (a candidate that fails one is infeasible): the law builds (the L1
-  condition and the sampling conditions, checked by the law itself); on every scenario at
-  most ``MAX_LIMIT_SAMPLES`` samples saturated or rate-limited after the switch-on; no
-  non-finite command; estimates (or the PID integrator) at a bound on at most
-  ``MAX_PINNED_FRACTION`` of the samples; a ripple (the error's RMS about its 1-s moving
-  average) of at most ``MAX_RIPPLE_DEG``: a loop that oscillates fails it.
-- **Search**: a scrambled Sobol sample of the box :data:`SEARCH_SPACES` (log scale) with the
-  starting gains, then rounds of Gaussian steps (log scale, shrinking) around the best
-  feasible sets.
+- **Objective** (lower is better): each arm's worst case over its scenarios of max |error|
+  (deg), averaged over the three arms (so that every arm counts, not only the moving arm's,
+  whose sheath jitter makes it the largest), plus ``LAG_WEIGHT`` x the worst phase lag (s),
+  plus the worst RMS error (deg).
+- **Constraints** (:data:`CONSTRAINTS`, in order; a candidate that fails one is infeasible,
+  :attr:`Evaluation.feasible`): the law builds (the L1 condition and the sampling
+  conditions, checked by the law itself); no non-finite command; the supervisor (the loop's,
+  :mod:`spot_gripper.controllers.supervisor`) trips in no scenario; on every scenario at most
+  ``MAX_LIMIT_SAMPLES`` samples saturated or rate-limited after the switch-on; estimates (or
+  the PID integrator) at a bound on at most ``MAX_PINNED_FRACTION`` of the samples; a ripple
+  (the error's RMS about its 1-s moving average) of at most ``MAX_RIPPLE_DEG``: a loop that
+  oscillates fails it.
+- **Search** (:mod:`spot_gripper.gain_search`): a scrambled Sobol sample of the box
+  :data:`SEARCH_SPACES` (log scale) with the starting gains, then ``rounds`` rounds of
+  Gaussian steps (log scale, shrinking) around the best feasible sets: the same sets on any
+  machine. A wall-time budget is only a cap: the rounds it cuts short are reported.
 - **Neighbourhood check**: the best sets in turn (a few at a time, each distinct from those
   checked before, so one cliff does not reject a whole cluster after another), each key x0.8
-  and x1.2 alone; a set whose neighbour is infeasible or scores worse than ``CLIFF_FACTOR``
-  x its own objective sits on a cliff and is rejected.
+  and x1.2 alone, within the searched box (a set at a bound is checked on its inner side);
+  a set whose neighbour is infeasible or scores worse than ``CLIFF_FACTOR`` x its own
+  objective sits on a cliff and is rejected. When no set passes, there is no result, and
+  the search says how many sets failed each constraint.
 - **Validation** on seeds never searched: the full maneuvers on the nominal plant (the
   paper's comparison) and the objective on perturbed plants, for the starting and the tuned
   gains.
@@ -88,9 +95,10 @@ MAX_PINNED_FRACTION = 0.05  # share of the law's samples an estimate may sit at 
 MAX_RIPPLE_DEG = 0.6        # RMS of the error about its 1-s moving average
 CLIFF_FACTOR = 1.5          # a neighbour scoring worse than this x the set: a cliff
 CLIFF_GROUP = 3             # sets whose neighbourhoods are checked in one batch
-CLIFF_PASSES = 3            # at most this many such batches
+CLIFF_PASSES = 8            # at most this many such batches (24 sets)
 DISTINCT = 0.08             # sets checked in turn differ by this share of the box (a key)
 SEARCH_DURATION_S = 164.0   # 20 s off, then two cycles of the 72-s reference
+SEARCH_DT_S = 0.02          # the period of every search and validation run (the paper's 50 Hz)
 SETTLE_S = 10.0
 
 
@@ -105,17 +113,62 @@ class Scenario:
 
 @dataclass
 class Evaluation:
-    """A candidate's scores over the scenarios (worst cases), and why it is infeasible."""
+    """A candidate's scores over the scenarios (worst cases), and why it is infeasible.
+
+    ``constraint``: the name of the first constraint it fails (:data:`CONSTRAINTS`, or
+    ``'law refused'``), empty when it meets them all; ``reason``: the same with its figures.
+    """
 
     gains: dict[str, Any]
     objective: float = math.inf
     worst: dict[str, float] = field(default_factory=dict)
     reason: str = ''
+    constraint: str = ''
 
     @property
     def feasible(self) -> bool:
-        """Return True if the candidate met every constraint."""
-        return not self.reason
+        """Return True if the candidate met every constraint: the one place that decides."""
+        return not self.constraint
+
+    def fail(self, constraint: str, reason: str) -> None:
+        """Mark the candidate infeasible: ``constraint`` failed, for ``reason``."""
+        self.constraint, self.reason, self.objective = constraint, reason, math.inf
+
+
+def _finite(worst: Mapping[str, float]) -> str:
+    return '' if worst['finite'] else 'non-finite command or metric'
+
+
+def _tripped(worst: Mapping[str, float]) -> str:
+    return (f'the supervisor tripped in {worst["supervisor_trips"]:.0f} of '
+            f'{worst["scenarios"]:.0f} scenarios' if worst['supervisor_trips'] else '')
+
+
+def _limited(worst: Mapping[str, float]) -> str:
+    return (f'{worst["limit_samples"]:.0f} samples saturated or rate-limited (at most '
+            f'{MAX_LIMIT_SAMPLES})' if worst['limit_samples'] > MAX_LIMIT_SAMPLES else '')
+
+
+def _pinned(worst: Mapping[str, float]) -> str:
+    return (f'an estimate at its bound on {worst["pinned_fraction"]:.0%} of the samples'
+            if worst['pinned_fraction'] > MAX_PINNED_FRACTION else '')
+
+
+def _ripple(worst: Mapping[str, float]) -> str:
+    return (f'oscillates (ripple {worst["ripple_deg"]:.2f} deg, at most {MAX_RIPPLE_DEG:g})'
+            if worst['ripple_deg'] > MAX_RIPPLE_DEG else '')
+
+
+#: The constraints on a candidate's worst cases over the scenarios, in the order they are
+#: checked: ``(name, check)``, the check giving why the set fails it ('' when it passes).
+#: Before them, the law must build (``'law refused'``). A new condition is one more entry.
+CONSTRAINTS: tuple[tuple[str, Callable[[Mapping[str, float]], str]], ...] = (
+    ('non-finite', _finite),
+    ('supervisor trips', _tripped),
+    ('limited samples', _limited),
+    ('pinned estimates', _pinned),
+    ('ripple', _ripple),
+)
 
 
 def perturbed_plant(plant: PlantParameters, seed: int) -> PlantParameters:
@@ -135,7 +188,7 @@ def perturbed_plant(plant: PlantParameters, seed: int) -> PlantParameters:
         bent=replace(plant.bent, play_rad=plant.bent.play_rad * play),
         link=replace(plant.link, natural_frequency_rad_s=plant.link.natural_frequency_rad_s
                      * speed),
-        measurement=replace(m, latency_samples=m.latency_samples + extra,
+        measurement=replace(m, latency_s=m.latency_s + extra * SEARCH_DT_S,
                             noise_rad=2.0 * m.noise_rad),
         moving=replace(plant.moving, jitter_rad=2.0 * plant.moving.jitter_rad))
 
@@ -201,7 +254,7 @@ class Tuner:
 
     def seconds_per_candidate(self, count: int) -> float:
         """Return the expected wall time of scoring one candidate on ``count`` scenarios."""
-        return self.seconds_per_sample() * count * (self.duration_s / 0.02 + 1)
+        return self.seconds_per_sample() * count * (self.duration_s / SEARCH_DT_S + 1)
 
     def evaluate(self, candidates: Sequence[Mapping[str, Any]],
                  cases: Sequence[Scenario]) -> list[Evaluation]:
@@ -212,7 +265,7 @@ class Tuner:
             try:
                 make_controller(self.kind, self.params(result.gains), f'tune.{self.kind}')
             except (ConfigError, ValueError) as error:
-                result.reason = f'law refused: {error}'
+                result.fail('law refused', f'law refused: {error}')
                 continue
             runnable.append(result)
         if not runnable:
@@ -249,48 +302,58 @@ class Tuner:
             cells = slice(index * count, (index + 1) * count)
             self._score(result, {k: v[cells] for k, v in metrics.items()}, limits[cells],
                         counters['invalid_output'][cells],
-                        counters['pinned'][cells] / max(1, law_samples))
+                        counters['pinned'][cells] / max(1, law_samples),
+                        [case.arm for case in cases],
+                        counters['supervisor_trips'][cells])
         return results
 
     @staticmethod
     def _score(result: Evaluation, metrics: Mapping[str, np.ndarray], limits: np.ndarray,
-               invalid: np.ndarray, pinned: np.ndarray) -> None:
+               invalid: np.ndarray, pinned: np.ndarray, arms: Sequence[str],
+               trips: np.ndarray) -> None:
         lag = np.abs(metrics['phase_lag_s'])
+        error = metrics['max_abs_error_deg']
+        each_arm = [float(np.max(error[[a == arm for a in arms]]))
+                    for arm in dict.fromkeys(arms)]
         worst = {
-            'max_abs_error_deg': float(np.max(metrics['max_abs_error_deg'])),
+            'max_abs_error_deg': float(np.max(error)),
+            'arm_max_abs_error_deg': float(np.mean(each_arm)),
             'phase_lag_s': float(np.max(lag)),
             'rms_error_deg': float(np.max(metrics['rms_error_deg'])),
             'ripple_deg': float(np.max(metrics['ripple_deg'])),
             'limit_samples': int(np.max(limits)),
             'pinned_fraction': float(np.max(pinned)),
+            'supervisor_trips': int(np.count_nonzero(trips)),
+            'scenarios': len(trips),
         }
-        result.worst = worst
         values = [metrics[k] for k in ('max_abs_error_deg', 'phase_lag_s', 'rms_error_deg',
                                        'ripple_deg')]
-        if np.any(invalid > 0) or not all(np.all(np.isfinite(v)) for v in values):
-            result.reason = 'non-finite command or metric'
-        elif worst['limit_samples'] > MAX_LIMIT_SAMPLES:
-            result.reason = (f'{worst["limit_samples"]} samples saturated or rate-limited '
-                             f'(at most {MAX_LIMIT_SAMPLES})')
-        elif worst['pinned_fraction'] > MAX_PINNED_FRACTION:
-            result.reason = (f'an estimate at its bound on {worst["pinned_fraction"]:.0%} of '
-                             'the samples')
-        elif worst['ripple_deg'] > MAX_RIPPLE_DEG:
-            result.reason = f'oscillates (ripple {worst["ripple_deg"]:.2f} deg)'
-        if not result.reason:
-            result.objective = (worst['max_abs_error_deg'] + LAG_WEIGHT * worst['phase_lag_s']
-                                + worst['rms_error_deg'])
+        worst['finite'] = float(not np.any(invalid > 0)
+                                and all(np.all(np.isfinite(v)) for v in values))
+        result.worst = worst
+        for name, check in CONSTRAINTS:
+            why = check(worst)
+            if why:
+                result.fail(name, why)
+                return
+        result.objective = (worst['arm_max_abs_error_deg'] + LAG_WEIGHT * worst['phase_lag_s']
+                            + worst['rms_error_deg'])
 
     # ------------------------------------------------------------------ search
     def neighbours(self, gains: Mapping[str, Any]) -> list[dict[str, Any]]:
-        """Return the sets with one key x0.8 or x1.2 (the neighbourhood check)."""
+        """Return the sets with one key x0.8 or x1.2 (the neighbourhood check).
+
+        Each stays within the key's searched range: a set at a bound is checked on its inner
+        side only (a neighbour outside the box may not build, e.g. an L1 ``input_gain_max``
+        below ``input_gain_initial``, and says nothing of the set).
+        """
         out = []
         for key in self.keys:
+            value = gains[key.name]
             for factor in (0.8, 1.2):
-                value = gains[key.name]
-                scaled = ([v * factor for v in value] if isinstance(value, list)
-                          else value * factor)
-                out.append({**gains, key.name: scaled})
+                scaled = key.value(key.log_of(value) + math.log(factor))
+                if scaled != value:
+                    out.append({**gains, key.name: scaled})
         return out
 
     def on_a_cliff(self, evaluation: Evaluation, neighbours: Sequence[Evaluation]) -> str:
@@ -304,109 +367,6 @@ class Tuner:
                 return (f'{changed} +-20 %: objective {neighbour.objective:.2f} against '
                         f'{evaluation.objective:.2f}')
         return ''
-
-
-@dataclass
-class SearchResult:
-    """What a search found: the chosen set, the evaluations, and the rounds run."""
-
-    best: Evaluation
-    start: Evaluation
-    rounds: int
-    evaluated: int
-    rejected_on_cliff: list[tuple[Evaluation, str]]
-
-
-def search(tuner: Tuner, cases: Sequence[Scenario], budget_s: float, *,
-           rounds: int | None = None, search_seed: int = 0, per_batch: int = 16,
-           reserve_samples: float = 0.0,
-           progress: Callable[[str], None] = lambda line: None) -> SearchResult:
-    """Search the law's gains; return the best feasible set that is not on a cliff.
-
-    ``rounds`` fixes the number of refinement rounds (reproducible); otherwise rounds run
-    while the budget allows another, keeping time for the neighbourhood checks and for
-    ``reserve_samples`` trial-samples more (the validation). The neighbourhood check takes
-    the best sets ``CLIFF_GROUP`` at a time, each at least ``DISTINCT`` (a share of the box,
-    per key) from every set checked before, for at most ``CLIFF_PASSES`` passes.
-    """
-    from scipy.stats import qmc
-
-    started = time.perf_counter()
-    rng = np.random.default_rng(search_seed)
-    dims = len(tuner.keys)
-    low = np.array([math.log(k.low) for k in tuner.keys])
-    high = np.array([math.log(k.high) for k in tuner.keys])
-
-    def left() -> float:
-        # kept back: the neighbourhood checks, and the validation (smaller batches cost more
-        # per sample than the search's)
-        neighbourhood = (CLIFF_PASSES * CLIFF_GROUP * 2 * dims
-                         * tuner.seconds_per_candidate(len(cases)))
-        validation = 2.0 * tuner.seconds_per_sample() * reserve_samples
-        return budget_s - neighbourhood - validation - (time.perf_counter() - started)
-
-    start = tuner.evaluate([tuner.starting_gains()], cases)[0]
-    sobol = qmc.Sobol(dims, scramble=True, seed=rng).random(per_batch * 2)
-    first = [tuner.gains_at(low + u * (high - low)) for u in sobol]
-    evaluated = [start]
-    for chunk in range(0, len(first), per_batch):
-        evaluated += tuner.evaluate(first[chunk:chunk + per_batch], cases)
-    done_rounds = 0
-    spread = 0.35 * (high - low)
-    while True:
-        ranked = sorted((e for e in evaluated if e.feasible), key=lambda e: e.objective)
-        best = ranked[0] if ranked else start
-        progress(f'round {done_rounds}: {len(evaluated)} sets scored, '
-                 f'{sum(e.feasible for e in evaluated)} feasible, best objective '
-                 f'{best.objective:.3f} ({gains_text(best.gains)}); {max(0.0, left()):.0f} s '
-                 'left')
-        next_cost = tuner.seconds_per_candidate(len(cases)) * per_batch * 1.3
-        if rounds is not None:
-            if done_rounds >= rounds:
-                break
-        elif not (left() > next_cost):
-            break
-        parents = ranked[:4] or [start]
-        batch = []
-        for index in range(per_batch):
-            parent = tuner.point_of(parents[index % len(parents)].gains)
-            step = rng.standard_normal(dims) * spread * (0.5 + rng.random())
-            batch.append(tuner.gains_at(np.clip(parent + step, low, high)))
-        evaluated += tuner.evaluate(batch, cases)
-        spread = np.maximum(spread * 0.75, 0.03 * (high - low))
-        done_rounds += 1
-    ranked = sorted((e for e in evaluated if e.feasible), key=lambda e: e.objective)
-    rejected = []
-    chosen = None
-    tried: list[np.ndarray] = []
-    for _ in range(CLIFF_PASSES):
-        # the best sets not close to one already checked, a few at once in one batch
-        group = []
-        for candidate in ranked:
-            point = (tuner.point_of(candidate.gains) - low) / (high - low)
-            if all(np.max(np.abs(point - other)) > DISTINCT for other in tried):
-                group.append(candidate)
-                tried.append(point)
-            if len(group) == CLIFF_GROUP:
-                break
-        if not group:
-            break
-        neighbours = tuner.evaluate([n for c in group for n in tuner.neighbours(c.gains)],
-                                    cases)
-        per = len(neighbours) // len(group)
-        for index, candidate in enumerate(group):  # in the objective's order
-            cliff = tuner.on_a_cliff(candidate, neighbours[index * per:(index + 1) * per])
-            if not cliff:
-                chosen = candidate
-                break
-            rejected.append((candidate, cliff))
-            progress(f'rejected on a cliff: {gains_text(candidate.gains)}: {cliff}')
-        if chosen is not None:
-            break
-    if chosen is None:
-        chosen = start
-    return SearchResult(best=chosen, start=start, rounds=done_rounds,
-                        evaluated=len(evaluated), rejected_on_cliff=rejected)
 
 
 def gains_text(gains: Mapping[str, Any]) -> str:

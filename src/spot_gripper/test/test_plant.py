@@ -11,13 +11,15 @@ import math
 import numpy as np
 import pytest
 
-from spot_gripper.config import ConfigError, load_yaml, node_parameters
+from spot_gripper.config import ConfigError, flatten, load_yaml, node_parameters
 from spot_gripper.cstm import BoucWenParameters, CstmModel
 from spot_gripper.joints import ARM_JOINTS, GRIPPER_JOINTS
 from spot_gripper.plant import GripperPlant
 from spot_gripper.plant_parameters import (
+    PLANT_SPECS,
     FrictionCase,
     MeasurementParameters,
+    ServoParameters,
     TrialVariation,
     load_plant_parameters,
     plant_parameters_from_mapping,
@@ -35,7 +37,7 @@ def params():
 
 def quiet(params, **changes):
     """Return the configured plant without noise or trial variation (and ``changes``)."""
-    return replace(params, measurement=MeasurementParameters(noise_rad=0.0, latency_samples=1),
+    return replace(params, measurement=MeasurementParameters(noise_rad=0.0, latency_s=0.02),
                    variation=TrialVariation(), **changes)
 
 
@@ -161,6 +163,27 @@ def test_the_measurement_is_one_sample_late(params):
     assert truth[-1] != truth[-2]
 
 
+@pytest.mark.parametrize('dt', [0.02, 0.01, 0.005])
+def test_the_measurement_delay_is_a_time_whatever_the_sample_period(params, dt):
+    # simulate --dt 0.005 keeps the robot's 20 ms, not one sample of 5 ms
+    plant = GripperPlant(quiet(params), 'straight', joints=('left_proximal',))
+    assert params.measurement.latency_s == pytest.approx(0.02)
+    late = round(0.02 / dt)
+    truth = [plant.angles()['left_proximal']]
+    for k in range(int(1.0 / dt)):
+        plant.step({'left_proximal': -0.5 * k * dt}, dt)
+        truth.append(plant.angles()['left_proximal'])
+        assert plant.measure_joint('left_proximal') == truth[max(0, len(truth) - 1 - late)]
+    assert truth[-1] != truth[-2]
+
+
+def test_a_plant_file_with_the_latency_in_samples_is_refused_naming_the_new_key():
+    section = plant_section()
+    section['measurement'] = {'noise_deg': 0.1, 'latency_samples': 1}
+    with pytest.raises(ConfigError, match='latency_s, in seconds'):
+        plant_parameters_from_mapping(section)
+
+
 def test_measurement_noise_has_the_configured_size(params):
     plant = GripperPlant(params, 'straight', seed=4, joints=('left_proximal',))
     errors = []
@@ -270,3 +293,17 @@ def test_the_plant_does_not_depend_on_the_sample_time(params):
     fine = run_closed_loop('none', 'bent', 'hold', plant=params, duration=200.0, dt=0.01)
     for name in ('max_abs_error_deg', 'rms_error_deg', 'phase_lag_s'):
         assert fine.metrics[name] == pytest.approx(coarse.metrics[name], rel=0.05), name
+
+
+def test_the_plant_schema_knows_every_key_of_the_shipped_file_and_converts_its_units():
+    assert set(flatten(plant_section())) == set(PLANT_SPECS)
+    plant = plant_parameters_from_mapping(plant_section())
+    assert plant.servo.rate_limit_rad_s == pytest.approx(math.radians(300.0))
+    assert plant.bent.play_rad == pytest.approx(math.radians(5.0))
+    assert plant.moment_arm_mm == 10.0  # kept in mm, as its name says
+
+
+def test_only_the_two_cstms_are_required():
+    minimal = {arm: plant_section()[arm] for arm in ('straight', 'bent')}
+    plant = plant_parameters_from_mapping(minimal)
+    assert plant.servo == ServoParameters() and plant.measurement.latency_s == 0.02

@@ -6,19 +6,15 @@ services ``~/change_state`` and ``~/get_state``, or ``ros2 lifecycle set``):
 - configure: open ``port``, ping every servo, check the model number and firmware, apply the
   settings (return delay, operating mode, limits, profile; EEPROM only with torque off), and
   leave every servo with torque off;
-- activate: the preflight (:mod:`spot_gripper_ros.bank_preflight`; a failed check refuses
-  the activation, named on the log and ``/diagnostics``, unless ``preflight.override``), then
-  seed every goal at the present position, torque on, accept commands;
+- activate: the preflight (:mod:`spot_gripper_ros.bank_preflight`: a failed check refuses,
+  unless ``preflight.override``), then goals at the present positions, torque on;
 - deactivate: torque off;
 - cleanup / shutdown / Ctrl-C / SIGTERM: torque off and close the port (``destroy_node``).
 
-Only an active bank ever turns torque on. A deactivate that cannot reach the bus (the port
-is gone) is still a deactivate: nothing is wanted any more, and the torque the servos kept is
-turned off when the port returns (a cleanup is refused until then, so the bank stays to do
-it); an activation that fails (a servo refused, the port gone) leaves nothing wanted either.
-A ``ChangeState`` request for a transition the current state does not have (by id or by
-label) is answered ``success: false`` and changes nothing
-(:func:`spot_gripper_ros.lifecycle.refuse_invalid_transitions`).
+Only an active bank ever turns torque on. A deactivate that cannot reach the bus is still a
+deactivate: the torque the servos kept goes off when the port returns (a cleanup is refused
+until then); a failed activation leaves nothing wanted either. A transition the current
+state does not have is answered ``success: false`` (:mod:`spot_gripper_ros.lifecycle`).
 
 ``autostart`` (default false: the servos stay limp until something activates the node)
 configures and activates at start, retrying every ``reconnect_period`` s while the port or
@@ -79,7 +75,6 @@ from lifecycle_msgs.msg import State
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 import rclpy.logging
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -88,6 +83,7 @@ from spot_gripper.dynamixel.bank import ActuatorBank, BankConfig, BankError, Por
 from spot_gripper.dynamixel.bank_config import BANK_SCHEMA, validate_bank
 from spot_gripper.dynamixel.watchdog import CommandWatchdog
 from spot_gripper.stepping import RateGate
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.bank_diagnostics import BankCounters, bank_status, log_events, servo_status
 from spot_gripper_ros.bank_preflight import BankPreflight
 from spot_gripper_ros.clock_guard import ClockGuard
@@ -96,7 +92,11 @@ from spot_gripper_ros.lifecycle import logged_transition, refuse_invalid_transit
 from spot_gripper_ros.messages import joint_positions, joint_state
 from spot_gripper_ros.node_main import run_node
 from spot_gripper_ros.parameters import DeclaredParameters
-from spot_gripper_ros.suite_description import COMMAND_TOPIC, SERVO_STATE_TOPIC
+from spot_gripper_ros.suite_description import (
+    COMMAND_TOPIC,
+    SERVO_RESET_SERVICE,
+    SERVO_STATE_TOPIC,
+)
 
 NODE_NAME = 'actuator_bank'
 # A cycle this many periods after the last one is a stall (the process stopped, the host
@@ -133,13 +133,13 @@ class ActuatorBankNode(LifecycleNode):
         self._autostart = parameters['autostart']
         self._autostart_pending = self._autostart  # until the first activation or cleanup
 
-        self._state = self.create_lifecycle_publisher(JointState, SERVO_STATE_TOPIC, 10)
+        self._state = endpoints.lifecycle_publisher(self, NODE_NAME, SERVO_STATE_TOPIC, JointState)
         self._state_gate = RateGate(parameters['state_rate'])
-        self._command_subscription = self.create_subscription(
-            JointState, COMMAND_TOPIC, self._on_command, qos_profile_sensor_data)
+        self._command_subscription = endpoints.subscription(
+            self, NODE_NAME, COMMAND_TOPIC, JointState, self._on_command)
         for joint in self.config.joints:
-            self.create_service(Trigger, f'~/{joint.name}/reset',
-                                functools.partial(self._on_reset, joint.name))
+            endpoints.service(self, NODE_NAME, SERVO_RESET_SERVICE, Trigger,
+                              functools.partial(self._on_reset, joint.name), joint=joint.name)
         self.preflight = BankPreflight(self, PreflightSettings.from_values(parameters.values),
                                        self._now, lambda: self.bank, self.command_publishers)
         self._reconnect_period = parameters['reconnect_period']

@@ -16,7 +16,6 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import LifecycleNode
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -33,10 +32,11 @@ from spot_gripper.commissioning.preflight import (
     servo_checks,
 )
 from spot_gripper.dynamixel.bank import GIVEN_UP, OK, ActuatorBank, BankError
+from spot_gripper.topics import JOINT_STATES_TOPIC, PREFLIGHT_SERVICE
+from spot_gripper_ros import endpoints
 from spot_gripper_ros.bank_diagnostics import log_events
 from spot_gripper_ros.diagnostics import diagnostic_status
 from spot_gripper_ros.messages import joint_positions
-from spot_gripper_ros.suite_description import JOINT_STATES_TOPIC, PREFLIGHT_SERVICE
 
 # joint_states' rate is counted over this window of arrivals, s
 RATE_WINDOW_S = 1.0
@@ -59,9 +59,9 @@ class BankPreflight:
         self.last_overridden = False
         self.refusals = 0
         self.refused_with = ''  # the last refusal logged, so that a retry does not repeat it
-        node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_states,
-                                 qos_profile_sensor_data)
-        node.create_service(Trigger, PREFLIGHT_SERVICE, self._on_service)
+        endpoints.subscription(node, 'actuator_bank', JOINT_STATES_TOPIC, JointState,
+                               self._on_joint_states)
+        endpoints.service(node, 'actuator_bank', PREFLIGHT_SERVICE, Trigger, self._on_service)
 
     def _on_joint_states(self, msg: JointState) -> None:
         self._arrivals.append(self._now())

@@ -25,15 +25,15 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from spot_gripper.commands.options import CommandError
-from spot_gripper_ros.executors import make_executor
-from spot_gripper_ros.lifecycle import LifecycleError, change_state
-from spot_gripper_ros.messages import joint_positions, joint_state
-from spot_gripper_ros.suite_description import (
+from spot_gripper.topics import (
     COMMAND_TOPIC,
     JOINT_STATES_TOPIC,
     PREFLIGHT_SERVICE,
     SERVO_STATE_TOPIC,
 )
+from spot_gripper_ros.executors import make_executor
+from spot_gripper_ros.lifecycle import LifecycleError, change_state
+from spot_gripper_ros.messages import joint_positions, joint_state
 
 #: How often the session sends the command it holds, Hz (the bank's watchdog wants one
 #: within command_timeout, 0.5 s as shipped).

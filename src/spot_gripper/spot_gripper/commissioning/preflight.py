@@ -128,16 +128,25 @@ def servo_checks(servo: ServoReading) -> list[Check]:
     return checks
 
 
-def audit_checks(findings: Iterable[object] | None) -> list[Check]:
-    """Return the audit's check from the bank's findings (None: the bank has no audit).
+def audit_checks(findings: Mapping[str, Iterable[object]] | None) -> list[Check]:
+    """Return the audit's check from the bank's last configure (None: the bank has no audit).
 
-    A finding is a sentence, or an object whose ``ok`` attribute is True when it passed;
-    every other finding fails the check, named by its text.
+    ``findings``: per joint the registers the audit did not find as expected
+    (:attr:`spot_gripper.dynamixel.bank.ActuatorBank.audit_findings`), each with a
+    ``severity`` (``warn`` or ``unsafe``) and a ``text``. An unsafe one fails the check (the
+    configure refuses it too); warnings pass, named in the figure.
     """
     if findings is None:
         return [Check('configuration audit', True, 'not run: this bank has no audit')]
-    problems = [str(f) for f in findings if not getattr(f, 'ok', False)]
-    return [Check('configuration audit', not problems, '; '.join(problems) or 'passed',
+    unsafe: list[str] = []
+    warned: list[str] = []
+    for joint, checks in findings.items():
+        for check in checks:
+            text = f'{joint}: {getattr(check, "text", check)}'
+            (unsafe if getattr(check, 'severity', 'unsafe') == 'unsafe' else warned).append(text)
+    figure = '; '.join(unsafe) or ('passed' + (f', with warnings: {"; ".join(warned)}'
+                                             if warned else ''))
+    return [Check('configuration audit', not unsafe, figure,
                   'spot-gripper servo-audit --port PORT --fix')]
 
 
