@@ -64,6 +64,7 @@ def test_a_swapped_and_a_missing_led_are_named():
     assert any(p.startswith('LEDs 7 (left distal link) and 10 (right distal link) swapped')
                for p in problems), problems
     assert len(problems) == 2, problems
+    assert report['residual_mm']['base'] < 2.0  # fitted to the three base LEDs that arrive
 
 
 def test_a_base_swap_is_named():

@@ -99,12 +99,19 @@ class LedReport:
 
 def body_residual(body: Body, positions: Mapping[int, np.ndarray],
                   geometry: Geometry) -> float:
-    """Return a body's residual (m) on ``positions``; NaN when an LED of it is not there."""
-    if any(m not in positions for m in body.leds):
-        return math.nan
+    """Return a body's residual (m) on ``positions``; NaN when it cannot be checked.
+
+    The base is fitted to the LEDs of it that are there (three at least, as the estimator
+    fits it); a link needs both of its LEDs.
+    """
+    present = [m for m in body.leds if m in positions]
     if body.kind == 'base':
-        return float(fit_base_pose({m: positions[m] for m in body.leds}, geometry,
-                                   min_markers=len(body.leds)).rms_residual)
+        if len(present) < 3:
+            return math.nan
+        return float(fit_base_pose({m: positions[m] for m in present}, geometry,
+                                   min_markers=len(present)).rms_residual)
+    if len(present) < len(body.leds):
+        return math.nan
     if body.kind == 'link':
         a, b = (positions[m][:2] for m in body.leds)
         return abs(float(np.linalg.norm(a - b)) - body.length_m)
@@ -192,7 +199,7 @@ def report_lines(report: LedReport) -> list[str]:
         lines.append(f'LED {marker:3d}  {report.body_of[marker]:18s}  tracked '
                      f'{100 * seen:5.1f} %')
     for name, residual in report.residual_m.items():
-        shown = 'not checked (an LED missing)' if not math.isfinite(residual) else \
+        shown = 'not checked (LEDs missing)' if not math.isfinite(residual) else \
             f'residual {1e3 * residual:.2f} mm'
         lines.append(f'body {name:18s}  {shown}')
     lines += [f'problem: {p}' for p in report.problems] or ['every LED arrives on its body']
