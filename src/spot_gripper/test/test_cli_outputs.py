@@ -37,6 +37,16 @@ def _cap_memory() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30))
 
 
+def _as_a_terminal_runs() -> None:
+    """Start the command as a terminal's foreground job: memory capped, Ctrl-C not ignored.
+
+    A suite started in the background (``tools/test.sh &``) has SIGINT ignored, and a child
+    inherits that: the command would never see the Ctrl-C the test sends.
+    """
+    _cap_memory()
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def spot_gripper(*arguments: str, env: dict[str, str] | None = None
                  ) -> subprocess.CompletedProcess:
     """Run the installed command line (memory capped: a regression fails, the machine lives)."""
@@ -185,7 +195,7 @@ class Running:
     def __init__(self, *arguments: str) -> None:
         self.process = subprocess.Popen([executable(), *arguments], stdout=subprocess.DEVNULL,
                                         stderr=subprocess.PIPE, text=True,
-                                        start_new_session=True, preexec_fn=_cap_memory)
+                                        start_new_session=True, preexec_fn=_as_a_terminal_runs)
         self.lines: queue.Queue[str] = queue.Queue()
         self.seen: list[str] = []
         self.reader = threading.Thread(target=self._read, daemon=True)
