@@ -35,6 +35,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'mx28-emulate': ('mx28_emulate', 'run an emulated MX-28 bus on a pseudo-terminal'),
     'servo-scan': ('servo_scan', 'find the servos on a port and compare them with the file'),
     'servo-audit': ('servo_audit', "check (and --fix) the servos' settings the bank relies on"),
+    'led-check': ('led_check', 'which PhaseSpace LEDs arrive, on which body; missing, swapped'),
+    'calibrate': ('calibrate', "fit each servo's zero, direction and ratio from the markers"),
+    'preflight': ('preflight', "the actuator bank's checklist before torque, without it"),
 }
 
 

@@ -30,6 +30,8 @@ ENABLE_SERVICE = 'joint_controller/enable'
 SERVO_RESET_SERVICE = '~/{joint}/reset'
 #: The controller's operator re-arm of one joint its supervisor tripped (``{joint}``).
 REARM_SERVICE = '~/{joint}/rearm'
+#: The actuator bank's preflight: the checklist before torque, without activating.
+PREFLIGHT_SERVICE = '~/preflight'
 
 #: Message and service types, as ``ros2 topic info`` spells them.
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
@@ -40,6 +42,7 @@ CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 ENABLE_TYPE = 'std_srvs/srv/SetBool'
 SERVO_RESET_TYPE = 'std_srvs/srv/Trigger'
 REARM_TYPE = 'std_srvs/srv/Trigger'
+PREFLIGHT_TYPE = 'std_srvs/srv/Trigger'
 #: The types inside a stamped message: its ``header`` and the header's ``stamp``.
 HEADER_TYPE = 'std_msgs/msg/Header'
 TIME_TYPE = 'builtin_interfaces/msg/Time'
