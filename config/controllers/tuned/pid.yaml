@@ -24,7 +24,7 @@
       limits:
         command_min: -1.75        # rad (about -100 deg); the actuator bank clamps again
         command_max: 0.5          # rad
-        command_rate_max: 5.0     # rad/s, 0 = no rate limit
+        command_rate_max: 5.0     # rad/s (> 0, at most 10): every command, the first included
         max_dt: 0.5               # s; a longer gap between measurements holds the command
       supervisor:                 # the law watched; a trip switches to the fallback, latched
         enabled: true             # false: nothing trips
