@@ -49,6 +49,7 @@ def test_the_bank_drives_an_xm430_bus():
         for _ in range(200):  # a 50 Hz stream on injected time, until the goals caught up
             bank.command(target, now)
             now += 0.02
+        bank.read_state(time.monotonic())  # a round trip: the emulator has the goals sent
         goal = bank.servos[0].require_transmission().to_ticks(0.3)
         assert servo.goal_position == round(goal)
         wait_for(lambda: abs(bank.read_state(time.monotonic()).positions[0] - 0.3) < 0.01,
